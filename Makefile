@@ -1,0 +1,32 @@
+# simrig: the two commands of the README, plus benchmarks.
+#   make demo   teach the default scenario and fit its skill (recordings/brass_bushing/)
+#   make test   the test suite (release profile: the physics is ~150x slower unoptimised)
+#   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
+
+SCENARIO ?= scenarios/brass_bushing.yaml
+CARGO ?= cargo
+export CARGO_TARGET_DIR ?= $(CURDIR)/target
+BIN := $(CARGO_TARGET_DIR)/release/simrig
+
+.PHONY: demo test bench build deps assets
+
+deps:
+	@scripts/ensure-build-deps.sh
+
+build: deps
+	$(CARGO) build --release --locked
+
+demo: build
+	$(BIN) teach $(SCENARIO)
+	$(BIN) fit $(SCENARIO)
+	@echo "view: rerun recordings/brass_bushing/demo.rrd  (pip install rerun-sdk==0.36.3)"
+
+test: deps
+	$(CARGO) test --release --locked
+
+bench: build
+	scripts/setup-python.sh >/dev/null
+	SIMRIG_PYTHON=$(CURDIR)/.venv/bin/python $(CARGO) bench --locked
+
+assets:
+	python3 scripts/gen_assets.py

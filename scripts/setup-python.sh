@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Project-local virtualenv for the benchmark peers and independent file checks (PyPI only):
+# pybullet (physics peer), movement_primitives (DMP peer), mcap (independent MCAP reader).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv 2>/dev/null || { apt-get install -y -qq python3-venv && python3 -m venv .venv; }
+fi
+if ! .venv/bin/python -c "import pybullet, movement_primitives, mcap, numpy" 2>/dev/null; then
+  .venv/bin/pip install -q --disable-pip-version-check "numpy<3" "pybullet==3.2.7" "movement_primitives" "mcap==1.6.0"
+fi
+echo .venv/bin/python

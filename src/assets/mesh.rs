@@ -1,0 +1,177 @@
+//! Triangle meshes (STL / OBJ / DAE through `mesh-loader`, the loader rapier uses) and the mass
+//! properties of closed meshes.
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use std::path::{Path, PathBuf};
+
+/// A mesh error names the file and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// The file does not exist.
+    #[error("{path}: mesh file not found")]
+    Missing {
+        /// The mesh path.
+        path: PathBuf,
+    },
+    /// The loader rejected the file.
+    #[error("{path}: cannot read mesh: {message}")]
+    Parse {
+        /// The mesh path.
+        path: PathBuf,
+        /// The loader's message.
+        message: String,
+    },
+    /// The file parsed but holds no triangles, or non-finite vertices.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The mesh path.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A triangle mesh in its file's units (metres for simrig assets).
+#[derive(Debug, Clone)]
+pub struct TriMeshData {
+    /// Vertex positions.
+    pub vertices: Vec<Point3<f64>>,
+    /// Triangles as vertex indices.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// Loads every mesh of a file and merges them into one.
+pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
+    if !path.is_file() {
+        return Err(MeshError::Missing { path: path.to_path_buf() });
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if !matches!(ext.as_str(), "stl" | "obj" | "dae") {
+        return Err(MeshError::Parse {
+            path: path.to_path_buf(),
+            message: format!("unsupported mesh extension {ext:?}: expected .stl, .obj or .dae"),
+        });
+    }
+    // mesh-loader panics on some malformed inputs; a bad file must be an error, not a crash.
+    let loaded = std::panic::catch_unwind(|| mesh_loader::Loader::default().load(path));
+    let scene = match loaded {
+        Ok(Ok(scene)) => scene,
+        Ok(Err(e)) => return Err(MeshError::Parse { path: path.to_path_buf(), message: e.to_string() }),
+        Err(_) => return Err(MeshError::Parse { path: path.to_path_buf(), message: "malformed mesh data".into() }),
+    };
+    let mut mesh = TriMeshData { vertices: Vec::new(), triangles: Vec::new() };
+    for m in scene.meshes {
+        let base = mesh.vertices.len() as u32;
+        for v in &m.vertices {
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(MeshError::Invalid { path: path.to_path_buf(), message: "non-finite vertex coordinates".into() });
+            }
+            mesh.vertices.push(Point3::new(v[0] as f64, v[1] as f64, v[2] as f64));
+        }
+        for f in &m.faces {
+            if f.iter().any(|&i| (i as usize) >= m.vertices.len()) {
+                return Err(MeshError::Invalid { path: path.to_path_buf(), message: "a face indexes a missing vertex".into() });
+            }
+            mesh.triangles.push([base + f[0], base + f[1], base + f[2]]);
+        }
+    }
+    if mesh.triangles.is_empty() {
+        return Err(MeshError::Invalid { path: path.to_path_buf(), message: "the mesh has no triangles".into() });
+    }
+    Ok(mesh)
+}
+
+/// Mass properties of a solid body.
+#[derive(Debug, Clone, Copy)]
+pub struct MassProps {
+    /// Mass in kg.
+    pub mass: f64,
+    /// Centre of mass in the mesh frame.
+    pub com: Point3<f64>,
+    /// Inertia tensor about the centre of mass, in the mesh frame (kg·m²).
+    pub inertia: Matrix3<f64>,
+    /// Volume in m³.
+    pub volume: f64,
+}
+
+impl TriMeshData {
+    /// Mass properties of the closed, outward-oriented mesh at a uniform density, by signed
+    /// tetrahedra (exact for polyhedra). Returns `None` when the volume is not positive (an open
+    /// or inward-facing mesh).
+    pub fn mass_properties(&self, density: f64) -> Option<MassProps> {
+        let mut vol = 0.0;
+        let mut first = Vector3::zeros();
+        // Second moments ∫ x_i x_j dV.
+        let mut second = Matrix3::zeros();
+        for t in &self.triangles {
+            let a = self.vertices[t[0] as usize].coords;
+            let b = self.vertices[t[1] as usize].coords;
+            let c = self.vertices[t[2] as usize].coords;
+            let v = a.dot(&b.cross(&c)) / 6.0;
+            vol += v;
+            first += v * (a + b + c) / 4.0;
+            // Covariance of a tetrahedron with one vertex at the origin (canonical form).
+            let s = a + b + c;
+            second += v / 20.0 * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
+        }
+        if !(vol > 0.0) || !vol.is_finite() {
+            return None;
+        }
+        let com = first / vol;
+        let second_c = second - vol * com * com.transpose();
+        let inertia = density * (Matrix3::identity() * second_c.trace() - second_c);
+        Some(MassProps { mass: density * vol, com: Point3::from(com), inertia, volume: vol })
+    }
+
+    /// Largest distance between two vertices (the object diameter used by ADD metrics).
+    pub fn diameter(&self) -> f64 {
+        let mut d: f64 = 0.0;
+        for (i, a) in self.vertices.iter().enumerate() {
+            for b in &self.vertices[i + 1..] {
+                d = d.max((a - b).norm());
+            }
+        }
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_cube() -> TriMeshData {
+        let v: Vec<Point3<f64>> = (0..8).map(|i| Point3::new((i >> 2 & 1) as f64, (i >> 1 & 1) as f64, (i & 1) as f64)).collect();
+        // Faces oriented outward.
+        let f = vec![
+            [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+            [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],
+        ];
+        TriMeshData { vertices: v, triangles: f }
+    }
+
+    #[test]
+    fn cube_mass_properties_match_closed_form() {
+        let m = unit_cube().mass_properties(2.0).unwrap();
+        assert!((m.volume - 1.0).abs() < 1e-12);
+        assert!((m.mass - 2.0).abs() < 1e-12);
+        assert!((m.com - Point3::new(0.5, 0.5, 0.5)).norm() < 1e-12);
+        // Solid cube about its centre: m (a² + a²) / 12 on the diagonal, zero off it.
+        for i in 0..3 {
+            assert!((m.inertia[(i, i)] - 2.0 * 2.0 / 12.0).abs() < 1e-12, "{}", m.inertia);
+            for j in 0..3 {
+                if i != j {
+                    assert!(m.inertia[(i, j)].abs() < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn inward_mesh_has_no_mass() {
+        let mut c = unit_cube();
+        for t in &mut c.triangles {
+            t.swap(1, 2);
+        }
+        assert!(c.mass_properties(1.0).is_none());
+    }
+}

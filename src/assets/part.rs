@@ -1,0 +1,259 @@
+//! The part model: `part.yaml` (material, density, symmetry, grasp frames) and its mesh.
+
+use super::mesh::{MeshError, TriMeshData, load_mesh};
+use crate::math::rot_from_rpy;
+use nalgebra::{Isometry3, Translation3, Unit, Vector3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A part error names `part.yaml` or its mesh.
+#[derive(Debug, thiserror::Error)]
+pub enum PartError {
+    /// `part.yaml` cannot be read.
+    #[error("{path}: cannot read part description: {source}")]
+    Read {
+        /// The path.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// `part.yaml` does not match the expected fields.
+    #[error("{path}:{line}:{column}: {message}")]
+    Syntax {
+        /// The path.
+        path: PathBuf,
+        /// Line.
+        line: u64,
+        /// Column.
+        column: u64,
+        /// Message.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: {key}: {message}")]
+    Invalid {
+        /// The path.
+        path: PathBuf,
+        /// The key.
+        key: String,
+        /// Message.
+        message: String,
+    },
+    /// The mesh cannot be loaded.
+    #[error("{0}")]
+    Mesh(#[from] MeshError),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartFile {
+    name: String,
+    mesh: PathBuf,
+    material: String,
+    density: f64,
+    #[serde(default = "default_part_friction")]
+    friction: f64,
+    symmetry: SymmetryFile,
+    grasp_frames: Vec<GraspFile>,
+    #[serde(default)]
+    collision: Vec<CollisionFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, tag = "shape", rename_all = "snake_case")]
+enum CollisionFile {
+    Cylinder {
+        radius: f64,
+        height: f64,
+        center: [f64; 3],
+        #[serde(default)]
+        segments: u32,
+    },
+    Box { size: [f64; 3], center: [f64; 3] },
+}
+fn default_part_friction() -> f64 {
+    0.8
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+enum SymmetryFile {
+    None,
+    Continuous { axis: [f64; 3] },
+    Discrete { axis: [f64; 3], order: u32 },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GraspFile {
+    name: String,
+    position: [f64; 3],
+    #[serde(default)]
+    rpy: [f64; 3],
+}
+
+/// The part's symmetry about an axis through its frame's origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Symmetry {
+    /// No symmetry.
+    None,
+    /// Invariant under any rotation about the axis (a turned part).
+    Continuous {
+        /// The axis in the part frame.
+        axis: Unit<Vector3<f64>>,
+    },
+    /// Invariant under rotations by 2π/order about the axis.
+    Discrete {
+        /// The axis in the part frame.
+        axis: Unit<Vector3<f64>>,
+        /// The order of the symmetry (≥ 2).
+        order: u32,
+    },
+}
+
+/// A grasp: the tool centre point's pose in the part frame when the part is held.
+#[derive(Debug, Clone)]
+pub struct GraspFrame {
+    /// Name.
+    pub name: String,
+    /// `part_from_tcp`.
+    pub part_from_tcp: Isometry3<f64>,
+}
+
+/// A collision primitive in the part frame (axis-aligned, cylinders along z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CollisionShape {
+    /// A cylinder along the part's z axis.
+    Cylinder {
+        /// Radius (m).
+        radius: f64,
+        /// Height (m).
+        height: f64,
+        /// Centre in the part frame.
+        center: [f64; 3],
+        /// 0: an analytic cylinder; n ≥ 3: the convex hull of an n-gon prism.
+        segments: u32,
+    },
+    /// A box.
+    Box {
+        /// Full size (m).
+        size: [f64; 3],
+        /// Centre in the part frame.
+        center: [f64; 3],
+    },
+}
+
+/// A loaded part.
+#[derive(Debug, Clone)]
+pub struct PartModel {
+    /// Name.
+    pub name: String,
+    /// Mesh path.
+    pub mesh_path: PathBuf,
+    /// The mesh (part frame, metres).
+    pub mesh: TriMeshData,
+    /// Material name (e.g. `brass`).
+    pub material: String,
+    /// Density in kg/m³.
+    pub density: f64,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// Mass in kg, from the mesh volume and density.
+    pub mass: f64,
+    /// Symmetry.
+    pub symmetry: Symmetry,
+    /// Grasp frames.
+    pub grasps: Vec<GraspFrame>,
+    /// Collision primitives; empty means the convex hull of the mesh. rapier's polyhedral
+    /// contacts make a small turned part rock and creep on a flat floor, so round parts declare
+    /// cylinders (mass properties always come from the mesh).
+    pub collision: Vec<CollisionShape>,
+}
+
+impl PartModel {
+    /// Loads `part.yaml` and its mesh (relative to the yaml).
+    pub fn load(path: &Path) -> Result<Self, PartError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PartError::Read { path: path.to_path_buf(), source })?;
+        let f: PartFile = serde_saphyr::from_str(&text).map_err(|e| {
+            let (line, column) = e.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+            let message = e.to_string().lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("invalid YAML").to_string();
+            PartError::Syntax { path: path.to_path_buf(), line, column, message }
+        })?;
+        let invalid = |key: &str, message: String| PartError::Invalid { path: path.to_path_buf(), key: key.into(), message };
+        if !(f.density > 0.0 && f.density.is_finite()) {
+            return Err(invalid("density", format!("{}: expected a density > 0 in kg/m³", f.density)));
+        }
+        if !(f.friction >= 0.0 && f.friction.is_finite()) {
+            return Err(invalid("friction", format!("{}: expected a friction coefficient >= 0", f.friction)));
+        }
+        let unit_axis = |a: [f64; 3]| {
+            let v = Vector3::from(a);
+            if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) { Ok(Unit::new_normalize(v)) } else { Err(invalid("symmetry.axis", "expected a non-zero axis".into())) }
+        };
+        let symmetry = match f.symmetry {
+            SymmetryFile::None => Symmetry::None,
+            SymmetryFile::Continuous { axis } => Symmetry::Continuous { axis: unit_axis(axis)? },
+            SymmetryFile::Discrete { axis, order } => {
+                if order < 2 {
+                    return Err(invalid("symmetry.order", format!("{order}: expected an order >= 2")));
+                }
+                Symmetry::Discrete { axis: unit_axis(axis)?, order }
+            }
+        };
+        if f.grasp_frames.is_empty() {
+            return Err(invalid("grasp_frames", "empty: expected at least one grasp frame".into()));
+        }
+        let grasps = f
+            .grasp_frames
+            .into_iter()
+            .map(|g| GraspFrame {
+                name: g.name,
+                part_from_tcp: Isometry3::from_parts(Translation3::new(g.position[0], g.position[1], g.position[2]), rot_from_rpy(g.rpy)),
+            })
+            .collect();
+        let mut collision = Vec::new();
+        for (i, c) in f.collision.iter().enumerate() {
+            let key = format!("collision[{i}]");
+            let shape = match *c {
+                CollisionFile::Cylinder { radius, height, center, segments } => {
+                    if !(radius > 0.0 && height > 0.0 && radius.is_finite() && height.is_finite()) {
+                        return Err(invalid(&key, format!("cylinder radius {radius}, height {height}: expected both > 0")));
+                    }
+                    if segments == 1 || segments == 2 {
+                        return Err(invalid(&key, format!("segments {segments}: expected 0 (analytic) or at least 3")));
+                    }
+                    CollisionShape::Cylinder { radius, height, center, segments }
+                }
+                CollisionFile::Box { size, center } => {
+                    if !size.iter().all(|v| *v > 0.0 && v.is_finite()) {
+                        return Err(invalid(&key, format!("box size {size:?}: expected three sizes > 0")));
+                    }
+                    CollisionShape::Box { size, center }
+                }
+            };
+            if let CollisionShape::Cylinder { center, .. } | CollisionShape::Box { center, .. } = shape
+                && !center.iter().all(|v| v.is_finite())
+            {
+                return Err(invalid(&key, "center: expected finite coordinates".into()));
+            }
+            collision.push(shape);
+        }
+        let mesh_path = path.parent().unwrap_or(Path::new(".")).join(&f.mesh);
+        let mesh = load_mesh(&mesh_path)?;
+        let props = mesh.mass_properties(f.density).ok_or_else(|| {
+            invalid("mesh", format!("{}: the mesh is not a closed, outward-facing surface (its volume is not positive)", mesh_path.display()))
+        })?;
+        Ok(Self {
+            name: f.name,
+            mesh_path,
+            mesh,
+            material: f.material,
+            density: f.density,
+            friction: f.friction,
+            mass: props.mass,
+            symmetry,
+            grasps,
+            collision,
+        })
+    }
+}

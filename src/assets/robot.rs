@@ -1,0 +1,362 @@
+//! A URDF robot, checked before anything is built from it, with an independent kinematic model
+//! (joint origins and axes from the URDF, f64) that the world's rapier multibody is tested against
+//! and that model-based gravity compensation uses.
+
+use rapier3d_urdf::urdf_rs;
+use super::mesh::{MeshError, load_mesh};
+use crate::math::rot_from_rpy;
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+
+/// A URDF error names the file and the link, joint or mesh that is wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum UrdfError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read URDF: {source}")]
+    Read {
+        /// The URDF path.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The XML is not a URDF robot.
+    #[error("{path}: not a valid URDF: {message}")]
+    Parse {
+        /// The URDF path.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// The robot's structure or values are wrong.
+    #[error("{path}: {element}: {message}")]
+    Invalid {
+        /// The URDF path.
+        path: PathBuf,
+        /// `link "name"` or `joint "name"`.
+        element: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// A referenced mesh cannot be loaded.
+    #[error("{path}: {element}: {source}")]
+    Mesh {
+        /// The URDF path.
+        path: PathBuf,
+        /// The link that references the mesh.
+        element: String,
+        /// The mesh error.
+        source: MeshError,
+    },
+}
+
+/// The kind of a URDF joint simrig supports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rigid.
+    Fixed,
+    /// Rotation about the axis, with limits.
+    Revolute,
+    /// Rotation about the axis, unlimited.
+    Continuous,
+    /// Translation along the axis, with limits.
+    Prismatic,
+}
+
+impl JointKind {
+    /// Whether the joint has a degree of freedom.
+    pub fn is_movable(self) -> bool {
+        self != JointKind::Fixed
+    }
+}
+
+/// One joint of the model.
+#[derive(Debug, Clone)]
+pub struct RobotJoint {
+    /// Joint name.
+    pub name: String,
+    /// Kind.
+    pub kind: JointKind,
+    /// Parent link index.
+    pub parent: usize,
+    /// Child link index.
+    pub child: usize,
+    /// `parent_from_joint` at q = 0.
+    pub origin: Isometry3<f64>,
+    /// Unit axis in the joint frame.
+    pub axis: Unit<Vector3<f64>>,
+    /// Lower and upper limit (rad or m); ±∞ for continuous joints.
+    pub limits: [f64; 2],
+    /// Effort limit (N·m or N).
+    pub effort: f64,
+    /// Velocity limit (rad/s or m/s).
+    pub velocity: f64,
+    /// Viscous damping from `<dynamics damping>` (0 if absent).
+    pub damping: f64,
+}
+
+/// Inertial data of one link.
+#[derive(Debug, Clone, Copy)]
+pub struct LinkInertial {
+    /// Mass in kg.
+    pub mass: f64,
+    /// Centre of mass in the link frame.
+    pub com: Point3<f64>,
+}
+
+/// A checked URDF robot.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    /// The URDF path.
+    pub path: PathBuf,
+    /// The parsed URDF, with mesh file names resolved to absolute paths.
+    pub urdf: urdf_rs::Robot,
+    /// Link names, in URDF order.
+    pub links: Vec<String>,
+    /// Link inertials, in URDF order.
+    pub inertials: Vec<LinkInertial>,
+    /// Joints, in URDF order.
+    pub joints: Vec<RobotJoint>,
+    /// The root link.
+    pub root: usize,
+    /// For each link, the joint whose child it is (`None` for the root).
+    pub parent_joint: Vec<Option<usize>>,
+}
+
+impl RobotModel {
+    /// Reads and checks a URDF: every joint names existing links, the links form one tree,
+    /// masses and inertias are physical, limits are ordered, and every mesh loads.
+    pub fn load(path: &Path) -> Result<Self, UrdfError> {
+        let text = std::fs::read(path).map_err(|source| UrdfError::Read { path: path.to_path_buf(), source })?;
+        let text = String::from_utf8(text).map_err(|_| UrdfError::Parse {
+            path: path.to_path_buf(),
+            message: "the file is not UTF-8 text (is it a binary file?)".into(),
+        })?;
+        if text.trim().is_empty() {
+            return Err(UrdfError::Parse { path: path.to_path_buf(), message: "the file is empty: expected a <robot> element".into() });
+        }
+        let mut urdf = urdf_rs::read_from_string(&text)
+            .map_err(|e| UrdfError::Parse { path: path.to_path_buf(), message: one_line(&e.to_string()) })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let invalid = |element: String, message: String| UrdfError::Invalid { path: path.to_path_buf(), element, message };
+
+        if urdf.links.is_empty() {
+            return Err(invalid("robot".into(), "no <link> elements".into()));
+        }
+        let mut index = HashMap::new();
+        for (i, l) in urdf.links.iter().enumerate() {
+            if index.insert(l.name.clone(), i).is_some() {
+                return Err(invalid(format!("link {:?}", l.name), "defined twice".into()));
+            }
+        }
+        let mut inertials = Vec::with_capacity(urdf.links.len());
+        for l in &urdf.links {
+            let el = format!("link {:?}", l.name);
+            let m = l.inertial.mass.value;
+            if !m.is_finite() || m < 0.0 {
+                return Err(invalid(el, format!("mass {m}: expected a finite mass >= 0 kg")));
+            }
+            let i = &l.inertial.inertia;
+            let diag = [i.ixx, i.iyy, i.izz];
+            if [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz].iter().any(|v| !v.is_finite()) || diag.iter().any(|&d| d < 0.0) {
+                return Err(invalid(el, "inertia: expected finite values with ixx, iyy, izz >= 0".into()));
+            }
+            if m > 0.0 && diag.iter().all(|&d| d == 0.0) {
+                return Err(invalid(el, format!("mass {m} kg with a zero inertia tensor: expected ixx, iyy, izz > 0")));
+            }
+            // Triangle inequality of principal moments (checked on the diagonal, as URDF tools do).
+            if m > 0.0 && (diag[0] + diag[1] < diag[2] * (1.0 - 1e-6) || diag[0] + diag[2] < diag[1] * (1.0 - 1e-6) || diag[1] + diag[2] < diag[0] * (1.0 - 1e-6)) {
+                return Err(invalid(el, "inertia violates the triangle inequality (ixx + iyy >= izz …): not a physical body".into()));
+            }
+            let o = &l.inertial.origin.xyz.0;
+            inertials.push(LinkInertial { mass: m, com: Point3::new(o[0], o[1], o[2]) });
+        }
+
+        let mut joints = Vec::with_capacity(urdf.joints.len());
+        let mut parent_joint: Vec<Option<usize>> = vec![None; urdf.links.len()];
+        let mut joint_names = HashSet::new();
+        for (ji, j) in urdf.joints.iter().enumerate() {
+            let el = format!("joint {:?}", j.name);
+            if !joint_names.insert(j.name.clone()) {
+                return Err(invalid(el, "defined twice".into()));
+            }
+            let parent = *index
+                .get(&j.parent.link)
+                .ok_or_else(|| invalid(el.clone(), format!("parent link {:?} does not exist", j.parent.link)))?;
+            let child = *index
+                .get(&j.child.link)
+                .ok_or_else(|| invalid(el.clone(), format!("child link {:?} does not exist", j.child.link)))?;
+            if parent == child {
+                return Err(invalid(el, format!("link {:?} is its own parent", j.parent.link)));
+            }
+            if let Some(other) = parent_joint[child] {
+                return Err(invalid(el, format!("link {:?} already has parent joint {:?}: a URDF must be a tree", j.child.link, urdf.joints[other].name)));
+            }
+            parent_joint[child] = Some(ji);
+            let kind = match &j.joint_type {
+                urdf_rs::JointType::Fixed => JointKind::Fixed,
+                urdf_rs::JointType::Revolute => JointKind::Revolute,
+                urdf_rs::JointType::Continuous => JointKind::Continuous,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                other => return Err(invalid(el, format!("type {other:?} is not supported: expected fixed, revolute, continuous or prismatic"))),
+            };
+            let a = Vector3::from(j.axis.xyz.0);
+            if kind.is_movable() && !(a.norm() > 1e-9 && a.iter().all(|v| v.is_finite())) {
+                return Err(invalid(el, "axis: expected a non-zero finite vector".into()));
+            }
+            let limits = match kind {
+                JointKind::Continuous => [f64::NEG_INFINITY, f64::INFINITY],
+                _ => [j.limit.lower, j.limit.upper],
+            };
+            if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(limits[0] <= limits[1]) {
+                return Err(invalid(el, format!("limit lower {} > upper {}: expected lower <= upper", limits[0], limits[1])));
+            }
+            if kind.is_movable() && !(j.limit.effort >= 0.0 && j.limit.effort.is_finite()) {
+                return Err(invalid(el, format!("limit effort {}: expected a finite effort >= 0", j.limit.effort)));
+            }
+            let xyz = j.origin.xyz.0;
+            let rpy = j.origin.rpy.0;
+            if xyz.iter().chain(rpy.iter()).any(|v| !v.is_finite()) {
+                return Err(invalid(el, "origin: expected finite xyz and rpy".into()));
+            }
+            joints.push(RobotJoint {
+                name: j.name.clone(),
+                kind,
+                parent,
+                child,
+                origin: Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rot_from_rpy(rpy)),
+                axis: Unit::new_normalize(if a.norm() > 1e-9 { a } else { Vector3::x() }),
+                limits,
+                effort: j.limit.effort,
+                velocity: j.limit.velocity,
+                damping: j.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
+            });
+        }
+        let roots: Vec<usize> = (0..urdf.links.len()).filter(|&l| parent_joint[l].is_none()).collect();
+        let root = match roots.as_slice() {
+            [r] => *r,
+            [] => return Err(invalid("robot".into(), "every link has a parent: the joints form a cycle".into())),
+            many => {
+                let names: Vec<&str> = many.iter().map(|&i| urdf.links[i].name.as_str()).collect();
+                return Err(invalid("robot".into(), format!("{} root links {names:?}: expected one tree (a cycle or a disconnected link)", many.len())));
+            }
+        };
+        // With one root and one parent per link, a cycle leaves links unreachable from the root.
+        for l in 0..urdf.links.len() {
+            let mut seen = 0;
+            let mut cur = l;
+            while let Some(j) = parent_joint[cur] {
+                cur = joints[j].parent;
+                seen += 1;
+                if seen > urdf.links.len() {
+                    return Err(invalid(format!("link {:?}", urdf.links[l].name), "lies on a kinematic cycle".into()));
+                }
+            }
+        }
+
+        // Resolve and load every mesh now: rapier3d-urdf skips meshes it cannot load silently.
+        for link in &mut urdf.links {
+            let el = format!("link {:?}", link.name);
+            let geoms = link.visual.iter_mut().map(|v| &mut v.geometry).chain(link.collision.iter_mut().map(|c| &mut c.geometry));
+            for g in geoms {
+                if let urdf_rs::Geometry::Mesh { filename, .. } = g {
+                    let resolved = resolve_mesh_path(dir, filename);
+                    load_mesh(&resolved).map_err(|source| UrdfError::Mesh { path: path.to_path_buf(), element: el.clone(), source })?;
+                    *filename = resolved.to_string_lossy().into_owned();
+                }
+            }
+        }
+
+        Ok(Self {
+            path: path.to_path_buf(),
+            links: urdf.links.iter().map(|l| l.name.clone()).collect(),
+            urdf,
+            inertials,
+            joints,
+            root,
+            parent_joint,
+        })
+    }
+
+    /// Index of a link by name.
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.links.iter().position(|l| l == name)
+    }
+
+    /// Index of a joint by name.
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The joints from the root down to `link`, root first.
+    pub fn chain_to(&self, link: usize) -> Vec<usize> {
+        let mut chain = Vec::new();
+        let mut cur = link;
+        while let Some(j) = self.parent_joint[cur] {
+            chain.push(j);
+            cur = self.joints[j].parent;
+        }
+        chain.reverse();
+        chain
+    }
+
+    /// `parent_from_child` of joint `j` at position `q`.
+    pub fn joint_transform(&self, j: usize, q: f64) -> Isometry3<f64> {
+        let joint = &self.joints[j];
+        let motion = match joint.kind {
+            JointKind::Fixed => Isometry3::identity(),
+            JointKind::Revolute | JointKind::Continuous => {
+                Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&joint.axis, q))
+            }
+            JointKind::Prismatic => Isometry3::from_parts(Translation3::from(joint.axis.into_inner() * q), UnitQuaternion::identity()),
+        };
+        joint.origin * motion
+    }
+
+    /// Forward kinematics: `root_from_link` for every link, with joint positions by joint index
+    /// (entries of fixed joints are ignored).
+    pub fn forward_kinematics(&self, q_by_joint: &[f64]) -> Vec<Isometry3<f64>> {
+        let mut poses: Vec<Option<Isometry3<f64>>> = vec![None; self.links.len()];
+        poses[self.root] = Some(Isometry3::identity());
+        // Links are visited parent-first by walking each one's chain.
+        for l in 0..self.links.len() {
+            if poses[l].is_some() {
+                continue;
+            }
+            let chain = self.chain_to(l);
+            let mut pose = Isometry3::identity();
+            for &j in &chain {
+                pose *= self.joint_transform(j, q_by_joint.get(j).copied().unwrap_or(0.0));
+                poses[self.joints[j].child] = Some(pose);
+            }
+        }
+        poses.into_iter().map(|p| p.unwrap_or_else(Isometry3::identity)).collect()
+    }
+}
+
+/// Resolves a URDF mesh reference: `package://pkg/rest` looks for a folder named `pkg` among the
+/// URDF's ancestors (the ROS layout) and falls back to `rest` relative to the URDF; `file://` is
+/// stripped; anything else is relative to the URDF's folder.
+fn resolve_mesh_path(urdf_dir: &Path, filename: &str) -> PathBuf {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        let (pkg, tail) = rest.split_once('/').unwrap_or((rest, ""));
+        let mut dir = Some(urdf_dir);
+        while let Some(d) = dir {
+            if d.file_name().and_then(|n| n.to_str()) == Some(pkg) {
+                return d.join(tail);
+            }
+            let candidate = d.join(pkg).join(tail);
+            if candidate.is_file() {
+                return candidate;
+            }
+            dir = d.parent();
+        }
+        return urdf_dir.join(tail);
+    }
+    let f = filename.strip_prefix("file://").unwrap_or(filename);
+    urdf_dir.join(f)
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}

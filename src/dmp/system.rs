@@ -1,0 +1,427 @@
+//! The discrete DMP: fitting from demonstrations and integrating rollouts.
+
+use super::basis::Basis;
+use super::canonical::CanonicalSystem;
+use super::error::DmpError;
+use super::smooth::smooth_derivatives;
+use serde::{Deserialize, Serialize};
+
+/// How the forcing term scales with a new start and goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Scaling {
+    /// Ijspeert 2013: s = g − y0, so a new goal scales the demonstrated shape by
+    /// (g − y0)/(g_demo − y0_demo). Blows up when the demonstration's goal is near its start.
+    GoalDistance,
+    /// Robust: as `GoalDistance` on DoFs whose demonstration travels at least a quarter of its
+    /// range from start to goal; on the others (excursions that come back near their start) the
+    /// forcing keeps the demonstration's amplitude (its range), so g ≈ y0 neither blows up nor
+    /// mirrors the motion.
+    #[default]
+    DemoAmplitude,
+}
+
+/// Regression for the forcing-term weights.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Regression {
+    /// Locally weighted regression (one weighted least-squares problem per basis function).
+    Lwr,
+    /// Ridge regression over the normalised basis with regulariser λ.
+    Ridge {
+        /// λ.
+        lambda: f64,
+    },
+}
+
+/// DMP hyper-parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DmpParams {
+    /// Number of basis functions.
+    pub n_basis: usize,
+    /// α_z (β_z = α_z / 4 for critical damping).
+    pub alpha_z: f64,
+    /// β_z.
+    pub beta_z: f64,
+    /// The canonical system.
+    pub canonical: CanonicalSystem,
+    /// Forcing-term scaling.
+    pub scaling: Scaling,
+    /// Regression used by [`Dmp::fit`].
+    pub regression: Regression,
+    /// Half window of the smoothing differentiator in seconds.
+    pub smoothing_half_window: f64,
+    /// Phase-stopping gain α_e in 1/(1 + α_e·e²), e in rad (0 disables).
+    pub phase_stop_gain: f64,
+}
+
+impl Default for DmpParams {
+    fn default() -> Self {
+        Self {
+            n_basis: 30,
+            alpha_z: 25.0,
+            beta_z: 25.0 / 4.0,
+            canonical: CanonicalSystem::reaching(0.01),
+            scaling: Scaling::DemoAmplitude,
+            regression: Regression::Lwr,
+            smoothing_half_window: 0.025,
+            phase_stop_gain: 2000.0,
+        }
+    }
+}
+
+/// A sampled multi-DoF trajectory: `y[sample][dof]` at times `t` (and derivatives for rollouts).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Times (s), strictly increasing.
+    pub t: Vec<f64>,
+    /// Positions.
+    pub y: Vec<Vec<f64>>,
+    /// Velocities (empty for a demonstration).
+    #[serde(default)]
+    pub yd: Vec<Vec<f64>>,
+    /// Accelerations (empty for a demonstration).
+    #[serde(default)]
+    pub ydd: Vec<Vec<f64>>,
+}
+
+impl Trajectory {
+    /// Number of DoFs.
+    pub fn dofs(&self) -> usize {
+        self.y.first().map(|r| r.len()).unwrap_or(0)
+    }
+
+    /// Duration.
+    pub fn duration(&self) -> f64 {
+        match (self.t.first(), self.t.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+
+    /// Checks sample count, time monotonicity and finiteness.
+    pub fn check(&self, min_samples: usize) -> Result<(), DmpError> {
+        if self.t.len() < min_samples || self.y.len() != self.t.len() {
+            return Err(DmpError::TooFewSamples { got: self.t.len().min(self.y.len()), min: min_samples });
+        }
+        let d = self.dofs();
+        for (i, row) in self.y.iter().enumerate() {
+            if row.len() != d {
+                return Err(DmpError::Dimension(format!("sample {i} has {} DoFs, sample 0 has {d}", row.len())));
+            }
+            if let Some(dof) = row.iter().position(|v| !v.is_finite()) {
+                return Err(DmpError::NonFinite { index: i, dof });
+            }
+            if !self.t[i].is_finite() {
+                return Err(DmpError::NonFinite { index: i, dof: 0 });
+            }
+            if i > 0 && !(self.t[i] > self.t[i - 1]) {
+                return Err(DmpError::NonMonotoneTime { index: i, t0: self.t[i - 1], t1: self.t[i] });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A fitted multi-DoF DMP (one transformation system per DoF, one shared canonical system).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dmp {
+    /// Hyper-parameters.
+    pub params: DmpParams,
+    /// Basis functions.
+    pub basis: Basis,
+    /// Weights, `weights[dof][i]`.
+    pub weights: Vec<Vec<f64>>,
+    /// Demonstrated start (of the first demonstration).
+    pub y0_demo: Vec<f64>,
+    /// Demonstrated goal.
+    pub g_demo: Vec<f64>,
+    /// Demonstrated range per DoF (max − min).
+    pub amplitude_demo: Vec<f64>,
+    /// Per DoF: the forcing term scales with (g − y0) (else with the demo amplitude).
+    pub goal_scaled: Vec<bool>,
+    /// Demonstrated duration (the default τ).
+    pub tau_demo: f64,
+}
+
+/// Minimum samples for a fit.
+pub const MIN_FIT_SAMPLES: usize = 10;
+
+impl Dmp {
+    /// Fits a DMP to one or more demonstrations of the same motion (same DoFs).
+    pub fn fit(demos: &[Trajectory], params: DmpParams) -> Result<Self, DmpError> {
+        let first = demos.first().ok_or(DmpError::TooFewSamples { got: 0, min: MIN_FIT_SAMPLES })?;
+        let dofs = first.dofs();
+        if params.n_basis < 2 || !(params.alpha_z > 0.0) || !(params.beta_z > 0.0) || !(params.canonical.alpha_x > 0.0) {
+            return Err(DmpError::Parameter("need n_basis >= 2 and alpha_z, beta_z, alpha_x > 0".into()));
+        }
+        for d in demos {
+            d.check(MIN_FIT_SAMPLES)?;
+            if d.dofs() != dofs {
+                return Err(DmpError::Dimension(format!("demonstrations have {} and {} DoFs", dofs, d.dofs())));
+            }
+        }
+        let basis = Basis::new(params.n_basis, &params.canonical);
+        let nb = basis.len();
+        let y0_demo = first.y[0].clone();
+        let g_demo = first.y[first.y.len() - 1].clone();
+        let range = |d: &Trajectory, j: usize| {
+            let (lo, hi) = d.y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| (lo.min(r[j]), hi.max(r[j])));
+            (hi - lo).max(1e-9)
+        };
+        let amplitude_demo: Vec<f64> = (0..dofs).map(|j| demos.iter().map(|d| range(d, j)).sum::<f64>() / demos.len() as f64).collect();
+        let goal_scaled: Vec<bool> = (0..dofs)
+            .map(|j| match params.scaling {
+                Scaling::GoalDistance => true,
+                Scaling::DemoAmplitude => (g_demo[j] - y0_demo[j]).abs() >= 0.25 * amplitude_demo[j],
+            })
+            .collect();
+
+        // Accumulators: LWR needs Σψξf and Σψξ² per basis; ridge needs the normal equations.
+        let mut num = vec![vec![0.0; nb]; dofs];
+        let mut den = vec![0.0; nb];
+        let mut ata = nalgebra::DMatrix::<f64>::zeros(nb, nb);
+        let mut atb = vec![nalgebra::DVector::<f64>::zeros(nb); dofs];
+        let mut psi = vec![0.0; nb];
+        let (az, bz) = (params.alpha_z, params.beta_z);
+        for d in demos {
+            let tau = d.duration();
+            let t0 = d.t[0];
+            let (_, yd, ydd) = smooth_derivatives(&d.t, &d.y, params.smoothing_half_window);
+            let y0 = &d.y[0];
+            let g = &d.y[d.y.len() - 1];
+            let s: Vec<f64> = (0..dofs).map(|j| if goal_scaled[j] { nonzero(g[j] - y0[j]) } else { range(d, j) }).collect();
+            for k in 0..d.t.len() {
+                let x = params.canonical.phase_at(d.t[k] - t0, tau);
+                let sum = basis.eval(x, &mut psi).max(1e-300);
+                if matches!(params.regression, Regression::Ridge { .. }) {
+                    for a in 0..nb {
+                        let pa = psi[a] / sum * x;
+                        if pa == 0.0 {
+                            continue;
+                        }
+                        for b in 0..nb {
+                            ata[(a, b)] += pa * psi[b] / sum * x;
+                        }
+                    }
+                }
+                for j in 0..dofs {
+                    let f = tau * tau * ydd[k][j] - az * (bz * (g[j] - d.y[k][j]) - tau * yd[k][j]);
+                    let target = f / s[j];
+                    match params.regression {
+                        Regression::Lwr => {
+                            for i in 0..nb {
+                                num[j][i] += psi[i] * x * target;
+                            }
+                        }
+                        Regression::Ridge { .. } => {
+                            for i in 0..nb {
+                                atb[j][i] += psi[i] / sum * x * target;
+                            }
+                        }
+                    }
+                }
+                if params.regression == Regression::Lwr {
+                    for i in 0..nb {
+                        den[i] += psi[i] * x * x;
+                    }
+                }
+            }
+        }
+        let weights = match params.regression {
+            Regression::Lwr => num.iter().map(|n| n.iter().zip(&den).map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 }).collect()).collect(),
+            Regression::Ridge { lambda } => {
+                let m = ata + nalgebra::DMatrix::<f64>::identity(nb, nb) * lambda.max(0.0);
+                let chol = m.cholesky().ok_or_else(|| DmpError::Parameter("ridge normal equations are singular: increase ridge_lambda".into()))?;
+                atb.iter().map(|b| chol.solve(b).iter().copied().collect()).collect()
+            }
+        };
+        Ok(Self { params, basis, weights, y0_demo, g_demo, amplitude_demo, goal_scaled, tau_demo: first.duration() })
+    }
+
+    /// Number of DoFs.
+    pub fn dofs(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// The forcing-term scale for a start and goal (per DoF).
+    pub fn scale(&self, y0: &[f64], g: &[f64]) -> Vec<f64> {
+        (0..self.dofs()).map(|j| if self.goal_scaled[j] { g[j] - y0[j] } else { self.amplitude_demo[j] }).collect()
+    }
+
+    /// Starts a rollout from (y0, ẏ0) to g with time constant τ.
+    pub fn start(&self, y0: &[f64], yd0: &[f64], g: &[f64], tau: f64) -> Result<DmpRollout<'_>, DmpError> {
+        let n = self.dofs();
+        if y0.len() != n || yd0.len() != n || g.len() != n {
+            return Err(DmpError::Dimension(format!("start/velocity/goal have {}/{}/{} values for {n} DoFs", y0.len(), yd0.len(), g.len())));
+        }
+        if !(tau > 0.0 && tau.is_finite()) {
+            return Err(DmpError::Parameter(format!("tau = {tau}: expected > 0")));
+        }
+        if let Some(j) = y0.iter().chain(yd0).chain(g).position(|v| !v.is_finite()) {
+            return Err(DmpError::NonFinite { index: 0, dof: j % n });
+        }
+        Ok(DmpRollout {
+            dmp: self,
+            y: y0.to_vec(),
+            z: yd0.iter().map(|v| v * tau).collect(),
+            x: 1.0,
+            g: g.to_vec(),
+            g_target: g.to_vec(),
+            y0: y0.to_vec(),
+            s: self.scale(y0, g),
+            tau,
+            t: 0.0,
+            psi: vec![0.0; self.basis.len()],
+            last_slowdown: 1.0,
+        })
+    }
+
+    /// Offline rollout sampled every `dt` until t ≥ τ and the state has converged to within
+    /// `tol` of the goal (at most 3τ).
+    pub fn rollout(&self, y0: &[f64], yd0: &[f64], g: &[f64], tau: f64, dt: f64, tol: f64) -> Result<Trajectory, DmpError> {
+        let mut r = self.start(y0, yd0, g, tau)?;
+        let mut out = Trajectory { t: vec![0.0], y: vec![r.y.clone()], yd: vec![r.velocity()], ydd: vec![r.acceleration()] };
+        while r.t < 3.0 * tau {
+            r.step(dt, None);
+            out.t.push(r.t);
+            out.y.push(r.y.clone());
+            out.yd.push(r.velocity());
+            out.ydd.push(r.acceleration());
+            if r.t >= tau && r.converged(tol) {
+                break;
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn nonzero(v: f64) -> f64 {
+    if v.abs() < 1e-12 { 1e-12_f64.copysign(v) } else { v }
+}
+
+/// A DMP being executed: integrates the transformation systems with RK4 (sub-stepped at most
+/// 2 ms), the phase in closed form, a first-order goal filter for online goal changes, and
+/// phase stopping on tracking error.
+#[derive(Debug, Clone)]
+pub struct DmpRollout<'a> {
+    dmp: &'a Dmp,
+    /// Positions.
+    pub y: Vec<f64>,
+    /// Scaled velocities z = τẏ.
+    pub z: Vec<f64>,
+    /// Phase.
+    pub x: f64,
+    /// Current (filtered) goal.
+    pub g: Vec<f64>,
+    g_target: Vec<f64>,
+    y0: Vec<f64>,
+    s: Vec<f64>,
+    /// Time constant.
+    pub tau: f64,
+    /// Elapsed time.
+    pub t: f64,
+    psi: Vec<f64>,
+    last_slowdown: f64,
+}
+
+impl DmpRollout<'_> {
+    /// Changes the goal during execution; the goal moves there smoothly (τġ = α_g(g* − g)),
+    /// so position, velocity and acceleration stay continuous.
+    pub fn set_goal(&mut self, g: &[f64]) {
+        self.g_target.copy_from_slice(g);
+    }
+
+    /// Velocities ẏ.
+    pub fn velocity(&self) -> Vec<f64> {
+        let tau = self.tau * self.last_slowdown;
+        self.z.iter().map(|z| z / tau).collect()
+    }
+
+    /// Accelerations ÿ at the current state.
+    pub fn acceleration(&self) -> Vec<f64> {
+        let mut psi = self.psi.clone();
+        let sum = self.dmp.basis.eval(self.x, &mut psi).max(1e-300);
+        let tau = self.tau * self.last_slowdown;
+        (0..self.y.len()).map(|j| self.zdot(j, self.y[j], self.z[j], self.x, &self.g, &psi, sum) / (tau * tau)).collect()
+    }
+
+    /// The last phase-stopping factor 1 + α_e e² (1 when the robot tracks).
+    pub fn slowdown(&self) -> f64 {
+        self.last_slowdown
+    }
+
+    fn forcing(&self, j: usize, x: f64, psi: &[f64], sum: f64) -> f64 {
+        let w = &self.dmp.weights[j];
+        let mut acc = 0.0;
+        for (p, wi) in psi.iter().zip(w) {
+            acc += p * wi;
+        }
+        acc / sum * x * self.s[j]
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn zdot(&self, j: usize, y: f64, z: f64, x: f64, g: &[f64], psi: &[f64], sum: f64) -> f64 {
+        let p = &self.dmp.params;
+        p.alpha_z * (p.beta_z * (g[j] - y) - z) + self.forcing(j, x, psi, sum)
+    }
+
+    /// Whether every DoF is within `tol` of the goal and nearly at rest.
+    pub fn converged(&self, tol: f64) -> bool {
+        self.y.iter().zip(&self.g_target).all(|(y, g)| (y - g).abs() < tol) && self.velocity().iter().all(|v| v.abs() < 10.0 * tol)
+    }
+
+    /// Advances by `dt`. With `actual` (the robot's measured positions) the phase and the
+    /// transformation systems slow down by 1 + α_e‖y − y_actual‖² (phase stopping).
+    pub fn step(&mut self, dt: f64, actual: Option<&[f64]>) {
+        let slowdown = match actual {
+            Some(a) => {
+                let e2: f64 = self.y.iter().zip(a).map(|(y, a)| (y - a) * (y - a)).sum();
+                1.0 + self.dmp.params.phase_stop_gain * e2
+            }
+            None => 1.0,
+        };
+        self.last_slowdown = slowdown;
+        let tau = self.tau * slowdown;
+        let n_sub = (dt / 0.002).ceil().max(1.0) as usize;
+        let h = dt / n_sub as f64;
+        let cs = self.dmp.params.canonical;
+        let alpha_g = self.dmp.params.alpha_z / 2.0;
+        let n = self.y.len();
+        let mut psi = std::mem::take(&mut self.psi);
+        for _ in 0..n_sub {
+            // Goal filter (exact for the step).
+            let kg = 1.0 - (-alpha_g * h / tau).exp();
+            for j in 0..n {
+                self.g[j] += kg * (self.g_target[j] - self.g[j]);
+            }
+            self.s = self.dmp.scale(&self.y0, &self.g);
+            let x0 = self.x;
+            let xm = cs.step(x0, h / 2.0, self.tau, slowdown);
+            let x1 = cs.step(x0, h, self.tau, slowdown);
+            let s0 = self.dmp.basis.eval(x0, &mut psi).max(1e-300);
+            let psi0 = psi.clone();
+            let sm = self.dmp.basis.eval(xm, &mut psi).max(1e-300);
+            let psim = psi.clone();
+            let s1 = self.dmp.basis.eval(x1, &mut psi).max(1e-300);
+            for j in 0..n {
+                let (y, z) = (self.y[j], self.z[j]);
+                let g = &self.g;
+                let k1y = z / tau;
+                let k1z = self.zdot(j, y, z, x0, g, &psi0, s0) / tau;
+                let k2y = (z + h / 2.0 * k1z) / tau;
+                let k2z = self.zdot(j, y + h / 2.0 * k1y, z + h / 2.0 * k1z, xm, g, &psim, sm) / tau;
+                let k3y = (z + h / 2.0 * k2z) / tau;
+                let k3z = self.zdot(j, y + h / 2.0 * k2y, z + h / 2.0 * k2z, xm, g, &psim, sm) / tau;
+                let k4y = (z + h * k3z) / tau;
+                let k4z = self.zdot(j, y + h * k3y, z + h * k3z, x1, g, &psi, s1) / tau;
+                self.y[j] = y + h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y);
+                self.z[j] = z + h / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z);
+            }
+            self.x = x1;
+        }
+        self.psi = psi;
+        // Elapsed *phase* time: what the DMP has progressed, in the demonstration's time units.
+        self.t += dt / slowdown;
+    }
+}

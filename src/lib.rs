@@ -1,0 +1,38 @@
+//! # simrig
+//!
+//! A headless simulation-in-the-loop test rig for teachable robot cells: a rapier3d world with a
+//! URDF arm in compliant, gravity-compensated mode, a scripted human who teaches it by pushing it
+//! (kinesthetic teaching), and Dynamic Movement Primitives that learn the taught task and replan it.
+//!
+//! ## Module map
+//! - [`scenario`]: the typed scenario model, YAML loading with file:line:column errors, JSON Schema.
+//! - [`assets`]: URDF checking and kinematics, meshes and their mass properties, the part model.
+//! - [`world`]: the rapier cell: robot multibody, gripper, table/tray/part, control modes, stepping.
+//! - [`human`]: the scripted human operator (virtual hand, minimum-jerk timing, tremor, buttons).
+//! - [`dmp`]: pure maths: canonical system, discrete DMPs, fitting, skills, Cartesian DMPs.
+//! - [`record`]: MCAP and rerun writers, and reading demonstrations back.
+//! - [`stages`]: the pipeline stages behind the CLI verbs (`teach`, `fit`).
+//! - [`math`]: small shared maths helpers (conversions, minimum-jerk, hashing).
+//!
+//! ## Cargo features
+//! None yet: the default build is the whole product.
+//!
+//! ## Limitations
+//! - rapier has no joint-torque input: joint torques (gravity compensation, the model-based mode)
+//!   are applied as equal and opposite torque (or force) pairs on the two links of each joint,
+//!   which is exact in generalised coordinates.
+//! - Joint efforts in recordings are the commanded torques (compensation + motor law estimate),
+//!   not constraint impulses read from the solver.
+//! - The camera, dataset, pose net and trial stages are not in this build yet.
+
+pub mod assets;
+pub mod dmp;
+pub mod human;
+pub mod math;
+pub mod record;
+pub mod scenario;
+pub mod stages;
+pub mod world;
+
+/// The simrig version recorded in every artefact's metadata.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

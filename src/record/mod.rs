@@ -1,0 +1,15 @@
+//! Recordings: MCAP (JSON-encoded channels with JSON Schemas, Foxglove schema names where one
+//! exists), rerun `.rrd`, and reading demonstrations back for the DMP stage. Every file is written
+//! under a temporary name and renamed when complete.
+
+mod atomic;
+mod demo;
+mod messages;
+mod mcap_file;
+mod rrd;
+
+pub use atomic::AtomicFile;
+pub use demo::{Demo, DemoError, DemoSample, SubtaskSpan, read_demo};
+pub use mcap_file::{McapRecorder, RecordError};
+pub use messages::*;
+pub use rrd::{RrdRecorder, transform as rerun_transform};

@@ -1,0 +1,173 @@
+//! Loading a scenario file: YAML → typed model, with errors that name file:line:column.
+
+use super::model::ScenarioFile;
+use crate::math::sha256_hex;
+use std::path::{Path, PathBuf};
+
+/// A scenario error: always names the file, and the line/column or key that is wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read scenario: {source}")]
+    Read {
+        /// The scenario path.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The YAML does not match the scenario model (syntax, type, unknown key, range).
+    #[error("{path}:{line}:{column}: {message}")]
+    Syntax {
+        /// The scenario path.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// 1-based column.
+        column: u64,
+        /// What was wrong and what was expected.
+        message: String,
+    },
+    /// A value is well-typed but inconsistent with the rest of the scenario.
+    #[error("{path}: {key}: {message}")]
+    Invalid {
+        /// The scenario path.
+        path: PathBuf,
+        /// Dotted key of the bad value.
+        key: String,
+        /// What was wrong and what was expected.
+        message: String,
+    },
+}
+
+/// A loaded scenario: the typed model plus where it came from.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The scenario file path as given.
+    pub path: PathBuf,
+    /// The typed content.
+    pub file: ScenarioFile,
+    /// SHA-256 of the file's bytes (recorded in every artefact's manifest).
+    pub hash: String,
+}
+
+impl Scenario {
+    /// Reads and checks a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref().to_path_buf();
+        let bytes = std::fs::read(&path).map_err(|source| ScenarioError::Read { path: path.clone(), source })?;
+        Self::from_bytes(&path, &bytes)
+    }
+
+    /// Parses scenario bytes that came from `path` (used for relative paths and messages).
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, ScenarioError> {
+        let text = std::str::from_utf8(bytes).map_err(|e| ScenarioError::Syntax {
+            path: path.to_path_buf(),
+            line: 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64,
+            column: 1,
+            message: "the file is not UTF-8 text (is it a binary file?)".into(),
+        })?;
+        if text.trim().is_empty() {
+            return Err(ScenarioError::Syntax {
+                path: path.to_path_buf(),
+                line: 1,
+                column: 1,
+                message: "the scenario file is empty: expected a YAML mapping with `name`, `robot`, `part` and `teaching`".into(),
+            });
+        }
+        let file: ScenarioFile = serde_saphyr::from_str(text).map_err(|e| syntax_error(path, &e))?;
+        let scenario = Self { path: path.to_path_buf(), file, hash: sha256_hex(bytes) };
+        scenario.check()?;
+        Ok(scenario)
+    }
+
+    /// Resolves a path from the scenario relative to the scenario file's folder.
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.path.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+
+    /// `recordings/<name>/` under the given root.
+    pub fn recordings_dir(&self, root: &Path) -> PathBuf {
+        root.join(&self.file.name)
+    }
+
+    fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid { path: self.path.clone(), key: key.into(), message: message.into() }
+    }
+
+    /// Cross-field rules that a single value's type cannot express.
+    fn check(&self) -> Result<(), ScenarioError> {
+        let f = &self.file;
+        if f.name.is_empty() || !f.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
+            return Err(self.invalid("name", format!("{:?}: expected a non-empty name of letters, digits, '-', '_' or '.' (it names the recordings folder)", f.name)));
+        }
+        if f.cell.solver_iterations == 0 {
+            return Err(self.invalid("cell.solver_iterations", "0: expected at least 1"));
+        }
+        if f.cell.gravity.iter().any(|g| !g.is_finite()) {
+            return Err(self.invalid("cell.gravity", "expected three finite numbers in m/s²"));
+        }
+        if f.robot.home.iter().any(|q| !q.is_finite()) {
+            return Err(self.invalid("robot.home", "expected finite joint positions"));
+        }
+        if let Some(g) = &f.robot.gripper {
+            if g.joints.is_empty() {
+                return Err(self.invalid("robot.gripper.joints", "expected at least one finger joint"));
+            }
+        }
+        if f.teaching.waypoints.is_empty() {
+            return Err(self.invalid("teaching.waypoints", "empty: expected at least one waypoint"));
+        }
+        for (i, w) in f.teaching.waypoints.iter().enumerate() {
+            if w.subtask.trim().is_empty() {
+                return Err(self.invalid(&format!("teaching.waypoints[{i}].subtask"), "expected a sub-task name"));
+            }
+            if w.position.iter().chain([w.yaw].iter()).any(|v| !v.is_finite()) {
+                return Err(self.invalid(&format!("teaching.waypoints[{i}]"), "expected finite position and yaw"));
+            }
+            if w.gripper.is_some() && f.robot.gripper.is_none() {
+                return Err(self.invalid(&format!("teaching.waypoints[{i}].gripper"), "a gripper action needs `robot.gripper`"));
+            }
+        }
+        if f.skill.basis_functions < 2 {
+            return Err(self.invalid("skill.basis_functions", format!("{}: expected at least 2", f.skill.basis_functions)));
+        }
+        if let Some(c) = &f.camera {
+            if c.width == 0 || c.height == 0 {
+                return Err(self.invalid("camera", format!("{}x{}: expected a non-zero image size", c.width, c.height)));
+            }
+        }
+        if let Some(d) = &f.dataset {
+            if !(d.elevation[0] < d.elevation[1]) {
+                return Err(self.invalid("dataset.elevation", format!("{:?}: expected [min, max] with min < max", d.elevation)));
+            }
+            if d.radius[0] > d.radius[1] {
+                return Err(self.invalid("dataset.radius", "expected [min, max] with min <= max"));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn syntax_error(path: &Path, e: &serde_saphyr::Error) -> ScenarioError {
+    let (line, column) = e.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+    // serde-saphyr renders a snippet over several lines; the first line is the message.
+    let rendered = e.to_string();
+    let message = rendered
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .unwrap_or("invalid YAML")
+        .trim_start_matches("error: ")
+        .to_string();
+    ScenarioError::Syntax { path: path.to_path_buf(), line, column, message }
+}
+
+/// The JSON Schema of the scenario file.
+pub fn json_schema() -> String {
+    let schema = schemars::schema_for!(ScenarioFile);
+    serde_json::to_string_pretty(&schema).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}

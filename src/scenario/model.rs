@@ -1,0 +1,708 @@
+//! The typed scenario model. Every struct denies unknown fields; every default is documented.
+
+use super::units::{Finite, Fraction, NonNegative, Positive, TimeStep};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// A whole scenario: the cell, the robot, the part, and each pipeline stage's settings.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Scenario name; recordings go to `recordings/<name>/`.
+    pub name: String,
+    /// The one seed every stage derives its RNG from (with the stage name and trial index).
+    #[serde(default)]
+    pub seed: u64,
+    /// The physical cell: time step, gravity, table, tray, place target.
+    #[serde(default)]
+    pub cell: CellConfig,
+    /// The robot: URDF, end-effector link, gripper, control gains, home posture.
+    pub robot: RobotConfig,
+    /// The part to pick.
+    pub part: PartConfig,
+    /// The virtual camera (used by the dataset, pose-net and trial stages).
+    #[serde(default)]
+    pub camera: Option<CameraConfig>,
+    /// The kinesthetic demonstration.
+    pub teaching: TeachingConfig,
+    /// DMP fitting settings.
+    #[serde(default)]
+    pub skill: SkillConfig,
+    /// Synthetic dataset generation.
+    #[serde(default)]
+    pub dataset: Option<DatasetConfig>,
+    /// Pose-net training.
+    #[serde(default)]
+    pub training: Option<TrainingConfig>,
+    /// Closed-loop trials.
+    #[serde(default)]
+    pub trials: Option<TrialsConfig>,
+    /// The CI gate.
+    #[serde(default)]
+    pub pass_criteria: Option<PassCriteria>,
+}
+
+/// A position (m) and fixed-axis roll-pitch-yaw (rad), URDF convention.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    /// Position in metres.
+    #[serde(default)]
+    pub position: [f64; 3],
+    /// Roll, pitch, yaw in radians: `Rz(yaw) * Ry(pitch) * Rx(roll)`.
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+impl Default for PoseConfig {
+    fn default() -> Self {
+        Self { position: [0.0; 3], rpy: [0.0; 3] }
+    }
+}
+
+/// The cell around the robot.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CellConfig {
+    /// Physics time step in seconds (default 0.001).
+    #[serde(default = "default_dt")]
+    pub dt: TimeStep,
+    /// Gravity in m/s², z up (default [0, 0, -9.81]).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// Solver iterations per step (default 4).
+    #[serde(default = "default_iterations")]
+    pub solver_iterations: u32,
+    /// rapier's length unit in m (default 1.0): contact tolerances (allowed penetration,
+    /// prediction distance) scale with it. Smaller values tighten contacts but let fast fingers
+    /// tunnel into a small part between two steps.
+    #[serde(default = "default_length_unit")]
+    pub length_unit: Positive,
+    /// Natural frequency of rapier's soft contacts between moving bodies in Hz (default 100;
+    /// rapier's own default is 30). Contact stiffness scales with the bodies' masses: between
+    /// 50 g fingers and a 50 g part, 30 Hz lets a 10 N grip push the fingers through the part,
+    /// while much stiffer settings (300 Hz) make speculative contacts catch fingers ~2 cm early.
+    #[serde(default = "default_contact_hz")]
+    pub contact_frequency_hz: Positive,
+    /// The table the robot stands on; its top is the world plane z = `top_z`.
+    #[serde(default)]
+    pub table: TableConfig,
+    /// The tray the part lies in.
+    #[serde(default)]
+    pub tray: TrayConfig,
+    /// Where the part must be placed (x, y on the table, yaw).
+    #[serde(default)]
+    pub place_target: PlaceTarget,
+}
+
+impl Default for CellConfig {
+    fn default() -> Self {
+        Self {
+            dt: default_dt(),
+            gravity: default_gravity(),
+            solver_iterations: default_iterations(),
+            length_unit: default_length_unit(),
+            contact_frequency_hz: default_contact_hz(),
+            table: TableConfig::default(),
+            tray: TrayConfig::default(),
+            place_target: PlaceTarget::default(),
+        }
+    }
+}
+
+fn default_dt() -> TimeStep {
+    TimeStep::new(0.001).unwrap_or_else(|_| unreachable!())
+}
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn default_iterations() -> u32 {
+    4
+}
+fn default_contact_hz() -> Positive {
+    pos(100.0)
+}
+fn default_length_unit() -> Positive {
+    pos(1.0)
+}
+fn pos(v: f64) -> Positive {
+    Positive::new(v).unwrap_or_else(|_| unreachable!("default {v} is positive"))
+}
+fn nonneg(v: f64) -> NonNegative {
+    NonNegative::new(v).unwrap_or_else(|_| unreachable!("default {v} is non-negative"))
+}
+
+/// A box table whose top face is at `top_z`.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TableConfig {
+    /// Size x, y, thickness in metres (default [1.2, 1.0, 0.05]).
+    #[serde(default = "default_table_size")]
+    pub size: [Positive; 3],
+    /// Centre of the top face in x, y (default [0.3, 0.0]).
+    #[serde(default = "default_table_center")]
+    pub center_xy: [f64; 2],
+    /// Height of the top face (default 0).
+    #[serde(default)]
+    pub top_z: f64,
+    /// Coulomb friction coefficient (default 0.6).
+    #[serde(default = "default_friction")]
+    pub friction: NonNegative,
+}
+
+impl Default for TableConfig {
+    fn default() -> Self {
+        Self { size: default_table_size(), center_xy: default_table_center(), top_z: 0.0, friction: default_friction() }
+    }
+}
+fn default_table_size() -> [Positive; 3] {
+    [pos(1.2), pos(1.0), pos(0.05)]
+}
+fn default_table_center() -> [f64; 2] {
+    [0.3, 0.0]
+}
+fn default_friction() -> NonNegative {
+    nonneg(0.6)
+}
+
+/// An open box tray standing on the table.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrayConfig {
+    /// Centre of the tray in x, y on the table (default [0.45, 0.15]).
+    #[serde(default = "default_tray_center")]
+    pub center_xy: [f64; 2],
+    /// Inner size x, y in metres (default [0.16, 0.16]).
+    #[serde(default = "default_tray_inner")]
+    pub inner_size: [Positive; 2],
+    /// Wall height above the floor's top (default 0.025).
+    #[serde(default = "default_tray_wall_h")]
+    pub wall_height: Positive,
+    /// Wall and floor thickness (default 0.008).
+    #[serde(default = "default_tray_thick")]
+    pub thickness: Positive,
+    /// Friction coefficient (default 0.6).
+    #[serde(default = "default_friction")]
+    pub friction: NonNegative,
+}
+
+impl Default for TrayConfig {
+    fn default() -> Self {
+        Self {
+            center_xy: default_tray_center(),
+            inner_size: default_tray_inner(),
+            wall_height: default_tray_wall_h(),
+            thickness: default_tray_thick(),
+            friction: default_friction(),
+        }
+    }
+}
+fn default_tray_center() -> [f64; 2] {
+    [0.45, 0.15]
+}
+fn default_tray_inner() -> [Positive; 2] {
+    [pos(0.16), pos(0.16)]
+}
+fn default_tray_wall_h() -> Positive {
+    pos(0.025)
+}
+fn default_tray_thick() -> Positive {
+    pos(0.008)
+}
+
+/// The place target on the table.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlaceTarget {
+    /// x, y on the table (default [0.45, -0.15]).
+    #[serde(default = "default_place_xy")]
+    pub xy: [f64; 2],
+    /// Yaw about world z (rad, default 0).
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+impl Default for PlaceTarget {
+    fn default() -> Self {
+        Self { xy: default_place_xy(), yaw: 0.0 }
+    }
+}
+fn default_place_xy() -> [f64; 2] {
+    [0.45, -0.15]
+}
+
+/// The robot arm and its gripper.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// URDF file, relative to the scenario file. Meshes resolve relative to the URDF.
+    pub urdf: PathBuf,
+    /// Pose of the URDF root in the world (default: identity, on the table top).
+    #[serde(default)]
+    pub base_pose: PoseConfig,
+    /// Link whose frame is the end effector / tool centre point (default `tcp`).
+    #[serde(default = "default_ee_link")]
+    pub ee_link: String,
+    /// Arm joints in chain order. Default: every revolute/prismatic joint from the root to
+    /// `ee_link` that is not a gripper joint.
+    #[serde(default)]
+    pub arm_joints: Option<Vec<String>>,
+    /// Joint positions at the start of teaching and of every trial (rad / m), one per arm joint.
+    pub home: Vec<f64>,
+    /// The parallel-jaw gripper (omit for an arm without one).
+    #[serde(default)]
+    pub gripper: Option<GripperConfig>,
+    /// Controller gains for the two joint control modes.
+    #[serde(default)]
+    pub control: ControlConfig,
+}
+
+fn default_ee_link() -> String {
+    "tcp".into()
+}
+
+/// A two-finger parallel gripper driven by force-limited velocity motors.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GripperConfig {
+    /// The finger joints (prismatic), e.g. [finger_left_joint, finger_right_joint].
+    pub joints: Vec<String>,
+    /// Grip force limit per finger in N (default 10).
+    #[serde(default = "default_grip_force")]
+    pub max_force: Positive,
+    /// Finger speed in m/s when opening or closing (default 0.05).
+    #[serde(default = "default_grip_speed")]
+    pub speed: Positive,
+    /// Finger position when open, in m (default 0.02).
+    #[serde(default = "default_open")]
+    pub open_position: NonNegative,
+    /// Friction coefficient of the finger pads (default 1.0).
+    #[serde(default = "default_pad_friction")]
+    pub pad_friction: NonNegative,
+}
+fn default_grip_force() -> Positive {
+    pos(10.0)
+}
+fn default_grip_speed() -> Positive {
+    pos(0.05)
+}
+fn default_open() -> NonNegative {
+    nonneg(0.02)
+}
+fn default_pad_friction() -> NonNegative {
+    nonneg(1.0)
+}
+
+/// Controller settings for position and compliant modes.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// Position mode: PD motor targets, effort-limited by the URDF `<limit effort>`.
+    #[serde(default)]
+    pub position: PositionGains,
+    /// Compliant (teach) mode: zero stiffness, small damping, gravity compensated.
+    #[serde(default)]
+    pub compliant: CompliantConfig,
+}
+
+/// PD gains of the position mode (force-based: N·m/rad and N·m·s/rad).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PositionGains {
+    /// Stiffness in N·m/rad (default 3000).
+    #[serde(default = "default_kp")]
+    pub stiffness: Positive,
+    /// Damping in N·m·s/rad (default 150).
+    #[serde(default = "default_kd")]
+    pub damping: NonNegative,
+}
+impl Default for PositionGains {
+    fn default() -> Self {
+        Self { stiffness: default_kp(), damping: default_kd() }
+    }
+}
+fn default_kp() -> Positive {
+    pos(3000.0)
+}
+fn default_kd() -> NonNegative {
+    nonneg(150.0)
+}
+
+/// How gravity is compensated in compliant mode.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GravityCompensation {
+    /// Exact: gravity is switched off on the arm's links (gravity scale 0).
+    #[default]
+    Exact,
+    /// Model-based: joint torques τ = −Σ Jᵢᵀ mᵢ g from the URDF inertials (optionally scaled,
+    /// to simulate a model error).
+    Model,
+}
+
+/// Compliant-mode settings.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CompliantConfig {
+    /// Joint viscous damping in N·m·s/rad (default 2.0; must be > 0).
+    #[serde(default = "default_compliant_damping")]
+    pub damping: Positive,
+    /// Gravity compensation mode (default exact).
+    #[serde(default)]
+    pub gravity_compensation: GravityCompensation,
+    /// Scale on the URDF link masses used by the model-based compensation (default 1.0):
+    /// 0.95 under-compensates by 5 %.
+    #[serde(default = "default_mass_scale")]
+    pub model_mass_scale: Positive,
+}
+impl Default for CompliantConfig {
+    fn default() -> Self {
+        Self {
+            damping: default_compliant_damping(),
+            gravity_compensation: GravityCompensation::Exact,
+            model_mass_scale: default_mass_scale(),
+        }
+    }
+}
+fn default_compliant_damping() -> Positive {
+    pos(2.0)
+}
+fn default_mass_scale() -> Positive {
+    pos(1.0)
+}
+
+/// The part and where it lies during teaching.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PartConfig {
+    /// `part.yaml`, relative to the scenario file.
+    pub model: PathBuf,
+    /// Where the part stands in the tray for the demonstration: offset from the tray centre
+    /// (x, y in m) and yaw (rad).
+    #[serde(default)]
+    pub teach_placement: Placement,
+}
+
+/// A part placement in the tray.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    /// Offset from the tray centre in x, y (m).
+    #[serde(default)]
+    pub offset_xy: [f64; 2],
+    /// Yaw about world z (rad).
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+/// Pinhole camera, OpenCV convention.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Focal length x in pixels.
+    pub fx: Positive,
+    /// Focal length y in pixels.
+    pub fy: Positive,
+    /// Principal point x in pixels.
+    pub cx: Finite,
+    /// Principal point y in pixels.
+    pub cy: Finite,
+    /// `world_from_camera` (camera frame: x right, y down, z forward).
+    pub pose: PoseConfig,
+}
+
+/// The scripted human's demonstration.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TeachingConfig {
+    /// Recording rate of joint states and poses in Hz (default 100).
+    #[serde(default = "default_rate")]
+    pub record_rate_hz: Positive,
+    /// Time the arm rests before the human starts and after the last waypoint (s, default 0.3).
+    #[serde(default = "default_settle")]
+    pub settle_time: NonNegative,
+    /// The virtual hand holding the tool.
+    #[serde(default)]
+    pub hand: HandConfig,
+    /// Hand tremor (band-limited noise on the hand target).
+    #[serde(default)]
+    pub tremor: TremorConfig,
+    /// Waypoints of the task, in order.
+    pub waypoints: Vec<Waypoint>,
+}
+fn default_rate() -> Positive {
+    pos(100.0)
+}
+fn default_settle() -> NonNegative {
+    nonneg(0.3)
+}
+
+/// The spring-damper between the human's hand and the tool, and what a person can push.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HandConfig {
+    /// Translational stiffness in N/m (default 800).
+    #[serde(default = "default_hand_k")]
+    pub stiffness: Positive,
+    /// Translational damping in N·s/m (default 60).
+    #[serde(default = "default_hand_d")]
+    pub damping: NonNegative,
+    /// Rotational stiffness in N·m/rad (default 30).
+    #[serde(default = "default_hand_kr")]
+    pub rot_stiffness: Positive,
+    /// Rotational damping in N·m·s/rad (default 1.5).
+    #[serde(default = "default_hand_dr")]
+    pub rot_damping: NonNegative,
+    /// Force limit in N (a person pushes 10–50 N; default 40).
+    #[serde(default = "default_hand_f")]
+    pub max_force: Positive,
+    /// Torque limit in N·m (default 4).
+    #[serde(default = "default_hand_t")]
+    pub max_torque: Positive,
+    /// Position tolerance the human waits for at each waypoint (m, default 0.004).
+    #[serde(default = "default_hand_tol")]
+    pub tolerance: Positive,
+    /// Longest the human waits at a waypoint for the tool to arrive (s, default 3).
+    #[serde(default = "default_hand_wait")]
+    pub max_wait: Positive,
+}
+impl Default for HandConfig {
+    fn default() -> Self {
+        Self {
+            stiffness: default_hand_k(),
+            damping: default_hand_d(),
+            rot_stiffness: default_hand_kr(),
+            rot_damping: default_hand_dr(),
+            max_force: default_hand_f(),
+            max_torque: default_hand_t(),
+            tolerance: default_hand_tol(),
+            max_wait: default_hand_wait(),
+        }
+    }
+}
+fn default_hand_k() -> Positive {
+    pos(800.0)
+}
+fn default_hand_d() -> NonNegative {
+    nonneg(60.0)
+}
+fn default_hand_kr() -> Positive {
+    pos(30.0)
+}
+fn default_hand_dr() -> NonNegative {
+    nonneg(1.5)
+}
+fn default_hand_f() -> Positive {
+    pos(40.0)
+}
+fn default_hand_t() -> Positive {
+    pos(4.0)
+}
+fn default_hand_tol() -> Positive {
+    pos(0.004)
+}
+fn default_hand_wait() -> Positive {
+    pos(3.0)
+}
+
+/// Hand tremor: low-pass filtered Gaussian noise added to the hand's target position.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TremorConfig {
+    /// RMS amplitude in m (default 0: no tremor; physiological tremor is ~0.5–1 mm).
+    #[serde(default = "default_zero")]
+    pub amplitude: NonNegative,
+    /// Filter cut-off in Hz (default 8, the physiological tremor band).
+    #[serde(default = "default_tremor_hz")]
+    pub frequency_hz: Positive,
+}
+impl Default for TremorConfig {
+    fn default() -> Self {
+        Self { amplitude: default_zero(), frequency_hz: default_tremor_hz() }
+    }
+}
+fn default_zero() -> NonNegative {
+    nonneg(0.0)
+}
+fn default_tremor_hz() -> Positive {
+    pos(8.0)
+}
+
+/// The frame a waypoint is given in.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum WaypointFrame {
+    /// The part's frame where it lies (origin at its base, z along its axis).
+    Part,
+    /// The place target on the table.
+    Place,
+    /// The world frame.
+    World,
+}
+
+/// A gripper button press on arrival at a waypoint.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum GripperAction {
+    /// Open the fingers to `gripper.open_position`.
+    Open,
+    /// Close the fingers with `gripper.max_force`.
+    Close,
+}
+
+/// One waypoint of the taught task: the tool centre point is brought there with a
+/// minimum-jerk hand motion, pointing down (tool z = −world z) rotated by `yaw`.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    /// Sub-task this motion belongs to (approach, grasp, lift, transfer, place, retreat …).
+    pub subtask: String,
+    /// Frame of `position` (default part).
+    #[serde(default = "default_wp_frame")]
+    pub frame: WaypointFrame,
+    /// Tool centre point position in that frame (m).
+    pub position: [f64; 3],
+    /// Tool yaw about the frame's z (rad, default 0).
+    #[serde(default)]
+    pub yaw: f64,
+    /// Duration of the hand's minimum-jerk motion (s).
+    pub duration: Positive,
+    /// Button press on arrival.
+    #[serde(default)]
+    pub gripper: Option<GripperAction>,
+    /// Time to hold still after arrival (and after a button press), in s (default 0.3).
+    #[serde(default = "default_dwell")]
+    pub dwell: NonNegative,
+}
+fn default_wp_frame() -> WaypointFrame {
+    WaypointFrame::Part
+}
+fn default_dwell() -> NonNegative {
+    nonneg(0.3)
+}
+
+/// How a DMP's forcing term is scaled when the goal changes.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AmplitudeScaling {
+    /// Robust (default): like `goal_distance` for DoFs whose demonstration moves from start to
+    /// goal, but scaled by the demonstration's amplitude (its range) for DoFs whose demonstrated
+    /// goal is close to its start (an excursion), so g ≈ y0 neither blows up nor mirrors.
+    #[default]
+    DemoAmplitude,
+    /// Ijspeert 2013: forcing term scaled by (g − y0) / (g_demo − y0_demo).
+    GoalDistance,
+}
+
+/// Regression used to learn the forcing term.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Regression {
+    /// Locally weighted regression (Ijspeert 2013).
+    #[default]
+    Lwr,
+    /// Global ridge regression over the normalised basis.
+    Ridge,
+}
+
+/// DMP skill settings.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SkillConfig {
+    /// Basis functions per DMP (default 30).
+    #[serde(default = "default_basis")]
+    pub basis_functions: usize,
+    /// α_z (default 25; β_z = α_z / 4).
+    #[serde(default = "default_alpha_z")]
+    pub alpha_z: Positive,
+    /// Amplitude scaling (default demo_amplitude).
+    #[serde(default)]
+    pub scaling: AmplitudeScaling,
+    /// Regression (default lwr).
+    #[serde(default)]
+    pub regression: Regression,
+    /// Ridge regularisation λ (default 1e-6).
+    #[serde(default = "default_ridge")]
+    pub ridge_lambda: NonNegative,
+    /// Smoothing window of the differentiator, in s (default 0.05).
+    #[serde(default = "default_smooth")]
+    pub smoothing_window: Positive,
+}
+impl Default for SkillConfig {
+    fn default() -> Self {
+        Self {
+            basis_functions: default_basis(),
+            alpha_z: default_alpha_z(),
+            scaling: AmplitudeScaling::default(),
+            regression: Regression::default(),
+            ridge_lambda: default_ridge(),
+            smoothing_window: default_smooth(),
+        }
+    }
+}
+fn default_basis() -> usize {
+    30
+}
+fn default_alpha_z() -> Positive {
+    pos(25.0)
+}
+fn default_ridge() -> NonNegative {
+    nonneg(1e-6)
+}
+fn default_smooth() -> Positive {
+    pos(0.05)
+}
+
+/// Dataset stage settings (used by `simrig dataset`).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetConfig {
+    /// Number of images (default 500).
+    #[serde(default = "default_images")]
+    pub images: usize,
+    /// Camera distance range from the part in m.
+    pub radius: [Positive; 2],
+    /// Elevation range in rad above the part's horizontal plane.
+    pub elevation: [f64; 2],
+}
+fn default_images() -> usize {
+    500
+}
+
+/// Pose-net training settings (used by `simrig train`).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingConfig {
+    /// Network input size in pixels (square).
+    pub input_size: u32,
+    /// Epochs.
+    pub epochs: usize,
+    /// Fraction of the dataset held out for validation.
+    pub val_fraction: Fraction,
+}
+
+/// Trial stage settings (used by `simrig run`).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrialsConfig {
+    /// Number of trials.
+    pub count: usize,
+    /// Range of the part's offset from the tray centre, x and y, in m.
+    pub offset_range: [Positive; 2],
+}
+
+/// The CI gate.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PassCriteria {
+    /// Minimum grasp success rate.
+    pub grasp_success_rate: Fraction,
+    /// If set, the gate uses the Wilson lower bound at this confidence level.
+    #[serde(default)]
+    pub confidence: Option<Fraction>,
+}

@@ -1,0 +1,46 @@
+//! Stage errors: every one names the file or key at fault.
+
+use crate::dmp::DmpError;
+use crate::record::{DemoError, RecordError};
+use crate::scenario::ScenarioError;
+use crate::world::WorldError;
+use std::path::PathBuf;
+
+/// Why a stage failed.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    /// The scenario is bad.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The world cannot be built or blew up.
+    #[error(transparent)]
+    World(#[from] WorldError),
+    /// A recording cannot be written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The demonstration cannot be used.
+    #[error(transparent)]
+    Demo(#[from] DemoError),
+    /// DMP fitting failed.
+    #[error("{path}: {source}")]
+    Dmp {
+        /// The demonstration.
+        path: PathBuf,
+        /// The DMP error.
+        source: DmpError,
+    },
+    /// A file cannot be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The demonstration did not go as scripted.
+    #[error("teaching failed: {0}")]
+    Teaching(String),
+    /// Ctrl-C.
+    #[error("interrupted: no partial output was kept")]
+    Interrupted,
+}

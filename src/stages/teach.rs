@@ -1,0 +1,250 @@
+//! `simrig teach`: the scripted human demonstrates the task on the compliant arm; the run is
+//! recorded to `demo.mcap` (and `demo.rrd`).
+
+use super::error::StageError;
+use super::progress::progress_bar;
+use crate::human::{ScriptedHuman, resolve_waypoints};
+use crate::math::stage_rng;
+use crate::record::*;
+use crate::scenario::{GripperAction, Scenario};
+use crate::world::{GripperCommand, World};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Options of the teach stage.
+#[derive(Debug, Clone)]
+pub struct TeachOptions {
+    /// Recordings root (`recordings/`); output goes to `<root>/<scenario name>/`.
+    pub recordings_root: PathBuf,
+    /// Write `demo.rrd` too.
+    pub write_rrd: bool,
+    /// Show a progress bar (on a terminal).
+    pub progress: bool,
+    /// Set by a Ctrl-C handler: the stage stops and keeps no partial output.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl Default for TeachOptions {
+    fn default() -> Self {
+        Self { recordings_root: PathBuf::from("recordings"), write_rrd: true, progress: true, interrupt: None }
+    }
+}
+
+/// What a demonstration produced.
+#[derive(Debug, Clone)]
+pub struct TeachOutcome {
+    /// `demo.mcap`.
+    pub demo: PathBuf,
+    /// `demo.rrd`, if written.
+    pub rrd: Option<PathBuf>,
+    /// Demonstration length (s).
+    pub duration: f64,
+    /// Tool-to-waypoint distance when each waypoint was reached (m).
+    pub arrival_errors: Vec<f64>,
+    /// Joint-state samples written.
+    pub samples: usize,
+    /// Largest force the human applied (N).
+    pub peak_force: f64,
+    /// Highest the part's origin got above its starting height (m): the demo carried it.
+    pub part_peak_lift: f64,
+    /// `world_from_part` at the end of the demonstration.
+    pub part_final: Option<Isometry3<f64>>,
+}
+
+/// Longest a demonstration may take beyond its scripted durations (s).
+const SLACK: f64 = 30.0;
+
+/// Runs the demonstration.
+pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, StageError> {
+    let f = &scenario.file;
+    let mut world = World::from_scenario(scenario)?;
+    // Let the part settle in the tray with the arm held at home, then start the clock.
+    world.run_for(0.3)?;
+    world.time = 0.0;
+    world.set_compliant();
+    world.set_gripper(GripperCommand::Open);
+
+    let part = world.part_pose().unwrap_or_else(Isometry3::identity);
+    let part_frame = Isometry3::from_parts(Translation3::from(part.translation.vector), UnitQuaternion::from_euler_angles(0.0, 0.0, part.rotation.euler_angles().2));
+    let place = &f.cell.place_target;
+    let place_frame = Isometry3::from_parts(Translation3::new(place.xy[0], place.xy[1], f.cell.table.top_z), UnitQuaternion::from_euler_angles(0.0, 0.0, place.yaw));
+    let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
+    let rng = stage_rng(f.seed, "teach", 0);
+    let mut human = ScriptedHuman::new(f.teaching.clone(), waypoints.clone(), world.ee_pose(), world.dt, rng);
+
+    let dir = scenario.recordings_dir(&opts.recordings_root);
+    let demo_path = dir.join("demo.mcap");
+    let mut mcap = McapRecorder::create(&demo_path)?;
+    for (topic, schema) in [
+        (topics::JOINT_STATES, "simrig.JointState"),
+        (topics::EE_POSE, "foxglove.PoseInFrame"),
+        (topics::GRIPPER, "simrig.GripperState"),
+        (topics::HUMAN_WRENCH, "simrig.Wrench"),
+        (topics::SUBTASK, "simrig.SubtaskMarker"),
+        (topics::TF, "foxglove.FrameTransforms"),
+    ] {
+        mcap.add_channel(topic, schema)?;
+    }
+    let mut meta = BTreeMap::new();
+    meta.insert("scenario".into(), f.name.clone());
+    meta.insert("scenario_hash".into(), scenario.hash.clone());
+    meta.insert("seed".into(), f.seed.to_string());
+    meta.insert("simrig_version".into(), crate::VERSION.into());
+    meta.insert("urdf".into(), world.robot.model.path.display().to_string());
+    meta.insert("dt".into(), world.dt.to_string());
+    mcap.metadata("simrig", meta)?;
+
+    let rrd = if opts.write_rrd {
+        let r = RrdRecorder::create(&dir.join("demo.rrd"), "simrig_teach")?;
+        r.log_robot_visuals(&world.robot.model)?;
+        let pts: Vec<[f32; 3]> = waypoints.iter().map(|w| to3(&w.pose.translation.vector)).collect();
+        let labels: Vec<String> = waypoints.iter().map(|w| w.spec.subtask.clone()).collect();
+        r.rec().log_static("world/waypoints", &rerun::Points3D::new(pts).with_labels(labels).with_radii([0.006])).map_err(|e| r.err(e))?;
+        Some(r)
+    } else {
+        None
+    };
+
+    let scripted: f64 = f.teaching.waypoints.iter().map(|w| w.duration.get() + w.dwell.get()).sum::<f64>() + 2.0 * f.teaching.settle_time.get();
+    let max_time = scripted + SLACK;
+    let record_every = ((1.0 / f.teaching.record_rate_hz.get()) / world.dt).round().max(1.0) as u64;
+    let rrd_every = ((1.0 / 30.0) / world.dt).round().max(1.0) as u64;
+    let pb = progress_bar((scripted / world.dt) as u64, "teaching", opts.progress);
+    let mut step: u64 = 0;
+    let mut samples = 0;
+    let mut peak_force: f64 = 0.0;
+    let mut ee_path: Vec<[f32; 3]> = Vec::new();
+    let part_z0 = part.translation.vector.z;
+    let mut part_peak_lift: f64 = 0.0;
+    loop {
+        if opts.interrupt.as_ref().is_some_and(|i| i.load(Ordering::Relaxed)) {
+            return Err(StageError::Interrupted);
+        }
+        let t = world.time;
+        if t > max_time {
+            return Err(StageError::Teaching(format!(
+                "the demonstration did not finish within {max_time:.1} s (stuck at waypoint {} of {})",
+                human.arrival_errors().len() + 1,
+                waypoints.len()
+            )));
+        }
+        world.prepare_step();
+        let ee = world.ee_pose();
+        let (v, w) = world.ee_velocity();
+        let js = world.joint_state();
+        let n_arm = world.robot.arm_dofs();
+        let gripper_settled = js.velocity[n_arm..].iter().all(|v| v.abs() < 2e-3);
+        let action = human.update(t, &ee, &v, &w, gripper_settled);
+        if let Some(p) = action.press {
+            world.set_gripper(match p {
+                GripperAction::Open => GripperCommand::Open,
+                GripperAction::Close => GripperCommand::Close,
+            });
+        }
+        peak_force = peak_force.max(action.wrench.force.norm());
+        if let Some(p) = world.part_pose() {
+            part_peak_lift = part_peak_lift.max(p.translation.vector.z - part_z0);
+        }
+        for m in &action.markers {
+            mcap.write(topics::SUBTASK, t, &SubtaskMsg { timestamp: Time::from_secs(t), subtask: m.subtask.clone(), event: if m.begin { "begin" } else { "end" }.into() })?;
+        }
+        if step % record_every == 0 || action.done {
+            let stamp = Time::from_secs(t);
+            mcap.write(topics::JOINT_STATES, t, &JointStateMsg { timestamp: stamp, name: js.names.clone(), position: js.position.clone(), velocity: js.velocity.clone(), effort: js.effort.clone() })?;
+            mcap.write(topics::EE_POSE, t, &PoseInFrame { timestamp: stamp, frame_id: "world".into(), pose: PoseMsg::from_iso(&ee) })?;
+            let cmd = match world.robot.gripper_command() {
+                GripperCommand::Open => "open",
+                GripperCommand::Close => "close",
+            };
+            mcap.write(topics::GRIPPER, t, &GripperMsg { timestamp: stamp, command: cmd.into(), finger_positions: js.position[n_arm..].to_vec() })?;
+            let p = ee.translation.vector;
+            mcap.write(
+                topics::HUMAN_WRENCH,
+                t,
+                &WrenchMsg {
+                    timestamp: stamp,
+                    frame_id: "world".into(),
+                    point: Vec3 { x: p.x, y: p.y, z: p.z },
+                    force: vec3(&action.wrench.force),
+                    torque: vec3(&action.wrench.torque),
+                    hand: PoseMsg::from_iso(&action.hand),
+                },
+            )?;
+            let links = world.link_poses();
+            let transforms = links
+                .iter()
+                .map(|(name, pose)| {
+                    let m = PoseMsg::from_iso(pose);
+                    FrameTransform { timestamp: stamp, parent_frame_id: "world".into(), child_frame_id: name.clone(), translation: m.position, rotation: m.orientation }
+                })
+                .collect();
+            mcap.write(topics::TF, t, &FrameTransforms { transforms })?;
+            samples += 1;
+        }
+        if let Some(r) = &rrd
+            && (step % rrd_every == 0 || action.done)
+        {
+            r.set_time(t);
+            r.log_link_poses(&world.link_poses())?;
+            let p = to3(&ee.translation.vector);
+            let fv = action.wrench.force * 0.005; // 1 cm per 2 N
+            r.rec().log("world/human/force", &rerun::Arrows3D::from_vectors([[fv.x as f32, fv.y as f32, fv.z as f32]]).with_origins([p])).map_err(|e| r.err(e))?;
+            r.rec().log("world/human/hand", &rerun::Points3D::new([to3(&action.hand.translation.vector)]).with_radii([0.008])).map_err(|e| r.err(e))?;
+            if let Some(pp) = world.part_pose() {
+                r.rec().log("world/part", &crate::record::rerun_transform(&pp)).map_err(|e| r.err(e))?;
+            }
+            ee_path.push(p);
+            r.rec().log("plots/human_force_N", &rerun::Scalars::new([action.wrench.force.norm()])).map_err(|e| r.err(e))?;
+        }
+        if action.done {
+            break;
+        }
+        world.apply_ee_wrench(action.wrench.force, action.wrench.torque);
+        world.step_prepared()?;
+        step += 1;
+        if step % 100 == 0 {
+            pb.set_position(step);
+        }
+        if step % 250 == 0 {
+            let pp = world.part_pose().map(|p| p.translation.vector).unwrap_or_default();
+            let e = ee.translation.vector;
+            tracing::debug!(
+                "t {t:6.2} s  waypoint {}  ee ({:.3}, {:.3}, {:.3})  part ({:.3}, {:.3}, {:.3})  fingers {:?}",
+                action.waypoint, e.x, e.y, e.z, pp.x, pp.y, pp.z, &js.position[n_arm..]
+            );
+            tracing::trace!("contacts {:?}", world.contacts());
+        }
+    }
+    pb.finish_and_clear();
+    let duration = world.time;
+    let demo = mcap.finish()?;
+    let rrd = match rrd {
+        Some(r) => {
+            r.rec().log_static("world/ee_path", &rerun::LineStrips3D::new([ee_path])).map_err(|e| r.err(e))?;
+            if let Some(pm) = &world.part_model {
+                log_part(&r, pm)?;
+            }
+            Some(r.finish()?)
+        }
+        None => None,
+    };
+    let part_final = world.part_pose();
+    Ok(TeachOutcome { demo, rrd, duration, arrival_errors: human.arrival_errors().to_vec(), samples, peak_force, part_peak_lift, part_final })
+}
+
+fn log_part(r: &RrdRecorder, part: &crate::assets::PartModel) -> Result<(), crate::record::RecordError> {
+    let pos: Vec<[f32; 3]> = part.mesh.vertices.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    let mesh = rerun::Mesh3D::new(pos).with_triangle_indices(part.mesh.triangles.clone()).with_albedo_factor(rerun::Rgba32::from_rgb(200, 160, 60));
+    r.rec().log_static("world/part/mesh", &mesh).map_err(|e| r.err(e))
+}
+
+fn vec3(v: &Vector3<f64>) -> Vec3 {
+    Vec3 { x: v.x, y: v.y, z: v.z }
+}
+
+fn to3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}

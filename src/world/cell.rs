@@ -1,0 +1,382 @@
+//! The world: physics sets, the robot, the table, the tray and the part, stepped at a fixed dt.
+
+use super::error::WorldError;
+use super::robot::{ControlMode, GripperCommand, JointState, Robot};
+use crate::assets::{CollisionShape, PartModel, RobotModel};
+use crate::math::{iso_from_pose, pose_from_iso, rot_from_rpy, v32, v64};
+use crate::scenario::Scenario;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+
+/// Handles of the cell's static furniture and the part.
+#[derive(Debug, Clone)]
+pub struct CellBodies {
+    /// The table (fixed).
+    pub table: RigidBodyHandle,
+    /// The tray (fixed).
+    pub tray: RigidBodyHandle,
+    /// The part (dynamic), if one is loaded.
+    pub part: Option<RigidBodyHandle>,
+    /// Height of the tray floor's top face (world z).
+    pub tray_floor_z: f64,
+}
+
+/// The simulated cell.
+pub struct World {
+    /// rapier's world (bodies, colliders, multibody joints, pipelines).
+    pub physics: PhysicsWorld,
+    /// The robot.
+    pub robot: Robot,
+    /// Table, tray, part.
+    pub cell: CellBodies,
+    /// The part model, if loaded.
+    pub part_model: Option<PartModel>,
+    /// Simulation time in seconds.
+    pub time: f64,
+    /// Fixed time step.
+    pub dt: f64,
+    gravity: Vector3<f64>,
+}
+
+impl World {
+    /// Builds the cell of a scenario: robot (URDF resolved relative to the scenario), furniture,
+    /// and the part placed at its teaching placement. The arm starts at `robot.home`, compliant.
+    pub fn from_scenario(scenario: &Scenario) -> Result<Self, WorldError> {
+        let f = &scenario.file;
+        let model = RobotModel::load(&scenario.resolve(&f.robot.urdf))?;
+        let part = PartModel::load(&scenario.resolve(&f.part.model))?;
+        let mut world = Self::new(scenario, model, Some(part))?;
+        let p = f.part.teach_placement;
+        world.place_part(p.offset_xy, p.yaw);
+        Ok(world)
+    }
+
+    /// Builds a world from already loaded models.
+    pub fn new(scenario: &Scenario, model: RobotModel, part: Option<PartModel>) -> Result<Self, WorldError> {
+        let f = &scenario.file;
+        let mut physics = PhysicsWorld::new();
+        let gravity = Vector3::from(f.cell.gravity);
+        physics.gravity = v32(&gravity);
+        physics.integration_parameters.dt = f.cell.dt.get() as Real;
+        physics.integration_parameters.num_solver_iterations = f.cell.solver_iterations as usize;
+        physics.integration_parameters.length_unit = f.cell.length_unit.get() as Real;
+        physics.integration_parameters.contact_softness.natural_frequency = f.cell.contact_frequency_hz.get() as Real;
+
+        let base = &f.robot.base_pose;
+        let world_from_base = Isometry3::from_parts(Translation3::from(Vector3::from(base.position)), rot_from_rpy(base.rpy));
+        let robot = Robot::insert(
+            model,
+            world_from_base,
+            &f.robot.ee_link,
+            f.robot.arm_joints.as_deref(),
+            f.robot.gripper.clone(),
+            f.robot.control.clone(),
+            &mut physics.bodies,
+            &mut physics.colliders,
+            &mut physics.multibody_joints,
+        )?;
+        if f.robot.home.len() != robot.arm_dofs() {
+            return Err(WorldError::Config {
+                key: "robot.home".into(),
+                message: format!("{} values for {} arm joints {:?}", f.robot.home.len(), robot.arm_dofs(), robot.arm_joint_names()),
+            });
+        }
+
+        // Table: a box whose top face is at top_z.
+        let t = &f.cell.table;
+        let [sx, sy, sz] = t.size.map(|v| v.get());
+        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(t.center_xy[0] as f32, t.center_xy[1] as f32, (t.top_z - sz / 2.0) as f32)));
+        let table_col = ColliderBuilder::cuboid((sx / 2.0) as f32, (sy / 2.0) as f32, (sz / 2.0) as f32).friction(t.friction.get() as f32).build();
+        physics.colliders.insert_with_parent(table_col, table, &mut physics.bodies);
+
+        // Tray: floor + four walls, all cuboids, standing on the table.
+        let tr = &f.cell.tray;
+        let [ix, iy] = tr.inner_size.map(|v| v.get());
+        let th = tr.thickness.get();
+        let wh = tr.wall_height.get();
+        let tray = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(tr.center_xy[0] as f32, tr.center_xy[1] as f32, t.top_z as f32)));
+        let mu = tr.friction.get() as f32;
+        let mut add = |hx: f64, hy: f64, hz: f64, x: f64, y: f64, z: f64| {
+            let c = ColliderBuilder::cuboid(hx as f32, hy as f32, hz as f32).translation(Vector::new(x as f32, y as f32, z as f32)).friction(mu).build();
+            physics.colliders.insert_with_parent(c, tray, &mut physics.bodies);
+        };
+        add(ix / 2.0 + th, iy / 2.0 + th, th / 2.0, 0.0, 0.0, th / 2.0);
+        let wz = th + wh / 2.0;
+        add(th / 2.0, iy / 2.0 + th, wh / 2.0, ix / 2.0 + th / 2.0, 0.0, wz);
+        add(th / 2.0, iy / 2.0 + th, wh / 2.0, -(ix / 2.0 + th / 2.0), 0.0, wz);
+        add(ix / 2.0, th / 2.0, wh / 2.0, 0.0, iy / 2.0 + th / 2.0, wz);
+        add(ix / 2.0, th / 2.0, wh / 2.0, 0.0, -(iy / 2.0 + th / 2.0), wz);
+
+        let mut world = Self {
+            physics,
+            robot,
+            cell: CellBodies { table, tray, part: None, tray_floor_z: t.top_z + th },
+            part_model: None,
+            time: 0.0,
+            dt: f.cell.dt.get(),
+            gravity,
+        };
+        if let Some(p) = part {
+            world.insert_part(p)?;
+        }
+        let home = f.robot.home.clone();
+        let open = f.robot.gripper.as_ref().map(|g| g.open_position.get());
+        world.set_joint_positions(&home, open);
+        world.hold_position();
+        Ok(world)
+    }
+
+    fn insert_part(&mut self, part: PartModel) -> Result<(), WorldError> {
+        let props = part.mesh.mass_properties(part.density).ok_or_else(|| WorldError::Config {
+            key: "part.model".into(),
+            message: format!("{}: mesh is not closed", part.mesh_path.display()),
+        })?;
+        let mut builders = Vec::new();
+        for c in &part.collision {
+            builders.push(match *c {
+                CollisionShape::Cylinder { radius, height, center, segments: 0 } => ColliderBuilder::cylinder((height / 2.0) as Real, radius as Real)
+                    .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+                    .translation(Vector::new(center[0] as Real, center[1] as Real, center[2] as Real)),
+                CollisionShape::Cylinder { radius, height, center, segments } => {
+                    let mut pts = Vec::new();
+                    for k in 0..segments {
+                        let a = k as f64 * std::f64::consts::TAU / segments as f64;
+                        for z in [center[2] - height / 2.0, center[2] + height / 2.0] {
+                            pts.push(Vector::new((center[0] + radius * a.cos()) as Real, (center[1] + radius * a.sin()) as Real, z as Real));
+                        }
+                    }
+                    ColliderBuilder::convex_hull(&pts).ok_or_else(|| WorldError::Config {
+                        key: "part.model".into(),
+                        message: format!("{}: cannot build the {segments}-gon prism of a collision cylinder", part.mesh_path.display()),
+                    })?
+                }
+                CollisionShape::Box { size, center } => ColliderBuilder::cuboid((size[0] / 2.0) as Real, (size[1] / 2.0) as Real, (size[2] / 2.0) as Real)
+                    .translation(Vector::new(center[0] as Real, center[1] as Real, center[2] as Real)),
+            });
+        }
+        if builders.is_empty() {
+            let pts: Vec<Vector> = part.mesh.vertices.iter().map(|p| v32(&p.coords)).collect();
+            builders.push(ColliderBuilder::convex_hull(&pts).ok_or_else(|| WorldError::Config {
+                key: "part.model".into(),
+                message: format!("{}: cannot build a convex hull of the mesh", part.mesh_path.display()),
+            })?);
+        }
+        let i = props.inertia;
+        let mprops = MassProperties::with_inertia_matrix(
+            v32(&props.com.coords),
+            props.mass as Real,
+            rapier3d::na::Matrix3::new(
+                i[(0, 0)] as Real, i[(0, 1)] as Real, i[(0, 2)] as Real,
+                i[(1, 0)] as Real, i[(1, 1)] as Real, i[(1, 2)] as Real,
+                i[(2, 0)] as Real, i[(2, 1)] as Real, i[(2, 2)] as Real,
+            )
+            .into(),
+        );
+        let body = self.physics.bodies.insert(RigidBodyBuilder::dynamic().additional_mass_properties(mprops).can_sleep(false));
+        for b in builders {
+            let col = b.density(0.0).friction(part.friction as Real).build();
+            self.physics.colliders.insert_with_parent(col, body, &mut self.physics.bodies);
+        }
+        self.cell.part = Some(body);
+        self.part_model = Some(part);
+        Ok(())
+    }
+
+    /// Puts the part upright on the tray floor at an offset from the tray centre, at rest.
+    pub fn place_part(&mut self, offset_xy: [f64; 2], yaw: f64) {
+        let Some(h) = self.cell.part else { return };
+        let tray = self.physics.bodies.get(self.cell.tray).map(|rb| iso_from_pose(rb.position())).unwrap_or_else(Isometry3::identity);
+        let p = tray.translation.vector + Vector3::new(offset_xy[0], offset_xy[1], 0.0);
+        let pose = Isometry3::from_parts(Translation3::new(p.x, p.y, self.cell.tray_floor_z + 1e-4), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
+        if let Some(rb) = self.physics.bodies.get_mut(h) {
+            rb.set_position(pose_from_iso(&pose), true);
+            rb.set_linvel(Vector::ZERO, true);
+            rb.set_angvel(Vector::ZERO, true);
+        }
+    }
+
+    /// `world_from_part`, if there is a part.
+    pub fn part_pose(&self) -> Option<Isometry3<f64>> {
+        self.cell.part.and_then(|h| self.physics.bodies.get(h)).map(|rb| iso_from_pose(rb.position()))
+    }
+
+    /// Teleports the arm (and optionally the fingers) to joint positions, at rest.
+    pub fn set_joint_positions(&mut self, arm_q: &[f64], gripper_q: Option<f64>) {
+        self.robot.set_positions(arm_q, gripper_q, &mut self.physics.bodies, &mut self.physics.multibody_joints);
+    }
+
+    /// Puts every arm joint in compliant mode (teaching).
+    pub fn set_compliant(&mut self) {
+        self.robot.modes.fill(ControlMode::Compliant);
+    }
+
+    /// Puts every arm joint in position mode, holding where it is now.
+    pub fn hold_position(&mut self) {
+        let q = self.arm_positions();
+        self.set_position_targets(&q, None);
+    }
+
+    /// Position-mode targets for every arm joint (velocity feed-forward optional).
+    pub fn set_position_targets(&mut self, q: &[f64], qd: Option<&[f64]>) {
+        for (i, m) in self.robot.modes.iter_mut().enumerate() {
+            *m = ControlMode::Position { target: q[i], velocity: qd.map(|v| v[i]).unwrap_or(0.0) };
+        }
+    }
+
+    /// The current control mode of each arm joint.
+    pub fn modes(&self) -> &[ControlMode] {
+        &self.robot.modes
+    }
+
+    /// Commands the gripper.
+    pub fn set_gripper(&mut self, cmd: GripperCommand) {
+        self.robot.gripper_cmd = cmd;
+    }
+
+    /// Arm joint positions.
+    pub fn arm_positions(&self) -> Vec<f64> {
+        self.robot.dof_positions(&self.robot.arm, &self.physics.multibody_joints)
+    }
+
+    /// Arm joint velocities.
+    pub fn arm_velocities(&self) -> Vec<f64> {
+        self.robot.dof_velocities(&self.robot.arm, &self.physics.multibody_joints)
+    }
+
+    /// Finger positions (opening of each finger from the centre, m).
+    pub fn gripper_positions(&self) -> Vec<f64> {
+        self.robot.dof_positions(&self.robot.gripper, &self.physics.multibody_joints)
+    }
+
+    /// Arm and gripper joint state.
+    pub fn joint_state(&self) -> JointState {
+        let mb = &self.physics.multibody_joints;
+        let mut names = self.robot.arm_joint_names();
+        names.extend(self.robot.gripper_joint_names());
+        let mut position = self.robot.dof_positions(&self.robot.arm, mb);
+        position.extend(self.robot.dof_positions(&self.robot.gripper, mb));
+        let mut velocity = self.robot.dof_velocities(&self.robot.arm, mb);
+        velocity.extend(self.robot.dof_velocities(&self.robot.gripper, mb));
+        JointState { names, position, velocity, effort: self.robot.efforts.clone() }
+    }
+
+    /// `world_from_ee`.
+    pub fn ee_pose(&self) -> Isometry3<f64> {
+        self.robot.ee_pose(&self.physics.bodies)
+    }
+
+    /// End-effector linear and angular velocity.
+    pub fn ee_velocity(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.robot.ee_velocity(&self.physics.bodies)
+    }
+
+    /// `world_from_link` of every URDF link rapier simulates (merged frames are omitted).
+    pub fn link_poses(&self) -> Vec<(String, Isometry3<f64>)> {
+        self.robot
+            .link_bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, h)| {
+                let rb = self.physics.bodies.get((*h)?)?;
+                Some((self.robot.model.links[i].clone(), iso_from_pose(rb.position())))
+            })
+            .collect()
+    }
+
+    /// What a collider belongs to: a robot link name, `table`, `tray`, `part` or `other`.
+    pub fn collider_label(&self, c: ColliderHandle) -> String {
+        let Some(body) = self.physics.colliders.get(c).and_then(|c| c.parent()) else { return "other".into() };
+        if body == self.cell.table {
+            return "table".into();
+        }
+        if body == self.cell.tray {
+            return "tray".into();
+        }
+        if Some(body) == self.cell.part {
+            return "part".into();
+        }
+        self.robot
+            .link_bodies
+            .iter()
+            .position(|h| *h == Some(body))
+            .map(|i| self.robot.model.links[i].clone())
+            .unwrap_or_else(|| "other".into())
+    }
+
+    /// Active contacts after the last step: (label, label, normal impulse magnitude in N·s).
+    pub fn contacts(&self) -> Vec<(String, String, f64)> {
+        self.physics
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .map(|p| (self.collider_label(p.collider1), self.collider_label(p.collider2), p.total_impulse_magnitude() as f64))
+            .collect()
+    }
+
+    /// Applies a wrench (force at the end-effector point, and a torque) to the tool for the next
+    /// step only. Call after [`World::prepare_step`].
+    pub fn apply_ee_wrench(&mut self, force: Vector3<f64>, torque: Vector3<f64>) {
+        let p = self.ee_pose().translation.vector;
+        if let Some(rb) = self.physics.bodies.get_mut(self.robot.ee_body) {
+            rb.add_force_at_point(v32(&force), v32(&p), true);
+            rb.add_torque(v32(&torque), true);
+        }
+    }
+
+    /// Clears last step's forces and applies the control modes; external wrenches may be added
+    /// after this and before [`World::step_prepared`].
+    pub fn prepare_step(&mut self) {
+        self.robot.apply_control(self.gravity, &mut self.physics.bodies, &mut self.physics.multibody_joints);
+    }
+
+    /// Steps the physics once (after [`World::prepare_step`]) and checks for a blow-up.
+    pub fn step_prepared(&mut self) -> Result<(), WorldError> {
+        self.physics.step();
+        self.time += self.dt;
+        self.check_sane()
+    }
+
+    /// Applies control and steps once.
+    pub fn step(&mut self) -> Result<(), WorldError> {
+        self.prepare_step();
+        self.step_prepared()
+    }
+
+    /// Steps for a duration.
+    pub fn run_for(&mut self, seconds: f64) -> Result<(), WorldError> {
+        let n = (seconds / self.dt).round() as usize;
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    fn check_sane(&self) -> Result<(), WorldError> {
+        let blow = |message: String| Err(WorldError::BlowUp { time: self.time, message });
+        let q = self.arm_positions();
+        let qd = self.arm_velocities();
+        for (i, (name, lim)) in self.robot.arm_joint_names().iter().zip(self.robot.arm_limits()).enumerate() {
+            if !q[i].is_finite() || !qd[i].is_finite() {
+                return blow(format!("joint {name:?} state is not finite"));
+            }
+            // The solver lets limits soften slightly; 0.1 rad past a limit is a torn joint.
+            if q[i] < lim[0] - 0.1 || q[i] > lim[1] + 0.1 {
+                return blow(format!("joint {name:?} at {:.3} rad, torn past its limits [{:.3}, {:.3}]", q[i], lim[0], lim[1]));
+            }
+            if qd[i].abs() > 50.0 {
+                return blow(format!("joint {name:?} spins at {:.1} rad/s", qd[i]));
+            }
+        }
+        if let Some(p) = self.part_pose() {
+            if !p.translation.vector.iter().all(|v| v.is_finite()) {
+                return blow("the part's pose is not finite".into());
+            }
+            if let Some(rb) = self.cell.part.and_then(|h| self.physics.bodies.get(h)) {
+                if v64(rb.linvel()).norm() > 100.0 {
+                    return blow("the part flies away (> 100 m/s)".into());
+                }
+            }
+        }
+        Ok(())
+    }
+}

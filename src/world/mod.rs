@@ -1,0 +1,10 @@
+//! The rapier cell: the URDF arm as a multibody with a fixed base, its gripper, the table, the
+//! tray and the part; per-joint control modes; fixed-step stepping with blow-up detection.
+
+mod cell;
+mod error;
+mod robot;
+
+pub use cell::{CellBodies, World};
+pub use error::WorldError;
+pub use robot::{ControlMode, GripperCommand, JointState, Robot};

@@ -1,0 +1,449 @@
+//! The robot inside the physics world: the rapier multibody built by `rapier3d-urdf`, the map
+//! from URDF joints to multibody degrees of freedom, and the control modes.
+
+use super::error::WorldError;
+use crate::assets::{JointKind, RobotModel};
+use crate::math::{iso_from_pose, v32, v64};
+use crate::scenario::{ControlConfig, GravityCompensation, GripperConfig};
+use nalgebra::{Isometry3, Vector3};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+/// Centring stiffness between the two fingers (N/m): 1 mm off-centre gives 2 N.
+const FINGER_CENTRING_STIFFNESS: f64 = 2000.0;
+
+/// How one joint is driven.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControlMode {
+    /// PD motor towards a target (rad or m) with target velocity, effort-limited.
+    Position {
+        /// Target position.
+        target: f64,
+        /// Target velocity (feed-forward).
+        velocity: f64,
+    },
+    /// Zero stiffness, small viscous damping, gravity compensated: a person can push it.
+    Compliant,
+}
+
+/// What the gripper is asked to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GripperCommand {
+    /// Fingers to the open position.
+    Open,
+    /// Fingers close at the configured speed until the force limit holds them.
+    Close,
+}
+
+/// One degree of freedom the controller drives.
+#[derive(Debug, Clone)]
+pub(crate) struct Dof {
+    /// Index into `RobotModel::joints`.
+    pub model_joint: usize,
+    /// Rigid body of the joint's child link.
+    pub body: RigidBodyHandle,
+    /// Multibody link index of that body.
+    pub link: usize,
+    /// Index in the multibody's generalised coordinates.
+    pub dof: usize,
+    /// rapier axis of the DoF.
+    pub axis: JointAxis,
+}
+
+/// Joint positions, velocities and efforts of the arm (and gripper), by name.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointState {
+    /// Joint names.
+    pub names: Vec<String>,
+    /// Positions (rad or m).
+    pub position: Vec<f64>,
+    /// Velocities (rad/s or m/s).
+    pub velocity: Vec<f64>,
+    /// Commanded efforts (N·m or N): compensation torque plus the motor law's estimate.
+    pub effort: Vec<f64>,
+}
+
+/// The robot in the world.
+pub struct Robot {
+    /// The checked URDF model.
+    pub model: RobotModel,
+    pub(crate) multibody: MultibodyIndex,
+    /// Rigid body of every URDF link that rapier kept (empty frames are merged away).
+    pub(crate) link_bodies: Vec<Option<RigidBodyHandle>>,
+    pub(crate) arm: Vec<Dof>,
+    pub(crate) gripper: Vec<Dof>,
+    pub(crate) modes: Vec<ControlMode>,
+    pub(crate) gripper_cfg: Option<GripperConfig>,
+    pub(crate) gripper_cmd: GripperCommand,
+    pub(crate) control: ControlConfig,
+    /// `world_from_base` of the URDF root.
+    pub world_from_base: Isometry3<f64>,
+    /// End-effector link (URDF index) and the body carrying it, with `body_from_ee`.
+    pub ee_link: usize,
+    pub(crate) ee_body: RigidBodyHandle,
+    pub(crate) body_from_ee: Isometry3<f64>,
+    pub(crate) efforts: Vec<f64>,
+}
+
+impl Robot {
+    /// Loads the robot into the physics sets as a multibody with a fixed base.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn insert(
+        model: RobotModel,
+        world_from_base: Isometry3<f64>,
+        ee_link: &str,
+        arm_joints: Option<&[String]>,
+        gripper_cfg: Option<GripperConfig>,
+        control: ControlConfig,
+        bodies: &mut RigidBodySet,
+        colliders: &mut ColliderSet,
+        multibodies: &mut MultibodyJointSet,
+    ) -> Result<Self, WorldError> {
+        let cfg_err = |key: &str, message: String| WorldError::Config { key: key.into(), message };
+        let ee = model
+            .link_index(ee_link)
+            .ok_or_else(|| cfg_err("robot.ee_link", format!("{ee_link:?} is not a link of {}", model.path.display())))?;
+        let gripper_names: Vec<String> = gripper_cfg.as_ref().map(|g| g.joints.clone()).unwrap_or_default();
+        for g in &gripper_names {
+            let j = model.joint_index(g).ok_or_else(|| cfg_err("robot.gripper.joints", format!("{g:?} is not a joint of the URDF")))?;
+            if model.joints[j].kind != JointKind::Prismatic {
+                return Err(cfg_err("robot.gripper.joints", format!("{g:?} is not prismatic: expected prismatic finger joints")));
+            }
+        }
+        let arm_names: Vec<String> = match arm_joints {
+            Some(names) => names.to_vec(),
+            None => model
+                .chain_to(ee)
+                .into_iter()
+                .filter(|&j| model.joints[j].kind.is_movable() && !gripper_names.contains(&model.joints[j].name))
+                .map(|j| model.joints[j].name.clone())
+                .collect(),
+        };
+        if arm_names.is_empty() {
+            return Err(cfg_err("robot.arm_joints", format!("no movable joint between the root and {ee_link:?}")));
+        }
+
+        let options = UrdfLoaderOptions {
+            create_colliders_from_collision_shapes: true,
+            create_colliders_from_visual_shapes: false,
+            make_roots_fixed: true,
+            shift: crate::math::pose_from_iso(&world_from_base),
+            collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
+            ..Default::default()
+        };
+        let dir = model.path.parent().unwrap_or(std::path::Path::new("."));
+        let urdf_robot = UrdfRobot::from_robot(&model.urdf, options, dir);
+        let link_index: Vec<usize> = urdf_robot.links.iter().map(|l| l.urdf_link_index).collect();
+        let joint_source: Vec<usize> = urdf_robot.joints.iter().map(|j| j.source_urdf_joint_index()).collect();
+        let mut handles = urdf_robot.insert_using_multibody_joints(bodies, colliders, multibodies, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
+
+        let mut link_bodies = vec![None; model.links.len()];
+        for (h, &li) in handles.links.iter().zip(&link_index) {
+            link_bodies[li] = Some(h.body);
+        }
+        // The multibody every movable joint belongs to, and each joint's DoF.
+        let mut dof_of_joint: Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>> = vec![None; model.joints.len()];
+        for (jh, &src) in handles.joints.iter_mut().zip(&joint_source) {
+            if let Some(mbh) = jh.joint
+                && model.joints[src].kind.is_movable()
+                && let Some(link) = multibodies.rigid_body_link(jh.link2)
+            {
+                let _ = mbh;
+                dof_of_joint[src] = Some((jh.link2, link.id, link.multibody));
+            }
+        }
+        let mut multibody = None;
+        let mut make_dof = |name: &str, key: &str| -> Result<Dof, WorldError> {
+            let j = model.joint_index(name).ok_or_else(|| cfg_err(key, format!("{name:?} is not a joint of the URDF")))?;
+            if !model.joints[j].kind.is_movable() {
+                return Err(cfg_err(key, format!("{name:?} is a fixed joint: expected a movable one")));
+            }
+            let (body, link, mb) = dof_of_joint[j].ok_or_else(|| cfg_err(key, format!("joint {name:?} was not built as a multibody joint")))?;
+            if *multibody.get_or_insert(mb) != mb {
+                return Err(cfg_err(key, format!("joint {name:?} is not in the same kinematic tree as the others")));
+            }
+            let axis = if model.joints[j].kind == JointKind::Prismatic { JointAxis::LinX } else { JointAxis::AngX };
+            Ok(Dof { model_joint: j, body, link, dof: 0, axis })
+        };
+        let mut arm = Vec::new();
+        for n in &arm_names {
+            arm.push(make_dof(n, "robot.arm_joints")?);
+        }
+        let mut gripper = Vec::new();
+        for n in &gripper_names {
+            gripper.push(make_dof(n, "robot.gripper.joints")?);
+        }
+        let multibody = multibody.ok_or_else(|| cfg_err("robot.arm_joints", "no multibody joint".into()))?;
+        let mb = multibodies
+            .get_multibody_mut(multibody)
+            .ok_or_else(|| cfg_err("robot.urdf", "the multibody was not created".into()))?;
+        // Settle the root type (fixed) so that the DoF count is final, then take the
+        // generalised-coordinate offset of every link (links are stored parent-first).
+        mb.forward_kinematics(bodies, true);
+        mb.update_rigid_bodies(bodies, true);
+        let mut offsets = Vec::with_capacity(mb.num_links());
+        let mut acc = 0;
+        for l in mb.links() {
+            offsets.push(acc);
+            acc += l.joint.ndofs();
+        }
+        for d in arm.iter_mut().chain(gripper.iter_mut()) {
+            d.dof = offsets[d.link];
+        }
+
+        // The end effector may be a frame rapier merged into an ancestor body.
+        let mut carrier = ee;
+        while link_bodies[carrier].is_none() {
+            let Some(j) = model.parent_joint[carrier] else { break };
+            carrier = model.joints[j].parent;
+        }
+        let ee_body = link_bodies[carrier].ok_or_else(|| cfg_err("robot.ee_link", "no body carries the end-effector link".into()))?;
+        let fk = model.forward_kinematics(&vec![0.0; model.joints.len()]);
+        let body_from_ee = fk[carrier].inverse() * fk[ee];
+
+        let n = arm.len() + gripper.len();
+        let mut robot = Self {
+            model,
+            multibody,
+            link_bodies,
+            arm,
+            gripper,
+            modes: Vec::new(),
+            gripper_cfg,
+            gripper_cmd: GripperCommand::Open,
+            control,
+            world_from_base,
+            ee_link: ee,
+            ee_body,
+            body_from_ee,
+            efforts: vec![0.0; n],
+        };
+        robot.modes = vec![ControlMode::Compliant; robot.arm.len()];
+        robot.configure_bodies(bodies, colliders, multibodies);
+        Ok(robot)
+    }
+
+    /// Damping, sleeping, finger friction: what the URDF loader leaves to us.
+    fn configure_bodies(&self, bodies: &mut RigidBodySet, colliders: &mut ColliderSet, multibodies: &mut MultibodyJointSet) {
+        for h in self.link_bodies.iter().flatten() {
+            if let Some(rb) = bodies.get_mut(*h) {
+                *rb.activation_mut() = RigidBodyActivation::cannot_sleep();
+            }
+        }
+        if let Some(g) = &self.gripper_cfg {
+            for d in &self.gripper {
+                if let Some(rb) = bodies.get(d.body) {
+                    for &c in rb.colliders() {
+                        if let Some(col) = colliders.get_mut(c) {
+                            col.set_friction(g.pad_friction.get() as f32);
+                            col.set_friction_combine_rule(CoefficientCombineRule::Max);
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(mb) = multibodies.get_multibody_mut(self.multibody) {
+            mb.damping_mut().fill(0.0);
+        }
+    }
+
+    /// Names of the arm joints, in order.
+    pub fn arm_joint_names(&self) -> Vec<String> {
+        self.arm.iter().map(|d| self.model.joints[d.model_joint].name.clone()).collect()
+    }
+
+    /// Names of the gripper joints.
+    pub fn gripper_joint_names(&self) -> Vec<String> {
+        self.gripper.iter().map(|d| self.model.joints[d.model_joint].name.clone()).collect()
+    }
+
+    /// Joint limits of the arm joints.
+    pub fn arm_limits(&self) -> Vec<[f64; 2]> {
+        self.arm.iter().map(|d| self.model.joints[d.model_joint].limits).collect()
+    }
+
+    /// Number of arm joints.
+    pub fn arm_dofs(&self) -> usize {
+        self.arm.len()
+    }
+
+    /// The gripper settings, if there is a gripper.
+    pub fn gripper_config(&self) -> Option<&GripperConfig> {
+        self.gripper_cfg.as_ref()
+    }
+
+    /// The current gripper command.
+    pub fn gripper_command(&self) -> GripperCommand {
+        self.gripper_cmd
+    }
+
+    /// The rigid body of a URDF link (None for frames rapier merged away).
+    pub fn link_body(&self, link: usize) -> Option<RigidBodyHandle> {
+        self.link_bodies.get(link).copied().flatten()
+    }
+
+    pub(crate) fn dof_positions(&self, dofs: &[Dof], multibodies: &MultibodyJointSet) -> Vec<f64> {
+        let Some(mb) = multibodies.get_multibody(self.multibody) else { return vec![f64::NAN; dofs.len()] };
+        dofs.iter()
+            .map(|d| {
+                let c = mb.link(d.link).map(|l| l.joint.coords()).unwrap_or_default();
+                c[d.axis as usize] as f64
+            })
+            .collect()
+    }
+
+    pub(crate) fn dof_velocities(&self, dofs: &[Dof], multibodies: &MultibodyJointSet) -> Vec<f64> {
+        let Some(mb) = multibodies.get_multibody(self.multibody) else { return vec![f64::NAN; dofs.len()] };
+        let v = mb.generalized_velocity();
+        dofs.iter().map(|d| v[d.dof] as f64).collect()
+    }
+
+    /// Sets joint positions directly (teleport, zero velocity): used to start at `home`.
+    pub(crate) fn set_positions(&self, arm_q: &[f64], gripper_q: Option<f64>, bodies: &mut RigidBodySet, multibodies: &mut MultibodyJointSet) {
+        let current_arm = self.dof_positions(&self.arm, multibodies);
+        let current_grip = self.dof_positions(&self.gripper, multibodies);
+        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else { return };
+        let mut disp = vec![0.0 as Real; mb.ndofs()];
+        for (i, d) in self.arm.iter().enumerate() {
+            disp[d.dof] = (arm_q[i] - current_arm[i]) as Real;
+        }
+        if let Some(g) = gripper_q {
+            for (i, d) in self.gripper.iter().enumerate() {
+                disp[d.dof] = (g - current_grip[i]) as Real;
+            }
+        }
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(bodies, false);
+        mb.update_rigid_bodies(bodies, false);
+    }
+
+    /// Applies the control modes and compensation for the coming step.
+    pub(crate) fn apply_control(&mut self, gravity: Vector3<f64>, bodies: &mut RigidBodySet, multibodies: &mut MultibodyJointSet) {
+        let q = self.dof_positions(&self.arm, multibodies);
+        let qd = self.dof_velocities(&self.arm, multibodies);
+        let gq = self.dof_positions(&self.gripper, multibodies);
+        let comp = self.control.compliant.clone();
+        let kp = self.control.position.stiffness.get();
+        let kd = self.control.position.damping.get();
+
+        // Forces are accumulated by rapier until reset: start every step clean.
+        for h in self.link_bodies.iter().flatten() {
+            if let Some(rb) = bodies.get_mut(*h) {
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+                let scale = if comp.gravity_compensation == GravityCompensation::Exact { 0.0 } else { 1.0 };
+                if rb.gravity_scale() != scale {
+                    rb.set_gravity_scale(scale, false);
+                }
+            }
+        }
+        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else { return };
+        // Model-based compensation: τ = −Σ Jᵢᵀ (s·mᵢ) g, from the URDF inertials, applied as a
+        // force −s·mᵢ·g at each link's URDF centre of mass — the same generalised force.
+        let mut tau_g = vec![0.0; mb.ndofs()];
+        if comp.gravity_compensation == GravityCompensation::Model {
+            let s = comp.model_mass_scale.get();
+            for (li, body) in self.link_bodies.iter().enumerate() {
+                let (Some(h), inertial) = (body, self.model.inertials[li]) else { continue };
+                if let (Some(rb), Some(link)) = (bodies.get_mut(*h), multibodies_link(mb, *h)) {
+                    let f = -s * inertial.mass * gravity;
+                    let com_world = iso_from_pose(rb.position()) * inertial.com;
+                    rb.add_force_at_point(v32(&f), v32(&com_world.coords), false);
+                    let jac = mb.body_jacobian(link);
+                    for k in 0..mb.ndofs() {
+                        tau_g[k] += (0..3).map(|r| jac[(r, k)] as f64 * f[r]).sum::<f64>();
+                    }
+                }
+            }
+        }
+        for (i, d) in self.arm.iter().enumerate() {
+            let joint = &self.model.joints[d.model_joint];
+            let effort = if joint.effort > 0.0 { joint.effort } else { f64::MAX };
+            let Some(link) = mb.link_mut(d.link) else { continue };
+            let data = &mut link.joint.data;
+            match self.modes[i] {
+                ControlMode::Position { target, velocity } => {
+                    data.set_motor_model(d.axis, MotorModel::ForceBased);
+                    data.set_motor(d.axis, target as Real, velocity as Real, kp as Real, kd as Real);
+                    data.set_motor_max_force(d.axis, effort.min(1e9) as Real);
+                    self.efforts[i] = (kp * (target - q[i]) + kd * (velocity - qd[i])).clamp(-effort, effort);
+                }
+                ControlMode::Compliant => {
+                    data.motor_axes.remove(d.axis.into());
+                    self.efforts[i] = 0.0;
+                }
+            }
+            self.efforts[i] += tau_g[d.dof];
+        }
+        let damping = comp.damping.get();
+        for (i, d) in self.arm.iter().enumerate() {
+            mb.damping_mut()[d.dof] = if matches!(self.modes[i], ControlMode::Compliant) { damping as Real } else { 0.0 };
+        }
+        if let Some(g) = &self.gripper_cfg {
+            let f = g.max_force.get();
+            for (i, d) in self.gripper.iter().enumerate() {
+                let Some(link) = mb.link_mut(d.link) else { continue };
+                let data = &mut link.joint.data;
+                data.set_motor_model(d.axis, MotorModel::ForceBased);
+                match self.gripper_cmd {
+                    GripperCommand::Close => {
+                        // A velocity motor capped at the grip force: squeezes with `max_force` once blocked.
+                        data.set_motor_velocity(d.axis, -(g.speed.get() as Real), 2000.0);
+                        self.efforts[self.arm.len() + i] = -f;
+                    }
+                    GripperCommand::Open => {
+                        data.set_motor(d.axis, g.open_position.get() as Real, 0.0, 4000.0, 80.0);
+                        self.efforts[self.arm.len() + i] = (4000.0 * (g.open_position.get() - gq[i])).clamp(-f, f);
+                    }
+                }
+                data.set_motor_max_force(d.axis, f as Real);
+            }
+            // Independent fingers let a held part slide sideways with both of them. A real
+            // parallel gripper couples its jaws (rack and pinion); here a centring force
+            // K·(mean − qᵢ) on each finger does it while closed.
+            if self.gripper_cmd == GripperCommand::Close && gq.len() >= 2 {
+                let mean = gq.iter().sum::<f64>() / gq.len() as f64;
+                for (i, d) in self.gripper.iter().enumerate() {
+                    let force = FINGER_CENTRING_STIFFNESS * (mean - gq[i]);
+                    self.apply_prismatic_force(d, force, bodies);
+                    self.efforts[self.arm.len() + i] += force;
+                }
+            }
+        }
+    }
+
+    /// Applies a generalised force on a prismatic DoF: equal and opposite forces along the joint
+    /// axis, at the same point, on the child and the parent link.
+    fn apply_prismatic_force(&self, d: &Dof, force: f64, bodies: &mut RigidBodySet) {
+        let joint = &self.model.joints[d.model_joint];
+        let Some(parent) = self.link_body(joint.parent) else { return };
+        let Some(parent_pose) = bodies.get(parent).map(|rb| iso_from_pose(rb.position())) else { return };
+        let axis_world = parent_pose.rotation * (joint.origin.rotation * joint.axis.into_inner());
+        let Some(point) = bodies.get(d.body).map(|rb| v64(rb.center_of_mass())) else { return };
+        let fv = axis_world * force;
+        if let Some(rb) = bodies.get_mut(d.body) {
+            rb.add_force_at_point(v32(&fv), v32(&point), true);
+        }
+        if let Some(rb) = bodies.get_mut(parent) {
+            rb.add_force_at_point(v32(&-fv), v32(&point), true);
+        }
+    }
+
+    /// `world_from_ee` from the rapier bodies.
+    pub fn ee_pose(&self, bodies: &RigidBodySet) -> Isometry3<f64> {
+        bodies.get(self.ee_body).map(|rb| iso_from_pose(rb.position()) * self.body_from_ee).unwrap_or_else(Isometry3::identity)
+    }
+
+    /// Linear and angular velocity of the end effector point in the world.
+    pub fn ee_velocity(&self, bodies: &RigidBodySet) -> (Vector3<f64>, Vector3<f64>) {
+        let Some(rb) = bodies.get(self.ee_body) else { return (Vector3::zeros(), Vector3::zeros()) };
+        let p = self.ee_pose(bodies).translation.vector;
+        let v = rb.velocity_at_point(v32(&p));
+        (v64(v), v64(rb.angvel()))
+    }
+}
+
+fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
+    mb.links().position(|l| l.rigid_body_handle() == body)
+}
