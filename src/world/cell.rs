@@ -195,6 +195,16 @@ impl World {
         }
     }
 
+    /// Puts the part at a pose, at rest.
+    pub fn set_part_pose(&mut self, world_from_part: &Isometry3<f64>) {
+        let Some(h) = self.cell.part else { return };
+        if let Some(rb) = self.physics.bodies.get_mut(h) {
+            rb.set_position(pose_from_iso(world_from_part), true);
+            rb.set_linvel(Vector::ZERO, true);
+            rb.set_angvel(Vector::ZERO, true);
+        }
+    }
+
     /// `world_from_part`, if there is a part.
     pub fn part_pose(&self) -> Option<Isometry3<f64>> {
         self.cell.part.and_then(|h| self.physics.bodies.get(h)).map(|rb| iso_from_pose(rb.position()))
@@ -318,7 +328,7 @@ impl World {
     pub fn apply_ee_wrench(&mut self, force: Vector3<f64>, torque: Vector3<f64>) {
         let p = self.ee_pose().translation.vector;
         if let Some(rb) = self.physics.bodies.get_mut(self.robot.ee_body) {
-            rb.add_force_at_point(v32(&force), v32(&p), true);
+            super::robot::add_force_at_point(rb, force, p);
             rb.add_torque(v32(&torque), true);
         }
     }

@@ -262,6 +262,17 @@ impl Robot {
         self.arm.iter().map(|d| self.model.joints[d.model_joint].limits).collect()
     }
 
+    /// URDF joint indices of the arm joints, in order.
+    pub fn arm_model_joints(&self) -> Vec<usize> {
+        self.arm.iter().map(|d| d.model_joint).collect()
+    }
+
+    /// Solves IK for a `world_from_ee` target from the arm posture `q0`.
+    pub fn solve_ik(&self, world_from_ee: &Isometry3<f64>, q0: &[f64]) -> Result<Vec<f64>, crate::assets::IkError> {
+        let target = self.world_from_base.inverse() * world_from_ee;
+        self.model.inverse_kinematics(self.ee_link, &self.arm_model_joints(), &target, q0, 1e-5)
+    }
+
     /// Number of arm joints.
     pub fn arm_dofs(&self) -> usize {
         self.arm.len()
@@ -349,7 +360,7 @@ impl Robot {
                 if let (Some(rb), Some(link)) = (bodies.get_mut(*h), multibodies_link(mb, *h)) {
                     let f = -s * inertial.mass * gravity;
                     let com_world = iso_from_pose(rb.position()) * inertial.com;
-                    rb.add_force_at_point(v32(&f), v32(&com_world.coords), false);
+                    add_force_at_point(rb, f, com_world.coords);
                     let jac = mb.body_jacobian(link);
                     for k in 0..mb.ndofs() {
                         tau_g[k] += (0..3).map(|r| jac[(r, k)] as f64 * f[r]).sum::<f64>();
@@ -420,13 +431,13 @@ impl Robot {
         let Some(parent) = self.link_body(joint.parent) else { return };
         let Some(parent_pose) = bodies.get(parent).map(|rb| iso_from_pose(rb.position())) else { return };
         let axis_world = parent_pose.rotation * (joint.origin.rotation * joint.axis.into_inner());
-        let Some(point) = bodies.get(d.body).map(|rb| v64(rb.center_of_mass())) else { return };
+        let Some(point) = bodies.get(d.body).map(|rb| (iso_from_pose(rb.position()) * nalgebra::Point3::from(v64(rb.local_center_of_mass()))).coords) else { return };
         let fv = axis_world * force;
         if let Some(rb) = bodies.get_mut(d.body) {
-            rb.add_force_at_point(v32(&fv), v32(&point), true);
+            add_force_at_point(rb, fv, point);
         }
         if let Some(rb) = bodies.get_mut(parent) {
-            rb.add_force_at_point(v32(&-fv), v32(&point), true);
+            add_force_at_point(rb, -fv, point);
         }
     }
 
@@ -442,6 +453,15 @@ impl Robot {
         let v = rb.velocity_at_point(v32(&p));
         (v64(v), v64(rb.angvel()))
     }
+}
+
+/// `rb.add_force_at_point` measures the lever arm from `mprops.world_com`, which rapier does not
+/// refresh for multibody links when it moves them: compute the centre of mass from the pose.
+pub(crate) fn add_force_at_point(rb: &mut RigidBody, force: Vector3<f64>, point: Vector3<f64>) {
+    let com = iso_from_pose(rb.position()) * nalgebra::Point3::from(v64(rb.local_center_of_mass()));
+    let torque = (point - com.coords).cross(&force);
+    rb.add_force(v32(&force), true);
+    rb.add_torque(v32(&torque), true);
 }
 
 fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
