@@ -74,7 +74,18 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             let interrupted = e.downcast_ref::<StageError>().is_some_and(|s| matches!(s, StageError::Interrupted));
-            eprintln!("error: {e:#}");
+            // One line: each cause once (library errors already quote their sources).
+            let mut line = String::new();
+            for cause in e.chain() {
+                let msg = cause.to_string();
+                if !line.contains(&msg) {
+                    if !line.is_empty() {
+                        line.push_str(": ");
+                    }
+                    line.push_str(&msg);
+                }
+            }
+            eprintln!("error: {}", line.replace('\n', " "));
             if interrupted { ExitCode::from(130) } else { ExitCode::from(2) }
         }
     }

@@ -160,10 +160,23 @@ fn syntax_error(path: &Path, e: &serde_saphyr::Error) -> ScenarioError {
         .lines()
         .map(str::trim)
         .find(|l| !l.is_empty())
+        .map(strip_location)
         .unwrap_or("invalid YAML")
-        .trim_start_matches("error: ")
         .to_string();
     ScenarioError::Syntax { path: path.to_path_buf(), line, column, message }
+}
+
+/// serde-saphyr starts its message with "line L column C: ", which simrig already prints as
+/// `file:L:C:`.
+pub(crate) fn strip_location(msg: &str) -> &str {
+    let rest = msg.trim_start_matches("error: ");
+    if let Some(after) = rest.strip_prefix("line ")
+        && let Some(pos) = after.find(": ")
+        && after[..pos].contains(" column ")
+    {
+        return &after[pos + 2..];
+    }
+    rest
 }
 
 /// The JSON Schema of the scenario file.

@@ -9,5 +9,6 @@ mod load;
 mod model;
 pub mod units;
 
+pub(crate) use load::strip_location;
 pub use load::{Scenario, ScenarioError, json_schema};
 pub use model::*;

@@ -43,9 +43,13 @@ impl World {
     /// and the part placed at its teaching placement. The arm starts at `robot.home`, compliant.
     pub fn from_scenario(scenario: &Scenario) -> Result<Self, WorldError> {
         let f = &scenario.file;
-        let model = RobotModel::load(&scenario.resolve(&f.robot.urdf))?;
-        let part = PartModel::load(&scenario.resolve(&f.part.model))?;
-        let mut world = Self::new(scenario, model, Some(part))?;
+        let in_scenario = |key: &str, e: WorldError| WorldError::Asset { scenario: scenario.path.clone(), key: key.into(), error: Box::new(e) };
+        let model = RobotModel::load(&scenario.resolve(&f.robot.urdf)).map_err(|e| in_scenario("robot.urdf", e.into()))?;
+        let part = PartModel::load(&scenario.resolve(&f.part.model)).map_err(|e| in_scenario("part.model", e.into()))?;
+        let mut world = Self::new(scenario, model, Some(part)).map_err(|e| match e {
+            WorldError::Config { .. } => WorldError::InScenario { scenario: scenario.path.clone(), error: Box::new(e) },
+            other => other,
+        })?;
         let p = f.part.teach_placement;
         world.place_part(p.offset_xy, p.yaw);
         Ok(world)

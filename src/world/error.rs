@@ -11,6 +11,24 @@ pub enum WorldError {
     /// The part description or mesh is bad.
     #[error(transparent)]
     Part(#[from] PartError),
+    /// An asset the scenario names cannot be loaded.
+    #[error("{scenario}: {key}: {error}")]
+    Asset {
+        /// The scenario file.
+        scenario: std::path::PathBuf,
+        /// The scenario key that names the asset.
+        key: String,
+        /// The asset's error.
+        error: Box<WorldError>,
+    },
+    /// A configuration error, with the scenario file it is in.
+    #[error("{scenario}: {error}")]
+    InScenario {
+        /// The scenario file.
+        scenario: std::path::PathBuf,
+        /// The error (a [`WorldError::Config`]).
+        error: Box<WorldError>,
+    },
     /// The scenario names something the robot does not have, or sizes disagree.
     #[error("{key}: {message}")]
     Config {

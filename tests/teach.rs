@@ -1,0 +1,106 @@
+//! Kinesthetic teaching: the scripted human reaches every waypoint, demo.mcap reads back with
+//! the mcap crate, joint states replay to the recorded poses, and runs are deterministic.
+
+mod common;
+
+use simrig::assets::RobotModel;
+use simrig::record::{FrameTransforms, JointStateMsg, PoseInFrame, read_demo, topics};
+use simrig::stages::{TeachOptions, teach};
+use std::collections::{BTreeMap, BTreeSet};
+
+fn teach_into(dir: &std::path::Path) -> anyhow::Result<simrig::stages::TeachOutcome> {
+    let opts = TeachOptions { recordings_root: dir.to_path_buf(), write_rrd: true, progress: false, interrupt: None };
+    Ok(teach(&common::default_scenario(), &opts)?)
+}
+
+fn messages(path: &std::path::Path) -> anyhow::Result<BTreeMap<String, Vec<(u64, Vec<u8>)>>> {
+    let bytes = std::fs::read(path)?;
+    let mut out: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes)? {
+        let m = m?;
+        out.entry(m.channel.topic.clone()).or_default().push((m.log_time, m.data.to_vec()));
+    }
+    Ok(out)
+}
+
+#[test]
+fn demonstration_reaches_every_waypoint_and_records_every_channel() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let out = teach_into(dir.path())?;
+    let scenario = common::default_scenario();
+    assert_eq!(out.arrival_errors.len(), scenario.file.teaching.waypoints.len());
+    for (i, e) in out.arrival_errors.iter().enumerate() {
+        assert!(*e < 0.01, "waypoint {i} reached only within {:.1} mm", e * 1e3);
+    }
+    assert!(out.peak_force <= scenario.file.teaching.hand.max_force.get() + 1e-9);
+    // The taught task really moved the part: lifted, carried, put down near the place target.
+    assert!(out.part_peak_lift > 0.05, "the part was lifted {:.1} mm", out.part_peak_lift * 1e3);
+    let end = out.part_final.expect("part").translation.vector;
+    let target = scenario.file.cell.place_target.xy;
+    assert!(((end.x - target[0]).powi(2) + (end.y - target[1]).powi(2)).sqrt() < 0.02, "part ends at {end:?}");
+
+    let msgs = messages(&out.demo)?;
+    for topic in topics::DEMO {
+        assert!(msgs.get(topic).is_some_and(|v| !v.is_empty()), "channel {topic} missing or empty");
+    }
+    for (topic, list) in &msgs {
+        assert!(list.windows(2).all(|w| w[1].0 >= w[0].0), "{topic}: timestamps go back");
+    }
+    let js = &msgs[topics::JOINT_STATES];
+    assert!(js.windows(2).all(|w| w[1].0 > w[0].0), "joint-state stamps must be strictly increasing");
+    let markers: Vec<String> = msgs[topics::SUBTASK].iter().map(|(_, d)| String::from_utf8_lossy(d).into_owned()).collect();
+    assert_eq!(markers.len(), 12, "six sub-tasks, each begin and end: {markers:?}");
+
+    // The demonstration reads back through simrig's own reader with the sub-tasks in order.
+    let demo = read_demo(&out.demo)?;
+    let names: Vec<&str> = demo.subtasks.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["approach", "grasp", "lift", "transfer", "place", "retreat"]);
+    assert_eq!(demo.metadata["simrig"]["scenario_hash"], scenario.hash);
+    assert!(out.rrd.as_ref().is_some_and(|p| p.exists()));
+    Ok(())
+}
+
+#[test]
+fn recorded_joint_states_replay_to_the_recorded_poses() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let out = teach_into(dir.path())?;
+    let scenario = common::default_scenario();
+    let model = RobotModel::load(&scenario.resolve(&scenario.file.robot.urdf))?;
+    let tcp = model.link_index("tcp").expect("tcp");
+    let msgs = messages(&out.demo)?;
+    let poses: BTreeMap<u64, PoseInFrame> = msgs[topics::EE_POSE].iter().map(|(t, d)| Ok((*t, serde_json::from_slice(d)?))).collect::<anyhow::Result<_>>()?;
+    let tfs: BTreeMap<u64, FrameTransforms> = msgs[topics::TF].iter().map(|(t, d)| Ok((*t, serde_json::from_slice(d)?))).collect::<anyhow::Result<_>>()?;
+    let mut checked = 0;
+    for (t, data) in msgs[topics::JOINT_STATES].iter().step_by(10) {
+        let js: JointStateMsg = serde_json::from_slice(data)?;
+        let mut q = vec![0.0; model.joints.len()];
+        for (n, v) in js.name.iter().zip(&js.position) {
+            q[model.joint_index(n).expect("recorded joint exists in the URDF")] = *v;
+        }
+        let fk = model.forward_kinematics(&q);
+        let recorded = poses[t].pose.to_iso();
+        let err = (fk[tcp].translation.vector - recorded.translation.vector).norm();
+        assert!(err < 1e-5, "t = {t} ns: FK of the joint states is {err} m from the recorded tool pose");
+        // Every link's tf agrees with FK too.
+        let links: BTreeSet<&str> = tfs[t].transforms.iter().map(|f| f.child_frame_id.as_str()).collect();
+        assert!(links.contains("flange_link") && links.contains("finger_left"));
+        for f in &tfs[t].transforms {
+            let li = model.link_index(&f.child_frame_id).expect("tf names a URDF link");
+            let p = nalgebra::Vector3::new(f.translation.x, f.translation.y, f.translation.z);
+            assert!((p - fk[li].translation.vector).norm() < 1e-5, "{}", f.child_frame_id);
+        }
+        checked += 1;
+    }
+    assert!(checked > 50);
+    Ok(())
+}
+
+#[test]
+fn two_teach_runs_give_byte_identical_joint_states() -> anyhow::Result<()> {
+    let (a, b) = (tempfile::tempdir()?, tempfile::tempdir()?);
+    let ma = messages(&teach_into(a.path())?.demo)?;
+    let mb = messages(&teach_into(b.path())?.demo)?;
+    assert_eq!(ma[topics::JOINT_STATES], mb[topics::JOINT_STATES]);
+    assert_eq!(ma[topics::HUMAN_WRENCH], mb[topics::HUMAN_WRENCH]);
+    Ok(())
+}
