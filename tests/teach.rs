@@ -104,3 +104,30 @@ fn two_teach_runs_give_byte_identical_joint_states() -> anyhow::Result<()> {
     assert_eq!(ma[topics::HUMAN_WRENCH], mb[topics::HUMAN_WRENCH]);
     Ok(())
 }
+
+#[test]
+fn fit_learns_the_taught_skill_from_demo_mcap() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    teach_into(dir.path())?;
+    let scenario = common::default_scenario();
+    let out = simrig::stages::fit(&scenario, &simrig::stages::FitOptions { recordings_root: dir.path().to_path_buf(), write_rrd: true })?;
+    let file: simrig::stages::SkillFile = serde_json::from_slice(&std::fs::read(&out.skill_path)?)?;
+    let names: Vec<&str> = file.skill.segments.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["approach", "grasp", "lift", "transfer", "place", "retreat"]);
+    assert_eq!(file.skill.joint_names.len(), 6, "arm joints only, fingers excluded");
+    assert_eq!(file.gripper_after, ["open", "close", "close", "close", "open", "open"]);
+    let demo = read_demo(&dir.path().join("brass_bushing/demo.mcap"))?;
+    assert_eq!(file.demo_hash, demo.hash);
+    for (j, rms) in file.reproduction_rms.iter().enumerate() {
+        // 1.5 % of the range, or 1 mrad for joints that barely move.
+        assert!(*rms < (0.015 * out.joint_ranges[j]).max(1e-3), "joint {j}: RMS {rms} for range {}", out.joint_ranges[j]);
+    }
+    assert!(out.rrd.as_ref().is_some_and(|p| p.exists()));
+    // Replanning the skill with the demonstrated goals ends where the demonstration ended.
+    let plan = file.skill.plan(&demo.samples[0].q[..6], &[0.0; 6], &file.skill.demo_goals(), 1.0, 0.01, 1e-4)?;
+    let last = demo.samples.last().expect("samples");
+    for j in 0..6 {
+        assert!((plan.y.last().expect("plan")[j] - last.q[j]).abs() < 5e-3);
+    }
+    Ok(())
+}

@@ -4,7 +4,7 @@
 use super::basis::Basis;
 use super::error::DmpError;
 use super::smooth::smooth_derivatives;
-use super::system::{Dmp, DmpParams, Trajectory as DemoTrajectory};
+use super::system::{Dmp, DmpParams, Trajectory};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -43,7 +43,7 @@ impl CartesianDmp {
         if positions.len() != t.len() || orientations.len() != t.len() {
             return Err(DmpError::Dimension("times, positions and orientations differ in length".into()));
         }
-        let demo = DemoTrajectory { t: t.to_vec(), y: positions.iter().map(|p| vec![p.x, p.y, p.z]).collect(), ..Default::default() };
+        let demo = Trajectory { t: t.to_vec(), y: positions.iter().map(|p| vec![p.x, p.y, p.z]).collect(), ..Default::default() };
         let position = Dmp::fit(std::slice::from_ref(&demo), params)?;
         let q0 = orientations[0];
         let g = orientations[orientations.len() - 1];

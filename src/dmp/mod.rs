@@ -20,6 +20,6 @@ pub use basis::Basis;
 pub use canonical::CanonicalSystem;
 pub use cartesian::{CartesianDmp, CartesianState};
 pub use error::DmpError;
-pub use skill::{Skill, SkillSegment, Trajectory};
+pub use skill::{Skill, SkillPlan, SkillSegment};
 pub use smooth::smooth_derivatives;
-pub use system::{Dmp, DmpParams, DmpRollout, Regression, Scaling, Trajectory as DemoTrajectory};
+pub use system::{Dmp, DmpParams, DmpRollout, Regression, Scaling, Trajectory};

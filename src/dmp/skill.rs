@@ -2,7 +2,7 @@
 //! goal per segment; each segment starts where (and as fast as) the previous one ended.
 
 use super::error::DmpError;
-use super::system::{Dmp, DmpParams, Trajectory as DemoTrajectory};
+use super::system::{Dmp, DmpParams, Trajectory};
 use serde::{Deserialize, Serialize};
 
 /// One sub-task.
@@ -25,7 +25,7 @@ pub struct Skill {
 
 /// A planned multi-segment trajectory.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct Trajectory {
+pub struct SkillPlan {
     /// Times from the start of the plan.
     pub t: Vec<f64>,
     /// Positions.
@@ -38,7 +38,7 @@ pub struct Trajectory {
 
 impl Skill {
     /// Fits one DMP per segment (`segments[i]` = (name, demonstrations of that sub-task)).
-    pub fn fit(joint_names: Vec<String>, segments: &[(String, Vec<DemoTrajectory>)], params: DmpParams) -> Result<Self, DmpError> {
+    pub fn fit(joint_names: Vec<String>, segments: &[(String, Vec<Trajectory>)], params: DmpParams) -> Result<Self, DmpError> {
         if segments.is_empty() {
             return Err(DmpError::Parameter("a skill needs at least one segment".into()));
         }
@@ -61,11 +61,11 @@ impl Skill {
 
     /// Plans the whole sequence from (q0, q̇0) through one goal per segment, sampled every `dt`,
     /// each segment running for its demonstrated duration (times `time_scale`) until converged.
-    pub fn plan(&self, q0: &[f64], qd0: &[f64], goals: &[Vec<f64>], time_scale: f64, dt: f64, tol: f64) -> Result<Trajectory, DmpError> {
+    pub fn plan(&self, q0: &[f64], qd0: &[f64], goals: &[Vec<f64>], time_scale: f64, dt: f64, tol: f64) -> Result<SkillPlan, DmpError> {
         if goals.len() != self.segments.len() {
             return Err(DmpError::Dimension(format!("{} goals for {} segments", goals.len(), self.segments.len())));
         }
-        let mut out = Trajectory::default();
+        let mut out = SkillPlan::default();
         let mut y = q0.to_vec();
         let mut yd = qd0.to_vec();
         let mut t0 = 0.0;

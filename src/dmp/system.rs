@@ -53,6 +53,15 @@ pub struct DmpParams {
     pub smoothing_half_window: f64,
     /// Phase-stopping gain α_e in 1/(1 + α_e·e²), e in rad (0 disables).
     pub phase_stop_gain: f64,
+    /// Coupling α_c of the DMP's position to the robot's measured position in closed loop
+    /// (Ijspeert 2013 §3.2: τẏ = z + α_c(y_actual − y)); default 0 (off): pulling the plan back
+    /// to a held robot also hides the error that stops the phase.
+    #[serde(default = "default_coupling")]
+    pub tracking_coupling: f64,
+}
+
+fn default_coupling() -> f64 {
+    0.0
 }
 
 impl Default for DmpParams {
@@ -65,7 +74,8 @@ impl Default for DmpParams {
             scaling: Scaling::DemoAmplitude,
             regression: Regression::Lwr,
             smoothing_half_window: 0.025,
-            phase_stop_gain: 2000.0,
+            phase_stop_gain: 10_000.0,
+            tracking_coupling: default_coupling(),
         }
     }
 }
@@ -419,6 +429,12 @@ impl DmpRollout<'_> {
                 self.z[j] = z + h / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z);
             }
             self.x = x1;
+            if let Some(a) = actual {
+                let k = 1.0 - (-self.dmp.params.tracking_coupling * h / tau).exp();
+                for j in 0..n {
+                    self.y[j] += k * (a[j] - self.y[j]);
+                }
+            }
         }
         self.psi = psi;
         // Elapsed *phase* time: what the DMP has progressed, in the demonstration's time units.

@@ -1,6 +1,6 @@
 //! Reading a demonstration (`demo.mcap`) back: joint-state samples and sub-task spans.
 
-use super::messages::{GripperMsg, JointStateMsg, SubtaskMsg, topics};
+use super::messages::{GripperMsg, SubtaskMsg, topics};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -72,6 +72,14 @@ pub struct Demo {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
 
+/// A joint state as read: NaN and infinity are written as JSON `null`, so positions are
+/// optional here and reported as non-finite instead of as a JSON type error.
+#[derive(serde::Deserialize)]
+struct JointStateRead {
+    name: Vec<String>,
+    position: Vec<Option<f64>>,
+}
+
 /// Minimum number of joint-state samples a demonstration must have.
 pub const MIN_SAMPLES: usize = 10;
 
@@ -95,16 +103,16 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
         let t = msg.log_time as f64 * 1e-9;
         match msg.channel.topic.as_str() {
             topics::JOINT_STATES => {
-                let js: JointStateMsg = serde_json::from_slice(&msg.data)
+                let js: JointStateRead = serde_json::from_slice(&msg.data)
                     .map_err(|e| invalid(format!("{} message {}: {e}", topics::JOINT_STATES, msg.sequence)))?;
                 let names = joint_names.get_or_insert_with(|| js.name.clone());
                 if *names != js.name || js.position.len() != js.name.len() {
                     return Err(invalid(format!("{} message {}: joint names or sizes change within the demonstration", topics::JOINT_STATES, msg.sequence)));
                 }
-                if let Some(bad) = js.position.iter().position(|v| !v.is_finite()) {
+                if let Some(bad) = js.position.iter().position(|v| !v.is_some_and(f64::is_finite)) {
                     return Err(invalid(format!("joint {:?} is not finite at t = {t:.3} s (NaN or infinity in the recording)", js.name[bad])));
                 }
-                samples.push(DemoSample { t, q: js.position });
+                samples.push(DemoSample { t, q: js.position.into_iter().flatten().collect() });
             }
             topics::SUBTASK => {
                 let m: SubtaskMsg = serde_json::from_slice(&msg.data).map_err(|e| invalid(format!("{} message: {e}", topics::SUBTASK)))?;

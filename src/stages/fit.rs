@@ -2,7 +2,7 @@
 //! `skill.json`, and log demonstration vs reproduction to rerun (one plot per joint).
 
 use super::error::StageError;
-use crate::dmp::{DemoTrajectory, DmpParams, Scaling, Skill};
+use crate::dmp::{Trajectory, DmpParams, Scaling, Skill};
 use crate::dmp::CanonicalSystem;
 use crate::record::{AtomicFile, Demo, RrdRecorder, read_demo};
 use crate::scenario::{AmplitudeScaling, Regression, Scenario};
@@ -78,11 +78,11 @@ pub fn dmp_params(scenario: &Scenario) -> DmpParams {
 }
 
 /// Splits a demonstration into per-sub-task trajectories of the given joints.
-pub fn segment_demo(demo: &Demo, joints: &[usize]) -> Vec<(String, DemoTrajectory)> {
+pub fn segment_demo(demo: &Demo, joints: &[usize]) -> Vec<(String, Trajectory)> {
     demo.subtasks
         .iter()
         .map(|span| {
-            let mut tr = DemoTrajectory::default();
+            let mut tr = Trajectory::default();
             for s in demo.samples.iter().filter(|s| s.t >= span.start - 1e-9 && s.t <= span.end + 1e-9) {
                 tr.t.push(s.t - span.start);
                 tr.y.push(joints.iter().map(|&j| s.q[j]).collect());
@@ -101,7 +101,7 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     let joints: Vec<usize> = (0..demo.joint_names.len()).filter(|&j| !gripper.contains(&demo.joint_names[j])).collect();
     let names: Vec<String> = joints.iter().map(|&j| demo.joint_names[j].clone()).collect();
     let segments = segment_demo(&demo, &joints);
-    let grouped: Vec<(String, Vec<DemoTrajectory>)> = segments.iter().map(|(n, t)| (n.clone(), vec![t.clone()])).collect();
+    let grouped: Vec<(String, Vec<Trajectory>)> = segments.iter().map(|(n, t)| (n.clone(), vec![t.clone()])).collect();
     let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(|source| StageError::Dmp { path: demo_path.clone(), source })?;
 
     // Replay from the demonstration's start with its goals, and compare.
