@@ -6,7 +6,7 @@ seed: 7
 cell:
   dt: 0.001                 # physics step (s)
   gravity: [0.0, 0.0, -9.81]
-  solver_iterations: 4
+  solver_iterations: 1       # rapier's 4 is sized for 60 Hz steps; at 1 kHz one suffices
   contact_frequency_hz: 100  # soft-contact stiffness (rapier's default 30 Hz is too soft for a 50 g part)
   table: {size: [1.2, 1.0, 0.05], center_xy: [0.3, 0.0], top_z: 0.0, friction: 0.6}
   tray: {center_xy: [0.45, 0.15], inner_size: [0.16, 0.16], wall_height: 0.025, thickness: 0.008}

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv 2>/dev/null || { apt-get install -y -qq python3-venv && python3 -m venv .venv; }
 fi
-if ! .venv/bin/python -c "import pybullet, movement_primitives, mcap, numpy" 2>/dev/null; then
-  .venv/bin/pip install -q --disable-pip-version-check "numpy<3" "pybullet==3.2.7" "movement_primitives" "mcap==1.6.0"
+if ! .venv/bin/python -c "import pybullet, mcap, numpy; from movement_primitives.dmp import DMP" 2>/dev/null; then
+  .venv/bin/pip install -q --disable-pip-version-check "numpy<3" "pybullet==3.2.7" "movement_primitives" "pytransform3d" "scipy" "mcap==1.6.0"
 fi
 echo .venv/bin/python

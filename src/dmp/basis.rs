@@ -37,6 +37,34 @@ impl Basis {
         self.centers.is_empty()
     }
 
+    /// Fills `out` with ψᵢ(x) and returns (Σψᵢ, first, end): only `out[first..end]` is
+    /// non-negligible (the centres decrease with i, so that set is contiguous) and set.
+    /// Scanning starts at `from`: a rollout's phase only decreases, so the window of the last
+    /// evaluation is a valid start for the next.
+    pub fn eval_window(&self, x: f64, out: &mut [f64], from: usize) -> (f64, usize, usize) {
+        let (mut first, mut end) = (usize::MAX, 0);
+        let mut sum = 0.0;
+        let from = from.min(self.centers.len());
+        for (i, (c, h)) in self.centers.iter().zip(&self.widths).enumerate().skip(from) {
+            let d = x - c;
+            let e = h * d * d;
+            if e <= 40.0 {
+                let v = (-e).exp();
+                out[i] = v;
+                sum += v;
+                first = first.min(i);
+                end = i + 1;
+            } else if end > 0 {
+                break; // past the window: the rest are further away still
+            }
+        }
+        if first == usize::MAX {
+            first = from;
+            end = from;
+        }
+        (sum, first, end)
+    }
+
     /// Fills `out` with ψᵢ(x) and returns Σψᵢ.
     pub fn eval(&self, x: f64, out: &mut [f64]) -> f64 {
         let mut sum = 0.0;

@@ -11,9 +11,33 @@ pub fn smooth_derivatives(t: &[f64], y: &[Vec<f64>], half_window: f64) -> (Vec<V
     let mut ys = vec![vec![0.0; dofs]; n];
     let mut yd = vec![vec![0.0; dofs]; n];
     let mut ydd = vec![vec![0.0; dofs]; n];
+    // Uniform sampling (the usual case): the interior filter is the same at every sample, so
+    // compute its three coefficient rows once and convolve; ends fall back to local fits.
+    let uniform = uniform_step(t);
+    let filter = uniform.and_then(|dt| {
+        let m = ((half_window / dt).round() as usize).max(3);
+        (n > 2 * m + 1).then(|| (m, savitzky_golay(m, dt)))
+    });
     let mut lo = 0;
     let mut hi = 0;
     for i in 0..n {
+        if let Some((m, (c0, c1, c2))) = &filter
+            && i >= *m
+            && i + m < n
+        {
+            for d in 0..dofs {
+                let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
+                for (k, row) in y[i - m..=i + m].iter().enumerate() {
+                    a += c0[k] * row[d];
+                    b += c1[k] * row[d];
+                    c += c2[k] * row[d];
+                }
+                ys[i][d] = a;
+                yd[i][d] = b;
+                ydd[i][d] = c;
+            }
+            continue;
+        }
         while lo < i && t[i] - t[lo] > half_window && i - lo > 3 {
             lo += 1;
         }
@@ -47,6 +71,37 @@ pub fn smooth_derivatives(t: &[f64], y: &[Vec<f64>], half_window: f64) -> (Vec<V
         }
     }
     (ys, yd, ydd)
+}
+
+/// The common step if `t` is uniformly sampled (to 1e-6 of the step).
+fn uniform_step(t: &[f64]) -> Option<f64> {
+    if t.len() < 3 {
+        return None;
+    }
+    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    (dt > 0.0 && t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt)).then_some(dt)
+}
+
+/// Savitzky–Golay rows (value, first and second derivative) of a centred cubic fit over
+/// 2m + 1 samples spaced `dt`.
+fn savitzky_golay(m: usize, dt: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut a = Matrix4::<f64>::zeros();
+    let s = |k: usize| (k as f64 - m as f64) / m as f64;
+    for k in 0..=2 * m {
+        let p = Vector4::new(1.0, s(k), s(k) * s(k), s(k) * s(k) * s(k));
+        a += p * p.transpose();
+    }
+    let ainv = a.try_inverse().unwrap_or_else(Matrix4::zeros);
+    let scale = m as f64 * dt;
+    let (mut c0, mut c1, mut c2) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..=2 * m {
+        let p = Vector4::new(1.0, s(k), s(k) * s(k), s(k) * s(k) * s(k));
+        let c = ainv * p;
+        c0.push(c[0]);
+        c1.push(c[1] / scale);
+        c2.push(2.0 * c[2] / (scale * scale));
+    }
+    (c0, c1, c2)
 }
 
 fn widen(lo: usize, hi: usize, n: usize, min_points: usize) -> (usize, usize) {

@@ -220,8 +220,9 @@ impl Dmp {
                     let target = f / s[j];
                     match params.regression {
                         Regression::Lwr => {
-                            for i in 0..nb {
-                                num[j][i] += psi[i] * x * target;
+                            let xt = x * target;
+                            for (acc, p) in num[j].iter_mut().zip(&psi) {
+                                *acc += p * xt;
                             }
                         }
                         Regression::Ridge { .. } => {
@@ -284,6 +285,12 @@ impl Dmp {
             t: 0.0,
             psi: vec![0.0; self.basis.len()],
             last_slowdown: 1.0,
+            f0: vec![0.0; n],
+            fm: vec![0.0; n],
+            f1: vec![0.0; n],
+            f_at: None,
+            step_cache: (f64::NAN, f64::NAN, 1.0, 0.0),
+            window_start: 0,
         })
     }
 
@@ -333,6 +340,16 @@ pub struct DmpRollout<'a> {
     pub t: f64,
     psi: Vec<f64>,
     last_slowdown: f64,
+    /// Forcing terms at the start, middle and end of a sub-step (scratch, per DoF).
+    f0: Vec<f64>,
+    fm: Vec<f64>,
+    f1: Vec<f64>,
+    /// The phase `f1` was computed at.
+    f_at: Option<f64>,
+    /// First basis index of the last forcing window.
+    window_start: usize,
+    /// (h, slowdown) and the phase half-step factor and goal-filter gain computed for them.
+    step_cache: (f64, f64, f64, f64),
 }
 
 impl DmpRollout<'_> {
@@ -381,6 +398,28 @@ impl DmpRollout<'_> {
         self.y.iter().zip(&self.g_target).all(|(y, g)| (y - g).abs() < tol) && self.velocity().iter().all(|v| v.abs() < 10.0 * tol)
     }
 
+    /// Fills `f0`, `fm` or `f1` with every DoF's forcing term at phase `x`, before the scale s
+    /// (Σψᵢwᵢ/Σψᵢ · x): the basis is evaluated once for all DoFs, over its non-zero window.
+    fn forcing_all(&mut self, x: f64, which: u8) {
+        // The phase only decreases (x > 0), so the window only moves to higher indices.
+        let (sum, a, b) = self.dmp.basis.eval_window(x, &mut self.psi, self.window_start);
+        self.window_start = a;
+        let sum = sum.max(1e-300);
+        let out = match which {
+            0 => &mut self.f0,
+            1 => &mut self.fm,
+            _ => &mut self.f1,
+        };
+        let psi = &self.psi[a..b];
+        for (o, w) in out.iter_mut().zip(&self.dmp.weights) {
+            let mut acc = 0.0;
+            for (p, wi) in psi.iter().zip(&w[a..b]) {
+                acc += p * wi;
+            }
+            *o = acc / sum * x;
+        }
+    }
+
     /// Advances by `dt`. With `actual` (the robot's measured positions) the phase and the
     /// transformation systems slow down by 1 + α_e‖y − y_actual‖² (phase stopping).
     pub fn step(&mut self, dt: f64, actual: Option<&[f64]>) {
@@ -395,48 +434,65 @@ impl DmpRollout<'_> {
         let tau = self.tau * slowdown;
         let n_sub = (dt / 0.002).ceil().max(1.0) as usize;
         let h = dt / n_sub as f64;
-        let cs = self.dmp.params.canonical;
-        let alpha_g = self.dmp.params.alpha_z / 2.0;
+        let p = self.dmp.params;
+        let cs = p.canonical;
+        let alpha_g = p.alpha_z / 2.0;
+        let (az, bz) = (p.alpha_z, p.beta_z);
         let n = self.y.len();
-        let mut psi = std::mem::take(&mut self.psi);
-        for _ in 0..n_sub {
-            // Goal filter (exact for the step).
+        // Per-step constants (one exp each, reused while h and the slowdown stay the same).
+        if self.step_cache.0 != h || self.step_cache.1 != slowdown {
+            let half = (-cs.alpha_x * h / (2.0 * self.tau * slowdown)).exp();
             let kg = 1.0 - (-alpha_g * h / tau).exp();
+            self.step_cache = (h, slowdown, half, kg);
+        }
+        let (_, _, half, kg) = self.step_cache;
+        for _ in 0..n_sub {
+            // Goal filter (exact for the step) and the forcing scale that follows the goal.
             for j in 0..n {
                 self.g[j] += kg * (self.g_target[j] - self.g[j]);
+                self.s[j] = if self.dmp.goal_scaled[j] { self.g[j] - self.y0[j] } else { self.dmp.amplitude_demo[j] };
             }
-            self.s = self.dmp.scale(&self.y0, &self.g);
             let x0 = self.x;
-            let xm = cs.step(x0, h / 2.0, self.tau, slowdown);
-            let x1 = cs.step(x0, h, self.tau, slowdown);
-            let s0 = self.dmp.basis.eval(x0, &mut psi).max(1e-300);
-            let psi0 = psi.clone();
-            let sm = self.dmp.basis.eval(xm, &mut psi).max(1e-300);
-            let psim = psi.clone();
-            let s1 = self.dmp.basis.eval(x1, &mut psi).max(1e-300);
+            let xm = x0 * half;
+            let x1 = xm * half;
+            // The end of one sub-step is the start of the next: reuse its forcing.
+            if self.f_at == Some(x0) {
+                std::mem::swap(&mut self.f0, &mut self.f1);
+            } else {
+                self.forcing_all(x0, 0);
+            }
+            self.forcing_all(xm, 1);
+            self.forcing_all(x1, 2);
+            self.f_at = Some(x1);
+            // RK4 of the linear transformation system with the forcing sampled at t, t+h/2, t+h.
+            let zdot = |y: f64, z: f64, g: f64, f: f64| az * (bz * (g - y) - z) + f;
+            let it = 1.0 / tau;
+            let h2 = h / 2.0;
             for j in 0..n {
-                let (y, z) = (self.y[j], self.z[j]);
-                let g = &self.g;
-                let k1y = z / tau;
-                let k1z = self.zdot(j, y, z, x0, g, &psi0, s0) / tau;
-                let k2y = (z + h / 2.0 * k1z) / tau;
-                let k2z = self.zdot(j, y + h / 2.0 * k1y, z + h / 2.0 * k1z, xm, g, &psim, sm) / tau;
-                let k3y = (z + h / 2.0 * k2z) / tau;
-                let k3z = self.zdot(j, y + h / 2.0 * k2y, z + h / 2.0 * k2z, xm, g, &psim, sm) / tau;
-                let k4y = (z + h * k3z) / tau;
-                let k4z = self.zdot(j, y + h * k3y, z + h * k3z, x1, g, &psi, s1) / tau;
+                let (y, z, g) = (self.y[j], self.z[j], self.g[j]);
+                let sj = self.s[j];
+                let (f0, fm, f1) = (self.f0[j] * sj, self.fm[j] * sj, self.f1[j] * sj);
+                let k1y = z * it;
+                let k1z = zdot(y, z, g, f0) * it;
+                let k2y = (z + h2 * k1z) * it;
+                let k2z = zdot(y + h2 * k1y, z + h2 * k1z, g, fm) * it;
+                let k3y = (z + h2 * k2z) * it;
+                let k3z = zdot(y + h2 * k2y, z + h2 * k2z, g, fm) * it;
+                let k4y = (z + h * k3z) * it;
+                let k4z = zdot(y + h * k3y, z + h * k3z, g, f1) * it;
                 self.y[j] = y + h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y);
                 self.z[j] = z + h / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z);
             }
             self.x = x1;
-            if let Some(a) = actual {
-                let k = 1.0 - (-self.dmp.params.tracking_coupling * h / tau).exp();
+            if let Some(a) = actual
+                && p.tracking_coupling > 0.0
+            {
+                let k = 1.0 - (-p.tracking_coupling * h / tau).exp();
                 for j in 0..n {
                     self.y[j] += k * (a[j] - self.y[j]);
                 }
             }
         }
-        self.psi = psi;
         // Elapsed *phase* time: what the DMP has progressed, in the demonstration's time units.
         self.t += dt / slowdown;
     }

@@ -71,7 +71,8 @@ pub struct CellConfig {
     /// Gravity in m/s², z up (default [0, 0, -9.81]).
     #[serde(default = "default_gravity")]
     pub gravity: [f64; 3],
-    /// Solver iterations per step (default 4).
+    /// Solver iterations per step (default 1: rapier's default of 4 is sized for 60 Hz steps;
+    /// at dt = 1 ms one iteration holds the grasp and the joints as well, at 2-3x the speed).
     #[serde(default = "default_iterations")]
     pub solver_iterations: u32,
     /// rapier's length unit in m (default 1.0): contact tolerances (allowed penetration,
@@ -118,7 +119,7 @@ fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
 }
 fn default_iterations() -> u32 {
-    4
+    1
 }
 fn default_contact_hz() -> Positive {
     pos(100.0)

@@ -8,6 +8,9 @@ use crate::scenario::Scenario;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
+/// Speculative contact margin in metres.
+const PREDICTION_DISTANCE_M: Real = 0.002;
+
 /// Handles of the cell's static furniture and the part.
 #[derive(Debug, Clone)]
 pub struct CellBodies {
@@ -65,6 +68,10 @@ impl World {
         physics.integration_parameters.num_solver_iterations = f.cell.solver_iterations as usize;
         physics.integration_parameters.length_unit = f.cell.length_unit.get() as Real;
         physics.integration_parameters.contact_softness.natural_frequency = f.cell.contact_frequency_hz.get() as Real;
+        // rapier's default speculative margin is 2 cm (sized for 60 Hz steps); at 1 kHz a body
+        // moves ~1 mm per step, and a 2 cm margin lets soft speculative contacts stop the
+        // fingers on a 22 mm part before they touch it.
+        physics.integration_parameters.normalized_prediction_distance = PREDICTION_DISTANCE_M / f.cell.length_unit.get() as Real;
 
         let base = &f.robot.base_pose;
         let world_from_base = Isometry3::from_parts(Translation3::from(Vector3::from(base.position)), rot_from_rpy(base.rpy));
@@ -176,7 +183,8 @@ impl World {
             )
             .into(),
         );
-        let body = self.physics.bodies.insert(RigidBodyBuilder::dynamic().additional_mass_properties(mprops).can_sleep(false));
+        // The part may sleep while it rests in the tray (rapier wakes it when a finger touches it).
+        let body = self.physics.bodies.insert(RigidBodyBuilder::dynamic().additional_mass_properties(mprops));
         for b in builders {
             let col = b.density(0.0).friction(part.friction as Real).build();
             self.physics.colliders.insert_with_parent(col, body, &mut self.physics.bodies);
@@ -367,9 +375,12 @@ impl World {
 
     fn check_sane(&self) -> Result<(), WorldError> {
         let blow = |message: String| Err(WorldError::BlowUp { time: self.time, message });
-        let q = self.arm_positions();
-        let qd = self.arm_velocities();
-        for (i, (name, lim)) in self.robot.arm_joint_names().iter().zip(self.robot.arm_limits()).enumerate() {
+        let mb = &self.physics.multibody_joints;
+        let q = self.robot.dof_positions(&self.robot.arm, mb);
+        let qd = self.robot.dof_velocities(&self.robot.arm, mb);
+        for (i, d) in self.robot.arm.iter().enumerate() {
+            let joint = &self.robot.model.joints[d.model_joint];
+            let (name, lim) = (&joint.name, joint.limits);
             if !q[i].is_finite() || !qd[i].is_finite() {
                 return blow(format!("joint {name:?} state is not finite"));
             }
