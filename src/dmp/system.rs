@@ -286,10 +286,9 @@ impl Dmp {
             psi: vec![0.0; self.basis.len()],
             last_slowdown: 1.0,
             f0: vec![0.0; n],
-            fm: vec![0.0; n],
             f1: vec![0.0; n],
             f_at: None,
-            step_cache: (f64::NAN, f64::NAN, 1.0, 0.0),
+            step_cache: StepCache { h: f64::NAN, slowdown: f64::NAN, phase_factor: 1.0, goal_gain: 0.0, transition: [[0.0; 4]; 2] },
             window_start: 0,
         })
     }
@@ -317,9 +316,22 @@ fn nonzero(v: f64) -> f64 {
     if v.abs() < 1e-12 { 1e-12_f64.copysign(v) } else { v }
 }
 
-/// A DMP being executed: integrates the transformation systems with RK4 (sub-stepped at most
-/// 2 ms), the phase in closed form, a first-order goal filter for online goal changes, and
-/// phase stopping on tracking error.
+/// Constants of one sub-step length and slowdown.
+#[derive(Debug, Clone, Copy)]
+struct StepCache {
+    h: f64,
+    slowdown: f64,
+    /// x(t + h) / x(t).
+    phase_factor: f64,
+    /// Goal-filter gain 1 − e^{−α_g h/τ}.
+    goal_gain: f64,
+    /// First two rows of e^{Mh} (u and z from u, z, f, ḟ).
+    transition: [[f64; 4]; 2],
+}
+
+/// A DMP being executed: integrates the transformation systems exactly for a forcing term that
+/// is linear over each sub-step (sub-steps of at most 2 ms), the phase in closed form, a
+/// first-order goal filter for online goal changes, and phase stopping on tracking error.
 #[derive(Debug, Clone)]
 pub struct DmpRollout<'a> {
     dmp: &'a Dmp,
@@ -340,16 +352,15 @@ pub struct DmpRollout<'a> {
     pub t: f64,
     psi: Vec<f64>,
     last_slowdown: f64,
-    /// Forcing terms at the start, middle and end of a sub-step (scratch, per DoF).
+    /// Forcing terms (before the scale) at the start and end of a sub-step, per DoF.
     f0: Vec<f64>,
-    fm: Vec<f64>,
     f1: Vec<f64>,
     /// The phase `f1` was computed at.
     f_at: Option<f64>,
     /// First basis index of the last forcing window.
     window_start: usize,
-    /// (h, slowdown) and the phase half-step factor and goal-filter gain computed for them.
-    step_cache: (f64, f64, f64, f64),
+    /// Constants of the last sub-step length and slowdown.
+    step_cache: StepCache,
 }
 
 impl DmpRollout<'_> {
@@ -398,7 +409,7 @@ impl DmpRollout<'_> {
         self.y.iter().zip(&self.g_target).all(|(y, g)| (y - g).abs() < tol) && self.velocity().iter().all(|v| v.abs() < 10.0 * tol)
     }
 
-    /// Fills `f0`, `fm` or `f1` with every DoF's forcing term at phase `x`, before the scale s
+    /// Fills `f0` or `f1` with every DoF's forcing term at phase `x`, before the scale s
     /// (Σψᵢwᵢ/Σψᵢ · x): the basis is evaluated once for all DoFs, over its non-zero window.
     fn forcing_all(&mut self, x: f64, which: u8) {
         // The phase only decreases (x > 0), so the window only moves to higher indices.
@@ -407,7 +418,6 @@ impl DmpRollout<'_> {
         let sum = sum.max(1e-300);
         let out = match which {
             0 => &mut self.f0,
-            1 => &mut self.fm,
             _ => &mut self.f1,
         };
         let psi = &self.psi[a..b];
@@ -422,6 +432,10 @@ impl DmpRollout<'_> {
 
     /// Advances by `dt`. With `actual` (the robot's measured positions) the phase and the
     /// transformation systems slow down by 1 + α_e‖y − y_actual‖² (phase stopping).
+    ///
+    /// The transformation system is linear with the forcing as its input, so each sub-step is
+    /// integrated exactly for a forcing that varies linearly across it (first-order hold):
+    /// [u, z, f, ḟ] ← e^{Mh}·[u, z, f, ḟ] with u = y − g. One forcing evaluation per sub-step.
     pub fn step(&mut self, dt: f64, actual: Option<&[f64]>) {
         let slowdown = match actual {
             Some(a) => {
@@ -435,53 +449,48 @@ impl DmpRollout<'_> {
         let n_sub = (dt / 0.002).ceil().max(1.0) as usize;
         let h = dt / n_sub as f64;
         let p = self.dmp.params;
-        let cs = p.canonical;
         let alpha_g = p.alpha_z / 2.0;
-        let (az, bz) = (p.alpha_z, p.beta_z);
         let n = self.y.len();
-        // Per-step constants (one exp each, reused while h and the slowdown stay the same).
-        if self.step_cache.0 != h || self.step_cache.1 != slowdown {
-            let half = (-cs.alpha_x * h / (2.0 * self.tau * slowdown)).exp();
-            let kg = 1.0 - (-alpha_g * h / tau).exp();
-            self.step_cache = (h, slowdown, half, kg);
+        // Per-step constants, recomputed only when h or the slowdown change.
+        if self.step_cache.h != h || self.step_cache.slowdown != slowdown {
+            let it = 1.0 / tau;
+            let m = nalgebra::Matrix4::new(
+                0.0, it, 0.0, 0.0,
+                -p.alpha_z * p.beta_z * it, -p.alpha_z * it, it, 0.0,
+                0.0, 0.0, 0.0, 1.0,
+                0.0, 0.0, 0.0, 0.0,
+            );
+            let e = (m * h).exp();
+            self.step_cache = StepCache {
+                h,
+                slowdown,
+                phase_factor: (-p.canonical.alpha_x * h / tau).exp(),
+                goal_gain: 1.0 - (-alpha_g * h / tau).exp(),
+                transition: [[e[(0, 0)], e[(0, 1)], e[(0, 2)], e[(0, 3)]], [e[(1, 0)], e[(1, 1)], e[(1, 2)], e[(1, 3)]]],
+            };
         }
-        let (_, _, half, kg) = self.step_cache;
+        let c = self.step_cache;
+        let [e0, e1] = c.transition;
         for _ in 0..n_sub {
-            // Goal filter (exact for the step) and the forcing scale that follows the goal.
-            for j in 0..n {
-                self.g[j] += kg * (self.g_target[j] - self.g[j]);
-                self.s[j] = if self.dmp.goal_scaled[j] { self.g[j] - self.y0[j] } else { self.dmp.amplitude_demo[j] };
-            }
             let x0 = self.x;
-            let xm = x0 * half;
-            let x1 = xm * half;
+            let x1 = x0 * c.phase_factor;
             // The end of one sub-step is the start of the next: reuse its forcing.
             if self.f_at == Some(x0) {
                 std::mem::swap(&mut self.f0, &mut self.f1);
             } else {
                 self.forcing_all(x0, 0);
             }
-            self.forcing_all(xm, 1);
             self.forcing_all(x1, 2);
             self.f_at = Some(x1);
-            // RK4 of the linear transformation system with the forcing sampled at t, t+h/2, t+h.
-            let zdot = |y: f64, z: f64, g: f64, f: f64| az * (bz * (g - y) - z) + f;
-            let it = 1.0 / tau;
-            let h2 = h / 2.0;
             for j in 0..n {
-                let (y, z, g) = (self.y[j], self.z[j], self.g[j]);
-                let sj = self.s[j];
-                let (f0, fm, f1) = (self.f0[j] * sj, self.fm[j] * sj, self.f1[j] * sj);
-                let k1y = z * it;
-                let k1z = zdot(y, z, g, f0) * it;
-                let k2y = (z + h2 * k1z) * it;
-                let k2z = zdot(y + h2 * k1y, z + h2 * k1z, g, fm) * it;
-                let k3y = (z + h2 * k2z) * it;
-                let k3z = zdot(y + h2 * k2y, z + h2 * k2z, g, fm) * it;
-                let k4y = (z + h * k3z) * it;
-                let k4z = zdot(y + h * k3y, z + h * k3z, g, f1) * it;
-                self.y[j] = y + h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y);
-                self.z[j] = z + h / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z);
+                // Goal filter (exact for the step) and the forcing scale that follows the goal.
+                self.g[j] += c.goal_gain * (self.g_target[j] - self.g[j]);
+                let sj = if self.dmp.goal_scaled[j] { self.g[j] - self.y0[j] } else { self.dmp.amplitude_demo[j] };
+                self.s[j] = sj;
+                let (f0, f1) = (self.f0[j] * sj, self.f1[j] * sj);
+                let (u, z, r) = (self.y[j] - self.g[j], self.z[j], (f1 - f0) / h);
+                self.y[j] = self.g[j] + e0[0] * u + e0[1] * z + e0[2] * f0 + e0[3] * r;
+                self.z[j] = e1[0] * u + e1[1] * z + e1[2] * f0 + e1[3] * r;
             }
             self.x = x1;
             if let Some(a) = actual
