@@ -131,3 +131,25 @@ fn fit_learns_the_taught_skill_from_demo_mcap() -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[test]
+fn ctrl_c_stops_teaching_and_keeps_no_partial_recording() -> anyhow::Result<()> {
+    // A demonstration that dwells for a minute, interrupted after half a second.
+    let text = common::default_text_with("gripper: close, dwell: 0.5}", "gripper: close, dwell: 60.0}");
+    let dir = tempfile::tempdir()?;
+    let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let scenario = dir.path().join("long.yaml");
+    std::fs::write(&scenario, text)?;
+    let rec = dir.path().join("recordings");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(["teach", &scenario.to_string_lossy(), "--recordings", &rec.to_string_lossy()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()?;
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status()?;
+    let out = child.wait_with_output()?;
+    assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
+    let left: Vec<_> = std::fs::read_dir(rec.join("brass_bushing"))?.collect();
+    assert!(left.is_empty(), "partial files left: {left:?}");
+    Ok(())
+}
