@@ -123,32 +123,35 @@ impl Robot {
             return Err(cfg_err("robot.arm_joints", format!("no movable joint between the root and {ee_link:?}")));
         }
 
+        let (loader_urdf, loader_shift) = reroot_empty_root(&model, world_from_base);
         let options = UrdfLoaderOptions {
             create_colliders_from_collision_shapes: true,
             create_colliders_from_visual_shapes: false,
             make_roots_fixed: true,
-            shift: crate::math::pose_from_iso(&world_from_base),
+            shift: crate::math::pose_from_iso(&loader_shift),
             collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
             ..Default::default()
         };
         let dir = model.path.parent().unwrap_or(std::path::Path::new("."));
-        let urdf_robot = UrdfRobot::from_robot(&model.urdf, options, dir);
-        let link_index: Vec<usize> = urdf_robot.links.iter().map(|l| l.urdf_link_index).collect();
-        let joint_source: Vec<usize> = urdf_robot.joints.iter().map(|j| j.source_urdf_joint_index()).collect();
+        let urdf_robot = UrdfRobot::from_robot(&loader_urdf, options, dir);
+        // The loader's indices refer to `loader_urdf`; map them to the model by name.
+        let link_index: Vec<Option<usize>> = urdf_robot.links.iter().map(|l| model.link_index(&loader_urdf.links[l.urdf_link_index].name)).collect();
+        let joint_source: Vec<Option<usize>> = urdf_robot.joints.iter().map(|j| model.joint_index(&loader_urdf.joints[j.source_urdf_joint_index()].name)).collect();
         let mut handles = urdf_robot.insert_using_multibody_joints(bodies, colliders, multibodies, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
 
         let mut link_bodies = vec![None; model.links.len()];
-        for (h, &li) in handles.links.iter().zip(&link_index) {
-            link_bodies[li] = Some(h.body);
+        for (h, li) in handles.links.iter().zip(&link_index) {
+            if let Some(li) = *li {
+                link_bodies[li] = Some(h.body);
+            }
         }
         // The multibody every movable joint belongs to, and each joint's DoF.
         let mut dof_of_joint: Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>> = vec![None; model.joints.len()];
-        for (jh, &src) in handles.joints.iter_mut().zip(&joint_source) {
-            if let Some(mbh) = jh.joint
+        for (jh, src) in handles.joints.iter_mut().zip(&joint_source) {
+            if let (Some(_), Some(src)) = (jh.joint, *src)
                 && model.joints[src].kind.is_movable()
                 && let Some(link) = multibodies.rigid_body_link(jh.link2)
             {
-                let _ = mbh;
                 dof_of_joint[src] = Some((jh.link2, link.id, link.multibody));
             }
         }
@@ -462,6 +465,24 @@ pub(crate) fn add_force_at_point(rb: &mut RigidBody, force: Vector3<f64>, point:
     let torque = (point - com.coords).cross(&force);
     rb.add_force(v32(&force), true);
     rb.add_torque(v32(&torque), true);
+}
+
+/// ROS descriptions often start with an empty `base_link` fixed to the first real link with a
+/// rotated origin (the UR `base_link -> base_link_inertia` joint turns by π). rapier3d-urdf 0.36
+/// anchors such a child to the world *without* that origin, so the whole arm comes out rotated.
+/// Drop the empty root here and fold its joint's origin into the loader's shift instead.
+fn reroot_empty_root(model: &RobotModel, world_from_base: Isometry3<f64>) -> (rapier3d_urdf::urdf_rs::Robot, Isometry3<f64>) {
+    let root = &model.urdf.links[model.root];
+    let inertial_empty = root.inertial.mass.value == 0.0;
+    let children: Vec<usize> = (0..model.joints.len()).filter(|&j| model.joints[j].parent == model.root).collect();
+    if !(root.visual.is_empty() && root.collision.is_empty() && inertial_empty) || children.len() != 1 || model.joints[children[0]].kind != JointKind::Fixed {
+        return (model.urdf.clone(), world_from_base);
+    }
+    let j = children[0];
+    let mut urdf = model.urdf.clone();
+    urdf.joints.remove(j);
+    urdf.links.remove(model.root);
+    (urdf, world_from_base * model.joints[j].origin)
 }
 
 fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
