@@ -354,3 +354,19 @@ fn learns_from_several_demonstrations() {
         }
     }
 }
+
+#[test]
+fn temporal_scaling_replays_the_same_path_slower() {
+    let demo = smooth_demo(2.0, 250.0);
+    let dmp = Dmp::fit(std::slice::from_ref(&demo), DmpParams::default()).expect("fit");
+    let (y0, g) = (demo.y[0].clone(), demo.y.last().expect("samples").clone());
+    let fast = dmp.rollout(&y0, &[0.0; 7], &g, 2.0, 0.004, 1e-9).expect("rollout");
+    let slow = dmp.rollout(&y0, &[0.0; 7], &g, 4.0, 0.008, 1e-9).expect("rollout");
+    // With τ doubled, the state at 2t equals the state at t, and velocities halve.
+    for k in (0..500).step_by(25) {
+        for j in 0..7 {
+            assert!((slow.y[k][j] - fast.y[k][j]).abs() < 1e-4, "sample {k} DoF {j}: {} vs {}", slow.y[k][j], fast.y[k][j]);
+            assert!((slow.yd[k][j] - fast.yd[k][j] / 2.0).abs() < 1e-3);
+        }
+    }
+}

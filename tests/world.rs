@@ -172,3 +172,22 @@ fn ik_reaches_random_reachable_poses() -> anyhow::Result<()> {
     assert!(world.robot.solve_ik(&far, &world.arm_positions()).is_err(), "2 m is out of reach");
     Ok(())
 }
+
+#[test]
+fn physics_blow_ups_are_errors_not_panics() -> anyhow::Result<()> {
+    // A joint torn far past its limit.
+    let mut world = World::from_scenario(&common::default_scenario())?;
+    let mut q = world.arm_positions();
+    q[2] = 3.5; // elbow limit is ±2.8 rad
+    world.set_joint_positions(&q, None);
+    let err = world.step().expect_err("torn joint");
+    assert!(err.to_string().contains("torn past its limits"), "{err}");
+    // A non-finite state.
+    let mut world = World::from_scenario(&common::default_scenario())?;
+    world.run_for(0.01)?;
+    let h = world.cell.part.expect("part");
+    world.physics.bodies.get_mut(h).expect("part").set_linvel(rapier3d::math::Vector::new(f32::NAN, 0.0, 0.0), true);
+    let err = (0..10).find_map(|_| world.step().err()).expect("NaN detected");
+    assert!(err.to_string().contains("blow-up"), "{err}");
+    Ok(())
+}
