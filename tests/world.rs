@@ -185,9 +185,10 @@ fn physics_blow_ups_are_errors_not_panics() -> anyhow::Result<()> {
     // A non-finite state.
     let mut world = World::from_scenario(&common::default_scenario())?;
     world.run_for(0.01)?;
-    let h = world.cell.part.expect("part");
-    world.physics.bodies.get_mut(h).expect("part").set_linvel(rapier3d::math::Vector::new(f32::NAN, 0.0, 0.0), true);
-    let err = (0..10).find_map(|_| world.step().err()).expect("NaN detected");
-    assert!(err.to_string().contains("blow-up"), "{err}");
+    let shoulder = world.robot.link_body(world.robot.model.link_index("shoulder_link").expect("link")).expect("body");
+    let mb = world.physics.multibody_joints.rigid_body_link(shoulder).expect("multibody link").multibody;
+    world.physics.multibody_joints.get_multibody_mut(mb).expect("multibody").generalized_velocity_mut()[0] = f32::NAN;
+    let err = world.step_prepared().expect_err("NaN detected");
+    assert!(err.to_string().contains("blow-up") && err.to_string().contains("not finite"), "{err}");
     Ok(())
 }

@@ -397,8 +397,9 @@ impl World {
                 return blow("the part's pose is not finite".into());
             }
             if let Some(rb) = self.cell.part.and_then(|h| self.physics.bodies.get(h)) {
-                if v64(rb.linvel()).norm() > 100.0 {
-                    return blow("the part flies away (> 100 m/s)".into());
+                // Written so that NaN fails too.
+                if !(v64(rb.linvel()).norm() <= 100.0) {
+                    return blow("the part's velocity is not finite or above 100 m/s".into());
                 }
             }
         }
