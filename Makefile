@@ -22,7 +22,7 @@ demo: build
 	@echo "view: rerun recordings/brass_bushing/demo.rrd  (pip install rerun-sdk==0.36.3)"
 
 test: deps
-	$(CARGO) test --release --locked
+	scripts/run-tests.sh
 
 bench: build
 	scripts/setup-python.sh >/dev/null

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Runs the test suite (release profile, no doc-tests: there are none) and closes with one
+# summary line over every test binary: "N passed, N failed".
+set -uo pipefail
+cargo test --release --locked --lib --bins --tests "$@" 2>&1 | tee /dev/stderr | awk '
+  /^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+  END { printf "%d passed, %d failed\n", p, f }' > "${TMPDIR:-/tmp}/simrig-test-summary.$$"
+status=${PIPESTATUS[0]}
+cat "${TMPDIR:-/tmp}/simrig-test-summary.$$"
+rm -f "${TMPDIR:-/tmp}/simrig-test-summary.$$"
+exit "$status"
