@@ -100,6 +100,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     let rrd = if opts.write_rrd {
         let r = RrdRecorder::create(&dir.join("demo.rrd"), "simrig_teach")?;
         r.log_robot_visuals(&world.robot.model)?;
+        log_cell(&r, scenario)?;
         let pts: Vec<[f32; 3]> = waypoints.iter().map(|w| to3(&w.pose.translation.vector)).collect();
         let labels: Vec<String> = waypoints.iter().map(|w| w.spec.subtask.clone()).collect();
         r.rec().log_static("world/waypoints", &rerun::Points3D::new(pts).with_labels(labels).with_radii([0.006])).map_err(|e| r.err(e))?;
@@ -233,6 +234,19 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     };
     let part_final = world.part_pose();
     Ok(TeachOutcome { demo, rrd, duration, arrival_errors: human.arrival_errors().to_vec(), samples, peak_force, part_peak_lift, part_final })
+}
+
+/// The table and the tray as boxes (the same cuboids the physics uses).
+fn log_cell(r: &RrdRecorder, scenario: &Scenario) -> Result<(), crate::record::RecordError> {
+    let f32s = |v: [f64; 3]| v.map(|x| x as f32);
+    let (tc, th) = crate::world::table_box(&scenario.file.cell);
+    let table = rerun::Boxes3D::from_centers_and_half_sizes([f32s(tc)], [f32s(th)]).with_colors([rerun::Color::from_rgb(150, 120, 90)]).with_fill_mode(rerun::FillMode::Solid);
+    r.rec().log_static("world/table", &table).map_err(|e| r.err(e))?;
+    let boxes = crate::world::tray_boxes(&scenario.file.cell);
+    let tray = rerun::Boxes3D::from_centers_and_half_sizes(boxes.iter().map(|b| f32s(b.0)), boxes.iter().map(|b| f32s(b.1)))
+        .with_colors([rerun::Color::from_rgb(60, 90, 140)])
+        .with_fill_mode(rerun::FillMode::Solid);
+    r.rec().log_static("world/tray", &tray).map_err(|e| r.err(e))
 }
 
 fn log_part(r: &RrdRecorder, part: &crate::assets::PartModel) -> Result<(), crate::record::RecordError> {

@@ -4,12 +4,35 @@ use super::error::WorldError;
 use super::robot::{ControlMode, GripperCommand, JointState, Robot};
 use crate::assets::{CollisionShape, PartModel, RobotModel};
 use crate::math::{iso_from_pose, pose_from_iso, rot_from_rpy, v32, v64};
-use crate::scenario::Scenario;
+use crate::scenario::{CellConfig, Scenario};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
 /// Speculative contact margin in metres.
 const PREDICTION_DISTANCE_M: Real = 0.002;
+
+/// The table as (centre, half extents) in the world.
+pub fn table_box(cell: &CellConfig) -> ([f64; 3], [f64; 3]) {
+    let t = &cell.table;
+    let [sx, sy, sz] = t.size.map(|v| v.get());
+    ([t.center_xy[0], t.center_xy[1], t.top_z - sz / 2.0], [sx / 2.0, sy / 2.0, sz / 2.0])
+}
+
+/// The tray's floor and four walls as (centre, half extents) in the world.
+pub fn tray_boxes(cell: &CellConfig) -> Vec<([f64; 3], [f64; 3])> {
+    let tr = &cell.tray;
+    let (cx, cy, z0) = (tr.center_xy[0], tr.center_xy[1], cell.table.top_z);
+    let [ix, iy] = tr.inner_size.map(|v| v.get());
+    let (th, wh) = (tr.thickness.get(), tr.wall_height.get());
+    let wz = z0 + th + wh / 2.0;
+    vec![
+        ([cx, cy, z0 + th / 2.0], [ix / 2.0 + th, iy / 2.0 + th, th / 2.0]),
+        ([cx + ix / 2.0 + th / 2.0, cy, wz], [th / 2.0, iy / 2.0 + th, wh / 2.0]),
+        ([cx - ix / 2.0 - th / 2.0, cy, wz], [th / 2.0, iy / 2.0 + th, wh / 2.0]),
+        ([cx, cy + iy / 2.0 + th / 2.0, wz], [ix / 2.0, th / 2.0, wh / 2.0]),
+        ([cx, cy - iy / 2.0 - th / 2.0, wz], [ix / 2.0, th / 2.0, wh / 2.0]),
+    ]
+}
 
 /// Handles of the cell's static furniture and the part.
 #[derive(Debug, Clone)]
@@ -39,6 +62,7 @@ pub struct World {
     /// Fixed time step.
     pub dt: f64,
     gravity: Vector3<f64>,
+    tray_center: [f64; 2],
 }
 
 impl World {
@@ -95,28 +119,22 @@ impl World {
 
         // Table: a box whose top face is at top_z.
         let t = &f.cell.table;
-        let [sx, sy, sz] = t.size.map(|v| v.get());
-        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(t.center_xy[0] as f32, t.center_xy[1] as f32, (t.top_z - sz / 2.0) as f32)));
-        let table_col = ColliderBuilder::cuboid((sx / 2.0) as f32, (sy / 2.0) as f32, (sz / 2.0) as f32).friction(t.friction.get() as f32).build();
+        let (center, half) = table_box(&f.cell);
+        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(center[0] as f32, center[1] as f32, center[2] as f32)));
+        let table_col = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32).friction(t.friction.get() as f32).build();
         physics.colliders.insert_with_parent(table_col, table, &mut physics.bodies);
 
         // Tray: floor + four walls, all cuboids, standing on the table.
         let tr = &f.cell.tray;
-        let [ix, iy] = tr.inner_size.map(|v| v.get());
-        let th = tr.thickness.get();
-        let wh = tr.wall_height.get();
-        let tray = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(tr.center_xy[0] as f32, tr.center_xy[1] as f32, t.top_z as f32)));
-        let mu = tr.friction.get() as f32;
-        let mut add = |hx: f64, hy: f64, hz: f64, x: f64, y: f64, z: f64| {
-            let c = ColliderBuilder::cuboid(hx as f32, hy as f32, hz as f32).translation(Vector::new(x as f32, y as f32, z as f32)).friction(mu).build();
+        let tray = physics.bodies.insert(RigidBodyBuilder::fixed());
+        for (center, half) in tray_boxes(&f.cell) {
+            let c = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
+                .translation(Vector::new(center[0] as f32, center[1] as f32, center[2] as f32))
+                .friction(tr.friction.get() as f32)
+                .build();
             physics.colliders.insert_with_parent(c, tray, &mut physics.bodies);
-        };
-        add(ix / 2.0 + th, iy / 2.0 + th, th / 2.0, 0.0, 0.0, th / 2.0);
-        let wz = th + wh / 2.0;
-        add(th / 2.0, iy / 2.0 + th, wh / 2.0, ix / 2.0 + th / 2.0, 0.0, wz);
-        add(th / 2.0, iy / 2.0 + th, wh / 2.0, -(ix / 2.0 + th / 2.0), 0.0, wz);
-        add(ix / 2.0, th / 2.0, wh / 2.0, 0.0, iy / 2.0 + th / 2.0, wz);
-        add(ix / 2.0, th / 2.0, wh / 2.0, 0.0, -(iy / 2.0 + th / 2.0), wz);
+        }
+        let th = tr.thickness.get();
 
         let mut world = Self {
             physics,
@@ -126,6 +144,7 @@ impl World {
             time: 0.0,
             dt: f.cell.dt.get(),
             gravity,
+            tray_center: f.cell.tray.center_xy,
         };
         if let Some(p) = part {
             world.insert_part(p)?;
@@ -197,8 +216,7 @@ impl World {
     /// Puts the part upright on the tray floor at an offset from the tray centre, at rest.
     pub fn place_part(&mut self, offset_xy: [f64; 2], yaw: f64) {
         let Some(h) = self.cell.part else { return };
-        let tray = self.physics.bodies.get(self.cell.tray).map(|rb| iso_from_pose(rb.position())).unwrap_or_else(Isometry3::identity);
-        let p = tray.translation.vector + Vector3::new(offset_xy[0], offset_xy[1], 0.0);
+        let p = Vector3::new(self.tray_center[0] + offset_xy[0], self.tray_center[1] + offset_xy[1], 0.0);
         let pose = Isometry3::from_parts(Translation3::new(p.x, p.y, self.cell.tray_floor_z + 1e-4), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
         if let Some(rb) = self.physics.bodies.get_mut(h) {
             rb.set_position(pose_from_iso(&pose), true);
