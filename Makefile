@@ -1,5 +1,5 @@
 # simrig: the two commands of the README, plus benchmarks.
-#   make demo   teach the default scenario and fit its skill (recordings/brass_bushing/)
+#   make demo   teach the default scenario, fit its skill, render its dataset (recordings/brass_bushing/)
 #   make test   the test suite (release profile: the physics is ~150x slower unoptimised)
 #   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
 
@@ -19,6 +19,7 @@ build: deps
 demo: build
 	$(BIN) teach $(SCENARIO)
 	$(BIN) fit $(SCENARIO)
+	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN) dataset $(SCENARIO)
 	@echo "view: rerun recordings/brass_bushing/demo.rrd  (pip install rerun-sdk==0.36.3)"
 
 test: deps

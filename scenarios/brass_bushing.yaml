@@ -47,3 +47,20 @@ skill:
   alpha_z: 25.0
   scaling: demo_amplitude
   regression: lwr
+
+camera:                     # OpenCV pinhole; pose = world_from_camera (x right, y down, z forward)
+  width: 640
+  height: 480
+  fx: 900.0
+  fy: 900.0
+  cx: 319.5
+  cy: 239.5
+  pose: {position: [0.45, 0.15, 0.45], rpy: [3.141592653589793, 0.0, -1.5707963267948966]}
+
+dataset:
+  images: 500
+  radius: [0.12, 0.30]      # m from the part
+  elevation: [0.2, 1.4]     # rad above the horizontal
+  max_roll: 0.5
+  background: white         # the paper's case; `table` adds textures and distractors
+  randomize: true

@@ -7,6 +7,8 @@
 //! ## Module map
 //! - [`scenario`]: the typed scenario model, YAML loading with file:line:column errors, JSON Schema.
 //! - [`assets`]: URDF checking and kinematics, meshes and their mass properties, the part model.
+//! - [`camera`]: the wgpu virtual camera (PBR brass, masks, OpenCV intrinsics).
+//! - [`dataset`]: viewpoint sampling and label/mask geometry.
 //! - [`world`]: the rapier cell: robot multibody, gripper, table/tray/part, control modes, stepping.
 //! - [`human`]: the scripted human operator (virtual hand, minimum-jerk timing, tremor, buttons).
 //! - [`dmp`]: pure maths: canonical system, discrete DMPs, fitting, skills, Cartesian DMPs.
@@ -26,6 +28,8 @@
 //! - The camera, dataset, pose net and trial stages are not in this build yet.
 
 pub mod assets;
+pub mod camera;
+pub mod dataset;
 pub mod dmp;
 pub mod human;
 pub mod math;

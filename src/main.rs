@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
     name = "simrig",
     version,
     about = "Simulation-in-the-loop test rig for teachable robot cells",
-    after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml     # kinesthetic demonstration -> recordings/<name>/demo.mcap\n  simrig fit scenarios/brass_bushing.yaml       # demo.mcap -> skill.json (one DMP per sub-task)\n  simrig schema > scenario.schema.json          # JSON Schema for editors and CI linting\n\nView recordings: rerun recordings/<name>/demo.rrd   (or open demo.mcap in Foxglove)"
+    after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml     # kinesthetic demonstration -> recordings/<name>/demo.mcap\n  simrig fit scenarios/brass_bushing.yaml       # demo.mcap -> skill.json (one DMP per sub-task)\n  simrig dataset scenarios/brass_bushing.yaml   # synthetic pose dataset (clean-pvnet layout)\n  simrig schema > scenario.schema.json          # JSON Schema for editors and CI linting\n\nView recordings: rerun recordings/<name>/demo.rrd   (or open demo.mcap in Foxglove)"
 )]
 struct Cli {
     /// Recordings root folder.
@@ -45,6 +45,21 @@ enum Command {
     Fit {
         /// Scenario YAML file.
         scenario: PathBuf,
+    },
+    /// Renders the synthetic pose dataset (clean-pvnet layout) of the scenario's part.
+    #[command(after_help = "Examples:\n  simrig dataset scenarios/brass_bushing.yaml\n  simrig dataset scenarios/brass_bushing.yaml --images 50 --out /tmp/ds")]
+    Dataset {
+        /// Scenario YAML file.
+        scenario: PathBuf,
+        /// Number of images (default: the scenario's dataset.images).
+        #[arg(long)]
+        images: Option<usize>,
+        /// Output folder (default: recordings/<scenario>/dataset).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Layout (pvnet: clean-pvnet's custom layout).
+        #[arg(long, default_value = "pvnet")]
+        format: String,
     },
     /// Prints the JSON Schema of scenario files.
     Schema,
@@ -118,6 +133,16 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             if let Some(r) = out.rrd {
                 println!("{}", r.display());
             }
+        }
+        Command::Dataset { scenario, images, out, format } => {
+            if format != "pvnet" {
+                anyhow::bail!("--format {format}: expected pvnet (the BOP layout is not built yet)");
+            }
+            let s = Scenario::load(scenario)?;
+            let opts = stages::DatasetOptions { images: *images, out: out.clone(), recordings_root: cli.recordings.clone(), progress: true, interrupt: Some(interrupt) };
+            let out = stages::dataset(&s, &opts)?;
+            tracing::info!("{} images in {:.1} s ({:.1} images/s) on {}", out.images, out.seconds, out.images as f64 / out.seconds.max(1e-9), out.adapter);
+            println!("{}", out.dir.display());
         }
         Command::Fit { scenario } => {
             let s = Scenario::load(scenario)?;

@@ -137,12 +137,21 @@ impl Scenario {
         }
         if let Some(c) = &f.camera {
             if c.width == 0 || c.height == 0 {
-                return Err(self.invalid("camera", format!("{}x{}: expected a non-zero image size", c.width, c.height)));
+                return Err(self.invalid("camera", format!("{}x{}: expected a non-zero image size (zero-area intrinsics)", c.width, c.height)));
+            }
+            if c.width > 8192 || c.height > 8192 {
+                return Err(self.invalid("camera", format!("{}x{}: expected at most 8192 px a side", c.width, c.height)));
             }
         }
         if let Some(d) = &f.dataset {
             if !(d.elevation[0] < d.elevation[1]) {
                 return Err(self.invalid("dataset.elevation", format!("{:?}: expected [min, max] with min < max", d.elevation)));
+            }
+            if d.elevation[0] < -std::f64::consts::FRAC_PI_2 || d.elevation[1] > std::f64::consts::FRAC_PI_2 {
+                return Err(self.invalid("dataset.elevation", format!("{:?}: expected angles within [-pi/2, pi/2] rad", d.elevation)));
+            }
+            if d.images == 0 {
+                return Err(self.invalid("dataset.images", "0: expected at least one image"));
             }
             if d.radius[0] > d.radius[1] {
                 return Err(self.invalid("dataset.radius", "expected [min, max] with min <= max"));

@@ -666,13 +666,62 @@ pub struct DatasetConfig {
     /// Number of images (default 500).
     #[serde(default = "default_images")]
     pub images: usize,
-    /// Camera distance range from the part in m.
+    /// Camera distance range from the part in m (default [0.12, 0.30]).
+    #[serde(default = "default_ds_radius")]
     pub radius: [Positive; 2],
-    /// Elevation range in rad above the part's horizontal plane.
+    /// Elevation range in rad above the part's horizontal plane (default [0.2, 1.4]).
+    #[serde(default = "default_ds_elevation")]
     pub elevation: [f64; 2],
+    /// Largest in-plane camera roll in rad (default 0.5).
+    #[serde(default = "default_ds_roll")]
+    pub max_roll: NonNegative,
+    /// Output layout (default pvnet).
+    #[serde(default)]
+    pub format: DatasetFormat,
+    /// Output folder relative to the scenario (default `recordings/<name>/dataset`).
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+    /// What is behind the part (default white, the paper's case).
+    #[serde(default)]
+    pub background: DatasetBackground,
+    /// Randomise lights, material and sensor noise per image (default true).
+    #[serde(default = "default_true")]
+    pub randomize: bool,
 }
 fn default_images() -> usize {
     500
+}
+fn default_ds_radius() -> [Positive; 2] {
+    [pos(0.12), pos(0.30)]
+}
+fn default_ds_elevation() -> [f64; 2] {
+    [0.2, 1.4]
+}
+fn default_ds_roll() -> NonNegative {
+    nonneg(0.5)
+}
+fn default_true() -> bool {
+    true
+}
+
+/// Dataset layout.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DatasetFormat {
+    /// clean-pvnet custom layout.
+    #[default]
+    Pvnet,
+}
+
+/// The dataset background.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DatasetBackground {
+    /// Plain white.
+    #[default]
+    White,
+    /// A table plane with a random procedural texture (checker, noise, wood) and distractors.
+    Table,
 }
 
 /// Pose-net training settings (used by `simrig train`).

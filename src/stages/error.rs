@@ -37,6 +37,9 @@ pub enum StageError {
         /// The IO error.
         source: std::io::Error,
     },
+    /// The camera cannot render.
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
     /// The demonstration did not go as scripted.
     #[error("teaching failed: {0}")]
     Teaching(String),

@@ -1,0 +1,13 @@
+//! The virtual camera: a headless wgpu renderer (a real GPU when present, else Mesa's software
+//! Vulkan), an OpenCV pinhole model whose projection matrix is derived from K exactly, and a
+//! metallic-roughness (GGX / Cook-Torrance) shader with reflections of a procedural studio
+//! environment, so that brass looks like brass. Renders colour, depth and an instance-id target
+//! (for masks) in one pass.
+
+mod context;
+mod intrinsics;
+mod renderer;
+
+pub use context::{CameraError, GpuContext};
+pub use intrinsics::Intrinsics;
+pub use renderer::{Background, Frame, Light, Material, RenderObject, Renderer, SceneSetup};

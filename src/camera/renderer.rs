@@ -1,0 +1,423 @@
+//! The offscreen renderer: meshes, materials and lights in, colour + instance ids + depth out.
+
+use super::context::{CameraError, GpuContext};
+use super::intrinsics::Intrinsics;
+use crate::assets::TriMeshData;
+use bytemuck::{Pod, Zeroable};
+use nalgebra::{Isometry3, Matrix4, Vector3};
+use std::collections::HashMap;
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const MAX_OBJECTS: usize = 64;
+const OBJECT_STRIDE: u64 = 256;
+const NEAR: f64 = 0.01;
+const FAR: f64 = 20.0;
+
+/// A metallic-roughness material.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Linear base colour.
+    pub base_color: [f32; 3],
+    /// 0 dielectric, 1 metal.
+    pub metallic: f32,
+    /// Perceptual roughness in [0.04, 1].
+    pub roughness: f32,
+    /// Albedo pattern: 0 plain, 1 checker, 2 noise, 3 wood.
+    pub pattern: u32,
+    /// Pattern frequency (per metre).
+    pub pattern_scale: f32,
+}
+
+impl Material {
+    /// Polished brass (CuZn): linear F0 ≈ (0.91, 0.78, 0.42), metallic, roughness 0.3.
+    pub fn brass() -> Self {
+        Self { base_color: [0.91, 0.78, 0.42], metallic: 1.0, roughness: 0.3, pattern: 0, pattern_scale: 1.0 }
+    }
+
+    /// A plain dielectric.
+    pub fn plastic(color: [f32; 3], roughness: f32) -> Self {
+        Self { base_color: color, metallic: 0.0, roughness, pattern: 0, pattern_scale: 1.0 }
+    }
+}
+
+/// A light: direction towards it (world frame) and colour × intensity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    /// Unit direction from the scene towards the light, world frame.
+    pub direction: Vector3<f64>,
+    /// Linear RGB radiance scale.
+    pub color: [f32; 3],
+}
+
+/// What is behind everything.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Background {
+    /// A plain colour (white: the paper's case).
+    Color([f32; 3]),
+}
+
+/// An object to draw.
+#[derive(Debug, Clone, Copy)]
+pub struct RenderObject {
+    /// Mesh index from [`Renderer::add_mesh`].
+    pub mesh: usize,
+    /// `world_from_object`.
+    pub pose: Isometry3<f64>,
+    /// Material.
+    pub material: Material,
+    /// Instance id written to the id target (0 is the background).
+    pub id: u32,
+}
+
+/// Lights, environment and exposure of a frame.
+#[derive(Debug, Clone)]
+pub struct SceneSetup {
+    /// Up to four lights.
+    pub lights: Vec<Light>,
+    /// Environment (reflection) intensity.
+    pub environment: f32,
+    /// Environment rotation about world z (rad).
+    pub environment_yaw: f32,
+    /// Exposure multiplier before tone mapping.
+    pub exposure: f32,
+    /// Background.
+    pub background: Background,
+}
+
+impl Default for SceneSetup {
+    fn default() -> Self {
+        Self {
+            lights: vec![Light { direction: Vector3::new(0.3, -0.4, 1.0).normalize(), color: [2.5, 2.4, 2.3] }],
+            environment: 1.0,
+            environment_yaw: 0.0,
+            exposure: 1.0,
+            background: Background::Color([1.0, 1.0, 1.0]),
+        }
+    }
+}
+
+/// A rendered frame read back from the GPU.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// RGB8, row-major, sRGB encoded.
+    pub rgb: Vec<u8>,
+    /// Instance id per pixel (0: background).
+    pub ids: Vec<u32>,
+}
+
+impl Frame {
+    /// A binary mask (255 where the pixel shows instance `id`).
+    pub fn mask(&self, id: u32) -> Vec<u8> {
+        self.ids.iter().map(|&i| if i == id { 255 } else { 0 }).collect()
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct FrameUniform {
+    proj: [[f32; 4]; 4],
+    world_from_camera: [[f32; 4]; 4],
+    light_dir: [[f32; 4]; 4],
+    light_col: [[f32; 4]; 4],
+    params: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ObjectUniform {
+    camera_from_object: [[f32; 4]; 4],
+    normal_mat: [[f32; 4]; 4],
+    base_color: [f32; 4],
+    mat: [f32; 4],
+    id: [u32; 4],
+    _pad: [f32; 20],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Vertex {
+    pos: [f32; 3],
+    nrm: [f32; 3],
+}
+
+struct GpuMesh {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    count: u32,
+}
+
+/// Column-major f32 array of a matrix (WGSL layout).
+fn cols(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
+    let mut out = [[0.0f32; 4]; 4];
+    for c in 0..4 {
+        for r in 0..4 {
+            out[c][r] = m[(r, c)] as f32;
+        }
+    }
+    out
+}
+
+/// Per-corner normals of a triangle mesh: face normals averaged over the faces that share a
+/// position and lie within 40° (smooth turned surfaces, sharp edges kept).
+pub fn smooth_normals(mesh: &TriMeshData) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let key = |p: &nalgebra::Point3<f64>| ((p.x * 1e6).round() as i64, (p.y * 1e6).round() as i64, (p.z * 1e6).round() as i64);
+    let face_normals: Vec<Vector3<f64>> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| mesh.vertices[i as usize]);
+            (b - a).cross(&(c - a)).try_normalize(1e-18).unwrap_or_else(Vector3::z)
+        })
+        .collect();
+    let mut by_pos: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for &i in t {
+            by_pos.entry(key(&mesh.vertices[i as usize])).or_default().push(f);
+        }
+    }
+    let cos_limit = 40f64.to_radians().cos();
+    let mut pos = Vec::with_capacity(mesh.triangles.len() * 3);
+    let mut nrm = Vec::with_capacity(mesh.triangles.len() * 3);
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for &i in t {
+            let p = mesh.vertices[i as usize];
+            let mut n = Vector3::zeros();
+            for &g in &by_pos[&key(&p)] {
+                if face_normals[g].dot(&face_normals[f]) >= cos_limit {
+                    n += face_normals[g];
+                }
+            }
+            let n = n.try_normalize(1e-18).unwrap_or(face_normals[f]);
+            pos.push([p.x as f32, p.y as f32, p.z as f32]);
+            nrm.push([n.x as f32, n.y as f32, n.z as f32]);
+        }
+    }
+    (pos, nrm)
+}
+
+/// The renderer for one camera model.
+pub struct Renderer {
+    ctx: GpuContext,
+    intrinsics: Intrinsics,
+    pipeline: wgpu::RenderPipeline,
+    frame_buf: wgpu::Buffer,
+    object_buf: wgpu::Buffer,
+    frame_bg: wgpu::BindGroup,
+    object_bg: wgpu::BindGroup,
+    color: wgpu::Texture,
+    ids: wgpu::Texture,
+    depth: wgpu::TextureView,
+    readback: [wgpu::Buffer; 2],
+    meshes: Vec<GpuMesh>,
+}
+
+/// Bytes per row padded to wgpu's 256-byte copy alignment.
+fn padded_row(width: u32, bytes_per_pixel: u32) -> u32 {
+    let unpadded = width * bytes_per_pixel;
+    unpadded.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+impl Renderer {
+    /// A renderer for images of the given intrinsics.
+    pub fn new(ctx: GpuContext, intrinsics: Intrinsics) -> Result<Self, CameraError> {
+        let limit = ctx.device.limits().max_texture_dimension_2d;
+        if intrinsics.width > limit || intrinsics.height > limit {
+            return Err(CameraError::Invalid(format!("image {}x{} exceeds the adapter's {limit} px limit", intrinsics.width, intrinsics.height)));
+        }
+        let device = &ctx.device;
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("pbr"), source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()) });
+        let uniform_layout = |dynamic: bool| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: None,
+                entries: &[wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: dynamic, min_binding_size: None },
+                    count: None,
+                }],
+            })
+        };
+        let frame_layout = uniform_layout(false);
+        let object_layout = uniform_layout(true);
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: None, bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)], immediate_size: 0 });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("pbr"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                })],
+            },
+            primitive: wgpu::PrimitiveState { cull_mode: None, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(COLOR_FORMAT.into()), Some(ID_FORMAT.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let frame_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: std::mem::size_of::<FrameUniform>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let object_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: OBJECT_STRIDE * MAX_OBJECTS as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let frame_bg = device.create_bind_group(&wgpu::BindGroupDescriptor { label: None, layout: &frame_layout, entries: &[wgpu::BindGroupEntry { binding: 0, resource: frame_buf.as_entire_binding() }] });
+        let object_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &object_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding { buffer: &object_buf, offset: 0, size: std::num::NonZeroU64::new(std::mem::size_of::<ObjectUniform>() as u64) }),
+            }],
+        });
+        let size = wgpu::Extent3d { width: intrinsics.width, height: intrinsics.height, depth_or_array_layers: 1 };
+        let target = |format, usage| device.create_texture(&wgpu::TextureDescriptor { label: None, size, mip_level_count: 1, sample_count: 1, dimension: wgpu::TextureDimension::D2, format, usage, view_formats: &[] });
+        let color = target(COLOR_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let ids = target(ID_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
+        let rb_size = (padded_row(intrinsics.width, 4) * intrinsics.height) as u64;
+        let readback = [0, 1].map(|_| device.create_buffer(&wgpu::BufferDescriptor { label: None, size: rb_size, usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ, mapped_at_creation: false }));
+        Ok(Self { ctx, intrinsics, pipeline, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, meshes: Vec::new() })
+    }
+
+    /// The adapter name.
+    pub fn adapter_name(&self) -> &str {
+        &self.ctx.adapter_name
+    }
+
+    /// The camera model.
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.intrinsics
+    }
+
+    /// Uploads a mesh (smooth normals); returns its index.
+    pub fn add_mesh(&mut self, mesh: &TriMeshData) -> usize {
+        let (pos, nrm) = smooth_normals(mesh);
+        let verts: Vec<Vertex> = pos.iter().zip(&nrm).map(|(p, n)| Vertex { pos: *p, nrm: *n }).collect();
+        let indices: Vec<u32> = (0..verts.len() as u32).collect();
+        use wgpu::util::DeviceExt;
+        let vertices = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&verts), usage: wgpu::BufferUsages::VERTEX });
+        let index_buf = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&indices), usage: wgpu::BufferUsages::INDEX });
+        self.meshes.push(GpuMesh { vertices, indices: index_buf, count: indices.len() as u32 });
+        self.meshes.len() - 1
+    }
+
+    /// Renders the objects seen from `world_from_camera` (OpenCV camera frame) and reads the
+    /// colour and id targets back.
+    pub fn render(&self, world_from_camera: &Isometry3<f64>, objects: &[RenderObject], setup: &SceneSetup) -> Result<Frame, CameraError> {
+        if objects.len() > MAX_OBJECTS {
+            return Err(CameraError::Invalid(format!("{} objects: at most {MAX_OBJECTS} per frame", objects.len())));
+        }
+        let camera_from_world = world_from_camera.inverse();
+        let mut fu = FrameUniform::zeroed();
+        fu.proj = cols(&self.intrinsics.projection(NEAR, FAR));
+        fu.world_from_camera = cols(&world_from_camera.rotation.to_homogeneous());
+        for (i, l) in setup.lights.iter().take(4).enumerate() {
+            let d = camera_from_world.rotation * l.direction;
+            fu.light_dir[i] = [d.x as f32, d.y as f32, d.z as f32, 0.0];
+            fu.light_col[i] = [l.color[0], l.color[1], l.color[2], 0.0];
+        }
+        fu.params = [setup.lights.len().min(4) as f32, setup.environment, setup.exposure, setup.environment_yaw];
+        self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&fu));
+        for (k, o) in objects.iter().enumerate() {
+            if o.mesh >= self.meshes.len() {
+                return Err(CameraError::Invalid(format!("object {k} names mesh {} of {}", o.mesh, self.meshes.len())));
+            }
+            let m = (camera_from_world * o.pose).to_homogeneous();
+            let mut ou = ObjectUniform::zeroed();
+            ou.camera_from_object = cols(&m);
+            ou.normal_mat = cols(&(camera_from_world.rotation * o.pose.rotation).to_homogeneous());
+            let c = o.material.base_color;
+            ou.base_color = [c[0], c[1], c[2], 1.0];
+            ou.mat = [o.material.metallic, o.material.roughness, o.material.pattern as f32, o.material.pattern_scale];
+            ou.id = [o.id, 0, 0, 0];
+            self.ctx.queue.write_buffer(&self.object_buf, k as u64 * OBJECT_STRIDE, bytemuck::bytes_of(&ou));
+        }
+        let Background::Color(bg) = setup.background;
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        {
+            let color_view = self.color.create_view(&Default::default());
+            let id_view = self.ids.create_view(&Default::default());
+            // The clear colour is written as is into an sRGB target: pass it linear.
+            let lin = |c: f32| if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) };
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: None,
+                color_attachments: &[
+                    Some(wgpu::RenderPassColorAttachment {
+                        view: &color_view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color { r: lin(bg[0]) as f64, g: lin(bg[1]) as f64, b: lin(bg[2]) as f64, a: 1.0 }), store: wgpu::StoreOp::Store },
+                    }),
+                    Some(wgpu::RenderPassColorAttachment { view: &id_view, depth_slice: None, resolve_target: None, ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store } }),
+                ],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment { view: &self.depth, depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }), stencil_ops: None }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.frame_bg, &[]);
+            for (k, o) in objects.iter().enumerate() {
+                let mesh = &self.meshes[o.mesh];
+                pass.set_bind_group(1, &self.object_bg, &[(k as u64 * OBJECT_STRIDE) as u32]);
+                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh.count, 0, 0..1);
+            }
+        }
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let row = padded_row(w, 4);
+        for (tex, buf) in [(&self.color, &self.readback[0]), (&self.ids, &self.readback[1])] {
+            enc.copy_texture_to_buffer(
+                tex.as_image_copy(),
+                wgpu::TexelCopyBufferInfo { buffer: buf, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) } },
+                wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+            );
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        let color_bytes = self.read(&self.readback[0], row, w * 4, h)?;
+        let id_bytes = self.read(&self.readback[1], row, w * 4, h)?;
+        let rgb = color_bytes.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+        let ids = id_bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        Ok(Frame { width: w, height: h, rgb, ids })
+    }
+
+    fn read(&self, buf: &wgpu::Buffer, padded: u32, row_bytes: u32, rows: u32) -> Result<Vec<u8>, CameraError> {
+        let slice = buf.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| CameraError::Readback(e.to_string()))?;
+        rx.recv().map_err(|e| CameraError::Readback(e.to_string()))?.map_err(|e| CameraError::Readback(e.to_string()))?;
+        let mut out = Vec::with_capacity((row_bytes * rows) as usize);
+        {
+            let data = slice.get_mapped_range().map_err(|e| CameraError::Readback(e.to_string()))?;
+            for r in 0..rows as usize {
+                let start = r * padded as usize;
+                out.extend_from_slice(&data[start..start + row_bytes as usize]);
+            }
+        }
+        buf.unmap();
+        Ok(out)
+    }
+}

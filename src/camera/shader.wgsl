@@ -1,0 +1,195 @@
+// simrig camera: metallic-roughness PBR (GGX / Smith / Schlick) with image-based reflections of
+// a procedural studio environment, plus an instance-id target for masks.
+
+const PI: f32 = 3.14159265;
+
+struct FrameU {
+    proj: mat4x4<f32>,
+    world_from_camera: mat4x4<f32>,
+    light_dir: array<vec4<f32>, 4>,   // towards the light, camera frame
+    light_col: array<vec4<f32>, 4>,   // colour * intensity
+    params: vec4<f32>,                // light count, environment intensity, exposure, environment yaw
+};
+
+struct ObjectU {
+    camera_from_object: mat4x4<f32>,
+    normal_mat: mat4x4<f32>,
+    base_color: vec4<f32>,
+    mat: vec4<f32>,                   // metallic, roughness, pattern, pattern scale
+    id: vec4<u32>,
+};
+
+@group(0) @binding(0) var<uniform> frame: FrameU;
+@group(1) @binding(0) var<uniform> obj: ObjectU;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) p_cam: vec3<f32>,
+    @location(1) n_cam: vec3<f32>,
+    @location(2) p_obj: vec3<f32>,
+};
+
+@vertex
+fn vs_main(@location(0) pos: vec3<f32>, @location(1) nrm: vec3<f32>) -> VsOut {
+    var out: VsOut;
+    let pc = obj.camera_from_object * vec4<f32>(pos, 1.0);
+    out.clip = frame.proj * pc;
+    out.p_cam = pc.xyz;
+    out.n_cam = (obj.normal_mat * vec4<f32>(nrm, 0.0)).xyz;
+    out.p_obj = pos;
+    return out;
+}
+
+fn rot_z(d: vec3<f32>, a: f32) -> vec3<f32> {
+    let c = cos(a);
+    let s = sin(a);
+    return vec3<f32>(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
+}
+
+// A photographer's white studio, z up: a bright cyclorama, a darker floor, two soft boxes, and
+// black flags (dark vertical panels) — the structured reflections that make polished metal
+// read as metal rather than as yellow paint.
+fn env(dir_world: vec3<f32>) -> vec3<f32> {
+    let d = rot_z(normalize(dir_world), frame.params.w);
+    var c = mix(vec3<f32>(0.22, 0.20, 0.18), vec3<f32>(0.95, 0.95, 0.97), smoothstep(-0.25, 0.25, d.z));
+    c += vec3<f32>(6.0, 6.0, 5.8) * smoothstep(0.88, 0.94, dot(d, normalize(vec3<f32>(0.3, 0.2, 1.0))));
+    c += vec3<f32>(3.5, 3.2, 2.7) * smoothstep(0.90, 0.95, dot(d, normalize(vec3<f32>(-0.8, 0.5, 0.35))));
+    // Four black flags around the set.
+    let az = fract(atan2(d.y, d.x) / 6.2831853 * 4.0 + 0.1);
+    let flag = smoothstep(0.02, 0.08, az) * smoothstep(0.30, 0.24, az) * smoothstep(0.55, 0.35, abs(d.z - 0.1));
+    c = mix(c, vec3<f32>(0.02), 0.9 * flag);
+    return c * frame.params.y;
+}
+
+fn basis(n: vec3<f32>) -> mat3x3<f32> {
+    let up = select(vec3<f32>(0.0, 0.0, 1.0), vec3<f32>(1.0, 0.0, 0.0), abs(n.z) > 0.9);
+    let t = normalize(cross(up, n));
+    let b = cross(n, t);
+    return mat3x3<f32>(t, b, n);
+}
+
+// Pre-filtered specular radiance: the environment averaged over a GGX-shaped cone around r.
+fn env_specular(r: vec3<f32>, roughness: f32) -> vec3<f32> {
+    let a = roughness * roughness;
+    let tb = basis(r);
+    var acc = env(r);
+    var w = 1.0;
+    for (var i = 0u; i < 16u; i = i + 1u) {
+        let fi = f32(i);
+        let phi = fi * 2.39996;                         // golden angle spiral
+        let rad = a * sqrt((fi + 0.5) / 16.0) * 1.4;
+        let d = normalize(tb * vec3<f32>(rad * cos(phi), rad * sin(phi), 1.0));
+        let wi = exp(-rad * rad / max(a * a, 1e-4));
+        acc += env(d) * wi;
+        w += wi;
+    }
+    return acc / w;
+}
+
+// Irradiance: the environment averaged over the hemisphere around n (cosine weighted).
+fn env_diffuse(n: vec3<f32>) -> vec3<f32> {
+    let tb = basis(n);
+    var acc = vec3<f32>(0.0);
+    for (var i = 0u; i < 16u; i = i + 1u) {
+        let fi = f32(i);
+        let phi = fi * 2.39996;
+        let r = sqrt((fi + 0.5) / 16.0);
+        acc += env(tb * vec3<f32>(r * cos(phi), r * sin(phi), sqrt(1.0 - r * r)));
+    }
+    return acc / 16.0;
+}
+
+fn d_ggx(nh: f32, a: f32) -> f32 {
+    let a2 = a * a;
+    let d = nh * nh * (a2 - 1.0) + 1.0;
+    return a2 / (PI * d * d);
+}
+
+fn g_smith(nv: f32, nl: f32, roughness: f32) -> f32 {
+    let k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
+    return (nv / (nv * (1.0 - k) + k)) * (nl / (nl * (1.0 - k) + k));
+}
+
+fn fresnel(cos_t: f32, f0: vec3<f32>) -> vec3<f32> {
+    return f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - cos_t, 5.0);
+}
+
+// Karis' analytic fit of the split-sum environment BRDF.
+fn env_brdf(f0: vec3<f32>, roughness: f32, nv: f32) -> vec3<f32> {
+    let c0 = vec4<f32>(-1.0, -0.0275, -0.572, 0.022);
+    let c1 = vec4<f32>(1.0, 0.0425, 1.04, -0.04);
+    let r = roughness * c0 + c1;
+    let a004 = min(r.x * r.x, exp2(-9.28 * nv)) * r.x + r.y;
+    let ab = vec2<f32>(-1.04, 1.04) * a004 + r.zw;
+    return f0 * ab.x + ab.y;
+}
+
+fn hash(p: vec2<f32>) -> f32 {
+    return fract(sin(dot(p, vec2<f32>(127.1, 311.7))) * 43758.5453);
+}
+
+fn value_noise(p: vec2<f32>) -> f32 {
+    let i = floor(p);
+    let f = fract(p);
+    let u = f * f * (3.0 - 2.0 * f);
+    return mix(mix(hash(i), hash(i + vec2<f32>(1.0, 0.0)), u.x), mix(hash(i + vec2<f32>(0.0, 1.0)), hash(i + vec2<f32>(1.0, 1.0)), u.x), u.y);
+}
+
+// Procedural albedo patterns for backgrounds: 0 plain, 1 checker, 2 noise, 3 wood.
+fn pattern(p: vec3<f32>, kind: f32, scale: f32) -> f32 {
+    let q = p.xy * scale;
+    if (kind < 0.5) {
+        return 1.0;
+    } else if (kind < 1.5) {
+        return 0.55 + 0.45 * f32((i32(floor(q.x)) + i32(floor(q.y))) & 1);
+    } else if (kind < 2.5) {
+        return 0.5 + 0.5 * (0.6 * value_noise(q) + 0.3 * value_noise(q * 2.7) + 0.1 * value_noise(q * 7.3));
+    }
+    let rings = fract(length(q + vec2<f32>(7.0, 3.0)) * 2.0 + 0.3 * value_noise(q * 3.0));
+    return 0.6 + 0.4 * smoothstep(0.0, 0.6, rings) * smoothstep(1.0, 0.6, rings);
+}
+
+struct FsOut {
+    @location(0) color: vec4<f32>,
+    @location(1) id: u32,
+};
+
+@fragment
+fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
+    var n = normalize(in.n_cam);
+    if (!front) {
+        n = -n;
+    }
+    let v = normalize(-in.p_cam);
+    let metallic = obj.mat.x;
+    let roughness = clamp(obj.mat.y, 0.04, 1.0);
+    let albedo = obj.base_color.rgb * pattern(in.p_obj, obj.mat.z, obj.mat.w);
+    let f0 = mix(vec3<f32>(0.04), albedo, metallic);
+    let nv = max(dot(n, v), 1e-3);
+    var color = vec3<f32>(0.0);
+    let count = u32(frame.params.x);
+    for (var i = 0u; i < count; i = i + 1u) {
+        let l = normalize(frame.light_dir[i].xyz);
+        let h = normalize(l + v);
+        let nl = max(dot(n, l), 0.0);
+        let nh = max(dot(n, h), 0.0);
+        let f = fresnel(max(dot(h, v), 0.0), f0);
+        let spec = d_ggx(nh, roughness * roughness) * g_smith(nv, nl, roughness) * f / max(4.0 * nv * nl, 1e-3);
+        let kd = (vec3<f32>(1.0) - f) * (1.0 - metallic);
+        color += (kd * albedo / PI + spec) * frame.light_col[i].rgb * nl;
+    }
+    // Image-based lighting in the world frame.
+    let rot = mat3x3<f32>(frame.world_from_camera[0].xyz, frame.world_from_camera[1].xyz, frame.world_from_camera[2].xyz);
+    let r_world = rot * reflect(-v, n);
+    let n_world = rot * n;
+    let spec_ibl = env_specular(r_world, roughness) * env_brdf(f0, roughness, nv);
+    let diff_ibl = env_diffuse(n_world) * albedo * (1.0 - metallic);
+    color += spec_ibl + diff_ibl;
+    // Exposure and a filmic (ACES) tone curve; the target applies the sRGB transfer.
+    let x = color * frame.params.z;
+    let mapped = clamp((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), vec3<f32>(0.0), vec3<f32>(1.0));
+    var out: FsOut;
+    out.color = vec4<f32>(mapped, 1.0);
+    out.id = obj.id.x;
+    return out;
+}

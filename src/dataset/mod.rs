@@ -1,0 +1,6 @@
+//! Synthetic datasets: viewpoint sampling, symmetry-aware labels, and the geometry checks
+//! between labels and masks.
+
+pub mod geometry;
+pub mod sampling;
+pub mod writer;

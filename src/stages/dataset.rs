@@ -1,0 +1,258 @@
+//! `simrig dataset`: render the synthetic pose dataset of the scenario's part in the
+//! clean-pvnet layout. Rendering runs on the GPU (or lavapipe) while worker threads encode the
+//! previous frames; the dataset is written into `<out>.partial/` and renamed when complete, so
+//! an interrupted run never leaves a dataset that looks finished.
+
+use super::error::StageError;
+use super::progress::progress_bar;
+use crate::assets::{PartModel, TriMeshData};
+use crate::camera::{CameraError, Frame, GpuContext, Intrinsics, Light, Material, RenderObject, Renderer, SceneSetup};
+use crate::dataset::sampling::{ShellMode, ShellSampler, canonical_label};
+use crate::dataset::writer::{camera_txt, model_ply, npy_f64, pose_3x4};
+use crate::math::stage_rng;
+use crate::scenario::{DatasetBackground, DatasetConfig, Scenario};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use rand_distr::StandardNormal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+
+/// Options of the dataset stage.
+#[derive(Debug, Clone, Default)]
+pub struct DatasetOptions {
+    /// Number of images (overrides the scenario).
+    pub images: Option<usize>,
+    /// Output folder (overrides the scenario).
+    pub out: Option<PathBuf>,
+    /// Recordings root (the default output is `<root>/<name>/dataset`).
+    pub recordings_root: PathBuf,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Ctrl-C flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// What a dataset run produced.
+#[derive(Debug, Clone)]
+pub struct DatasetOutcome {
+    /// The dataset folder.
+    pub dir: PathBuf,
+    /// Images written.
+    pub images: usize,
+    /// The adapter that rendered them.
+    pub adapter: String,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// The mesh of an axis-aligned box (distractors, the table).
+fn box_mesh(hx: f64, hy: f64, hz: f64) -> TriMeshData {
+    let vertices = (0..8).map(|i| Point3::new(if i & 4 != 0 { hx } else { -hx }, if i & 2 != 0 { hy } else { -hy }, if i & 1 != 0 { hz } else { -hz })).collect();
+    let triangles = vec![[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]];
+    TriMeshData { vertices, triangles }
+}
+
+/// The camera model from the scenario.
+pub fn intrinsics(scenario: &Scenario) -> Result<Intrinsics, StageError> {
+    let c = scenario.file.camera.as_ref().ok_or_else(|| invalid(scenario, "camera", "missing: the dataset needs the camera's intrinsics"))?;
+    Intrinsics::new(c.fx.get(), c.fy.get(), c.cx.get(), c.cy.get(), c.width, c.height).map_err(|m| invalid(scenario, "camera", &m))
+}
+
+fn invalid(scenario: &Scenario, key: &str, message: &str) -> StageError {
+    StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: key.into(), message: message.into() })
+}
+
+fn camera_err(e: CameraError) -> StageError {
+    StageError::Camera(e)
+}
+
+struct Job {
+    index: usize,
+    frame: Frame,
+    label: Isometry3<f64>,
+    noise_seed: u64,
+    noise: f64,
+}
+
+/// Renders the dataset.
+pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutcome, StageError> {
+    let start = std::time::Instant::now();
+    let f = &scenario.file;
+    let cfg: DatasetConfig = f.dataset.clone().ok_or_else(|| invalid(scenario, "dataset", "missing: add a `dataset:` section (images, radius, elevation)"))?;
+    let k = intrinsics(scenario)?;
+    let sampler = ShellSampler::new(cfg.radius.map(|r| r.get()), cfg.elevation, cfg.max_roll.get(), 0.004, ShellMode::PartSphere)
+        .map_err(|m| invalid(scenario, "dataset", &m))?;
+    let part = PartModel::load(&scenario.resolve(&f.part.model)).map_err(|e| StageError::World(crate::world::WorldError::Part(e)))?;
+    let images = opts.images.unwrap_or(cfg.images);
+    let out = match (&opts.out, &cfg.out) {
+        (Some(o), _) => o.clone(),
+        (None, Some(o)) => scenario.resolve(o),
+        (None, None) => scenario.recordings_dir(&opts.recordings_root).join("dataset"),
+    };
+    if out.exists() && !out.is_dir() {
+        return Err(StageError::Io { path: out.clone(), source: std::io::Error::other("the output path is a file: expected a folder (or nothing)") });
+    }
+    let partial = out.with_file_name(format!("{}.partial", out.file_name().and_then(|n| n.to_str()).unwrap_or("dataset")));
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |source| StageError::Io { path: p, source }
+    };
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
+    }
+    for sub in ["rgb", "mask", "pose"] {
+        std::fs::create_dir_all(partial.join(sub)).map_err(io(&partial))?;
+    }
+
+    let mut renderer = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
+    let part_mesh = renderer.add_mesh(&part.mesh);
+    let table_mesh = renderer.add_mesh(&box_mesh(0.5, 0.5, 0.005));
+    let distractor_meshes = [renderer.add_mesh(&box_mesh(0.012, 0.02, 0.008)), renderer.add_mesh(&box_mesh(0.006, 0.006, 0.02))];
+    let adapter = renderer.adapter_name().to_string();
+
+    // Encoders: two threads take frames while the renderer works on the next one.
+    let (tx, rx) = mpsc::sync_channel::<Job>(4);
+    let rx = Arc::new(Mutex::new(rx));
+    let failed: Arc<Mutex<Option<StageError>>> = Arc::new(Mutex::new(None));
+    let workers: Vec<_> = (0..2)
+        .map(|_| {
+            let rx = rx.clone();
+            let dir = partial.clone();
+            let failed = failed.clone();
+            std::thread::spawn(move || {
+                loop {
+                    let job = match rx.lock() {
+                        Ok(r) => r.recv(),
+                        Err(_) => return,
+                    };
+                    let Ok(job) = job else { return };
+                    if let Err(e) = write_job(&dir, job)
+                        && let Ok(mut f) = failed.lock()
+                    {
+                        f.get_or_insert(e);
+                    }
+                }
+            })
+        })
+        .collect();
+
+    let pb = progress_bar(images as u64, "rendering", opts.progress);
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    let mut result = Ok(());
+    for i in 0..images {
+        if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            result = Err(StageError::Interrupted);
+            break;
+        }
+        let mut rng = stage_rng(f.seed, "dataset", i as u64);
+        let world_from_camera = sampler.sample(&mut rng, &centre);
+        let mut brass = Material::brass();
+        let mut setup = SceneSetup::default();
+        let mut noise = 0.0;
+        if cfg.randomize {
+            brass.roughness = rng.random_range(0.2..0.4);
+            let tint: f32 = rng.random_range(0.95..1.05);
+            brass.base_color = brass.base_color.map(|c| (c * tint).min(1.0));
+            let lights = rng.random_range(1..=3);
+            setup.lights = (0..lights)
+                .map(|_| {
+                    let (az, el) = (rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(0.3..1.5_f64));
+                    let warm: f32 = rng.random_range(-0.1..0.1);
+                    let intensity: f32 = rng.random_range(1.0..3.5);
+                    Light { direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()), color: [intensity * (1.0 + warm), intensity, intensity * (1.0 - warm)] }
+                })
+                .collect();
+            setup.environment = rng.random_range(0.6..1.4);
+            setup.environment_yaw = rng.random_range(0.0..std::f32::consts::TAU);
+            setup.exposure = rng.random_range(0.8..1.2);
+            noise = rng.random_range(0.0..3.0);
+        }
+        let mut objects = vec![RenderObject { mesh: part_mesh, pose: Isometry3::identity(), material: brass, id: 1 }];
+        if cfg.background == DatasetBackground::Table {
+            let mut table = Material::plastic([rng.random_range(0.3..0.9), rng.random_range(0.3..0.9), rng.random_range(0.3..0.9)], rng.random_range(0.4..0.9));
+            table.pattern = rng.random_range(0..4);
+            table.pattern_scale = rng.random_range(10.0..60.0);
+            objects.push(RenderObject { mesh: table_mesh, pose: Isometry3::translation(0.0, 0.0, -0.005), material: table, id: 2 });
+            for d in 0..rng.random_range(0..4) {
+                let (r, a) = (rng.random_range(0.03..0.08), rng.random_range(0.0..std::f64::consts::TAU));
+                let pose = Isometry3::from_parts(Translation3::new(r * a.cos(), r * a.sin(), 0.01), UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)));
+                let m = Material::plastic([rng.random_range(0.1..0.9), rng.random_range(0.1..0.9), rng.random_range(0.1..0.9)], rng.random_range(0.3..0.8));
+                objects.push(RenderObject { mesh: distractor_meshes[d % 2], pose, material: m, id: 3 + d as u32 });
+            }
+        }
+        let frame = match renderer.render(&world_from_camera, &objects, &setup) {
+            Ok(fr) => fr,
+            Err(e) => {
+                result = Err(camera_err(e));
+                break;
+            }
+        };
+        let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
+        if tx.send(Job { index: i, frame, label, noise_seed: rng.random(), noise }).is_err() {
+            break;
+        }
+        pb.inc(1);
+    }
+    drop(tx);
+    for w in workers {
+        let _ = w.join();
+    }
+    pb.finish_and_clear();
+    if let Some(e) = failed.lock().ok().and_then(|mut f| f.take()) {
+        result = Err(e);
+    }
+    if let Err(e) = result {
+        let _ = std::fs::remove_dir_all(&partial);
+        return Err(e);
+    }
+    std::fs::write(partial.join("camera.txt"), camera_txt(&k)).map_err(io(&partial))?;
+    std::fs::write(partial.join("model.ply"), model_ply(&part.mesh)).map_err(io(&partial))?;
+    std::fs::write(partial.join("diameter.txt"), format!("{:.9}\n", part.mesh.diameter())).map_err(io(&partial))?;
+    let manifest = serde_json::json!({
+        "format": "clean-pvnet custom",
+        "simrig_version": crate::VERSION,
+        "scenario": f.name,
+        "scenario_hash": scenario.hash,
+        "seed": f.seed,
+        "images": images,
+        "adapter": adapter,
+        "intrinsics": {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "width": k.width, "height": k.height},
+        "sampler": {"mode": "part_sphere", "radius": sampler.radius, "elevation": sampler.elevation, "max_roll": sampler.max_roll},
+        "background": format!("{:?}", cfg.background).to_lowercase(),
+        "randomize": cfg.randomize,
+        "symmetry": format!("{:?}", part.symmetry),
+        "pose": "camera_from_part, 3x4 [R|t], metres, canonicalised about the symmetry axis",
+    });
+    std::fs::write(partial.join("manifest.json"), serde_json::to_vec_pretty(&manifest).unwrap_or_default()).map_err(io(&partial))?;
+    // Swap in: the previous dataset (if any) is removed only once the new one is complete.
+    if out.exists() {
+        std::fs::remove_dir_all(&out).map_err(io(&out))?;
+    }
+    std::fs::rename(&partial, &out).map_err(io(&out))?;
+    Ok(DatasetOutcome { dir: out, images, adapter, seconds: start.elapsed().as_secs_f64() })
+}
+
+fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
+    let Job { index, mut frame, label, noise_seed, noise } = job;
+    if noise > 0.0 {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(noise_seed);
+        for v in frame.rgb.iter_mut() {
+            let n: f64 = rng.sample(StandardNormal);
+            *v = (*v as f64 + n * noise).round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    let io = |p: PathBuf| move |e: image::ImageError| StageError::Io { path: p, source: std::io::Error::other(e) };
+    let rgb_path = dir.join("rgb").join(format!("{index}.jpg"));
+    let mut jpg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 95)
+        .encode(&frame.rgb, frame.width, frame.height, image::ExtendedColorType::Rgb8)
+        .map_err(io(rgb_path.clone()))?;
+    std::fs::write(&rgb_path, jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
+    let mask_path = dir.join("mask").join(format!("{index}.png"));
+    image::save_buffer(&mask_path, &frame.mask(1), frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
+    let pose_path = dir.join("pose").join(format!("pose{index}.npy"));
+    std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&label))).map_err(|source| StageError::Io { path: pose_path, source })?;
+    Ok(())
+}

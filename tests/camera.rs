@@ -1,0 +1,38 @@
+//! The virtual camera: the rasteriser lights the pixels K·[R|t] predicts, masks match the
+//! model's silhouette, and the brass part renders as a metal.
+
+mod common;
+
+use nalgebra::{Point3, Vector3};
+use simrig::assets::PartModel;
+use simrig::camera::{GpuContext, Intrinsics, Material, RenderObject, Renderer, SceneSetup};
+use simrig::dataset::geometry::{iou, look_at, near_mask, project_vertices, silhouette};
+
+fn part() -> PartModel {
+    PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml")).expect("part")
+}
+
+#[test]
+fn masks_agree_with_the_projection_of_the_model() -> anyhow::Result<()> {
+    let part = part();
+    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
+    let mut r = Renderer::new(GpuContext::new()?, k)?;
+    let mesh = r.add_mesh(&part.mesh);
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    for (i, (az, el, dist)) in [(0.3f64, 0.6f64, 0.15f64), (2.0, 0.2, 0.2), (4.0, 1.2, 0.12), (5.5, -0.3, 0.18)].into_iter().enumerate() {
+        let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * dist;
+        let world_from_camera = look_at(&eye, &centre, &Vector3::z(), 0.2 * i as f64);
+        let obj = RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 };
+        let frame = r.render(&world_from_camera, &[obj], &SceneSetup::default())?;
+        let mask: Vec<bool> = frame.ids.iter().map(|&id| id == 1).collect();
+        let camera_from_part = world_from_camera.inverse();
+        let proj = project_vertices(&part.mesh, &camera_from_part, &k);
+        let inside = proj.iter().flatten().filter(|(u, v)| near_mask(&mask, 640, 480, *u, *v, 1.0)).count();
+        let total = proj.iter().flatten().count();
+        assert!(inside as f64 >= 0.99 * total as f64, "view {i}: {inside}/{total} vertices inside the mask");
+        let sil = silhouette(&part.mesh, &camera_from_part, &k);
+        let score = iou(&mask, &sil);
+        assert!(score >= 0.95, "view {i}: IoU {score}");
+    }
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! Synthetic datasets: every label agrees with its mask, files follow clean-pvnet's layout,
+//! labels are canonical about the symmetry axis, runs are deterministic, bad input is clear.
+
+mod common;
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use simrig::assets::PartModel;
+use simrig::camera::Intrinsics;
+use simrig::dataset::geometry::{iou, near_mask, project_vertices, silhouette};
+use simrig::stages::{DatasetOptions, dataset};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+fn generate(dir: &Path, images: usize) -> anyhow::Result<std::path::PathBuf> {
+    let opts = DatasetOptions { images: Some(images), out: Some(dir.join("ds")), recordings_root: dir.to_path_buf(), progress: false, interrupt: None };
+    Ok(dataset(&common::default_scenario(), &opts)?.dir)
+}
+
+fn read_k(dir: &Path) -> anyhow::Result<Intrinsics> {
+    let text = std::fs::read_to_string(dir.join("camera.txt"))?;
+    let v: Vec<f64> = text.split_whitespace().map(|t| t.parse()).collect::<Result<_, _>>()?;
+    assert_eq!(v.len(), 9, "camera.txt is 3x3");
+    let mask = image::open(dir.join("mask/0.png"))?;
+    Intrinsics::new(v[0], v[4], v[2], v[5], mask.width(), mask.height()).map_err(anyhow::Error::msg)
+}
+
+fn read_pose(path: &Path) -> anyhow::Result<Isometry3<f64>> {
+    let bytes = std::fs::read(path)?;
+    let npy = npyz::NpyFile::new(&bytes[..])?;
+    assert_eq!(npy.shape(), &[3, 4], "{}", path.display());
+    assert_eq!(npy.dtype(), npyz::DType::Plain("<f8".parse()?));
+    let v: Vec<f64> = npy.into_vec()?;
+    let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
+    Ok(Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), rot))
+}
+
+#[test]
+fn every_label_projects_into_its_mask() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let dir = generate(tmp.path(), 12)?;
+    let part = PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml"))?;
+    let k = read_k(&dir)?;
+    for i in 0..12 {
+        let pose = read_pose(&dir.join(format!("pose/pose{i}.npy")))?;
+        let mask_img = image::open(dir.join(format!("mask/{i}.png")))?.to_luma8();
+        let mask: Vec<bool> = mask_img.pixels().map(|p| p.0[0] > 127).collect();
+        let (w, h) = (k.width as usize, k.height as usize);
+        let proj = project_vertices(&part.mesh, &pose, &k);
+        let total = proj.iter().flatten().count();
+        let inside = proj.iter().flatten().filter(|(u, v)| near_mask(&mask, w, h, *u, *v, 1.0)).count();
+        assert!(inside as f64 >= 0.99 * total as f64, "image {i}: {inside}/{total} vertices inside the mask");
+        let score = iou(&mask, &silhouette(&part.mesh, &pose, &k));
+        assert!(score >= 0.95, "image {i}: mask IoU {score}");
+        let rgb = image::open(dir.join(format!("rgb/{i}.jpg")))?;
+        assert_eq!((rgb.width(), rgb.height()), (k.width, k.height));
+        // Canonical about the symmetry axis: the camera sits at azimuth 0 of the part frame.
+        let c = pose.inverse().translation.vector;
+        assert!(c.y.abs() < 1e-9 && c.x > 0.0, "image {i}: camera at {c:?} in the part frame");
+    }
+    for f in ["camera.txt", "model.ply", "diameter.txt", "manifest.json"] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let d: f64 = std::fs::read_to_string(dir.join("diameter.txt"))?.trim().parse()?;
+    // Farthest pair: the chamfered bottom rim (r 10.2 mm, z 0) and the far side of the chamfered
+    // top edge (r 7.2 mm, z 34 mm).
+    let expect = ((0.0102f64 + 0.0072).powi(2) + 0.034f64.powi(2)).sqrt();
+    assert!((d - expect).abs() < 2e-4, "diameter {d}, expected {expect}");
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json"))?)?;
+    assert_eq!(manifest["scenario_hash"], common::default_scenario().hash);
+    assert!(manifest["adapter"].as_str().is_some_and(|a| !a.is_empty()));
+    Ok(())
+}
+
+#[test]
+fn the_brass_part_renders_as_a_metal() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let dir = generate(tmp.path(), 4)?;
+    for i in 0..4 {
+        let rgb = image::open(dir.join(format!("rgb/{i}.jpg")))?.to_rgb8();
+        let mask = image::open(dir.join(format!("mask/{i}.png")))?.to_luma8();
+        let px: Vec<[f32; 3]> = rgb.pixels().zip(mask.pixels()).filter(|(_, m)| m.0[0] > 127).map(|(p, _)| p.0.map(|c| c as f32)).collect();
+        let mean = px.iter().fold([0.0f32; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]]).map(|s| s / px.len() as f32);
+        assert!(mean[0] > mean[2] * 1.2, "image {i}: brass should be yellow, mean {mean:?}");
+        let lum: Vec<f32> = px.iter().map(|p| 0.3 * p[0] + 0.6 * p[1] + 0.1 * p[2]).collect();
+        let (lo, hi) = (lum.iter().cloned().fold(255.0, f32::min), lum.iter().cloned().fold(0.0, f32::max));
+        // Metal: reflections span from dark to highlights.
+        assert!(hi - lo > 120.0, "image {i}: luminance range {lo}..{hi} is not specular");
+    }
+    Ok(())
+}
+
+#[test]
+fn same_seed_same_dataset() -> anyhow::Result<()> {
+    let (a, b) = (tempfile::tempdir()?, tempfile::tempdir()?);
+    let (da, db) = (generate(a.path(), 3)?, generate(b.path(), 3)?);
+    for i in 0..3 {
+        for f in [format!("pose/pose{i}.npy"), format!("mask/{i}.png"), format!("rgb/{i}.jpg")] {
+            assert_eq!(std::fs::read(da.join(&f))?, std::fs::read(db.join(&f))?, "{f} differs");
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    // The output path is a file.
+    let file = tmp.path().join("ds");
+    std::fs::write(&file, b"not a folder")?;
+    let opts = DatasetOptions { images: Some(1), out: Some(file.clone()), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
+    let err = dataset(&common::default_scenario(), &opts).expect_err("file as output").to_string();
+    assert!(err.contains("is a file"), "{err}");
+    assert_eq!(std::fs::read(&file)?, b"not a folder", "the file is untouched");
+    // An empty elevation range and zero-area intrinsics are rejected when the scenario loads.
+    let dir = common::root().join("scenarios");
+    for (from, to, expect) in [
+        ("elevation: [0.2, 1.4]", "elevation: [0.8, 0.8]", "dataset.elevation"),
+        ("  width: 640", "  width: 0", "zero-area intrinsics"),
+    ] {
+        let text = common::default_text_with(from, to);
+        let err = common::scenario_from_text(&dir, ".test_bad_dataset.yaml", &text).expect_err(expect).to_string();
+        assert!(err.contains(expect), "{err}");
+    }
+    let _ = std::fs::remove_file(dir.join(".test_bad_dataset.yaml"));
+    // Interrupted before the first image: nothing that looks like a dataset is left.
+    let out = tmp.path().join("interrupted");
+    let opts = DatasetOptions { images: Some(5), out: Some(out.clone()), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: Some(Arc::new(AtomicBool::new(true))) };
+    assert!(dataset(&common::default_scenario(), &opts).is_err());
+    assert!(!out.exists() && !tmp.path().join("interrupted.partial").exists());
+    let _ = Vector3::<f64>::zeros();
+    Ok(())
+}
