@@ -5,6 +5,7 @@
 //! (for masks) in one pass.
 
 mod context;
+mod environment;
 mod intrinsics;
 mod renderer;
 

@@ -46,57 +46,35 @@ fn rot_z(d: vec3<f32>, a: f32) -> vec3<f32> {
     return vec3<f32>(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
 }
 
-// A photographer's white studio, z up: a bright cyclorama, a darker floor, two soft boxes, and
-// black flags (dark vertical panels) — the structured reflections that make polished metal
-// read as metal rather than as yellow paint.
-fn env(dir_world: vec3<f32>) -> vec3<f32> {
+// Pre-filtered studio environment (see environment.rs): equirectangular layers, one per
+// roughness level, and an irradiance layer last.
+@group(0) @binding(1) var env_tex: texture_2d_array<f32>;
+@group(0) @binding(2) var env_smp: sampler;
+
+const ROUGH: array<f32, 6> = array<f32, 6>(0.04, 0.15, 0.3, 0.5, 0.75, 1.0);
+
+fn env_uv(dir_world: vec3<f32>) -> vec2<f32> {
     let d = rot_z(normalize(dir_world), frame.params.w);
-    var c = mix(vec3<f32>(0.22, 0.20, 0.18), vec3<f32>(0.95, 0.95, 0.97), smoothstep(-0.25, 0.25, d.z));
-    c += vec3<f32>(6.0, 6.0, 5.8) * smoothstep(0.88, 0.94, dot(d, normalize(vec3<f32>(0.3, 0.2, 1.0))));
-    c += vec3<f32>(3.5, 3.2, 2.7) * smoothstep(0.90, 0.95, dot(d, normalize(vec3<f32>(-0.8, 0.5, 0.35))));
-    // Four black flags around the set.
-    let az = fract(atan2(d.y, d.x) / 6.2831853 * 4.0 + 0.1);
-    let flag = smoothstep(0.02, 0.08, az) * smoothstep(0.30, 0.24, az) * smoothstep(0.55, 0.35, abs(d.z - 0.1));
-    c = mix(c, vec3<f32>(0.02), 0.9 * flag);
-    return c * frame.params.y;
+    return vec2<f32>(atan2(d.y, d.x) / (2.0 * PI) + 0.5, 0.5 - asin(clamp(d.z, -1.0, 1.0)) / PI);
 }
 
-fn basis(n: vec3<f32>) -> mat3x3<f32> {
-    let up = select(vec3<f32>(0.0, 0.0, 1.0), vec3<f32>(1.0, 0.0, 0.0), abs(n.z) > 0.9);
-    let t = normalize(cross(up, n));
-    let b = cross(n, t);
-    return mat3x3<f32>(t, b, n);
-}
-
-// Pre-filtered specular radiance: the environment averaged over a GGX-shaped cone around r.
 fn env_specular(r: vec3<f32>, roughness: f32) -> vec3<f32> {
-    let a = roughness * roughness;
-    let tb = basis(r);
-    var acc = env(r);
-    var w = 1.0;
-    for (var i = 0u; i < 16u; i = i + 1u) {
-        let fi = f32(i);
-        let phi = fi * 2.39996;                         // golden angle spiral
-        let rad = a * sqrt((fi + 0.5) / 16.0) * 1.4;
-        let d = normalize(tb * vec3<f32>(rad * cos(phi), rad * sin(phi), 1.0));
-        let wi = exp(-rad * rad / max(a * a, 1e-4));
-        acc += env(d) * wi;
-        w += wi;
+    let uv = env_uv(r);
+    var lo = 0u;
+    for (var i = 0u; i < 5u; i = i + 1u) {
+        if (roughness >= ROUGH[i]) {
+            lo = i;
+        }
     }
-    return acc / w;
+    let hi = min(lo + 1u, 5u);
+    let t = clamp((roughness - ROUGH[lo]) / max(ROUGH[hi] - ROUGH[lo], 1e-4), 0.0, 1.0);
+    let a = textureSampleLevel(env_tex, env_smp, uv, i32(lo), 0.0).rgb;
+    let b = textureSampleLevel(env_tex, env_smp, uv, i32(hi), 0.0).rgb;
+    return mix(a, b, t) * frame.params.y;
 }
 
-// Irradiance: the environment averaged over the hemisphere around n (cosine weighted).
 fn env_diffuse(n: vec3<f32>) -> vec3<f32> {
-    let tb = basis(n);
-    var acc = vec3<f32>(0.0);
-    for (var i = 0u; i < 16u; i = i + 1u) {
-        let fi = f32(i);
-        let phi = fi * 2.39996;
-        let r = sqrt((fi + 0.5) / 16.0);
-        acc += env(tb * vec3<f32>(r * cos(phi), r * sin(phi), sqrt(1.0 - r * r)));
-    }
-    return acc / 16.0;
+    return textureSampleLevel(env_tex, env_smp, env_uv(n), 6, 0.0).rgb * frame.params.y;
 }
 
 fn d_ggx(nh: f32, a: f32) -> f32 {

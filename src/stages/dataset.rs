@@ -13,7 +13,6 @@ use crate::math::stage_rng;
 use crate::scenario::{DatasetBackground, DatasetConfig, Scenario};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
-use rand_distr::StandardNormal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
@@ -139,6 +138,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
 
     let pb = progress_bar(images as u64, "rendering", opts.progress);
     let centre = Point3::new(0.0, 0.0, 0.017);
+    let mut render_time = 0.0;
     let mut result = Ok(());
     for i in 0..images {
         if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
@@ -181,7 +181,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
                 objects.push(RenderObject { mesh: distractor_meshes[d % 2], pose, material: m, id: 3 + d as u32 });
             }
         }
-        let frame = match renderer.render(&world_from_camera, &objects, &setup) {
+        let t_r = std::time::Instant::now();
+        let frame = renderer.render(&world_from_camera, &objects, &setup);
+        render_time += t_r.elapsed().as_secs_f64();
+        let frame = match frame {
             Ok(fr) => fr,
             Err(e) => {
                 result = Err(camera_err(e));
@@ -195,6 +198,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         pb.inc(1);
     }
     drop(tx);
+    tracing::debug!("render calls took {render_time:.2} s of {:.2} s", start.elapsed().as_secs_f64());
     for w in workers {
         let _ = w.join();
     }
@@ -233,22 +237,37 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     Ok(DatasetOutcome { dir: out, images, adapter, seconds: start.elapsed().as_secs_f64() })
 }
 
+/// Adds zero-mean sensor noise of standard deviation `sigma` (in 8-bit levels): a sum of four
+/// uniform bytes (Irwin–Hall, within 1 % of a Gaussian's σ) from a seeded xorshift, ~10x
+/// cheaper per pixel than a Box–Muller normal and just as reproducible.
+fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
+    let mut state = seed | 1;
+    // Four uniform bytes sum to mean 510 and σ = sqrt(4·(256² − 1)/12) ≈ 147.8.
+    let scale = (sigma / 147.8 * 256.0).round() as i32;
+    for chunk in rgb.chunks_mut(2) {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let b = state.to_le_bytes();
+        for (k, v) in chunk.iter_mut().enumerate() {
+            let s = b[4 * k] as i32 + b[4 * k + 1] as i32 + b[4 * k + 2] as i32 + b[4 * k + 3] as i32 - 510;
+            *v = (*v as i32 + ((s * scale + 128) >> 8)).clamp(0, 255) as u8;
+        }
+    }
+}
+
 fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
     let Job { index, mut frame, label, noise_seed, noise } = job;
     if noise > 0.0 {
-        use rand::SeedableRng;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(noise_seed);
-        for v in frame.rgb.iter_mut() {
-            let n: f64 = rng.sample(StandardNormal);
-            *v = (*v as f64 + n * noise).round().clamp(0.0, 255.0) as u8;
-        }
+        add_sensor_noise(&mut frame.rgb, noise, noise_seed);
     }
     let io = |p: PathBuf| move |e: image::ImageError| StageError::Io { path: p, source: std::io::Error::other(e) };
     let rgb_path = dir.join("rgb").join(format!("{index}.jpg"));
     let mut jpg = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 95)
-        .encode(&frame.rgb, frame.width, frame.height, image::ExtendedColorType::Rgb8)
-        .map_err(io(rgb_path.clone()))?;
+    // jpeg-encoder's SIMD path is ~3x the image crate's encoder.
+    jpeg_encoder::Encoder::new(&mut jpg, 95)
+        .encode(&frame.rgb, frame.width as u16, frame.height as u16, jpeg_encoder::ColorType::Rgb)
+        .map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&rgb_path, jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
     let mask_path = dir.join("mask").join(format!("{index}.png"));
     image::save_buffer(&mask_path, &frame.mask(1), frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
