@@ -36,3 +36,38 @@ fn masks_agree_with_the_projection_of_the_model() -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// The reference view: the brass part from 20 cm at 35° elevation, default studio lighting.
+fn reference_view() -> anyhow::Result<(image::RgbImage, String)> {
+    let part = part();
+    let k = Intrinsics::new(450.0, 450.0, 159.5, 119.5, 320, 240).map_err(anyhow::Error::msg)?;
+    let mut r = Renderer::new(GpuContext::new()?, k)?;
+    let mesh = r.add_mesh(&part.mesh);
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    let (az, el) = (0.6f64, 0.6f64);
+    let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * 0.2;
+    let obj = RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 };
+    let frame = r.render(&look_at(&eye, &centre, &Vector3::z(), 0.0), &[obj], &SceneSetup::default())?;
+    let img = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb).ok_or_else(|| anyhow::anyhow!("frame size"))?;
+    Ok((img, r.adapter_name().to_string()))
+}
+
+#[test]
+fn golden_image_of_the_brass_part() -> anyhow::Result<()> {
+    // Reference made on llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu), Mesa 22.3.6 (Debian 12);
+    // GL / other GPUs differ by a level or two per channel, well inside the tolerance.
+    let golden = common::root().join("tests/golden/brass_bushing_llvmpipe.png");
+    let (img, adapter) = reference_view()?;
+    if std::env::var_os("SIMRIG_BLESS").is_some() {
+        img.save(&golden)?;
+        std::fs::write(golden.with_extension("txt"), format!("rendered on {adapter}\n"))?;
+    }
+    let reference = image::open(&golden)?.to_rgb8();
+    assert_eq!(reference.dimensions(), img.dimensions());
+    let mean_err: f64 = img.as_raw().iter().zip(reference.as_raw()).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>() / img.as_raw().len() as f64 / 255.0;
+    if mean_err >= 0.01 {
+        let _ = img.save(std::env::temp_dir().join("brass_bushing_actual.png"));
+    }
+    assert!(mean_err < 0.01, "mean error {mean_err:.4} against the golden image ({adapter}); actual written to the temp folder");
+    Ok(())
+}
