@@ -18,7 +18,7 @@ fn main() -> anyhow::Result<()> {
     let mut rates = Vec::new();
     let mut adapter = String::new();
     for _ in 0..3 {
-        let opts = DatasetOptions { images: Some(n), out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
+        let opts = DatasetOptions { images: Some(n), format: None, out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
         let out = dataset(&scenario, &opts)?;
         adapter = out.adapter.clone();
         rates.push(n as f64 / out.seconds);

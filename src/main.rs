@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use simrig::scenario::{Scenario, json_schema};
+use simrig::scenario::{DatasetFormat, Scenario, json_schema};
 use simrig::stages::{self, FitOptions, StageError, TeachOptions};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,7 +47,7 @@ enum Command {
         scenario: PathBuf,
     },
     /// Renders the synthetic pose dataset (clean-pvnet layout) of the scenario's part.
-    #[command(after_help = "Examples:\n  simrig dataset scenarios/brass_bushing.yaml\n  simrig dataset scenarios/brass_bushing.yaml --images 50 --out /tmp/ds")]
+    #[command(after_help = "Examples:\n  simrig dataset scenarios/brass_bushing.yaml\n  simrig dataset scenarios/brass_bushing.yaml --images 50 --out /tmp/ds\n  simrig dataset scenarios/brass_bushing.yaml --format bop")]
     Dataset {
         /// Scenario YAML file.
         scenario: PathBuf,
@@ -57,9 +57,9 @@ enum Command {
         /// Output folder (default: recordings/<scenario>/dataset).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Layout (pvnet: clean-pvnet's custom layout).
-        #[arg(long, default_value = "pvnet")]
-        format: String,
+        /// Layout: pvnet (clean-pvnet's custom layout) or bop (default: the scenario's).
+        #[arg(long, value_parser = ["pvnet", "bop"])]
+        format: Option<String>,
     },
     /// Prints the JSON Schema of scenario files.
     Schema,
@@ -135,11 +135,9 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             }
         }
         Command::Dataset { scenario, images, out, format } => {
-            if format != "pvnet" {
-                anyhow::bail!("--format {format}: expected pvnet (the BOP layout is not built yet)");
-            }
             let s = Scenario::load(scenario)?;
-            let opts = stages::DatasetOptions { images: *images, out: out.clone(), recordings_root: cli.recordings.clone(), progress: true, interrupt: Some(interrupt) };
+            let format = format.as_deref().map(|f| if f == "bop" { DatasetFormat::Bop } else { DatasetFormat::Pvnet });
+            let opts = stages::DatasetOptions { images: *images, out: out.clone(), format, recordings_root: cli.recordings.clone(), progress: true, interrupt: Some(interrupt) };
             let out = stages::dataset(&s, &opts)?;
             tracing::info!("{} images in {:.1} s ({:.1} images/s) on {}", out.images, out.seconds, out.images as f64 / out.seconds.max(1e-9), out.adapter);
             println!("{}", out.dir.display());

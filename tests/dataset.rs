@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 fn generate(dir: &Path, images: usize) -> anyhow::Result<std::path::PathBuf> {
-    let opts = DatasetOptions { images: Some(images), out: Some(dir.join("ds")), recordings_root: dir.to_path_buf(), progress: false, interrupt: None };
+    let opts = DatasetOptions { images: Some(images), format: None, out: Some(dir.join("ds")), recordings_root: dir.to_path_buf(), progress: false, interrupt: None };
     Ok(dataset(&common::default_scenario(), &opts)?.dir)
 }
 
@@ -109,7 +109,7 @@ fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
     // The output path is a file.
     let file = tmp.path().join("ds");
     std::fs::write(&file, b"not a folder")?;
-    let opts = DatasetOptions { images: Some(1), out: Some(file.clone()), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
+    let opts = DatasetOptions { images: Some(1), format: None, out: Some(file.clone()), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
     let err = dataset(&common::default_scenario(), &opts).expect_err("file as output").to_string();
     assert!(err.contains("is a file"), "{err}");
     assert_eq!(std::fs::read(&file)?, b"not a folder", "the file is untouched");
@@ -126,9 +126,53 @@ fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
     let _ = std::fs::remove_file(dir.join(".test_bad_dataset.yaml"));
     // Interrupted before the first image: nothing that looks like a dataset is left.
     let out = tmp.path().join("interrupted");
-    let opts = DatasetOptions { images: Some(5), out: Some(out.clone()), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: Some(Arc::new(AtomicBool::new(true))) };
+    let opts = DatasetOptions { images: Some(5), format: None, out: Some(out.clone()), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: Some(Arc::new(AtomicBool::new(true))) };
     assert!(dataset(&common::default_scenario(), &opts).is_err());
     assert!(!out.exists() && !tmp.path().join("interrupted.partial").exists());
     let _ = Vector3::<f64>::zeros();
+    Ok(())
+}
+
+#[test]
+fn bop_layout_has_the_toolkit_fields_and_consistent_labels() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    // The table background: textures, distractors and so occlusions.
+    let text = common::default_text_with("  background: white", "  background: table");
+    let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let scenario = common::scenario_from_text(tmp.path(), "table.yaml", &text)?;
+    let opts = DatasetOptions { images: Some(6), format: Some(simrig::scenario::DatasetFormat::Bop), out: Some(tmp.path().join("bop")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
+    let dir = dataset(&scenario, &opts)?.dir;
+    let scene = dir.join("train_pbr/000000");
+    let read = |p: &Path| -> anyhow::Result<serde_json::Value> { Ok(serde_json::from_slice(&std::fs::read(p)?)?) };
+    let (cams, gts, infos) = (read(&scene.join("scene_camera.json"))?, read(&scene.join("scene_gt.json"))?, read(&scene.join("scene_gt_info.json"))?);
+    let part = PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml"))?;
+    for i in 0..6 {
+        let key = i.to_string();
+        let cam_k: Vec<f64> = serde_json::from_value(cams[&key]["cam_K"].clone())?;
+        assert_eq!(cam_k.len(), 9);
+        let k = Intrinsics::new(cam_k[0], cam_k[4], cam_k[2], cam_k[5], 640, 480).map_err(anyhow::Error::msg)?;
+        let gt = &gts[&key][0];
+        assert_eq!(gt["obj_id"], 1);
+        let r: Vec<f64> = serde_json::from_value(gt["cam_R_m2c"].clone())?;
+        let t: Vec<f64> = serde_json::from_value(gt["cam_t_m2c"].clone())?;
+        let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&Matrix3::from_row_slice(&r)));
+        // mm → m for the check against the metre mesh.
+        let pose = Isometry3::from_parts(Translation3::new(t[0] / 1000.0, t[1] / 1000.0, t[2] / 1000.0), rot);
+        let full: Vec<bool> = image::open(scene.join(format!("mask/{i:06}_000000.png")))?.to_luma8().pixels().map(|p| p.0[0] > 127).collect();
+        let visib: Vec<bool> = image::open(scene.join(format!("mask_visib/{i:06}_000000.png")))?.to_luma8().pixels().map(|p| p.0[0] > 127).collect();
+        assert!(iou(&full, &silhouette(&part.mesh, &pose, &k)) >= 0.95, "image {i}: full mask vs cam_R/cam_t");
+        assert!(visib.iter().zip(&full).all(|(v, f)| !*v || *f), "image {i}: the visible mask lies within the full mask");
+        let info = &infos[&key][0];
+        let frac = info["visib_fract"].as_f64().expect("visib_fract");
+        assert!((0.0..=1.0).contains(&frac));
+        assert_eq!(info["px_count_all"].as_u64(), Some(full.iter().filter(|m| **m).count() as u64));
+        for f in ["bbox_obj", "bbox_visib", "px_count_valid", "px_count_visib"] {
+            assert!(!info[f].is_null(), "scene_gt_info lacks {f}");
+        }
+        assert!(scene.join(format!("rgb/{i:06}.jpg")).is_file());
+    }
+    let models = read(&dir.join("models/models_info.json"))?;
+    assert!((models["1"]["diameter"].as_f64().expect("diameter") - part.mesh.diameter() * 1000.0).abs() < 1e-6);
+    assert!(dir.join("models/obj_000001.ply").is_file() && dir.join("camera.json").is_file());
     Ok(())
 }

@@ -711,6 +711,8 @@ pub enum DatasetFormat {
     /// clean-pvnet custom layout.
     #[default]
     Pvnet,
+    /// BOP layout (`train_pbr/000000/` with scene_camera / scene_gt / scene_gt_info, mm).
+    Bop,
 }
 
 /// The dataset background.

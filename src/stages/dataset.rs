@@ -8,9 +8,9 @@ use super::progress::progress_bar;
 use crate::assets::{PartModel, TriMeshData};
 use crate::camera::{CameraError, Frame, GpuContext, Intrinsics, Light, Material, RenderObject, Renderer, SceneSetup};
 use crate::dataset::sampling::{ShellMode, ShellSampler, canonical_label};
-use crate::dataset::writer::{camera_txt, model_ply, npy_f64, pose_3x4};
+use crate::dataset::writer::{bop_camera, bop_gt, bop_gt_info, camera_txt, model_ply, npy_f64, pose_3x4, scaled};
 use crate::math::stage_rng;
-use crate::scenario::{DatasetBackground, DatasetConfig, Scenario};
+use crate::scenario::{DatasetBackground, DatasetConfig, DatasetFormat, Scenario};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use std::path::{Path, PathBuf};
@@ -24,6 +24,8 @@ pub struct DatasetOptions {
     pub images: Option<usize>,
     /// Output folder (overrides the scenario).
     pub out: Option<PathBuf>,
+    /// Layout (overrides the scenario).
+    pub format: Option<DatasetFormat>,
     /// Recordings root (the default output is `<root>/<name>/dataset`).
     pub recordings_root: PathBuf,
     /// Show a progress bar.
@@ -72,7 +74,13 @@ struct Job {
     label: Isometry3<f64>,
     noise_seed: u64,
     noise: f64,
+    format: DatasetFormat,
+    /// The part's unoccluded mask, when it differs from the visible one (BOP's `mask/`).
+    full_mask: Option<Vec<u8>>,
 }
+
+/// The BOP scene folder inside a dataset.
+const BOP_SCENE: &str = "train_pbr/000000";
 
 /// Renders the dataset.
 pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutcome, StageError> {
@@ -100,9 +108,15 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     if partial.exists() {
         std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
     }
-    for sub in ["rgb", "mask", "pose"] {
+    let format = opts.format.unwrap_or(cfg.format);
+    let subs: &[&str] = match format {
+        DatasetFormat::Pvnet => &["rgb", "mask", "pose"],
+        DatasetFormat::Bop => &["train_pbr/000000/rgb", "train_pbr/000000/mask", "train_pbr/000000/mask_visib", "models"],
+    };
+    for sub in subs {
         std::fs::create_dir_all(partial.join(sub)).map_err(io(&partial))?;
     }
+    let (mut scene_camera, mut scene_gt, mut scene_gt_info) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
 
     let mut renderer = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
     let part_mesh = renderer.add_mesh(&part.mesh);
@@ -192,7 +206,30 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             }
         };
         let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
-        if tx.send(Job { index: i, frame, label, noise_seed: rng.random(), noise }).is_err() {
+        let mut full_mask = None;
+        if format == DatasetFormat::Bop {
+            let visible: Vec<bool> = frame.ids.iter().map(|&id| id == 1).collect();
+            // With distractors the part may be occluded: its full mask needs a pass of its own.
+            let full = if objects.len() > 1 {
+                match renderer.render(&world_from_camera, &objects[..1], &setup) {
+                    Ok(alone) => {
+                        full_mask = Some(alone.mask(1));
+                        alone.ids.iter().map(|&id| id == 1).collect()
+                    }
+                    Err(e) => {
+                        result = Err(camera_err(e));
+                        break;
+                    }
+                }
+            } else {
+                visible.clone()
+            };
+            let key = i.to_string();
+            scene_camera.insert(key.clone(), bop_camera(&k));
+            scene_gt.insert(key.clone(), serde_json::json!([bop_gt(&label, 1)]));
+            scene_gt_info.insert(key, serde_json::json!([bop_gt_info(&full, &visible, k.width as usize)]));
+        }
+        if tx.send(Job { index: i, frame, label, noise_seed: rng.random(), noise, format, full_mask }).is_err() {
             break;
         }
         pb.inc(1);
@@ -210,11 +247,34 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let _ = std::fs::remove_dir_all(&partial);
         return Err(e);
     }
-    std::fs::write(partial.join("camera.txt"), camera_txt(&k)).map_err(io(&partial))?;
-    std::fs::write(partial.join("model.ply"), model_ply(&part.mesh)).map_err(io(&partial))?;
-    std::fs::write(partial.join("diameter.txt"), format!("{:.9}\n", part.mesh.diameter())).map_err(io(&partial))?;
+    let json = |v: &serde_json::Value| serde_json::to_vec_pretty(v).unwrap_or_default();
+    match format {
+        DatasetFormat::Pvnet => {
+            std::fs::write(partial.join("camera.txt"), camera_txt(&k)).map_err(io(&partial))?;
+            std::fs::write(partial.join("model.ply"), model_ply(&part.mesh)).map_err(io(&partial))?;
+            std::fs::write(partial.join("diameter.txt"), format!("{:.9}\n", part.mesh.diameter())).map_err(io(&partial))?;
+        }
+        DatasetFormat::Bop => {
+            let scene = partial.join(BOP_SCENE);
+            std::fs::write(scene.join("scene_camera.json"), json(&scene_camera.into())).map_err(io(&scene))?;
+            std::fs::write(scene.join("scene_gt.json"), json(&scene_gt.into())).map_err(io(&scene))?;
+            std::fs::write(scene.join("scene_gt_info.json"), json(&scene_gt_info.into())).map_err(io(&scene))?;
+            let cam = serde_json::json!({"cx": k.cx, "cy": k.cy, "depth_scale": 1.0, "fx": k.fx, "fy": k.fy, "height": k.height, "width": k.width});
+            std::fs::write(partial.join("camera.json"), json(&cam)).map_err(io(&partial))?;
+            let mm = scaled(&part.mesh, 1000.0);
+            std::fs::write(partial.join("models/obj_000001.ply"), model_ply(&mm)).map_err(io(&partial))?;
+            let (lo, hi) = mm.vertices.iter().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), p| {
+                ([lo[0].min(p.x), lo[1].min(p.y), lo[2].min(p.z)], [hi[0].max(p.x), hi[1].max(p.y), hi[2].max(p.z)])
+            });
+            let mut info = serde_json::json!({"diameter": mm.diameter(), "min_x": lo[0], "min_y": lo[1], "min_z": lo[2], "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1], "size_z": hi[2] - lo[2]});
+            if let crate::assets::Symmetry::Continuous { axis } = part.symmetry {
+                info["symmetries_continuous"] = serde_json::json!([{"axis": [axis.x, axis.y, axis.z], "offset": [0.0, 0.0, 0.0]}]);
+            }
+            std::fs::write(partial.join("models/models_info.json"), json(&serde_json::json!({"1": info}))).map_err(io(&partial))?;
+        }
+    }
     let manifest = serde_json::json!({
-        "format": "clean-pvnet custom",
+        "format": match format { DatasetFormat::Pvnet => "clean-pvnet custom", DatasetFormat::Bop => "bop" },
         "simrig_version": crate::VERSION,
         "scenario": f.name,
         "scenario_hash": scenario.hash,
@@ -257,21 +317,33 @@ fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
 }
 
 fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
-    let Job { index, mut frame, label, noise_seed, noise } = job;
+    let Job { index, mut frame, label, noise_seed, noise, format, full_mask } = job;
     if noise > 0.0 {
         add_sensor_noise(&mut frame.rgb, noise, noise_seed);
     }
     let io = |p: PathBuf| move |e: image::ImageError| StageError::Io { path: p, source: std::io::Error::other(e) };
-    let rgb_path = dir.join("rgb").join(format!("{index}.jpg"));
+    let (rgb_path, mask_path) = match format {
+        DatasetFormat::Pvnet => (dir.join("rgb").join(format!("{index}.jpg")), dir.join("mask").join(format!("{index}.png"))),
+        DatasetFormat::Bop => (dir.join(BOP_SCENE).join(format!("rgb/{index:06}.jpg")), dir.join(BOP_SCENE).join(format!("mask_visib/{index:06}_000000.png"))),
+    };
     let mut jpg = Vec::new();
     // jpeg-encoder's SIMD path is ~3x the image crate's encoder.
     jpeg_encoder::Encoder::new(&mut jpg, 95)
         .encode(&frame.rgb, frame.width as u16, frame.height as u16, jpeg_encoder::ColorType::Rgb)
         .map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&rgb_path, jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
-    let mask_path = dir.join("mask").join(format!("{index}.png"));
-    image::save_buffer(&mask_path, &frame.mask(1), frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
-    let pose_path = dir.join("pose").join(format!("pose{index}.npy"));
-    std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&label))).map_err(|source| StageError::Io { path: pose_path, source })?;
+    let visible = frame.mask(1);
+    image::save_buffer(&mask_path, &visible, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
+    match format {
+        DatasetFormat::Pvnet => {
+            let pose_path = dir.join("pose").join(format!("pose{index}.npy"));
+            std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&label))).map_err(|source| StageError::Io { path: pose_path, source })?;
+        }
+        DatasetFormat::Bop => {
+            let full_path = dir.join(BOP_SCENE).join(format!("mask/{index:06}_000000.png"));
+            let full = full_mask.unwrap_or(visible);
+            image::save_buffer(&full_path, &full, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(full_path.clone()))?;
+        }
+    }
     Ok(())
 }
