@@ -13,7 +13,7 @@
 //! - [`human`]: the scripted human operator (virtual hand, minimum-jerk timing, tremor, buttons).
 //! - [`dmp`]: pure maths: canonical system, discrete DMPs, fitting, skills, Cartesian DMPs.
 //! - [`record`]: MCAP and rerun writers, and reading demonstrations back.
-//! - [`stages`]: the pipeline stages behind the CLI verbs (`teach`, `fit`).
+//! - [`stages`]: the pipeline stages behind the CLI verbs (`teach`, `fit`, `dataset`).
 //! - [`math`]: small shared maths helpers (conversions, minimum-jerk, hashing).
 //!
 //! ## Cargo features
@@ -25,7 +25,9 @@
 //!   which is exact in generalised coordinates.
 //! - Joint efforts in recordings are the commanded torques (compensation + motor law estimate),
 //!   not constraint impulses read from the solver.
-//! - The camera, dataset, pose net and trial stages are not in this build yet.
+//! - The pose-net and trial stages (`train`, `eval`, `run`, `merge`) are not in this build yet.
+//! - The camera has no lens distortion yet, and renders one frame at a time (encoding overlaps
+//!   rendering on worker threads; the GPU readback itself is not double-buffered).
 
 pub mod assets;
 pub mod camera;

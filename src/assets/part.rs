@@ -175,9 +175,7 @@ impl PartModel {
     pub fn load(path: &Path) -> Result<Self, PartError> {
         let text = std::fs::read_to_string(path).map_err(|source| PartError::Read { path: path.to_path_buf(), source })?;
         let f: PartFile = serde_saphyr::from_str(&text).map_err(|e| {
-            let (line, column) = e.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
-            let message = e.to_string().lines().map(str::trim).find(|l| !l.is_empty())
-        .map(crate::scenario::strip_location).unwrap_or("invalid YAML").to_string();
+            let (line, column, message) = crate::scenario::yaml_error_parts(&e);
             PartError::Syntax { path: path.to_path_buf(), line, column, message }
         })?;
         let invalid = |key: &str, message: String| PartError::Invalid { path: path.to_path_buf(), key: key.into(), message };

@@ -162,30 +162,22 @@ impl Scenario {
 }
 
 fn syntax_error(path: &Path, e: &serde_saphyr::Error) -> ScenarioError {
-    let (line, column) = e.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
-    // serde-saphyr renders a snippet over several lines; the first line is the message.
-    let rendered = e.to_string();
-    let message = rendered
-        .lines()
-        .map(str::trim)
-        .find(|l| !l.is_empty())
-        .map(strip_location)
-        .unwrap_or("invalid YAML")
-        .to_string();
+    let (line, column, message) = yaml_error_parts(e);
     ScenarioError::Syntax { path: path.to_path_buf(), line, column, message }
 }
 
-/// serde-saphyr starts its message with "line L column C: ", which simrig already prints as
-/// `file:L:C:`.
-pub(crate) fn strip_location(msg: &str) -> &str {
-    let rest = msg.trim_start_matches("error: ");
-    if let Some(after) = rest.strip_prefix("line ")
-        && let Some(pos) = after.find(": ")
-        && after[..pos].contains(" column ")
-    {
-        return &after[pos + 2..];
-    }
-    rest
+/// Line, column and a one-line message of a serde-saphyr error (it renders a snippet over
+/// several lines, starting with "line L column C: ", which simrig prints as `file:L:C:`).
+pub(crate) fn yaml_error_parts(e: &serde_saphyr::Error) -> (u64, u64, String) {
+    let (line, column) = e.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+    let rendered = e.to_string();
+    let first = rendered.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("invalid YAML");
+    let rest = first.trim_start_matches("error: ");
+    let message = match rest.strip_prefix("line ").and_then(|after| after.find(": ").map(|pos| (after, pos))) {
+        Some((after, pos)) if after[..pos].contains(" column ") => &after[pos + 2..],
+        _ => rest,
+    };
+    (line, column, message.to_string())
 }
 
 /// The JSON Schema of the scenario file.

@@ -9,6 +9,6 @@ mod load;
 mod model;
 pub mod units;
 
-pub(crate) use load::strip_location;
+pub(crate) use load::yaml_error_parts;
 pub use load::{Scenario, ScenarioError, json_schema};
 pub use model::*;
