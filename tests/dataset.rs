@@ -176,3 +176,32 @@ fn bop_layout_has_the_toolkit_fields_and_consistent_labels() -> anyhow::Result<(
     assert!(dir.join("models/obj_000001.ply").is_file() && dir.join("camera.json").is_file());
     Ok(())
 }
+
+#[test]
+fn background_images_and_blur_are_applied_and_bad_folders_are_errors() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let bg = tmp.path().join("backgrounds");
+    std::fs::create_dir(&bg)?;
+    // A saturated blue picture: any blue pixel in the output came from it.
+    image::RgbImage::from_pixel(64, 48, image::Rgb([20, 40, 230])).save(bg.join("blue.png"))?;
+    let text = common::default_text_with("  randomize: true", &format!("  randomize: true\n  blur_px: [1.0, 1.5]\n  background_images: {}", bg.display()));
+    let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let scenario = common::scenario_from_text(tmp.path(), "bg.yaml", &text)?;
+    let opts = DatasetOptions { images: Some(2), format: None, out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
+    let dir = dataset(&scenario, &opts)?.dir;
+    let rgb = image::open(dir.join("rgb/0.jpg"))?.to_rgb8();
+    let mask = image::open(dir.join("mask/0.png"))?.to_luma8();
+    let corner = rgb.get_pixel(5, 5).0;
+    assert!(corner[2] > 150 && corner[0] < 80, "the background image shows behind the part: {corner:?}");
+    // Blur softens the part's silhouette: pixels just outside the mask mix in brass.
+    let edge_mixed = rgb.enumerate_pixels().filter(|(x, y, _)| mask.get_pixel(*x, *y).0[0] == 0).filter(|(_, _, p)| p.0[0] > 80).count();
+    assert!(edge_mixed > 10, "blurred edges expected");
+    // An empty folder is a clear error.
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty)?;
+    let text2 = text.replace(&bg.display().to_string(), &empty.display().to_string());
+    let scenario = common::scenario_from_text(tmp.path(), "bg2.yaml", &text2)?;
+    let err = dataset(&scenario, &opts).expect_err("empty folder").to_string();
+    assert!(err.contains("no .jpg or .png") && err.contains("empty"), "{err}");
+    Ok(())
+}

@@ -687,6 +687,17 @@ pub struct DatasetConfig {
     /// Randomise lights, material and sensor noise per image (default true).
     #[serde(default = "default_true")]
     pub randomize: bool,
+    /// Range of the Gaussian camera blur in px (σ, default [0, 0]: off; e.g. [0, 0.8] when
+    /// randomising; it costs about half the dataset throughput on two CPU cores).
+    #[serde(default = "default_blur")]
+    pub blur_px: [NonNegative; 2],
+    /// A folder of JPEG/PNG images to put behind the part, one drawn per image (relative to the
+    /// scenario; BlenderProc's random backgrounds). Unset: the `background` setting alone.
+    #[serde(default)]
+    pub background_images: Option<PathBuf>,
+}
+fn default_blur() -> [NonNegative; 2] {
+    [nonneg(0.0), nonneg(0.0)]
 }
 fn default_images() -> usize {
     500

@@ -77,6 +77,63 @@ struct Job {
     format: DatasetFormat,
     /// The part's unoccluded mask, when it differs from the visible one (BOP's `mask/`).
     full_mask: Option<Vec<u8>>,
+    /// Gaussian blur σ in px (0: none).
+    blur: f64,
+    /// An image to composite behind everything the renderer left as background.
+    background: Option<Arc<Vec<u8>>>,
+}
+
+/// Loads every JPEG/PNG of a folder, resized (cover, centre crop) to the frame size.
+fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u8>>>, StageError> {
+    let io = |source| StageError::Io { path: dir.to_path_buf(), source };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(io)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(io(std::io::Error::other("dataset.background_images: no .jpg or .png images in this folder")));
+    }
+    files
+        .iter()
+        .map(|f| {
+            let img = image::open(f).map_err(|e| StageError::Io { path: f.clone(), source: std::io::Error::other(format!("not a readable image: {e}")) })?;
+            Ok(Arc::new(img.resize_to_fill(width, height, image::imageops::FilterType::Triangle).to_rgb8().into_raw()))
+        })
+        .collect()
+}
+
+/// Separable Gaussian blur of an RGB8 image in place.
+fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
+    let r = (3.0 * sigma).ceil() as isize;
+    let kernel: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
+    let norm: f32 = kernel.iter().sum();
+    let mut tmp = vec![0f32; rgb.len()];
+    for y in 0..height {
+        for x in 0..width {
+            for c in 0..3 {
+                let mut acc = 0.0;
+                for (k, w) in kernel.iter().enumerate() {
+                    let xx = (x as isize + k as isize - r).clamp(0, width as isize - 1) as usize;
+                    acc += w * rgb[(y * width + xx) * 3 + c] as f32;
+                }
+                tmp[(y * width + x) * 3 + c] = acc / norm;
+            }
+        }
+    }
+    for y in 0..height {
+        for x in 0..width {
+            for c in 0..3 {
+                let mut acc = 0.0;
+                for (k, w) in kernel.iter().enumerate() {
+                    let yy = (y as isize + k as isize - r).clamp(0, height as isize - 1) as usize;
+                    acc += w * tmp[(yy * width + x) * 3 + c];
+                }
+                rgb[(y * width + x) * 3 + c] = (acc / norm).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
 }
 
 /// The BOP scene folder inside a dataset.
@@ -118,6 +175,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     }
     let (mut scene_camera, mut scene_gt, mut scene_gt_info) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
 
+    let backgrounds = match &cfg.background_images {
+        Some(d) => load_backgrounds(&scenario.resolve(d), k.width, k.height)?,
+        None => Vec::new(),
+    };
     let mut renderer = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
     let part_mesh = renderer.add_mesh(&part.mesh);
     let table_mesh = renderer.add_mesh(&box_mesh(0.5, 0.5, 0.005));
@@ -164,6 +225,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let mut brass = Material::brass();
         let mut setup = SceneSetup::default();
         let mut noise = 0.0;
+        let mut blur = 0.0;
         if cfg.randomize {
             brass.roughness = rng.random_range(0.2..0.4);
             let tint: f32 = rng.random_range(0.95..1.05);
@@ -181,6 +243,8 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             setup.environment_yaw = rng.random_range(0.0..std::f32::consts::TAU);
             setup.exposure = rng.random_range(0.8..1.2);
             noise = rng.random_range(0.0..3.0);
+            let (b0, b1) = (cfg.blur_px[0].get(), cfg.blur_px[1].get());
+            blur = if b1 > b0 { rng.random_range(b0..b1) } else { b0 };
         }
         let mut objects = vec![RenderObject { mesh: part_mesh, pose: Isometry3::identity(), material: brass, id: 1 }];
         if cfg.background == DatasetBackground::Table {
@@ -229,7 +293,8 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             scene_gt.insert(key.clone(), serde_json::json!([bop_gt(&label, 1)]));
             scene_gt_info.insert(key, serde_json::json!([bop_gt_info(&full, &visible, k.width as usize)]));
         }
-        if tx.send(Job { index: i, frame, label, noise_seed: rng.random(), noise, format, full_mask }).is_err() {
+        let background = (!backgrounds.is_empty()).then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
+        if tx.send(Job { index: i, frame, label, noise_seed: rng.random(), noise, format, full_mask, blur, background }).is_err() {
             break;
         }
         pb.inc(1);
@@ -285,6 +350,8 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         "sampler": {"mode": "part_sphere", "radius": sampler.radius, "elevation": sampler.elevation, "max_roll": sampler.max_roll},
         "background": format!("{:?}", cfg.background).to_lowercase(),
         "randomize": cfg.randomize,
+        "blur_px": cfg.blur_px.map(|b| b.get()),
+        "background_images": backgrounds.len(),
         "symmetry": format!("{:?}", part.symmetry),
         "pose": "camera_from_part, 3x4 [R|t], metres, canonicalised about the symmetry axis",
     });
@@ -317,7 +384,18 @@ fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
 }
 
 fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
-    let Job { index, mut frame, label, noise_seed, noise, format, full_mask } = job;
+    let Job { index, mut frame, label, noise_seed, noise, format, full_mask, blur, background } = job;
+    if let Some(bg) = background {
+        for (p, &id) in frame.ids.iter().enumerate() {
+            if id == 0 {
+                frame.rgb[p * 3..p * 3 + 3].copy_from_slice(&bg[p * 3..p * 3 + 3]);
+            }
+        }
+    }
+    // Lens blur and sensor noise act on the whole picture, after the scene is composed.
+    if blur > 0.05 {
+        gaussian_blur(&mut frame.rgb, frame.width as usize, frame.height as usize, blur);
+    }
     if noise > 0.0 {
         add_sensor_noise(&mut frame.rgb, noise, noise_seed);
     }
