@@ -11,4 +11,4 @@ mod renderer;
 
 pub use context::{CameraError, GpuContext};
 pub use intrinsics::Intrinsics;
-pub use renderer::{Background, Frame, Light, Material, RenderObject, Renderer, SceneSetup};
+pub use renderer::{Background, Frame, Light, Material, PendingFrame, RenderObject, Renderer, SceneSetup};

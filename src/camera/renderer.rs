@@ -201,6 +201,13 @@ pub fn smooth_normals(mesh: &TriMeshData) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
     (pos, nrm)
 }
 
+/// A frame submitted to the GPU and not yet read back.
+#[derive(Debug)]
+pub struct PendingFrame {
+    slot: usize,
+    submission: wgpu::SubmissionIndex,
+}
+
 /// The renderer for one camera model.
 pub struct Renderer {
     ctx: GpuContext,
@@ -213,7 +220,9 @@ pub struct Renderer {
     color: wgpu::Texture,
     ids: wgpu::Texture,
     depth: wgpu::TextureView,
-    readback: [wgpu::Buffer; 2],
+    /// Two frames in flight, each with a colour and an id readback buffer.
+    readback: [[wgpu::Buffer; 2]; 2],
+    next_slot: std::cell::Cell<usize>,
     meshes: Vec<GpuMesh>,
 }
 
@@ -347,8 +356,9 @@ impl Renderer {
         let ids = target(ID_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
         let rb_size = (padded_row(intrinsics.width, 4) * intrinsics.height) as u64;
-        let readback = [0, 1].map(|_| device.create_buffer(&wgpu::BufferDescriptor { label: None, size: rb_size, usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ, mapped_at_creation: false }));
-        Ok(Self { ctx, intrinsics, pipeline, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, meshes: Vec::new() })
+        let buffer = || device.create_buffer(&wgpu::BufferDescriptor { label: None, size: rb_size, usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ, mapped_at_creation: false });
+        let readback = [[buffer(), buffer()], [buffer(), buffer()]];
+        Ok(Self { ctx, intrinsics, pipeline, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, next_slot: std::cell::Cell::new(0), meshes: Vec::new() })
     }
 
     /// The adapter name.
@@ -376,6 +386,13 @@ impl Renderer {
     /// Renders the objects seen from `world_from_camera` (OpenCV camera frame) and reads the
     /// colour and id targets back.
     pub fn render(&self, world_from_camera: &Isometry3<f64>, objects: &[RenderObject], setup: &SceneSetup) -> Result<Frame, CameraError> {
+        let pending = self.submit(world_from_camera, objects, setup)?;
+        self.finish(pending)
+    }
+
+    /// Encodes and submits a frame without waiting for it: two frames can be in flight, so
+    /// the caller can submit frame N + 1 before [`Renderer::finish`]ing frame N.
+    pub fn submit(&self, world_from_camera: &Isometry3<f64>, objects: &[RenderObject], setup: &SceneSetup) -> Result<PendingFrame, CameraError> {
         if objects.len() > MAX_OBJECTS {
             return Err(CameraError::Invalid(format!("{} objects: at most {MAX_OBJECTS} per frame", objects.len())));
         }
@@ -439,28 +456,43 @@ impl Renderer {
         }
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         let row = padded_row(w, 4);
-        for (tex, buf) in [(&self.color, &self.readback[0]), (&self.ids, &self.readback[1])] {
+        let slot = self.next_slot.get();
+        self.next_slot.set(1 - slot);
+        for (tex, buf) in [(&self.color, &self.readback[slot][0]), (&self.ids, &self.readback[slot][1])] {
             enc.copy_texture_to_buffer(
                 tex.as_image_copy(),
                 wgpu::TexelCopyBufferInfo { buffer: buf, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) } },
                 wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
             );
         }
-        self.ctx.queue.submit([enc.finish()]);
-        let color_bytes = self.read(&self.readback[0], row, w * 4, h)?;
-        let id_bytes = self.read(&self.readback[1], row, w * 4, h)?;
+        let submission = self.ctx.queue.submit([enc.finish()]);
+        Ok(PendingFrame { slot, submission })
+    }
+
+    /// Waits for a submitted frame and reads it back (frames must be finished in submission
+    /// order, and at most two may be pending).
+    pub fn finish(&self, pending: PendingFrame) -> Result<Frame, CameraError> {
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let row = padded_row(w, 4);
+        let [color_buf, id_buf] = &self.readback[pending.slot];
+        let color_bytes = self.read(color_buf, &pending.submission, row, w * 4, h)?;
+        let id_bytes = self.read(id_buf, &pending.submission, row, w * 4, h)?;
         let rgb = color_bytes.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
         let ids = id_bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
         Ok(Frame { width: w, height: h, rgb, ids })
     }
 
-    fn read(&self, buf: &wgpu::Buffer, padded: u32, row_bytes: u32, rows: u32) -> Result<Vec<u8>, CameraError> {
+    fn read(&self, buf: &wgpu::Buffer, submission: &wgpu::SubmissionIndex, padded: u32, row_bytes: u32, rows: u32) -> Result<Vec<u8>, CameraError> {
         let slice = buf.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| CameraError::Readback(e.to_string()))?;
+        // Wait for this frame's submission only: the next one may still be rendering.
+        self.ctx
+            .device
+            .poll(wgpu::PollType::Wait { submission_index: Some(submission.clone()), timeout: None })
+            .map_err(|e| CameraError::Readback(e.to_string()))?;
         rx.recv().map_err(|e| CameraError::Readback(e.to_string()))?.map_err(|e| CameraError::Readback(e.to_string()))?;
         let mut out = Vec::with_capacity((row_bytes * rows) as usize);
         {

@@ -136,6 +136,48 @@ fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
     }
 }
 
+/// What a frame needs besides its pixels, decided when it is submitted.
+struct Meta {
+    index: usize,
+    label: Isometry3<f64>,
+    noise_seed: u64,
+    noise: f64,
+    blur: f64,
+    background: Option<Arc<Vec<u8>>>,
+    /// The part rendered alone (BOP with distractors).
+    alone: Option<Frame>,
+}
+
+/// Where finished frames go: the BOP annotations, then the encoder threads.
+struct Sink {
+    format: DatasetFormat,
+    k: Intrinsics,
+    scene_camera: serde_json::Map<String, serde_json::Value>,
+    scene_gt: serde_json::Map<String, serde_json::Value>,
+    scene_gt_info: serde_json::Map<String, serde_json::Value>,
+    tx: mpsc::SyncSender<Job>,
+    pb: indicatif::ProgressBar,
+}
+
+impl Sink {
+    /// Annotates and hands a frame to the encoders; false when they have stopped.
+    fn emit(&mut self, frame: Frame, meta: Meta) -> bool {
+        let Meta { index, label, noise_seed, noise, blur, background, alone } = meta;
+        if self.format == DatasetFormat::Bop {
+            let visible: Vec<bool> = frame.ids.iter().map(|&id| id == 1).collect();
+            let full: Vec<bool> = alone.as_ref().map(|a| a.ids.iter().map(|&id| id == 1).collect()).unwrap_or_else(|| visible.clone());
+            let key = index.to_string();
+            self.scene_camera.insert(key.clone(), bop_camera(&self.k));
+            self.scene_gt.insert(key.clone(), serde_json::json!([bop_gt(&label, 1)]));
+            self.scene_gt_info.insert(key, serde_json::json!([bop_gt_info(&full, &visible, self.k.width as usize)]));
+        }
+        let full_mask = alone.map(|a| a.mask(1));
+        let sent = self.tx.send(Job { index, frame, label, noise_seed, noise, format: self.format, full_mask, blur, background }).is_ok();
+        self.pb.inc(1);
+        sent
+    }
+}
+
 /// The BOP scene folder inside a dataset.
 const BOP_SCENE: &str = "train_pbr/000000";
 
@@ -173,7 +215,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     for sub in subs {
         std::fs::create_dir_all(partial.join(sub)).map_err(io(&partial))?;
     }
-    let (mut scene_camera, mut scene_gt, mut scene_gt_info) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
+
 
     let backgrounds = match &cfg.background_images {
         Some(d) => load_backgrounds(&scenario.resolve(d), k.width, k.height)?,
@@ -212,6 +254,8 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         .collect();
 
     let pb = progress_bar(images as u64, "rendering", opts.progress);
+    let mut sink = Sink { format, k, scene_camera: serde_json::Map::new(), scene_gt: serde_json::Map::new(), scene_gt_info: serde_json::Map::new(), tx, pb: pb.clone() };
+    let mut in_flight: Option<(crate::camera::PendingFrame, Meta)> = None;
     let centre = Point3::new(0.0, 0.0, 0.017);
     let mut render_time = 0.0;
     let mut result = Ok(());
@@ -259,46 +303,50 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
                 objects.push(RenderObject { mesh: distractor_meshes[d % 2], pose, material: m, id: 3 + d as u32 });
             }
         }
+        let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
+        let background = (!backgrounds.is_empty()).then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
+        let meta = Meta { index: i, label, noise_seed: rng.random(), noise, blur, background, alone: None };
         let t_r = std::time::Instant::now();
-        let frame = renderer.render(&world_from_camera, &objects, &setup);
+        // Frame i is submitted before frame i − 1 is read back: the GPU renders one while the
+        // CPU reads (and the workers encode) the other.
+        let submitted = renderer.submit(&world_from_camera, &objects, &setup);
+        let step = (|| -> Result<bool, CameraError> {
+            let pending = submitted?;
+            if let Some((p, m)) = in_flight.take()
+                && !sink.emit(renderer.finish(p)?, m)
+            {
+                return Ok(false);
+            }
+            // BOP with distractors: the part's unoccluded mask needs a pass of its own.
+            if format == DatasetFormat::Bop && objects.len() > 1 {
+                let frame = renderer.finish(pending)?;
+                let alone = renderer.render(&world_from_camera, &objects[..1], &setup)?;
+                return Ok(sink.emit(frame, Meta { alone: Some(alone), ..meta }));
+            }
+            in_flight = Some((pending, meta));
+            Ok(true)
+        })();
         render_time += t_r.elapsed().as_secs_f64();
-        let frame = match frame {
-            Ok(fr) => fr,
+        match step {
+            Ok(true) => {}
+            Ok(false) => break,
             Err(e) => {
                 result = Err(camera_err(e));
                 break;
             }
-        };
-        let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
-        let mut full_mask = None;
-        if format == DatasetFormat::Bop {
-            let visible: Vec<bool> = frame.ids.iter().map(|&id| id == 1).collect();
-            // With distractors the part may be occluded: its full mask needs a pass of its own.
-            let full = if objects.len() > 1 {
-                match renderer.render(&world_from_camera, &objects[..1], &setup) {
-                    Ok(alone) => {
-                        full_mask = Some(alone.mask(1));
-                        alone.ids.iter().map(|&id| id == 1).collect()
-                    }
-                    Err(e) => {
-                        result = Err(camera_err(e));
-                        break;
-                    }
-                }
-            } else {
-                visible.clone()
-            };
-            let key = i.to_string();
-            scene_camera.insert(key.clone(), bop_camera(&k));
-            scene_gt.insert(key.clone(), serde_json::json!([bop_gt(&label, 1)]));
-            scene_gt_info.insert(key, serde_json::json!([bop_gt_info(&full, &visible, k.width as usize)]));
         }
-        let background = (!backgrounds.is_empty()).then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
-        if tx.send(Job { index: i, frame, label, noise_seed: rng.random(), noise, format, full_mask, blur, background }).is_err() {
-            break;
-        }
-        pb.inc(1);
     }
+    if let Some((p, m)) = in_flight.take()
+        && result.is_ok()
+    {
+        match renderer.finish(p) {
+            Ok(frame) => {
+                sink.emit(frame, m);
+            }
+            Err(e) => result = Err(camera_err(e)),
+        }
+    }
+    let Sink { tx, scene_camera, scene_gt, scene_gt_info, .. } = sink;
     drop(tx);
     tracing::debug!("render calls took {render_time:.2} s of {:.2} s", start.elapsed().as_secs_f64());
     for w in workers {
