@@ -26,8 +26,7 @@
 //! - Joint efforts in recordings are the commanded torques (compensation + motor law estimate),
 //!   not constraint impulses read from the solver.
 //! - The pose-net and trial stages (`train`, `eval`, `run`, `merge`) are not in this build yet.
-//! - The camera has no lens distortion yet, and renders one frame at a time (encoding overlaps
-//!   rendering on worker threads; the GPU readback itself is not double-buffered).
+//! - The camera has no lens distortion yet.
 
 pub mod assets;
 pub mod camera;

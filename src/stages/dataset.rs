@@ -412,21 +412,31 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     Ok(DatasetOutcome { dir: out, images, adapter, seconds: start.elapsed().as_secs_f64() })
 }
 
-/// Adds zero-mean sensor noise of standard deviation `sigma` (in 8-bit levels): a sum of four
-/// uniform bytes (Irwin–Hall, within 1 % of a Gaussian's σ) from a seeded xorshift, ~10x
-/// cheaper per pixel than a Box–Muller normal and just as reproducible.
+/// Adds zero-mean sensor noise of standard deviation `sigma` (in 8-bit levels): a table of
+/// 4096 samples (each a sum of four uniform bytes, Irwin–Hall, within 1 % of a Gaussian's σ)
+/// indexed by a seeded xorshift, 12 bits a pixel channel — cheap enough to leave on, and
+/// reproducible.
 fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
     let mut state = seed | 1;
-    // Four uniform bytes sum to mean 510 and σ = sqrt(4·(256² − 1)/12) ≈ 147.8.
-    let scale = (sigma / 147.8 * 256.0).round() as i32;
-    for chunk in rgb.chunks_mut(2) {
+    let mut next = || {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
-        let b = state.to_le_bytes();
-        for (k, v) in chunk.iter_mut().enumerate() {
-            let s = b[4 * k] as i32 + b[4 * k + 1] as i32 + b[4 * k + 2] as i32 + b[4 * k + 3] as i32 - 510;
-            *v = (*v as i32 + ((s * scale + 128) >> 8)).clamp(0, 255) as u8;
+        state
+    };
+    // Four uniform bytes sum to mean 510 and σ = sqrt(4·(256² − 1)/12) ≈ 147.8.
+    let table: Vec<i8> = (0..4096)
+        .map(|_| {
+            let b = next().to_le_bytes();
+            let s = b[0] as f64 + b[1] as f64 + b[2] as f64 + b[3] as f64 - 510.0;
+            (s / 147.8 * sigma).round().clamp(-127.0, 127.0) as i8
+        })
+        .collect();
+    for chunk in rgb.chunks_mut(5) {
+        let mut r = next();
+        for v in chunk {
+            *v = v.saturating_add_signed(table[(r & 0xfff) as usize]);
+            r >>= 12;
         }
     }
 }
