@@ -205,3 +205,26 @@ fn background_images_and_blur_are_applied_and_bad_folders_are_errors() -> anyhow
     assert!(err.contains("no .jpg or .png") && err.contains("empty"), "{err}");
     Ok(())
 }
+
+#[test]
+fn a_missing_or_broken_part_mesh_is_a_clear_error() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let root = common::root();
+    // A part whose mesh is a truncated STL, and one whose mesh does not exist.
+    let parts = tmp.path().join("parts");
+    std::fs::create_dir(&parts)?;
+    std::fs::copy(root.join("tests/bad/broken.stl"), parts.join("broken.stl"))?;
+    let yaml = std::fs::read_to_string(root.join("tests/bad/parts/missing_mesh.yaml"))?;
+    std::fs::write(parts.join("broken.yaml"), yaml.replace("nowhere.stl", "broken.stl"))?;
+    std::fs::write(parts.join("missing.yaml"), &yaml)?;
+    for (file, expect) in [("broken.yaml", "broken.stl"), ("missing.yaml", "not found")] {
+        let text = common::default_text_with("../sim/parts/brass_bushing/part.yaml", &parts.join(file).to_string_lossy());
+        let text = text.replace("../sim/", &format!("{}/sim/", root.display()));
+        let scenario = common::scenario_from_text(tmp.path(), "s.yaml", &text)?;
+        let opts = DatasetOptions { images: Some(1), format: None, out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
+        let err = dataset(&scenario, &opts).expect_err(file).to_string();
+        assert!(err.contains(expect), "{file}: {err}");
+        assert!(!tmp.path().join("ds").exists());
+    }
+    Ok(())
+}
