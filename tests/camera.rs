@@ -71,3 +71,25 @@ fn golden_image_of_the_brass_part() -> anyhow::Result<()> {
     assert!(mean_err < 0.01, "mean error {mean_err:.4} against the golden image ({adapter}); actual written to the temp folder");
     Ok(())
 }
+
+#[test]
+fn reading_back_a_region_gives_the_same_frame_on_a_plain_background() -> anyhow::Result<()> {
+    let part = part();
+    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
+    let mut r = Renderer::new(GpuContext::new()?, k)?;
+    let mesh = r.add_mesh(&part.mesh);
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    let world_from_camera = look_at(&(centre + Vector3::new(0.12, 0.05, 0.08)), &centre, &Vector3::z(), 0.3);
+    let obj = [RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 }];
+    let full = r.render(&world_from_camera, &obj, &SceneSetup::default())?;
+    let (xs, ys): (Vec<usize>, Vec<usize>) = full.ids.iter().enumerate().filter(|(_, id)| **id == 1).map(|(i, _)| (i % 640, i / 640)).unzip();
+    let (x0, x1) = (*xs.iter().min().expect("part visible") as u32, *xs.iter().max().expect("part visible") as u32);
+    let (y0, y1) = (*ys.iter().min().expect("part visible") as u32, *ys.iter().max().expect("part visible") as u32);
+    let pending = r.submit_region(&world_from_camera, &obj, &SceneSetup::default(), Some([x0 - 2, y0 - 2, x1 - x0 + 5, y1 - y0 + 5]))?;
+    let part_only = r.finish(pending)?;
+    assert_eq!(full.ids, part_only.ids);
+    assert_eq!(full.rgb, part_only.rgb);
+    // A region outside the image is an error, not a crash.
+    assert!(r.submit_region(&world_from_camera, &obj, &SceneSetup::default(), Some([600, 400, 100, 100])).is_err());
+    Ok(())
+}

@@ -206,6 +206,10 @@ pub fn smooth_normals(mesh: &TriMeshData) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
 pub struct PendingFrame {
     slot: usize,
     submission: wgpu::SubmissionIndex,
+    /// [x, y, w, h] read back.
+    region: [u32; 4],
+    /// The sRGB8 background colour outside the region.
+    background: [u8; 3],
 }
 
 /// The renderer for one camera model.
@@ -393,6 +397,19 @@ impl Renderer {
     /// Encodes and submits a frame without waiting for it: two frames can be in flight, so
     /// the caller can submit frame N + 1 before [`Renderer::finish`]ing frame N.
     pub fn submit(&self, world_from_camera: &Isometry3<f64>, objects: &[RenderObject], setup: &SceneSetup) -> Result<PendingFrame, CameraError> {
+        self.submit_region(world_from_camera, objects, setup, None)
+    }
+
+    /// As [`Renderer::submit`], reading back only `region` = [x, y, w, h] (px): the rest of the
+    /// frame is the background colour and id 0. For a single object on a plain background,
+    /// where everything outside the object's projected box is background anyway.
+    pub fn submit_region(&self, world_from_camera: &Isometry3<f64>, objects: &[RenderObject], setup: &SceneSetup, region: Option<[u32; 4]>) -> Result<PendingFrame, CameraError> {
+        let (fw, fh) = (self.intrinsics.width, self.intrinsics.height);
+        let region = match region {
+            Some([x, y, w, h]) if w > 0 && h > 0 && x + w <= fw && y + h <= fh => [x, y, w, h],
+            Some(r) => return Err(CameraError::Invalid(format!("read-back region {r:?} is empty or outside the {fw}x{fh} image"))),
+            None => [0, 0, fw, fh],
+        };
         if objects.len() > MAX_OBJECTS {
             return Err(CameraError::Invalid(format!("{} objects: at most {MAX_OBJECTS} per frame", objects.len())));
         }
@@ -454,32 +471,45 @@ impl Renderer {
                 pass.draw_indexed(0..mesh.count, 0, 0..1);
             }
         }
-        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let [rx, ry, w, h] = region;
         let row = padded_row(w, 4);
         let slot = self.next_slot.get();
         self.next_slot.set(1 - slot);
         for (tex, buf) in [(&self.color, &self.readback[slot][0]), (&self.ids, &self.readback[slot][1])] {
             enc.copy_texture_to_buffer(
-                tex.as_image_copy(),
+                wgpu::TexelCopyTextureInfo { texture: tex, mip_level: 0, origin: wgpu::Origin3d { x: rx, y: ry, z: 0 }, aspect: wgpu::TextureAspect::All },
                 wgpu::TexelCopyBufferInfo { buffer: buf, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) } },
                 wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
             );
         }
         let submission = self.ctx.queue.submit([enc.finish()]);
-        Ok(PendingFrame { slot, submission })
+        let background = bg.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
+        Ok(PendingFrame { slot, submission, region, background })
     }
 
     /// Waits for a submitted frame and reads it back (frames must be finished in submission
     /// order, and at most two may be pending).
     pub fn finish(&self, pending: PendingFrame) -> Result<Frame, CameraError> {
-        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let (fw, fh) = (self.intrinsics.width as usize, self.intrinsics.height as usize);
+        let [rx, ry, w, h] = pending.region;
         let row = padded_row(w, 4);
         let [color_buf, id_buf] = &self.readback[pending.slot];
         let color_bytes = self.read(color_buf, &pending.submission, row, w * 4, h)?;
         let id_bytes = self.read(id_buf, &pending.submission, row, w * 4, h)?;
-        let rgb = color_bytes.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
-        let ids = id_bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-        Ok(Frame { width: w, height: h, rgb, ids })
+        let (rx, ry, w, h) = (rx as usize, ry as usize, w as usize, h as usize);
+        let mut rgb: Vec<u8> = pending.background.iter().copied().cycle().take(fw * fh * 3).collect();
+        let mut ids = vec![0u32; fw * fh];
+        for y in 0..h {
+            let dst = (ry + y) * fw + rx;
+            let src = &color_bytes[y * w * 4..(y + 1) * w * 4];
+            for (x, p) in src.chunks_exact(4).enumerate() {
+                rgb[(dst + x) * 3..(dst + x) * 3 + 3].copy_from_slice(&p[..3]);
+            }
+            for (x, b) in id_bytes[y * w * 4..(y + 1) * w * 4].chunks_exact(4).enumerate() {
+                ids[dst + x] = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            }
+        }
+        Ok(Frame { width: fw as u32, height: fh as u32, rgb, ids })
     }
 
     fn read(&self, buf: &wgpu::Buffer, submission: &wgpu::SubmissionIndex, padded: u32, row_bytes: u32, rows: u32) -> Result<Vec<u8>, CameraError> {

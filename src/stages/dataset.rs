@@ -83,6 +83,23 @@ struct Job {
     background: Option<Arc<Vec<u8>>>,
 }
 
+/// The image box [x, y, w, h] that holds the part's projection with a 3 px margin (None if any
+/// vertex is behind the camera: then read the whole frame).
+fn part_region(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics) -> Option<[u32; 4]> {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for v in &mesh.vertices {
+        let (u, w) = k.project(&(camera_from_part * v))?;
+        x0 = x0.min(u);
+        y0 = y0.min(w);
+        x1 = x1.max(u);
+        y1 = y1.max(w);
+    }
+    let clamp = |v: f64, hi: u32| v.clamp(0.0, hi as f64) as u32;
+    let (ax, ay) = (clamp((x0 - 3.0).floor(), k.width - 1), clamp((y0 - 3.0).floor(), k.height - 1));
+    let (bx, by) = (clamp((x1 + 4.0).ceil(), k.width), clamp((y1 + 4.0).ceil(), k.height));
+    (bx > ax && by > ay).then_some([ax, ay, bx - ax, by - ay])
+}
+
 /// Loads every JPEG/PNG of a folder, resized (cover, centre crop) to the frame size.
 fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u8>>>, StageError> {
     let io = |source| StageError::Io { path: dir.to_path_buf(), source };
@@ -309,7 +326,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let t_r = std::time::Instant::now();
         // Frame i is submitted before frame i − 1 is read back: the GPU renders one while the
         // CPU reads (and the workers encode) the other.
-        let submitted = renderer.submit(&world_from_camera, &objects, &setup);
+        // Alone on a plain background, only the part's projected box (plus a margin) needs
+        // reading back: everything else is the clear colour.
+        let region = (objects.len() == 1).then(|| part_region(&part.mesh, &world_from_camera.inverse(), &k)).flatten();
+        let submitted = renderer.submit_region(&world_from_camera, &objects, &setup, region);
         let step = (|| -> Result<bool, CameraError> {
             let pending = submitted?;
             if let Some((p, m)) = in_flight.take()
