@@ -126,28 +126,34 @@ fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
     let r = (3.0 * sigma).ceil() as isize;
     let kernel: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
     let norm: f32 = kernel.iter().sum();
+    let kernel: Vec<f32> = kernel.iter().map(|w| w / norm).collect();
+    let src: Vec<f32> = rgb.iter().map(|&v| v as f32).collect();
     let mut tmp = vec![0f32; rgb.len()];
-    for y in 0..height {
-        for x in 0..width {
-            for c in 0..3 {
-                let mut acc = 0.0;
-                for (k, w) in kernel.iter().enumerate() {
-                    let xx = (x as isize + k as isize - r).clamp(0, width as isize - 1) as usize;
-                    acc += w * rgb[(y * width + xx) * 3 + c] as f32;
-                }
-                tmp[(y * width + x) * 3 + c] = acc / norm;
-            }
-        }
+    let mut out = vec![0f32; rgb.len()];
+    blur_pass(&src, &mut tmp, width, height, &kernel, true);
+    blur_pass(&tmp, &mut out, width, height, &kernel, false);
+    for (d, v) in rgb.iter_mut().zip(&out) {
+        *d = v.round().clamp(0.0, 255.0) as u8;
     }
+}
+
+/// One 1-D pass of a normalised kernel along x (`horizontal`) or y, clamping at the edges.
+fn blur_pass(src: &[f32], dst: &mut [f32], width: usize, height: usize, kernel: &[f32], horizontal: bool) {
+    let r = (kernel.len() / 2) as isize;
     for y in 0..height {
         for x in 0..width {
             for c in 0..3 {
                 let mut acc = 0.0;
                 for (k, w) in kernel.iter().enumerate() {
-                    let yy = (y as isize + k as isize - r).clamp(0, height as isize - 1) as usize;
-                    acc += w * tmp[(yy * width + x) * 3 + c];
+                    let o = k as isize - r;
+                    let (xx, yy) = if horizontal {
+                        ((x as isize + o).clamp(0, width as isize - 1) as usize, y)
+                    } else {
+                        (x, (y as isize + o).clamp(0, height as isize - 1) as usize)
+                    };
+                    acc += w * src[(yy * width + xx) * 3 + c];
                 }
-                rgb[(y * width + x) * 3 + c] = (acc / norm).round().clamp(0.0, 255.0) as u8;
+                dst[(y * width + x) * 3 + c] = acc;
             }
         }
     }
