@@ -135,9 +135,8 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         world.prepare_step();
         let ee = world.ee_pose();
         let (v, w) = world.ee_velocity();
-        let js = world.joint_state();
         let n_arm = world.robot.arm_dofs();
-        let gripper_settled = js.velocity[n_arm..].iter().all(|v| v.abs() < 2e-3);
+        let gripper_settled = world.gripper_velocities().iter().all(|v| v.abs() < 2e-3);
         let action = human.update(t, &ee, &v, &w, gripper_settled);
         if let Some(p) = action.press {
             world.set_gripper(match p {
@@ -153,6 +152,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             mcap.write(topics::SUBTASK, t, &SubtaskMsg { timestamp: Time::from_secs(t), subtask: m.subtask.clone(), event: if m.begin { "begin" } else { "end" }.into() })?;
         }
         if step % record_every == 0 || action.done {
+            let js = world.joint_state();
             let stamp = Time::from_secs(t);
             mcap.write(topics::JOINT_STATES, t, &JointStateMsg { timestamp: stamp, name: js.names.clone(), position: js.position.clone(), velocity: js.velocity.clone(), effort: js.effort.clone() })?;
             mcap.write(topics::EE_POSE, t, &PoseInFrame { timestamp: stamp, frame_id: "world".into(), pose: PoseMsg::from_iso(&ee) })?;
@@ -214,7 +214,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             let e = ee.translation.vector;
             tracing::debug!(
                 "t {t:6.2} s  waypoint {}  ee ({:.3}, {:.3}, {:.3})  part ({:.3}, {:.3}, {:.3})  fingers {:?}",
-                action.waypoint, e.x, e.y, e.z, pp.x, pp.y, pp.z, &js.position[n_arm..]
+                action.waypoint, e.x, e.y, e.z, pp.x, pp.y, pp.z, world.gripper_positions()
             );
             tracing::trace!("contacts {:?}", world.contacts());
         }

@@ -288,6 +288,11 @@ impl World {
         self.robot.dof_positions(&self.robot.gripper, &self.physics.multibody_joints)
     }
 
+    /// Finger velocities (m/s).
+    pub fn gripper_velocities(&self) -> Vec<f64> {
+        self.robot.dof_velocities(&self.robot.gripper, &self.physics.multibody_joints)
+    }
+
     /// Arm and gripper joint state.
     pub fn joint_state(&self) -> JointState {
         let mb = &self.physics.multibody_joints;
