@@ -12,12 +12,18 @@ fn part() -> PartModel {
     PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml")).expect("part")
 }
 
-#[test]
-fn masks_agree_with_the_projection_of_the_model() -> anyhow::Result<()> {
+/// A renderer for `k` with the brass part's mesh uploaded; returns it, the mesh index and the part.
+fn brass_renderer(k: Intrinsics) -> anyhow::Result<(Renderer, usize, PartModel)> {
     let part = part();
-    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
     let mut r = Renderer::new(GpuContext::new()?, k)?;
     let mesh = r.add_mesh(&part.mesh);
+    Ok((r, mesh, part))
+}
+
+#[test]
+fn masks_agree_with_the_projection_of_the_model() -> anyhow::Result<()> {
+    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
+    let (r, mesh, part) = brass_renderer(k)?;
     let centre = Point3::new(0.0, 0.0, 0.017);
     for (i, (az, el, dist)) in [(0.3f64, 0.6f64, 0.15f64), (2.0, 0.2, 0.2), (4.0, 1.2, 0.12), (5.5, -0.3, 0.18)].into_iter().enumerate() {
         let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * dist;
@@ -39,10 +45,8 @@ fn masks_agree_with_the_projection_of_the_model() -> anyhow::Result<()> {
 
 /// The reference view: the brass part from 20 cm at 35° elevation, default studio lighting.
 fn reference_view() -> anyhow::Result<(image::RgbImage, String)> {
-    let part = part();
     let k = Intrinsics::new(450.0, 450.0, 159.5, 119.5, 320, 240).map_err(anyhow::Error::msg)?;
-    let mut r = Renderer::new(GpuContext::new()?, k)?;
-    let mesh = r.add_mesh(&part.mesh);
+    let (r, mesh, _) = brass_renderer(k)?;
     let centre = Point3::new(0.0, 0.0, 0.017);
     let (az, el) = (0.6f64, 0.6f64);
     let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * 0.2;
@@ -74,10 +78,8 @@ fn golden_image_of_the_brass_part() -> anyhow::Result<()> {
 
 #[test]
 fn reading_back_a_region_gives_the_same_frame_on_a_plain_background() -> anyhow::Result<()> {
-    let part = part();
     let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
-    let mut r = Renderer::new(GpuContext::new()?, k)?;
-    let mesh = r.add_mesh(&part.mesh);
+    let (r, mesh, _) = brass_renderer(k)?;
     let centre = Point3::new(0.0, 0.0, 0.017);
     let world_from_camera = look_at(&(centre + Vector3::new(0.12, 0.05, 0.08)), &centre, &Vector3::z(), 0.3);
     let obj = [RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 }];

@@ -316,6 +316,23 @@ fn nonzero(v: f64) -> f64 {
     if v.abs() < 1e-12 { 1e-12_f64.copysign(v) } else { v }
 }
 
+/// Every DoF's forcing term at phase `x` before the scale s (Σψᵢwᵢ/Σψᵢ · x) into `out`, with the
+/// basis evaluated once over its non-zero window (scanned from `from`); returns the window's
+/// first index.
+fn unscaled_forcing(dmp: &Dmp, x: f64, psi: &mut [f64], from: usize, out: &mut [f64]) -> usize {
+    let (sum, a, b) = dmp.basis.eval_window(x, psi, from);
+    let sum = sum.max(1e-300);
+    let psi = &psi[a..b];
+    for (o, w) in out.iter_mut().zip(&dmp.weights) {
+        let mut acc = 0.0;
+        for (p, wi) in psi.iter().zip(&w[a..b]) {
+            acc += p * wi;
+        }
+        *o = acc / sum * x;
+    }
+    a
+}
+
 /// Constants of one sub-step length and slowdown.
 #[derive(Debug, Clone, Copy)]
 struct StepCache {
@@ -379,29 +396,16 @@ impl DmpRollout<'_> {
     /// Accelerations ÿ at the current state.
     pub fn acceleration(&self) -> Vec<f64> {
         let mut psi = self.psi.clone();
-        let sum = self.dmp.basis.eval(self.x, &mut psi).max(1e-300);
+        let mut f = vec![0.0; self.y.len()];
+        unscaled_forcing(self.dmp, self.x, &mut psi, 0, &mut f);
         let tau = self.tau * self.last_slowdown;
-        (0..self.y.len()).map(|j| self.zdot(j, self.y[j], self.z[j], self.x, &self.g, &psi, sum) / (tau * tau)).collect()
+        let p = &self.dmp.params;
+        (0..self.y.len()).map(|j| (p.alpha_z * (p.beta_z * (self.g[j] - self.y[j]) - self.z[j]) + f[j] * self.s[j]) / (tau * tau)).collect()
     }
 
     /// The last phase-stopping factor 1 + α_e e² (1 when the robot tracks).
     pub fn slowdown(&self) -> f64 {
         self.last_slowdown
-    }
-
-    fn forcing(&self, j: usize, x: f64, psi: &[f64], sum: f64) -> f64 {
-        let w = &self.dmp.weights[j];
-        let mut acc = 0.0;
-        for (p, wi) in psi.iter().zip(w) {
-            acc += p * wi;
-        }
-        acc / sum * x * self.s[j]
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn zdot(&self, j: usize, y: f64, z: f64, x: f64, g: &[f64], psi: &[f64], sum: f64) -> f64 {
-        let p = &self.dmp.params;
-        p.alpha_z * (p.beta_z * (g[j] - y) - z) + self.forcing(j, x, psi, sum)
     }
 
     /// Whether every DoF is within `tol` of the goal and nearly at rest.
@@ -412,22 +416,12 @@ impl DmpRollout<'_> {
     /// Fills `f0` or `f1` with every DoF's forcing term at phase `x`, before the scale s
     /// (Σψᵢwᵢ/Σψᵢ · x): the basis is evaluated once for all DoFs, over its non-zero window.
     fn forcing_all(&mut self, x: f64, which: u8) {
-        // The phase only decreases (x > 0), so the window only moves to higher indices.
-        let (sum, a, b) = self.dmp.basis.eval_window(x, &mut self.psi, self.window_start);
-        self.window_start = a;
-        let sum = sum.max(1e-300);
         let out = match which {
             0 => &mut self.f0,
             _ => &mut self.f1,
         };
-        let psi = &self.psi[a..b];
-        for (o, w) in out.iter_mut().zip(&self.dmp.weights) {
-            let mut acc = 0.0;
-            for (p, wi) in psi.iter().zip(&w[a..b]) {
-                acc += p * wi;
-            }
-            *o = acc / sum * x;
-        }
+        // The phase only decreases (x > 0), so the window only moves to higher indices.
+        self.window_start = unscaled_forcing(self.dmp, x, &mut self.psi, self.window_start, out);
     }
 
     /// Advances by `dt`. With `actual` (the robot's measured positions) the phase and the

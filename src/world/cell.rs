@@ -215,14 +215,9 @@ impl World {
 
     /// Puts the part upright on the tray floor at an offset from the tray centre, at rest.
     pub fn place_part(&mut self, offset_xy: [f64; 2], yaw: f64) {
-        let Some(h) = self.cell.part else { return };
-        let p = Vector3::new(self.tray_center[0] + offset_xy[0], self.tray_center[1] + offset_xy[1], 0.0);
-        let pose = Isometry3::from_parts(Translation3::new(p.x, p.y, self.cell.tray_floor_z + 1e-4), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
-        if let Some(rb) = self.physics.bodies.get_mut(h) {
-            rb.set_position(pose_from_iso(&pose), true);
-            rb.set_linvel(Vector::ZERO, true);
-            rb.set_angvel(Vector::ZERO, true);
-        }
+        let (x, y) = (self.tray_center[0] + offset_xy[0], self.tray_center[1] + offset_xy[1]);
+        let pose = Isometry3::from_parts(Translation3::new(x, y, self.cell.tray_floor_z + 1e-4), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
+        self.set_part_pose(&pose);
     }
 
     /// Puts the part at a pose, at rest.
