@@ -203,6 +203,10 @@ fn background_images_and_blur_are_applied_and_bad_folders_are_errors() -> anyhow
     let scenario = common::scenario_from_text(tmp.path(), "bg2.yaml", &text2)?;
     let err = dataset(&scenario, &opts).expect_err("empty folder").to_string();
     assert!(err.contains("no .jpg or .png") && err.contains("empty"), "{err}");
+    // A file that is not an image names the file.
+    std::fs::write(empty.join("garbage.png"), b"not a png")?;
+    let err = dataset(&scenario, &opts).expect_err("garbage image").to_string();
+    assert!(err.contains("garbage.png") && err.contains("not a readable image"), "{err}");
     Ok(())
 }
 
