@@ -5,6 +5,7 @@
 
 SCENARIO ?= scenarios/brass_bushing.yaml
 CARGO ?= cargo
+export SIMRIG_VENV ?= $(CURDIR)/.venv
 export CARGO_TARGET_DIR ?= $(CURDIR)/target
 BIN := $(CARGO_TARGET_DIR)/release/simrig
 
@@ -13,8 +14,9 @@ BIN := $(CARGO_TARGET_DIR)/release/simrig
 deps:
 	@scripts/ensure-build-deps.sh
 
+# libtorch (for the pose net) comes from the PyPI torch wheel in $(SIMRIG_VENV); see scripts/setup-libtorch.sh.
 build: deps
-	$(CARGO) build --release --locked
+	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) build --release --locked
 
 demo: build
 	$(BIN) teach $(SCENARIO)
@@ -27,7 +29,7 @@ test: deps
 
 bench: build
 	scripts/setup-python.sh >/dev/null
-	SIMRIG_PYTHON=$(CURDIR)/.venv/bin/python $(CARGO) bench --locked
+	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT SIMRIG_PYTHON=$(CURDIR)/.venv/bin/python $(CARGO) bench --locked
 
 assets:
 	python3 scripts/gen_assets.py
