@@ -1,0 +1,222 @@
+//! Reading the clean-pvnet dataset layout: `camera.txt` (K), `pose/pose{i}.npy` (3×4 float64
+//! camera_from_part), `model.ply` (ASCII or binary little-endian PLY, metres), `rgb/{i}.jpg`,
+//! `mask/{i}.png`. Every error names the file and what was expected.
+
+use super::PoseError;
+use crate::assets::TriMeshData;
+use crate::camera::Intrinsics;
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use std::path::{Path, PathBuf};
+
+fn bad(path: &Path, message: impl Into<String>) -> PoseError {
+    PoseError::BadFile { path: path.to_path_buf(), message: message.into() }
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, PoseError> {
+    std::fs::read(path).map_err(|e| PoseError::Io { path: path.to_path_buf(), source: e })
+}
+
+/// Reads `camera.txt`: three rows of three numbers (K); the image size comes from the images.
+pub fn read_camera_txt(path: &Path, width: u32, height: u32) -> Result<Intrinsics, PoseError> {
+    let text = String::from_utf8(read(path)?).map_err(|_| bad(path, "not UTF-8 text"))?;
+    let mut v = Vec::new();
+    for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        for tok in line.split_whitespace() {
+            v.push(tok.parse::<f64>().map_err(|_| bad(path, format!("line {}: `{tok}` is not a number", n + 1)))?);
+        }
+    }
+    if v.len() != 9 {
+        return Err(bad(path, format!("expected a 3×3 camera matrix (9 numbers), found {}", v.len())));
+    }
+    Intrinsics::new(v[0], v[4], v[2], v[5], width, height).map_err(|m| bad(path, m))
+}
+
+/// Reads a `(3, 4)` little-endian float64 (or float32) `.npy` as `camera_from_part`.
+pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
+    let bytes = read(path)?;
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(bad(path, "not a .npy file (missing the \\x93NUMPY magic)"));
+    }
+    let (hlen, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        v => return Err(bad(path, format!("unsupported .npy version {v}"))),
+    };
+    let header = bytes.get(start..start + hlen).ok_or_else(|| bad(path, "truncated .npy header"))?;
+    let header = String::from_utf8_lossy(header);
+    let descr = if header.contains("'<f8'") {
+        8
+    } else if header.contains("'<f4'") {
+        4
+    } else {
+        return Err(bad(path, format!("expected float64 or float32 little-endian data, header is {}", header.trim())));
+    };
+    if header.contains("'fortran_order': True") {
+        return Err(bad(path, "Fortran-ordered arrays are not supported (save with numpy's default C order)"));
+    }
+    let shape = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).map(|s| s.trim().trim_start_matches('(').replace(' ', "")).unwrap_or_default();
+    if shape != "3,4" {
+        return Err(bad(path, format!("expected a 3×4 pose [R|t], the array's shape is ({shape})")));
+    }
+    let data = &bytes[start + hlen..];
+    if data.len() < 12 * descr {
+        return Err(bad(path, "truncated .npy data"));
+    }
+    let v: Vec<f64> = (0..12)
+        .map(|i| {
+            let b = &data[i * descr..(i + 1) * descr];
+            if descr == 8 { f64::from_le_bytes(b.try_into().unwrap_or([0; 8])) } else { f32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as f64 }
+        })
+        .collect();
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(bad(path, "the pose has non-finite entries"));
+    }
+    let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
+    if (r.transpose() * r - Matrix3::identity()).norm() > 1e-4 || r.determinant() < 0.0 {
+        return Err(bad(path, "the 3×3 block is not a rotation matrix"));
+    }
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
+    Ok(Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), rot))
+}
+
+/// Reads the vertices and triangles of a PLY (ASCII or binary little-endian).
+pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
+    let bytes = read(path)?;
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").ok_or_else(|| bad(path, "no `end_header` line: not a PLY file"))? + 11;
+    let header = String::from_utf8_lossy(&bytes[..end]);
+    let mut lines = header.lines();
+    if lines.next() != Some("ply") {
+        return Err(bad(path, "first line is not `ply`"));
+    }
+    #[derive(Default)]
+    struct Element {
+        name: String,
+        count: usize,
+        props: Vec<(String, String, Option<(String, String)>)>,
+    }
+    let mut format = String::new();
+    let mut elements: Vec<Element> = Vec::new();
+    for line in lines {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        match t.as_slice() {
+            ["format", f, _] => format = f.to_string(),
+            ["element", name, count] => elements.push(Element { name: name.to_string(), count: count.parse().map_err(|_| bad(path, format!("bad element count in `{line}`")))?, props: Vec::new() }),
+            ["property", "list", ct, it, name] => elements.last_mut().ok_or_else(|| bad(path, "property before element"))?.props.push((name.to_string(), String::new(), Some((ct.to_string(), it.to_string())))),
+            ["property", ty, name] => elements.last_mut().ok_or_else(|| bad(path, "property before element"))?.props.push((name.to_string(), ty.to_string(), None)),
+            _ => {}
+        }
+    }
+    let ascii = match format.as_str() {
+        "ascii" => true,
+        "binary_little_endian" => false,
+        f => return Err(bad(path, format!("PLY format `{f}` is not supported (ascii or binary_little_endian)"))),
+    };
+    let size = |ty: &str| match ty {
+        "char" | "uchar" | "int8" | "uint8" => Some(1),
+        "short" | "ushort" | "int16" | "uint16" => Some(2),
+        "int" | "uint" | "float" | "int32" | "uint32" | "float32" => Some(4),
+        "double" | "float64" => Some(8),
+        _ => None,
+    };
+    let read_bin = |b: &[u8], ty: &str| -> f64 {
+        match ty {
+            "char" | "int8" => b[0] as i8 as f64,
+            "uchar" | "uint8" => b[0] as f64,
+            "short" | "int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
+            "ushort" | "uint16" => u16::from_le_bytes([b[0], b[1]]) as f64,
+            "int" | "int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            "uint" | "uint32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            "float" | "float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+        }
+    };
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    let body = &bytes[end..];
+    let text = if ascii { String::from_utf8_lossy(body).into_owned() } else { String::new() };
+    let mut tokens = text.split_whitespace();
+    let mut off = 0usize;
+    let truncated = || bad(path, "the PLY body ends early");
+    for el in &elements {
+        for _ in 0..el.count {
+            let mut xyz = [0.0f64; 3];
+            for (name, ty, list) in &el.props {
+                if let Some((ct, it)) = list {
+                    let n = if ascii {
+                        tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated)? as usize
+                    } else {
+                        let s = size(ct).ok_or_else(|| bad(path, format!("unknown PLY type `{ct}`")))?;
+                        let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ct) as usize;
+                        off += s;
+                        v
+                    };
+                    let mut idx = Vec::with_capacity(n);
+                    for _ in 0..n {
+                        let v = if ascii {
+                            tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated)?
+                        } else {
+                            let s = size(it).ok_or_else(|| bad(path, format!("unknown PLY type `{it}`")))?;
+                            let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, it);
+                            off += s;
+                            v
+                        };
+                        idx.push(v as u32);
+                    }
+                    if el.name == "face" {
+                        for k in 1..idx.len().saturating_sub(1) {
+                            triangles.push([idx[0], idx[k], idx[k + 1]]);
+                        }
+                    }
+                } else {
+                    let v = if ascii {
+                        tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated)?
+                    } else {
+                        let s = size(ty).ok_or_else(|| bad(path, format!("unknown PLY type `{ty}`")))?;
+                        let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ty);
+                        off += s;
+                        v
+                    };
+                    if el.name == "vertex" {
+                        match name.as_str() {
+                            "x" => xyz[0] = v,
+                            "y" => xyz[1] = v,
+                            "z" => xyz[2] = v,
+                            _ => {}
+                        }
+                    }
+                }
+            }
+            if el.name == "vertex" {
+                vertices.push(Point3::from(Vector3::from(xyz)));
+            }
+        }
+    }
+    if vertices.is_empty() {
+        return Err(bad(path, "the PLY has no vertices"));
+    }
+    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= vertices.len())) {
+        return Err(bad(path, format!("face {t:?} refers to a vertex beyond the {} vertices", vertices.len())));
+    }
+    Ok(TriMeshData { vertices, triangles })
+}
+
+/// The files of sample `i` in a clean-pvnet dataset.
+pub fn sample_paths(dir: &Path, i: usize) -> (PathBuf, PathBuf, PathBuf) {
+    (dir.join("rgb").join(format!("{i}.jpg")), dir.join("mask").join(format!("{i}.png")), dir.join("pose").join(format!("pose{i}.npy")))
+}
+
+/// The number of samples: the count of `rgb/{i}.jpg` files with consecutive indices from 0.
+pub fn sample_count(dir: &Path) -> Result<usize, PoseError> {
+    let rgb = dir.join("rgb");
+    if !rgb.is_dir() {
+        return Err(bad(dir, "not a clean-pvnet dataset: no rgb/ folder"));
+    }
+    let mut n = 0;
+    while rgb.join(format!("{n}.jpg")).exists() {
+        n += 1;
+    }
+    if n == 0 {
+        return Err(bad(&rgb, "no images (expected rgb/0.jpg, rgb/1.jpg, …)"));
+    }
+    Ok(n)
+}

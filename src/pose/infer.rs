@@ -1,0 +1,273 @@
+//! Inference: find the part in a downscaled full view, crop around it, segment and predict the
+//! vector field, vote the keypoints (RANSAC), then solve the uncertainty-weighted PnP.
+
+use super::data::{Crop, Image, normalise};
+use super::net::{NetConfig, PvNet};
+use super::pnp::{Correspondence, solve_pnp};
+use super::voting::{VotingConfig, vote};
+use super::PoseError;
+use crate::camera::Intrinsics;
+use nalgebra::{Isometry3, Point3, Vector2};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::{Device, Kind, Tensor, nn};
+
+/// The file name of the weights inside a model folder.
+pub const WEIGHTS: &str = "weights.safetensors";
+/// The file name of the model description.
+pub const MODEL_JSON: &str = "model.json";
+
+/// `model.json`: everything needed to rebuild and use the network.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ModelInfo {
+    /// Format tag.
+    pub format: String,
+    /// Network architecture name.
+    pub architecture: String,
+    /// Architecture parameters.
+    pub net: NetConfig,
+    /// Square crop size fed to the network (px).
+    pub input_size: u32,
+    /// Keypoints in the part frame (m); the last is the centre.
+    pub keypoints: Vec<[f64; 3]>,
+    /// Fraction of the crop the part's bounding box fills at inference.
+    pub crop_fill: f64,
+    /// The training dataset: folder and manifest hash.
+    pub dataset: DatasetRef,
+    /// Sample indices held out for validation / evaluation.
+    pub val_indices: Vec<usize>,
+    /// Epochs trained.
+    pub epochs: usize,
+    /// simrig version.
+    pub simrig: String,
+    /// Hash of the inputs that made this model (dataset manifest + training settings).
+    pub inputs_hash: String,
+}
+
+/// A reference to the dataset a model was trained on.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct DatasetRef {
+    /// Folder.
+    pub dir: PathBuf,
+    /// SHA-256 of its `manifest.json` (empty when it has none).
+    pub manifest_sha256: String,
+}
+
+/// The architecture tag written to and checked in `model.json`.
+pub const ARCHITECTURE: &str = "simrig-pvnet-resunet-v1";
+
+/// Time spent per stage of one estimate (ms).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
+pub struct StageTimes {
+    /// Both network passes, with resampling.
+    pub network_ms: f64,
+    /// Keypoint voting.
+    pub voting_ms: f64,
+    /// PnP.
+    pub pnp_ms: f64,
+}
+
+/// One pose estimate.
+#[derive(Debug, Clone)]
+pub struct Estimate {
+    /// `camera_from_part`.
+    pub pose: Isometry3<f64>,
+    /// Voted keypoints in image pixels (empty for the oracle).
+    pub keypoints_2d: Vec<Vector2<f64>>,
+    /// The predicted mask at full resolution (empty for the oracle).
+    pub mask: Vec<bool>,
+    /// Timing.
+    pub times: StageTimes,
+}
+
+/// Something that estimates the part's pose from a camera image.
+pub trait PoseEstimator {
+    /// A short name (`pvnet`, `oracle`).
+    fn name(&self) -> &str;
+    /// Estimates `camera_from_part`; `truth` is used only by the oracle.
+    /// `Err(PoseError::NotFound)` when the part is not in the image.
+    fn estimate(&mut self, image: &Image, k: &Intrinsics, truth: Option<&Isometry3<f64>>) -> Result<Estimate, PoseError>;
+}
+
+/// The ground truth, for ablations: separates perception failures from the rest.
+#[derive(Debug, Default)]
+pub struct OracleEstimator;
+
+impl PoseEstimator for OracleEstimator {
+    fn name(&self) -> &str {
+        "oracle"
+    }
+    fn estimate(&mut self, _image: &Image, _k: &Intrinsics, truth: Option<&Isometry3<f64>>) -> Result<Estimate, PoseError> {
+        let pose = *truth.ok_or(PoseError::NotFound("the oracle needs the true pose".into()))?;
+        Ok(Estimate { pose, keypoints_2d: Vec::new(), mask: Vec::new(), times: StageTimes::default() })
+    }
+}
+
+/// The trained network with its description.
+pub struct PvNetEstimator {
+    /// `model.json`.
+    pub info: ModelInfo,
+    pub(crate) net: PvNet,
+    pub(crate) vs: nn::VarStore,
+    device: Device,
+    /// Voting settings.
+    pub voting: VotingConfig,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+/// The device: CUDA when available, else CPU (logged by the caller).
+pub fn pick_device() -> Device {
+    if tch::Cuda::is_available() { Device::Cuda(0) } else { Device::Cpu }
+}
+
+/// A human-readable name of the device.
+pub fn device_name(d: Device) -> String {
+    match d {
+        Device::Cuda(i) => format!("CUDA:{i}"),
+        _ => format!("CPU ({} threads)", tch::get_num_threads()),
+    }
+}
+
+impl PvNetEstimator {
+    /// Loads `model.json` and the weights from `dir`.
+    pub fn load(dir: &Path, device: Device) -> Result<Self, PoseError> {
+        let mj = dir.join(MODEL_JSON);
+        let text = std::fs::read_to_string(&mj).map_err(|e| PoseError::Io { path: mj.clone(), source: e })?;
+        let info: ModelInfo = serde_json::from_str(&text).map_err(|e| PoseError::BadFile { path: mj.clone(), message: format!("line {}: {e}", e.line()) })?;
+        if info.architecture != ARCHITECTURE {
+            return Err(PoseError::BadFile { path: mj, message: format!("architecture `{}` is not `{ARCHITECTURE}`: retrain with `simrig train`", info.architecture) });
+        }
+        if info.keypoints.len() as i64 != info.net.keypoints || info.input_size % 8 != 0 || info.input_size < 32 {
+            return Err(PoseError::BadFile { path: mj, message: "inconsistent model: keypoint count or input size (a multiple of 8, ≥ 32)".into() });
+        }
+        let mut vs = nn::VarStore::new(device);
+        let net = PvNet::new(&vs.root(), info.net);
+        let wp = dir.join(WEIGHTS);
+        vs.load(&wp).map_err(|e| PoseError::BadFile { path: wp.clone(), message: format!("weights do not fit the architecture in model.json: {e}") })?;
+        Ok(Self::from_parts(info, net, vs, device))
+    }
+
+    /// Wraps a network being trained (shares its variables).
+    pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
+        Self { info, net, vs, device, voting: VotingConfig::default(), rng: crate::math::stage_rng(0, "voting", 0) }
+    }
+
+    /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
+    fn run(&self, image: &Image, crop: &Crop) -> Result<(Vec<bool>, Vec<f32>), PoseError> {
+        let plane = (crop.width * crop.height) as usize;
+        let mut buf = vec![0f32; 3 * plane];
+        crop.sample_rgb(&image.rgb, image.width, image.height, &mut buf);
+        normalise(&mut buf);
+        let x = Tensor::from_slice(&buf).view([1, 3, crop.height as i64, crop.width as i64]).to_device(self.device);
+        let (seg, vec) = tch::no_grad(|| self.net.forward(&x, false));
+        let fg = seg.argmax(1, false).to_kind(Kind::Uint8).to_device(Device::Cpu).flatten(0, -1);
+        let fg: Vec<u8> = Vec::<u8>::try_from(&fg).map_err(|e| PoseError::Torch(e.to_string()))?;
+        let v = vec.to_device(Device::Cpu).to_kind(Kind::Float).flatten(0, -1);
+        let v: Vec<f32> = Vec::<f32>::try_from(&v).map_err(|e| PoseError::Torch(e.to_string()))?;
+        Ok((fg.into_iter().map(|b| b != 0).collect(), v))
+    }
+
+    /// The full-view detection size: about 1.25 × the input size on the long side, multiples of 8.
+    fn detection_size(&self, w: u32, h: u32) -> (u32, u32) {
+        let long = ((self.info.input_size as f64 * 1.25 / 8.0).round() as u32 * 8).max(32);
+        let (dw, dh) = if w >= h { (long, ((h as f64 * long as f64 / w as f64 / 8.0).round() as u32 * 8).max(8)) } else { (((w as f64 * long as f64 / h as f64 / 8.0).round() as u32 * 8).max(8), long) };
+        (dw, dh)
+    }
+}
+
+impl PoseEstimator for PvNetEstimator {
+    fn name(&self) -> &str {
+        "pvnet"
+    }
+
+    fn estimate(&mut self, image: &Image, k: &Intrinsics, _truth: Option<&Isometry3<f64>>) -> Result<Estimate, PoseError> {
+        if (image.width, image.height) != (k.width, k.height) {
+            return Err(PoseError::ImageSize { got: (image.width, image.height), expected: (k.width, k.height) });
+        }
+        let t0 = Instant::now();
+        // Pass 1: where is the part?
+        let (dw, dh) = self.detection_size(image.width, image.height);
+        let full = Crop::full(image.width, image.height, dw, dh);
+        let (fg, _) = self.run(image, &full)?;
+        let pts: Vec<Vector2<f64>> = (0..dh).flat_map(|j| (0..dw).map(move |i| (i, j))).filter(|&(i, j)| fg[(j * dw + i) as usize]).map(|(i, j)| full.to_image(Vector2::new(i as f64, j as f64))).collect();
+        if pts.len() < 4 {
+            return Err(PoseError::NotFound("the segmentation found no part in the image".into()));
+        }
+        let (lo, hi) = robust_extent(&pts, full.sx.max(full.sy));
+        // Pass 2: a crop around it at the scale the network knows best; once more when the
+        // crop's own segmentation says the part's extent differs by more than 10 %.
+        let size = self.info.input_size;
+        let (mut lo, mut hi) = (lo, hi);
+        let mut pass = 0;
+        let (crop, fg2, vecs) = loop {
+            let side = ((hi - lo).max() / self.info.crop_fill).max(16.0);
+            let c = (lo + hi) / 2.0;
+            let crop = Crop::square(c.x, c.y, side, size);
+            let (fg2, vecs) = self.run(image, &crop)?;
+            pass += 1;
+            let pts: Vec<Vector2<f64>> = (0..(size * size) as usize).filter(|&i| fg2[i]).map(|i| crop.to_image(Vector2::new((i % size as usize) as f64, (i / size as usize) as f64))).collect();
+            if pass >= 2 || pts.len() < 8 {
+                break (crop, fg2, vecs);
+            }
+            let (l2, h2) = robust_extent(&pts, crop.sx);
+            let new_side = (h2 - l2).max() / self.info.crop_fill;
+            if (new_side / side - 1.0).abs() < 0.1 && ((l2 + h2) / 2.0 - c).norm() < 0.05 * side {
+                break (crop, fg2, vecs);
+            }
+            (lo, hi) = (l2, h2);
+        };
+        let network_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        // Each estimate is a function of its image alone (shards and reruns agree).
+        self.rng = crate::math::stage_rng(0, "voting", 0);
+        let plane = (size * size) as usize;
+        let idx: Vec<usize> = (0..plane).filter(|&i| fg2[i]).collect();
+        if idx.len() < 8 {
+            return Err(PoseError::NotFound(format!("only {} part pixels in the crop", idx.len())));
+        }
+        let px: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new((i % size as usize) as f64, (i / size as usize) as f64)).collect();
+        let kcount = self.info.keypoints.len();
+        let mut corr = Vec::with_capacity(kcount);
+        let mut kp2d = Vec::with_capacity(kcount);
+        for kk in 0..kcount {
+            let dirs: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new(vecs[2 * kk * plane + i] as f64, vecs[(2 * kk + 1) * plane + i] as f64)).collect();
+            let Some(v) = vote(&px, &dirs, &self.voting, &mut self.rng) else { continue };
+            let pos = crop.to_image(v.position);
+            let cov = v.covariance * (crop.sx * crop.sy);
+            kp2d.push(pos);
+            let m = self.info.keypoints[kk];
+            corr.push(Correspondence { model: Point3::new(m[0], m[1], m[2]), pixel: pos, covariance: Some(cov) });
+        }
+        let voting_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let t2 = Instant::now();
+        let sol = solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
+        let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
+        // The mask at full resolution, from the crop.
+        let mut mask = vec![false; (image.width * image.height) as usize];
+        for &i in &idx {
+            let p = crop.to_image(Vector2::new((i % size as usize) as f64, (i / size as usize) as f64));
+            let r = (crop.sx / 2.0).ceil() as i64;
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let (x, y) = (p.x.round() as i64 + dx, p.y.round() as i64 + dy);
+                    if x >= 0 && y >= 0 && (x as u32) < image.width && (y as u32) < image.height {
+                        mask[(y as u32 * image.width + x as u32) as usize] = true;
+                    }
+                }
+            }
+        }
+        Ok(Estimate { pose: sol.pose, keypoints_2d: kp2d, mask, times: StageTimes { network_ms, voting_ms, pnp_ms } })
+    }
+}
+
+/// The extent of the detected pixels with isolated false positives ignored: the 2nd and 98th
+/// percentiles, widened by one detection pixel.
+fn robust_extent(pts: &[Vector2<f64>], pixel: f64) -> (Vector2<f64>, Vector2<f64>) {
+    let mut xs: Vec<f64> = pts.iter().map(|p| p.x).collect();
+    let mut ys: Vec<f64> = pts.iter().map(|p| p.y).collect();
+    xs.sort_by(f64::total_cmp);
+    ys.sort_by(f64::total_cmp);
+    let q = |v: &[f64], f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    (Vector2::new(q(&xs, 0.02) - pixel, q(&ys, 0.02) - pixel), Vector2::new(q(&xs, 0.98) + pixel, q(&ys, 0.98) + pixel))
+}

@@ -1,0 +1,174 @@
+//! `simrig eval`: pose metrics of the trained net on the held-out split of its dataset: ADD
+//! (< 10 % of the diameter), ADD-S, 2D projection (< 5 px), 5 cm 5°, mask IoU, and the time
+//! per stage. A table on the terminal and `eval.json` beside the model.
+
+use super::error::StageError;
+use super::progress::progress_bar;
+use super::train::{dataset_dir, model_dir};
+use crate::assets::{PartModel, Symmetry};
+use crate::pose::data::{Image, PoseDataset};
+use crate::pose::metrics::{add, add_s, mask_iou, proj_2d, rotation_error};
+use crate::pose::train::model_points;
+use crate::pose::{PoseEstimator, PvNetEstimator};
+use crate::record::AtomicFile;
+use crate::scenario::Scenario;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Options of the eval stage.
+#[derive(Debug, Clone, Default)]
+pub struct EvalOptions {
+    /// Recordings root.
+    pub recordings_root: PathBuf,
+    /// Model folder (overrides the scenario).
+    pub model: Option<PathBuf>,
+    /// Dataset folder (default: the one the model was trained on).
+    pub dataset: Option<PathBuf>,
+    /// Evaluate at most this many held-out images.
+    pub limit: Option<usize>,
+    /// Progress bar.
+    pub progress: bool,
+}
+
+/// Aggregated metrics.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EvalSummary {
+    /// Images evaluated.
+    pub images: usize,
+    /// Images where the part was not found.
+    pub not_found: usize,
+    /// ADD < 10 % of the diameter.
+    pub add_accuracy: f64,
+    /// ADD-S < 10 % of the diameter.
+    pub add_s_accuracy: f64,
+    /// Mean 2D projection error < 5 px.
+    pub proj_2d_accuracy: f64,
+    /// Translation < 5 cm and rotation (modulo symmetry) < 5°.
+    pub cm5_deg5_accuracy: f64,
+    /// Mean mask IoU.
+    pub mean_mask_iou: f64,
+    /// Median translation error (mm).
+    pub median_translation_mm: f64,
+    /// Median rotation error modulo symmetry (deg).
+    pub median_rotation_deg: f64,
+    /// Median 2D projection error (px).
+    pub median_proj_2d_px: f64,
+    /// The model's diameter (m).
+    pub diameter: f64,
+    /// Mean time per image (ms): network, voting, PnP.
+    pub mean_network_ms: f64,
+    /// Voting.
+    pub mean_voting_ms: f64,
+    /// PnP.
+    pub mean_pnp_ms: f64,
+}
+
+/// One image's metrics.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalItem {
+    /// Sample index.
+    pub index: usize,
+    /// Found.
+    pub found: bool,
+    /// ADD (m).
+    pub add: f64,
+    /// ADD-S (m).
+    pub add_s: f64,
+    /// 2D projection error (px).
+    pub proj_2d: f64,
+    /// Translation error (m).
+    pub translation: f64,
+    /// Rotation error modulo symmetry (rad).
+    pub rotation: f64,
+    /// Mask IoU.
+    pub mask_iou: f64,
+}
+
+/// What evaluation produced.
+#[derive(Debug, Clone)]
+pub struct EvalOutcome {
+    /// `eval.json`.
+    pub path: PathBuf,
+    /// Summary.
+    pub summary: EvalSummary,
+    /// Per image.
+    pub items: Vec<EvalItem>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs the eval stage.
+pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, StageError> {
+    let mdir = opts.model.clone().unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
+    let mut est = PvNetEstimator::load(&mdir, crate::pose::infer::pick_device())?;
+    let ds_dir = opts.dataset.clone().unwrap_or_else(|| if est.info.dataset.dir.is_dir() { est.info.dataset.dir.clone() } else { dataset_dir(scenario, &opts.recordings_root) });
+    let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;
+    let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| StageError::Pose(crate::pose::PoseError::BadFile { path: scenario.file.part.model.clone(), message: e.to_string() }))?;
+    let symmetry = part.symmetry;
+    let idx: Vec<usize> = est.info.val_indices.iter().copied().filter(|&i| i < ds.samples.len()).take(opts.limit.unwrap_or(usize::MAX)).collect();
+    let pts = model_points(&ds.model, 500);
+    let diameter = ds.model.diameter();
+    let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);
+    let mut items = Vec::new();
+    let mut times = Vec::new();
+    for &i in &idx {
+        let s = &ds.samples[i];
+        let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
+        let item = match est.estimate(&img, &ds.k, None) {
+            Ok(e) => {
+                times.push(e.times);
+                EvalItem {
+                    index: i,
+                    found: true,
+                    add: add(&pts, &e.pose, &s.pose),
+                    add_s: add_s(&pts, &e.pose, &s.pose),
+                    proj_2d: proj_2d(&pts, &e.pose, &s.pose, &ds.k),
+                    translation: (e.pose.translation.vector - s.pose.translation.vector).norm(),
+                    rotation: rotation_error(&e.pose.rotation, &s.pose.rotation, &symmetry),
+                    mask_iou: mask_iou(&e.mask, &s.mask),
+                }
+            }
+            Err(crate::pose::PoseError::NotFound(_)) => EvalItem { index: i, found: false, add: f64::INFINITY, add_s: f64::INFINITY, proj_2d: f64::INFINITY, translation: f64::INFINITY, rotation: std::f64::consts::PI, mask_iou: 0.0 },
+            Err(e) => return Err(e.into()),
+        };
+        items.push(item);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let n = items.len().max(1) as f64;
+    let frac = |f: &dyn Fn(&EvalItem) -> bool| items.iter().filter(|i| f(i)).count() as f64 / n;
+    let nt = times.len().max(1) as f64;
+    let summary = EvalSummary {
+        images: items.len(),
+        not_found: items.iter().filter(|i| !i.found).count(),
+        add_accuracy: frac(&|i| i.add < 0.1 * diameter),
+        add_s_accuracy: frac(&|i| i.add_s < 0.1 * diameter),
+        proj_2d_accuracy: frac(&|i| i.proj_2d < 5.0),
+        cm5_deg5_accuracy: frac(&|i| i.translation < 0.05 && i.rotation < 5f64.to_radians()),
+        mean_mask_iou: items.iter().map(|i| i.mask_iou).sum::<f64>() / n,
+        median_translation_mm: median(items.iter().map(|i| i.translation * 1e3).collect()),
+        median_rotation_deg: median(items.iter().map(|i| i.rotation.to_degrees()).collect()),
+        median_proj_2d_px: median(items.iter().map(|i| i.proj_2d).collect()),
+        diameter,
+        mean_network_ms: times.iter().map(|t| t.network_ms).sum::<f64>() / nt,
+        mean_voting_ms: times.iter().map(|t| t.voting_ms).sum::<f64>() / nt,
+        mean_pnp_ms: times.iter().map(|t| t.pnp_ms).sum::<f64>() / nt,
+    };
+    let json = serde_json::json!({
+        "model": mdir, "dataset": ds_dir, "symmetry": match symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
+        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou})).collect::<Vec<_>>(),
+    });
+    let path = mdir.with_file_name("eval.json");
+    AtomicFile::write_all(&path, serde_json::to_string_pretty(&json).unwrap_or_default().as_bytes()).map_err(|e| StageError::Io { path: path.clone(), source: e })?;
+    Ok(EvalOutcome { path, summary, items })
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}

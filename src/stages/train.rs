@@ -1,0 +1,162 @@
+//! `simrig train`: train the pose net on the scenario's dataset (clean-pvnet layout), write
+//! `model/` (weights + model.json) atomically, the loss curves to `train.rrd` and
+//! `train_log.json`.
+
+use super::error::StageError;
+use super::progress::progress_bar;
+use crate::math::sha256_hex;
+use crate::pose::data::PoseDataset;
+use crate::pose::infer::{DatasetRef, device_name};
+use crate::pose::train::{EpochLog, TrainConfig, TrainObserver, save_model, train as train_net};
+use crate::record::{AtomicFile, RrdRecorder};
+use crate::scenario::{Scenario, TrainingConfig};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Options of the train stage.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Recordings root.
+    pub recordings_root: PathBuf,
+    /// Dataset folder (overrides the scenario).
+    pub dataset: Option<PathBuf>,
+    /// Model folder (overrides the scenario).
+    pub out: Option<PathBuf>,
+    /// Epochs (overrides the scenario).
+    pub epochs: Option<usize>,
+    /// Use only the first N images.
+    pub limit: Option<usize>,
+    /// Continue from the model folder's weights.
+    pub resume: bool,
+    /// Write `train.rrd`.
+    pub write_rrd: bool,
+    /// Progress bar.
+    pub progress: bool,
+    /// Ctrl-C flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// What training produced.
+#[derive(Debug, Clone)]
+pub struct TrainOutcome {
+    /// The model folder.
+    pub dir: PathBuf,
+    /// Per-epoch log.
+    pub log: Vec<EpochLog>,
+    /// Device name.
+    pub device: String,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// The training settings of the scenario (defaults when it has no `training` section).
+pub fn training_config(scenario: &Scenario) -> TrainingConfig {
+    scenario.file.training.clone().unwrap_or_default()
+}
+
+/// The dataset folder the scenario trains on.
+pub fn dataset_dir(scenario: &Scenario, root: &Path) -> PathBuf {
+    let t = training_config(scenario);
+    t.dataset
+        .map(|d| scenario.resolve(&d))
+        .or_else(|| scenario.file.dataset.as_ref().and_then(|d| d.out.as_ref()).map(|d| scenario.resolve(d)))
+        .unwrap_or_else(|| root.join(&scenario.file.name).join("dataset"))
+}
+
+/// The model folder of the scenario.
+pub fn model_dir(scenario: &Scenario, root: &Path) -> PathBuf {
+    training_config(scenario).out.map(|d| scenario.resolve(&d)).unwrap_or_else(|| root.join(&scenario.file.name).join("model"))
+}
+
+/// The hash of what a model is made from: the dataset manifest and the training settings.
+pub fn model_inputs_hash(dataset_manifest_sha: &str, cfg: &TrainingConfig, seed: u64) -> String {
+    let settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
+    sha256_hex(settings.to_string().as_bytes())
+}
+
+/// SHA-256 of a dataset's `manifest.json` ("" when it has none: a dataset made elsewhere).
+pub fn manifest_sha(dir: &Path) -> String {
+    std::fs::read(dir.join("manifest.json")).map(|b| sha256_hex(&b)).unwrap_or_default()
+}
+
+struct Observer {
+    bar: indicatif::ProgressBar,
+    rrd: Option<RrdRecorder>,
+    step: u64,
+}
+
+impl TrainObserver for Observer {
+    fn step(&mut self, epoch: usize, step: usize, steps: usize, loss: f64) {
+        self.step += 1;
+        self.bar.inc(1);
+        self.bar.set_message(format!("ep {epoch} {step}/{steps} loss {loss:.3}"));
+        if let Some(r) = &self.rrd {
+            r.rec().set_time_sequence("step", self.step as i64);
+            let _ = r.rec().log("train/loss", &rerun::Scalars::single(loss));
+        }
+    }
+    fn epoch(&mut self, log: &EpochLog) {
+        tracing::info!(
+            "epoch {:>3}: loss {:.4} (seg {:.4}, vectors {:.4}), lr {:.5}{}, {:.0} s",
+            log.epoch,
+            log.loss,
+            log.seg_loss,
+            log.vec_loss,
+            log.lr,
+            log.val_add_s.map(|a| format!(", val ADD-S {:.1} %", 100.0 * a)).unwrap_or_default(),
+            log.seconds
+        );
+        if let Some(r) = &self.rrd {
+            r.rec().set_time_sequence("step", self.step as i64);
+            let _ = r.rec().log("train/epoch_loss", &rerun::Scalars::single(log.loss));
+            if let Some(a) = log.val_add_s {
+                let _ = r.rec().log("val/add_s_accuracy", &rerun::Scalars::single(a));
+            }
+        }
+    }
+}
+
+/// Runs the train stage.
+pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, StageError> {
+    let t0 = std::time::Instant::now();
+    let tc = training_config(scenario);
+    let ds_dir = opts.dataset.clone().unwrap_or_else(|| dataset_dir(scenario, &opts.recordings_root));
+    let out = opts.out.clone().unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
+    let ds = PoseDataset::load(&ds_dir, opts.limit, opts.progress)?;
+    let cfg = TrainConfig {
+        input_size: tc.input_size,
+        epochs: opts.epochs.unwrap_or(tc.epochs),
+        batch: tc.batch.max(1),
+        lr: tc.learning_rate.get(),
+        val_fraction: tc.val_fraction.get(),
+        base_channels: tc.base_channels.max(1) as i64,
+        keypoints: tc.keypoints.max(3),
+        val_every: tc.val_every,
+        val_images: 50,
+        seed: scenario.file.seed,
+        threads: tc.threads,
+        crop_fill: crate::pose::data::FILL,
+    };
+    let msha = manifest_sha(&ds_dir);
+    let hash = model_inputs_hash(&msha, &TrainingConfig { epochs: cfg.epochs, ..tc.clone() }, scenario.file.seed);
+    let steps = (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
+    let rrd_path = out.with_file_name("train.rrd");
+    let rrd = if opts.write_rrd { Some(RrdRecorder::create(&rrd_path, "simrig_train")?) } else { None };
+    let mut obs = Observer { bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress), rrd, step: 0 };
+    tracing::info!("training on {} images of {} ({}×{} crops, {} epochs) on {}", ds.samples.len(), ds_dir.display(), cfg.input_size, cfg.input_size, cfg.epochs, device_name(crate::pose::infer::pick_device()));
+    let resume = (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out.as_path());
+    let trained = train_net(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: msha }, hash, resume, &mut obs, opts.interrupt.clone()).map_err(|e| match e {
+        crate::pose::PoseError::Interrupted => StageError::Interrupted,
+        e => StageError::Pose(e),
+    })?;
+    obs.bar.finish_and_clear();
+    let dir = save_model(&trained.estimator, &out)?;
+    let log_json = serde_json::to_string_pretty(&trained.log).unwrap_or_default();
+    let lp = out.with_file_name("train_log.json");
+    AtomicFile::write_all(&lp, log_json.as_bytes()).map_err(|e| StageError::Io { path: lp, source: e })?;
+    if let Some(r) = obs.rrd.take() {
+        r.finish()?;
+    }
+    Ok(TrainOutcome { dir, log: trained.log, device: device_name(crate::pose::infer::pick_device()), seconds: t0.elapsed().as_secs_f64() })
+}
