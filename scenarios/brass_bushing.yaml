@@ -36,10 +36,10 @@ teaching:
   tremor: {amplitude: 0.0005, frequency_hz: 8.0}
   waypoints:
     - {subtask: approach, frame: part,  position: [0.0, 0.0, 0.10],   duration: 2.0}
-    - {subtask: grasp,    frame: part,  position: [0.0, 0.0, 0.022],  duration: 1.5, gripper: close, dwell: 0.5}
+    - {subtask: grasp,    frame: part,  position: [0.0, 0.0, 0.024],  duration: 1.5, gripper: close, dwell: 0.5}
     - {subtask: lift,     frame: part,  position: [0.0, 0.0, 0.12],   duration: 1.5}
     - {subtask: transfer, frame: place, position: [0.0, 0.0, 0.12],   duration: 2.5}
-    - {subtask: place,    frame: place, position: [0.0, 0.0, 0.0235], duration: 1.5, gripper: open, dwell: 0.5}
+    - {subtask: place,    frame: place, position: [0.0, 0.0, 0.0255], duration: 1.5, gripper: open, dwell: 0.5}
     - {subtask: retreat,  frame: place, position: [0.0, 0.0, 0.12],   duration: 1.5}
 
 skill:
@@ -55,12 +55,25 @@ camera:                     # OpenCV pinhole; pose = world_from_camera (x right,
   fy: 900.0
   cx: 319.5
   cy: 239.5
-  pose: {position: [0.45, 0.15, 0.45], rpy: [3.141592653589793, 0.0, -1.5707963267948966]}
+  # Oblique, from beyond the tray (the arm's home is above it): 0.27 m from the part, 52° down.
+  pose: {position: [0.62, 0.15, 0.22], rpy: [-2.4725496553992192, 0.0, 1.5707963267948966]}
 
 dataset:
   images: 500
   radius: [0.12, 0.30]      # m from the part
   elevation: [0.2, 1.4]     # rad above the horizontal
   max_roll: 0.5
-  background: white         # the paper's case; `table` adds textures and distractors
+  background: table         # textured table + distractors (the cell's camera sees the tray); `white` is the paper's case
   randomize: true
+
+training:
+  input_size: 128
+  epochs: 40
+
+trials:
+  count: 50
+  offset_range: [0.04, 0.04]   # m, uniform about the tray centre
+  yaw_range: 3.141592653589793
+
+pass_criteria:
+  grasp_success_rate: 0.9

@@ -34,9 +34,12 @@ pub mod dataset;
 pub mod dmp;
 pub mod human;
 pub mod math;
+pub mod pose;
 pub mod record;
+pub mod report;
 pub mod scenario;
 pub mod stages;
+pub mod trial;
 pub mod world;
 
 /// The simrig version recorded in every artefact's metadata.

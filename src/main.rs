@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
     name = "simrig",
     version,
     about = "Simulation-in-the-loop test rig for teachable robot cells",
-    after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml     # kinesthetic demonstration -> recordings/<name>/demo.mcap\n  simrig fit scenarios/brass_bushing.yaml       # demo.mcap -> skill.json (one DMP per sub-task)\n  simrig dataset scenarios/brass_bushing.yaml   # synthetic pose dataset (clean-pvnet layout)\n  simrig schema > scenario.schema.json          # JSON Schema for editors and CI linting\n\nView recordings: rerun recordings/<name>/demo.rrd   (or open demo.mcap in Foxglove)"
+    after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml     # kinesthetic demonstration -> recordings/<name>/demo.mcap\n  simrig fit scenarios/brass_bushing.yaml       # demo.mcap -> skill.json (one DMP per sub-task)\n  simrig dataset scenarios/brass_bushing.yaml   # synthetic pose dataset (clean-pvnet layout)\n  simrig train scenarios/brass_bushing.yaml     # pose net on the dataset -> recordings/<name>/model/\n  simrig eval scenarios/brass_bushing.yaml      # ADD(-S), 2D projection, 5cm5deg on the held-out split\n  simrig run scenarios/brass_bushing.yaml       # closed-loop trials, report.json + junit.xml, exit code = gate\n  simrig schema > scenario.schema.json          # JSON Schema for editors and CI linting\n\nView recordings: rerun recordings/<name>/demo.rrd   (or open demo.mcap in Foxglove)"
 )]
 struct Cli {
     /// Recordings root folder.
@@ -60,6 +60,77 @@ enum Command {
         /// Layout: pvnet (clean-pvnet's custom layout) or bop (default: the scenario's).
         #[arg(long, value_parser = ["pvnet", "bop"])]
         format: Option<String>,
+    },
+    /// Trains the pose net (PVNet-style) on the scenario's dataset; writes recordings/<scenario>/model/.
+    #[command(after_help = "Examples:\n  simrig train scenarios/brass_bushing.yaml\n  simrig train scenarios/brass_bushing.yaml --epochs 5 --limit 100\n  simrig train scenarios/brass_bushing.yaml --dataset /data/clean-pvnet/custom --resume\n\nView the loss curves: rerun recordings/<scenario>/train.rrd")]
+    Train {
+        /// Scenario YAML file.
+        scenario: PathBuf,
+        /// Dataset folder in the clean-pvnet layout (default: the scenario's dataset).
+        #[arg(long)]
+        dataset: Option<PathBuf>,
+        /// Model folder (default: recordings/<scenario>/model).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Epochs (default: the scenario's training.epochs).
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Use only the first N images.
+        #[arg(long)]
+        limit: Option<usize>,
+        /// Continue from the weights in the model folder.
+        #[arg(long)]
+        resume: bool,
+    },
+    /// Pose metrics of the trained net on its held-out split: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU, timing.
+    #[command(after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20")]
+    Eval {
+        /// Scenario YAML file.
+        scenario: PathBuf,
+        /// Model folder (default: recordings/<scenario>/model).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Dataset folder (default: the one the model was trained on).
+        #[arg(long)]
+        dataset: Option<PathBuf>,
+        /// At most N held-out images.
+        #[arg(long)]
+        limit: Option<usize>,
+    },
+    /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
+    /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
+    #[command(after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}")]
+    Run {
+        /// Scenario YAML file.
+        scenario: PathBuf,
+        /// Number of trials (default: the scenario's trials.count).
+        #[arg(long)]
+        trials: Option<usize>,
+        /// Seed (default: the scenario's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Run only the trials with index = i mod n.
+        #[arg(long, value_name = "i/n")]
+        shard: Option<String>,
+        /// Pose estimator: pvnet (the trained net) or oracle (the true pose).
+        #[arg(long, value_parser = ["pvnet", "oracle"])]
+        perception: Option<String>,
+        /// Output folder (default: recordings/<scenario>/<run-id>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not write trial_<k>.mcap files.
+        #[arg(long)]
+        no_mcap: bool,
+    },
+    /// Merges shard reports into the report (and gate) of the whole run.
+    #[command(after_help = "Example:\n  simrig merge shard0/report.json shard1/report.json --out merged/")]
+    Merge {
+        /// Shard reports (report.json files).
+        #[arg(required = true)]
+        reports: Vec<PathBuf>,
+        /// Output folder for the merged report.json and junit.xml (default: beside the first report, `merged/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Prints the JSON Schema of scenario files.
     Schema,
@@ -141,6 +212,58 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             let out = stages::dataset(&s, &opts)?;
             tracing::info!("{} images in {:.1} s ({:.1} images/s) on {}", out.images, out.seconds, out.images as f64 / out.seconds.max(1e-9), out.adapter);
             println!("{}", out.dir.display());
+        }
+        Command::Run { scenario, trials, seed, shard, perception, out, no_mcap } => {
+            let s = Scenario::load(scenario)?;
+            let shard = shard.as_deref().map(stages::parse_shard).transpose().map_err(anyhow::Error::msg)?;
+            let perception = perception.as_deref().map(|p| if p == "oracle" { simrig::scenario::Perception::Oracle } else { simrig::scenario::Perception::Pvnet });
+            let opts = stages::RunOptions { recordings_root: cli.recordings.clone(), trials: *trials, seed: *seed, shard, perception, write_rrd: !cli.no_rrd, write_mcap: !*no_mcap, out: out.clone(), progress: true, interrupt: Some(interrupt) };
+            let out = stages::run(&s, &opts)?;
+            print!("{}", simrig::report::table(&out.report));
+            let t = &out.report.timing;
+            tracing::info!("{:.1} trials/min; time in physics {:.0} %, rendering {:.0} %, inference {:.0} %, recording {:.0} %", t.trials_per_minute, 100.0 * t.share.get("physics").unwrap_or(&0.0), 100.0 * t.share.get("rendering").unwrap_or(&0.0), 100.0 * t.share.get("inference").unwrap_or(&0.0), 100.0 * t.share.get("recording").unwrap_or(&0.0));
+            println!("{}", out.dir.display());
+            if out.report.gate.as_ref().is_some_and(|g| !g.passed) {
+                return Ok(ExitCode::from(1));
+            }
+        }
+        Command::Merge { reports, out } => {
+            let mut loaded = Vec::new();
+            for p in reports {
+                loaded.push((p.clone(), simrig::report::read_report(p)?));
+            }
+            let merged = simrig::report::merge(&loaded, None)?;
+            let dir = out.clone().unwrap_or_else(|| reports[0].parent().and_then(|p| p.parent()).unwrap_or(std::path::Path::new(".")).join(format!("{}-merged", stages::run_id(merged.seed, if merged.perception == "oracle" { simrig::scenario::Perception::Oracle } else { simrig::scenario::Perception::Pvnet }, None))));
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            stages::write_report(&dir, &merged)?;
+            print!("{}", simrig::report::table(&merged));
+            println!("{}", dir.display());
+            if merged.gate.as_ref().is_some_and(|g| !g.passed) {
+                return Ok(ExitCode::from(1));
+            }
+        }
+        Command::Train { scenario, dataset, out, epochs, limit, resume } => {
+            let s = Scenario::load(scenario)?;
+            let opts = stages::TrainOptions { recordings_root: cli.recordings.clone(), dataset: dataset.clone(), out: out.clone(), epochs: *epochs, limit: *limit, resume: *resume, write_rrd: !cli.no_rrd, progress: true, interrupt: Some(interrupt) };
+            let out = stages::train(&s, &opts)?;
+            let last = out.log.last();
+            tracing::info!("trained {} epochs in {:.0} s on {}; final loss {:.4}{}", out.log.len(), out.seconds, out.device, last.map(|l| l.loss).unwrap_or(f64::NAN), last.and_then(|l| l.val_add_s).map(|a| format!(", val ADD-S {:.1} %", a * 100.0)).unwrap_or_default());
+            println!("{}", out.dir.display());
+        }
+        Command::Eval { scenario, model, dataset, limit } => {
+            let s = Scenario::load(scenario)?;
+            let out = stages::eval(&s, &stages::EvalOptions { recordings_root: cli.recordings.clone(), model: model.clone(), dataset: dataset.clone(), limit: *limit, progress: true })?;
+            let m = &out.summary;
+            println!("{:<28} {:>10}", "metric", "value");
+            println!("{:<28} {:>10}", "images (not found)", format!("{} ({})", m.images, m.not_found));
+            for (name, v) in [("ADD < 10% diameter", m.add_accuracy), ("ADD-S < 10% diameter", m.add_s_accuracy), ("2D projection < 5 px", m.proj_2d_accuracy), ("5 cm 5 deg", m.cm5_deg5_accuracy), ("mean mask IoU", m.mean_mask_iou)] {
+                println!("{:<28} {:>9.1}%", name, 100.0 * v);
+            }
+            println!("{:<28} {:>10.2}", "median translation (mm)", m.median_translation_mm);
+            println!("{:<28} {:>10.2}", "median rotation (deg, sym)", m.median_rotation_deg);
+            println!("{:<28} {:>10.2}", "median 2D projection (px)", m.median_proj_2d_px);
+            println!("{:<28} {:>10}", "time net/vote/PnP (ms)", format!("{:.1}/{:.1}/{:.1}", m.mean_network_ms, m.mean_voting_ms, m.mean_pnp_ms));
+            println!("{}", out.path.display());
         }
         Command::Fit { scenario } => {
             let s = Scenario::load(scenario)?;

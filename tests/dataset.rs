@@ -12,9 +12,15 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
+/// The default scenario on the paper's white background (no occluding distractors).
+fn white_text() -> String {
+    common::default_text_with("  background: table", "  background: white").replace("../sim/", &format!("{}/sim/", common::root().display()))
+}
+
 fn generate(dir: &Path, images: usize) -> anyhow::Result<std::path::PathBuf> {
     let opts = DatasetOptions { images: Some(images), format: None, out: Some(dir.join("ds")), recordings_root: dir.to_path_buf(), progress: false, interrupt: None };
-    Ok(dataset(&common::default_scenario(), &opts)?.dir)
+    let scenario = common::scenario_from_text(dir, "white.yaml", &white_text())?;
+    Ok(dataset(&scenario, &opts)?.dir)
 }
 
 fn read_k(dir: &Path) -> anyhow::Result<Intrinsics> {
@@ -68,7 +74,8 @@ fn every_label_projects_into_its_mask() -> anyhow::Result<()> {
     let expect = ((0.0102f64 + 0.0072).powi(2) + 0.034f64.powi(2)).sqrt();
     assert!((d - expect).abs() < 2e-4, "diameter {d}, expected {expect}");
     let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json"))?)?;
-    assert_eq!(manifest["scenario_hash"], common::default_scenario().hash);
+    assert_eq!(manifest["scenario_hash"], simrig::scenario::Scenario::load(tmp.path().join("white.yaml"))?.hash);
+    assert!(manifest["inputs_hash"].as_str().is_some_and(|h| h.len() == 64));
     assert!(manifest["adapter"].as_str().is_some_and(|a| !a.is_empty()));
     Ok(())
 }
@@ -137,7 +144,7 @@ fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
 fn bop_layout_has_the_toolkit_fields_and_consistent_labels() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     // The table background: textures, distractors and so occlusions.
-    let text = common::default_text_with("  background: white", "  background: table");
+    let text = common::default_text_with("  background: table", "  background: table");
     let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
     let scenario = common::scenario_from_text(tmp.path(), "table.yaml", &text)?;
     let opts = DatasetOptions { images: Some(6), format: Some(simrig::scenario::DatasetFormat::Bop), out: Some(tmp.path().join("bop")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
@@ -184,8 +191,7 @@ fn background_images_and_blur_are_applied_and_bad_folders_are_errors() -> anyhow
     std::fs::create_dir(&bg)?;
     // A saturated blue picture: any blue pixel in the output came from it.
     image::RgbImage::from_pixel(64, 48, image::Rgb([20, 40, 230])).save(bg.join("blue.png"))?;
-    let text = common::default_text_with("  randomize: true", &format!("  randomize: true\n  blur_px: [1.0, 1.5]\n  background_images: {}", bg.display()));
-    let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let text = white_text().replacen("  randomize: true", &format!("  randomize: true\n  blur_px: [1.0, 1.5]\n  background_images: {}", bg.display()), 1);
     let scenario = common::scenario_from_text(tmp.path(), "bg.yaml", &text)?;
     let opts = DatasetOptions { images: Some(2), format: None, out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
     let dir = dataset(&scenario, &opts)?.dir;

@@ -21,6 +21,20 @@ pub mod topics {
     pub const TF: &str = "/tf";
     /// Every channel a demonstration has.
     pub const DEMO: [&str; 6] = [JOINT_STATES, EE_POSE, GRIPPER, HUMAN_WRENCH, SUBTASK, TF];
+    /// Camera image (foxglove.CompressedImage, JPEG).
+    pub const CAMERA_IMAGE: &str = "/camera/image";
+    /// Camera intrinsics (foxglove.CameraCalibration).
+    pub const CAMERA_INFO: &str = "/camera/calibration";
+    /// The estimated part pose (foxglove.PoseInFrame, world frame).
+    pub const PART_ESTIMATED: &str = "/part/estimated_pose";
+    /// The true part pose (foxglove.PoseInFrame, world frame).
+    pub const PART_TRUE: &str = "/part/true_pose";
+    /// The planned joint trajectory and its tool path (simrig.Plan).
+    pub const PLAN: &str = "/plan";
+    /// The trial's score (simrig.TrialScore).
+    pub const SCORE: &str = "/score";
+    /// Channels of a trial recording.
+    pub const TRIAL: [&str; 10] = [JOINT_STATES, EE_POSE, GRIPPER, TF, CAMERA_IMAGE, CAMERA_INFO, PART_ESTIMATED, PART_TRUE, PLAN, SCORE];
 }
 
 /// Seconds + nanoseconds, as Foxglove and ROS stamp messages.
@@ -197,6 +211,10 @@ pub fn schema_for(name: &str) -> String {
         "simrig.GripperState" => r#""timestamp":TIME,"command":{"type":"string","enum":["open","close"]},"finger_positions":{"type":"array","items":{"type":"number"}}"#,
         "simrig.Wrench" => r#""timestamp":TIME,"frame_id":{"type":"string"},"point":VEC3,"force":VEC3,"torque":VEC3,"hand":POSE"#,
         "simrig.SubtaskMarker" => r#""timestamp":TIME,"subtask":{"type":"string"},"event":{"type":"string","enum":["begin","end"]}"#,
+        "foxglove.CompressedImage" => r#""timestamp":TIME,"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}"#,
+        "foxglove.CameraCalibration" => r#""timestamp":TIME,"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"distortion_model":{"type":"string"},"D":{"type":"array","items":{"type":"number"}},"K":{"type":"array","items":{"type":"number"}},"R":{"type":"array","items":{"type":"number"}},"P":{"type":"array","items":{"type":"number"}}"#,
+        "simrig.Plan" => r#""timestamp":TIME,"joint_names":{"type":"array","items":{"type":"string"}},"t":{"type":"array","items":{"type":"number"}},"positions":{"type":"array","items":{"type":"array","items":{"type":"number"}}},"segment":{"type":"array","items":{"type":"integer"}},"segment_names":{"type":"array","items":{"type":"string"}},"ee_path":{"type":"array","items":VEC3}"#,
+        "simrig.TrialScore" => r#""timestamp":TIME,"trial":{"type":"integer"},"outcome":{"type":"string","enum":["pass","fail"]},"failure":{"type":["string","null"]},"grasp_success":{"type":"boolean"},"place_success":{"type":"boolean"},"details":{"type":"object"}"#,
         _ => "",
     };
     let body = body.replace("TIME", TIME).replace("VEC3", VEC3).replace("QUAT", QUAT).replace("POSE", &pose);
@@ -209,10 +227,72 @@ mod tests {
 
     #[test]
     fn schemas_are_valid_json_objects() {
-        for name in ["simrig.JointState", "foxglove.PoseInFrame", "foxglove.FrameTransforms", "simrig.GripperState", "simrig.Wrench", "simrig.SubtaskMarker"] {
+        for name in ["simrig.JointState", "foxglove.PoseInFrame", "foxglove.FrameTransforms", "simrig.GripperState", "simrig.Wrench", "simrig.SubtaskMarker", "foxglove.CompressedImage", "foxglove.CameraCalibration", "simrig.Plan", "simrig.TrialScore"] {
             let v: serde_json::Value = serde_json::from_str(&schema_for(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(v["title"], name);
             assert!(v["properties"].as_object().is_some_and(|p| !p.is_empty()), "{name}");
+        }
+    }
+}
+
+/// `foxglove.CompressedImage` (JSON encoding: `data` is base64).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CompressedImageMsg {
+    /// Stamp.
+    pub timestamp: Time,
+    /// Camera frame.
+    pub frame_id: String,
+    /// Encoded image, base64.
+    pub data: String,
+    /// `jpeg` or `png`.
+    pub format: String,
+}
+
+/// `foxglove.CameraCalibration` (OpenCV pinhole, no distortion).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct CameraCalibrationMsg {
+    /// Stamp.
+    pub timestamp: Time,
+    /// Camera frame.
+    pub frame_id: String,
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// `plumb_bob`.
+    pub distortion_model: String,
+    /// Distortion (zeros).
+    pub D: Vec<f64>,
+    /// K, row-major 3×3.
+    pub K: Vec<f64>,
+    /// Rectification (identity).
+    pub R: Vec<f64>,
+    /// Projection, row-major 3×4.
+    pub P: Vec<f64>,
+}
+
+/// Standard base64 (RFC 4648, with padding).
+pub fn base64(bytes: &[u8]) -> String {
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        out.push(T[(n >> 18) as usize & 63] as char);
+        out.push(T[(n >> 12) as usize & 63] as char);
+        out.push(if c.len() > 1 { T[(n >> 6) as usize & 63] as char } else { '=' });
+        out.push(if c.len() > 2 { T[n as usize & 63] as char } else { '=' });
+    }
+    out
+}
+
+#[cfg(test)]
+mod base64_tests {
+    #[test]
+    fn rfc4648_vectors() {
+        for (i, o) in [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("fooba", "Zm9vYmE="), ("foobar", "Zm9vYmFy")] {
+            assert_eq!(super::base64(i.as_bytes()), o);
         }
     }
 }

@@ -741,22 +741,189 @@ pub enum DatasetBackground {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrainingConfig {
-    /// Network input size in pixels (square).
+    /// Square crop fed to the network in px, a multiple of 8 (default 128).
+    #[serde(default = "default_input_size")]
     pub input_size: u32,
-    /// Epochs.
+    /// Epochs (default 40).
+    #[serde(default = "default_epochs")]
     pub epochs: usize,
-    /// Fraction of the dataset held out for validation.
+    /// Images per batch (default 8).
+    #[serde(default = "default_batch")]
+    pub batch: usize,
+    /// Initial Adam learning rate, cosine-annealed to 5 % (default 0.002).
+    #[serde(default = "default_lr")]
+    pub learning_rate: Positive,
+    /// Fraction of the dataset held out for validation and `simrig eval` (default 0.2).
+    #[serde(default = "default_val_fraction")]
     pub val_fraction: Fraction,
+    /// Channels of the network's first stage (default 16).
+    #[serde(default = "default_base_channels")]
+    pub base_channels: u32,
+    /// Surface keypoints from farthest point sampling; the centre is added (default 8).
+    #[serde(default = "default_keypoints")]
+    pub keypoints: usize,
+    /// Validate every this many epochs (default 10; 0: at the end only).
+    #[serde(default = "default_val_every")]
+    pub val_every: usize,
+    /// libtorch threads (default 0: all cores).
+    #[serde(default)]
+    pub threads: usize,
+    /// Dataset folder relative to the scenario (default: the dataset stage's output).
+    #[serde(default)]
+    pub dataset: Option<PathBuf>,
+    /// Model folder relative to the scenario (default `recordings/<name>/model`).
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+}
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self {
+            input_size: default_input_size(),
+            epochs: default_epochs(),
+            batch: default_batch(),
+            learning_rate: default_lr(),
+            val_fraction: default_val_fraction(),
+            base_channels: default_base_channels(),
+            keypoints: default_keypoints(),
+            val_every: default_val_every(),
+            threads: 0,
+            dataset: None,
+            out: None,
+        }
+    }
+}
+fn default_input_size() -> u32 {
+    128
+}
+fn default_epochs() -> usize {
+    40
+}
+fn default_batch() -> usize {
+    8
+}
+fn default_lr() -> Positive {
+    pos(0.002)
+}
+fn default_val_fraction() -> Fraction {
+    Fraction::new(0.2).unwrap_or_else(|_| unreachable!("0.2 is a fraction"))
+}
+fn default_base_channels() -> u32 {
+    16
+}
+fn default_keypoints() -> usize {
+    8
+}
+fn default_val_every() -> usize {
+    10
 }
 
 /// Trial stage settings (used by `simrig run`).
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrialsConfig {
-    /// Number of trials.
+    /// Number of trials (default 50).
+    #[serde(default = "default_trial_count")]
     pub count: usize,
-    /// Range of the part's offset from the tray centre, x and y, in m.
-    pub offset_range: [Positive; 2],
+    /// Half-range of the part's offset from the tray centre, x and y, in m (uniform).
+    pub offset_range: [NonNegative; 2],
+    /// A fixed offset of the part from the tray centre, x and y, in m (default none; for reach
+    /// studies: beyond the tray's walls the part rests on the table).
+    #[serde(default)]
+    pub part_offset: [f64; 2],
+    /// Half-range of the part's yaw in rad (default π: any yaw).
+    #[serde(default = "default_yaw_range")]
+    pub yaw_range: NonNegative,
+    /// Pose estimator (default pvnet: the trained net; oracle: the true pose, for ablations).
+    #[serde(default)]
+    pub perception: Perception,
+    /// Gaussian noise added to every estimate (ablations): σ of position (m) and rotation (rad).
+    #[serde(default)]
+    pub perception_noise: PerceptionNoise,
+    /// Place success: the part's final distance to the target (m, default 0.01) and tilt
+    /// (rad, default 0.26).
+    #[serde(default)]
+    pub place_tolerance: PlaceTolerance,
+    /// Height the part must be lifted above its rest height for a grasp to count (m, default 0.05).
+    #[serde(default = "default_lift")]
+    pub lift_threshold: Positive,
+    /// DMP time scaling (1: the demonstrated speed; default 1).
+    #[serde(default = "default_one")]
+    pub time_scale: Positive,
+    /// Longest a trial may run in simulation time (s, default 40).
+    #[serde(default = "default_trial_timeout")]
+    pub timeout: Positive,
+    /// Write `trial_{k}.mcap` per trial (default true).
+    #[serde(default = "default_true")]
+    pub record_mcap: bool,
+}
+fn default_trial_count() -> usize {
+    50
+}
+fn default_yaw_range() -> NonNegative {
+    nonneg(std::f64::consts::PI)
+}
+fn default_lift() -> Positive {
+    pos(0.05)
+}
+fn default_one() -> Positive {
+    pos(1.0)
+}
+fn default_trial_timeout() -> Positive {
+    pos(40.0)
+}
+
+/// Which pose estimator the trials use.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Perception {
+    /// The trained PVNet-style net on the rendered camera image.
+    #[default]
+    Pvnet,
+    /// The true pose (ablation: separates perception from planning and control).
+    Oracle,
+}
+
+/// Perception noise for ablations.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PerceptionNoise {
+    /// σ of the position error (m).
+    #[serde(default = "zero")]
+    pub position: NonNegative,
+    /// σ of the rotation error (rad, about a random axis).
+    #[serde(default = "zero")]
+    pub rotation: NonNegative,
+}
+impl Default for PerceptionNoise {
+    fn default() -> Self {
+        Self { position: zero(), rotation: zero() }
+    }
+}
+fn zero() -> NonNegative {
+    nonneg(0.0)
+}
+
+/// Place tolerances.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlaceTolerance {
+    /// Largest horizontal distance from the place target (m).
+    #[serde(default = "default_place_pos")]
+    pub position: Positive,
+    /// Largest tilt of the part's axis from upright (rad).
+    #[serde(default = "default_place_tilt")]
+    pub tilt: Positive,
+}
+impl Default for PlaceTolerance {
+    fn default() -> Self {
+        Self { position: default_place_pos(), tilt: default_place_tilt() }
+    }
+}
+fn default_place_pos() -> Positive {
+    pos(0.01)
+}
+fn default_place_tilt() -> Positive {
+    pos(0.26)
 }
 
 /// The CI gate.

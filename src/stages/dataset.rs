@@ -54,6 +54,20 @@ fn box_mesh(hx: f64, hy: f64, hz: f64) -> TriMeshData {
     TriMeshData { vertices, triangles }
 }
 
+/// The hash of what a dataset is made from: the dataset and camera sections, the part files,
+/// the seed and the simrig version (`simrig run` re-renders when it changes).
+pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFormat) -> String {
+    let f = &scenario.file;
+    let part_yaml = scenario.resolve(&f.part.model);
+    let part_bytes = std::fs::read(&part_yaml).unwrap_or_default();
+    let mesh_bytes = PartModel::load(&part_yaml).ok().and_then(|p| std::fs::read(&p.mesh_path).ok()).unwrap_or_default();
+    let v = serde_json::json!({
+        "dataset": f.dataset, "camera": f.camera, "seed": f.seed, "images": images, "format": format!("{format:?}"), "version": crate::VERSION,
+        "part_yaml": crate::math::sha256_hex(&part_bytes), "part_mesh": crate::math::sha256_hex(&mesh_bytes),
+    });
+    crate::math::sha256_hex(v.to_string().as_bytes())
+}
+
 /// The camera model from the scenario.
 pub fn intrinsics(scenario: &Scenario) -> Result<Intrinsics, StageError> {
     let c = scenario.file.camera.as_ref().ok_or_else(|| invalid(scenario, "camera", "missing: the dataset needs the camera's intrinsics"))?;
@@ -417,6 +431,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         "simrig_version": crate::VERSION,
         "scenario": f.name,
         "scenario_hash": scenario.hash,
+        "inputs_hash": dataset_inputs_hash(scenario, images, format),
         "seed": f.seed,
         "images": images,
         "adapter": adapter,

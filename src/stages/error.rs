@@ -43,6 +43,9 @@ pub enum StageError {
     /// The demonstration did not go as scripted.
     #[error("teaching failed: {0}")]
     Teaching(String),
+    /// The pose net failed (bad dataset or model file, libtorch).
+    #[error(transparent)]
+    Pose(#[from] crate::pose::PoseError),
     /// Ctrl-C.
     #[error("interrupted: no partial output was kept")]
     Interrupted,

@@ -276,6 +276,11 @@ impl Robot {
         self.model.inverse_kinematics(self.ee_link, &self.arm_model_joints(), &target, q0, 1e-5)
     }
 
+    /// `world_from_ee` for arm positions `q` (forward kinematics of the model, no physics).
+    pub fn model_ee_pose(&self, q: &[f64]) -> Isometry3<f64> {
+        self.world_from_base * self.model.link_pose(self.ee_link, &self.arm_model_joints(), q)
+    }
+
     /// Number of arm joints.
     pub fn arm_dofs(&self) -> usize {
         self.arm.len()

@@ -10,9 +10,10 @@ symmetry:
   kind: continuous       # rotation about the axis is not observable
   axis: [0.0, 0.0, 1.0]
 grasp_frames:
-  # Tool centre point on the shank, 22 mm above the bottom, tool z pointing down (from above).
+  # Tool centre point on the shank, 24 mm above the bottom (10 mm below its top: the palm
+  # clears it by 5 mm), tool z pointing down (from above).
   - name: shank_from_above
-    position: [0.0, 0.0, 0.022]
+    position: [0.0, 0.0, 0.024]
     rpy: [3.141592653589793, 0.0, 0.0]
 # Physics collision geometry (the mesh gives mass and inertia). The flange is an analytic
 # cylinder, which stands still on a flat floor where a polyhedral hull of a small turned part

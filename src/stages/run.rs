@@ -1,0 +1,305 @@
+//! `simrig run`: everything. Builds the artefacts that are missing or stale (dataset → train,
+//! teach → fit), runs the seeded trials (or one shard of them), scores them, writes
+//! `report.json`, `junit.xml`, `trial_{k}.mcap` and `run.rrd` into
+//! `recordings/<scenario>/<run-id>/`, and decides the gate.
+
+use super::dataset::dataset_inputs_hash;
+use super::error::StageError;
+use super::fit::SkillFile;
+use super::progress::progress_bar;
+use super::train::{dataset_dir, manifest_sha, model_dir, model_inputs_hash, training_config};
+use crate::assets::PartModel;
+use crate::pose::infer::{MODEL_JSON, device_name, pick_device};
+use crate::pose::{OracleEstimator, PoseEstimator, PvNetEstimator};
+use crate::record::{AtomicFile, RrdRecorder};
+use crate::report::{Report, Timing, fill_timing, gate, junit, summarise};
+use crate::scenario::{DatasetFormat, Perception, Scenario};
+use crate::trial::scene::CellCamera;
+use crate::trial::{TrialContext, run_trial};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Options of the run stage.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Recordings root.
+    pub recordings_root: PathBuf,
+    /// Number of trials (overrides the scenario).
+    pub trials: Option<usize>,
+    /// Seed (overrides the scenario).
+    pub seed: Option<u64>,
+    /// Run only trials with index ≡ i (mod n).
+    pub shard: Option<(usize, usize)>,
+    /// Estimator (overrides the scenario).
+    pub perception: Option<Perception>,
+    /// Write `run.rrd`.
+    pub write_rrd: bool,
+    /// Write `trial_{k}.mcap` (overrides the scenario's `trials.record_mcap` when false).
+    pub write_mcap: bool,
+    /// Output folder (default `recordings/<scenario>/<run-id>`).
+    pub out: Option<PathBuf>,
+    /// Progress bar.
+    pub progress: bool,
+    /// Ctrl-C flag.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// The report.
+    pub report: Report,
+    /// Artefacts built on the way (`dataset`, `model`, `demo`, `skill`).
+    pub built: Vec<String>,
+}
+
+/// Parses `i/n`.
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s.split_once('/').ok_or_else(|| format!("shard `{s}`: expected i/n, e.g. 0/4"))?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| format!("shard `{s}`: `{i}` is not a number"))?, n.trim().parse().map_err(|_| format!("shard `{s}`: `{n}` is not a number"))?);
+    if n == 0 || i >= n {
+        return Err(format!("shard `{s}`: expected 0 ≤ i < n"));
+    }
+    Ok((i, n))
+}
+
+/// The deterministic run id: seed, perception and shard.
+pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) -> String {
+    let p = match perception {
+        Perception::Pvnet => "pvnet",
+        Perception::Oracle => "oracle",
+    };
+    match shard {
+        Some((i, n)) => format!("seed{seed}-{p}-shard{i}of{n}"),
+        None => format!("seed{seed}-{p}"),
+    }
+}
+
+fn read_json(path: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok())
+}
+
+/// Makes the artefacts the run needs when they are missing or stale; returns what was built.
+pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception, progress: bool, interrupt: Option<Arc<AtomicBool>>) -> Result<Vec<String>, StageError> {
+    let mut built = Vec::new();
+    let dir = scenario.recordings_dir(root);
+    // Demonstration and skill: cheap, keyed on the whole scenario file.
+    let demo = dir.join("demo.mcap");
+    let demo_ok = crate::record::read_demo(&demo).ok().is_some_and(|d| d.metadata.get("simrig").and_then(|m| m.get("scenario_hash")) == Some(&scenario.hash));
+    if !demo_ok {
+        tracing::info!("{}: teaching (demonstration missing or made from another scenario version)", demo.display());
+        super::teach(scenario, &super::TeachOptions { recordings_root: root.to_path_buf(), write_rrd: true, progress, interrupt: interrupt.clone() })?;
+        built.push("demo".into());
+    }
+    let skill_path = dir.join("skill.json");
+    let demo_hash = crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io { path: demo.clone(), source: e })?);
+    let skill_ok = std::fs::read_to_string(&skill_path).ok().and_then(|t| serde_json::from_str::<SkillFile>(&t).ok()).is_some_and(|s| s.demo_hash == demo_hash && s.scenario_hash == scenario.hash);
+    if !skill_ok {
+        tracing::info!("{}: fitting the skill (missing or stale)", skill_path.display());
+        super::fit(scenario, &super::FitOptions { recordings_root: root.to_path_buf(), write_rrd: true })?;
+        built.push("skill".into());
+    }
+    if perception == Perception::Oracle {
+        return Ok(built);
+    }
+    // Dataset and model: keyed on the sections that make them.
+    let ds_dir = dataset_dir(scenario, root);
+    let cfg = scenario.file.dataset.clone().ok_or_else(|| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset".into(), message: "missing: the pvnet perception needs a dataset section (or run with --perception oracle)".into() }))?;
+    let want = dataset_inputs_hash(scenario, cfg.images, cfg.format);
+    let have = read_json(&ds_dir.join("manifest.json")).and_then(|m| m["inputs_hash"].as_str().map(String::from));
+    if have.as_deref() != Some(want.as_str()) {
+        if cfg.format != DatasetFormat::Pvnet {
+            return Err(StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset.format".into(), message: "the pose net trains on the pvnet layout: set `format: pvnet`".into() }));
+        }
+        tracing::info!("{}: rendering the dataset ({})", ds_dir.display(), if have.is_some() { "stale" } else { "missing" });
+        super::dataset(scenario, &super::DatasetOptions { images: None, out: Some(ds_dir.clone()), format: None, recordings_root: root.to_path_buf(), progress, interrupt: interrupt.clone() })?;
+        built.push("dataset".into());
+    }
+    let mdir = model_dir(scenario, root);
+    let tc = training_config(scenario);
+    let want = model_inputs_hash(&manifest_sha(&ds_dir), &tc, scenario.file.seed);
+    let have = read_json(&mdir.join(MODEL_JSON)).and_then(|m| m["inputs_hash"].as_str().map(String::from));
+    if have.as_deref() != Some(want.as_str()) {
+        tracing::info!("{}: training the pose net ({}; about {} epochs)", mdir.display(), if have.is_some() { "stale" } else { "missing" }, tc.epochs);
+        super::train(scenario, &super::TrainOptions { recordings_root: root.to_path_buf(), dataset: Some(ds_dir), out: Some(mdir), write_rrd: true, progress, interrupt, ..Default::default() })?;
+        built.push("model".into());
+    }
+    Ok(built)
+}
+
+/// Runs the trials.
+pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
+    let t0 = std::time::Instant::now();
+    let started = now_rfc3339();
+    let invalid = |key: &str, message: &str| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: key.into(), message: message.into() });
+    let mut settings = scenario.file.trials.clone().ok_or_else(|| invalid("trials", "missing: `simrig run` needs a trials section (count, offset_range)"))?;
+    if let Some(n) = opts.trials {
+        settings.count = n;
+    }
+    if let Some(p) = opts.perception {
+        settings.perception = p;
+    }
+    let perception = settings.perception;
+    let mut scenario = scenario.clone();
+    if let Some(s) = opts.seed {
+        scenario.file.seed = s;
+    }
+    let scenario = &scenario;
+    let built = ensure_artefacts(scenario, &opts.recordings_root, perception, opts.progress, opts.interrupt.clone())?;
+    let rdir = scenario.recordings_dir(&opts.recordings_root);
+    let skill_path = rdir.join("skill.json");
+    let skill_text = std::fs::read_to_string(&skill_path).map_err(|e| StageError::Io { path: skill_path.clone(), source: e })?;
+    let skill: SkillFile = serde_json::from_str(&skill_text).map_err(|e| StageError::Teaching(format!("{}: {e}", skill_path.display())))?;
+    let part_path = scenario.resolve(&scenario.file.part.model);
+    let part = PartModel::load(&part_path).map_err(|e| invalid("part.model", &e.to_string()))?;
+    let k = super::dataset::intrinsics(scenario)?;
+    let camera = CellCamera::new(scenario, k, &part)?;
+    let device = pick_device();
+    let mut artefacts = BTreeMap::new();
+    artefacts.insert("skill_demo_sha256".to_string(), skill.demo_hash.clone());
+    artefacts.insert("skill_sha256".to_string(), crate::math::sha256_hex(skill_text.as_bytes()));
+    let mut estimator: Box<dyn PoseEstimator> = match perception {
+        Perception::Oracle => Box::new(OracleEstimator),
+        Perception::Pvnet => {
+            let mdir = model_dir(scenario, &opts.recordings_root);
+            let est = PvNetEstimator::load(&mdir, device)?;
+            artefacts.insert("model_inputs_hash".to_string(), est.info.inputs_hash.clone());
+            artefacts.insert("dataset_manifest_sha256".to_string(), est.info.dataset.manifest_sha256.clone());
+            artefacts.insert("model_weights_sha256".to_string(), crate::math::sha256_hex(&std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default()));
+            Box::new(est)
+        }
+    };
+    let id = run_id(scenario.file.seed, perception, opts.shard);
+    let out = opts.out.clone().unwrap_or_else(|| rdir.join(&id));
+    prepare_run_dir(&out)?;
+    let rrd = if opts.write_rrd {
+        let r = RrdRecorder::create(&out.join("run.rrd"), "simrig_run")?;
+        let world = crate::world::World::from_scenario(scenario)?;
+        r.log_robot_visuals(&world.robot.model)?;
+        Some(r)
+    } else {
+        None
+    };
+    let indices: Vec<usize> = (0..settings.count).filter(|i| opts.shard.is_none_or(|(s, n)| i % n == s)).collect();
+    tracing::info!(
+        "{} trials{} with {} perception on {} / {}{}",
+        indices.len(),
+        opts.shard.map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count)).unwrap_or_default(),
+        estimator.name(),
+        camera.adapter(),
+        device_name(device),
+        if built.is_empty() { String::new() } else { format!("; built {}", built.join(", ")) }
+    );
+    let write_mcap = opts.write_mcap && settings.record_mcap;
+    let mut ctx = TrialContext {
+        scenario,
+        settings: settings.clone(),
+        part: &part,
+        skill: &skill.skill,
+        gripper_after: &skill.gripper_after,
+        camera: &camera,
+        k,
+        estimator: estimator.as_mut(),
+        mcap_dir: write_mcap.then(|| out.clone()),
+        rrd: rrd.as_ref(),
+        time_offset: 0.0,
+    };
+    let bar = progress_bar(indices.len() as u64, "trials", opts.progress);
+    let mut trials = Vec::new();
+    let mut timings = Vec::new();
+    let mut interrupted = false;
+    for &i in &indices {
+        if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            interrupted = true;
+            break;
+        }
+        let (r, t) = run_trial(&mut ctx, i);
+        ctx.time_offset += r.cycle_time_s + 1.0;
+        tracing::debug!("trial {i}: {} {:?} {:?}", r.outcome, r.failure, r.message);
+        trials.push(r);
+        timings.push(t);
+        let passed = trials.iter().filter(|t| t.grasp_success).count();
+        bar.set_message(format!("grasp {passed}/{}", trials.len()));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if let Some(r) = rrd {
+        r.finish()?;
+    }
+    if interrupted {
+        return Err(StageError::Interrupted);
+    }
+    let summary = summarise(&trials);
+    let g = scenario.file.pass_criteria.as_ref().map(|p| gate(&summary, p.grasp_success_rate.get(), p.confidence.map(|c| c.get())));
+    let mut timing = Timing { wall_s: t0.elapsed().as_secs_f64(), adapter: camera.adapter().to_string(), device: device_name(device), started, trials: timings, ..Default::default() };
+    fill_timing(&mut timing, trials.len());
+    let report = Report {
+        format: "simrig-report-1".into(),
+        simrig_version: crate::VERSION.into(),
+        scenario: scenario.file.name.clone(),
+        scenario_hash: scenario.hash.clone(),
+        seed: scenario.file.seed,
+        trial_count: settings.count,
+        shard: opts.shard.map(|(i, n)| format!("{i}/{n}")),
+        perception: estimator_name(perception),
+        artefacts,
+        trials,
+        summary,
+        gate: g,
+        timing,
+    };
+    write_report(&out, &report)?;
+    Ok(RunOutcome { dir: out, report, built })
+}
+
+fn estimator_name(p: Perception) -> String {
+    match p {
+        Perception::Pvnet => "pvnet".into(),
+        Perception::Oracle => "oracle".into(),
+    }
+}
+
+/// Empties a run folder of a previous run's files (so no stale trial or report remains).
+fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
+    let io = |e| StageError::Io { path: out.to_path_buf(), source: e };
+    if out.is_dir() {
+        for entry in std::fs::read_dir(out).map_err(io)?.flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if name == "report.json" || name == "junit.xml" || name == "run.rrd" || (name.starts_with("trial_") && name.ends_with(".mcap")) || name.ends_with(".partial") {
+                std::fs::remove_file(entry.path()).map_err(io)?;
+            }
+        }
+    }
+    std::fs::create_dir_all(out).map_err(io)
+}
+
+/// Writes `report.json` and `junit.xml` (each complete or absent).
+pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
+    let json = serde_json::to_string_pretty(report).map_err(|e| StageError::Teaching(e.to_string()))?;
+    let p = dir.join("report.json");
+    AtomicFile::write_all(&p, json.as_bytes()).map_err(|e| StageError::Io { path: p.clone(), source: e })?;
+    let j = dir.join("junit.xml");
+    AtomicFile::write_all(&j, junit(report).as_bytes()).map_err(|e| StageError::Io { path: j.clone(), source: e })?;
+    Ok(())
+}
+
+fn now_rfc3339() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rem) = (secs / 86400, secs % 86400);
+    // Civil from days (Howard Hinnant's algorithm).
+    let z = days as i64 + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}

@@ -1,0 +1,167 @@
+//! `simrig run` end to end with the oracle estimator (the learned net is exercised in
+//! tests/pose.rs and measured in BENCHMARKS.md): the gate both ways, determinism and sharding,
+//! recordings, faults, interruption.
+
+mod common;
+
+use mcap::MessageStream;
+use simrig::report::{Report, read_report};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A copy of the default scenario in `dir` (so relative paths resolve from the repo) with
+/// replacements applied.
+fn scenario(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(common::root().join("scenarios/brass_bushing.yaml")).expect("default scenario");
+    for (a, b) in replace {
+        assert!(text.contains(a), "default scenario has no {a:?}");
+        text = text.replacen(a, b, 1);
+    }
+    let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let path = dir.join(format!("{name}.yaml"));
+    std::fs::write(&path, text).expect("write scenario");
+    path
+}
+
+fn simrig(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_simrig")).args(args).env("XDG_RUNTIME_DIR", std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into())).output().expect("run simrig");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn without_timing(mut r: Report) -> Report {
+    r.timing = Default::default();
+    r
+}
+
+#[test]
+fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec");
+    let rec_s = rec.to_string_lossy().to_string();
+    let pass = scenario(tmp.path(), "pass", &[("  grasp_success_rate: 0.9", "  grasp_success_rate: 0.5")]);
+    let (code, out, err) = simrig(&["--recordings", &rec_s, "run", pass.to_str().unwrap_or_default(), "--trials", "3", "--perception", "oracle"]);
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    assert!(out.contains("PASS"), "{out}");
+    let dir = rec.join("brass_bushing/seed7-oracle");
+    let report = read_report(&dir.join("report.json"))?;
+    assert_eq!(report.trials.len(), 3);
+    assert!(report.summary.grasps >= 2, "oracle grasps {}/3: {:?}", report.summary.grasps, report.trials.iter().map(|t| &t.message).collect::<Vec<_>>());
+    // Every trial recording reads back with the documented channels.
+    for k in 0..3 {
+        let bytes = std::fs::read(dir.join(format!("trial_{k}.mcap")))?;
+        let mut topics = std::collections::BTreeSet::new();
+        let mut count = 0;
+        for m in MessageStream::new(&bytes)? {
+            let m = m?;
+            topics.insert(m.channel.topic.clone());
+            count += 1;
+            if m.channel.topic == "/camera/image" {
+                let v: serde_json::Value = serde_json::from_slice(&m.data)?;
+                assert_eq!(v["format"], "jpeg");
+                assert!(v["data"].as_str().is_some_and(|d| d.starts_with("/9j/")), "base64 JPEG");
+            }
+        }
+        for t in simrig::record::topics::TRIAL {
+            assert!(topics.contains(t), "trial_{k}.mcap lacks {t}: {topics:?}");
+        }
+        assert!(count > 100, "{count} messages");
+    }
+    assert!(dir.join("run.rrd").metadata()?.len() > 10_000);
+    // An impossible threshold: exit 1, and junit.xml names the gate as failed.
+    let fail = scenario(tmp.path(), "fail", &[("  grasp_success_rate: 0.9", "  grasp_success_rate: 1.0\n  confidence: 0.99")]);
+    let (code, out, err) = simrig(&["--recordings", &rec_s, "run", fail.to_str().unwrap_or_default(), "--trials", "3", "--perception", "oracle", "--no-mcap", "--out", &tmp.path().join("failrun").to_string_lossy()]);
+    assert_eq!(code, 1, "stdout {out}\nstderr {err}");
+    assert!(out.contains("FAIL"), "{out}");
+    let junit = std::fs::read_to_string(tmp.path().join("failrun/junit.xml"))?;
+    assert!(junit.contains("<testcase") && junit.contains("name=\"trial_2\"") && junit.contains("name=\"gate\"") && junit.contains("<failure type=\"gate\""), "{junit}");
+    Ok(())
+}
+
+#[test]
+fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "det", &[]);
+    let s = s.to_str().unwrap_or_default();
+    let run = |extra: &[&str], out: &str| -> anyhow::Result<Report> {
+        let out = tmp.path().join(out);
+        let mut args = vec!["--recordings", &rec, "--no-rrd", "run", s, "--trials", "4", "--perception", "oracle", "--no-mcap", "--out"];
+        let o = out.to_string_lossy().to_string();
+        args.push(&o);
+        args.extend_from_slice(extra);
+        let (code, stdout, err) = simrig(&args);
+        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+        Ok(read_report(&out.join("report.json"))?)
+    };
+    let a = run(&[], "a")?;
+    let b = run(&[], "b")?;
+    assert_eq!(without_timing(a.clone()), without_timing(b), "two identical runs differ");
+    let s0 = run(&["--shard", "0/2"], "s0")?;
+    let s1 = run(&["--shard", "1/2"], "s1")?;
+    assert_eq!(s1.trials.iter().map(|t| t.index).collect::<Vec<_>>(), vec![1, 3]);
+    assert_eq!(s0.trials.iter().map(|t| t.index).collect::<Vec<_>>(), vec![0, 2]);
+    assert_eq!(s0.shard.as_deref(), Some("0/2"));
+    let (code, out, err) = simrig(&["merge", &tmp.path().join("s0/report.json").to_string_lossy(), &tmp.path().join("s1/report.json").to_string_lossy(), "--out", &tmp.path().join("m").to_string_lossy()]);
+    assert!(code == 0 || code == 1, "stdout {out}\nstderr {err}");
+    let merged = read_report(&tmp.path().join("m/report.json"))?;
+    assert_eq!(without_timing(merged), without_timing(a), "merged shards differ from the whole run");
+    // Shards of different runs do not merge.
+    let other = run(&["--seed", "8", "--shard", "1/2"], "s8")?;
+    assert_eq!(other.seed, 8);
+    let (code, _, err) = simrig(&["merge", &tmp.path().join("s0/report.json").to_string_lossy(), &tmp.path().join("s8/report.json").to_string_lossy(), "--out", &tmp.path().join("m2").to_string_lossy()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("s8/report.json") && err.contains("not shards of one run"), "{err}");
+    Ok(())
+}
+
+#[test]
+fn an_unreachable_part_fails_that_trial_and_the_run_goes_on() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    // The teaching tray stays where the arm reaches it; the trials' part lies 1.6 m away.
+    let s = scenario(tmp.path(), "far", &[("  offset_range: [0.04, 0.04]", "  offset_range: [0.0, 0.0]\n  part_offset: [1.2, 0.0]"), ("table: {size: [1.2, 1.0, 0.05]", "table: {size: [3.0, 1.0, 0.05]")]);
+    let (code, out, err) = simrig(&["--recordings", &rec, "--no-rrd", "run", s.to_str().unwrap_or_default(), "--trials", "2", "--perception", "oracle", "--out", &tmp.path().join("far").to_string_lossy()]);
+    assert_eq!(code, 1, "stdout {out}\nstderr {err}");
+    let r = read_report(&tmp.path().join("far/report.json"))?;
+    assert_eq!(r.trials.len(), 2, "the run went on after the first failure");
+    for t in &r.trials {
+        assert_eq!(t.failure.map(|f| f.as_str()), Some("unreachable"), "{t:?}");
+        assert!(t.message.as_deref().is_some_and(|m| m.contains("no IK solution")), "{t:?}");
+    }
+    Ok(())
+}
+
+#[test]
+fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "int", &[]);
+    let out = tmp.path().join("int");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--trials", "50", "--perception", "oracle", "--out", &out.to_string_lossy()])
+        .env("XDG_RUNTIME_DIR", "/tmp")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()?;
+    let t0 = std::time::Instant::now();
+    while !out.join("trial_1.mcap").exists() {
+        assert!(t0.elapsed().as_secs() < 240, "no trial finished in 4 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    // SIGKILL: nothing can be cleaned up, yet finished files are complete.
+    child.kill()?;
+    child.wait()?;
+    assert!(!out.join("report.json").exists() && !out.join("junit.xml").exists(), "a report after an interrupted run");
+    let mut finished = 0;
+    for e in std::fs::read_dir(&out)? {
+        let name = e?.file_name().to_string_lossy().to_string();
+        if name.starts_with("trial_") && name.ends_with(".mcap") {
+            let bytes = std::fs::read(out.join(&name))?;
+            let n = MessageStream::new(&bytes)?.count();
+            assert!(n > 10, "{name} has {n} messages");
+            finished += 1;
+        }
+    }
+    assert!(finished >= 2, "{finished} finished trials");
+    Ok(())
+}
