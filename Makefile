@@ -1,5 +1,6 @@
 # simrig: the two commands of the README, plus benchmarks.
-#   make demo   teach the default scenario, fit its skill, render its dataset (recordings/brass_bushing/)
+#   make demo   the whole pipeline on the default scenario: teach, fit, render the dataset, train the
+#               pose net (~13 min on 2 CPU cores), then 50 closed-loop trials with the learned net
 #   make test   the test suite (release profile: the physics is ~150x slower unoptimised)
 #   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
 
@@ -19,10 +20,8 @@ build: deps
 	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) build --release --locked
 
 demo: build
-	$(BIN) teach $(SCENARIO)
-	$(BIN) fit $(SCENARIO)
-	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN) dataset $(SCENARIO)
-	@echo "view: rerun recordings/brass_bushing/demo.rrd  (pip install rerun-sdk==0.36.3)"
+	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN) run $(SCENARIO)
+	@echo "view: rerun recordings/brass_bushing/seed7-pvnet/run.rrd  (pip install rerun-sdk==0.36.3)"
 
 test: deps
 	scripts/run-tests.sh

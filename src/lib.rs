@@ -13,11 +13,16 @@
 //! - [`human`]: the scripted human operator (virtual hand, minimum-jerk timing, tremor, buttons).
 //! - [`dmp`]: pure maths: canonical system, discrete DMPs, fitting, skills, Cartesian DMPs.
 //! - [`record`]: MCAP and rerun writers, and reading demonstrations back.
-//! - [`stages`]: the pipeline stages behind the CLI verbs (`teach`, `fit`, `dataset`).
+//! - [`pose`]: the PVNet-style pose net on tch: training, RANSAC voting, PnP, metrics.
+//! - [`trial`]: closed-loop pick-and-place trials and their scoring.
+//! - [`report`]: run reports, JUnit XML, the gate, merging shards.
+//! - [`stages`]: the pipeline stages behind the CLI verbs (`teach`, `fit`, `dataset`, `train`,
+//!   `eval`, `run`).
 //! - [`math`]: small shared maths helpers (conversions, minimum-jerk, hashing).
 //!
 //! ## Cargo features
-//! None yet: the default build is the whole product.
+//! - `cuda`: links libtorch's CUDA kernels (needs the full PyPI torch install); the device is
+//!   still chosen at run time, CPU when no GPU is present.
 //!
 //! ## Limitations
 //! - rapier has no joint-torque input: joint torques (gravity compensation, the model-based mode)
@@ -25,7 +30,8 @@
 //!   which is exact in generalised coordinates.
 //! - Joint efforts in recordings are the commanded torques (compensation + motor law estimate),
 //!   not constraint impulses read from the solver.
-//! - The pose-net and trial stages (`train`, `eval`, `run`, `merge`) are not in this build yet.
+//! - The cell camera does not draw the arm (it is outside the view when the image is taken).
+//! - Adam's moments are not saved: `simrig train --resume` continues from the weights and epoch.
 //! - The camera has no lens distortion yet.
 
 pub mod assets;

@@ -262,6 +262,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             println!("{:<28} {:>10.2}", "median translation (mm)", m.median_translation_mm);
             println!("{:<28} {:>10.2}", "median rotation (deg, sym)", m.median_rotation_deg);
             println!("{:<28} {:>10.2}", "median 2D projection (px)", m.median_proj_2d_px);
+            println!("{:<28} {:>10.2}", "median depth error (mm)", m.median_depth_error_mm);
             println!("{:<28} {:>10}", "time net/vote/PnP (ms)", format!("{:.1}/{:.1}/{:.1}", m.mean_network_ms, m.mean_voting_ms, m.mean_pnp_ms));
             println!("{}", out.path.display());
         }

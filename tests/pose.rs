@@ -115,8 +115,8 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     let ds = PoseDataset::load(&ds_dir, None, false)?;
     let cfg = TrainConfig { epochs: 12, val_fraction: 0.25, val_every: 0, val_images: 12, seed: 3, ..TrainConfig::default() };
     // The untrained net, for comparison.
-    let untrained = train(&ds, &TrainConfig { epochs: 0, ..cfg.clone() }, DatasetRef { dir: ds_dir.clone(), manifest_sha256: String::new() }, "h".into(), None, &mut (), None)?;
-    let trained = train(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: String::new() }, "h".into(), None, &mut (), None)?;
+    let untrained = train(&ds, &TrainConfig { epochs: 0, ..cfg.clone() }, DatasetRef { dir: ds_dir.clone(), manifest_sha256: String::new() }, "h".into(), Default::default(), &mut (), None)?;
+    let trained = train(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: String::new() }, "h".into(), Default::default(), &mut (), None)?;
     let first = trained.log.first().expect("epochs").loss;
     let last = trained.log.last().expect("epochs").loss;
     assert!(last < 0.7 * first, "loss {first} → {last}");

@@ -196,7 +196,7 @@ impl PoseEstimator for PvNetEstimator {
         }
         let (lo, hi) = robust_extent(&pts, full.sx.max(full.sy));
         // Pass 2: a crop around it at the scale the network knows best; once more when the
-        // crop's own segmentation says the part's extent differs by more than 10 %.
+        // crop's own segmentation says the part's extent differs by more than 25 %.
         let size = self.info.input_size;
         let (mut lo, mut hi) = (lo, hi);
         let mut pass = 0;
@@ -212,7 +212,7 @@ impl PoseEstimator for PvNetEstimator {
             }
             let (l2, h2) = robust_extent(&pts, crop.sx);
             let new_side = (h2 - l2).max() / self.info.crop_fill;
-            if (new_side / side - 1.0).abs() < 0.1 && ((l2 + h2) / 2.0 - c).norm() < 0.05 * side {
+            if (new_side / side - 1.0).abs() < 0.25 && ((l2 + h2) / 2.0 - c).norm() < 0.1 * side {
                 break (crop, fg2, vecs);
             }
             (lo, hi) = (l2, h2);

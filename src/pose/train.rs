@@ -110,8 +110,18 @@ struct CpuBatch {
     n: usize,
 }
 
-/// Trains a network on `ds`. `resume`: a model folder to continue from (weights and epoch).
-pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, inputs_hash: String, resume: Option<&Path>, observer: &mut dyn TrainObserver, interrupt: Option<Arc<AtomicBool>>) -> Result<Trained, PoseError> {
+/// Where and how a training run keeps checkpoints and continues from them.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Checkpoints<'a> {
+    /// Continue from the model folder here (its weights and epoch count).
+    pub resume: Option<&'a Path>,
+    /// Save the model into this folder at every validation (atomically).
+    pub save_to: Option<&'a Path>,
+}
+
+/// Trains a network on `ds`.
+pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, inputs_hash: String, checkpoints: Checkpoints<'_>, observer: &mut dyn TrainObserver, interrupt: Option<Arc<AtomicBool>>) -> Result<Trained, PoseError> {
+    let resume = checkpoints.resume;
     if cfg.input_size % 8 != 0 || cfg.input_size < 32 {
         return Err(PoseError::Config(format!("input_size {} must be a multiple of 8 and at least 32", cfg.input_size)));
     }
@@ -216,6 +226,13 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
             } else {
                 None
             };
+            if val_add_s.is_some()
+                && !last
+                && let Some(dir) = checkpoints.save_to
+            {
+                est.info.epochs = epoch + 1;
+                save_model(&est, dir)?;
+            }
             let entry = EpochLog { epoch: epoch + 1, loss: sum / count.max(1) as f64, seg_loss: sum_seg / count.max(1) as f64, vec_loss: sum_vec / count.max(1) as f64, lr: opt_lr(cfg, step, total_steps), val_add_s, seconds: log_start.elapsed().as_secs_f64() };
             observer.epoch(&entry);
             log.push(entry);

@@ -79,7 +79,7 @@ pub struct Summary {
 /// Wall-clock figures: the only part of a report that differs between identical runs.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
-    /// Wall time of the run (s; summed over shards when merged).
+    /// Wall time of the trials (s; after building artefacts; summed over shards when merged).
     pub wall_s: f64,
     /// Trials per minute.
     pub trials_per_minute: f64,

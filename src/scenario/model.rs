@@ -836,6 +836,11 @@ pub struct TrialsConfig {
     /// Pose estimator (default pvnet: the trained net; oracle: the true pose, for ablations).
     #[serde(default)]
     pub perception: Perception,
+    /// Use the support plane (default true): the part rests upright on the tray floor, so the
+    /// estimate is moved along its camera ray onto that plane and stood upright before the grasp
+    /// is planned (a monocular estimate is least certain in depth). False: the raw estimate.
+    #[serde(default = "default_true")]
+    pub rest_on_plane: bool,
     /// Gaussian noise added to every estimate (ablations): σ of position (m) and rotation (rad).
     #[serde(default)]
     pub perception_noise: PerceptionNoise,

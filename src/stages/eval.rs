@@ -53,6 +53,8 @@ pub struct EvalSummary {
     pub median_rotation_deg: f64,
     /// Median 2D projection error (px).
     pub median_proj_2d_px: f64,
+    /// Median signed depth error (mm; positive: too far).
+    pub median_depth_error_mm: f64,
     /// The model's diameter (m).
     pub diameter: f64,
     /// Mean time per image (ms): network, voting, PnP.
@@ -82,6 +84,8 @@ pub struct EvalItem {
     pub rotation: f64,
     /// Mask IoU.
     pub mask_iou: f64,
+    /// Signed error along the camera's optical axis (m; positive: estimated too far).
+    pub depth_error: f64,
 }
 
 /// What evaluation produced.
@@ -132,9 +136,10 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
                     translation: (e.pose.translation.vector - s.pose.translation.vector).norm(),
                     rotation: rotation_error(&e.pose.rotation, &s.pose.rotation, &symmetry),
                     mask_iou: mask_iou(&e.mask, &s.mask),
+                    depth_error: e.pose.translation.vector.z - s.pose.translation.vector.z,
                 }
             }
-            Err(crate::pose::PoseError::NotFound(_)) => EvalItem { index: i, found: false, add: f64::INFINITY, add_s: f64::INFINITY, proj_2d: f64::INFINITY, translation: f64::INFINITY, rotation: std::f64::consts::PI, mask_iou: 0.0 },
+            Err(crate::pose::PoseError::NotFound(_)) => EvalItem { index: i, found: false, add: f64::INFINITY, add_s: f64::INFINITY, proj_2d: f64::INFINITY, translation: f64::INFINITY, rotation: std::f64::consts::PI, mask_iou: 0.0, depth_error: f64::NAN },
             Err(e) => return Err(e.into()),
         };
         items.push(item);
@@ -155,6 +160,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         median_translation_mm: median(items.iter().map(|i| i.translation * 1e3).collect()),
         median_rotation_deg: median(items.iter().map(|i| i.rotation.to_degrees()).collect()),
         median_proj_2d_px: median(items.iter().map(|i| i.proj_2d).collect()),
+        median_depth_error_mm: median(items.iter().filter(|i| i.found).map(|i| i.depth_error * 1e3).collect()),
         diameter,
         mean_network_ms: times.iter().map(|t| t.network_ms).sum::<f64>() / nt,
         mean_voting_ms: times.iter().map(|t| t.voting_ms).sum::<f64>() / nt,
@@ -162,7 +168,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     };
     let json = serde_json::json!({
         "model": mdir, "dataset": ds_dir, "symmetry": match symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
-        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou})).collect::<Vec<_>>(),
+        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
     });
     let path = mdir.with_file_name("eval.json");
     AtomicFile::write_all(&path, serde_json::to_string_pretty(&json).unwrap_or_default().as_bytes()).map_err(|e| StageError::Io { path: path.clone(), source: e })?;

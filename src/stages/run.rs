@@ -122,10 +122,13 @@ pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception
     let mdir = model_dir(scenario, root);
     let tc = training_config(scenario);
     let want = model_inputs_hash(&manifest_sha(&ds_dir), &tc, scenario.file.seed);
-    let have = read_json(&mdir.join(MODEL_JSON)).and_then(|m| m["inputs_hash"].as_str().map(String::from));
-    if have.as_deref() != Some(want.as_str()) {
-        tracing::info!("{}: training the pose net ({}; about {} epochs)", mdir.display(), if have.is_some() { "stale" } else { "missing" }, tc.epochs);
-        super::train(scenario, &super::TrainOptions { recordings_root: root.to_path_buf(), dataset: Some(ds_dir), out: Some(mdir), write_rrd: true, progress, interrupt, ..Default::default() })?;
+    let info = read_json(&mdir.join(MODEL_JSON));
+    let have = info.as_ref().and_then(|m| m["inputs_hash"].as_str().map(String::from));
+    let complete = info.as_ref().and_then(|m| m["epochs"].as_u64()) == Some(tc.epochs as u64);
+    if have.as_deref() != Some(want.as_str()) || !complete {
+        let resume = have.as_deref() == Some(want.as_str()) && !complete;
+        tracing::info!("{}: training the pose net ({}; {} epochs)", mdir.display(), if resume { "resuming an interrupted training" } else if have.is_some() { "stale" } else { "missing" }, tc.epochs);
+        super::train(scenario, &super::TrainOptions { recordings_root: root.to_path_buf(), dataset: Some(ds_dir), out: Some(mdir), write_rrd: true, progress, interrupt, resume, ..Default::default() })?;
         built.push("model".into());
     }
     Ok(built)
@@ -133,7 +136,6 @@ pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception
 
 /// Runs the trials.
 pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
-    let t0 = std::time::Instant::now();
     let started = now_rfc3339();
     let invalid = |key: &str, message: &str| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: key.into(), message: message.into() });
     let mut settings = scenario.file.trials.clone().ok_or_else(|| invalid("trials", "missing: `simrig run` needs a trials section (count, offset_range)"))?;
@@ -150,6 +152,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     }
     let scenario = &scenario;
     let built = ensure_artefacts(scenario, &opts.recordings_root, perception, opts.progress, opts.interrupt.clone())?;
+    // The run's own time starts here: building artefacts is not trial time.
+    let t0 = std::time::Instant::now();
     let rdir = scenario.recordings_dir(&opts.recordings_root);
     let skill_path = rdir.join("skill.json");
     let skill_text = std::fs::read_to_string(&skill_path).map_err(|e| StageError::Io { path: skill_path.clone(), source: e })?;

@@ -146,17 +146,46 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     let mut obs = Observer { bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress), rrd, step: 0 };
     tracing::info!("training on {} images of {} ({}×{} crops, {} epochs) on {}", ds.samples.len(), ds_dir.display(), cfg.input_size, cfg.input_size, cfg.epochs, device_name(crate::pose::infer::pick_device()));
     let resume = (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out.as_path());
-    let trained = train_net(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: msha }, hash, resume, &mut obs, opts.interrupt.clone()).map_err(|e| match e {
+    if let Some(r) = resume {
+        tracing::info!("resuming from {}", r.display());
+    }
+    let checkpoints = crate::pose::train::Checkpoints { resume, save_to: Some(out.as_path()) };
+    let trained = train_net(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: msha }, hash, checkpoints, &mut obs, opts.interrupt.clone()).map_err(|e| match e {
         crate::pose::PoseError::Interrupted => StageError::Interrupted,
         e => StageError::Pose(e),
     })?;
     obs.bar.finish_and_clear();
     let dir = save_model(&trained.estimator, &out)?;
-    let log_json = serde_json::to_string_pretty(&trained.log).unwrap_or_default();
+    let log = trained.log.clone();
+    let log_json = serde_json::to_string_pretty(&log).unwrap_or_default();
     let lp = out.with_file_name("train_log.json");
     AtomicFile::write_all(&lp, log_json.as_bytes()).map_err(|e| StageError::Io { path: lp, source: e })?;
     if let Some(r) = obs.rrd.take() {
+        log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;
     }
-    Ok(TrainOutcome { dir, log: trained.log, device: device_name(crate::pose::infer::pick_device()), seconds: t0.elapsed().as_secs_f64() })
+    Ok(TrainOutcome { dir, log, device: device_name(crate::pose::infer::pick_device()), seconds: t0.elapsed().as_secs_f64() })
+}
+
+/// A few held-out images with the predicted (orange) and true (green) keypoints and the
+/// predicted mask's outline, so a person can see what the net learnt.
+fn log_predictions(r: &RrdRecorder, ds: &PoseDataset, mut est: crate::pose::PvNetEstimator) -> Result<(), StageError> {
+    use crate::pose::PoseEstimator;
+    let kps: Vec<nalgebra::Point3<f64>> = est.info.keypoints.iter().map(|k| nalgebra::Point3::new(k[0], k[1], k[2])).collect();
+    for (n, &i) in est.info.val_indices.clone().iter().take(6).enumerate() {
+        let s = &ds.samples[i];
+        let img = crate::pose::data::Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
+        let base = format!("val/{n}");
+        r.rec().log(format!("{base}/image"), &rerun::Image::from_rgb24(s.rgb.clone(), [ds.k.width, ds.k.height])).map_err(|e| r.err(e))?;
+        let truth: Vec<[f32; 2]> = crate::pose::data::project(&ds.k, &s.pose, &kps).iter().map(|p| [p.x as f32, p.y as f32]).collect();
+        r.rec().log(format!("{base}/image/true_keypoints"), &rerun::Points2D::new(truth).with_colors([rerun::Color::from_rgb(40, 200, 60)]).with_radii([2.5])).map_err(|e| r.err(e))?;
+        if let Ok(e) = est.estimate(&img, &ds.k, None) {
+            let voted: Vec<[f32; 2]> = e.keypoints_2d.iter().map(|p| [p.x as f32, p.y as f32]).collect();
+            r.rec().log(format!("{base}/image/voted_keypoints"), &rerun::Points2D::new(voted).with_colors([rerun::Color::from_rgb(255, 140, 0)]).with_radii([2.5])).map_err(|e| r.err(e))?;
+            let w = ds.k.width as usize;
+            let edge: Vec<[f32; 2]> = (0..e.mask.len()).filter(|&j| e.mask[j] && (j % w == 0 || !e.mask[j - 1] || j + 1 >= e.mask.len() || !e.mask[j + 1])).map(|j| [(j % w) as f32, (j / w) as f32]).collect();
+            r.rec().log(format!("{base}/image/predicted_mask_edge"), &rerun::Points2D::new(edge).with_colors([rerun::Color::from_rgb(80, 140, 255)]).with_radii([0.7])).map_err(|e| r.err(e))?;
+        }
+    }
+    Ok(())
 }

@@ -88,8 +88,10 @@ pub struct TrialResult {
     pub part_start: [f64; 4],
     /// The estimate, world frame: x, y, z (m) (None: not found).
     pub estimated_position: Option<[f64; 3]>,
-    /// The estimate's error.
+    /// The estimator's error (before the support-plane prior).
     pub pose_error: Option<PoseErrorMetrics>,
+    /// Position error of the pose the grasp was planned from (after the support-plane prior), m.
+    pub grasp_pose_error_m: Option<f64>,
     /// Lifted ≥ the threshold and still between the fingers at the release.
     pub grasp_success: bool,
     /// Released within the place tolerance.
@@ -232,6 +234,7 @@ fn failed(index: usize, start: [f64; 4], reason: FailureReason, message: String)
         part_start: start,
         estimated_position: None,
         pose_error: None,
+        grasp_pose_error_m: None,
         grasp_success: false,
         place_success: false,
         max_lift_m: 0.0,
@@ -312,10 +315,24 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         rotation_rad: rotation_error(&world_from_part_est.rotation, &part_rest.rotation, &ctx.part.symmetry),
         add_s_m: add_s(&pts, &world_from_part_est, &part_rest),
     };
-    let est_pos = world_from_part_est.translation.vector;
+    let raw_pos = world_from_part_est.translation.vector;
     let mut result = failed(index, start, FailureReason::Timeout, String::new());
-    result.estimated_position = Some([est_pos.x, est_pos.y, est_pos.z]);
+    result.estimated_position = Some([raw_pos.x, raw_pos.y, raw_pos.z]);
     result.pose_error = Some(pose_error);
+    // The support-plane prior: slide the estimate along its camera ray onto the tray floor.
+    let mut est_pos = raw_pos;
+    if st.rest_on_plane {
+        let c = cam.translation.vector;
+        let d = raw_pos - c;
+        let floor = world.cell_floor_z();
+        if d.z.abs() > 1e-6 {
+            let t = (floor - c.z) / d.z;
+            if t > 0.0 {
+                est_pos = c + d * t;
+            }
+        }
+    }
+    result.grasp_pose_error_m = Some((est_pos - part_rest.translation.vector).norm());
     result.message = None;
     result.failure = None;
 
@@ -404,8 +421,9 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         result.message = Some(format!("placed {:.1} mm from the target, tilted {:.1}°", place_err * 1e3, tilt.to_degrees()));
     }
     // A miss that follows a poor estimate is perception's fault.
-    if matches!(result.failure, Some(FailureReason::GraspSlipped | FailureReason::Dropped | FailureReason::Misplaced)) && pose_error.translation_m > 0.005 {
-        result.message = Some(format!("{} after a {:.1} mm pose error", result.failure.map(|r| r.as_str()).unwrap_or(""), pose_error.translation_m * 1e3));
+    let used_error = result.grasp_pose_error_m.unwrap_or(pose_error.translation_m);
+    if matches!(result.failure, Some(FailureReason::GraspSlipped | FailureReason::Dropped | FailureReason::Misplaced | FailureReason::Timeout)) && used_error > 0.005 {
+        result.message = Some(format!("{} after a {:.1} mm error in the grasp pose: {}", result.failure.map(|r| r.as_str()).unwrap_or(""), used_error * 1e3, result.message.clone().unwrap_or_default()));
         result.failure = Some(FailureReason::Perception);
     }
     result.outcome = if result.failure.is_none() { "pass" } else { "fail" }.into();
@@ -440,6 +458,7 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
     let tool_link_names: Vec<String> = world.robot.model.links.clone();
     for (i, seg) in ctx.skill.segments.iter().enumerate() {
         let tp = Instant::now();
+        let rec_before = exec.recording_s;
         let q = world.arm_positions();
         let qd = world.arm_velocities();
         let tau = seg.dmp.tau_demo * st.time_scale.get();
@@ -476,7 +495,7 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
                 break;
             }
             if world.time - seg_start > 3.0 * tau + 2.0 || world.time > timeout {
-                exec.physics_s += tp.elapsed().as_secs_f64();
+                exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
                 return Err((FailureReason::Timeout, format!("sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})", seg.name, world.time - seg_start, roll.slowdown())));
             }
         }
@@ -522,11 +541,13 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
                 if step % record_every == 0
                     && let Some(m) = mcap.as_deref_mut()
                 {
+                    let t = Instant::now();
                     write_state(m, world).map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
+                    exec.recording_s += t.elapsed().as_secs_f64();
                 }
             }
         }
-        exec.physics_s += tp.elapsed().as_secs_f64();
+        exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
     }
     // Let the released part settle.
     let tp = Instant::now();

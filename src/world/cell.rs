@@ -230,6 +230,11 @@ impl World {
         }
     }
 
+    /// Height of the tray floor's top face (where a part in the tray rests).
+    pub fn cell_floor_z(&self) -> f64 {
+        self.cell.tray_floor_z
+    }
+
     /// `world_from_part`, if there is a part.
     pub fn part_pose(&self) -> Option<Isometry3<f64>> {
         self.cell.part.and_then(|h| self.physics.bodies.get(h)).map(|rb| iso_from_pose(rb.position()))
