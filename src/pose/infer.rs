@@ -15,6 +15,8 @@ use tch::{Device, Kind, Tensor, nn};
 
 /// The file name of the weights inside a model folder.
 pub const WEIGHTS: &str = "weights.safetensors";
+/// The file name of the part model kept beside the weights.
+pub const MODEL_PLY: &str = "model.ply";
 /// The file name of the model description.
 pub const MODEL_JSON: &str = "model.json";
 
@@ -110,6 +112,8 @@ pub struct PvNetEstimator {
     pub info: ModelInfo,
     pub(crate) net: PvNet,
     pub(crate) vs: nn::VarStore,
+    /// The part model (`model.ply` beside the weights): its silhouette refines the depth.
+    pub model: Option<crate::assets::TriMeshData>,
     device: Device,
     /// Voting settings.
     pub voting: VotingConfig,
@@ -145,12 +149,17 @@ impl PvNetEstimator {
         let net = PvNet::new(&vs.root(), info.net);
         let wp = dir.join(WEIGHTS);
         vs.load(&wp).map_err(|e| PoseError::BadFile { path: wp.clone(), message: format!("weights do not fit the architecture in model.json: {e}") })?;
-        Ok(Self::from_parts(info, net, vs, device))
+        let mut est = Self::from_parts(info, net, vs, device);
+        let ply = dir.join(MODEL_PLY);
+        if ply.exists() {
+            est.model = Some(super::files::read_ply(&ply)?);
+        }
+        Ok(est)
     }
 
     /// Wraps a network being trained (shares its variables).
     pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
-        Self { info, net, vs, device, voting: VotingConfig::default(), rng: crate::math::stage_rng(0, "voting", 0) }
+        Self { info, net, vs, model: None, device, voting: VotingConfig::default(), rng: crate::math::stage_rng(0, "voting", 0) }
     }
 
     /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
@@ -242,6 +251,24 @@ impl PoseEstimator for PvNetEstimator {
         let voting_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
         let sol = solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
+        // Depth from the silhouette: a monocular keypoint pose is least certain along the
+        // viewing ray, while the segmented area scales exactly as 1/z². Slide the pose along
+        // its ray until the model's silhouette has the segmented area.
+        let mut pose = sol.pose;
+        let seg_area = idx.len() as f64 * crop.sx * crop.sy;
+        if let Some(mesh) = &self.model {
+            for _ in 0..4 {
+                let a = crate::dataset::geometry::silhouette(mesh, &pose, k).iter().filter(|&&b| b).count() as f64;
+                if a < 16.0 || seg_area < 16.0 {
+                    break;
+                }
+                let s = (a / seg_area).sqrt().clamp(0.7, 1.4);
+                pose.translation.vector *= s;
+                if (s - 1.0).abs() < 1e-3 {
+                    break;
+                }
+            }
+        }
         let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
         // The mask at full resolution, from the crop.
         let mut mask = vec![false; (image.width * image.height) as usize];
@@ -257,7 +284,7 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
         }
-        Ok(Estimate { pose: sol.pose, keypoints_2d: kp2d, mask, times: StageTimes { network_ms, voting_ms, pnp_ms } })
+        Ok(Estimate { pose, keypoints_2d: kp2d, mask, times: StageTimes { network_ms, voting_ms, pnp_ms } })
     }
 }
 
