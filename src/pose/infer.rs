@@ -7,7 +7,7 @@ use super::pnp::{Correspondence, solve_pnp};
 use super::voting::{VotingConfig, vote};
 use super::PoseError;
 use crate::camera::Intrinsics;
-use nalgebra::{Isometry3, Point3, Vector2};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -114,6 +114,8 @@ pub struct PvNetEstimator {
     pub(crate) vs: nn::VarStore,
     /// The part model (`model.ply` beside the weights): its silhouette refines the depth.
     pub model: Option<crate::assets::TriMeshData>,
+    /// Refine the pose by silhouette overlap after the area-based depth (default true).
+    pub refine_silhouette: bool,
     device: Device,
     /// Voting settings.
     pub voting: VotingConfig,
@@ -159,7 +161,7 @@ impl PvNetEstimator {
 
     /// Wraps a network being trained (shares its variables).
     pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
-        Self { info, net, vs, model: None, device, voting: VotingConfig::default(), rng: crate::math::stage_rng(0, "voting", 0) }
+        Self { info, net, vs, model: None, refine_silhouette: true, device, voting: VotingConfig::default(), rng: crate::math::stage_rng(0, "voting", 0) }
     }
 
     /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
@@ -251,22 +253,29 @@ impl PoseEstimator for PvNetEstimator {
         let voting_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
         let sol = solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
-        // Depth from the silhouette: a monocular keypoint pose is least certain along the
-        // viewing ray, while the segmented area scales exactly as 1/z². Slide the pose along
-        // its ray until the model's silhouette has the segmented area.
+        // Silhouette refinement. A monocular keypoint pose is least certain along the viewing
+        // ray (and in tilt), while the segmentation is sharp: first slide the pose along its
+        // ray until the model's silhouette has the segmented area (the area scales as 1/z²),
+        // then a local search of the 6 pose parameters for the best overlap (IoU) of the
+        // model's silhouette with the segmented part, both in the crop's pixels.
         let mut pose = sol.pose;
-        let seg_area = idx.len() as f64 * crop.sx * crop.sy;
         if let Some(mesh) = &self.model {
+            let seg_px = idx.len() as f64;
+            let mut sil = vec![false; fg2.len()];
             for _ in 0..4 {
-                let a = crate::dataset::geometry::silhouette(mesh, &pose, k).iter().filter(|&&b| b).count() as f64;
-                if a < 16.0 || seg_area < 16.0 {
+                crop_silhouette(mesh, &pose, k, &crop, &mut sil);
+                let a = sil.iter().filter(|&&b| b).count() as f64;
+                if a < 16.0 || seg_px < 16.0 {
                     break;
                 }
-                let s = (a / seg_area).sqrt().clamp(0.7, 1.4);
+                let s = (a / seg_px).sqrt().clamp(0.7, 1.4);
                 pose.translation.vector *= s;
                 if (s - 1.0).abs() < 1e-3 {
                     break;
                 }
+            }
+            if self.refine_silhouette {
+                pose = refine_by_silhouette(mesh, &pose, k, &crop, &fg2);
             }
         }
         let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
@@ -297,4 +306,99 @@ fn robust_extent(pts: &[Vector2<f64>], pixel: f64) -> (Vector2<f64>, Vector2<f64
     ys.sort_by(f64::total_cmp);
     let q = |v: &[f64], f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
     (Vector2::new(q(&xs, 0.02) - pixel, q(&ys, 0.02) - pixel), Vector2::new(q(&xs, 0.98) + pixel, q(&ys, 0.98) + pixel))
+}
+
+/// The model's silhouette in crop pixels (a pixel is set when its centre is inside a triangle).
+fn crop_silhouette(mesh: &crate::assets::TriMeshData, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut [bool]) {
+    out.fill(false);
+    let (w, h) = (crop.width as i64, crop.height as i64);
+    let proj: Vec<Option<Vector2<f64>>> = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            let c = pose * v;
+            (c.z > 1e-6).then(|| crop.to_crop(Vector2::new(k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy)))
+        })
+        .collect();
+    for t in &mesh.triangles {
+        let [Some(a), Some(b), Some(c)] = t.map(|i| proj[i as usize]) else { continue };
+        // Scanline fill: for each pixel row, the span between the triangle's edges.
+        let ymin = a.y.min(b.y).min(c.y).ceil().max(0.0) as i64;
+        let ymax = (a.y.max(b.y).max(c.y).floor() as i64).min(h - 1);
+        for y in ymin..=ymax {
+            let yf = y as f64;
+            let (mut xl, mut xr) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (p, q) in [(a, b), (b, c), (c, a)] {
+                if (p.y <= yf && q.y >= yf) || (q.y <= yf && p.y >= yf) {
+                    let x = if (q.y - p.y).abs() < 1e-12 { p.x.min(q.x) } else { p.x + (yf - p.y) * (q.x - p.x) / (q.y - p.y) };
+                    let x2 = if (q.y - p.y).abs() < 1e-12 { p.x.max(q.x) } else { x };
+                    xl = xl.min(x);
+                    xr = xr.max(x2);
+                }
+            }
+            if xl > xr {
+                continue;
+            }
+            let x0 = (xl.ceil() as i64).max(0);
+            let x1 = (xr.floor() as i64).min(w - 1);
+            if x0 <= x1 {
+                let row = (y * w) as usize;
+                out[row + x0 as usize..=row + x1 as usize].fill(true);
+            }
+        }
+    }
+}
+
+/// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
+/// translation in the camera frame and small rotations about the camera axes through the part —
+/// for the best IoU between the model's silhouette and the segmentation `seg`, in crop pixels.
+fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool]) -> Isometry3<f64> {
+    let mut buf = vec![false; seg.len()];
+    let mut score = |p: &Isometry3<f64>| -> f64 {
+        crop_silhouette(mesh, p, k, crop, &mut buf);
+        let (mut inter, mut union) = (0usize, 0usize);
+        for (a, b) in buf.iter().zip(seg) {
+            inter += usize::from(*a && *b);
+            union += usize::from(*a || *b);
+        }
+        if union == 0 { 0.0 } else { inter as f64 / union as f64 }
+    };
+    let centre = mesh.vertices.iter().fold(Vector3::zeros(), |a, v| a + v.coords) / mesh.vertices.len().max(1) as f64;
+    let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
+        let c = p * Point3::from(centre);
+        let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
+        let rot = r * p.rotation;
+        // Rotate about the part's centre, then translate.
+        let t = r * (p.translation.vector - c.coords) + c.coords + Vector3::new(d[0], d[1], d[2]);
+        Isometry3::from_parts(Translation3::from(t), rot)
+    };
+    let z = start.translation.vector.z.max(1e-3);
+    let px = z * crop.sx / k.fx; // one crop pixel at the part's depth, in metres
+    let mut steps = [px, px, 0.01 * z, 0.03, 0.03, 0.03];
+    let mut best = *start;
+    let mut best_score = score(&best);
+    let mut evals = 0;
+    for _round in 0..5 {
+        let mut improved = true;
+        while improved && evals < 150 {
+            improved = false;
+            for i in 0..6 {
+                for sign in [1.0, -1.0] {
+                    let mut d = [0.0; 6];
+                    d[i] = sign * steps[i];
+                    let cand = apply(&best, &d);
+                    let s = score(&cand);
+                    evals += 1;
+                    if s > best_score + 1e-9 {
+                        best = cand;
+                        best_score = s;
+                        improved = true;
+                        break;
+                    }
+                }
+            }
+        }
+        steps.iter_mut().for_each(|s| *s *= 0.5);
+    }
+    best
 }

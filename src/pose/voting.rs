@@ -21,7 +21,7 @@ pub struct VotingConfig {
 
 impl Default for VotingConfig {
     fn default() -> Self {
-        Self { hypotheses: 128, inlier_cos: 0.99, max_pixels: 4000 }
+        Self { hypotheses: 64, inlier_cos: 0.99, max_pixels: 2500 }
     }
 }
 

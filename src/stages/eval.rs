@@ -125,7 +125,10 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         let s = &ds.samples[i];
         let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
         let item = match est.estimate(&img, &ds.k, None) {
-            Ok(e) => {
+            Ok(mut e) => {
+                // Compared in the symmetry's canonical frame, as the labels are: a turn about
+                // the axis of a turned part is not an error (ADD-S ignores it anyway).
+                e.pose = crate::dataset::sampling::canonical_label(&e.pose, &symmetry);
                 times.push(e.times);
                 EvalItem {
                     index: i,
