@@ -275,7 +275,24 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
             if self.refine_silhouette {
-                pose = refine_by_silhouette(mesh, &pose, k, &crop, &fg2);
+                let (p, iou) = refine_by_silhouette(mesh, &pose, k, &crop, &fg2, 150);
+                pose = p;
+                // A poor overlap means the search started in the wrong basin (usually the
+                // tilt): restart from the pose tilted ±12° about the camera's x and y axes.
+                if iou < 0.9 {
+                    let c = pose * Point3::from(mesh.vertices.iter().fold(Vector3::zeros(), |a, v| a + v.coords) / mesh.vertices.len().max(1) as f64);
+                    let mut best = (pose, iou);
+                    for axis in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()] {
+                        let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
+                        let t = r * (pose.translation.vector - c.coords) + c.coords;
+                        let start = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
+                        let cand = refine_by_silhouette(mesh, &start, k, &crop, &fg2, 60);
+                        if cand.1 > best.1 {
+                            best = cand;
+                        }
+                    }
+                    pose = best.0;
+                }
             }
         }
         let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
@@ -352,7 +369,7 @@ fn crop_silhouette(mesh: &crate::assets::TriMeshData, pose: &Isometry3<f64>, k: 
 /// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
 /// translation in the camera frame and small rotations about the camera axes through the part —
 /// for the best IoU between the model's silhouette and the segmentation `seg`, in crop pixels.
-fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool]) -> Isometry3<f64> {
+fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool], max_evals: usize) -> (Isometry3<f64>, f64) {
     let mut buf = vec![false; seg.len()];
     let mut score = |p: &Isometry3<f64>| -> f64 {
         crop_silhouette(mesh, p, k, crop, &mut buf);
@@ -380,7 +397,7 @@ fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64
     let mut evals = 0;
     for _round in 0..5 {
         let mut improved = true;
-        while improved && evals < 150 {
+        while improved && evals < max_evals {
             improved = false;
             for i in 0..6 {
                 for sign in [1.0, -1.0] {
@@ -400,5 +417,49 @@ fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64
         }
         steps.iter_mut().for_each(|s| *s *= 0.5);
     }
-    best
+    (best, best_score)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A closed box mesh (half extents), the part frame at its bottom centre.
+    fn part_box() -> crate::assets::TriMeshData {
+        let h = [0.011, 0.008, 0.017];
+        let vertices = (0..8).map(|i| Point3::new(if i & 4 != 0 { h[0] } else { -h[0] }, if i & 2 != 0 { h[1] } else { -h[1] }, if i & 1 != 0 { 2.0 * h[2] } else { 0.0 })).collect();
+        let triangles = vec![[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]];
+        crate::assets::TriMeshData { vertices, triangles }
+    }
+
+    fn start_iou(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool]) -> f64 {
+        let mut buf = vec![false; seg.len()];
+        crop_silhouette(mesh, p, k, crop, &mut buf);
+        let inter = buf.iter().zip(seg).filter(|(a, b)| **a && **b).count() as f64;
+        let union = buf.iter().zip(seg).filter(|(a, b)| **a || **b).count() as f64;
+        inter / union
+    }
+
+    #[test]
+    fn silhouette_refinement_recovers_depth_from_a_mask_and_improves_tilt() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = part_box();
+        let truth = Isometry3::from_parts(Translation3::new(0.01, -0.005, 0.22), UnitQuaternion::from_euler_angles(2.2, 0.3, 0.4));
+        let centre = truth * Point3::new(0.0, 0.0, 0.017);
+        let (u, v) = k.project(&centre).expect("in view");
+        let crop = Crop::square(u, v, 160.0, 128);
+        let mut seg = vec![false; 128 * 128];
+        crop_silhouette(&mesh, &truth, &k, &crop, &mut seg);
+        assert!(seg.iter().filter(|&&b| b).count() > 1000, "the part covers the crop");
+        // 8 % too far and tilted by 4°.
+        let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(4f64.to_radians(), 0.0, 0.0));
+        let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.08), tilt * truth.rotation);
+        let (refined, iou) = refine_by_silhouette(&mesh, &start, &k, &crop, &seg, 300);
+        let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
+        assert!(iou > 0.97, "final IoU {iou}");
+        assert!(err(&refined) < 0.25 * err(&start), "translation error {} → {}", err(&start), err(&refined));
+        // The outline constrains depth and position sharply, tilt less so: no worse than the start.
+        assert!(refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation), "rotation error {}°", refined.rotation.angle_to(&truth.rotation).to_degrees());
+        assert!(iou > super::tests::start_iou(&mesh, &start, &k, &crop, &seg));
+    }
 }
