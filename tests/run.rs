@@ -165,3 +165,31 @@ fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Re
     assert!(finished >= 2, "{finished} finished trials");
     Ok(())
 }
+
+#[test]
+fn bad_run_input_is_one_clear_line() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    // No trials section.
+    let text = std::fs::read_to_string(common::root().join("scenarios/brass_bushing.yaml"))?;
+    let cut = text.find("\ntrials:").expect("the default scenario has trials");
+    let end = text[cut + 1..].find("\n\n").map(|e| cut + 1 + e).unwrap_or(text.len());
+    let no_trials = format!("{}{}", &text[..cut], &text[end..]).replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let p = tmp.path().join("notrials.yaml");
+    std::fs::write(&p, no_trials)?;
+    let (code, _, err) = simrig(&["--recordings", &rec, "run", p.to_str().unwrap_or_default(), "--perception", "oracle"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("notrials.yaml") && err.contains("trials") && err.lines().count() == 1, "{err}");
+    // A shard index out of range.
+    let s = scenario(tmp.path(), "ok", &[]);
+    let (code, _, err) = simrig(&["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--shard", "2/2"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("shard `2/2`"), "{err}");
+    // Merging something that is not a report.
+    let junk = tmp.path().join("junk.json");
+    std::fs::write(&junk, "{\"format\": 3}")?;
+    let (code, _, err) = simrig(&["merge", junk.to_str().unwrap_or_default()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("junk.json") && err.contains("not a simrig report"), "{err}");
+    Ok(())
+}
