@@ -159,7 +159,7 @@ fn main() -> ExitCode {
     match run(&cli, interrupt) {
         Ok(code) => code,
         Err(e) => {
-            let interrupted = e.downcast_ref::<StageError>().is_some_and(|s| matches!(s, StageError::Interrupted));
+            let interrupted = e.downcast_ref::<StageError>().is_some_and(|s| matches!(s, StageError::Interrupted | StageError::RunInterrupted { .. }));
             // One line: each cause once (library errors already quote their sources).
             let mut line = String::new();
             for cause in e.chain() {

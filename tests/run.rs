@@ -163,6 +163,27 @@ fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Re
         }
     }
     assert!(finished >= 2, "{finished} finished trials");
+
+    // Ctrl-C (SIGINT): the current trial finishes, the rerun file is closed, exit 130.
+    let out2 = tmp.path().join("int2");
+    let child = Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--trials", "50", "--perception", "oracle", "--out", &out2.to_string_lossy()])
+        .env("XDG_RUNTIME_DIR", "/tmp")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()?;
+    let t0 = std::time::Instant::now();
+    while !out2.join("trial_0.mcap").exists() {
+        assert!(t0.elapsed().as_secs() < 240, "no trial finished in 4 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status()?;
+    let done = child.wait_with_output()?;
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted after") && err.contains("no report"), "{err}");
+    assert!(!out2.join("report.json").exists());
+    assert!(out2.join("run.rrd").exists(), "the rerun recording is closed on Ctrl-C");
     Ok(())
 }
 

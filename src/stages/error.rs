@@ -49,4 +49,12 @@ pub enum StageError {
     /// Ctrl-C.
     #[error("interrupted: no partial output was kept")]
     Interrupted,
+    /// Ctrl-C during the trials of a run.
+    #[error("interrupted after {finished} trials: their recordings are in {}, no report was written", dir.display())]
+    RunInterrupted {
+        /// Trials finished.
+        finished: usize,
+        /// The run folder.
+        dir: PathBuf,
+    },
 }

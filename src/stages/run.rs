@@ -235,7 +235,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         r.finish()?;
     }
     if interrupted {
-        return Err(StageError::Interrupted);
+        return Err(StageError::RunInterrupted { finished: trials.len(), dir: out });
     }
     let summary = summarise(&trials);
     let g = scenario.file.pass_criteria.as_ref().map(|p| gate(&summary, p.grasp_success_rate.get(), p.confidence.map(|c| c.get())));
