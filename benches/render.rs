@@ -12,7 +12,12 @@ use simrig::stages::{DatasetOptions, dataset};
 
 fn main() -> anyhow::Result<()> {
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let scenario = Scenario::load(root.join("scenarios/brass_bushing.yaml"))?;
+    let mut scenario = Scenario::load(root.join("scenarios/brass_bushing.yaml"))?;
+    // The peer renders the part on a plain background: compare like with like (the default
+    // scenario's own dataset uses the textured table).
+    if let Some(d) = scenario.file.dataset.as_mut() {
+        d.background = simrig::scenario::DatasetBackground::White;
+    }
     let tmp = tempfile::tempdir()?;
     let n = 200;
     let mut rates = Vec::new();
