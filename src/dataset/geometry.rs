@@ -14,27 +14,43 @@ pub fn project_vertices(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k
 pub fn silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics) -> Vec<bool> {
     let (w, h) = (k.width as usize, k.height as usize);
     let mut out = vec![false; w * h];
-    let proj = project_vertices(mesh, camera_from_part, k);
+    rasterize_silhouette(mesh, camera_from_part, k, |u, v| (u, v), w, h, &mut out);
+    out
+}
+
+/// Rasterises the mesh's silhouette into `out` (`width`×`height`, row-major, cleared first):
+/// a pixel is set when its centre (integer coordinates) lies inside a projected triangle.
+/// `to_px` maps image pixels to the target's (the identity, or into a crop). Scanline fill:
+/// per triangle and pixel row, the span between its edges.
+pub fn rasterize_silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, out: &mut [bool]) {
+    out.fill(false);
+    let (w, h) = (width as i64, height as i64);
+    let proj: Vec<Option<(f64, f64)>> = mesh.vertices.iter().map(|v| k.project(&(camera_from_part * v)).map(|(u, v)| to_px(u, v))).collect();
     for t in &mesh.triangles {
         let [Some(a), Some(b), Some(c)] = t.map(|i| proj[i as usize]) else { continue };
-        let (x0, x1) = (a.0.min(b.0).min(c.0).floor().max(0.0) as usize, (a.0.max(b.0).max(c.0).ceil() as usize).min(w.saturating_sub(1)));
-        let (y0, y1) = (a.1.min(b.1).min(c.1).floor().max(0.0) as usize, (a.1.max(b.1).max(c.1).ceil() as usize).min(h.saturating_sub(1)));
-        let edge = |p: (f64, f64), q: (f64, f64), x: f64, y: f64| (q.0 - p.0) * (y - p.1) - (q.1 - p.1) * (x - p.0);
-        let area = edge(a, b, c.0, c.1);
-        if area.abs() < 1e-12 {
-            continue;
-        }
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let (px, py) = (x as f64, y as f64);
-                let (e0, e1, e2) = (edge(a, b, px, py), edge(b, c, px, py), edge(c, a, px, py));
-                if (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0) {
-                    out[y * w + x] = true;
+        let ymin = a.1.min(b.1).min(c.1).ceil().max(0.0) as i64;
+        let ymax = (a.1.max(b.1).max(c.1).floor() as i64).min(h - 1);
+        for y in ymin..=ymax {
+            let yf = y as f64;
+            let (mut xl, mut xr) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (p, q) in [(a, b), (b, c), (c, a)] {
+                if (p.1 <= yf && q.1 >= yf) || (q.1 <= yf && p.1 >= yf) {
+                    let (x, x2) = if (q.1 - p.1).abs() < 1e-12 { (p.0.min(q.0), p.0.max(q.0)) } else {
+                        let x = p.0 + (yf - p.1) * (q.0 - p.0) / (q.1 - p.1);
+                        (x, x)
+                    };
+                    xl = xl.min(x);
+                    xr = xr.max(x2);
                 }
+            }
+            let x0 = (xl.ceil() as i64).max(0);
+            let x1 = (xr.floor() as i64).min(w - 1);
+            if xl <= xr && x0 <= x1 {
+                let row = (y * w) as usize;
+                out[row + x0 as usize..=row + x1 as usize].fill(true);
             }
         }
     }
-    out
 }
 
 /// Intersection over union of two masks.

@@ -201,7 +201,7 @@ impl PoseEstimator for PvNetEstimator {
         let (dw, dh) = self.detection_size(image.width, image.height);
         let full = Crop::full(image.width, image.height, dw, dh);
         let (fg, _) = self.run(image, &full)?;
-        let pts: Vec<Vector2<f64>> = (0..dh).flat_map(|j| (0..dw).map(move |i| (i, j))).filter(|&(i, j)| fg[(j * dw + i) as usize]).map(|(i, j)| full.to_image(Vector2::new(i as f64, j as f64))).collect();
+        let pts = foreground_in_image(&fg, &full);
         if pts.len() < 4 {
             return Err(PoseError::NotFound("the segmentation found no part in the image".into()));
         }
@@ -217,8 +217,11 @@ impl PoseEstimator for PvNetEstimator {
             let crop = Crop::square(c.x, c.y, side, size);
             let (fg2, vecs) = self.run(image, &crop)?;
             pass += 1;
-            let pts: Vec<Vector2<f64>> = (0..(size * size) as usize).filter(|&i| fg2[i]).map(|i| crop.to_image(Vector2::new((i % size as usize) as f64, (i / size as usize) as f64))).collect();
-            if pass >= 2 || pts.len() < 8 {
+            if pass >= 2 {
+                break (crop, fg2, vecs);
+            }
+            let pts = foreground_in_image(&fg2, &crop);
+            if pts.len() < 8 {
                 break (crop, fg2, vecs);
             }
             let (l2, h2) = robust_extent(&pts, crop.sx);
@@ -280,7 +283,7 @@ impl PoseEstimator for PvNetEstimator {
                 // A poor overlap means the search started in the wrong basin (usually the
                 // tilt): restart from the pose tilted ±12° about the camera's x and y axes.
                 if iou < 0.9 {
-                    let c = pose * Point3::from(mesh.vertices.iter().fold(Vector3::zeros(), |a, v| a + v.coords) / mesh.vertices.len().max(1) as f64);
+                    let c = pose * centroid(mesh);
                     let mut best = (pose, iou);
                     for axis in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()] {
                         let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
@@ -325,45 +328,23 @@ fn robust_extent(pts: &[Vector2<f64>], pixel: f64) -> (Vector2<f64>, Vector2<f64
     (Vector2::new(q(&xs, 0.02) - pixel, q(&ys, 0.02) - pixel), Vector2::new(q(&xs, 0.98) + pixel, q(&ys, 0.98) + pixel))
 }
 
+/// The mean of the model's vertices (the point the silhouette search turns the part about).
+fn centroid(mesh: &crate::assets::TriMeshData) -> Point3<f64> {
+    Point3::from(mesh.vertices.iter().fold(Vector3::zeros(), |a, v| a + v.coords) / mesh.vertices.len().max(1) as f64)
+}
+
+/// The foreground pixels of a network output over `crop`, in image pixels.
+fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
+    let w = crop.width as usize;
+    (0..fg.len()).filter(|&i| fg[i]).map(|i| crop.to_image(Vector2::new((i % w) as f64, (i / w) as f64))).collect()
+}
+
 /// The model's silhouette in crop pixels (a pixel is set when its centre is inside a triangle).
 fn crop_silhouette(mesh: &crate::assets::TriMeshData, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut [bool]) {
-    out.fill(false);
-    let (w, h) = (crop.width as i64, crop.height as i64);
-    let proj: Vec<Option<Vector2<f64>>> = mesh
-        .vertices
-        .iter()
-        .map(|v| {
-            let c = pose * v;
-            (c.z > 1e-6).then(|| crop.to_crop(Vector2::new(k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy)))
-        })
-        .collect();
-    for t in &mesh.triangles {
-        let [Some(a), Some(b), Some(c)] = t.map(|i| proj[i as usize]) else { continue };
-        // Scanline fill: for each pixel row, the span between the triangle's edges.
-        let ymin = a.y.min(b.y).min(c.y).ceil().max(0.0) as i64;
-        let ymax = (a.y.max(b.y).max(c.y).floor() as i64).min(h - 1);
-        for y in ymin..=ymax {
-            let yf = y as f64;
-            let (mut xl, mut xr) = (f64::INFINITY, f64::NEG_INFINITY);
-            for (p, q) in [(a, b), (b, c), (c, a)] {
-                if (p.y <= yf && q.y >= yf) || (q.y <= yf && p.y >= yf) {
-                    let x = if (q.y - p.y).abs() < 1e-12 { p.x.min(q.x) } else { p.x + (yf - p.y) * (q.x - p.x) / (q.y - p.y) };
-                    let x2 = if (q.y - p.y).abs() < 1e-12 { p.x.max(q.x) } else { x };
-                    xl = xl.min(x);
-                    xr = xr.max(x2);
-                }
-            }
-            if xl > xr {
-                continue;
-            }
-            let x0 = (xl.ceil() as i64).max(0);
-            let x1 = (xr.floor() as i64).min(w - 1);
-            if x0 <= x1 {
-                let row = (y * w) as usize;
-                out[row + x0 as usize..=row + x1 as usize].fill(true);
-            }
-        }
-    }
+    crate::dataset::geometry::rasterize_silhouette(mesh, pose, k, |u, v| {
+        let p = crop.to_crop(Vector2::new(u, v));
+        (p.x, p.y)
+    }, crop.width as usize, crop.height as usize, out);
 }
 
 /// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
@@ -380,7 +361,7 @@ fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64
         }
         if union == 0 { 0.0 } else { inter as f64 / union as f64 }
     };
-    let centre = mesh.vertices.iter().fold(Vector3::zeros(), |a, v| a + v.coords) / mesh.vertices.len().max(1) as f64;
+    let centre = centroid(mesh).coords;
     let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
         let c = p * Point3::from(centre);
         let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
