@@ -136,31 +136,26 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
     let text = if ascii { String::from_utf8_lossy(body).into_owned() } else { String::new() };
     let mut tokens = text.split_whitespace();
     let mut off = 0usize;
-    let truncated = || bad(path, "the PLY body ends early");
+    // The next scalar of type `ty` from the body, in either encoding.
+    let mut next = |ty: &str| -> Result<f64, PoseError> {
+        let truncated = || bad(path, "the PLY body ends early");
+        if ascii {
+            return tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated);
+        }
+        let s = size(ty).ok_or_else(|| bad(path, format!("unknown PLY type `{ty}`")))?;
+        let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ty);
+        off += s;
+        Ok(v)
+    };
     for el in &elements {
         for _ in 0..el.count {
             let mut xyz = [0.0f64; 3];
             for (name, ty, list) in &el.props {
                 if let Some((ct, it)) = list {
-                    let n = if ascii {
-                        tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated)? as usize
-                    } else {
-                        let s = size(ct).ok_or_else(|| bad(path, format!("unknown PLY type `{ct}`")))?;
-                        let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ct) as usize;
-                        off += s;
-                        v
-                    };
+                    let n = next(ct)? as usize;
                     let mut idx = Vec::with_capacity(n);
                     for _ in 0..n {
-                        let v = if ascii {
-                            tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated)?
-                        } else {
-                            let s = size(it).ok_or_else(|| bad(path, format!("unknown PLY type `{it}`")))?;
-                            let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, it);
-                            off += s;
-                            v
-                        };
-                        idx.push(v as u32);
+                        idx.push(next(it)? as u32);
                     }
                     if el.name == "face" {
                         for k in 1..idx.len().saturating_sub(1) {
@@ -168,14 +163,7 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
                         }
                     }
                 } else {
-                    let v = if ascii {
-                        tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated)?
-                    } else {
-                        let s = size(ty).ok_or_else(|| bad(path, format!("unknown PLY type `{ty}`")))?;
-                        let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ty);
-                        off += s;
-                        v
-                    };
+                    let v = next(ty)?;
                     if el.name == "vertex" {
                         match name.as_str() {
                             "x" => xyz[0] = v,
@@ -219,4 +207,43 @@ pub fn sample_count(dir: &Path) -> Result<usize, PoseError> {
         return Err(bad(&rgb, "no images (expected rgb/0.jpg, rgb/1.jpg, …)"));
     }
     Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ascii_and_binary_ply_read_the_same_mesh() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let verts = [[0.0f32, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.03]];
+        let faces = [[0u32, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]];
+        let header = |fmt: &str| format!("ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n");
+        let mut ascii = header("ascii");
+        let mut bin = header("binary_little_endian").into_bytes();
+        for v in &verts {
+            ascii.push_str(&format!("{} {} {} 200\n", v[0], v[1], v[2]));
+            v.iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+            bin.push(200);
+        }
+        for f in &faces {
+            ascii.push_str(&format!("3 {} {} {}\n", f[0], f[1], f[2]));
+            bin.push(3);
+            f.iter().for_each(|i| bin.extend_from_slice(&(*i as i32).to_le_bytes()));
+        }
+        std::fs::write(dir.path().join("a.ply"), ascii).expect("write");
+        std::fs::write(dir.path().join("b.ply"), &bin).expect("write");
+        let a = read_ply(&dir.path().join("a.ply")).expect("ascii");
+        let b = read_ply(&dir.path().join("b.ply")).expect("binary");
+        assert_eq!(a.triangles, faces.to_vec());
+        assert_eq!(b.triangles, a.triangles);
+        for (p, q) in a.vertices.iter().zip(&b.vertices) {
+            assert!((p - q).norm() < 1e-7, "{p:?} vs {q:?}");
+        }
+        assert!((b.vertices[3].z - 0.03).abs() < 1e-7);
+        // A body cut short is a clear error.
+        std::fs::write(dir.path().join("c.ply"), &bin[..bin.len() - 3]).expect("write");
+        let e = read_ply(&dir.path().join("c.ply")).unwrap_err().to_string();
+        assert!(e.contains("c.ply") && e.contains("ends early"), "{e}");
+    }
 }
