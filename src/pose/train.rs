@@ -8,7 +8,6 @@ use super::keypoints::pvnet_keypoints;
 use super::metrics::add_s;
 use super::net::{NetConfig, PvNet};
 use super::PoseError;
-use crate::assets::Symmetry;
 use nalgebra::Point3;
 use rand::seq::SliceRandom;
 use std::path::{Path, PathBuf};
@@ -312,10 +311,4 @@ pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError
     }
     std::fs::rename(&partial, dir).map_err(|e| io(dir, e))?;
     Ok(dir.to_path_buf())
-}
-
-/// The symmetry of the part is not needed by training itself (labels are canonical already);
-/// kept here so evaluation and training agree on which metric applies.
-pub fn uses_add_s(symmetry: &Symmetry) -> bool {
-    !matches!(symmetry, Symmetry::None)
 }
