@@ -216,7 +216,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         Command::Run { scenario, trials, seed, shard, perception, out, no_mcap } => {
             let s = Scenario::load(scenario)?;
             let shard = shard.as_deref().map(stages::parse_shard).transpose().map_err(anyhow::Error::msg)?;
-            let perception = perception.as_deref().map(|p| if p == "oracle" { simrig::scenario::Perception::Oracle } else { simrig::scenario::Perception::Pvnet });
+            let perception = perception.as_deref().and_then(simrig::scenario::Perception::from_name);
             let opts = stages::RunOptions { recordings_root: cli.recordings.clone(), trials: *trials, seed: *seed, shard, perception, write_rrd: !cli.no_rrd, write_mcap: !*no_mcap, out: out.clone(), progress: true, interrupt: Some(interrupt) };
             let out = stages::run(&s, &opts)?;
             print!("{}", simrig::report::table(&out.report));
@@ -233,7 +233,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
                 loaded.push((p.clone(), simrig::report::read_report(p)?));
             }
             let merged = simrig::report::merge(&loaded, None)?;
-            let dir = out.clone().unwrap_or_else(|| reports[0].parent().and_then(|p| p.parent()).unwrap_or(std::path::Path::new(".")).join(format!("{}-merged", stages::run_id(merged.seed, if merged.perception == "oracle" { simrig::scenario::Perception::Oracle } else { simrig::scenario::Perception::Pvnet }, None))));
+            let dir = out.clone().unwrap_or_else(|| reports[0].parent().and_then(|p| p.parent()).unwrap_or(std::path::Path::new(".")).join(format!("{}-merged", stages::run_id(merged.seed, simrig::scenario::Perception::from_name(&merged.perception).unwrap_or_default(), None))));
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             stages::write_report(&dir, &merged)?;
             print!("{}", simrig::report::table(&merged));

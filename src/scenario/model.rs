@@ -888,6 +888,20 @@ pub enum Perception {
     Oracle,
 }
 
+impl Perception {
+    /// The name used in the scenario, on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Pvnet => "pvnet",
+            Self::Oracle => "oracle",
+        }
+    }
+    /// The estimator of a name (`pvnet`, `oracle`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Pvnet, Self::Oracle].into_iter().find(|p| p.name() == name)
+    }
+}
+
 /// Perception noise for ablations.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq)]
 #[serde(deny_unknown_fields)]

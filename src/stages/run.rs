@@ -69,10 +69,7 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
 
 /// The deterministic run id: seed, perception and shard.
 pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) -> String {
-    let p = match perception {
-        Perception::Pvnet => "pvnet",
-        Perception::Oracle => "oracle",
-    };
+    let p = perception.name();
     match shard {
         Some((i, n)) => format!("seed{seed}-{p}-shard{i}of{n}"),
         None => format!("seed{seed}-{p}"),
@@ -89,14 +86,17 @@ pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception
     let dir = scenario.recordings_dir(root);
     // Demonstration and skill: cheap, keyed on the whole scenario file.
     let demo = dir.join("demo.mcap");
-    let demo_ok = crate::record::read_demo(&demo).ok().is_some_and(|d| d.metadata.get("simrig").and_then(|m| m.get("scenario_hash")) == Some(&scenario.hash));
-    if !demo_ok {
-        tracing::info!("{}: teaching (demonstration missing or made from another scenario version)", demo.display());
-        super::teach(scenario, &super::TeachOptions { recordings_root: root.to_path_buf(), write_rrd: true, progress, interrupt: interrupt.clone() })?;
-        built.push("demo".into());
-    }
+    let current = crate::record::read_demo(&demo).ok().filter(|d| d.metadata.get("simrig").and_then(|m| m.get("scenario_hash")) == Some(&scenario.hash));
+    let demo_hash = match current {
+        Some(d) => d.hash,
+        None => {
+            tracing::info!("{}: teaching (demonstration missing or made from another scenario version)", demo.display());
+            super::teach(scenario, &super::TeachOptions { recordings_root: root.to_path_buf(), write_rrd: true, progress, interrupt: interrupt.clone() })?;
+            built.push("demo".into());
+            crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io { path: demo.clone(), source: e })?)
+        }
+    };
     let skill_path = dir.join("skill.json");
-    let demo_hash = crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io { path: demo.clone(), source: e })?);
     let skill_ok = std::fs::read_to_string(&skill_path).ok().and_then(|t| serde_json::from_str::<SkillFile>(&t).ok()).is_some_and(|s| s.demo_hash == demo_hash && s.scenario_hash == scenario.hash);
     if !skill_ok {
         tracing::info!("{}: fitting the skill (missing or stale)", skill_path.display());
@@ -249,7 +249,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         seed: scenario.file.seed,
         trial_count: settings.count,
         shard: opts.shard.map(|(i, n)| format!("{i}/{n}")),
-        perception: estimator_name(perception),
+        perception: perception.name().into(),
         artefacts,
         trials,
         summary,
@@ -258,13 +258,6 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     };
     write_report(&out, &report)?;
     Ok(RunOutcome { dir: out, report, built })
-}
-
-fn estimator_name(p: Perception) -> String {
-    match p {
-        Perception::Pvnet => "pvnet".into(),
-        Perception::Oracle => "oracle".into(),
-    }
 }
 
 /// Empties a run folder of a previous run's files (so no stale trial or report remains).

@@ -69,8 +69,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
 
     let part = world.part_pose().unwrap_or_else(Isometry3::identity);
     let part_frame = Isometry3::from_parts(Translation3::from(part.translation.vector), UnitQuaternion::from_euler_angles(0.0, 0.0, part.rotation.euler_angles().2));
-    let place = &f.cell.place_target;
-    let place_frame = Isometry3::from_parts(Translation3::new(place.xy[0], place.xy[1], f.cell.table.top_z), UnitQuaternion::from_euler_angles(0.0, 0.0, place.yaw));
+    let place_frame = crate::world::place_frame(&f.cell);
     let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
     let rng = stage_rng(f.seed, "teach", 0);
     let mut human = ScriptedHuman::new(f.teaching.clone(), waypoints.clone(), world.ee_pose(), world.dt, rng);

@@ -176,10 +176,6 @@ struct Execution {
     recording_s: f64,
 }
 
-fn world_from_camera_part(cam: &Isometry3<f64>, camera_from_part: &Isometry3<f64>) -> Isometry3<f64> {
-    cam * camera_from_part
-}
-
 /// The yaw of the part frame used to resolve `part` waypoints: for a turned part the yaw that
 /// was demonstrated (any is equivalent), for an n-fold part the equivalent yaw nearest to it,
 /// else the estimate's own.
@@ -226,24 +222,31 @@ pub fn run_trial(ctx: &mut TrialContext<'_>, index: usize) -> (TrialResult, Tria
 }
 
 fn failed(index: usize, start: [f64; 4], reason: FailureReason, message: String) -> TrialResult {
-    TrialResult {
-        index,
-        outcome: "fail".into(),
-        failure: Some(reason),
-        message: Some(message),
-        part_start: start,
-        estimated_position: None,
-        pose_error: None,
-        grasp_pose_error_m: None,
-        grasp_success: false,
-        place_success: false,
-        max_lift_m: 0.0,
-        place_error_m: None,
-        place_tilt_rad: None,
-        collisions: Vec::new(),
-        peak_contact_force_n: 0.0,
-        cycle_time_s: 0.0,
-        max_slowdown: 1.0,
+    TrialResult { failure: Some(reason), message: Some(message), ..TrialResult::new(index, start) }
+}
+
+impl TrialResult {
+    /// A trial not scored yet: nothing measured, no failure, outcome `fail` until scored.
+    fn new(index: usize, start: [f64; 4]) -> Self {
+        Self {
+            index,
+            outcome: "fail".into(),
+            failure: None,
+            message: None,
+            part_start: start,
+            estimated_position: None,
+            pose_error: None,
+            grasp_pose_error_m: None,
+            grasp_success: false,
+            place_success: false,
+            max_lift_m: 0.0,
+            place_error_m: None,
+            place_tilt_rad: None,
+            collisions: Vec::new(),
+            peak_contact_force_n: 0.0,
+            cycle_time_s: 0.0,
+            max_slowdown: 1.0,
+        }
     }
 }
 
@@ -281,7 +284,7 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
     timing.render_s = tr.elapsed().as_secs_f64();
     let cam = ctx.camera.world_from_camera;
     let camera_from_part_true = cam.inverse() * part_rest;
-    let image = Image { width: frame.width, height: frame.height, rgb: frame.rgb.clone() };
+    let image = Image { width: frame.width, height: frame.height, rgb: frame.rgb };
     let ti = Instant::now();
     let estimate = ctx.estimator.estimate(&image, &ctx.k, Some(&camera_from_part_true));
     timing.inference_s = ti.elapsed().as_secs_f64();
@@ -290,7 +293,9 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         pts.iter().step_by(3).filter_map(|p| ctx.k.project(&(pose * p))).map(|(u, v)| [u as f32, v as f32]).collect()
     };
     trace.true_px = project(&camera_from_part_true);
-    trace.image = Some((frame.width, frame.height, frame.rgb.clone()));
+    if ctx.rrd.is_some() {
+        trace.image = Some((image.width, image.height, image.rgb.clone()));
+    }
     let visible = frame.ids.iter().filter(|&&i| i == PART_ID).count();
     let est = match estimate {
         Ok(e) => e,
@@ -309,14 +314,14 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         camera_from_part_est = cam.inverse() * w;
     }
     trace.est_px = project(&camera_from_part_est);
-    let world_from_part_est = world_from_camera_part(&cam, &camera_from_part_est);
+    let world_from_part_est = cam * camera_from_part_est;
     let pose_error = PoseErrorMetrics {
         translation_m: (world_from_part_est.translation.vector - part_rest.translation.vector).norm(),
         rotation_rad: rotation_error(&world_from_part_est.rotation, &part_rest.rotation, &ctx.part.symmetry),
         add_s_m: add_s(&pts, &world_from_part_est, &part_rest),
     };
     let raw_pos = world_from_part_est.translation.vector;
-    let mut result = failed(index, start, FailureReason::Timeout, String::new());
+    let mut result = TrialResult::new(index, start);
     result.estimated_position = Some([raw_pos.x, raw_pos.y, raw_pos.z]);
     result.pose_error = Some(pose_error);
     // The support-plane prior: slide the estimate along its camera ray onto the tray floor.
@@ -333,19 +338,16 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         }
     }
     result.grasp_pose_error_m = Some((est_pos - part_rest.translation.vector).norm());
-    result.message = None;
-    result.failure = None;
 
     // Goals: the taught waypoints in the estimated part frame.
     let demo_yaw = f.part.teach_placement.yaw;
     let gy = grasp_yaw(world_from_part_est.rotation.euler_angles().2, demo_yaw, &ctx.part.symmetry);
     let part_frame = Isometry3::from_parts(Translation3::from(est_pos), UnitQuaternion::from_euler_angles(0.0, 0.0, gy));
     let place = &f.cell.place_target;
-    let place_frame = Isometry3::from_parts(Translation3::new(place.xy[0], place.xy[1], f.cell.table.top_z), UnitQuaternion::from_euler_angles(0.0, 0.0, place.yaw));
+    let place_frame = crate::world::place_frame(&f.cell);
     let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
     if waypoints.len() != ctx.skill.segments.len() {
         result.failure = Some(FailureReason::Unreachable);
-        result.outcome = "fail".into();
         result.message = Some(format!("the skill has {} segments but the scenario {} waypoints: refit the skill", ctx.skill.segments.len(), waypoints.len()));
         return result;
     }
@@ -359,7 +361,6 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
             }
             Err(e) => {
                 result.failure = Some(FailureReason::Unreachable);
-                result.outcome = "fail".into();
                 let p = w.pose.translation.vector;
                 result.message = Some(format!("no IK solution for `{}` at ({:.3}, {:.3}, {:.3}) m: {e}", w.spec.subtask, p.x, p.y, p.z));
                 return result;
@@ -381,7 +382,6 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
             Ok(m) => Some(m),
             Err(e) => {
                 result.failure = Some(FailureReason::PhysicsError);
-                result.outcome = "fail".into();
                 result.message = Some(format!("recording: {e}"));
                 return result;
             }
@@ -389,7 +389,7 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         None => None,
     };
     if let Some(m) = mcap.as_mut() {
-        let _ = write_perception(m, ctx, &frame, &cam, &part_rest, &world_from_part_est, plan.as_ref(), &world);
+        let _ = write_perception(m, ctx, &image, &cam, &part_rest, &world_from_part_est, plan.as_ref(), &world);
     }
     timing.recording_s += trec.elapsed().as_secs_f64();
 
@@ -453,7 +453,6 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
     let rest_z = part_rest.translation.vector.z;
     let timeout = st.timeout.get();
     let mut step: u64 = 0;
-    let mut lost_at_release = false;
     let mut released_once = false;
     let tool_link_names: Vec<String> = world.robot.model.links.clone();
     for (i, seg) in ctx.skill.segments.iter().enumerate() {
@@ -520,7 +519,6 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
                 let p = world.part_pose().map(|p| p.translation.vector).unwrap_or_default();
                 let held = ((ee.x - p.x).powi(2) + (ee.y - p.y).powi(2)).sqrt() < 0.015 && (ee.z - p.z).abs() < 0.05;
                 if !released_once {
-                    lost_at_release = !held;
                     result.grasp_success = held && result.max_lift_m >= st.lift_threshold.get();
                     released_once = true;
                 }
@@ -557,7 +555,6 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
     if !released_once {
         result.grasp_success = false;
     }
-    let _ = lost_at_release;
     Ok(())
 }
 
@@ -606,7 +603,7 @@ fn open_trial_mcap(path: &Path, ctx: &TrialContext<'_>, index: usize) -> Result<
 }
 
 #[allow(clippy::too_many_arguments)]
-fn write_perception(m: &mut McapRecorder, ctx: &TrialContext<'_>, frame: &crate::camera::Frame, cam: &Isometry3<f64>, truth: &Isometry3<f64>, est: &Isometry3<f64>, plan: Option<&crate::dmp::SkillPlan>, world: &World) -> Result<(), RecordError> {
+fn write_perception(m: &mut McapRecorder, ctx: &TrialContext<'_>, frame: &Image, cam: &Isometry3<f64>, truth: &Isometry3<f64>, est: &Isometry3<f64>, plan: Option<&crate::dmp::SkillPlan>, world: &World) -> Result<(), RecordError> {
     let stamp = Time::from_secs(0.0);
     let mut jpeg = Vec::new();
     let enc = jpeg_encoder::Encoder::new(&mut jpeg, 90);

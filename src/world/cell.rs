@@ -18,6 +18,13 @@ pub fn table_box(cell: &CellConfig) -> ([f64; 3], [f64; 3]) {
     ([t.center_xy[0], t.center_xy[1], t.top_z - sz / 2.0], [sx / 2.0, sy / 2.0, sz / 2.0])
 }
 
+/// `world_from_place`: the place target on the table top, turned by its yaw (the frame of
+/// `place` waypoints, in teaching and in trials alike).
+pub fn place_frame(cell: &CellConfig) -> Isometry3<f64> {
+    let p = &cell.place_target;
+    Isometry3::from_parts(Translation3::new(p.xy[0], p.xy[1], cell.table.top_z), UnitQuaternion::from_euler_angles(0.0, 0.0, p.yaw))
+}
+
 /// The tray's floor and four walls as (centre, half extents) in the world.
 pub fn tray_boxes(cell: &CellConfig) -> Vec<([f64; 3], [f64; 3])> {
     let tr = &cell.tray;
