@@ -131,23 +131,33 @@ fn an_unreachable_part_fails_that_trial_and_the_run_goes_on() -> anyhow::Result<
     Ok(())
 }
 
+/// A 50-trial oracle run in the background (stderr captured).
+fn start_long_run(rec: &str, scenario: &Path, out: &Path) -> std::io::Result<std::process::Child> {
+    Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(["--recordings", rec, "run", scenario.to_str().unwrap_or_default(), "--trials", "50", "--perception", "oracle", "--out", &out.to_string_lossy()])
+        .env("XDG_RUNTIME_DIR", "/tmp")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+}
+
+/// Waits (at most 4 minutes) until `path` exists.
+fn wait_for(path: &Path) {
+    let t0 = std::time::Instant::now();
+    while !path.exists() {
+        assert!(t0.elapsed().as_secs() < 240, "no trial finished in 4 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
 #[test]
 fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     let s = scenario(tmp.path(), "int", &[]);
     let out = tmp.path().join("int");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_simrig"))
-        .args(["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--trials", "50", "--perception", "oracle", "--out", &out.to_string_lossy()])
-        .env("XDG_RUNTIME_DIR", "/tmp")
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()?;
-    let t0 = std::time::Instant::now();
-    while !out.join("trial_1.mcap").exists() {
-        assert!(t0.elapsed().as_secs() < 240, "no trial finished in 4 minutes");
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
+    let mut child = start_long_run(&rec, &s, &out)?;
+    wait_for(&out.join("trial_1.mcap"));
     // SIGKILL: nothing can be cleaned up, yet finished files are complete.
     child.kill()?;
     child.wait()?;
@@ -166,17 +176,8 @@ fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Re
 
     // Ctrl-C (SIGINT): the current trial finishes, the rerun file is closed, exit 130.
     let out2 = tmp.path().join("int2");
-    let child = Command::new(env!("CARGO_BIN_EXE_simrig"))
-        .args(["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--trials", "50", "--perception", "oracle", "--out", &out2.to_string_lossy()])
-        .env("XDG_RUNTIME_DIR", "/tmp")
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()?;
-    let t0 = std::time::Instant::now();
-    while !out2.join("trial_0.mcap").exists() {
-        assert!(t0.elapsed().as_secs() < 240, "no trial finished in 4 minutes");
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
+    let child = start_long_run(&rec, &s, &out2)?;
+    wait_for(&out2.join("trial_0.mcap"));
     Command::new("kill").args(["-INT", &child.id().to_string()]).status()?;
     let done = child.wait_with_output()?;
     let err = String::from_utf8_lossy(&done.stderr);
