@@ -202,6 +202,20 @@ fn bad_run_input_is_one_clear_line() -> anyhow::Result<()> {
     let (code, _, err) = simrig(&["--recordings", &rec, "run", p.to_str().unwrap_or_default(), "--perception", "oracle"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("notrials.yaml") && err.contains("trials") && err.lines().count() == 1, "{err}");
+    // The pvnet perception without a dataset section, and a run without a camera.
+    for (section, expect) in [("\ndataset:", "dataset"), ("\ncamera:", "camera")] {
+        let cut = text.find(section).expect("the default scenario has the section");
+        let end = text[cut + 1..].find("\n\n").map(|e| cut + 1 + e).unwrap_or(text.len());
+        let cut_text = format!("{}{}", &text[..cut], &text[end..]).replace("../sim/", &format!("{}/sim/", common::root().display()));
+        let p = tmp.path().join(format!("no{expect}.yaml"));
+        std::fs::write(&p, cut_text)?;
+        let (code, _, err) = simrig(&["--recordings", &rec, "--no-rrd", "run", p.to_str().unwrap_or_default(), "--trials", "1"]);
+        assert_eq!(code, 2, "{err}");
+        // (teaching and fitting log their progress first; the failure is one line)
+        let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(errors.len(), 1, "{err}");
+        assert!(errors[0].contains(&format!("no{expect}.yaml")) && errors[0].contains(expect) && errors[0].contains("missing"), "{err}");
+    }
     // A shard index out of range.
     let s = scenario(tmp.path(), "ok", &[]);
     let (code, _, err) = simrig(&["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--shard", "2/2"]);
