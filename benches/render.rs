@@ -19,29 +19,37 @@ fn main() -> anyhow::Result<()> {
         d.background = simrig::scenario::DatasetBackground::White;
     }
     let tmp = tempfile::tempdir()?;
-    let n = 200;
-    let mut rates = Vec::new();
+    let n = 500;
+    // Two rates per tool: the whole run (start-up included: device, shaders, environment
+    // pre-filtering for simrig; EGL context and mesh upload for pyrender) and the steady
+    // render-and-write loop alone.
+    let (mut total, mut steady) = (Vec::new(), Vec::new());
     let mut adapter = String::new();
     for _ in 0..3 {
         let opts = DatasetOptions { images: Some(n), format: None, out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
         let out = dataset(&scenario, &opts)?;
         adapter = out.adapter.clone();
-        rates.push(n as f64 / out.seconds);
+        total.push(n as f64 / out.seconds);
+        steady.push(n as f64 / (out.seconds - out.setup_seconds));
     }
-    let simrig = peer::median(rates);
-    println!("simrig dataset ({n} images 640x480, {adapter}): {simrig:.1} images/s, 500 images in {:.1} s", 500.0 / simrig);
+    let (simrig_total, simrig_steady) = (peer::median(total), peer::median(steady));
+    println!("simrig dataset ({n} images 640x480, {adapter}): {simrig_total:.1} images/s with start-up ({n} images in {:.1} s), {simrig_steady:.1} images/s steady", n as f64 / simrig_total);
     let mesh = root.join("sim/parts/brass_bushing/bushing.stl").to_string_lossy().into_owned();
-    let mut peer_rates = Vec::new();
+    let (mut peer_total, mut peer_steady) = (Vec::new(), Vec::new());
     for _ in 0..3 {
         match peer::run_peer("pyrender_dataset.py", &[mesh.clone(), n.to_string()]) {
-            Ok(kv) => peer_rates.push(kv.get("images_per_s").copied().unwrap_or(f64::NAN)),
+            Ok(kv) => {
+                peer_total.push(kv.get("images_per_s_with_setup").copied().unwrap_or(f64::NAN));
+                peer_steady.push(kv.get("images_per_s").copied().unwrap_or(f64::NAN));
+            }
             Err(e) => {
                 println!("pyrender peer unavailable: {e}");
                 return Ok(());
             }
         }
     }
-    let pr = peer::median(peer_rates);
-    println!("pyrender (EGL, llvmpipe): {pr:.1} images/s; simrig / pyrender = {:.2}x", simrig / pr);
+    let (pt, ps) = (peer::median(peer_total), peer::median(peer_steady));
+    println!("pyrender (EGL, llvmpipe): {pt:.1} images/s with start-up, {ps:.1} steady");
+    println!("simrig / pyrender = {:.2}x with start-up, {:.2}x steady", simrig_total / pt, simrig_steady / ps);
     Ok(())
 }

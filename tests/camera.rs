@@ -95,3 +95,31 @@ fn reading_back_a_region_gives_the_same_frame_on_a_plain_background() -> anyhow:
     assert!(r.submit_region(&world_from_camera, &obj, &SceneSetup::default(), Some([600, 400, 100, 100])).is_err());
     Ok(())
 }
+
+#[test]
+fn culling_the_back_faces_of_a_closed_part_changes_no_pixel() -> anyhow::Result<()> {
+    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
+    let (mut r, closed, part) = brass_renderer(k)?;
+    // The bushing is closed and faces outward, so the renderer culls its back faces...
+    assert!(part.mesh.is_closed_outward(), "the reference part's mesh is closed and outward-facing");
+    // ...and the same mesh plus one stray triangle far behind the camera is open: drawn two-sided.
+    let mut open = part.mesh.clone();
+    let n = open.vertices.len() as u32;
+    open.vertices.extend([Point3::new(5.0, 5.0, 5.0), Point3::new(5.1, 5.0, 5.0), Point3::new(5.0, 5.1, 5.0)]);
+    open.triangles.push([n, n + 1, n + 2]);
+    assert!(!open.is_closed_outward());
+    let open = r.add_mesh(&open);
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    for (az, el) in [(0.3f64, 0.6f64), (2.5, 0.1), (4.2, 1.3), (1.0, -0.5)] {
+        let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * 0.15;
+        let wfc = look_at(&eye, &centre, &Vector3::z(), 0.0);
+        let draw = |mesh| r.render(&wfc, &[RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 }], &SceneSetup::default());
+        let (a, b) = (draw(closed)?, draw(open)?);
+        assert!(a.ids.iter().any(|&id| id == 1), "part in view");
+        assert_eq!(a.ids, b.ids, "view az {az} el {el}: masks");
+        let differing = a.rgb.iter().zip(&b.rgb).filter(|(x, y)| x != y).count();
+        // Coincident faces (none in a clean CAD mesh) could tie in depth; allow a handful.
+        assert!(differing <= 30, "view az {az} el {el}: {differing} channels differ");
+    }
+    Ok(())
+}

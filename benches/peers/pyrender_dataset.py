@@ -1,6 +1,8 @@
 """Peer for benches/render.rs: the same part rendered by pyrender offscreen (EGL or OSMesa),
 same mesh, resolution and intrinsics, metallic-roughness material, writing rgb jpg + mask png +
-pose npy per image. Prints `pyrender images_per_s=<float> platform=<name>`.
+pose npy per image. Prints `pyrender images_per_s=<float> images_per_s_with_setup=<float>
+platform=<name>`: the first times the render-and-write loop, the second also the scene and
+renderer set-up (EGL context, mesh upload), as simrig's total does.
 """
 import math
 import os
@@ -15,6 +17,7 @@ import trimesh
 from PIL import Image
 
 mesh_path, n = sys.argv[1], int(sys.argv[2])
+t_setup = time.perf_counter()
 W, H, F = 640, 480, 900.0
 tm = trimesh.load(mesh_path)
 material = pyrender.MetallicRoughnessMaterial(baseColorFactor=[0.91, 0.78, 0.42, 1.0], metallicFactor=1.0, roughnessFactor=0.3)
@@ -54,5 +57,6 @@ for i in range(n):
     Image.fromarray(color).save(os.path.join(out, "rgb", f"{i}.jpg"), quality=95)
     Image.fromarray(seg[:, :, 0]).save(os.path.join(out, "mask", f"{i}.png"))
     np.save(os.path.join(out, "pose", f"pose{i}.npy"), np.linalg.inv(cv)[:3, :])
-dt = time.perf_counter() - t0
-print(f"pyrender images_per_s={n / dt:.2f} platform={os.environ['PYOPENGL_PLATFORM']}")
+t1 = time.perf_counter()
+r.delete()
+print(f"pyrender images_per_s={n / (t1 - t0):.2f} images_per_s_with_setup={n / (t1 - t_setup):.2f} platform={os.environ['PYOPENGL_PLATFORM']}")

@@ -2,6 +2,7 @@
 //! properties of closed meshes.
 
 use nalgebra::{Matrix3, Point3, Vector3};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// A mesh error names the file and what is wrong with it.
@@ -123,6 +124,28 @@ impl TriMeshData {
         Some(MassProps { mass: density * vol, com: Point3::from(com), inertia, volume: vol })
     }
 
+    /// Whether the mesh is a closed, consistently wound surface facing outward: every edge
+    /// (between welded positions) is used once in each direction and the signed volume is
+    /// positive. Then no back face is ever visible from outside, and a renderer may cull them.
+    pub fn is_closed_outward(&self) -> bool {
+        let key = |i: u32| {
+            let p = self.vertices[i as usize];
+            ((p.x * 1e7).round() as i64, (p.y * 1e7).round() as i64, (p.z * 1e7).round() as i64)
+        };
+        // Per undirected edge (its ends in sorted order): uses as a → b and as b → a.
+        let mut edges: HashMap<((i64, i64, i64), (i64, i64, i64)), [u32; 2]> = HashMap::new();
+        for t in &self.triangles {
+            let k = t.map(key);
+            for (a, b) in [(k[0], k[1]), (k[1], k[2]), (k[2], k[0])] {
+                if a != b {
+                    let (e, dir) = if a < b { ((a, b), 0) } else { ((b, a), 1) };
+                    edges.entry(e).or_default()[dir] += 1;
+                }
+            }
+        }
+        !edges.is_empty() && edges.values().all(|&uses| uses == [1, 1]) && self.mass_properties(1.0).is_some()
+    }
+
     /// Largest distance between two vertices (the object diameter used by ADD metrics).
     pub fn diameter(&self) -> f64 {
         let mut d: f64 = 0.0;
@@ -147,6 +170,31 @@ mod tests {
             [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],
         ];
         TriMeshData { vertices: v, triangles: f }
+    }
+
+    #[test]
+    fn closed_outward_needs_every_edge_once_each_way_and_a_positive_volume() {
+        let cube = unit_cube();
+        assert!(cube.is_closed_outward());
+        let mut inward = cube.clone();
+        for t in &mut inward.triangles {
+            t.swap(1, 2);
+        }
+        assert!(!inward.is_closed_outward(), "inward-facing");
+        let mut open = cube.clone();
+        open.triangles.pop();
+        assert!(!open.is_closed_outward(), "a missing triangle");
+        let mut flipped = cube.clone();
+        flipped.triangles[0].swap(1, 2);
+        assert!(!flipped.is_closed_outward(), "one triangle wound the other way");
+        // Duplicated vertices (an STL's unwelded corners) are welded by position.
+        let mut soup = TriMeshData { vertices: Vec::new(), triangles: Vec::new() };
+        for t in &cube.triangles {
+            let n = soup.vertices.len() as u32;
+            soup.vertices.extend(t.iter().map(|&i| cube.vertices[i as usize]));
+            soup.triangles.push([n, n + 1, n + 2]);
+        }
+        assert!(soup.is_closed_outward());
     }
 
     #[test]

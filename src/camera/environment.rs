@@ -1,6 +1,6 @@
 //! The studio environment for image-based lighting: a procedural HDR equirectangular map
 //! (z up), pre-filtered once on the CPU into one layer per roughness (a GGX-lobe average, the
-//! split-sum approximation's first factor) plus a cosine-convolved irradiance layer.
+//! split-sum approximation's first factor), and its irradiance as order-2 spherical harmonics.
 
 use nalgebra::Vector3;
 
@@ -60,50 +60,132 @@ fn lobe(n: &Vector3<f64>, spread: f64, count: usize) -> Vec<(Vector3<f64>, f64)>
         .collect()
 }
 
-/// The pre-filtered layers as RGBA f32 texels, layer-major: specular layers in
-/// [`ROUGHNESS_LEVELS`] order, then irradiance.
-pub fn prefiltered_layers() -> Vec<[f32; 4]> {
-    let mut out = Vec::with_capacity(ENV_W * ENV_H * (ROUGHNESS_LEVELS.len() + 1));
-    for &rough in &ROUGHNESS_LEVELS {
-        let a = (rough * rough) as f64;
-        let samples = if rough < 0.1 { 1 } else { 48 };
-        for y in 0..ENV_H {
-            for x in 0..ENV_W {
-                let n = direction((x as f64 + 0.5) / ENV_W as f64, (y as f64 + 0.5) / ENV_H as f64);
-                let (mut acc, mut wsum) = ([0.0; 3], 0.0);
-                let lobe = if samples == 1 { vec![(n, 1.0)] } else { lobe(&n, a.max(0.02), samples) };
-                for (d, w) in lobe {
-                    let c = studio(&d);
-                    for k in 0..3 {
-                        acc[k] += c[k] * w;
-                    }
-                    wsum += w;
-                }
-                out.push([(acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32, 1.0]);
-            }
-        }
-    }
-    // Irradiance: cosine-weighted hemisphere average (divided by π, as albedo/π expects).
+/// One specular layer: the GGX-lobe average of the studio for `rough`, RGBA f32 texels.
+fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
+    let a = (rough * rough) as f64;
+    let samples = if rough < 0.1 { 1 } else { 48 };
+    let mut out = Vec::with_capacity(ENV_W * ENV_H);
     for y in 0..ENV_H {
         for x in 0..ENV_W {
             let n = direction((x as f64 + 0.5) / ENV_W as f64, (y as f64 + 0.5) / ENV_H as f64);
-            let up = if n.z.abs() > 0.9 { Vector3::x() } else { Vector3::z() };
-            let t = up.cross(&n).normalize();
-            let b = n.cross(&t);
-            let mut acc = [0.0; 3];
-            let count = 64;
-            for i in 0..count {
-                let f = i as f64;
-                let r = ((f + 0.5) / count as f64).sqrt();
-                let phi = f * 2.399_963;
-                let d = t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - r * r).sqrt();
+            let (mut acc, mut wsum) = ([0.0; 3], 0.0);
+            let lobe = if samples == 1 { vec![(n, 1.0)] } else { lobe(&n, a.max(0.02), samples) };
+            for (d, w) in lobe {
                 let c = studio(&d);
                 for k in 0..3 {
-                    acc[k] += c[k];
+                    acc[k] += c[k] * w;
                 }
+                wsum += w;
             }
-            out.push([(acc[0] / count as f64) as f32, (acc[1] / count as f64) as f32, (acc[2] / count as f64) as f32, 1.0]);
+            out.push([(acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32, 1.0]);
         }
     }
     out
+}
+
+/// The pre-filtered specular layers as RGBA f32 texels, layer-major in [`ROUGHNESS_LEVELS`]
+/// order (computed on as many threads as there are cores: it is the renderer's start-up).
+pub fn prefiltered_layers() -> Vec<[f32; 4]> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(ROUGHNESS_LEVELS.len());
+    let mut layers: Vec<Vec<[f32; 4]>> = vec![Vec::new(); ROUGHNESS_LEVELS.len()];
+    std::thread::scope(|scope| {
+        for (t, chunk) in layers.chunks_mut(ROUGHNESS_LEVELS.len().div_ceil(threads)).enumerate() {
+            let first = t * ROUGHNESS_LEVELS.len().div_ceil(threads);
+            scope.spawn(move || {
+                for (k, layer) in chunk.iter_mut().enumerate() {
+                    *layer = specular_layer(ROUGHNESS_LEVELS[first + k]);
+                }
+            });
+        }
+    });
+    layers.concat()
+}
+
+/// The real spherical harmonics to l = 2 at a unit direction, in the order the shader sums
+/// them: Y00, Y1−1 (y), Y10 (z), Y11 (x), Y2−2 (xy), Y2−1 (yz), Y20 (3z² − 1), Y21 (xz),
+/// Y22 (x² − y²) — here without their normalisation constants, which [`SH_NORM`] holds.
+fn sh_terms(d: &Vector3<f64>) -> [f64; 9] {
+    [1.0, d.y, d.z, d.x, d.x * d.y, d.y * d.z, 3.0 * d.z * d.z - 1.0, d.x * d.z, d.x * d.x - d.y * d.y]
+}
+
+/// Normalisation constants of [`sh_terms`].
+const SH_NORM: [f64; 9] = [0.282_095, 0.488_603, 0.488_603, 0.488_603, 1.092_548, 1.092_548, 0.315_392, 1.092_548, 0.546_274];
+
+/// Irradiance over π (what a Lambertian albedo multiplies) as coefficients of [`sh_terms`]:
+/// the studio's radiance projected on the order-2 harmonics by quadrature over a 256 × 128
+/// latitude–longitude grid, convolved with the clamped cosine (Â0 = π, Â1 = 2π/3, Â2 = π/4;
+/// Ramamoorthi & Hanrahan 2001), normalisation constants folded in. The cosine lobe leaves
+/// under 1 % of the irradiance beyond l = 2.
+pub fn irradiance_sh() -> [[f32; 3]; 9] {
+    let (w, h) = (256, 128);
+    let mut radiance = [[0.0f64; 3]; 9];
+    for y in 0..h {
+        let v = (y as f64 + 0.5) / h as f64;
+        let el = (0.5 - v) * std::f64::consts::PI;
+        let d_omega = (std::f64::consts::TAU / w as f64) * (std::f64::consts::PI / h as f64) * el.cos();
+        for x in 0..w {
+            let d = direction((x as f64 + 0.5) / w as f64, v);
+            let c = studio(&d);
+            for (k, t) in sh_terms(&d).iter().enumerate() {
+                for ch in 0..3 {
+                    radiance[k][ch] += c[ch] * t * SH_NORM[k] * d_omega;
+                }
+            }
+        }
+    }
+    let band_gain = [1.0, 2.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0, 0.25, 0.25, 0.25, 0.25, 0.25]; // Â_l / π
+    std::array::from_fn(|k| std::array::from_fn(|ch| (radiance[k][ch] * band_gain[k] * SH_NORM[k]) as f32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Evaluates [`irradiance_sh`] coefficients at a unit direction (the shader's sum).
+    fn eval_sh(sh: &[[f32; 3]; 9], d: &Vector3<f64>) -> [f64; 3] {
+        let t = sh_terms(d);
+        std::array::from_fn(|ch| (0..9).map(|k| sh[k][ch] as f64 * t[k]).sum::<f64>().max(0.0))
+    }
+
+    /// Irradiance / π by brute force: the cosine-weighted average of the hemisphere about `n`.
+    fn irradiance_direct(n: &Vector3<f64>) -> [f64; 3] {
+        let up = if n.z.abs() > 0.9 { Vector3::x() } else { Vector3::z() };
+        let t = up.cross(n).normalize();
+        let b = n.cross(&t);
+        let count = 20_000;
+        let mut acc = [0.0; 3];
+        for i in 0..count {
+            let f = i as f64;
+            let r = ((f + 0.5) / count as f64).sqrt();
+            let phi = f * 2.399_963;
+            let c = studio(&(t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - r * r).sqrt()));
+            for k in 0..3 {
+                acc[k] += c[k] / count as f64;
+            }
+        }
+        acc
+    }
+
+    #[test]
+    fn spherical_harmonic_irradiance_matches_the_hemisphere_integral() {
+        let sh = irradiance_sh();
+        let normals = [Vector3::z(), -Vector3::z(), Vector3::x(), Vector3::new(-0.8, 0.5, 0.35), Vector3::new(0.3, -0.7, -0.2), Vector3::new(0.1, 0.9, 0.6)];
+        let pairs: Vec<_> = normals.iter().map(|n| n.normalize()).map(|n| (n, irradiance_direct(&n), eval_sh(&sh, &n))).collect();
+        // Within 3 % of the brightest irradiance (straight up, under the soft boxes): the
+        // truncation's ringing is an absolute error, largest relative to the dark floor.
+        let peak = pairs.iter().flat_map(|(_, w, _)| w.iter().copied()).fold(0.0, f64::max);
+        for (n, want, got) in &pairs {
+            for ch in 0..3 {
+                assert!((want[ch] - got[ch]).abs() < 0.03 * peak, "n {n:?} channel {ch}: direct {want:?}, harmonics {got:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn layers_are_computed_in_order_whatever_the_threads() {
+        let all = prefiltered_layers();
+        assert_eq!(all.len(), ENV_W * ENV_H * ROUGHNESS_LEVELS.len());
+        let third = specular_layer(ROUGHNESS_LEVELS[2]);
+        assert_eq!(&all[2 * ENV_W * ENV_H..3 * ENV_W * ENV_H], &third[..]);
+    }
 }

@@ -122,10 +122,11 @@ impl Frame {
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct FrameUniform {
     proj: [[f32; 4]; 4],
-    world_from_camera: [[f32; 4]; 4],
+    env_from_camera: [[f32; 4]; 4],
     light_dir: [[f32; 4]; 4],
     light_col: [[f32; 4]; 4],
     params: [f32; 4],
+    sh: [[f32; 4]; 9],
 }
 
 #[repr(C)]
@@ -136,7 +137,8 @@ struct ObjectUniform {
     base_color: [f32; 4],
     mat: [f32; 4],
     id: [u32; 4],
-    _pad: [f32; 20],
+    env: [f32; 4],
+    _pad: [f32; 16],
 }
 
 #[repr(C)]
@@ -147,9 +149,12 @@ struct Vertex {
 }
 
 struct GpuMesh {
+    /// Three vertices per triangle, unindexed.
     vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    count: u32,
+    /// Closed and facing outward: its back faces are culled.
+    closed: bool,
+    /// Triangle centroids in the mesh frame, to draw nearer triangles first.
+    centroids: Vec<[f32; 3]>,
 }
 
 /// Column-major f32 array of a matrix (WGSL layout).
@@ -216,7 +221,14 @@ pub struct PendingFrame {
 pub struct Renderer {
     ctx: GpuContext,
     intrinsics: Intrinsics,
+    /// Draws both faces (open or inconsistently wound meshes).
     pipeline: wgpu::RenderPipeline,
+    /// Culls back faces (closed, outward-facing meshes).
+    pipeline_cull: wgpu::RenderPipeline,
+    /// The frame's triangle order, every object's nearest triangles first (grown on demand).
+    index_buf: std::cell::RefCell<wgpu::Buffer>,
+    /// The environment's irradiance / π in spherical harmonics (the shader's `frame.sh`).
+    irradiance_sh: [[f32; 4]; 9],
     frame_buf: wgpu::Buffer,
     object_buf: wgpu::Buffer,
     frame_bg: wgpu::BindGroup,
@@ -228,6 +240,16 @@ pub struct Renderer {
     readback: [[wgpu::Buffer; 2]; 2],
     next_slot: std::cell::Cell<usize>,
     meshes: Vec<GpuMesh>,
+}
+
+/// The two pre-filtered specular layers that bracket a roughness, and the blend between them.
+fn specular_layers(roughness: f32) -> [f32; 4] {
+    let levels = super::environment::ROUGHNESS_LEVELS;
+    let r = roughness.clamp(levels[0], 1.0);
+    let lo = (0..levels.len() - 1).rev().find(|&i| r >= levels[i]).unwrap_or(0);
+    let hi = (lo + 1).min(levels.len() - 1);
+    let t = ((r - levels[lo]) / (levels[hi] - levels[lo]).max(1e-4)).clamp(0.0, 1.0);
+    [lo as f32, hi as f32, t, 0.0]
 }
 
 /// Bytes per row padded to wgpu's 256-byte copy alignment.
@@ -266,7 +288,7 @@ impl Renderer {
         });
         let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("object"), entries: &[uniform_entry(true)] });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: None, bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)], immediate_size: 0 });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        let make_pipeline = |cull_mode| device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("pbr"),
             layout: Some(&layout),
             vertex: wgpu::VertexState {
@@ -279,7 +301,7 @@ impl Renderer {
                     attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
                 })],
             },
-            primitive: wgpu::PrimitiveState { cull_mode: None, ..Default::default() },
+            primitive: wgpu::PrimitiveState { cull_mode, front_face: wgpu::FrontFace::Ccw, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
                 format: DEPTH_FORMAT,
                 depth_write_enabled: Some(true),
@@ -297,10 +319,15 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
+        // Vertices are in the OpenCV camera frame projected to clip space with y flipped, so an
+        // outward triangle wound counter-clockwise in the mesh stays counter-clockwise on screen.
+        let pipeline = make_pipeline(None);
+        let pipeline_cull = make_pipeline(Some(wgpu::Face::Back));
+        let index_buf = std::cell::RefCell::new(device.create_buffer(&wgpu::BufferDescriptor { label: Some("triangle order"), size: 4096, usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false }));
         let frame_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: std::mem::size_of::<FrameUniform>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         let object_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: OBJECT_STRIDE * MAX_OBJECTS as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         // The pre-filtered environment, uploaded once.
-        let layers = (super::environment::ROUGHNESS_LEVELS.len() + 1) as u32;
+        let layers = super::environment::ROUGHNESS_LEVELS.len() as u32;
         let texels: Vec<half::f16> = super::environment::prefiltered_layers().iter().flat_map(|p| p.map(half::f16::from_f32)).collect();
         use wgpu::util::DeviceExt;
         let env_tex = device.create_texture_with_data(
@@ -351,7 +378,8 @@ impl Renderer {
         let rb_size = (padded_row(intrinsics.width, 4) * intrinsics.height) as u64;
         let buffer = || device.create_buffer(&wgpu::BufferDescriptor { label: None, size: rb_size, usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ, mapped_at_creation: false });
         let readback = [[buffer(), buffer()], [buffer(), buffer()]];
-        Ok(Self { ctx, intrinsics, pipeline, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, next_slot: std::cell::Cell::new(0), meshes: Vec::new() })
+        let irradiance_sh = super::environment::irradiance_sh().map(|c| [c[0], c[1], c[2], 0.0]);
+        Ok(Self { ctx, intrinsics, pipeline, pipeline_cull, index_buf, irradiance_sh, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, next_slot: std::cell::Cell::new(0), meshes: Vec::new() })
     }
 
     /// The adapter name.
@@ -364,16 +392,37 @@ impl Renderer {
         &self.intrinsics
     }
 
-    /// Uploads a mesh (smooth normals); returns its index.
+    /// Uploads a mesh (smooth normals); returns its index. A closed, outward-facing mesh
+    /// ([`TriMeshData::is_closed_outward`]) has its back faces culled, which cannot change the
+    /// picture seen from outside it.
     pub fn add_mesh(&mut self, mesh: &TriMeshData) -> usize {
         let (pos, nrm) = smooth_normals(mesh);
         let verts: Vec<Vertex> = pos.iter().zip(&nrm).map(|(p, n)| Vertex { pos: *p, nrm: *n }).collect();
-        let indices: Vec<u32> = (0..verts.len() as u32).collect();
+        let centroids = pos.chunks_exact(3).map(|t| std::array::from_fn(|k| (t[0][k] + t[1][k] + t[2][k]) / 3.0)).collect();
         use wgpu::util::DeviceExt;
         let vertices = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&verts), usage: wgpu::BufferUsages::VERTEX });
-        let index_buf = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&indices), usage: wgpu::BufferUsages::INDEX });
-        self.meshes.push(GpuMesh { vertices, indices: index_buf, count: indices.len() as u32 });
+        self.meshes.push(GpuMesh { vertices, closed: mesh.is_closed_outward(), centroids });
         self.meshes.len() - 1
+    }
+
+    /// Every object's triangles ordered nearest first (by centroid depth; a stable sort, so
+    /// the order depends on the pose only): the depth test then rejects hidden fragments
+    /// before they are shaded. Returns the indices and each object's range in them.
+    fn triangle_order(&self, camera_from_world: &Isometry3<f64>, objects: &[RenderObject]) -> (Vec<u32>, Vec<std::ops::Range<u32>>) {
+        let mut indices = Vec::new();
+        let mut ranges = Vec::with_capacity(objects.len());
+        let mut order: Vec<(f32, u32)> = Vec::new();
+        for o in objects {
+            let m = (camera_from_world * o.pose).to_homogeneous().cast::<f32>();
+            let (r, t) = (m.fixed_view::<1, 3>(2, 0), m[(2, 3)]);
+            order.clear();
+            order.extend(self.meshes[o.mesh].centroids.iter().enumerate().map(|(i, c)| (r[0] * c[0] + r[1] * c[1] + r[2] * c[2] + t, i as u32)));
+            order.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let start = indices.len() as u32;
+            indices.extend(order.iter().flat_map(|&(_, i)| [3 * i, 3 * i + 1, 3 * i + 2]));
+            ranges.push(start..indices.len() as u32);
+        }
+        (indices, ranges)
     }
 
     /// Renders the objects seen from `world_from_camera` (OpenCV camera frame) and reads the
@@ -405,13 +454,15 @@ impl Renderer {
         let camera_from_world = world_from_camera.inverse();
         let mut fu = FrameUniform::zeroed();
         fu.proj = cols(&self.intrinsics.projection(NEAR, FAR));
-        fu.world_from_camera = cols(&world_from_camera.rotation.to_homogeneous());
+        let env_yaw = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), setup.environment_yaw as f64);
+        fu.env_from_camera = cols(&(env_yaw * world_from_camera.rotation).to_homogeneous());
+        fu.sh = self.irradiance_sh;
         for (i, l) in setup.lights.iter().take(4).enumerate() {
-            let d = camera_from_world.rotation * l.direction;
+            let d = camera_from_world.rotation * l.direction.try_normalize(1e-12).unwrap_or_else(Vector3::z);
             fu.light_dir[i] = [d.x as f32, d.y as f32, d.z as f32, 0.0];
             fu.light_col[i] = [l.color[0], l.color[1], l.color[2], 0.0];
         }
-        fu.params = [setup.lights.len().min(4) as f32, setup.environment, setup.exposure, setup.environment_yaw];
+        fu.params = [setup.lights.len().min(4) as f32, setup.environment, setup.exposure, 0.0];
         self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&fu));
         for (k, o) in objects.iter().enumerate() {
             if o.mesh >= self.meshes.len() {
@@ -425,7 +476,18 @@ impl Renderer {
             ou.base_color = [c[0], c[1], c[2], 1.0];
             ou.mat = [o.material.metallic, o.material.roughness, o.material.pattern as f32, o.material.pattern_scale];
             ou.id = [o.id, 0, 0, 0];
+            ou.env = specular_layers(o.material.roughness);
             self.ctx.queue.write_buffer(&self.object_buf, k as u64 * OBJECT_STRIDE, bytemuck::bytes_of(&ou));
+        }
+        let (indices, ranges) = self.triangle_order(&camera_from_world, objects);
+        let bytes = (indices.len() * 4) as u64;
+        if self.index_buf.borrow().size() < bytes {
+            let size = bytes.next_power_of_two();
+            *self.index_buf.borrow_mut() = self.ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some("triangle order"), size, usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        }
+        let index_buf = self.index_buf.borrow();
+        if bytes > 0 {
+            self.ctx.queue.write_buffer(&index_buf, 0, bytemuck::cast_slice(&indices));
         }
         let Background::Color(bg) = setup.background;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
@@ -450,14 +512,16 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.frame_bg, &[]);
-            for (k, o) in objects.iter().enumerate() {
+            if bytes > 0 {
+                pass.set_index_buffer(index_buf.slice(..bytes), wgpu::IndexFormat::Uint32);
+            }
+            for (k, (o, range)) in objects.iter().zip(ranges).enumerate() {
                 let mesh = &self.meshes[o.mesh];
+                pass.set_pipeline(if mesh.closed { &self.pipeline_cull } else { &self.pipeline });
                 pass.set_bind_group(1, &self.object_bg, &[(k as u64 * OBJECT_STRIDE) as u32]);
                 pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.count, 0, 0..1);
+                pass.draw_indexed(range, 0, 0..1);
             }
         }
         let [rx, ry, w, h] = region;
@@ -486,7 +550,7 @@ impl Renderer {
         let color_bytes = self.read(color_buf, &pending.submission, row, w * 4, h)?;
         let id_bytes = self.read(id_buf, &pending.submission, row, w * 4, h)?;
         let (rx, ry, w, h) = (rx as usize, ry as usize, w as usize, h as usize);
-        let mut rgb: Vec<u8> = pending.background.iter().copied().cycle().take(fw * fh * 3).collect();
+        let mut rgb: Vec<u8> = pending.background.repeat(fw * fh);
         let mut ids = vec![0u32; fw * fh];
         for y in 0..h {
             let dst = (ry + y) * fw + rx;

@@ -5,10 +5,11 @@ const PI: f32 = 3.14159265;
 
 struct FrameU {
     proj: mat4x4<f32>,
-    world_from_camera: mat4x4<f32>,
+    env_from_camera: mat4x4<f32>,     // the environment map's frame (world turned by its yaw)
     light_dir: array<vec4<f32>, 4>,   // towards the light, camera frame
     light_col: array<vec4<f32>, 4>,   // colour * intensity
-    params: vec4<f32>,                // light count, environment intensity, exposure, environment yaw
+    params: vec4<f32>,                // light count, environment intensity, exposure, -
+    sh: array<vec4<f32>, 9>,          // irradiance / π in real spherical harmonics to l = 2
 };
 
 struct ObjectU {
@@ -17,6 +18,7 @@ struct ObjectU {
     base_color: vec4<f32>,
     mat: vec4<f32>,                   // metallic, roughness, pattern, pattern scale
     id: vec4<u32>,
+    env: vec4<f32>,                   // the two specular layers bracketing the roughness, blend
 };
 
 @group(0) @binding(0) var<uniform> frame: FrameU;
@@ -40,41 +42,31 @@ fn vs_main(@location(0) pos: vec3<f32>, @location(1) nrm: vec3<f32>) -> VsOut {
     return out;
 }
 
-fn rot_z(d: vec3<f32>, a: f32) -> vec3<f32> {
-    let c = cos(a);
-    let s = sin(a);
-    return vec3<f32>(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
-}
-
 // Pre-filtered studio environment (see environment.rs): equirectangular layers, one per
-// roughness level, and an irradiance layer last.
+// roughness level (the irradiance is in `frame.sh`).
 @group(0) @binding(1) var env_tex: texture_2d_array<f32>;
 @group(0) @binding(2) var env_smp: sampler;
 
-const ROUGH: array<f32, 6> = array<f32, 6>(0.04, 0.15, 0.3, 0.5, 0.75, 1.0);
-
-fn env_uv(dir_world: vec3<f32>) -> vec2<f32> {
-    let d = rot_z(normalize(dir_world), frame.params.w);
+// `d` is a unit direction (a rotated reflection or normal).
+fn env_uv(d: vec3<f32>) -> vec2<f32> {
     return vec2<f32>(atan2(d.y, d.x) / (2.0 * PI) + 0.5, 0.5 - asin(clamp(d.z, -1.0, 1.0)) / PI);
 }
 
-fn env_specular(r: vec3<f32>, roughness: f32) -> vec3<f32> {
+// The object's roughness lies between layers `obj.env.x` and `obj.env.y` (chosen on the CPU).
+fn env_specular(r: vec3<f32>) -> vec3<f32> {
     let uv = env_uv(r);
-    var lo = 0u;
-    for (var i = 0u; i < 5u; i = i + 1u) {
-        if (roughness >= ROUGH[i]) {
-            lo = i;
-        }
-    }
-    let hi = min(lo + 1u, 5u);
-    let t = clamp((roughness - ROUGH[lo]) / max(ROUGH[hi] - ROUGH[lo], 1e-4), 0.0, 1.0);
-    let a = textureSampleLevel(env_tex, env_smp, uv, i32(lo), 0.0).rgb;
-    let b = textureSampleLevel(env_tex, env_smp, uv, i32(hi), 0.0).rgb;
-    return mix(a, b, t) * frame.params.y;
+    let a = textureSampleLevel(env_tex, env_smp, uv, i32(obj.env.x), 0.0).rgb;
+    let b = textureSampleLevel(env_tex, env_smp, uv, i32(obj.env.y), 0.0).rgb;
+    return mix(a, b, obj.env.z) * frame.params.y;
 }
 
+// Irradiance from its order-2 spherical-harmonic expansion (Ramamoorthi & Hanrahan 2001).
 fn env_diffuse(n: vec3<f32>) -> vec3<f32> {
-    return textureSampleLevel(env_tex, env_smp, env_uv(n), 6, 0.0).rgb * frame.params.y;
+    let e = frame.sh[0].rgb
+        + frame.sh[1].rgb * n.y + frame.sh[2].rgb * n.z + frame.sh[3].rgb * n.x
+        + frame.sh[4].rgb * (n.x * n.y) + frame.sh[5].rgb * (n.y * n.z) + frame.sh[6].rgb * (3.0 * n.z * n.z - 1.0)
+        + frame.sh[7].rgb * (n.x * n.z) + frame.sh[8].rgb * (n.x * n.x - n.y * n.y);
+    return max(e, vec3<f32>(0.0)) * frame.params.y;
 }
 
 fn d_ggx(nh: f32, a: f32) -> f32 {
@@ -89,7 +81,10 @@ fn g_smith(nv: f32, nl: f32, roughness: f32) -> f32 {
 }
 
 fn fresnel(cos_t: f32, f0: vec3<f32>) -> vec3<f32> {
-    return f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - cos_t, 5.0);
+    // (1 − cos)⁵ by multiplication: a software rasteriser's pow is an exp2(log2) per pixel.
+    let m = 1.0 - cos_t;
+    let m2 = m * m;
+    return f0 + (vec3<f32>(1.0) - f0) * (m2 * m2 * m);
 }
 
 // Karis' analytic fit of the split-sum environment BRDF.
@@ -147,7 +142,7 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
     var color = vec3<f32>(0.0);
     let count = u32(frame.params.x);
     for (var i = 0u; i < count; i = i + 1u) {
-        let l = normalize(frame.light_dir[i].xyz);
+        let l = frame.light_dir[i].xyz; // unit, from the CPU
         let h = normalize(l + v);
         let nl = max(dot(n, l), 0.0);
         let nh = max(dot(n, h), 0.0);
@@ -156,12 +151,10 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
         let kd = (vec3<f32>(1.0) - f) * (1.0 - metallic);
         color += (kd * albedo / PI + spec) * frame.light_col[i].rgb * nl;
     }
-    // Image-based lighting in the world frame.
-    let rot = mat3x3<f32>(frame.world_from_camera[0].xyz, frame.world_from_camera[1].xyz, frame.world_from_camera[2].xyz);
-    let r_world = rot * reflect(-v, n);
-    let n_world = rot * n;
-    let spec_ibl = env_specular(r_world, roughness) * env_brdf(f0, roughness, nv);
-    let diff_ibl = env_diffuse(n_world) * albedo * (1.0 - metallic);
+    // Image-based lighting in the environment's frame.
+    let rot = mat3x3<f32>(frame.env_from_camera[0].xyz, frame.env_from_camera[1].xyz, frame.env_from_camera[2].xyz);
+    let spec_ibl = env_specular(rot * reflect(-v, n)) * env_brdf(f0, roughness, nv);
+    let diff_ibl = env_diffuse(rot * n) * albedo * (1.0 - metallic);
     color += spec_ibl + diff_ibl;
     // Exposure and a filmic (ACES) tone curve; the target applies the sRGB transfer.
     let x = color * frame.params.z;

@@ -45,6 +45,8 @@ pub struct DatasetOutcome {
     pub adapter: String,
     /// Wall time (s).
     pub seconds: f64,
+    /// Of which start-up (s): the device, the environment's pre-filtering, the meshes.
+    pub setup_seconds: f64,
 }
 
 /// The mesh of an axis-aligned box (distractors, the table).
@@ -263,6 +265,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     let table_mesh = renderer.add_mesh(&box_mesh(0.5, 0.5, 0.005));
     let distractor_meshes = [renderer.add_mesh(&box_mesh(0.012, 0.02, 0.008)), renderer.add_mesh(&box_mesh(0.006, 0.006, 0.02))];
     let adapter = renderer.adapter_name().to_string();
+    let setup_seconds = start.elapsed().as_secs_f64();
 
     // Encoders: two threads take frames while the renderer works on the next one.
     let (tx, rx) = mpsc::sync_channel::<Job>(4);
@@ -450,12 +453,41 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         std::fs::remove_dir_all(&out).map_err(io(&out))?;
     }
     std::fs::rename(&partial, &out).map_err(io(&out))?;
-    Ok(DatasetOutcome { dir: out, images, adapter, seconds: start.elapsed().as_secs_f64() })
+    Ok(DatasetOutcome { dir: out, images, adapter, seconds: start.elapsed().as_secs_f64(), setup_seconds })
 }
 
-/// Adds zero-mean sensor noise of standard deviation `sigma` (in 8-bit levels): a table of
-/// 4096 samples (each a sum of four uniform bytes, Irwin–Hall, within 1 % of a Gaussian's σ)
-/// indexed by a seeded xorshift, 12 bits a pixel channel — cheap enough to leave on, and
+/// Standard normal quantiles at the centres of 256 equal-probability bins: a byte of a
+/// uniform random stream indexes one, so each sample is a (discretised) Gaussian variate with
+/// tails cut at ±2.9 σ. Built once, by bisection on Φ (erf per Abramowitz & Stegun 7.1.26,
+/// |error| < 1.5e-7).
+fn normal_quantiles() -> &'static [f64; 256] {
+    static TABLE: std::sync::OnceLock<[f64; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let erf = |x: f64| {
+            let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+            let y = 1.0 - t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429)))) * (-x * x).exp();
+            y.copysign(x)
+        };
+        let phi = |x: f64| 0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2));
+        let mut q = std::array::from_fn(|i| {
+            let p = (i as f64 + 0.5) / 256.0;
+            let (mut lo, mut hi) = (-8.0, 8.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if phi(mid) < p { lo = mid } else { hi = mid }
+            }
+            0.5 * (lo + hi)
+        });
+        // Rescale to unit variance (the binning shrinks it by 0.5 %).
+        let var = q.iter().map(|z| z * z).sum::<f64>() / 256.0;
+        q.iter_mut().for_each(|z| *z /= var.sqrt());
+        q
+    })
+}
+
+/// Adds zero-mean sensor noise of standard deviation `sigma` (in 8-bit levels), independent
+/// per pixel channel: a seeded xorshift's bytes index a 256-entry table of Gaussian quantiles
+/// scaled to `sigma` — one random word per 8 channels, cheap enough to leave on, and
 /// reproducible.
 fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
     let mut state = seed | 1;
@@ -465,20 +497,19 @@ fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
         state ^= state << 17;
         state
     };
-    // Four uniform bytes sum to mean 510 and σ = sqrt(4·(256² − 1)/12) ≈ 147.8.
-    let table: Vec<i8> = (0..4096)
-        .map(|_| {
-            let b = next().to_le_bytes();
-            let s = b[0] as f64 + b[1] as f64 + b[2] as f64 + b[3] as f64 - 510.0;
-            (s / 147.8 * sigma).round().clamp(-127.0, 127.0) as i8
-        })
-        .collect();
-    for chunk in rgb.chunks_mut(5) {
-        let mut r = next();
-        for v in chunk {
-            *v = v.saturating_add_signed(table[(r & 0xfff) as usize]);
-            r >>= 12;
+    let table: [i8; 256] = normal_quantiles().map(|z| (z * sigma).round().clamp(-127.0, 127.0) as i8);
+    let mut chunks = rgb.chunks_exact_mut(8);
+    for chunk in &mut chunks {
+        let r = next().to_le_bytes();
+        let noise: [i16; 8] = std::array::from_fn(|k| table[r[k] as usize] as i16);
+        // Branch-free, so the compiler adds the eight channels in one vector.
+        for (v, n) in chunk.iter_mut().zip(noise) {
+            *v = (*v as i16 + n).clamp(0, 255) as u8;
         }
+    }
+    let r = next().to_le_bytes();
+    for (v, b) in chunks.into_remainder().iter_mut().zip(r) {
+        *v = v.saturating_add_signed(table[b as usize]);
     }
 }
 
@@ -503,9 +534,13 @@ fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
         DatasetFormat::Pvnet => (dir.join("rgb").join(format!("{index}.jpg")), dir.join("mask").join(format!("{index}.png"))),
         DatasetFormat::Bop => (dir.join(BOP_SCENE).join(format!("rgb/{index:06}.jpg")), dir.join(BOP_SCENE).join(format!("mask_visib/{index:06}_000000.png"))),
     };
-    let mut jpg = Vec::new();
-    // jpeg-encoder's SIMD path is ~3x the image crate's encoder.
-    jpeg_encoder::Encoder::new(&mut jpg, 95)
+    let mut jpg = Vec::with_capacity(frame.rgb.len() / 2);
+    // jpeg-encoder's SIMD path is ~3x the image crate's encoder. Chroma at half resolution
+    // (4:2:0), as Pillow and libjpeg write JPEGs (BlenderProc saves through them): jpeg-encoder
+    // would choose 4:4:4 above quality 90.
+    let mut encoder = jpeg_encoder::Encoder::new(&mut jpg, 95);
+    encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::F_2_2);
+    encoder
         .encode(&frame.rgb, frame.width as u16, frame.height as u16, jpeg_encoder::ColorType::Rgb)
         .map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&rgb_path, jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
@@ -523,4 +558,45 @@ fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sensor_noise_has_the_requested_spread_and_follows_its_seed() {
+        let grey = vec![128u8; 640 * 480 * 3];
+        for sigma in [0.7, 2.0, 3.0] {
+            let mut img = grey.clone();
+            add_sensor_noise(&mut img, sigma, 42);
+            let d: Vec<f64> = img.iter().map(|&v| v as f64 - 128.0).collect();
+            let mean = d.iter().sum::<f64>() / d.len() as f64;
+            let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
+            // Rounding to whole levels adds 1/12 of a level² of variance.
+            let want = (sigma * sigma + 1.0 / 12.0).sqrt();
+            assert!(mean.abs() < 0.02, "σ {sigma}: mean {mean}");
+            assert!((sd - want).abs() < 0.08 * want, "σ {sigma}: spread {sd}, want {want}");
+            // Neighbouring channels are independent.
+            let lag: f64 = d.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / (d.len() - 1) as f64;
+            assert!(lag.abs() < 0.02 * sd * sd, "σ {sigma}: lag-1 covariance {lag}");
+        }
+        let (mut a, mut b, mut c) = (grey.clone(), grey.clone(), grey.clone());
+        add_sensor_noise(&mut a, 2.0, 7);
+        add_sensor_noise(&mut b, 2.0, 7);
+        add_sensor_noise(&mut c, 2.0, 8);
+        assert_eq!(a, b, "same seed, same noise");
+        assert_ne!(a, c, "another seed, other noise");
+    }
+
+    #[test]
+    fn quantile_table_is_a_unit_gaussian() {
+        let q = normal_quantiles();
+        assert!(q.windows(2).all(|w| w[0] < w[1]), "increasing");
+        assert!((q[128] + q[127]).abs() < 1e-9, "symmetric");
+        // Φ⁻¹(128.5 / 256) and Φ⁻¹(255.5 / 256), over the table's σ before rescaling
+        // (√0.99498; Python's statistics.NormalDist gives the same to 1e-6).
+        assert!((q[128] - 0.004_908_1).abs() < 1e-5, "{}", q[128]);
+        assert!((q[255] - 2.892_90).abs() < 1e-3, "tail {}", q[255]);
+    }
 }
