@@ -252,6 +252,23 @@ fn specular_layers(roughness: f32) -> [f32; 4] {
     [lo as f32, hi as f32, t, 0.0]
 }
 
+/// Sets `buf` to `count` copies of `pattern`, doubling the filled prefix (memcpy speed).
+fn fill_repeating(buf: &mut Vec<u8>, pattern: &[u8], count: usize) {
+    let len = pattern.len() * count;
+    buf.clear();
+    buf.resize(len, 0);
+    if len == 0 {
+        return;
+    }
+    buf[..pattern.len()].copy_from_slice(pattern);
+    let mut filled = pattern.len();
+    while filled < len {
+        let n = filled.min(len - filled);
+        buf.copy_within(..n, filled);
+        filled += n;
+    }
+}
+
 /// Bytes per row padded to wgpu's 256-byte copy alignment.
 fn padded_row(width: u32, bytes_per_pixel: u32) -> u32 {
     let unpadded = width * bytes_per_pixel;
@@ -543,6 +560,12 @@ impl Renderer {
     /// Waits for a submitted frame and reads it back (frames must be finished in submission
     /// order, and at most two may be pending).
     pub fn finish(&self, pending: PendingFrame) -> Result<Frame, CameraError> {
+        self.finish_reusing(pending, None)
+    }
+
+    /// As [`Renderer::finish`], writing into the buffers of a frame that is no longer needed
+    /// (a dataset recycles them: no page faults for two fresh megabytes a frame).
+    pub fn finish_reusing(&self, pending: PendingFrame, reuse: Option<Frame>) -> Result<Frame, CameraError> {
         let (fw, fh) = (self.intrinsics.width as usize, self.intrinsics.height as usize);
         let [rx, ry, w, h] = pending.region;
         let row = padded_row(w, 4);
@@ -550,8 +573,10 @@ impl Renderer {
         let color_bytes = self.read(color_buf, &pending.submission, row, w * 4, h)?;
         let id_bytes = self.read(id_buf, &pending.submission, row, w * 4, h)?;
         let (rx, ry, w, h) = (rx as usize, ry as usize, w as usize, h as usize);
-        let mut rgb: Vec<u8> = pending.background.repeat(fw * fh);
-        let mut ids = vec![0u32; fw * fh];
+        let (mut rgb, mut ids) = reuse.map(|f| (f.rgb, f.ids)).unwrap_or_default();
+        fill_repeating(&mut rgb, &pending.background, fw * fh);
+        ids.clear();
+        ids.resize(fw * fh, 0);
         for y in 0..h {
             let dst = (ry + y) * fw + rx;
             let src = &color_bytes[y * w * 4..(y + 1) * w * 4];
@@ -587,5 +612,19 @@ impl Renderer {
         }
         buf.unmap();
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fill_repeating_writes_whole_copies() {
+        let mut buf = vec![9u8; 4];
+        super::fill_repeating(&mut buf, &[1, 2, 3], 5);
+        assert_eq!(buf, [1, 2, 3].repeat(5));
+        super::fill_repeating(&mut buf, &[7, 8, 9], 0);
+        assert!(buf.is_empty());
+        super::fill_repeating(&mut buf, &[4, 5, 6], 1);
+        assert_eq!(buf, [4, 5, 6]);
     }
 }

@@ -267,8 +267,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     let adapter = renderer.adapter_name().to_string();
     let setup_seconds = start.elapsed().as_secs_f64();
 
-    // Encoders: two threads take frames while the renderer works on the next one.
+    // Encoders: two threads take frames while the renderer works on the next one, and hand
+    // the frames' buffers back for reuse.
     let (tx, rx) = mpsc::sync_channel::<Job>(4);
+    let (recycle_tx, recycle) = mpsc::sync_channel::<Frame>(8);
     let rx = Arc::new(Mutex::new(rx));
     let failed: Arc<Mutex<Option<StageError>>> = Arc::new(Mutex::new(None));
     let workers: Vec<_> = (0..2)
@@ -276,17 +278,24 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             let rx = rx.clone();
             let dir = partial.clone();
             let failed = failed.clone();
+            let recycle_tx = recycle_tx.clone();
             std::thread::spawn(move || {
+                let mut scratch = Scratch::default();
                 loop {
                     let job = match rx.lock() {
                         Ok(r) => r.recv(),
                         Err(_) => return,
                     };
                     let Ok(job) = job else { return };
-                    if let Err(e) = write_job(&dir, job)
-                        && let Ok(mut f) = failed.lock()
-                    {
-                        f.get_or_insert(e);
+                    match write_job(&dir, job, &mut scratch) {
+                        Ok(frame) => {
+                            let _ = recycle_tx.try_send(frame);
+                        }
+                        Err(e) => {
+                            if let Ok(mut f) = failed.lock() {
+                                f.get_or_insert(e);
+                            }
+                        }
                     }
                 }
             })
@@ -356,13 +365,13 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let step = (|| -> Result<bool, CameraError> {
             let pending = submitted?;
             if let Some((p, m)) = in_flight.take()
-                && !sink.emit(renderer.finish(p)?, m)
+                && !sink.emit(renderer.finish_reusing(p, recycle.try_recv().ok())?, m)
             {
                 return Ok(false);
             }
             // BOP with distractors: the part's unoccluded mask needs a pass of its own.
             if format == DatasetFormat::Bop && objects.len() > 1 {
-                let frame = renderer.finish(pending)?;
+                let frame = renderer.finish_reusing(pending, recycle.try_recv().ok())?;
                 let alone = renderer.render(&world_from_camera, &objects[..1], &setup)?;
                 return Ok(sink.emit(frame, Meta { alone: Some(alone), ..meta }));
             }
@@ -513,7 +522,15 @@ fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
     }
 }
 
-fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
+/// An encoder thread's reusable buffers.
+#[derive(Default)]
+struct Scratch {
+    jpg: Vec<u8>,
+    mask: Vec<u8>,
+}
+
+/// Composes, encodes and writes one image's files; returns the frame for its buffers.
+fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, StageError> {
     let Job { index, mut frame, label, noise_seed, noise, format, full_mask, blur, background } = job;
     if let Some(bg) = background {
         for (p, &id) in frame.ids.iter().enumerate() {
@@ -534,18 +551,21 @@ fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
         DatasetFormat::Pvnet => (dir.join("rgb").join(format!("{index}.jpg")), dir.join("mask").join(format!("{index}.png"))),
         DatasetFormat::Bop => (dir.join(BOP_SCENE).join(format!("rgb/{index:06}.jpg")), dir.join(BOP_SCENE).join(format!("mask_visib/{index:06}_000000.png"))),
     };
-    let mut jpg = Vec::with_capacity(frame.rgb.len() / 2);
+    let jpg = &mut scratch.jpg;
+    jpg.clear();
     // jpeg-encoder's SIMD path is ~3x the image crate's encoder. Chroma at half resolution
     // (4:2:0), as Pillow and libjpeg write JPEGs (BlenderProc saves through them): jpeg-encoder
     // would choose 4:4:4 above quality 90.
-    let mut encoder = jpeg_encoder::Encoder::new(&mut jpg, 95);
+    let mut encoder = jpeg_encoder::Encoder::new(&mut *jpg, 95);
     encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::F_2_2);
     encoder
         .encode(&frame.rgb, frame.width as u16, frame.height as u16, jpeg_encoder::ColorType::Rgb)
         .map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
-    std::fs::write(&rgb_path, jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
-    let visible = frame.mask(1);
-    image::save_buffer(&mask_path, &visible, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
+    std::fs::write(&rgb_path, &jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
+    let visible = &mut scratch.mask;
+    visible.clear();
+    visible.extend(frame.ids.iter().map(|&id| if id == 1 { 255u8 } else { 0 }));
+    image::save_buffer(&mask_path, visible, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
     match format {
         DatasetFormat::Pvnet => {
             let pose_path = dir.join("pose").join(format!("pose{index}.npy"));
@@ -553,11 +573,11 @@ fn write_job(dir: &Path, job: Job) -> Result<(), StageError> {
         }
         DatasetFormat::Bop => {
             let full_path = dir.join(BOP_SCENE).join(format!("mask/{index:06}_000000.png"));
-            let full = full_mask.unwrap_or(visible);
-            image::save_buffer(&full_path, &full, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(full_path.clone()))?;
+            let full = full_mask.as_ref().unwrap_or(visible);
+            image::save_buffer(&full_path, full, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(full_path.clone()))?;
         }
     }
-    Ok(())
+    Ok(frame)
 }
 
 #[cfg(test)]
