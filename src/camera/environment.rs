@@ -62,12 +62,13 @@ fn lobe(n: &Vector3<f64>, spread: f64, count: usize) -> Vec<(Vector3<f64>, f64)>
 
 /// One specular layer: the GGX-lobe average of the studio for `rough`, RGBA f32 texels.
 fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
+    let (w, h) = (ENV_W, ENV_H);
     let a = (rough * rough) as f64;
     let samples = if rough < 0.1 { 1 } else { 48 };
-    let mut out = Vec::with_capacity(ENV_W * ENV_H);
-    for y in 0..ENV_H {
-        for x in 0..ENV_W {
-            let n = direction((x as f64 + 0.5) / ENV_W as f64, (y as f64 + 0.5) / ENV_H as f64);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let n = direction((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
             let (mut acc, mut wsum) = ([0.0; 3], 0.0);
             let lobe = if samples == 1 { vec![(n, 1.0)] } else { lobe(&n, a.max(0.02), samples) };
             for (d, w) in lobe {
@@ -84,8 +85,22 @@ fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
 }
 
 /// The pre-filtered specular layers as RGBA f32 texels, layer-major in [`ROUGHNESS_LEVELS`]
-/// order (computed on as many threads as there are cores: it is the renderer's start-up).
-pub fn prefiltered_layers() -> Vec<[f32; 4]> {
+/// order: computed once per process (on as many threads as there are cores: it is most of the
+/// renderer's start-up), then shared.
+pub fn prefiltered_layers() -> &'static [[f32; 4]] {
+    static LAYERS: std::sync::OnceLock<Vec<[f32; 4]>> = std::sync::OnceLock::new();
+    LAYERS.get_or_init(compute_layers)
+}
+
+/// Starts computing [`prefiltered_layers`] on a background thread, so that it overlaps with
+/// the GPU device's creation; a later call waits for it.
+pub fn prefetch() {
+    std::thread::spawn(|| {
+        prefiltered_layers();
+    });
+}
+
+fn compute_layers() -> Vec<[f32; 4]> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(ROUGHNESS_LEVELS.len());
     let mut layers: Vec<Vec<[f32; 4]>> = vec![Vec::new(); ROUGHNESS_LEVELS.len()];
     std::thread::scope(|scope| {

@@ -10,5 +10,6 @@ mod intrinsics;
 mod renderer;
 
 pub use context::{CameraError, GpuContext};
+pub use environment::prefetch as prefetch_environment;
 pub use intrinsics::Intrinsics;
 pub use renderer::{Background, Frame, Light, Material, PendingFrame, RenderObject, Renderer, SceneSetup};

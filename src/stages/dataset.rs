@@ -260,6 +260,8 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         Some(d) => load_backgrounds(&scenario.resolve(d), k.width, k.height)?,
         None => Vec::new(),
     };
+    // The environment's pre-filtering overlaps with the device's creation.
+    crate::camera::prefetch_environment();
     let mut renderer = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
     let part_mesh = renderer.add_mesh(&part.mesh);
     let table_mesh = renderer.add_mesh(&box_mesh(0.5, 0.5, 0.005));

@@ -30,6 +30,7 @@ impl CellCamera {
     pub fn new(scenario: &Scenario, k: Intrinsics, part: &PartModel) -> Result<Self, CameraError> {
         let cam = scenario.file.camera.as_ref().ok_or_else(|| CameraError::Invalid("the scenario has no `camera` section: `simrig run` needs the cell camera".into()))?;
         let world_from_camera = Isometry3::from_parts(Translation3::from(nalgebra::Vector3::from(cam.pose.position)), rot_from_rpy(cam.pose.rpy));
+        crate::camera::prefetch_environment();
         let mut renderer = Renderer::new(GpuContext::new()?, k)?;
         let part_mesh = renderer.add_mesh(&part.mesh);
         let mut boxes = Vec::new();
