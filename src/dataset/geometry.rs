@@ -23,10 +23,30 @@ pub fn silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Int
 /// `to_px` maps image pixels to the target's (the identity, or into a crop). Scanline fill:
 /// per triangle and pixel row, the span between its edges.
 pub fn rasterize_silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, out: &mut [bool]) {
+    rasterize(mesh, camera_from_part, k, to_px, width, height, false, out);
+}
+
+/// As [`rasterize_silhouette`] for a closed, outward-facing mesh
+/// ([`TriMeshData::is_closed_outward`]): only the triangles facing the camera are filled —
+/// the same silhouette (every line of sight through it meets a front face) for half the work.
+pub fn rasterize_silhouette_closed(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, out: &mut [bool]) {
+    rasterize(mesh, camera_from_part, k, to_px, width, height, true, out);
+}
+
+#[allow(clippy::too_many_arguments)]
+fn rasterize(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, front_only: bool, out: &mut [bool]) {
     out.fill(false);
     let (w, h) = (width as i64, height as i64);
-    let proj: Vec<Option<(f64, f64)>> = mesh.vertices.iter().map(|v| k.project(&(camera_from_part * v)).map(|(u, v)| to_px(u, v))).collect();
+    let cam: Vec<nalgebra::Point3<f64>> = mesh.vertices.iter().map(|v| camera_from_part * v).collect();
+    let proj: Vec<Option<(f64, f64)>> = cam.iter().map(|p| k.project(p).map(|(u, v)| to_px(u, v))).collect();
     for t in &mesh.triangles {
+        if front_only {
+            // Facing the camera (at the origin): the outward normal points back towards it.
+            let [p, q, r] = t.map(|i| cam[i as usize]);
+            if (q - p).cross(&(r - p)).dot(&p.coords) >= 0.0 {
+                continue;
+            }
+        }
         let [Some(a), Some(b), Some(c)] = t.map(|i| proj[i as usize]) else { continue };
         let ymin = a.1.min(b.1).min(c.1).ceil().max(0.0) as i64;
         let ymax = (a.1.max(b.1).max(c.1).floor() as i64).min(h - 1);
@@ -89,4 +109,29 @@ pub fn look_at(eye: &Point3<f64>, target: &Point3<f64>, up: &nalgebra::Vector3<f
     let (xr, yr) = (x * c + y * s, -x * s + y * c);
     let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[xr, yr, z]));
     Isometry3::from_parts(nalgebra::Translation3::from(eye.coords), nalgebra::UnitQuaternion::from_rotation_matrix(&rot))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    #[test]
+    fn front_faces_of_a_closed_part_give_its_whole_silhouette() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml")).expect("part");
+        assert!(part.mesh.is_closed_outward());
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let (mut all, mut front) = (vec![false; 640 * 480], vec![false; 640 * 480]);
+        for (i, rpy) in [(0.3, 0.2, 0.1), (2.2, -0.4, 1.0), (-1.2, 0.9, 2.5), (3.0, 0.0, -0.7)].into_iter().enumerate() {
+            let pose = Isometry3::from_parts(Translation3::new(0.01 * i as f64, -0.005, 0.2), UnitQuaternion::from_euler_angles(rpy.0, rpy.1, rpy.2));
+            rasterize_silhouette(&part.mesh, &pose, &k, |u, v| (u, v), 640, 480, &mut all);
+            rasterize_silhouette_closed(&part.mesh, &pose, &k, |u, v| (u, v), 640, 480, &mut front);
+            let set = all.iter().filter(|&&b| b).count();
+            let differ = all.iter().zip(&front).filter(|(a, b)| a != b).count();
+            assert!(set > 2000, "view {i}: part in view");
+            // Pixel centres exactly on a shared edge may fall to either side: a few at most.
+            assert!(differ <= set / 500, "view {i}: {differ} of {set} pixels differ");
+        }
+    }
 }

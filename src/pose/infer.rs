@@ -119,6 +119,8 @@ pub struct PvNetEstimator {
     device: Device,
     /// Voting settings.
     pub voting: VotingConfig,
+    /// The full-view detection pass's long side, as a multiple of the network's input size.
+    pub detection_scale: f64,
     rng: rand_chacha::ChaCha8Rng,
 }
 
@@ -161,7 +163,7 @@ impl PvNetEstimator {
 
     /// Wraps a network being trained (shares its variables).
     pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
-        Self { info, net, vs, model: None, refine_silhouette: true, device, voting: VotingConfig::default(), rng: crate::math::stage_rng(0, "voting", 0) }
+        Self { info, net, vs, model: None, refine_silhouette: true, device, voting: VotingConfig::default(), detection_scale: 1.25, rng: crate::math::stage_rng(0, "voting", 0) }
     }
 
     /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
@@ -179,9 +181,9 @@ impl PvNetEstimator {
         Ok((fg.into_iter().map(|b| b != 0).collect(), v))
     }
 
-    /// The full-view detection size: about 1.25 × the input size on the long side, multiples of 8.
+    /// The full-view detection size: `detection_scale` × the input size on the long side, multiples of 8.
     fn detection_size(&self, w: u32, h: u32) -> (u32, u32) {
-        let long = ((self.info.input_size as f64 * 1.25 / 8.0).round() as u32 * 8).max(32);
+        let long = ((self.info.input_size as f64 * self.detection_scale / 8.0).round() as u32 * 8).max(32);
         let (dw, dh) = if w >= h { (long, ((h as f64 * long as f64 / w as f64 / 8.0).round() as u32 * 8).max(8)) } else { (((w as f64 * long as f64 / h as f64 / 8.0).round() as u32 * 8).max(8), long) };
         (dw, dh)
     }
@@ -263,10 +265,11 @@ impl PoseEstimator for PvNetEstimator {
         // model's silhouette with the segmented part, both in the crop's pixels.
         let mut pose = sol.pose;
         if let Some(mesh) = &self.model {
+            let closed = mesh.is_closed_outward();
             let seg_px = idx.len() as f64;
             let mut sil = vec![false; fg2.len()];
             for _ in 0..4 {
-                crop_silhouette(mesh, &pose, k, &crop, &mut sil);
+                crop_silhouette(mesh, closed, &pose, k, &crop, &mut sil);
                 let a = sil.iter().filter(|&&b| b).count() as f64;
                 if a < 16.0 || seg_px < 16.0 {
                     break;
@@ -278,7 +281,7 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
             if self.refine_silhouette {
-                let (p, iou) = refine_by_silhouette(mesh, &pose, k, &crop, &fg2, 150);
+                let (p, iou) = refine_by_silhouette(mesh, closed, &pose, k, &crop, &fg2, 150);
                 pose = p;
                 // A poor overlap means the search started in the wrong basin (usually the
                 // tilt): restart from the pose tilted ±12° about the camera's x and y axes.
@@ -289,7 +292,7 @@ impl PoseEstimator for PvNetEstimator {
                         let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
                         let t = r * (pose.translation.vector - c.coords) + c.coords;
                         let start = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
-                        let cand = refine_by_silhouette(mesh, &start, k, &crop, &fg2, 60);
+                        let cand = refine_by_silhouette(mesh, closed, &start, k, &crop, &fg2, 60);
                         if cand.1 > best.1 {
                             best = cand;
                         }
@@ -340,20 +343,28 @@ fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
 }
 
 /// The model's silhouette in crop pixels (a pixel is set when its centre is inside a triangle).
-fn crop_silhouette(mesh: &crate::assets::TriMeshData, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut [bool]) {
-    crate::dataset::geometry::rasterize_silhouette(mesh, pose, k, |u, v| {
+/// `closed`: the mesh is closed and outward-facing, so its back faces can be skipped.
+fn crop_silhouette(mesh: &crate::assets::TriMeshData, closed: bool, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut [bool]) {
+    let to_crop = |u, v| {
         let p = crop.to_crop(Vector2::new(u, v));
         (p.x, p.y)
-    }, crop.width as usize, crop.height as usize, out);
+    };
+    let (w, h) = (crop.width as usize, crop.height as usize);
+    if closed {
+        crate::dataset::geometry::rasterize_silhouette_closed(mesh, pose, k, to_crop, w, h, out);
+    } else {
+        crate::dataset::geometry::rasterize_silhouette(mesh, pose, k, to_crop, w, h, out);
+    }
 }
 
 /// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
 /// translation in the camera frame and small rotations about the camera axes through the part —
 /// for the best IoU between the model's silhouette and the segmentation `seg`, in crop pixels.
-fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool], max_evals: usize) -> (Isometry3<f64>, f64) {
+#[allow(clippy::too_many_arguments)]
+fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, closed: bool, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool], max_evals: usize) -> (Isometry3<f64>, f64) {
     let mut buf = vec![false; seg.len()];
     let mut score = |p: &Isometry3<f64>| -> f64 {
-        crop_silhouette(mesh, p, k, crop, &mut buf);
+        crop_silhouette(mesh, closed, p, k, crop, &mut buf);
         let (mut inter, mut union) = (0usize, 0usize);
         for (a, b) in buf.iter().zip(seg) {
             inter += usize::from(*a && *b);
@@ -415,7 +426,7 @@ mod tests {
 
     fn start_iou(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool]) -> f64 {
         let mut buf = vec![false; seg.len()];
-        crop_silhouette(mesh, p, k, crop, &mut buf);
+        crop_silhouette(mesh, true, p, k, crop, &mut buf);
         let inter = buf.iter().zip(seg).filter(|(a, b)| **a && **b).count() as f64;
         let union = buf.iter().zip(seg).filter(|(a, b)| **a || **b).count() as f64;
         inter / union
@@ -425,17 +436,19 @@ mod tests {
     fn silhouette_refinement_recovers_depth_from_a_mask_and_improves_tilt() {
         let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
         let mesh = part_box();
+        assert!(mesh.is_closed_outward());
         let truth = Isometry3::from_parts(Translation3::new(0.01, -0.005, 0.22), UnitQuaternion::from_euler_angles(2.2, 0.3, 0.4));
         let centre = truth * Point3::new(0.0, 0.0, 0.017);
         let (u, v) = k.project(&centre).expect("in view");
         let crop = Crop::square(u, v, 160.0, 128);
         let mut seg = vec![false; 128 * 128];
-        crop_silhouette(&mesh, &truth, &k, &crop, &mut seg);
+        // The target drawn with every triangle; the search draws the front faces only.
+        crop_silhouette(&mesh, false, &truth, &k, &crop, &mut seg);
         assert!(seg.iter().filter(|&&b| b).count() > 1000, "the part covers the crop");
         // 8 % too far and tilted by 4°.
         let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(4f64.to_radians(), 0.0, 0.0));
         let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.08), tilt * truth.rotation);
-        let (refined, iou) = refine_by_silhouette(&mesh, &start, &k, &crop, &seg, 300);
+        let (refined, iou) = refine_by_silhouette(&mesh, true, &start, &k, &crop, &seg, 300);
         let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
         assert!(iou > 0.97, "final IoU {iou}");
         assert!(err(&refined) < 0.25 * err(&start), "translation error {} → {}", err(&start), err(&refined));
