@@ -30,6 +30,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// Adapter name, backend and type, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)`.
     pub adapter_name: String,
+    /// A software rasteriser on the CPU (lavapipe, llvmpipe), not a GPU.
+    pub software: bool,
 }
 
 impl GpuContext {
@@ -54,6 +56,6 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|e| CameraError::Device { adapter: adapter_name.clone(), message: e.to_string() })?;
-        Ok(Self { device, queue, adapter_name })
+        Ok(Self { device, queue, adapter_name, software: info.device_type == wgpu::DeviceType::Cpu })
     }
 }

@@ -404,6 +404,11 @@ impl Renderer {
         &self.ctx.adapter_name
     }
 
+    /// Whether it renders on the CPU (a software rasteriser).
+    pub fn software(&self) -> bool {
+        self.ctx.software
+    }
+
     /// The camera model.
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intrinsics

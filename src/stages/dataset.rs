@@ -175,6 +175,13 @@ fn blur_pass(src: &[f32], dst: &mut [f32], width: usize, height: usize, kernel: 
     }
 }
 
+/// A renderer's mesh indices.
+struct SceneMeshes {
+    part: usize,
+    table: usize,
+    distractors: [usize; 2],
+}
+
 /// What a frame needs besides its pixels, decided when it is submitted.
 struct Meta {
     index: usize,
@@ -262,17 +269,29 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     };
     // The environment's pre-filtering overlaps with the device's creation.
     crate::camera::prefetch_environment();
-    let mut renderer = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
-    let part_mesh = renderer.add_mesh(&part.mesh);
-    let table_mesh = renderer.add_mesh(&box_mesh(0.5, 0.5, 0.005));
-    let distractor_meshes = [renderer.add_mesh(&box_mesh(0.012, 0.02, 0.008)), renderer.add_mesh(&box_mesh(0.006, 0.006, 0.02))];
-    let adapter = renderer.adapter_name().to_string();
+    let new_renderer = || -> Result<(Renderer, SceneMeshes), StageError> {
+        let mut r = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
+        let meshes = SceneMeshes {
+            part: r.add_mesh(&part.mesh),
+            table: r.add_mesh(&box_mesh(0.5, 0.5, 0.005)),
+            distractors: [r.add_mesh(&box_mesh(0.012, 0.02, 0.008)), r.add_mesh(&box_mesh(0.006, 0.006, 0.02))],
+        };
+        Ok((r, meshes))
+    };
+    let first = new_renderer()?;
+    let adapter = first.0.adapter_name().to_string();
+    // One renderer suffices on a GPU. A software rasteriser (lavapipe) runs each frame's
+    // vertex and binning stages on its queue's one thread, so a second renderer on a device
+    // of its own keeps both cores busy. Frame i goes to renderer i mod n, and a frame depends
+    // on its index alone: the dataset is the same whatever n.
+    let renderers = if first.0.software() { std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2) } else { 1 };
     let setup_seconds = start.elapsed().as_secs_f64();
 
-    // Encoders: two threads take frames while the renderer works on the next one, and hand
+    // Encoders: two threads take frames while the renderers work on the next ones, and hand
     // the frames' buffers back for reuse.
     let (tx, rx) = mpsc::sync_channel::<Job>(4);
     let (recycle_tx, recycle) = mpsc::sync_channel::<Frame>(8);
+    let recycle = Mutex::new(recycle);
     let rx = Arc::new(Mutex::new(rx));
     let failed: Arc<Mutex<Option<StageError>>> = Arc::new(Mutex::new(None));
     let workers: Vec<_> = (0..2)
@@ -305,16 +324,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         .collect();
 
     let pb = progress_bar(images as u64, "rendering", opts.progress);
-    let mut sink = Sink { format, k, scene_camera: serde_json::Map::new(), scene_gt: serde_json::Map::new(), scene_gt_info: serde_json::Map::new(), tx, pb: pb.clone() };
-    let mut in_flight: Option<(crate::camera::PendingFrame, Meta)> = None;
+    let sink = Mutex::new(Sink { format, k, scene_camera: serde_json::Map::new(), scene_gt: serde_json::Map::new(), scene_gt_info: serde_json::Map::new(), tx, pb: pb.clone() });
     let centre = Point3::new(0.0, 0.0, 0.017);
-    let mut render_time = 0.0;
-    let mut result = Ok(());
-    for i in 0..images {
-        if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
-            result = Err(StageError::Interrupted);
-            break;
-        }
+    // What frame i shows: every random choice is drawn from the frame's own seeded stream.
+    let scene = |i: usize, meshes: &SceneMeshes| -> (Isometry3<f64>, Vec<RenderObject>, SceneSetup, Meta) {
         let mut rng = stage_rng(f.seed, "dataset", i as u64);
         let world_from_camera = sampler.sample(&mut rng, &centre);
         let mut brass = Material::brass();
@@ -341,68 +354,98 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             let (b0, b1) = (cfg.blur_px[0].get(), cfg.blur_px[1].get());
             blur = if b1 > b0 { rng.random_range(b0..b1) } else { b0 };
         }
-        let mut objects = vec![RenderObject { mesh: part_mesh, pose: Isometry3::identity(), material: brass, id: 1 }];
+        let mut objects = vec![RenderObject { mesh: meshes.part, pose: Isometry3::identity(), material: brass, id: 1 }];
         if cfg.background == DatasetBackground::Table {
             let mut table = Material::plastic([rng.random_range(0.3..0.9), rng.random_range(0.3..0.9), rng.random_range(0.3..0.9)], rng.random_range(0.4..0.9));
             table.pattern = rng.random_range(0..4);
             table.pattern_scale = rng.random_range(10.0..60.0);
-            objects.push(RenderObject { mesh: table_mesh, pose: Isometry3::translation(0.0, 0.0, -0.005), material: table, id: 2 });
+            objects.push(RenderObject { mesh: meshes.table, pose: Isometry3::translation(0.0, 0.0, -0.005), material: table, id: 2 });
             for d in 0..rng.random_range(0..4) {
                 let (r, a) = (rng.random_range(0.03..0.08), rng.random_range(0.0..std::f64::consts::TAU));
                 let pose = Isometry3::from_parts(Translation3::new(r * a.cos(), r * a.sin(), 0.01), UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)));
                 let m = Material::plastic([rng.random_range(0.1..0.9), rng.random_range(0.1..0.9), rng.random_range(0.1..0.9)], rng.random_range(0.3..0.8));
-                objects.push(RenderObject { mesh: distractor_meshes[d % 2], pose, material: m, id: 3 + d as u32 });
+                objects.push(RenderObject { mesh: meshes.distractors[d % 2], pose, material: m, id: 3 + d as u32 });
             }
         }
         let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
         let background = (!backgrounds.is_empty()).then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
         let meta = Meta { index: i, label, noise_seed: rng.random(), noise, blur, background, alone: None };
-        let t_r = std::time::Instant::now();
-        // Frame i is submitted before frame i − 1 is read back: the GPU renders one while the
-        // CPU reads (and the workers encode) the other.
-        // Alone on a plain background, only the part's projected box (plus a margin) needs
-        // reading back: everything else is the clear colour.
-        let region = (objects.len() == 1).then(|| part_region(&part.mesh, &world_from_camera.inverse(), &k)).flatten();
-        let submitted = renderer.submit_region(&world_from_camera, &objects, &setup, region);
-        let step = (|| -> Result<bool, CameraError> {
-            let pending = submitted?;
+        (world_from_camera, objects, setup, meta)
+    };
+    // Stops the other renderers when one fails or the encoders have stopped.
+    let stop = AtomicBool::new(false);
+    let emit = |frame: Frame, meta: Meta| -> bool {
+        let sent = sink.lock().map(|mut s| s.emit(frame, meta)).unwrap_or(false);
+        if !sent {
+            stop.store(true, Ordering::Relaxed);
+        }
+        sent
+    };
+    let reuse = || recycle.lock().ok().and_then(|r| r.try_recv().ok());
+    // Renders frames t, t + n, t + 2n, ...: frame i is submitted before frame i − n is read
+    // back, so the device renders one while the CPU reads (and the encoders encode) the other.
+    let render_share = |renderer: &Renderer, meshes: &SceneMeshes, t: usize| -> Result<(), StageError> {
+        let mut in_flight: Option<(crate::camera::PendingFrame, Meta)> = None;
+        for i in (t..images).step_by(renderers) {
+            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+                stop.store(true, Ordering::Relaxed);
+                return Err(StageError::Interrupted);
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let (world_from_camera, objects, setup, meta) = scene(i, meshes);
+            // Alone on a plain background, only the part's projected box (plus a margin)
+            // needs reading back: everything else is the clear colour.
+            let region = (objects.len() == 1).then(|| part_region(&part.mesh, &world_from_camera.inverse(), &k)).flatten();
+            let pending = renderer.submit_region(&world_from_camera, &objects, &setup, region).map_err(camera_err)?;
             if let Some((p, m)) = in_flight.take()
-                && !sink.emit(renderer.finish_reusing(p, recycle.try_recv().ok())?, m)
+                && !emit(renderer.finish_reusing(p, reuse()).map_err(camera_err)?, m)
             {
-                return Ok(false);
+                return Ok(());
             }
             // BOP with distractors: the part's unoccluded mask needs a pass of its own.
             if format == DatasetFormat::Bop && objects.len() > 1 {
-                let frame = renderer.finish_reusing(pending, recycle.try_recv().ok())?;
-                let alone = renderer.render(&world_from_camera, &objects[..1], &setup)?;
-                return Ok(sink.emit(frame, Meta { alone: Some(alone), ..meta }));
+                let frame = renderer.finish_reusing(pending, reuse()).map_err(camera_err)?;
+                let alone = renderer.render(&world_from_camera, &objects[..1], &setup).map_err(camera_err)?;
+                if !emit(frame, Meta { alone: Some(alone), ..meta }) {
+                    return Ok(());
+                }
+                continue;
             }
             in_flight = Some((pending, meta));
-            Ok(true)
-        })();
-        render_time += t_r.elapsed().as_secs_f64();
-        match step {
-            Ok(true) => {}
-            Ok(false) => break,
-            Err(e) => {
-                result = Err(camera_err(e));
-                break;
-            }
         }
-    }
-    if let Some((p, m)) = in_flight.take()
-        && result.is_ok()
-    {
-        match renderer.finish(p) {
-            Ok(frame) => {
-                sink.emit(frame, m);
-            }
-            Err(e) => result = Err(camera_err(e)),
+        if let Some((p, m)) = in_flight.take() {
+            emit(renderer.finish(p).map_err(camera_err)?, m);
         }
-    }
-    let Sink { tx, scene_camera, scene_gt, scene_gt_info, .. } = sink;
+        Ok(())
+    };
+    let guarded = |renderer: &Renderer, meshes: &SceneMeshes, t: usize| {
+        let r = render_share(renderer, meshes, t);
+        if r.is_err() {
+            stop.store(true, Ordering::Relaxed);
+        }
+        r
+    };
+    let mut results = std::thread::scope(|scope| {
+        let others: Vec<_> = (1..renderers)
+            .map(|t| {
+                let (new_renderer, guarded) = (&new_renderer, &guarded);
+                scope.spawn(move || {
+                    let (r, meshes) = new_renderer()?;
+                    guarded(&r, &meshes, t)
+                })
+            })
+            .collect();
+        let mut results = vec![guarded(&first.0, &first.1, 0)];
+        results.extend(others.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(camera_err(CameraError::Readback("a rendering thread panicked".into()))))));
+        results
+    });
+    // An interruption or a failure anywhere; an interruption is reported as such.
+    results.sort_by_key(|r| !matches!(r, Err(StageError::Interrupted)));
+    let mut result = results.into_iter().find(|r| r.is_err()).unwrap_or(Ok(()));
+    let Sink { tx, scene_camera, scene_gt, scene_gt_info, .. } = sink.into_inner().map_err(|_| camera_err(CameraError::Readback("a rendering thread panicked".into())))?;
     drop(tx);
-    tracing::debug!("render calls took {render_time:.2} s of {:.2} s", start.elapsed().as_secs_f64());
     for w in workers {
         let _ = w.join();
     }
