@@ -41,6 +41,11 @@ pub struct TriMeshData {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// A vertex position on a 0.1 µm grid: corners that an STL repeats per triangle compare equal.
+pub fn weld_key(p: &Point3<f64>) -> (i64, i64, i64) {
+    ((p.x * 1e7).round() as i64, (p.y * 1e7).round() as i64, (p.z * 1e7).round() as i64)
+}
+
 /// Loads every mesh of a file and merges them into one.
 pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
     if !path.is_file() {
@@ -128,10 +133,7 @@ impl TriMeshData {
     /// (between welded positions) is used once in each direction and the signed volume is
     /// positive. Then no back face is ever visible from outside, and a renderer may cull them.
     pub fn is_closed_outward(&self) -> bool {
-        let key = |i: u32| {
-            let p = self.vertices[i as usize];
-            ((p.x * 1e7).round() as i64, (p.y * 1e7).round() as i64, (p.z * 1e7).round() as i64)
-        };
+        let key = |i: u32| weld_key(&self.vertices[i as usize]);
         // Per undirected edge (its ends in sorted order): uses as a → b and as b → a.
         let mut edges: HashMap<((i64, i64, i64), (i64, i64, i64)), [u32; 2]> = HashMap::new();
         for t in &self.triangles {

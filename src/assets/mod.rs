@@ -7,6 +7,6 @@ mod part;
 mod robot;
 
 pub use kinematics::IkError;
-pub use mesh::{MeshError, TriMeshData, load_mesh};
+pub use mesh::{MeshError, TriMeshData, load_mesh, weld_key};
 pub use part::{CollisionShape, GraspFrame, PartError, PartModel, Symmetry};
 pub use robot::{JointKind, RobotJoint, RobotModel, UrdfError};

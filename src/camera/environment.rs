@@ -102,10 +102,11 @@ pub fn prefetch() {
 
 fn compute_layers() -> Vec<[f32; 4]> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(ROUGHNESS_LEVELS.len());
+    let per_thread = ROUGHNESS_LEVELS.len().div_ceil(threads);
     let mut layers: Vec<Vec<[f32; 4]>> = vec![Vec::new(); ROUGHNESS_LEVELS.len()];
     std::thread::scope(|scope| {
-        for (t, chunk) in layers.chunks_mut(ROUGHNESS_LEVELS.len().div_ceil(threads)).enumerate() {
-            let first = t * ROUGHNESS_LEVELS.len().div_ceil(threads);
+        for (t, chunk) in layers.chunks_mut(per_thread).enumerate() {
+            let first = t * per_thread;
             scope.spawn(move || {
                 for (k, layer) in chunk.iter_mut().enumerate() {
                     *layer = specular_layer(ROUGHNESS_LEVELS[first + k]);
@@ -130,8 +131,13 @@ const SH_NORM: [f64; 9] = [0.282_095, 0.488_603, 0.488_603, 0.488_603, 1.092_548
 /// the studio's radiance projected on the order-2 harmonics by quadrature over a 256 × 128
 /// latitude–longitude grid, convolved with the clamped cosine (Â0 = π, Â1 = 2π/3, Â2 = π/4;
 /// Ramamoorthi & Hanrahan 2001), normalisation constants folded in. The cosine lobe leaves
-/// under 1 % of the irradiance beyond l = 2.
-pub fn irradiance_sh() -> [[f32; 3]; 9] {
+/// under 1 % of the irradiance beyond l = 2. Computed once per process.
+pub fn irradiance_sh() -> &'static [[f32; 3]; 9] {
+    static SH: std::sync::OnceLock<[[f32; 3]; 9]> = std::sync::OnceLock::new();
+    SH.get_or_init(project_irradiance)
+}
+
+fn project_irradiance() -> [[f32; 3]; 9] {
     let (w, h) = (256, 128);
     let mut radiance = [[0.0f64; 3]; 9];
     for y in 0..h {
@@ -185,7 +191,7 @@ mod tests {
     fn spherical_harmonic_irradiance_matches_the_hemisphere_integral() {
         let sh = irradiance_sh();
         let normals = [Vector3::z(), -Vector3::z(), Vector3::x(), Vector3::new(-0.8, 0.5, 0.35), Vector3::new(0.3, -0.7, -0.2), Vector3::new(0.1, 0.9, 0.6)];
-        let pairs: Vec<_> = normals.iter().map(|n| n.normalize()).map(|n| (n, irradiance_direct(&n), eval_sh(&sh, &n))).collect();
+        let pairs: Vec<_> = normals.iter().map(|n| n.normalize()).map(|n| (n, irradiance_direct(&n), eval_sh(sh, &n))).collect();
         // Within 3 % of the brightest irradiance (straight up, under the soft boxes): the
         // truncation's ringing is an absolute error, largest relative to the dark floor.
         let peak = pairs.iter().flat_map(|(_, w, _)| w.iter().copied()).fold(0.0, f64::max);

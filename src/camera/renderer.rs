@@ -114,7 +114,15 @@ pub struct Frame {
 impl Frame {
     /// A binary mask (255 where the pixel shows instance `id`).
     pub fn mask(&self, id: u32) -> Vec<u8> {
-        self.ids.iter().map(|&i| if i == id { 255 } else { 0 }).collect()
+        let mut out = Vec::new();
+        self.mask_into(id, &mut out);
+        out
+    }
+
+    /// As [`Frame::mask`], into a reused buffer.
+    pub fn mask_into(&self, id: u32, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend(self.ids.iter().map(|&i| if i == id { 255 } else { 0 }));
     }
 }
 
@@ -252,6 +260,11 @@ fn specular_layers(roughness: f32) -> [f32; 4] {
     [lo as f32, hi as f32, t, 0.0]
 }
 
+/// The buffer that holds a frame's triangle order.
+fn index_buffer(device: &wgpu::Device, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor { label: Some("triangle order"), size, usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false })
+}
+
 /// Sets `buf` to `count` copies of `pattern`, doubling the filled prefix (memcpy speed).
 fn fill_repeating(buf: &mut Vec<u8>, pattern: &[u8], count: usize) {
     let len = pattern.len() * count;
@@ -340,7 +353,7 @@ impl Renderer {
         // outward triangle wound counter-clockwise in the mesh stays counter-clockwise on screen.
         let pipeline = make_pipeline(None);
         let pipeline_cull = make_pipeline(Some(wgpu::Face::Back));
-        let index_buf = std::cell::RefCell::new(device.create_buffer(&wgpu::BufferDescriptor { label: Some("triangle order"), size: 4096, usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false }));
+        let index_buf = std::cell::RefCell::new(index_buffer(device, 4096));
         let frame_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: std::mem::size_of::<FrameUniform>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         let object_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: OBJECT_STRIDE * MAX_OBJECTS as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         // The pre-filtered environment, uploaded once.
@@ -504,8 +517,7 @@ impl Renderer {
         let (indices, ranges) = self.triangle_order(&camera_from_world, objects);
         let bytes = (indices.len() * 4) as u64;
         if self.index_buf.borrow().size() < bytes {
-            let size = bytes.next_power_of_two();
-            *self.index_buf.borrow_mut() = self.ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some("triangle order"), size, usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+            *self.index_buf.borrow_mut() = index_buffer(&self.ctx.device, bytes.next_power_of_two());
         }
         let index_buf = self.index_buf.borrow();
         if bytes > 0 {

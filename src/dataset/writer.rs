@@ -51,8 +51,7 @@ pub fn model_ply(mesh: &TriMeshData) -> String {
     for t in &mesh.triangles {
         let f = t.map(|i| {
             let p = mesh.vertices[i as usize];
-            let key = ((p.x * 1e7).round() as i64, (p.y * 1e7).round() as i64, (p.z * 1e7).round() as i64);
-            *index.entry(key).or_insert_with(|| {
+            *index.entry(crate::assets::weld_key(&p)).or_insert_with(|| {
                 verts.push(p);
                 verts.len() - 1
             })

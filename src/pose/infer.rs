@@ -113,7 +113,9 @@ pub struct PvNetEstimator {
     pub(crate) net: PvNet,
     pub(crate) vs: nn::VarStore,
     /// The part model (`model.ply` beside the weights): its silhouette refines the depth.
-    pub model: Option<crate::assets::TriMeshData>,
+    /// With it, whether it is closed and outward-facing (its outline then needs only the
+    /// front faces). Set through [`PvNetEstimator::set_model`].
+    model: Option<(crate::assets::TriMeshData, bool)>,
     /// Refine the pose by silhouette overlap after the area-based depth (default true).
     pub refine_silhouette: bool,
     device: Device,
@@ -156,9 +158,20 @@ impl PvNetEstimator {
         let mut est = Self::from_parts(info, net, vs, device);
         let ply = dir.join(MODEL_PLY);
         if ply.exists() {
-            est.model = Some(super::files::read_ply(&ply)?);
+            est.set_model(super::files::read_ply(&ply)?);
         }
         Ok(est)
+    }
+
+    /// Gives the estimator the part model whose silhouette refines its poses.
+    pub fn set_model(&mut self, mesh: crate::assets::TriMeshData) {
+        let closed = mesh.is_closed_outward();
+        self.model = Some((mesh, closed));
+    }
+
+    /// The part model, if any.
+    pub fn model(&self) -> Option<&crate::assets::TriMeshData> {
+        self.model.as_ref().map(|(m, _)| m)
     }
 
     /// Wraps a network being trained (shares its variables).
@@ -264,8 +277,8 @@ impl PoseEstimator for PvNetEstimator {
         // then a local search of the 6 pose parameters for the best overlap (IoU) of the
         // model's silhouette with the segmented part, both in the crop's pixels.
         let mut pose = sol.pose;
-        if let Some(mesh) = &self.model {
-            let closed = mesh.is_closed_outward();
+        if let Some((mesh, closed)) = &self.model {
+            let closed = *closed;
             let seg_px = idx.len() as f64;
             let mut sil = vec![false; fg2.len()];
             for _ in 0..4 {

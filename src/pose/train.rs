@@ -139,7 +139,7 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
     let net = PvNet::new(&vs.root(), net_cfg);
     let mut start_epoch = 0;
     let mut est = PvNetEstimator::from_parts(ModelInfo { epochs: 0, ..model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash) }, net, vs, device);
-    est.model = Some(ds.model.clone());
+    est.set_model(ds.model.clone());
     if let Some(dir) = resume {
         let prev = PvNetEstimator::load(dir, device)?;
         if prev.info.net != net_cfg || prev.info.input_size != cfg.input_size || prev.info.keypoints != est.info.keypoints {
@@ -303,7 +303,7 @@ pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError
     est.vs.save(partial.join(WEIGHTS)).map_err(|e| PoseError::Torch(e.to_string()))?;
     let json = serde_json::to_string_pretty(&est.info).map_err(|e| PoseError::Torch(e.to_string()))?;
     std::fs::write(partial.join(MODEL_JSON), json).map_err(|e| io(&partial, e))?;
-    if let Some(m) = &est.model {
+    if let Some(m) = est.model() {
         std::fs::write(partial.join(super::infer::MODEL_PLY), crate::dataset::writer::model_ply(m)).map_err(|e| io(&partial, e))?;
     }
     if dir.exists() {

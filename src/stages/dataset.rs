@@ -388,7 +388,6 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let mut in_flight: Option<(crate::camera::PendingFrame, Meta)> = None;
         for i in (t..images).step_by(renderers) {
             if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
-                stop.store(true, Ordering::Relaxed);
                 return Err(StageError::Interrupted);
             }
             if stop.load(Ordering::Relaxed) {
@@ -420,6 +419,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         }
         Ok(())
     };
+    // Any failure (an interruption too) stops the other renderers.
     let guarded = |renderer: &Renderer, meshes: &SceneMeshes, t: usize| {
         let r = render_share(renderer, meshes, t);
         if r.is_err() {
@@ -427,6 +427,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         }
         r
     };
+    let panicked = || camera_err(CameraError::Readback("a rendering thread panicked".into()));
     let mut results = std::thread::scope(|scope| {
         let others: Vec<_> = (1..renderers)
             .map(|t| {
@@ -438,13 +439,13 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             })
             .collect();
         let mut results = vec![guarded(&first.0, &first.1, 0)];
-        results.extend(others.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(camera_err(CameraError::Readback("a rendering thread panicked".into()))))));
+        results.extend(others.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(panicked()))));
         results
     });
     // An interruption or a failure anywhere; an interruption is reported as such.
     results.sort_by_key(|r| !matches!(r, Err(StageError::Interrupted)));
     let mut result = results.into_iter().find(|r| r.is_err()).unwrap_or(Ok(()));
-    let Sink { tx, scene_camera, scene_gt, scene_gt_info, .. } = sink.into_inner().map_err(|_| camera_err(CameraError::Readback("a rendering thread panicked".into())))?;
+    let Sink { tx, scene_camera, scene_gt, scene_gt_info, .. } = sink.into_inner().map_err(|_| panicked())?;
     drop(tx);
     for w in workers {
         let _ = w.join();
@@ -608,8 +609,7 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
         .map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&rgb_path, &jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
     let visible = &mut scratch.mask;
-    visible.clear();
-    visible.extend(frame.ids.iter().map(|&id| if id == 1 { 255u8 } else { 0 }));
+    frame.mask_into(1, visible);
     image::save_buffer(&mask_path, visible, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
     match format {
         DatasetFormat::Pvnet => {
