@@ -30,7 +30,7 @@ fn main() -> anyhow::Result<()> {
     for _ in 0..3 {
         let opts = DatasetOptions { images: Some(n), format: None, out: Some(tmp.path().join("ds")), recordings_root: tmp.path().to_path_buf(), progress: false, interrupt: None };
         let out = dataset(&scenario, &opts)?;
-        adapter = out.adapter.clone();
+        adapter = format!("{}, JPEG by {}", out.adapter, simrig::dataset::jpeg::encoder_name());
         let (total, steady) = (n as f64 / out.seconds, n as f64 / (out.seconds - out.setup_seconds));
         let kv = match peer::run_peer("pyrender_dataset.py", &[mesh.clone(), n.to_string()]) {
             Ok(kv) => kv,

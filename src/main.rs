@@ -210,7 +210,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             let format = format.as_deref().map(|f| if f == "bop" { DatasetFormat::Bop } else { DatasetFormat::Pvnet });
             let opts = stages::DatasetOptions { images: *images, out: out.clone(), format, recordings_root: cli.recordings.clone(), progress: true, interrupt: Some(interrupt) };
             let out = stages::dataset(&s, &opts)?;
-            tracing::info!("{} images in {:.1} s ({:.1} images/s; start-up {:.2} s) on {}", out.images, out.seconds, out.images as f64 / out.seconds.max(1e-9), out.setup_seconds, out.adapter);
+            tracing::info!("{} images in {:.1} s ({:.1} images/s; start-up {:.2} s) on {}, JPEG by {}", out.images, out.seconds, out.images as f64 / out.seconds.max(1e-9), out.setup_seconds, out.adapter, simrig::dataset::jpeg::encoder_name());
             println!("{}", out.dir.display());
         }
         Command::Run { scenario, trials, seed, shard, perception, out, no_mcap } => {

@@ -2,5 +2,6 @@
 //! between labels and masks.
 
 pub mod geometry;
+pub mod jpeg;
 pub mod sampling;
 pub mod writer;

@@ -493,6 +493,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         "seed": f.seed,
         "images": images,
         "adapter": adapter,
+        "jpeg_encoder": crate::dataset::jpeg::encoder_name(),
         "intrinsics": {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "width": k.width, "height": k.height},
         "sampler": {"mode": "part_sphere", "radius": sampler.radius, "elevation": sampler.elevation, "max_roll": sampler.max_roll},
         "background": format!("{:?}", cfg.background).to_lowercase(),
@@ -571,6 +572,7 @@ fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
 /// An encoder thread's reusable buffers.
 #[derive(Default)]
 struct Scratch {
+    jpeg: crate::dataset::jpeg::JpegEncoder,
     jpg: Vec<u8>,
     mask: Vec<u8>,
 }
@@ -598,15 +600,7 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
         DatasetFormat::Bop => (dir.join(BOP_SCENE).join(format!("rgb/{index:06}.jpg")), dir.join(BOP_SCENE).join(format!("mask_visib/{index:06}_000000.png"))),
     };
     let jpg = &mut scratch.jpg;
-    jpg.clear();
-    // jpeg-encoder's SIMD path is ~3x the image crate's encoder. Chroma at half resolution
-    // (4:2:0), as Pillow and libjpeg write JPEGs (BlenderProc saves through them): jpeg-encoder
-    // would choose 4:4:4 above quality 90.
-    let mut encoder = jpeg_encoder::Encoder::new(&mut *jpg, 95);
-    encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::F_2_2);
-    encoder
-        .encode(&frame.rgb, frame.width as u16, frame.height as u16, jpeg_encoder::ColorType::Rgb)
-        .map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
+    scratch.jpeg.encode_rgb(&frame.rgb, frame.width, frame.height, 95, jpg).map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&rgb_path, &jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
     let visible = &mut scratch.mask;
     frame.mask_into(1, visible);
