@@ -225,14 +225,31 @@ pub struct PendingFrame {
     background: [u8; 3],
 }
 
+/// Which variant of the shader and rasteriser state draws an object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct PipelineKey {
+    /// Cull back faces: the mesh is closed and outward-facing (open meshes are two-sided).
+    cull: bool,
+    /// The material has a procedural albedo pattern.
+    patterned: bool,
+    /// The material is a pure metal (metallic 1: no diffuse terms).
+    metal: bool,
+}
+
+impl PipelineKey {
+    fn new(closed: bool, m: &Material) -> Self {
+        Self { cull: closed, patterned: m.pattern != 0, metal: m.metallic >= 1.0 }
+    }
+}
+
 /// The renderer for one camera model.
 pub struct Renderer {
     ctx: GpuContext,
     intrinsics: Intrinsics,
-    /// Draws both faces (open or inconsistently wound meshes).
-    pipeline: wgpu::RenderPipeline,
-    /// Culls back faces (closed, outward-facing meshes).
-    pipeline_cull: wgpu::RenderPipeline,
+    shader: wgpu::ShaderModule,
+    layout: wgpu::PipelineLayout,
+    /// The pipelines, compiled when first needed, by [`PipelineKey`].
+    pipelines: std::cell::RefCell<std::collections::HashMap<PipelineKey, wgpu::RenderPipeline>>,
     /// The frame's triangle order, every object's nearest triangles first (grown on demand).
     index_buf: std::cell::RefCell<wgpu::Buffer>,
     /// The environment's irradiance / π in spherical harmonics (the shader's `frame.sh`).
@@ -318,41 +335,6 @@ impl Renderer {
         });
         let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("object"), entries: &[uniform_entry(true)] });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: None, bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)], immediate_size: 0 });
-        let make_pipeline = |cull_mode| device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("pbr"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<Vertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
-                })],
-            },
-            primitive: wgpu::PrimitiveState { cull_mode, front_face: wgpu::FrontFace::Ccw, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(COLOR_FORMAT.into()), Some(ID_FORMAT.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        // Vertices are in the OpenCV camera frame projected to clip space with y flipped, so an
-        // outward triangle wound counter-clockwise in the mesh stays counter-clockwise on screen.
-        let pipeline = make_pipeline(None);
-        let pipeline_cull = make_pipeline(Some(wgpu::Face::Back));
         let index_buf = std::cell::RefCell::new(index_buffer(device, 4096));
         let frame_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: std::mem::size_of::<FrameUniform>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         let object_buf = device.create_buffer(&wgpu::BufferDescriptor { label: None, size: OBJECT_STRIDE * MAX_OBJECTS as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
@@ -409,7 +391,7 @@ impl Renderer {
         let buffer = || device.create_buffer(&wgpu::BufferDescriptor { label: None, size: rb_size, usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ, mapped_at_creation: false });
         let readback = [[buffer(), buffer()], [buffer(), buffer()]];
         let irradiance_sh = super::environment::irradiance_sh().map(|c| [c[0], c[1], c[2], 0.0]);
-        Ok(Self { ctx, intrinsics, pipeline, pipeline_cull, index_buf, irradiance_sh, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, next_slot: std::cell::Cell::new(0), meshes: Vec::new() })
+        Ok(Self { ctx, intrinsics, shader, layout, pipelines: Default::default(), index_buf, irradiance_sh, frame_buf, object_buf, frame_bg, object_bg, color, ids, depth, readback, next_slot: std::cell::Cell::new(0), meshes: Vec::new() })
     }
 
     /// The adapter name.
@@ -425,6 +407,49 @@ impl Renderer {
     /// The camera model.
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intrinsics
+    }
+
+    /// The pipeline for `key`, compiled on first use (a software rasteriser compiles each
+    /// variant in tens of milliseconds, and most scenes need one or two of the eight).
+    fn pipeline(&self, key: PipelineKey) -> wgpu::RenderPipeline {
+        self.pipelines.borrow_mut().entry(key).or_insert_with(|| self.create_pipeline(key)).clone()
+    }
+
+    // Vertices are in the OpenCV camera frame projected to clip space with y flipped, so an
+    // outward triangle wound counter-clockwise in the mesh stays counter-clockwise on screen.
+    fn create_pipeline(&self, key: PipelineKey) -> wgpu::RenderPipeline {
+        let constants = [("PATTERNED", f64::from(u8::from(key.patterned))), ("METAL", f64::from(u8::from(key.metal)))];
+        self.ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("pbr"),
+            layout: Some(&self.layout),
+            vertex: wgpu::VertexState {
+                module: &self.shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                })],
+            },
+            primitive: wgpu::PrimitiveState { cull_mode: key.cull.then_some(wgpu::Face::Back), front_face: wgpu::FrontFace::Ccw, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &self.shader,
+                entry_point: Some("fs_main"),
+                compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+                targets: &[Some(COLOR_FORMAT.into()), Some(ID_FORMAT.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
     }
 
     /// Uploads a mesh (smooth normals); returns its index. A closed, outward-facing mesh
@@ -552,7 +577,7 @@ impl Renderer {
             }
             for (k, (o, range)) in objects.iter().zip(ranges).enumerate() {
                 let mesh = &self.meshes[o.mesh];
-                pass.set_pipeline(if mesh.closed { &self.pipeline_cull } else { &self.pipeline });
+                pass.set_pipeline(&self.pipeline(PipelineKey::new(mesh.closed, &o.material)));
                 pass.set_bind_group(1, &self.object_bg, &[(k as u64 * OBJECT_STRIDE) as u32]);
                 pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                 pass.draw_indexed(range, 0, 0..1);

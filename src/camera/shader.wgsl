@@ -3,6 +3,12 @@
 
 const PI: f32 = 3.14159265;
 
+// Specialisations, set per pipeline from the object's material: a plain material skips the
+// procedural albedo, a pure metal (metallic = 1) the diffuse terms, which are then exactly zero.
+// The pictures are the same; a software rasteriser runs a fifth less code per fragment.
+override PATTERNED: bool = true;
+override METAL: bool = false;
+
 struct FrameU {
     proj: mat4x4<f32>,
     env_from_camera: mat4x4<f32>,     // the environment map's frame (world turned by its yaw)
@@ -136,7 +142,10 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
     let v = normalize(-in.p_cam);
     let metallic = obj.mat.x;
     let roughness = clamp(obj.mat.y, 0.04, 1.0);
-    let albedo = obj.base_color.rgb * pattern(in.p_obj, obj.mat.z, obj.mat.w);
+    var albedo = obj.base_color.rgb;
+    if (PATTERNED) {
+        albedo = albedo * pattern(in.p_obj, obj.mat.z, obj.mat.w);
+    }
     let f0 = mix(vec3<f32>(0.04), albedo, metallic);
     let nv = max(dot(n, v), 1e-3);
     var color = vec3<f32>(0.0);
@@ -148,14 +157,21 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
         let nh = max(dot(n, h), 0.0);
         let f = fresnel(max(dot(h, v), 0.0), f0);
         let spec = d_ggx(nh, roughness * roughness) * g_smith(nv, nl, roughness) * f / max(4.0 * nv * nl, 1e-3);
-        let kd = (vec3<f32>(1.0) - f) * (1.0 - metallic);
-        color += (kd * albedo / PI + spec) * frame.light_col[i].rgb * nl;
+        if (METAL) {
+            color += spec * frame.light_col[i].rgb * nl;
+        } else {
+            let kd = (vec3<f32>(1.0) - f) * (1.0 - metallic);
+            color += (kd * albedo / PI + spec) * frame.light_col[i].rgb * nl;
+        }
     }
     // Image-based lighting in the environment's frame.
     let rot = mat3x3<f32>(frame.env_from_camera[0].xyz, frame.env_from_camera[1].xyz, frame.env_from_camera[2].xyz);
     let spec_ibl = env_specular(rot * reflect(-v, n)) * env_brdf(f0, roughness, nv);
-    let diff_ibl = env_diffuse(rot * n) * albedo * (1.0 - metallic);
-    color += spec_ibl + diff_ibl;
+    if (METAL) {
+        color += spec_ibl;
+    } else {
+        color += spec_ibl + env_diffuse(rot * n) * albedo * (1.0 - metallic);
+    }
     // Exposure and a filmic (ACES) tone curve; the target applies the sRGB transfer.
     let x = color * frame.params.z;
     let mapped = clamp((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), vec3<f32>(0.0), vec3<f32>(1.0));
