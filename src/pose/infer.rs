@@ -6,6 +6,7 @@ use super::net::{NetConfig, PvNet};
 use super::pnp::{Correspondence, solve_pnp};
 use super::voting::{VotingConfig, vote};
 use super::PoseError;
+use crate::dataset::geometry::BitMask;
 use crate::camera::Intrinsics;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -115,7 +116,7 @@ pub struct PvNetEstimator {
     /// The part model (`model.ply` beside the weights): its silhouette refines the depth.
     /// With it, whether it is closed and outward-facing (its outline then needs only the
     /// front faces). Set through [`PvNetEstimator::set_model`].
-    model: Option<(crate::assets::TriMeshData, bool)>,
+    model: Option<SilhouetteModel>,
     /// Refine the pose by silhouette overlap after the area-based depth (default true).
     pub refine_silhouette: bool,
     device: Device,
@@ -165,13 +166,12 @@ impl PvNetEstimator {
 
     /// Gives the estimator the part model whose silhouette refines its poses.
     pub fn set_model(&mut self, mesh: crate::assets::TriMeshData) {
-        let closed = mesh.is_closed_outward();
-        self.model = Some((mesh, closed));
+        self.model = Some(SilhouetteModel::new(mesh));
     }
 
     /// The part model, if any.
     pub fn model(&self) -> Option<&crate::assets::TriMeshData> {
-        self.model.as_ref().map(|(m, _)| m)
+        self.model.as_ref().map(|m| &m.mesh)
     }
 
     /// Wraps a network being trained (shares its variables).
@@ -277,13 +277,14 @@ impl PoseEstimator for PvNetEstimator {
         // then a local search of the 6 pose parameters for the best overlap (IoU) of the
         // model's silhouette with the segmented part, both in the crop's pixels.
         let mut pose = sol.pose;
-        if let Some((mesh, closed)) = &self.model {
-            let closed = *closed;
+        if let Some(model) = &self.model {
+            let mesh = &model.mesh;
             let seg_px = idx.len() as f64;
-            let mut sil = vec![false; fg2.len()];
+            let seg = BitMask::from_bools(&fg2, size as usize, size as usize);
+            let mut sil = BitMask::new(size as usize, size as usize);
             for _ in 0..4 {
-                crop_silhouette(mesh, closed, &pose, k, &crop, &mut sil);
-                let a = sil.iter().filter(|&&b| b).count() as f64;
+                model.draw(&pose, k, &crop, &mut sil);
+                let a = sil.count() as f64;
                 if a < 16.0 || seg_px < 16.0 {
                     break;
                 }
@@ -294,7 +295,7 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
             if self.refine_silhouette {
-                let (p, iou) = refine_by_silhouette(mesh, closed, &pose, k, &crop, &fg2, 150);
+                let (p, iou) = refine_by_silhouette(model, &pose, k, &crop, &seg, 150);
                 pose = p;
                 // A poor overlap means the search started in the wrong basin (usually the
                 // tilt): restart from the pose tilted ±12° about the camera's x and y axes.
@@ -305,7 +306,7 @@ impl PoseEstimator for PvNetEstimator {
                         let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
                         let t = r * (pose.translation.vector - c.coords) + c.coords;
                         let start = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
-                        let cand = refine_by_silhouette(mesh, closed, &start, k, &crop, &fg2, 60);
+                        let cand = refine_by_silhouette(model, &start, k, &crop, &seg, 60);
                         if cand.1 > best.1 {
                             best = cand;
                         }
@@ -355,18 +356,36 @@ fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
     (0..fg.len()).filter(|&i| fg[i]).map(|i| crop.to_image(Vector2::new((i % w) as f64, (i / w) as f64))).collect()
 }
 
-/// The model's silhouette in crop pixels (a pixel is set when its centre is inside a triangle).
-/// `closed`: the mesh is closed and outward-facing, so its back faces can be skipped.
-fn crop_silhouette(mesh: &crate::assets::TriMeshData, closed: bool, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut [bool]) {
-    let to_crop = |u, v| {
-        let p = crop.to_crop(Vector2::new(u, v));
-        (p.x, p.y)
-    };
-    let (w, h) = (crop.width as usize, crop.height as usize);
-    if closed {
-        crate::dataset::geometry::rasterize_silhouette_closed(mesh, pose, k, to_crop, w, h, out);
-    } else {
-        crate::dataset::geometry::rasterize_silhouette(mesh, pose, k, to_crop, w, h, out);
+/// The part model whose silhouette refines a pose, prepared once: whether it is closed and
+/// outward-facing (then only front faces count), and its outline model when it is (the fast
+/// fill the search uses).
+struct SilhouetteModel {
+    mesh: crate::assets::TriMeshData,
+    closed: bool,
+    outline: Option<crate::dataset::geometry::OutlineModel>,
+    /// The outline fill's scratch.
+    crossings: std::cell::RefCell<Vec<(i64, f64, i32)>>,
+}
+
+impl SilhouetteModel {
+    fn new(mesh: crate::assets::TriMeshData) -> Self {
+        let closed = mesh.is_closed_outward();
+        let outline = if closed { crate::dataset::geometry::OutlineModel::new(&mesh) } else { None };
+        Self { mesh, closed, outline, crossings: Default::default() }
+    }
+
+    /// The model's silhouette in crop pixels (a pixel is set when its centre is inside).
+    fn draw(&self, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut BitMask) {
+        let to_crop = |u, v| {
+            let p = crop.to_crop(Vector2::new(u, v));
+            (p.x, p.y)
+        };
+        if let Some(outline) = &self.outline
+            && outline.rasterize(pose, k, to_crop, out, &mut self.crossings.borrow_mut()).is_some()
+        {
+            return;
+        }
+        crate::dataset::geometry::rasterize_silhouette_bits(&self.mesh, pose, k, to_crop, self.closed, out);
     }
 }
 
@@ -374,15 +393,12 @@ fn crop_silhouette(mesh: &crate::assets::TriMeshData, closed: bool, pose: &Isome
 /// translation in the camera frame and small rotations about the camera axes through the part —
 /// for the best IoU between the model's silhouette and the segmentation `seg`, in crop pixels.
 #[allow(clippy::too_many_arguments)]
-fn refine_by_silhouette(mesh: &crate::assets::TriMeshData, closed: bool, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool], max_evals: usize) -> (Isometry3<f64>, f64) {
-    let mut buf = vec![false; seg.len()];
+fn refine_by_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, max_evals: usize) -> (Isometry3<f64>, f64) {
+    let mut buf = BitMask::new(seg.width, seg.height);
+    let mesh = &model.mesh;
     let mut score = |p: &Isometry3<f64>| -> f64 {
-        crop_silhouette(mesh, closed, p, k, crop, &mut buf);
-        let (mut inter, mut union) = (0usize, 0usize);
-        for (a, b) in buf.iter().zip(seg) {
-            inter += usize::from(*a && *b);
-            union += usize::from(*a || *b);
-        }
+        model.draw(p, k, crop, &mut buf);
+        let (inter, union) = buf.overlap(seg);
         if union == 0 { 0.0 } else { inter as f64 / union as f64 }
     };
     let centre = centroid(mesh).coords;
@@ -437,12 +453,10 @@ mod tests {
         crate::assets::TriMeshData { vertices, triangles }
     }
 
-    fn start_iou(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &[bool]) -> f64 {
-        let mut buf = vec![false; seg.len()];
-        crop_silhouette(mesh, true, p, k, crop, &mut buf);
-        let inter = buf.iter().zip(seg).filter(|(a, b)| **a && **b).count() as f64;
-        let union = buf.iter().zip(seg).filter(|(a, b)| **a || **b).count() as f64;
-        inter / union
+    fn start_iou(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask) -> f64 {
+        let mut buf = BitMask::new(seg.width, seg.height);
+        SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf);
+        buf.iou(seg)
     }
 
     #[test]
@@ -454,14 +468,20 @@ mod tests {
         let centre = truth * Point3::new(0.0, 0.0, 0.017);
         let (u, v) = k.project(&centre).expect("in view");
         let crop = Crop::square(u, v, 160.0, 128);
-        let mut seg = vec![false; 128 * 128];
-        // The target drawn with every triangle; the search draws the front faces only.
-        crop_silhouette(&mesh, false, &truth, &k, &crop, &mut seg);
-        assert!(seg.iter().filter(|&&b| b).count() > 1000, "the part covers the crop");
+        let mut seg = BitMask::new(128, 128);
+        // The target drawn with every triangle; the search fills the outline.
+        let to_crop = |u, v| {
+            let p = crop.to_crop(Vector2::new(u, v));
+            (p.x, p.y)
+        };
+        crate::dataset::geometry::rasterize_silhouette_bits(&mesh, &truth, &k, to_crop, false, &mut seg);
+        assert!(seg.count() > 1000, "the part covers the crop");
         // 8 % too far and tilted by 4°.
         let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(4f64.to_radians(), 0.0, 0.0));
         let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.08), tilt * truth.rotation);
-        let (refined, iou) = refine_by_silhouette(&mesh, true, &start, &k, &crop, &seg, 300);
+        let model = SilhouetteModel::new(mesh.clone());
+        assert!(model.outline.is_some(), "the search uses the outline fill");
+        let (refined, iou) = refine_by_silhouette(&model, &start, &k, &crop, &seg, 300);
         let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
         assert!(iou > 0.97, "final IoU {iou}");
         assert!(err(&refined) < 0.25 * err(&start), "translation error {} → {}", err(&start), err(&refined));
