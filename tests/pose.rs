@@ -152,6 +152,21 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
         (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
         (a, b) => panic!("original {:?} vs reloaded {:?}", a.map(|e| e.pose), b.map(|e| e.pose)),
     }
+    // The bf16 inference pass (the default on CPUs with bf16 arithmetic) sees what f32 sees:
+    // the same part, its mask within rounding.
+    let mut b16 = PvNetEstimator::load(&mdir, tch::Device::Cpu)?;
+    b16.set_precision(simrig::pose::infer::Precision::Bf16);
+    assert_eq!(b16.precision(), simrig::pose::infer::Precision::Bf16);
+    let mut agree = 0.0;
+    for &i in &val {
+        let s = &ds.samples[i];
+        let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
+        if let (Ok(a), Ok(b)) = (back.estimate(&img, &ds.k, None), b16.estimate(&img, &ds.k, None)) {
+            agree += simrig::pose::metrics::mask_iou(&b.mask, &a.mask);
+        }
+    }
+    agree /= val.len() as f64;
+    assert!(agree > 0.8, "bf16 and f32 masks overlap by {agree} on average");
 
     // A model.json of another architecture, and weights that do not fit, are clear errors.
     let json = std::fs::read_to_string(mdir.join(MODEL_JSON))?;

@@ -122,9 +122,57 @@ pub struct PvNetEstimator {
     device: Device,
     /// Voting settings.
     pub voting: VotingConfig,
-    /// The full-view detection pass's long side, as a multiple of the network's input size.
+    /// The number format the network runs in (see [`Precision`]).
+    precision: Precision,
+    /// The full-view detection pass's long side, as a multiple of the network's input size
+    /// (default 0.5: a 64×48 view for 128-pixel crops; it only places the crop, and costs a
+    /// fifth of a crop pass where 1.25 cost more than a whole one).
     pub detection_scale: f64,
-    rng: rand_chacha::ChaCha8Rng,
+}
+
+/// The number format of the network's inference pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// 32-bit floats, as trained: outputs identical to the training-time network.
+    F32,
+    /// bfloat16 weights and activations, channels-last: on a CPU with bf16 arithmetic (AMX or
+    /// AVX-512 BF16) oneDNN runs a crop ~3x faster than in f32; keypoints and masks move by
+    /// rounding only (BENCHMARKS.md compares the held-out figures).
+    Bf16,
+}
+
+impl Precision {
+    /// For inference on `device`: bf16 on a CPU that computes in it, f32 elsewhere (CUDA, or
+    /// a CPU that would only emulate bf16). `SIMRIG_PRECISION=f32` or `bf16` overrides.
+    pub fn auto(device: Device) -> Self {
+        match std::env::var("SIMRIG_PRECISION").as_deref() {
+            Ok("f32") => return Self::F32,
+            Ok("bf16") => return Self::Bf16,
+            _ => {}
+        }
+        if device != Device::Cpu {
+            return Self::F32;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512bf16") {
+            return Self::Bf16;
+        }
+        Self::F32
+    }
+
+    /// `f32` / `bf16`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::F32 => "f32",
+            Self::Bf16 => "bf16",
+        }
+    }
+}
+
+/// The same values with an NHWC memory layout (strides), shape unchanged.
+fn channels_last(t: &Tensor) -> Tensor {
+    t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
 }
 
 /// The device: CUDA when available, else CPU (logged by the caller).
@@ -174,9 +222,48 @@ impl PvNetEstimator {
         self.model.as_ref().map(|m| &m.mesh)
     }
 
+    /// Runs the network in `precision` from now on. To bf16 the weights are rounded (and laid
+    /// out channels-last, the layout oneDNN's bf16 kernels take); back to f32 they keep the
+    /// rounded values — load the model again for the exact ones.
+    pub fn set_precision(&mut self, precision: Precision) {
+        if precision == self.precision {
+            return;
+        }
+        match precision {
+            Precision::Bf16 => {
+                self.vs.bfloat16();
+                tch::no_grad(|| {
+                    for (_, mut v) in self.vs.variables() {
+                        if v.dim() == 4 {
+                            let channels_last = channels_last(&v);
+                            v.set_data(&channels_last);
+                        }
+                    }
+                });
+            }
+            Precision::F32 => {
+                self.vs.float();
+                tch::no_grad(|| {
+                    for (_, mut v) in self.vs.variables() {
+                        if v.dim() == 4 {
+                            let contiguous = v.contiguous();
+                            v.set_data(&contiguous);
+                        }
+                    }
+                });
+            }
+        }
+        self.precision = precision;
+    }
+
+    /// The number format the network runs in.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
     /// Wraps a network being trained (shares its variables).
     pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
-        Self { info, net, vs, model: None, refine_silhouette: true, device, voting: VotingConfig::default(), detection_scale: 1.25, rng: crate::math::stage_rng(0, "voting", 0) }
+        Self { info, net, vs, model: None, refine_silhouette: true, device, voting: VotingConfig::default(), precision: Precision::F32, detection_scale: 0.5 }
     }
 
     /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
@@ -185,18 +272,24 @@ impl PvNetEstimator {
         let mut buf = vec![0f32; 3 * plane];
         crop.sample_rgb(&image.rgb, image.width, image.height, &mut buf);
         normalise(&mut buf);
-        let x = Tensor::from_slice(&buf).view([1, 3, crop.height as i64, crop.width as i64]).to_device(self.device);
-        let (seg, vec) = tch::no_grad(|| self.net.forward(&x, false));
-        let fg = seg.argmax(1, false).to_kind(Kind::Uint8).to_device(Device::Cpu).flatten(0, -1);
-        let fg: Vec<u8> = Vec::<u8>::try_from(&fg).map_err(|e| PoseError::Torch(e.to_string()))?;
-        let v = vec.to_device(Device::Cpu).to_kind(Kind::Float).flatten(0, -1);
-        let v: Vec<f32> = Vec::<f32>::try_from(&v).map_err(|e| PoseError::Torch(e.to_string()))?;
-        Ok((fg.into_iter().map(|b| b != 0).collect(), v))
+        let mut x = Tensor::from_slice(&buf).view([1, 3, crop.height as i64, crop.width as i64]).to_device(self.device);
+        if self.precision == Precision::Bf16 {
+            x = channels_last(&x.to_kind(Kind::BFloat16));
+        }
+        // One copy of the head's output; the part is where its logit beats the background's.
+        let out = tch::no_grad(|| self.net.forward_head(&x, false)).to_device(Device::Cpu).to_kind(Kind::Float).contiguous();
+        let channels = out.size()[1] as usize;
+        let mut raw = vec![0f32; channels * plane];
+        out.f_copy_data(&mut raw, channels * plane).map_err(|e| PoseError::Torch(e.to_string()))?;
+        let fg: Vec<bool> = (0..plane).map(|i| raw[plane + i] > raw[i]).collect();
+        raw.drain(..2 * plane);
+        Ok((fg, raw))
     }
 
-    /// The full-view detection size: `detection_scale` × the input size on the long side, multiples of 8.
+    /// The full-view detection size: `detection_scale` × the input size on the long side (at
+    /// least 64 px), multiples of 8.
     fn detection_size(&self, w: u32, h: u32) -> (u32, u32) {
-        let long = ((self.info.input_size as f64 * self.detection_scale / 8.0).round() as u32 * 8).max(32);
+        let long = ((self.info.input_size as f64 * self.detection_scale / 8.0).round() as u32 * 8).max(64);
         let (dw, dh) = if w >= h { (long, ((h as f64 * long as f64 / w as f64 / 8.0).round() as u32 * 8).max(8)) } else { (((w as f64 * long as f64 / h as f64 / 8.0).round() as u32 * 8).max(8), long) };
         (dw, dh)
     }
@@ -248,8 +341,6 @@ impl PoseEstimator for PvNetEstimator {
         };
         let network_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
-        // Each estimate is a function of its image alone (shards and reruns agree).
-        self.rng = crate::math::stage_rng(0, "voting", 0);
         let plane = (size * size) as usize;
         let idx: Vec<usize> = (0..plane).filter(|&i| fg2[i]).collect();
         if idx.len() < 8 {
@@ -257,11 +348,31 @@ impl PoseEstimator for PvNetEstimator {
         }
         let px: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new((i % size as usize) as f64, (i / size as usize) as f64)).collect();
         let kcount = self.info.keypoints.len();
+        // Each keypoint's RANSAC draws from its own seeded stream: an estimate is a function of
+        // its image alone (shards and reruns agree), however the keypoints are shared out.
+        let voting = self.voting;
+        let vote_one = |kk: usize| {
+            let dirs: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new(vecs[2 * kk * plane + i] as f64, vecs[(2 * kk + 1) * plane + i] as f64)).collect();
+            vote(&px, &dirs, &voting, &mut crate::math::stage_rng(0, "voting", kk as u64))
+        };
+        // Half the keypoints on a second core (the network's threads are idle meanwhile).
+        let parallel = kcount >= 2 && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+        let voted: Vec<Option<super::voting::VotedKeypoint>> = if parallel {
+            let split = kcount / 2;
+            std::thread::scope(|scope| {
+                let second = scope.spawn(|| (split..kcount).map(vote_one).collect::<Vec<_>>());
+                let mut first: Vec<_> = (0..split).map(vote_one).collect();
+                // A panic in the voting thread is a bug; it surfaces here.
+                first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+                first
+            })
+        } else {
+            (0..kcount).map(vote_one).collect()
+        };
         let mut corr = Vec::with_capacity(kcount);
         let mut kp2d = Vec::with_capacity(kcount);
-        for kk in 0..kcount {
-            let dirs: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new(vecs[2 * kk * plane + i] as f64, vecs[(2 * kk + 1) * plane + i] as f64)).collect();
-            let Some(v) = vote(&px, &dirs, &self.voting, &mut self.rng) else { continue };
+        for (kk, v) in voted.into_iter().enumerate() {
+            let Some(v) = v else { continue };
             let pos = crop.to_image(v.position);
             let cov = v.covariance * (crop.sx * crop.sy);
             kp2d.push(pos);
@@ -283,7 +394,7 @@ impl PoseEstimator for PvNetEstimator {
             let seg = BitMask::from_bools(&fg2, size as usize, size as usize);
             let mut sil = BitMask::new(size as usize, size as usize);
             for _ in 0..4 {
-                model.draw(&pose, k, &crop, &mut sil);
+                model.draw(&pose, k, &crop, &mut sil, &mut Vec::new());
                 let a = sil.count() as f64;
                 if a < 16.0 || seg_px < 16.0 {
                     break;
@@ -295,18 +406,35 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
             if self.refine_silhouette {
-                let (p, iou) = refine_by_silhouette(model, &pose, k, &crop, &seg, 150);
+                let (p, score) = refine_by_silhouette(model, &pose, k, &crop, &seg, 150);
                 pose = p;
-                // A poor overlap means the search started in the wrong basin (usually the
-                // tilt): restart from the pose tilted ±12° about the camera's x and y axes.
-                if iou < 0.9 {
+                // A poor overlap means the search may have started in the wrong basin
+                // (usually the tilt): restart from the pose tilted ±12° about the camera's x
+                // and y axes and keep the best.
+                if score < RESTART_BELOW {
                     let c = pose * centroid(mesh);
-                    let mut best = (pose, iou);
-                    for axis in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()] {
+                    let from = pose;
+                    let restart = |axis: Vector3<f64>| {
                         let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
-                        let t = r * (pose.translation.vector - c.coords) + c.coords;
-                        let start = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
-                        let cand = refine_by_silhouette(model, &start, k, &crop, &seg, 60);
+                        let t = r * (from.translation.vector - c.coords) + c.coords;
+                        let start = Isometry3::from_parts(Translation3::from(t), r * from.rotation);
+                        refine_by_silhouette(model, &start, k, &crop, &seg, 60)
+                    };
+                    let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
+                    // Two restarts on a second core; the order of the candidates, and so the
+                    // result, does not depend on it.
+                    let candidates: Vec<(Isometry3<f64>, f64)> = if std::thread::available_parallelism().is_ok_and(|n| n.get() > 1) {
+                        std::thread::scope(|scope| {
+                            let second = scope.spawn(|| axes[2..].iter().map(|&a| restart(a)).collect::<Vec<_>>());
+                            let mut first: Vec<_> = axes[..2].iter().map(|&a| restart(a)).collect();
+                            first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+                            first
+                        })
+                    } else {
+                        axes.iter().map(|&a| restart(a)).collect()
+                    };
+                    let mut best = (pose, score);
+                    for cand in candidates {
                         if cand.1 > best.1 {
                             best = cand;
                         }
@@ -363,25 +491,24 @@ struct SilhouetteModel {
     mesh: crate::assets::TriMeshData,
     closed: bool,
     outline: Option<crate::dataset::geometry::OutlineModel>,
-    /// The outline fill's scratch.
-    crossings: std::cell::RefCell<Vec<(i64, f64, i32)>>,
 }
 
 impl SilhouetteModel {
     fn new(mesh: crate::assets::TriMeshData) -> Self {
         let closed = mesh.is_closed_outward();
         let outline = if closed { crate::dataset::geometry::OutlineModel::new(&mesh) } else { None };
-        Self { mesh, closed, outline, crossings: Default::default() }
+        Self { mesh, closed, outline }
     }
 
     /// The model's silhouette in crop pixels (a pixel is set when its centre is inside).
-    fn draw(&self, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut BitMask) {
+    /// `crossings` is the outline fill's scratch.
+    fn draw(&self, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut BitMask, crossings: &mut Vec<(i64, f64, i32)>) {
         let to_crop = |u, v| {
             let p = crop.to_crop(Vector2::new(u, v));
             (p.x, p.y)
         };
         if let Some(outline) = &self.outline
-            && outline.rasterize(pose, k, to_crop, out, &mut self.crossings.borrow_mut()).is_some()
+            && outline.rasterize(pose, k, to_crop, out, crossings).is_some()
         {
             return;
         }
@@ -389,17 +516,46 @@ impl SilhouetteModel {
     }
 }
 
+/// How much a model-silhouette pixel outside the segmentation counts against a pose,
+/// relative to a segmented pixel outside the silhouette. Less than one: the part may be partly
+/// hidden (by a box beside it, the tray's wall), and a hidden part's model rightly covers pixels
+/// the network did not segment, while segmented pixels the model misses are errors whatever
+/// hides what. With 1 (plain IoU) the search shrinks an occluded part's silhouette onto its
+/// visible remainder, placing it centimetres too far; 0.5 fixed most of those on a dataset
+/// rendered only for choosing it (BENCHMARKS.md).
+const HIDDEN_WEIGHT: f64 = 0.5;
+
+/// Below this overlap score the silhouette search restarts from tilted poses.
+const RESTART_BELOW: f64 = 0.95;
+
+/// The silhouette search's objective: the overlap `inter` of the model silhouette (`sil`
+/// pixels) with the segmentation (`seg` pixels), over their union with the silhouette's excess
+/// weighted by `hidden_weight` ([`HIDDEN_WEIGHT`]; 1 is plain IoU). 1 for a perfect fit.
+fn overlap_score(inter: f64, sil: f64, seg: f64, hidden_weight: f64) -> f64 {
+    let den = inter + hidden_weight * (sil - inter) + (seg - inter);
+    if den <= 0.0 { 0.0 } else { inter / den }
+}
+
 /// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
 /// translation in the camera frame and small rotations about the camera axes through the part —
-/// for the best IoU between the model's silhouette and the segmentation `seg`, in crop pixels.
+/// for the best [`overlap_score`] of the model's silhouette with the segmentation `seg`, in crop
+/// pixels.
 #[allow(clippy::too_many_arguments)]
 fn refine_by_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, max_evals: usize) -> (Isometry3<f64>, f64) {
+    search_silhouette(model, start, k, crop, seg, max_evals, HIDDEN_WEIGHT)
+}
+
+/// [`refine_by_silhouette`] with the objective's weight of hidden pixels as a parameter.
+#[allow(clippy::too_many_arguments)]
+fn search_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, max_evals: usize, hidden_weight: f64) -> (Isometry3<f64>, f64) {
     let mut buf = BitMask::new(seg.width, seg.height);
+    let mut crossings = Vec::new();
+    let seg_count = seg.count() as f64;
     let mesh = &model.mesh;
     let mut score = |p: &Isometry3<f64>| -> f64 {
-        model.draw(p, k, crop, &mut buf);
-        let (inter, union) = buf.overlap(seg);
-        if union == 0 { 0.0 } else { inter as f64 / union as f64 }
+        model.draw(p, k, crop, &mut buf, &mut crossings);
+        let (inter, _) = buf.overlap(seg);
+        overlap_score(inter as f64, buf.count() as f64, seg_count, hidden_weight)
     };
     let centre = centroid(mesh).coords;
     let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
@@ -455,7 +611,7 @@ mod tests {
 
     fn start_iou(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask) -> f64 {
         let mut buf = BitMask::new(seg.width, seg.height);
-        SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf);
+        SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf, &mut Vec::new());
         buf.iou(seg)
     }
 
@@ -488,5 +644,38 @@ mod tests {
         // The outline constrains depth and position sharply, tilt less so: no worse than the start.
         assert!(refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation), "rotation error {}°", refined.rotation.angle_to(&truth.rotation).to_degrees());
         assert!(iou > super::tests::start_iou(&mesh, &start, &k, &crop, &seg));
+    }
+
+    #[test]
+    fn a_partly_hidden_part_is_not_pushed_away_to_fit_its_visible_remainder() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = part_box();
+        let truth = Isometry3::from_parts(Translation3::new(0.004, 0.002, 0.2), UnitQuaternion::from_euler_angles(2.0, 0.4, 0.6));
+        let (u, v) = k.project(&(truth * Point3::new(0.0, 0.0, 0.017))).expect("in view");
+        let crop = Crop::square(u, v, 150.0, 128);
+        let model = SilhouetteModel::new(mesh.clone());
+        let mut full = BitMask::new(128, 128);
+        model.draw(&truth, &k, &crop, &mut full, &mut Vec::new());
+        // A box in front hides the bottom quarter of the part's rows.
+        let rows: Vec<usize> = (0..128).filter(|&y| (0..128).any(|x| full.get(x, y))).collect();
+        let cut = rows[0] + (rows.len() as f64 * 0.75) as usize;
+        let mut seen = BitMask::new(128, 128);
+        for y in rows[0]..cut {
+            for x in 0..128 {
+                if full.get(x, y) {
+                    seen.set(x, y);
+                }
+            }
+        }
+        assert!(seen.count() < full.count() * 17 / 20, "a real occlusion");
+        // Started 5 % too far (a PnP depth error), the search comes back towards the truth.
+        let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.05), truth.rotation);
+        let (found, _) = refine_by_silhouette(&model, &start, &k, &crop, &seen, 300);
+        let depth_err = |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
+        assert!(depth_err(&found) < 0.5 * depth_err(&start), "depth error {:.1} mm → {:.1} mm", depth_err(&start) * 1e3, depth_err(&found) * 1e3);
+        // The same search on plain IoU, which a smaller outline over the visible remainder
+        // suits, hardly corrects the depth.
+        let (plain, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, 1.0);
+        assert!(depth_err(&plain) > 0.8 * depth_err(&start), "plain IoU: depth error {:.1} mm → {:.1} mm", depth_err(&start) * 1e3, depth_err(&plain) * 1e3);
     }
 }

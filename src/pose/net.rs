@@ -98,6 +98,14 @@ impl PvNet {
     /// Forward pass on `[B, 3, H, W]` (H, W multiples of 8, values normalised): returns
     /// segmentation logits `[B, 2, H, W]` and vectors `[B, 2K, H, W]`.
     pub fn forward(&self, x: &Tensor, train: bool) -> (Tensor, Tensor) {
+        let out = self.forward_head(x, train);
+        let seg = out.narrow(1, 0, 2);
+        let vec = out.narrow(1, 2, 2 * self.cfg.keypoints);
+        (seg, vec)
+    }
+
+    /// The head's output `[B, 2 + 2K, H, W]`: the segmentation logits, then the vectors.
+    pub fn forward_head(&self, x: &Tensor, train: bool) -> Tensor {
         let s1 = self.stem.forward(x, train);
         let s2 = self.res1.forward(&self.down1.forward(&s1, train), train);
         let s4 = self.res2.forward(&self.down2.forward(&s2, train), train);
@@ -109,10 +117,7 @@ impl PvNet {
         let d4 = self.up4.forward(&Tensor::cat(&[up(&s8, &s4), s4.shallow_clone()], 1), train);
         let d2 = self.up2.forward(&Tensor::cat(&[up(&d4, &s2), s2.shallow_clone()], 1), train);
         let d1 = self.up1.forward(&Tensor::cat(&[up(&d2, &s1), s1.shallow_clone()], 1), train);
-        let out = d1.apply(&self.head);
-        let seg = out.narrow(1, 0, 2);
-        let vec = out.narrow(1, 2, 2 * self.cfg.keypoints);
-        (seg, vec)
+        d1.apply(&self.head)
     }
 }
 

@@ -54,6 +54,8 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
     let p: Vec<Vector2<f64>> = idx.iter().map(|&i| pixels[i]).collect();
     let d: Vec<Vector2<f64>> = idx.iter().map(|&i| dirs[i].normalize()).collect();
     let n = p.len();
+    // Inlier counting, the inner loop (hypotheses × pixels per keypoint), reads columns.
+    let rays = Rays { px: p.iter().map(|v| v.x).collect(), py: p.iter().map(|v| v.y).collect(), dx: d.iter().map(|v| v.x).collect(), dy: d.iter().map(|v| v.y).collect() };
     let mut hyps: Vec<(Vector2<f64>, usize)> = Vec::with_capacity(cfg.hypotheses);
     let mut tries = 0;
     while hyps.len() < cfg.hypotheses && tries < cfg.hypotheses * 20 {
@@ -64,7 +66,7 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
             continue;
         }
         let Some(h) = intersect(p[a], d[a], p[b], d[b]) else { continue };
-        let votes = count_inliers(&p, &d, h, cfg.inlier_cos);
+        let votes = rays.count_inliers(h, cfg.inlier_cos);
         hyps.push((h, votes));
     }
     let (best, best_votes) = *hyps.iter().max_by_key(|(_, v)| *v)?;
@@ -94,14 +96,38 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
     Some(VotedKeypoint { position, covariance: cov, inlier_ratio: best_votes as f64 / n as f64 })
 }
 
-fn agrees(p: Vector2<f64>, d: Vector2<f64>, h: Vector2<f64>, cos: f64) -> bool {
-    let e = h - p;
-    let l = e.norm();
-    l < 1e-9 || e.dot(&d) >= cos * l
+/// Whether the ray at `p` along the unit vector `d` points at `h` within the angle whose
+/// cosine is `cos` (> 0): e·d ≥ cos·|e| for e = h − p, squared so that no root is taken.
+#[inline]
+fn agrees_xy(px: f64, py: f64, dx: f64, dy: f64, h: Vector2<f64>, cos2: f64) -> bool {
+    let (ex, ey) = (h.x - px, h.y - py);
+    let l2 = ex * ex + ey * ey;
+    let dot = ex * dx + ey * dy;
+    (l2 < 1e-18) | ((dot >= 0.0) & (dot * dot >= cos2 * l2))
 }
 
-fn count_inliers(p: &[Vector2<f64>], d: &[Vector2<f64>], h: Vector2<f64>, cos: f64) -> usize {
-    p.iter().zip(d).filter(|(p, d)| agrees(**p, **d, h, cos)).count()
+fn agrees(p: Vector2<f64>, d: Vector2<f64>, h: Vector2<f64>, cos: f64) -> bool {
+    agrees_xy(p.x, p.y, d.x, d.y, h, cos * cos)
+}
+
+/// The voting pixels and their unit vectors, by column.
+struct Rays {
+    px: Vec<f64>,
+    py: Vec<f64>,
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+}
+
+impl Rays {
+    /// The pixels whose rays agree with `h` (a branch-free loop the compiler vectorises).
+    fn count_inliers(&self, h: Vector2<f64>, cos: f64) -> usize {
+        let cos2 = cos * cos;
+        let mut count = 0usize;
+        for (((&px, &py), &dx), &dy) in self.px.iter().zip(&self.py).zip(&self.dx).zip(&self.dy) {
+            count += usize::from(agrees_xy(px, py, dx, dy, h, cos2));
+        }
+        count
+    }
 }
 
 /// The intersection of rays p1 + s·d1 and p2 + t·d2 (as lines), None when nearly parallel.

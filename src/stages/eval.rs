@@ -110,7 +110,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// Runs the eval stage.
 pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, StageError> {
     let mdir = opts.model.clone().unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
-    let mut est = PvNetEstimator::load(&mdir, crate::pose::infer::pick_device())?;
+    let device = crate::pose::infer::pick_device();
+    let mut est = PvNetEstimator::load(&mdir, device)?;
+    est.set_precision(crate::pose::infer::Precision::auto(device));
+    tracing::info!("evaluating on {}, {} inference", crate::pose::infer::device_name(device), est.precision().name());
     let ds_dir = opts.dataset.clone().unwrap_or_else(|| if est.info.dataset.dir.is_dir() { est.info.dataset.dir.clone() } else { dataset_dir(scenario, &opts.recordings_root) });
     let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;
     let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| StageError::Pose(crate::pose::PoseError::BadFile { path: scenario.file.part.model.clone(), message: e.to_string() }))?;
@@ -170,7 +173,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         mean_pnp_ms: times.iter().map(|t| t.pnp_ms).sum::<f64>() / nt,
     };
     let json = serde_json::json!({
-        "model": mdir, "dataset": ds_dir, "symmetry": match symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
+        "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
         "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
     });
     let path = mdir.with_file_name("eval.json");

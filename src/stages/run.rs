@@ -166,11 +166,14 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let mut artefacts = BTreeMap::new();
     artefacts.insert("skill_demo_sha256".to_string(), skill.demo_hash.clone());
     artefacts.insert("skill_sha256".to_string(), crate::math::sha256_hex(skill_text.as_bytes()));
+    let mut precision = None;
     let mut estimator: Box<dyn PoseEstimator> = match perception {
         Perception::Oracle => Box::new(OracleEstimator),
         Perception::Pvnet => {
             let mdir = model_dir(scenario, &opts.recordings_root);
-            let est = PvNetEstimator::load(&mdir, device)?;
+            let mut est = PvNetEstimator::load(&mdir, device)?;
+            est.set_precision(crate::pose::infer::Precision::auto(device));
+            precision = Some(est.precision());
             artefacts.insert("model_inputs_hash".to_string(), est.info.inputs_hash.clone());
             artefacts.insert("dataset_manifest_sha256".to_string(), est.info.dataset.manifest_sha256.clone());
             artefacts.insert("model_weights_sha256".to_string(), crate::math::sha256_hex(&std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default()));
@@ -195,7 +198,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         opts.shard.map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count)).unwrap_or_default(),
         estimator.name(),
         camera.adapter(),
-        device_name(device),
+        inference_device(device, precision),
         if built.is_empty() { String::new() } else { format!("; built {}", built.join(", ")) }
     );
     let write_mcap = opts.write_mcap && settings.record_mcap;
@@ -239,7 +242,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     }
     let summary = summarise(&trials);
     let g = scenario.file.pass_criteria.as_ref().map(|p| gate(&summary, p.grasp_success_rate.get(), p.confidence.map(|c| c.get())));
-    let mut timing = Timing { wall_s: t0.elapsed().as_secs_f64(), adapter: camera.adapter().to_string(), device: device_name(device), started, trials: timings, ..Default::default() };
+    let mut timing = Timing { wall_s: t0.elapsed().as_secs_f64(), adapter: camera.adapter().to_string(), device: inference_device(device, precision), started, trials: timings, ..Default::default() };
     fill_timing(&mut timing, trials.len());
     let report = Report {
         format: "simrig-report-1".into(),
@@ -299,4 +302,12 @@ fn now_rfc3339() -> String {
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = if m <= 2 { y + 1 } else { y };
     format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// The inference device and, for the net, its number format ("CPU (2 threads), bf16").
+fn inference_device(device: tch::Device, precision: Option<crate::pose::infer::Precision>) -> String {
+    match precision {
+        Some(p) => format!("{}, {}", device_name(device), p.name()),
+        None => device_name(device),
+    }
 }
