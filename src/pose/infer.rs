@@ -609,10 +609,10 @@ mod tests {
         crate::assets::TriMeshData { vertices, triangles }
     }
 
-    fn start_iou(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask) -> f64 {
+    fn start_score(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask) -> f64 {
         let mut buf = BitMask::new(seg.width, seg.height);
         SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf, &mut Vec::new());
-        buf.iou(seg)
+        overlap_score(buf.overlap(seg).0 as f64, buf.count() as f64, seg.count() as f64, HIDDEN_WEIGHT)
     }
 
     #[test]
@@ -637,13 +637,13 @@ mod tests {
         let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.08), tilt * truth.rotation);
         let model = SilhouetteModel::new(mesh.clone());
         assert!(model.outline.is_some(), "the search uses the outline fill");
-        let (refined, iou) = refine_by_silhouette(&model, &start, &k, &crop, &seg, 300);
+        let (refined, score) = refine_by_silhouette(&model, &start, &k, &crop, &seg, 300);
         let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
-        assert!(iou > 0.97, "final IoU {iou}");
+        assert!(score > 0.97, "final score {score}");
         assert!(err(&refined) < 0.25 * err(&start), "translation error {} → {}", err(&start), err(&refined));
         // The outline constrains depth and position sharply, tilt less so: no worse than the start.
         assert!(refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation), "rotation error {}°", refined.rotation.angle_to(&truth.rotation).to_degrees());
-        assert!(iou > super::tests::start_iou(&mesh, &start, &k, &crop, &seg));
+        assert!(score > super::tests::start_score(&mesh, &start, &k, &crop, &seg));
     }
 
     #[test]
