@@ -385,11 +385,10 @@ impl PoseEstimator for PvNetEstimator {
         // Silhouette refinement. A monocular keypoint pose is least certain along the viewing
         // ray (and in tilt), while the segmentation is sharp: first slide the pose along its
         // ray until the model's silhouette has the segmented area (the area scales as 1/z²),
-        // then a local search of the 6 pose parameters for the best overlap (IoU) of the
-        // model's silhouette with the segmented part, both in the crop's pixels.
+        // then a local search of the 6 pose parameters for the best overlap of the model's
+        // silhouette with the segmented part ([`fit_silhouette`]), both in the crop's pixels.
         let mut pose = sol.pose;
         if let Some(model) = &self.model {
-            let mesh = &model.mesh;
             let seg_px = idx.len() as f64;
             let seg = BitMask::from_bools(&fg2, size as usize, size as usize);
             let mut sil = BitMask::new(size as usize, size as usize);
@@ -406,41 +405,7 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
             if self.refine_silhouette {
-                let (p, score) = refine_by_silhouette(model, &pose, k, &crop, &seg, 150);
-                pose = p;
-                // A poor overlap means the search may have started in the wrong basin
-                // (usually the tilt): restart from the pose tilted ±12° about the camera's x
-                // and y axes and keep the best.
-                if score < RESTART_BELOW {
-                    let c = pose * centroid(mesh);
-                    let from = pose;
-                    let restart = |axis: Vector3<f64>| {
-                        let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
-                        let t = r * (from.translation.vector - c.coords) + c.coords;
-                        let start = Isometry3::from_parts(Translation3::from(t), r * from.rotation);
-                        refine_by_silhouette(model, &start, k, &crop, &seg, 60)
-                    };
-                    let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
-                    // Two restarts on a second core; the order of the candidates, and so the
-                    // result, does not depend on it.
-                    let candidates: Vec<(Isometry3<f64>, f64)> = if std::thread::available_parallelism().is_ok_and(|n| n.get() > 1) {
-                        std::thread::scope(|scope| {
-                            let second = scope.spawn(|| axes[2..].iter().map(|&a| restart(a)).collect::<Vec<_>>());
-                            let mut first: Vec<_> = axes[..2].iter().map(|&a| restart(a)).collect();
-                            first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-                            first
-                        })
-                    } else {
-                        axes.iter().map(|&a| restart(a)).collect()
-                    };
-                    let mut best = (pose, score);
-                    for cand in candidates {
-                        if cand.1 > best.1 {
-                            best = cand;
-                        }
-                    }
-                    pose = best.0;
-                }
+                pose = fit_silhouette(model, &pose, k, &crop, &seg, HIDDEN_WEIGHT).0;
             }
         }
         let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
@@ -516,6 +481,37 @@ impl SilhouetteModel {
     }
 }
 
+/// The silhouette fit: a local search from `start`, and when its score stays below
+/// [`RESTART_BELOW`] — the search may have started in the wrong basin, usually the tilt —
+/// four more from the result tilted ±12° about the camera's x and y axes (two of them on a
+/// second core); the best of all. `hidden_weight` as in [`overlap_score`].
+fn fit_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, hidden_weight: f64) -> (Isometry3<f64>, f64) {
+    let (pose, score) = search_silhouette(model, start, k, crop, seg, 150, hidden_weight);
+    if score >= RESTART_BELOW {
+        return (pose, score);
+    }
+    let c = pose * centroid(&model.mesh);
+    let restart = |axis: Vector3<f64>| {
+        let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
+        let t = r * (pose.translation.vector - c.coords) + c.coords;
+        let from = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
+        search_silhouette(model, &from, k, crop, seg, 60, hidden_weight)
+    };
+    let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
+    // The candidates come back in a fixed order: the result does not depend on the threads.
+    let candidates: Vec<(Isometry3<f64>, f64)> = if std::thread::available_parallelism().is_ok_and(|n| n.get() > 1) {
+        std::thread::scope(|scope| {
+            let second = scope.spawn(|| axes[2..].iter().map(|&a| restart(a)).collect::<Vec<_>>());
+            let mut first: Vec<_> = axes[..2].iter().map(|&a| restart(a)).collect();
+            first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+            first
+        })
+    } else {
+        axes.iter().map(|&a| restart(a)).collect()
+    };
+    candidates.into_iter().fold((pose, score), |best, cand| if cand.1 > best.1 { cand } else { best })
+}
+
 /// How much a model-silhouette pixel outside the segmentation counts against a pose,
 /// relative to a segmented pixel outside the silhouette. Less than one: the part may be partly
 /// hidden (by a box beside it, the tray's wall), and a hidden part's model rightly covers pixels
@@ -539,13 +535,8 @@ fn overlap_score(inter: f64, sil: f64, seg: f64, hidden_weight: f64) -> f64 {
 /// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
 /// translation in the camera frame and small rotations about the camera axes through the part —
 /// for the best [`overlap_score`] of the model's silhouette with the segmentation `seg`, in crop
-/// pixels.
-#[allow(clippy::too_many_arguments)]
-fn refine_by_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, max_evals: usize) -> (Isometry3<f64>, f64) {
-    search_silhouette(model, start, k, crop, seg, max_evals, HIDDEN_WEIGHT)
-}
-
-/// [`refine_by_silhouette`] with the objective's weight of hidden pixels as a parameter.
+/// pixels, from `start`, for at most `max_evals` evaluations; `hidden_weight` as in
+/// [`overlap_score`].
 #[allow(clippy::too_many_arguments)]
 fn search_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, max_evals: usize, hidden_weight: f64) -> (Isometry3<f64>, f64) {
     let mut buf = BitMask::new(seg.width, seg.height);
@@ -637,7 +628,7 @@ mod tests {
         let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.08), tilt * truth.rotation);
         let model = SilhouetteModel::new(mesh.clone());
         assert!(model.outline.is_some(), "the search uses the outline fill");
-        let (refined, score) = refine_by_silhouette(&model, &start, &k, &crop, &seg, 300);
+        let (refined, score) = search_silhouette(&model, &start, &k, &crop, &seg, 300, HIDDEN_WEIGHT);
         let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
         assert!(score > 0.97, "final score {score}");
         assert!(err(&refined) < 0.25 * err(&start), "translation error {} → {}", err(&start), err(&refined));
@@ -670,7 +661,7 @@ mod tests {
         assert!(seen.count() < full.count() * 17 / 20, "a real occlusion");
         // Started 5 % too far (a PnP depth error), the search comes back towards the truth.
         let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.05), truth.rotation);
-        let (found, _) = refine_by_silhouette(&model, &start, &k, &crop, &seen, 300);
+        let (found, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, HIDDEN_WEIGHT);
         let depth_err = |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
         assert!(depth_err(&found) < 0.5 * depth_err(&start), "depth error {:.1} mm → {:.1} mm", depth_err(&start) * 1e3, depth_err(&found) * 1e3);
         // The same search on plain IoU, which a smaller outline over the visible remainder
