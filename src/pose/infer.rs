@@ -212,6 +212,13 @@ impl PvNetEstimator {
         Ok(est)
     }
 
+    /// [`PvNetEstimator::load`] for inference: the network in [`Precision::auto`]'s format.
+    pub fn load_for_inference(dir: &Path, device: Device) -> Result<Self, PoseError> {
+        let mut est = Self::load(dir, device)?;
+        est.set_precision(Precision::auto(device));
+        Ok(est)
+    }
+
     /// Gives the estimator the part model whose silhouette refines its poses.
     pub fn set_model(&mut self, mesh: crate::assets::TriMeshData) {
         self.model = Some(SilhouetteModel::new(mesh));
@@ -230,29 +237,17 @@ impl PvNetEstimator {
             return;
         }
         match precision {
-            Precision::Bf16 => {
-                self.vs.bfloat16();
-                tch::no_grad(|| {
-                    for (_, mut v) in self.vs.variables() {
-                        if v.dim() == 4 {
-                            let channels_last = channels_last(&v);
-                            v.set_data(&channels_last);
-                        }
-                    }
-                });
-            }
-            Precision::F32 => {
-                self.vs.float();
-                tch::no_grad(|| {
-                    for (_, mut v) in self.vs.variables() {
-                        if v.dim() == 4 {
-                            let contiguous = v.contiguous();
-                            v.set_data(&contiguous);
-                        }
-                    }
-                });
-            }
+            Precision::Bf16 => self.vs.bfloat16(),
+            Precision::F32 => self.vs.float(),
         }
+        tch::no_grad(|| {
+            for (_, mut v) in self.vs.variables() {
+                if v.dim() == 4 {
+                    let laid_out = if precision == Precision::Bf16 { channels_last(&v) } else { v.contiguous() };
+                    v.set_data(&laid_out);
+                }
+            }
+        });
         self.precision = precision;
     }
 
@@ -356,19 +351,7 @@ impl PoseEstimator for PvNetEstimator {
             vote(&px, &dirs, &voting, &mut crate::math::stage_rng(0, "voting", kk as u64))
         };
         // Half the keypoints on a second core (the network's threads are idle meanwhile).
-        let parallel = kcount >= 2 && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
-        let voted: Vec<Option<super::voting::VotedKeypoint>> = if parallel {
-            let split = kcount / 2;
-            std::thread::scope(|scope| {
-                let second = scope.spawn(|| (split..kcount).map(vote_one).collect::<Vec<_>>());
-                let mut first: Vec<_> = (0..split).map(vote_one).collect();
-                // A panic in the voting thread is a bug; it surfaces here.
-                first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-                first
-            })
-        } else {
-            (0..kcount).map(vote_one).collect()
-        };
+        let voted = on_two_cores(kcount, vote_one);
         let mut corr = Vec::with_capacity(kcount);
         let mut kp2d = Vec::with_capacity(kcount);
         for (kk, v) in voted.into_iter().enumerate() {
@@ -391,9 +374,9 @@ impl PoseEstimator for PvNetEstimator {
         if let Some(model) = &self.model {
             let seg_px = idx.len() as f64;
             let seg = BitMask::from_bools(&fg2, size as usize, size as usize);
-            let mut sil = BitMask::new(size as usize, size as usize);
+            let (mut sil, mut crossings) = (BitMask::new(size as usize, size as usize), Vec::new());
             for _ in 0..4 {
-                model.draw(&pose, k, &crop, &mut sil, &mut Vec::new());
+                model.draw(&pose, k, &crop, &mut sil, &mut crossings);
                 let a = sil.count() as f64;
                 if a < 16.0 || seg_px < 16.0 {
                     break;
@@ -481,6 +464,22 @@ impl SilhouetteModel {
     }
 }
 
+/// `f(0)`, …, `f(n − 1)` in that order, the second half on another thread when the machine has
+/// more than one core: the results do not depend on how the work was shared.
+fn on_two_cores<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    if n < 2 || !std::thread::available_parallelism().is_ok_and(|c| c.get() > 1) {
+        return (0..n).map(f).collect();
+    }
+    let split = n / 2;
+    std::thread::scope(|scope| {
+        let second = scope.spawn(|| (split..n).map(&f).collect::<Vec<_>>());
+        let mut first: Vec<T> = (0..split).map(&f).collect();
+        // A panic on the other thread is a bug; it surfaces here.
+        first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        first
+    })
+}
+
 /// The silhouette fit: a local search from `start`, and when its score stays below
 /// [`RESTART_BELOW`] — the search may have started in the wrong basin, usually the tilt —
 /// four more from the result tilted ±12° about the camera's x and y axes (two of them on a
@@ -498,17 +497,7 @@ fn fit_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsic
         search_silhouette(model, &from, k, crop, seg, 60, hidden_weight)
     };
     let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
-    // The candidates come back in a fixed order: the result does not depend on the threads.
-    let candidates: Vec<(Isometry3<f64>, f64)> = if std::thread::available_parallelism().is_ok_and(|n| n.get() > 1) {
-        std::thread::scope(|scope| {
-            let second = scope.spawn(|| axes[2..].iter().map(|&a| restart(a)).collect::<Vec<_>>());
-            let mut first: Vec<_> = axes[..2].iter().map(|&a| restart(a)).collect();
-            first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-            first
-        })
-    } else {
-        axes.iter().map(|&a| restart(a)).collect()
-    };
+    let candidates = on_two_cores(axes.len(), |i| restart(axes[i]));
     candidates.into_iter().fold((pose, score), |best, cand| if cand.1 > best.1 { cand } else { best })
 }
 

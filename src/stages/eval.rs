@@ -111,8 +111,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, StageError> {
     let mdir = opts.model.clone().unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
     let device = crate::pose::infer::pick_device();
-    let mut est = PvNetEstimator::load(&mdir, device)?;
-    est.set_precision(crate::pose::infer::Precision::auto(device));
+    let mut est = PvNetEstimator::load_for_inference(&mdir, device)?;
     tracing::info!("evaluating on {}, {} inference", crate::pose::infer::device_name(device), est.precision().name());
     let ds_dir = opts.dataset.clone().unwrap_or_else(|| if est.info.dataset.dir.is_dir() { est.info.dataset.dir.clone() } else { dataset_dir(scenario, &opts.recordings_root) });
     let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;

@@ -171,8 +171,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         Perception::Oracle => Box::new(OracleEstimator),
         Perception::Pvnet => {
             let mdir = model_dir(scenario, &opts.recordings_root);
-            let mut est = PvNetEstimator::load(&mdir, device)?;
-            est.set_precision(crate::pose::infer::Precision::auto(device));
+            let est = PvNetEstimator::load_for_inference(&mdir, device)?;
             precision = Some(est.precision());
             artefacts.insert("model_inputs_hash".to_string(), est.info.inputs_hash.clone());
             artefacts.insert("dataset_manifest_sha256".to_string(), est.info.dataset.manifest_sha256.clone());
