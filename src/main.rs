@@ -83,7 +83,7 @@ enum Command {
         resume: bool,
     },
     /// Pose metrics of the trained net on its held-out split: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU, timing.
-    #[command(after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20")]
+    #[command(after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20\n  simrig eval scenarios/brass_bushing.yaml --dataset /tmp/unseen --all-images   # a dataset the net never saw")]
     Eval {
         /// Scenario YAML file.
         scenario: PathBuf,
@@ -96,6 +96,10 @@ enum Command {
         /// At most N held-out images.
         #[arg(long)]
         limit: Option<usize>,
+        /// Every image of the dataset, not only the model's held-out split (for a dataset the
+        /// model was not trained on, e.g. one rendered with another seed).
+        #[arg(long)]
+        all_images: bool,
     },
     /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
     /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
@@ -250,9 +254,9 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             tracing::info!("trained {} epochs in {:.0} s on {}; final loss {:.4}{}", out.log.len(), out.seconds, out.device, last.map(|l| l.loss).unwrap_or(f64::NAN), last.and_then(|l| l.val_add_s).map(|a| format!(", val ADD-S {:.1} %", a * 100.0)).unwrap_or_default());
             println!("{}", out.dir.display());
         }
-        Command::Eval { scenario, model, dataset, limit } => {
+        Command::Eval { scenario, model, dataset, limit, all_images } => {
             let s = Scenario::load(scenario)?;
-            let out = stages::eval(&s, &stages::EvalOptions { recordings_root: cli.recordings.clone(), model: model.clone(), dataset: dataset.clone(), limit: *limit, progress: true })?;
+            let out = stages::eval(&s, &stages::EvalOptions { recordings_root: cli.recordings.clone(), model: model.clone(), dataset: dataset.clone(), limit: *limit, all_images: *all_images, progress: true })?;
             let m = &out.summary;
             println!("{:<28} {:>10}", "metric", "value");
             println!("{:<28} {:>10}", "images (not found)", format!("{} ({})", m.images, m.not_found));

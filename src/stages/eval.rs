@@ -26,6 +26,9 @@ pub struct EvalOptions {
     pub dataset: Option<PathBuf>,
     /// Evaluate at most this many held-out images.
     pub limit: Option<usize>,
+    /// Every image of the dataset, not only the model's held-out split (for a dataset the
+    /// model was not trained on).
+    pub all_images: bool,
     /// Progress bar.
     pub progress: bool,
 }
@@ -117,7 +120,8 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;
     let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| StageError::Pose(crate::pose::PoseError::BadFile { path: scenario.file.part.model.clone(), message: e.to_string() }))?;
     let symmetry = part.symmetry;
-    let idx: Vec<usize> = est.info.val_indices.iter().copied().filter(|&i| i < ds.samples.len()).take(opts.limit.unwrap_or(usize::MAX)).collect();
+    let candidates: Vec<usize> = if opts.all_images { (0..ds.samples.len()).collect() } else { est.info.val_indices.clone() };
+    let idx: Vec<usize> = candidates.into_iter().filter(|&i| i < ds.samples.len()).take(opts.limit.unwrap_or(usize::MAX)).collect();
     let pts = model_points(&ds.model, 500);
     let diameter = ds.model.diameter();
     let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);
