@@ -38,8 +38,10 @@ const TJSAMP_420: c_int = 2;
 fn turbo() -> Option<&'static TurboLib> {
     static LIB: OnceLock<Option<TurboLib>> = OnceLock::new();
     LIB.get_or_init(|| {
-        if std::env::var("SIMRIG_JPEG").is_ok_and(|v| v == "rust") {
-            return None;
+        match std::env::var("SIMRIG_JPEG").as_deref() {
+            Ok("rust") => return None,
+            Ok(other) => tracing::warn!("SIMRIG_JPEG={other:?} is not `rust` (the only choice it takes): ignored"),
+            Err(_) => {}
         }
         // SAFETY: loading libturbojpeg runs no initialisation code with preconditions, and the
         // symbols are read with the signatures turbojpeg.h declares.

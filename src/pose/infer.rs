@@ -149,7 +149,8 @@ impl Precision {
         match std::env::var("SIMRIG_PRECISION").as_deref() {
             Ok("f32") => return Self::F32,
             Ok("bf16") => return Self::Bf16,
-            _ => {}
+            Ok(other) => tracing::warn!("SIMRIG_PRECISION={other:?} is neither `f32` nor `bf16`: ignored"),
+            Err(_) => {}
         }
         if device != Device::Cpu {
             return Self::F32;
