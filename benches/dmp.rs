@@ -21,14 +21,21 @@ fn demo() -> Trajectory {
         let mj = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
         let bump = (std::f64::consts::PI * s).sin().powi(2);
         d.t.push(t);
-        d.y.push((0..dofs).map(|j| y0[j] + (g[j] - y0[j]) * mj + 0.15 * (j as f64 - 3.0) / 3.0 * bump).collect());
+        d.y.push(
+            (0..dofs)
+                .map(|j| y0[j] + (g[j] - y0[j]) * mj + 0.15 * (j as f64 - 3.0) / 3.0 * bump)
+                .collect(),
+        );
     }
     d
 }
 
 fn main() -> anyhow::Result<()> {
     let d = demo();
-    let params = DmpParams { n_basis: 50, ..DmpParams::default() };
+    let params = DmpParams {
+        n_basis: 50,
+        ..DmpParams::default()
+    };
     let dt = d.t[1] - d.t[0];
     let (mut fits, mut rolls) = (Vec::new(), Vec::new());
     for _ in 0..50 {
@@ -52,9 +59,16 @@ fn main() -> anyhow::Result<()> {
     println!("simrig dmp (7 DoF x 1000 samples x 50 basis): fit {fit:.3} ms, rollout {roll:.3} ms");
     match peer::run_peer("movement_primitives_dmp.py", &["5".to_string()]) {
         Ok(kv) => {
-            let (pf, pr) = (kv.get("fit_ms").copied().unwrap_or(f64::NAN), kv.get("rollout_ms").copied().unwrap_or(f64::NAN));
+            let (pf, pr) = (
+                kv.get("fit_ms").copied().unwrap_or(f64::NAN),
+                kv.get("rollout_ms").copied().unwrap_or(f64::NAN),
+            );
             println!("movement_primitives DMP: fit {pf:.3} ms, rollout {pr:.3} ms");
-            println!("ratio (movement_primitives / simrig): fit {:.0}x, rollout {:.0}x", pf / fit, pr / roll);
+            println!(
+                "ratio (movement_primitives / simrig): fit {:.0}x, rollout {:.0}x",
+                pf / fit,
+                pr / roll
+            );
         }
         Err(e) => println!("movement_primitives peer unavailable: {e}"),
     }

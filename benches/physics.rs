@@ -28,12 +28,22 @@ fn main() -> anyhow::Result<()> {
     let simrig = peer::median(rates);
     let dt = scenario.file.cell.dt.get();
     let iterations = scenario.file.cell.solver_iterations;
-    println!("simrig (rapier3d 0.36, {iterations} iteration(s)): {simrig:.0} steps/s, real-time factor {:.0}x at dt = {} ms", simrig * dt, dt * 1e3);
-    let urdf = root.join("sim/robots/simrig_arm/simrig_arm.urdf").to_string_lossy().into_owned();
+    println!(
+        "simrig (rapier3d 0.36, {iterations} iteration(s)): {simrig:.0} steps/s, real-time factor {:.0}x at dt = {} ms",
+        simrig * dt,
+        dt * 1e3
+    );
+    let urdf = root
+        .join("sim/robots/simrig_arm/simrig_arm.urdf")
+        .to_string_lossy()
+        .into_owned();
     for iterations in [0, 1] {
         let mut peer_rates = Vec::new();
         for _ in 0..3 {
-            match peer::run_peer("pybullet_cell.py", &[urdf.clone(), steps.to_string(), iterations.to_string()]) {
+            match peer::run_peer(
+                "pybullet_cell.py",
+                &[urdf.clone(), steps.to_string(), iterations.to_string()],
+            ) {
                 Ok(kv) => peer_rates.push(kv.get("steps_per_s").copied().unwrap_or(f64::NAN)),
                 Err(e) => {
                     println!("pybullet peer unavailable: {e}");
@@ -42,8 +52,16 @@ fn main() -> anyhow::Result<()> {
             }
         }
         let pb = peer::median(peer_rates);
-        let label = if iterations == 0 { "default 50 iterations".to_string() } else { format!("{iterations} iterations") };
-        println!("pybullet 3.2.7 ({label}): {pb:.0} steps/s, real-time factor {:.0}x; simrig / pybullet = {:.2}x", pb * dt, simrig / pb);
+        let label = if iterations == 0 {
+            "default 50 iterations".to_string()
+        } else {
+            format!("{iterations} iterations")
+        };
+        println!(
+            "pybullet 3.2.7 ({label}): {pb:.0} steps/s, real-time factor {:.0}x; simrig / pybullet = {:.2}x",
+            pb * dt,
+            simrig / pb
+        );
     }
     Ok(())
 }

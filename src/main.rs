@@ -47,7 +47,9 @@ enum Command {
         scenario: PathBuf,
     },
     /// Renders the synthetic pose dataset (clean-pvnet layout) of the scenario's part.
-    #[command(after_help = "Examples:\n  simrig dataset scenarios/brass_bushing.yaml\n  simrig dataset scenarios/brass_bushing.yaml --images 50 --out /tmp/ds\n  simrig dataset scenarios/brass_bushing.yaml --format bop")]
+    #[command(
+        after_help = "Examples:\n  simrig dataset scenarios/brass_bushing.yaml\n  simrig dataset scenarios/brass_bushing.yaml --images 50 --out /tmp/ds\n  simrig dataset scenarios/brass_bushing.yaml --format bop"
+    )]
     Dataset {
         /// Scenario YAML file.
         scenario: PathBuf,
@@ -62,7 +64,9 @@ enum Command {
         format: Option<String>,
     },
     /// Trains the pose net (PVNet-style) on the scenario's dataset; writes recordings/<scenario>/model/.
-    #[command(after_help = "Examples:\n  simrig train scenarios/brass_bushing.yaml\n  simrig train scenarios/brass_bushing.yaml --epochs 5 --limit 100\n  simrig train scenarios/brass_bushing.yaml --dataset /data/clean-pvnet/custom --resume\n\nView the loss curves: rerun recordings/<scenario>/train.rrd")]
+    #[command(
+        after_help = "Examples:\n  simrig train scenarios/brass_bushing.yaml\n  simrig train scenarios/brass_bushing.yaml --epochs 5 --limit 100\n  simrig train scenarios/brass_bushing.yaml --dataset /data/clean-pvnet/custom --resume\n\nView the loss curves: rerun recordings/<scenario>/train.rrd"
+    )]
     Train {
         /// Scenario YAML file.
         scenario: PathBuf,
@@ -83,7 +87,9 @@ enum Command {
         resume: bool,
     },
     /// Pose metrics of the trained net on its held-out split: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU, timing.
-    #[command(after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20\n  simrig eval scenarios/brass_bushing.yaml --dataset /tmp/unseen --all-images   # a dataset the net never saw")]
+    #[command(
+        after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20\n  simrig eval scenarios/brass_bushing.yaml --dataset /tmp/unseen --all-images   # a dataset the net never saw"
+    )]
     Eval {
         /// Scenario YAML file.
         scenario: PathBuf,
@@ -103,7 +109,9 @@ enum Command {
     },
     /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
     /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
-    #[command(after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}")]
+    #[command(
+        after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}"
+    )]
     Run {
         /// Scenario YAML file.
         scenario: PathBuf,
@@ -127,7 +135,9 @@ enum Command {
         no_mcap: bool,
     },
     /// Merges shard reports into the report (and gate) of the whole run.
-    #[command(after_help = "Example:\n  simrig merge shard0/report.json shard1/report.json --out merged/")]
+    #[command(
+        after_help = "Example:\n  simrig merge shard0/report.json shard1/report.json --out merged/"
+    )]
     Merge {
         /// Shard reports (report.json files).
         #[arg(required = true)]
@@ -147,8 +157,13 @@ fn main() -> ExitCode {
         1 => "debug",
         _ => "trace",
     };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("simrig={level},warn")));
-    tracing_subscriber::fmt().with_env_filter(filter).with_target(false).with_writer(std::io::stderr).init();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("simrig={level},warn")));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_target(false)
+        .with_writer(std::io::stderr)
+        .init();
 
     let interrupt = Arc::new(AtomicBool::new(false));
     {
@@ -163,7 +178,12 @@ fn main() -> ExitCode {
     match run(&cli, interrupt) {
         Ok(code) => code,
         Err(e) => {
-            let interrupted = e.downcast_ref::<StageError>().is_some_and(|s| matches!(s, StageError::Interrupted | StageError::RunInterrupted { .. }));
+            let interrupted = e.downcast_ref::<StageError>().is_some_and(|s| {
+                matches!(
+                    s,
+                    StageError::Interrupted | StageError::RunInterrupted { .. }
+                )
+            });
             // One line: each cause once (library errors already quote their sources).
             let mut line = String::new();
             for cause in e.chain() {
@@ -176,7 +196,11 @@ fn main() -> ExitCode {
                 }
             }
             eprintln!("error: {}", line.replace('\n', " "));
-            if interrupted { ExitCode::from(130) } else { ExitCode::from(2) }
+            if interrupted {
+                ExitCode::from(130)
+            } else {
+                ExitCode::from(2)
+            }
         }
     }
 }
@@ -188,7 +212,12 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         }
         Command::Teach { scenario } => {
             let s = Scenario::load(scenario)?;
-            let opts = TeachOptions { recordings_root: cli.recordings.clone(), write_rrd: !cli.no_rrd, progress: true, interrupt: Some(interrupt) };
+            let opts = TeachOptions {
+                recordings_root: cli.recordings.clone(),
+                write_rrd: !cli.no_rrd,
+                progress: true,
+                interrupt: Some(interrupt),
+            };
             let out = stages::teach(&s, &opts)?;
             let worst = out.arrival_errors.iter().cloned().fold(0.0, f64::max);
             tracing::info!(
@@ -209,23 +238,81 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
                 println!("{}", r.display());
             }
         }
-        Command::Dataset { scenario, images, out, format } => {
+        Command::Dataset {
+            scenario,
+            images,
+            out,
+            format,
+        } => {
             let s = Scenario::load(scenario)?;
-            let format = format.as_deref().map(|f| if f == "bop" { DatasetFormat::Bop } else { DatasetFormat::Pvnet });
-            let opts = stages::DatasetOptions { images: *images, out: out.clone(), format, recordings_root: cli.recordings.clone(), progress: true, interrupt: Some(interrupt) };
+            let format = format.as_deref().map(|f| {
+                if f == "bop" {
+                    DatasetFormat::Bop
+                } else {
+                    DatasetFormat::Pvnet
+                }
+            });
+            let opts = stages::DatasetOptions {
+                images: *images,
+                out: out.clone(),
+                format,
+                recordings_root: cli.recordings.clone(),
+                progress: true,
+                interrupt: Some(interrupt),
+            };
             let out = stages::dataset(&s, &opts)?;
-            tracing::info!("{} images in {:.1} s ({:.1} images/s; start-up {:.2} s) on {}, JPEG by {}", out.images, out.seconds, out.images as f64 / out.seconds.max(1e-9), out.setup_seconds, out.adapter, simrig::dataset::jpeg::encoder_name());
+            tracing::info!(
+                "{} images in {:.1} s ({:.1} images/s; start-up {:.2} s) on {}, JPEG by {}",
+                out.images,
+                out.seconds,
+                out.images as f64 / out.seconds.max(1e-9),
+                out.setup_seconds,
+                out.adapter,
+                simrig::dataset::jpeg::encoder_name()
+            );
             println!("{}", out.dir.display());
         }
-        Command::Run { scenario, trials, seed, shard, perception, out, no_mcap } => {
+        Command::Run {
+            scenario,
+            trials,
+            seed,
+            shard,
+            perception,
+            out,
+            no_mcap,
+        } => {
             let s = Scenario::load(scenario)?;
-            let shard = shard.as_deref().map(stages::parse_shard).transpose().map_err(anyhow::Error::msg)?;
-            let perception = perception.as_deref().and_then(simrig::scenario::Perception::from_name);
-            let opts = stages::RunOptions { recordings_root: cli.recordings.clone(), trials: *trials, seed: *seed, shard, perception, write_rrd: !cli.no_rrd, write_mcap: !*no_mcap, out: out.clone(), progress: true, interrupt: Some(interrupt) };
+            let shard = shard
+                .as_deref()
+                .map(stages::parse_shard)
+                .transpose()
+                .map_err(anyhow::Error::msg)?;
+            let perception = perception
+                .as_deref()
+                .and_then(simrig::scenario::Perception::from_name);
+            let opts = stages::RunOptions {
+                recordings_root: cli.recordings.clone(),
+                trials: *trials,
+                seed: *seed,
+                shard,
+                perception,
+                write_rrd: !cli.no_rrd,
+                write_mcap: !*no_mcap,
+                out: out.clone(),
+                progress: true,
+                interrupt: Some(interrupt),
+            };
             let out = stages::run(&s, &opts)?;
             print!("{}", simrig::report::table(&out.report));
             let t = &out.report.timing;
-            tracing::info!("{:.1} trials/min; time in physics {:.0} %, rendering {:.0} %, inference {:.0} %, recording {:.0} %", t.trials_per_minute, 100.0 * t.share.get("physics").unwrap_or(&0.0), 100.0 * t.share.get("rendering").unwrap_or(&0.0), 100.0 * t.share.get("inference").unwrap_or(&0.0), 100.0 * t.share.get("recording").unwrap_or(&0.0));
+            tracing::info!(
+                "{:.1} trials/min; time in physics {:.0} %, rendering {:.0} %, inference {:.0} %, recording {:.0} %",
+                t.trials_per_minute,
+                100.0 * t.share.get("physics").unwrap_or(&0.0),
+                100.0 * t.share.get("rendering").unwrap_or(&0.0),
+                100.0 * t.share.get("inference").unwrap_or(&0.0),
+                100.0 * t.share.get("recording").unwrap_or(&0.0)
+            );
             println!("{}", out.dir.display());
             if out.report.gate.as_ref().is_some_and(|g| !g.passed) {
                 return Ok(ExitCode::from(1));
@@ -237,7 +324,21 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
                 loaded.push((p.clone(), simrig::report::read_report(p)?));
             }
             let merged = simrig::report::merge(&loaded, None)?;
-            let dir = out.clone().unwrap_or_else(|| reports[0].parent().and_then(|p| p.parent()).unwrap_or(std::path::Path::new(".")).join(format!("{}-merged", stages::run_id(merged.seed, simrig::scenario::Perception::from_name(&merged.perception).unwrap_or_default(), None))));
+            let dir = out.clone().unwrap_or_else(|| {
+                reports[0]
+                    .parent()
+                    .and_then(|p| p.parent())
+                    .unwrap_or(std::path::Path::new("."))
+                    .join(format!(
+                        "{}-merged",
+                        stages::run_id(
+                            merged.seed,
+                            simrig::scenario::Perception::from_name(&merged.perception)
+                                .unwrap_or_default(),
+                            None
+                        )
+                    ))
+            });
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             stages::write_report(&dir, &merged)?;
             print!("{}", simrig::report::table(&merged));
@@ -246,38 +347,120 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
                 return Ok(ExitCode::from(1));
             }
         }
-        Command::Train { scenario, dataset, out, epochs, limit, resume } => {
+        Command::Train {
+            scenario,
+            dataset,
+            out,
+            epochs,
+            limit,
+            resume,
+        } => {
             let s = Scenario::load(scenario)?;
-            let opts = stages::TrainOptions { recordings_root: cli.recordings.clone(), dataset: dataset.clone(), out: out.clone(), epochs: *epochs, limit: *limit, resume: *resume, write_rrd: !cli.no_rrd, progress: true, interrupt: Some(interrupt) };
+            let opts = stages::TrainOptions {
+                recordings_root: cli.recordings.clone(),
+                dataset: dataset.clone(),
+                out: out.clone(),
+                epochs: *epochs,
+                limit: *limit,
+                resume: *resume,
+                write_rrd: !cli.no_rrd,
+                progress: true,
+                interrupt: Some(interrupt),
+            };
             let out = stages::train(&s, &opts)?;
             let last = out.log.last();
-            tracing::info!("trained {} epochs in {:.0} s on {}; final loss {:.4}{}", out.log.len(), out.seconds, out.device, last.map(|l| l.loss).unwrap_or(f64::NAN), last.and_then(|l| l.val_add_s).map(|a| format!(", val ADD-S {:.1} %", a * 100.0)).unwrap_or_default());
+            tracing::info!(
+                "trained {} epochs in {:.0} s on {}; final loss {:.4}{}",
+                out.log.len(),
+                out.seconds,
+                out.device,
+                last.map(|l| l.loss).unwrap_or(f64::NAN),
+                last.and_then(|l| l.val_add_s)
+                    .map(|a| format!(", val ADD-S {:.1} %", a * 100.0))
+                    .unwrap_or_default()
+            );
             println!("{}", out.dir.display());
         }
-        Command::Eval { scenario, model, dataset, limit, all_images } => {
+        Command::Eval {
+            scenario,
+            model,
+            dataset,
+            limit,
+            all_images,
+        } => {
             let s = Scenario::load(scenario)?;
-            let out = stages::eval(&s, &stages::EvalOptions { recordings_root: cli.recordings.clone(), model: model.clone(), dataset: dataset.clone(), limit: *limit, all_images: *all_images, progress: true })?;
+            let out = stages::eval(
+                &s,
+                &stages::EvalOptions {
+                    recordings_root: cli.recordings.clone(),
+                    model: model.clone(),
+                    dataset: dataset.clone(),
+                    limit: *limit,
+                    all_images: *all_images,
+                    progress: true,
+                },
+            )?;
             let m = &out.summary;
             println!("{:<28} {:>10}", "metric", "value");
-            println!("{:<28} {:>10}", "images (not found)", format!("{} ({})", m.images, m.not_found));
-            for (name, v) in [("ADD < 10% diameter", m.add_accuracy), ("ADD-S < 10% diameter", m.add_s_accuracy), ("2D projection < 5 px", m.proj_2d_accuracy), ("5 cm 5 deg", m.cm5_deg5_accuracy), ("mean mask IoU", m.mean_mask_iou)] {
+            println!(
+                "{:<28} {:>10}",
+                "images (not found)",
+                format!("{} ({})", m.images, m.not_found)
+            );
+            for (name, v) in [
+                ("ADD < 10% diameter", m.add_accuracy),
+                ("ADD-S < 10% diameter", m.add_s_accuracy),
+                ("2D projection < 5 px", m.proj_2d_accuracy),
+                ("5 cm 5 deg", m.cm5_deg5_accuracy),
+                ("mean mask IoU", m.mean_mask_iou),
+            ] {
                 println!("{:<28} {:>9.1}%", name, 100.0 * v);
             }
-            println!("{:<28} {:>10.2}", "median translation (mm)", m.median_translation_mm);
-            println!("{:<28} {:>10.2}", "median rotation (deg, sym)", m.median_rotation_deg);
-            println!("{:<28} {:>10.2}", "median 2D projection (px)", m.median_proj_2d_px);
-            println!("{:<28} {:>10.2}", "median depth error (mm)", m.median_depth_error_mm);
-            println!("{:<28} {:>10}", "time net/vote/PnP (ms)", format!("{:.1}/{:.1}/{:.1}", m.mean_network_ms, m.mean_voting_ms, m.mean_pnp_ms));
+            println!(
+                "{:<28} {:>10.2}",
+                "median translation (mm)", m.median_translation_mm
+            );
+            println!(
+                "{:<28} {:>10.2}",
+                "median rotation (deg, sym)", m.median_rotation_deg
+            );
+            println!(
+                "{:<28} {:>10.2}",
+                "median 2D projection (px)", m.median_proj_2d_px
+            );
+            println!(
+                "{:<28} {:>10.2}",
+                "median depth error (mm)", m.median_depth_error_mm
+            );
+            println!(
+                "{:<28} {:>10}",
+                "time net/vote/PnP (ms)",
+                format!(
+                    "{:.1}/{:.1}/{:.1}",
+                    m.mean_network_ms, m.mean_voting_ms, m.mean_pnp_ms
+                )
+            );
             println!("{}", out.path.display());
         }
         Command::Fit { scenario } => {
             let s = Scenario::load(scenario)?;
-            let out = stages::fit(&s, &FitOptions { recordings_root: cli.recordings.clone(), write_rrd: !cli.no_rrd })
-                .with_context(|| format!("fitting {}", scenario.display()))?;
+            let out = stages::fit(
+                &s,
+                &FitOptions {
+                    recordings_root: cli.recordings.clone(),
+                    write_rrd: !cli.no_rrd,
+                },
+            )
+            .with_context(|| format!("fitting {}", scenario.display()))?;
             for (j, name) in out.skill.skill.joint_names.iter().enumerate() {
                 let range = out.joint_ranges[j];
                 let rms = out.skill.reproduction_rms[j];
-                tracing::info!("{name:>22}: reproduction RMS {:.5} rad ({:.2} % of its {:.3} rad range)", rms, 100.0 * rms / range.max(1e-9), range);
+                tracing::info!(
+                    "{name:>22}: reproduction RMS {:.5} rad ({:.2} % of its {:.3} rad range)",
+                    rms,
+                    100.0 * rms / range.max(1e-9),
+                    range
+                );
             }
             println!("{}", out.skill_path.display());
             if let Some(r) = out.rrd {

@@ -11,7 +11,9 @@ pub fn iso_from_pose(p: &Pose) -> Isometry3<f64> {
     let r = p.rotation;
     Isometry3::from_parts(
         Translation3::new(t.x as f64, t.y as f64, t.z as f64),
-        UnitQuaternion::new_normalize(Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64)),
+        UnitQuaternion::new_normalize(Quaternion::new(
+            r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+        )),
     )
 }
 
@@ -21,7 +23,8 @@ pub fn pose_from_iso(p: &Isometry3<f64>) -> Pose {
     let q = p.rotation.quaternion();
     Pose::from_parts(
         Vector::new(t.x as f32, t.y as f32, t.z as f32),
-        rapier3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+        rapier3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32)
+            .normalize(),
     )
 }
 
@@ -94,7 +97,10 @@ mod tests {
 
     #[test]
     fn pose_round_trip() {
-        let iso = Isometry3::from_parts(Translation3::new(0.1, -0.2, 0.3), rot_from_rpy([0.3, -0.2, 1.1]));
+        let iso = Isometry3::from_parts(
+            Translation3::new(0.1, -0.2, 0.3),
+            rot_from_rpy([0.3, -0.2, 1.1]),
+        );
         let back = iso_from_pose(&pose_from_iso(&iso));
         assert!((back.translation.vector - iso.translation.vector).norm() < 1e-6);
         assert!(back.rotation.angle_to(&iso.rotation) < 1e-6);

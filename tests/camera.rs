@@ -25,17 +25,37 @@ fn masks_agree_with_the_projection_of_the_model() -> anyhow::Result<()> {
     let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
     let (r, mesh, part) = brass_renderer(k)?;
     let centre = Point3::new(0.0, 0.0, 0.017);
-    for (i, (az, el, dist)) in [(0.3f64, 0.6f64, 0.15f64), (2.0, 0.2, 0.2), (4.0, 1.2, 0.12), (5.5, -0.3, 0.18)].into_iter().enumerate() {
+    for (i, (az, el, dist)) in [
+        (0.3f64, 0.6f64, 0.15f64),
+        (2.0, 0.2, 0.2),
+        (4.0, 1.2, 0.12),
+        (5.5, -0.3, 0.18),
+    ]
+    .into_iter()
+    .enumerate()
+    {
         let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * dist;
         let world_from_camera = look_at(&eye, &centre, &Vector3::z(), 0.2 * i as f64);
-        let obj = RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 };
+        let obj = RenderObject {
+            mesh,
+            pose: nalgebra::Isometry3::identity(),
+            material: Material::brass(),
+            id: 1,
+        };
         let frame = r.render(&world_from_camera, &[obj], &SceneSetup::default())?;
         let mask: Vec<bool> = frame.ids.iter().map(|&id| id == 1).collect();
         let camera_from_part = world_from_camera.inverse();
         let proj = project_vertices(&part.mesh, &camera_from_part, &k);
-        let inside = proj.iter().flatten().filter(|(u, v)| near_mask(&mask, 640, 480, *u, *v, 1.0)).count();
+        let inside = proj
+            .iter()
+            .flatten()
+            .filter(|(u, v)| near_mask(&mask, 640, 480, *u, *v, 1.0))
+            .count();
         let total = proj.iter().flatten().count();
-        assert!(inside as f64 >= 0.99 * total as f64, "view {i}: {inside}/{total} vertices inside the mask");
+        assert!(
+            inside as f64 >= 0.99 * total as f64,
+            "view {i}: {inside}/{total} vertices inside the mask"
+        );
         let sil = silhouette(&part.mesh, &camera_from_part, &k);
         let score = iou(&mask, &sil);
         assert!(score >= 0.95, "view {i}: IoU {score}");
@@ -50,9 +70,19 @@ fn reference_view() -> anyhow::Result<(image::RgbImage, String)> {
     let centre = Point3::new(0.0, 0.0, 0.017);
     let (az, el) = (0.6f64, 0.6f64);
     let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * 0.2;
-    let obj = RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 };
-    let frame = r.render(&look_at(&eye, &centre, &Vector3::z(), 0.0), &[obj], &SceneSetup::default())?;
-    let img = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb).ok_or_else(|| anyhow::anyhow!("frame size"))?;
+    let obj = RenderObject {
+        mesh,
+        pose: nalgebra::Isometry3::identity(),
+        material: Material::brass(),
+        id: 1,
+    };
+    let frame = r.render(
+        &look_at(&eye, &centre, &Vector3::z(), 0.0),
+        &[obj],
+        &SceneSetup::default(),
+    )?;
+    let img = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb)
+        .ok_or_else(|| anyhow::anyhow!("frame size"))?;
     Ok((img, r.adapter_name().to_string()))
 }
 
@@ -64,15 +94,28 @@ fn golden_image_of_the_brass_part() -> anyhow::Result<()> {
     let (img, adapter) = reference_view()?;
     if std::env::var_os("SIMRIG_BLESS").is_some() {
         img.save(&golden)?;
-        std::fs::write(golden.with_extension("txt"), format!("rendered on {adapter}\n"))?;
+        std::fs::write(
+            golden.with_extension("txt"),
+            format!("rendered on {adapter}\n"),
+        )?;
     }
     let reference = image::open(&golden)?.to_rgb8();
     assert_eq!(reference.dimensions(), img.dimensions());
-    let mean_err: f64 = img.as_raw().iter().zip(reference.as_raw()).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>() / img.as_raw().len() as f64 / 255.0;
+    let mean_err: f64 = img
+        .as_raw()
+        .iter()
+        .zip(reference.as_raw())
+        .map(|(a, b)| (*a as f64 - *b as f64).abs())
+        .sum::<f64>()
+        / img.as_raw().len() as f64
+        / 255.0;
     if mean_err >= 0.01 {
         let _ = img.save(std::env::temp_dir().join("brass_bushing_actual.png"));
     }
-    assert!(mean_err < 0.01, "mean error {mean_err:.4} against the golden image ({adapter}); actual written to the temp folder");
+    assert!(
+        mean_err < 0.01,
+        "mean error {mean_err:.4} against the golden image ({adapter}); actual written to the temp folder"
+    );
     Ok(())
 }
 
@@ -81,18 +124,53 @@ fn reading_back_a_region_gives_the_same_frame_on_a_plain_background() -> anyhow:
     let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
     let (r, mesh, _) = brass_renderer(k)?;
     let centre = Point3::new(0.0, 0.0, 0.017);
-    let world_from_camera = look_at(&(centre + Vector3::new(0.12, 0.05, 0.08)), &centre, &Vector3::z(), 0.3);
-    let obj = [RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 }];
+    let world_from_camera = look_at(
+        &(centre + Vector3::new(0.12, 0.05, 0.08)),
+        &centre,
+        &Vector3::z(),
+        0.3,
+    );
+    let obj = [RenderObject {
+        mesh,
+        pose: nalgebra::Isometry3::identity(),
+        material: Material::brass(),
+        id: 1,
+    }];
     let full = r.render(&world_from_camera, &obj, &SceneSetup::default())?;
-    let (xs, ys): (Vec<usize>, Vec<usize>) = full.ids.iter().enumerate().filter(|(_, id)| **id == 1).map(|(i, _)| (i % 640, i / 640)).unzip();
-    let (x0, x1) = (*xs.iter().min().expect("part visible") as u32, *xs.iter().max().expect("part visible") as u32);
-    let (y0, y1) = (*ys.iter().min().expect("part visible") as u32, *ys.iter().max().expect("part visible") as u32);
-    let pending = r.submit_region(&world_from_camera, &obj, &SceneSetup::default(), Some([x0 - 2, y0 - 2, x1 - x0 + 5, y1 - y0 + 5]))?;
+    let (xs, ys): (Vec<usize>, Vec<usize>) = full
+        .ids
+        .iter()
+        .enumerate()
+        .filter(|(_, id)| **id == 1)
+        .map(|(i, _)| (i % 640, i / 640))
+        .unzip();
+    let (x0, x1) = (
+        *xs.iter().min().expect("part visible") as u32,
+        *xs.iter().max().expect("part visible") as u32,
+    );
+    let (y0, y1) = (
+        *ys.iter().min().expect("part visible") as u32,
+        *ys.iter().max().expect("part visible") as u32,
+    );
+    let pending = r.submit_region(
+        &world_from_camera,
+        &obj,
+        &SceneSetup::default(),
+        Some([x0 - 2, y0 - 2, x1 - x0 + 5, y1 - y0 + 5]),
+    )?;
     let part_only = r.finish(pending)?;
     assert_eq!(full.ids, part_only.ids);
     assert_eq!(full.rgb, part_only.rgb);
     // A region outside the image is an error, not a crash.
-    assert!(r.submit_region(&world_from_camera, &obj, &SceneSetup::default(), Some([600, 400, 100, 100])).is_err());
+    assert!(
+        r.submit_region(
+            &world_from_camera,
+            &obj,
+            &SceneSetup::default(),
+            Some([600, 400, 100, 100])
+        )
+        .is_err()
+    );
     Ok(())
 }
 
@@ -101,11 +179,18 @@ fn culling_the_back_faces_of_a_closed_part_changes_no_pixel() -> anyhow::Result<
     let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
     let (mut r, closed, part) = brass_renderer(k)?;
     // The bushing is closed and faces outward, so the renderer culls its back faces...
-    assert!(part.mesh.is_closed_outward(), "the reference part's mesh is closed and outward-facing");
+    assert!(
+        part.mesh.is_closed_outward(),
+        "the reference part's mesh is closed and outward-facing"
+    );
     // ...and the same mesh plus one stray triangle far behind the camera is open: drawn two-sided.
     let mut open = part.mesh.clone();
     let n = open.vertices.len() as u32;
-    open.vertices.extend([Point3::new(5.0, 5.0, 5.0), Point3::new(5.1, 5.0, 5.0), Point3::new(5.0, 5.1, 5.0)]);
+    open.vertices.extend([
+        Point3::new(5.0, 5.0, 5.0),
+        Point3::new(5.1, 5.0, 5.0),
+        Point3::new(5.0, 5.1, 5.0),
+    ]);
     open.triangles.push([n, n + 1, n + 2]);
     assert!(!open.is_closed_outward());
     let open = r.add_mesh(&open);
@@ -113,13 +198,27 @@ fn culling_the_back_faces_of_a_closed_part_changes_no_pixel() -> anyhow::Result<
     for (az, el) in [(0.3f64, 0.6f64), (2.5, 0.1), (4.2, 1.3), (1.0, -0.5)] {
         let eye = centre + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * 0.15;
         let wfc = look_at(&eye, &centre, &Vector3::z(), 0.0);
-        let draw = |mesh| r.render(&wfc, &[RenderObject { mesh, pose: nalgebra::Isometry3::identity(), material: Material::brass(), id: 1 }], &SceneSetup::default());
+        let draw = |mesh| {
+            r.render(
+                &wfc,
+                &[RenderObject {
+                    mesh,
+                    pose: nalgebra::Isometry3::identity(),
+                    material: Material::brass(),
+                    id: 1,
+                }],
+                &SceneSetup::default(),
+            )
+        };
         let (a, b) = (draw(closed)?, draw(open)?);
         assert!(a.ids.iter().any(|&id| id == 1), "part in view");
         assert_eq!(a.ids, b.ids, "view az {az} el {el}: masks");
         let differing = a.rgb.iter().zip(&b.rgb).filter(|(x, y)| x != y).count();
         // Coincident faces (none in a clean CAD mesh) could tie in depth; allow a handful.
-        assert!(differing <= 30, "view az {az} el {el}: {differing} channels differ");
+        assert!(
+            differing <= 30,
+            "view az {az} el {el}: {differing} channels differ"
+        );
     }
     Ok(())
 }

@@ -17,25 +17,53 @@ fn k() -> Intrinsics {
 }
 
 fn random_pose(rng: &mut impl Rng) -> Isometry3<f64> {
-    let axis = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+    let axis = Vector3::new(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+    );
     let rot = UnitQuaternion::from_scaled_axis(axis.normalize() * rng.random_range(0.0..3.0));
-    Isometry3::from_parts(Translation3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(0.15..0.6)), rot)
+    Isometry3::from_parts(
+        Translation3::new(
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(0.15..0.6),
+        ),
+        rot,
+    )
 }
 
-fn correspondences(model: &[Point3<f64>], pose: &Isometry3<f64>, noise: f64, rng: &mut impl Rng) -> Vec<Correspondence> {
+fn correspondences(
+    model: &[Point3<f64>],
+    pose: &Isometry3<f64>,
+    noise: f64,
+    rng: &mut impl Rng,
+) -> Vec<Correspondence> {
     let k = k();
     model
         .iter()
         .map(|p| {
             let (u, v) = k.project(&(pose * p)).expect("in front");
             let n = Vector2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * noise;
-            Correspondence { model: *p, pixel: Vector2::new(u, v) + n, covariance: None }
+            Correspondence {
+                model: *p,
+                pixel: Vector2::new(u, v) + n,
+                covariance: None,
+            }
         })
         .collect()
 }
 
 fn model_points_3d(rng: &mut impl Rng, n: usize) -> Vec<Point3<f64>> {
-    (0..n).map(|_| Point3::new(rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02), rng.random_range(0.0..0.03))).collect()
+    (0..n)
+        .map(|_| {
+            Point3::new(
+                rng.random_range(-0.02..0.02),
+                rng.random_range(-0.02..0.02),
+                rng.random_range(0.0..0.03),
+            )
+        })
+        .collect()
 }
 
 #[test]
@@ -48,15 +76,27 @@ fn pnp_recovers_random_poses_exactly_and_degrades_gracefully_with_noise() {
         let sol = solve_pnp(&correspondences(&model, &pose, 0.0, &mut rng), &k()).expect("pnp");
         let dt = (sol.pose.translation.vector - pose.translation.vector).norm();
         let dr = sol.pose.rotation.angle_to(&pose.rotation);
-        assert!(dt < 1e-6 && dr < 1e-6, "trial {trial}: exact data gave {dt:e} m, {dr:e} rad");
+        assert!(
+            dt < 1e-6 && dr < 1e-6,
+            "trial {trial}: exact data gave {dt:e} m, {dr:e} rad"
+        );
         // 1 px noise on 9 points: small, bounded error; refinement does not raise the RMS.
         let model = model_points_3d(&mut rng, 9);
         let sol = solve_pnp(&correspondences(&model, &pose, 1.0, &mut rng), &k()).expect("pnp");
         let dr = sol.pose.rotation.angle_to(&pose.rotation);
-        let rel = (sol.pose.translation.vector - pose.translation.vector).norm() / pose.translation.vector.norm();
+        let rel = (sol.pose.translation.vector - pose.translation.vector).norm()
+            / pose.translation.vector.norm();
         worst_noisy = worst_noisy.max(rel);
-        assert!(rel < 0.1 && dr < 0.35, "trial {trial}: 1 px noise gave {rel} relative, {dr} rad");
-        assert!(sol.rms_px <= sol.initial_rms_px + 1e-9, "LM raised the RMS {} → {}", sol.initial_rms_px, sol.rms_px);
+        assert!(
+            rel < 0.1 && dr < 0.35,
+            "trial {trial}: 1 px noise gave {rel} relative, {dr} rad"
+        );
+        assert!(
+            sol.rms_px <= sol.initial_rms_px + 1e-9,
+            "LM raised the RMS {} → {}",
+            sol.initial_rms_px,
+            sol.rms_px
+        );
         assert!(sol.rms_px < 1.2, "RMS {} px with 1 px noise", sol.rms_px);
     }
     assert!(worst_noisy > 0.0);
@@ -68,11 +108,17 @@ fn pnp_refinement_lowers_the_error_of_a_perturbed_start() {
     let model = model_points_3d(&mut rng, 9);
     let pose = random_pose(&mut rng);
     let corr = correspondences(&model, &pose, 0.5, &mut rng);
-    let start = Isometry3::from_parts(Translation3::from(pose.translation.vector + Vector3::new(0.01, -0.01, 0.02)), UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.05, -0.1)) * pose.rotation);
+    let start = Isometry3::from_parts(
+        Translation3::from(pose.translation.vector + Vector3::new(0.01, -0.01, 0.02)),
+        UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.05, -0.1)) * pose.rotation,
+    );
     let before = simrig::pose::pnp::rms(&corr, &k(), &start);
     let refined = simrig::pose::pnp::refine_lm(&corr, &k(), &start, 50);
     let after = simrig::pose::pnp::rms(&corr, &k(), &refined);
-    assert!(after < 0.1 * before && after < 1.0, "RMS {before} → {after}");
+    assert!(
+        after < 0.1 * before && after < 1.0,
+        "RMS {before} → {after}"
+    );
     // Covariance weighting: a point with a huge covariance hardly pulls the pose.
     let mut weighted = corr.clone();
     weighted[0].pixel += Vector2::new(40.0, 0.0);
@@ -82,19 +128,41 @@ fn pnp_refinement_lowers_the_error_of_a_perturbed_start() {
     unweighted[0].covariance = None;
     let u = simrig::pose::pnp::refine_lm(&unweighted, &k(), &pose, 50);
     let err = |p: &Isometry3<f64>| (p.translation.vector - pose.translation.vector).norm();
-    assert!(err(&w) < 0.5 * err(&u), "weighted {} vs unweighted {}", err(&w), err(&u));
+    assert!(
+        err(&w) < 0.5 * err(&u),
+        "weighted {} vs unweighted {}",
+        err(&w),
+        err(&u)
+    );
 }
 
 #[test]
 fn pnp_handles_coplanar_points_and_rejects_degenerate_input() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     let pose = random_pose(&mut rng);
-    let planar: Vec<Point3<f64>> = (0..6).map(|_| Point3::new(rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02), 0.0)).collect();
+    let planar: Vec<Point3<f64>> = (0..6)
+        .map(|_| {
+            Point3::new(
+                rng.random_range(-0.02..0.02),
+                rng.random_range(-0.02..0.02),
+                0.0,
+            )
+        })
+        .collect();
     let sol = solve_pnp(&correspondences(&planar, &pose, 0.0, &mut rng), &k()).expect("planar pnp");
-    assert!((sol.pose.translation.vector - pose.translation.vector).norm() < 1e-6, "planar: {:?}", sol.pose);
+    assert!(
+        (sol.pose.translation.vector - pose.translation.vector).norm() < 1e-6,
+        "planar: {:?}",
+        sol.pose
+    );
     let three = model_points_3d(&mut rng, 3);
-    assert_eq!(solve_pnp(&correspondences(&three, &pose, 0.0, &mut rng), &k()).unwrap_err(), PnpError::TooFewPoints(3));
-    let line: Vec<Point3<f64>> = (0..6).map(|i| Point3::new(0.005 * i as f64, 0.002 * i as f64, 0.001 * i as f64)).collect();
+    assert_eq!(
+        solve_pnp(&correspondences(&three, &pose, 0.0, &mut rng), &k()).unwrap_err(),
+        PnpError::TooFewPoints(3)
+    );
+    let line: Vec<Point3<f64>> = (0..6)
+        .map(|i| Point3::new(0.005 * i as f64, 0.002 * i as f64, 0.001 * i as f64))
+        .collect();
     let e = solve_pnp(&correspondences(&line, &pose, 0.0, &mut rng), &k()).unwrap_err();
     assert_eq!(e, PnpError::Collinear);
     assert!(e.to_string().contains("collinear"));
@@ -103,7 +171,14 @@ fn pnp_handles_coplanar_points_and_rejects_degenerate_input() {
 fn small_dataset(dir: &Path, images: usize) -> std::path::PathBuf {
     let s = common::default_scenario();
     let out = dir.join("ds");
-    let opts = simrig::stages::DatasetOptions { images: Some(images), out: Some(out.clone()), format: None, recordings_root: dir.to_path_buf(), progress: false, interrupt: None };
+    let opts = simrig::stages::DatasetOptions {
+        images: Some(images),
+        out: Some(out.clone()),
+        format: None,
+        recordings_root: dir.to_path_buf(),
+        progress: false,
+        interrupt: None,
+    };
     simrig::stages::dataset(&s, &opts).expect("dataset");
     out
 }
@@ -113,10 +188,42 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     let tmp = tempfile::tempdir()?;
     let ds_dir = small_dataset(tmp.path(), 48);
     let ds = PoseDataset::load(&ds_dir, None, false)?;
-    let cfg = TrainConfig { epochs: 12, val_fraction: 0.25, val_every: 0, val_images: 12, seed: 3, ..TrainConfig::default() };
+    let cfg = TrainConfig {
+        epochs: 12,
+        val_fraction: 0.25,
+        val_every: 0,
+        val_images: 12,
+        seed: 3,
+        ..TrainConfig::default()
+    };
     // The untrained net, for comparison.
-    let untrained = train(&ds, &TrainConfig { epochs: 0, ..cfg.clone() }, DatasetRef { dir: ds_dir.clone(), manifest_sha256: String::new() }, "h".into(), Default::default(), &mut (), None)?;
-    let trained = train(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: String::new() }, "h".into(), Default::default(), &mut (), None)?;
+    let untrained = train(
+        &ds,
+        &TrainConfig {
+            epochs: 0,
+            ..cfg.clone()
+        },
+        DatasetRef {
+            dir: ds_dir.clone(),
+            manifest_sha256: String::new(),
+        },
+        "h".into(),
+        Default::default(),
+        &mut (),
+        None,
+    )?;
+    let trained = train(
+        &ds,
+        &cfg,
+        DatasetRef {
+            dir: ds_dir.clone(),
+            manifest_sha256: String::new(),
+        },
+        "h".into(),
+        Default::default(),
+        &mut (),
+        None,
+    )?;
     let first = trained.log.first().expect("epochs").loss;
     let last = trained.log.last().expect("epochs").loss;
     assert!(last < 0.7 * first, "loss {first} → {last}");
@@ -126,13 +233,23 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     let mut est = trained.estimator;
     let (_, err_trained) = validate(&ds, &mut est, &val);
     // (A short run on 36 images cannot reach ADD-S accuracy; BENCHMARKS.md has the real figure.)
-    assert!(err_trained <= err_untrained, "mean ADD-S {err_untrained} m untrained → {err_trained} m trained");
+    assert!(
+        err_trained <= err_untrained,
+        "mean ADD-S {err_untrained} m untrained → {err_trained} m trained"
+    );
     // The segmentation has learnt the part: held-out masks overlap the truth.
     let mut iou = 0.0;
     for &i in &val {
         let s = &ds.samples[i];
-        let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
-        iou += est.estimate(&img, &ds.k, None).map(|e| simrig::pose::metrics::mask_iou(&e.mask, &s.mask)).unwrap_or(0.0);
+        let img = Image {
+            width: ds.k.width,
+            height: ds.k.height,
+            rgb: s.rgb.clone(),
+        };
+        iou += est
+            .estimate(&img, &ds.k, None)
+            .map(|e| simrig::pose::metrics::mask_iou(&e.mask, &s.mask))
+            .unwrap_or(0.0);
     }
     iou /= val.len() as f64;
     assert!(iou > 0.5, "mean held-out mask IoU {iou}");
@@ -142,15 +259,26 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     let mut back = PvNetEstimator::load(&mdir, tch::Device::Cpu)?;
     assert_eq!(back.info, est.info);
     let s = &ds.samples[val[0]];
-    let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
-    let (a, b) = (est.estimate(&img, &ds.k, None), back.estimate(&img, &ds.k, None));
+    let img = Image {
+        width: ds.k.width,
+        height: ds.k.height,
+        rgb: s.rgb.clone(),
+    };
+    let (a, b) = (
+        est.estimate(&img, &ds.k, None),
+        back.estimate(&img, &ds.k, None),
+    );
     match (a, b) {
         (Ok(a), Ok(b)) => {
             assert_eq!(a.pose, b.pose, "reloaded model gives another pose");
             assert_eq!(a.mask, b.mask);
         }
         (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
-        (a, b) => panic!("original {:?} vs reloaded {:?}", a.map(|e| e.pose), b.map(|e| e.pose)),
+        (a, b) => panic!(
+            "original {:?} vs reloaded {:?}",
+            a.map(|e| e.pose),
+            b.map(|e| e.pose)
+        ),
     }
     // The bf16 inference pass (the default on CPUs with bf16 arithmetic) sees what f32 sees:
     // the same part, its mask within rounding.
@@ -160,31 +288,73 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     let mut agree = 0.0;
     for &i in &val {
         let s = &ds.samples[i];
-        let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
-        if let (Ok(a), Ok(b)) = (back.estimate(&img, &ds.k, None), b16.estimate(&img, &ds.k, None)) {
+        let img = Image {
+            width: ds.k.width,
+            height: ds.k.height,
+            rgb: s.rgb.clone(),
+        };
+        if let (Ok(a), Ok(b)) = (
+            back.estimate(&img, &ds.k, None),
+            b16.estimate(&img, &ds.k, None),
+        ) {
             agree += simrig::pose::metrics::mask_iou(&b.mask, &a.mask);
         }
     }
     agree /= val.len() as f64;
-    assert!(agree > 0.8, "bf16 and f32 masks overlap by {agree} on average");
+    assert!(
+        agree > 0.8,
+        "bf16 and f32 masks overlap by {agree} on average"
+    );
 
     // A model.json of another architecture, and weights that do not fit, are clear errors.
     let json = std::fs::read_to_string(mdir.join(MODEL_JSON))?;
-    std::fs::write(mdir.join(MODEL_JSON), json.replace("simrig-pvnet-resunet-v1", "resnet18-pvnet"))?;
-    let e = PvNetEstimator::load(&mdir, tch::Device::Cpu).err().expect("wrong architecture is an error").to_string();
-    assert!(e.contains("model.json") && e.contains("resnet18-pvnet"), "{e}");
-    std::fs::write(mdir.join(MODEL_JSON), json.replace("\"base_channels\": 16", "\"base_channels\": 24"))?;
-    let e = PvNetEstimator::load(&mdir, tch::Device::Cpu).err().expect("mismatched weights are an error").to_string();
+    std::fs::write(
+        mdir.join(MODEL_JSON),
+        json.replace("simrig-pvnet-resunet-v1", "resnet18-pvnet"),
+    )?;
+    let e = PvNetEstimator::load(&mdir, tch::Device::Cpu)
+        .err()
+        .expect("wrong architecture is an error")
+        .to_string();
+    assert!(
+        e.contains("model.json") && e.contains("resnet18-pvnet"),
+        "{e}"
+    );
+    std::fs::write(
+        mdir.join(MODEL_JSON),
+        json.replace("\"base_channels\": 16", "\"base_channels\": 24"),
+    )?;
+    let e = PvNetEstimator::load(&mdir, tch::Device::Cpu)
+        .err()
+        .expect("mismatched weights are an error")
+        .to_string();
     assert!(e.contains(WEIGHTS) && e.contains("do not fit"), "{e}");
     // An image of the wrong size.
     std::fs::write(mdir.join(MODEL_JSON), &json)?;
     let mut m = PvNetEstimator::load(&mdir, tch::Device::Cpu)?;
-    let small = Image { width: 320, height: 240, rgb: vec![0; 320 * 240 * 3] };
-    let e = m.estimate(&small, &ds.k, None).err().expect("wrong size is an error");
-    assert!(matches!(e, PoseError::ImageSize { .. }) && e.to_string().contains("320×240"), "{e}");
+    let small = Image {
+        width: 320,
+        height: 240,
+        rgb: vec![0; 320 * 240 * 3],
+    };
+    let e = m
+        .estimate(&small, &ds.k, None)
+        .err()
+        .expect("wrong size is an error");
+    assert!(
+        matches!(e, PoseError::ImageSize { .. }) && e.to_string().contains("320×240"),
+        "{e}"
+    );
     // An empty scene: "not found", not a bogus pose.
-    let blank = Image { width: 640, height: 480, rgb: vec![255; 640 * 480 * 3] };
-    assert!(matches!(m.estimate(&blank, &ds.k, None), Err(PoseError::NotFound(_))));
+    let blank = Image {
+        width: 640,
+        height: 480,
+        rgb: vec![255; 640 * 480 * 3],
+    };
+    assert!(matches!(
+        m.estimate(&blank, &ds.k, None),
+        Err(PoseError::NotFound(_))
+    ));
     let _ = model_points(&ds.model, 10);
     Ok(())
 }
@@ -193,7 +363,12 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
 fn bad_datasets_are_clear_errors() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let ds_dir = small_dataset(tmp.path(), 3);
-    let err = |dir: &Path| PoseDataset::load(dir, None, false).err().expect("an error").to_string();
+    let err = |dir: &Path| {
+        PoseDataset::load(dir, None, false)
+            .err()
+            .expect("an error")
+            .to_string()
+    };
     // A missing mask.
     let d = tmp.path().join("nomask");
     copy_dir(&ds_dir, &d)?;
@@ -211,7 +386,10 @@ fn bad_datasets_are_clear_errors() -> anyhow::Result<()> {
     npy.extend(std::iter::repeat_n(0u8, 16 * 8));
     std::fs::write(d.join("pose/pose2.npy"), npy)?;
     let e = err(&d);
-    assert!(e.contains("pose2.npy") && e.contains("3×4") && e.contains("(4,4)"), "{e}");
+    assert!(
+        e.contains("pose2.npy") && e.contains("3×4") && e.contains("(4,4)"),
+        "{e}"
+    );
     // An image of the wrong size.
     let d = tmp.path().join("badsize");
     copy_dir(&ds_dir, &d)?;
@@ -229,7 +407,11 @@ fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
     for e in std::fs::read_dir(from)? {
         let e = e?;
         let p = to.join(e.file_name());
-        if e.file_type()?.is_dir() { copy_dir(&e.path(), &p)? } else { std::fs::copy(e.path(), p).map(|_| ())? }
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &p)?
+        } else {
+            std::fs::copy(e.path(), p).map(|_| ())?
+        }
     }
     Ok(())
 }

@@ -12,7 +12,8 @@ use std::process::Command;
 /// A copy of the default scenario in `dir` (so relative paths resolve from the repo) with
 /// replacements applied.
 fn scenario(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string(common::root().join("scenarios/brass_bushing.yaml")).expect("default scenario");
+    let mut text = std::fs::read_to_string(common::root().join("scenarios/brass_bushing.yaml"))
+        .expect("default scenario");
     for (a, b) in replace {
         assert!(text.contains(a), "default scenario has no {a:?}");
         text = text.replacen(a, b, 1);
@@ -24,8 +25,19 @@ fn scenario(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
 }
 
 fn simrig(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_simrig")).args(args).env("XDG_RUNTIME_DIR", std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into())).output().expect("run simrig");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(args)
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()),
+        )
+        .output()
+        .expect("run simrig");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 fn without_timing(mut r: Report) -> Report {
@@ -38,14 +50,32 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
     let tmp = tempfile::tempdir()?;
     let rec = tmp.path().join("rec");
     let rec_s = rec.to_string_lossy().to_string();
-    let pass = scenario(tmp.path(), "pass", &[("  grasp_success_rate: 0.9", "  grasp_success_rate: 0.5")]);
-    let (code, out, err) = simrig(&["--recordings", &rec_s, "run", pass.to_str().unwrap_or_default(), "--trials", "3", "--perception", "oracle"]);
+    let pass = scenario(
+        tmp.path(),
+        "pass",
+        &[("  grasp_success_rate: 0.9", "  grasp_success_rate: 0.5")],
+    );
+    let (code, out, err) = simrig(&[
+        "--recordings",
+        &rec_s,
+        "run",
+        pass.to_str().unwrap_or_default(),
+        "--trials",
+        "3",
+        "--perception",
+        "oracle",
+    ]);
     assert_eq!(code, 0, "stdout {out}\nstderr {err}");
     assert!(out.contains("PASS"), "{out}");
     let dir = rec.join("brass_bushing/seed7-oracle");
     let report = read_report(&dir.join("report.json"))?;
     assert_eq!(report.trials.len(), 3);
-    assert!(report.summary.grasps >= 2, "oracle grasps {}/3: {:?}", report.summary.grasps, report.trials.iter().map(|t| &t.message).collect::<Vec<_>>());
+    assert!(
+        report.summary.grasps >= 2,
+        "oracle grasps {}/3: {:?}",
+        report.summary.grasps,
+        report.trials.iter().map(|t| &t.message).collect::<Vec<_>>()
+    );
     // Every trial recording reads back with the documented channels.
     for k in 0..3 {
         let bytes = std::fs::read(dir.join(format!("trial_{k}.mcap")))?;
@@ -58,7 +88,10 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
             if m.channel.topic == "/camera/image" {
                 let v: serde_json::Value = serde_json::from_slice(&m.data)?;
                 assert_eq!(v["format"], "jpeg");
-                assert!(v["data"].as_str().is_some_and(|d| d.starts_with("/9j/")), "base64 JPEG");
+                assert!(
+                    v["data"].as_str().is_some_and(|d| d.starts_with("/9j/")),
+                    "base64 JPEG"
+                );
             }
         }
         for t in simrig::record::topics::TRIAL {
@@ -68,12 +101,37 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
     }
     assert!(dir.join("run.rrd").metadata()?.len() > 10_000);
     // An impossible threshold: exit 1, and junit.xml names the gate as failed.
-    let fail = scenario(tmp.path(), "fail", &[("  grasp_success_rate: 0.9", "  grasp_success_rate: 1.0\n  confidence: 0.99")]);
-    let (code, out, err) = simrig(&["--recordings", &rec_s, "run", fail.to_str().unwrap_or_default(), "--trials", "3", "--perception", "oracle", "--no-mcap", "--out", &tmp.path().join("failrun").to_string_lossy()]);
+    let fail = scenario(
+        tmp.path(),
+        "fail",
+        &[(
+            "  grasp_success_rate: 0.9",
+            "  grasp_success_rate: 1.0\n  confidence: 0.99",
+        )],
+    );
+    let (code, out, err) = simrig(&[
+        "--recordings",
+        &rec_s,
+        "run",
+        fail.to_str().unwrap_or_default(),
+        "--trials",
+        "3",
+        "--perception",
+        "oracle",
+        "--no-mcap",
+        "--out",
+        &tmp.path().join("failrun").to_string_lossy(),
+    ]);
     assert_eq!(code, 1, "stdout {out}\nstderr {err}");
     assert!(out.contains("FAIL"), "{out}");
     let junit = std::fs::read_to_string(tmp.path().join("failrun/junit.xml"))?;
-    assert!(junit.contains("<testcase") && junit.contains("name=\"trial_2\"") && junit.contains("name=\"gate\"") && junit.contains("<failure type=\"gate\""), "{junit}");
+    assert!(
+        junit.contains("<testcase")
+            && junit.contains("name=\"trial_2\"")
+            && junit.contains("name=\"gate\"")
+            && junit.contains("<failure type=\"gate\""),
+        "{junit}"
+    );
     Ok(())
 }
 
@@ -85,7 +143,19 @@ fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result
     let s = s.to_str().unwrap_or_default();
     let run = |extra: &[&str], out: &str| -> anyhow::Result<Report> {
         let out = tmp.path().join(out);
-        let mut args = vec!["--recordings", &rec, "--no-rrd", "run", s, "--trials", "4", "--perception", "oracle", "--no-mcap", "--out"];
+        let mut args = vec![
+            "--recordings",
+            &rec,
+            "--no-rrd",
+            "run",
+            s,
+            "--trials",
+            "4",
+            "--perception",
+            "oracle",
+            "--no-mcap",
+            "--out",
+        ];
         let o = out.to_string_lossy().to_string();
         args.push(&o);
         args.extend_from_slice(extra);
@@ -95,22 +165,51 @@ fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result
     };
     let a = run(&[], "a")?;
     let b = run(&[], "b")?;
-    assert_eq!(without_timing(a.clone()), without_timing(b), "two identical runs differ");
+    assert_eq!(
+        without_timing(a.clone()),
+        without_timing(b),
+        "two identical runs differ"
+    );
     let s0 = run(&["--shard", "0/2"], "s0")?;
     let s1 = run(&["--shard", "1/2"], "s1")?;
-    assert_eq!(s1.trials.iter().map(|t| t.index).collect::<Vec<_>>(), vec![1, 3]);
-    assert_eq!(s0.trials.iter().map(|t| t.index).collect::<Vec<_>>(), vec![0, 2]);
+    assert_eq!(
+        s1.trials.iter().map(|t| t.index).collect::<Vec<_>>(),
+        vec![1, 3]
+    );
+    assert_eq!(
+        s0.trials.iter().map(|t| t.index).collect::<Vec<_>>(),
+        vec![0, 2]
+    );
     assert_eq!(s0.shard.as_deref(), Some("0/2"));
-    let (code, out, err) = simrig(&["merge", &tmp.path().join("s0/report.json").to_string_lossy(), &tmp.path().join("s1/report.json").to_string_lossy(), "--out", &tmp.path().join("m").to_string_lossy()]);
+    let (code, out, err) = simrig(&[
+        "merge",
+        &tmp.path().join("s0/report.json").to_string_lossy(),
+        &tmp.path().join("s1/report.json").to_string_lossy(),
+        "--out",
+        &tmp.path().join("m").to_string_lossy(),
+    ]);
     assert!(code == 0 || code == 1, "stdout {out}\nstderr {err}");
     let merged = read_report(&tmp.path().join("m/report.json"))?;
-    assert_eq!(without_timing(merged), without_timing(a), "merged shards differ from the whole run");
+    assert_eq!(
+        without_timing(merged),
+        without_timing(a),
+        "merged shards differ from the whole run"
+    );
     // Shards of different runs do not merge.
     let other = run(&["--seed", "8", "--shard", "1/2"], "s8")?;
     assert_eq!(other.seed, 8);
-    let (code, _, err) = simrig(&["merge", &tmp.path().join("s0/report.json").to_string_lossy(), &tmp.path().join("s8/report.json").to_string_lossy(), "--out", &tmp.path().join("m2").to_string_lossy()]);
+    let (code, _, err) = simrig(&[
+        "merge",
+        &tmp.path().join("s0/report.json").to_string_lossy(),
+        &tmp.path().join("s8/report.json").to_string_lossy(),
+        "--out",
+        &tmp.path().join("m2").to_string_lossy(),
+    ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("s8/report.json") && err.contains("not shards of one run"), "{err}");
+    assert!(
+        err.contains("s8/report.json") && err.contains("not shards of one run"),
+        "{err}"
+    );
     Ok(())
 }
 
@@ -119,14 +218,44 @@ fn an_unreachable_part_fails_that_trial_and_the_run_goes_on() -> anyhow::Result<
     let tmp = tempfile::tempdir()?;
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     // The teaching tray stays where the arm reaches it; the trials' part lies 1.6 m away.
-    let s = scenario(tmp.path(), "far", &[("  offset_range: [0.04, 0.04]", "  offset_range: [0.0, 0.0]\n  part_offset: [1.2, 0.0]"), ("table: {size: [1.2, 1.0, 0.05]", "table: {size: [3.0, 1.0, 0.05]")]);
-    let (code, out, err) = simrig(&["--recordings", &rec, "--no-rrd", "run", s.to_str().unwrap_or_default(), "--trials", "2", "--perception", "oracle", "--out", &tmp.path().join("far").to_string_lossy()]);
+    let s = scenario(
+        tmp.path(),
+        "far",
+        &[
+            (
+                "  offset_range: [0.04, 0.04]",
+                "  offset_range: [0.0, 0.0]\n  part_offset: [1.2, 0.0]",
+            ),
+            (
+                "table: {size: [1.2, 1.0, 0.05]",
+                "table: {size: [3.0, 1.0, 0.05]",
+            ),
+        ],
+    );
+    let (code, out, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "--no-rrd",
+        "run",
+        s.to_str().unwrap_or_default(),
+        "--trials",
+        "2",
+        "--perception",
+        "oracle",
+        "--out",
+        &tmp.path().join("far").to_string_lossy(),
+    ]);
     assert_eq!(code, 1, "stdout {out}\nstderr {err}");
     let r = read_report(&tmp.path().join("far/report.json"))?;
     assert_eq!(r.trials.len(), 2, "the run went on after the first failure");
     for t in &r.trials {
         assert_eq!(t.failure.map(|f| f.as_str()), Some("unreachable"), "{t:?}");
-        assert!(t.message.as_deref().is_some_and(|m| m.contains("no IK solution")), "{t:?}");
+        assert!(
+            t.message
+                .as_deref()
+                .is_some_and(|m| m.contains("no IK solution")),
+            "{t:?}"
+        );
     }
     Ok(())
 }
@@ -134,7 +263,18 @@ fn an_unreachable_part_fails_that_trial_and_the_run_goes_on() -> anyhow::Result<
 /// A 50-trial oracle run in the background (stderr captured).
 fn start_long_run(rec: &str, scenario: &Path, out: &Path) -> std::io::Result<std::process::Child> {
     Command::new(env!("CARGO_BIN_EXE_simrig"))
-        .args(["--recordings", rec, "run", scenario.to_str().unwrap_or_default(), "--trials", "50", "--perception", "oracle", "--out", &out.to_string_lossy()])
+        .args([
+            "--recordings",
+            rec,
+            "run",
+            scenario.to_str().unwrap_or_default(),
+            "--trials",
+            "50",
+            "--perception",
+            "oracle",
+            "--out",
+            &out.to_string_lossy(),
+        ])
         .env("XDG_RUNTIME_DIR", "/tmp")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
@@ -145,7 +285,10 @@ fn start_long_run(rec: &str, scenario: &Path, out: &Path) -> std::io::Result<std
 fn wait_for(path: &Path) {
     let t0 = std::time::Instant::now();
     while !path.exists() {
-        assert!(t0.elapsed().as_secs() < 240, "no trial finished in 4 minutes");
+        assert!(
+            t0.elapsed().as_secs() < 240,
+            "no trial finished in 4 minutes"
+        );
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
 }
@@ -161,7 +304,10 @@ fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Re
     // SIGKILL: nothing can be cleaned up, yet finished files are complete.
     child.kill()?;
     child.wait()?;
-    assert!(!out.join("report.json").exists() && !out.join("junit.xml").exists(), "a report after an interrupted run");
+    assert!(
+        !out.join("report.json").exists() && !out.join("junit.xml").exists(),
+        "a report after an interrupted run"
+    );
     let mut finished = 0;
     for e in std::fs::read_dir(&out)? {
         let name = e?.file_name().to_string_lossy().to_string();
@@ -178,13 +324,21 @@ fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Re
     let out2 = tmp.path().join("int2");
     let child = start_long_run(&rec, &s, &out2)?;
     wait_for(&out2.join("trial_0.mcap"));
-    Command::new("kill").args(["-INT", &child.id().to_string()]).status()?;
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()?;
     let done = child.wait_with_output()?;
     let err = String::from_utf8_lossy(&done.stderr);
     assert_eq!(done.status.code(), Some(130), "{err}");
-    assert!(err.contains("interrupted after") && err.contains("no report"), "{err}");
+    assert!(
+        err.contains("interrupted after") && err.contains("no report"),
+        "{err}"
+    );
     assert!(!out2.join("report.json").exists());
-    assert!(out2.join("run.rrd").exists(), "the rerun recording is closed on Ctrl-C");
+    assert!(
+        out2.join("run.rrd").exists(),
+        "the rerun recording is closed on Ctrl-C"
+    );
     Ok(())
 }
 
@@ -194,31 +348,73 @@ fn bad_run_input_is_one_clear_line() -> anyhow::Result<()> {
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     // No trials section.
     let text = std::fs::read_to_string(common::root().join("scenarios/brass_bushing.yaml"))?;
-    let cut = text.find("\ntrials:").expect("the default scenario has trials");
-    let end = text[cut + 1..].find("\n\n").map(|e| cut + 1 + e).unwrap_or(text.len());
-    let no_trials = format!("{}{}", &text[..cut], &text[end..]).replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let cut = text
+        .find("\ntrials:")
+        .expect("the default scenario has trials");
+    let end = text[cut + 1..]
+        .find("\n\n")
+        .map(|e| cut + 1 + e)
+        .unwrap_or(text.len());
+    let no_trials = format!("{}{}", &text[..cut], &text[end..])
+        .replace("../sim/", &format!("{}/sim/", common::root().display()));
     let p = tmp.path().join("notrials.yaml");
     std::fs::write(&p, no_trials)?;
-    let (code, _, err) = simrig(&["--recordings", &rec, "run", p.to_str().unwrap_or_default(), "--perception", "oracle"]);
+    let (code, _, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "run",
+        p.to_str().unwrap_or_default(),
+        "--perception",
+        "oracle",
+    ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("notrials.yaml") && err.contains("trials") && err.lines().count() == 1, "{err}");
+    assert!(
+        err.contains("notrials.yaml") && err.contains("trials") && err.lines().count() == 1,
+        "{err}"
+    );
     // The pvnet perception without a dataset section, and a run without a camera.
     for (section, expect) in [("\ndataset:", "dataset"), ("\ncamera:", "camera")] {
-        let cut = text.find(section).expect("the default scenario has the section");
-        let end = text[cut + 1..].find("\n\n").map(|e| cut + 1 + e).unwrap_or(text.len());
-        let cut_text = format!("{}{}", &text[..cut], &text[end..]).replace("../sim/", &format!("{}/sim/", common::root().display()));
+        let cut = text
+            .find(section)
+            .expect("the default scenario has the section");
+        let end = text[cut + 1..]
+            .find("\n\n")
+            .map(|e| cut + 1 + e)
+            .unwrap_or(text.len());
+        let cut_text = format!("{}{}", &text[..cut], &text[end..])
+            .replace("../sim/", &format!("{}/sim/", common::root().display()));
         let p = tmp.path().join(format!("no{expect}.yaml"));
         std::fs::write(&p, cut_text)?;
-        let (code, _, err) = simrig(&["--recordings", &rec, "--no-rrd", "run", p.to_str().unwrap_or_default(), "--trials", "1"]);
+        let (code, _, err) = simrig(&[
+            "--recordings",
+            &rec,
+            "--no-rrd",
+            "run",
+            p.to_str().unwrap_or_default(),
+            "--trials",
+            "1",
+        ]);
         assert_eq!(code, 2, "{err}");
         // (teaching and fitting log their progress first; the failure is one line)
         let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
         assert_eq!(errors.len(), 1, "{err}");
-        assert!(errors[0].contains(&format!("no{expect}.yaml")) && errors[0].contains(expect) && errors[0].contains("missing"), "{err}");
+        assert!(
+            errors[0].contains(&format!("no{expect}.yaml"))
+                && errors[0].contains(expect)
+                && errors[0].contains("missing"),
+            "{err}"
+        );
     }
     // A shard index out of range.
     let s = scenario(tmp.path(), "ok", &[]);
-    let (code, _, err) = simrig(&["--recordings", &rec, "run", s.to_str().unwrap_or_default(), "--shard", "2/2"]);
+    let (code, _, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "run",
+        s.to_str().unwrap_or_default(),
+        "--shard",
+        "2/2",
+    ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("shard `2/2`"), "{err}");
     // Merging something that is not a report.
@@ -226,6 +422,9 @@ fn bad_run_input_is_one_clear_line() -> anyhow::Result<()> {
     std::fs::write(&junk, "{\"format\": 3}")?;
     let (code, _, err) = simrig(&["merge", junk.to_str().unwrap_or_default()]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("junk.json") && err.contains("not a simrig report"), "{err}");
+    assert!(
+        err.contains("junk.json") && err.contains("not a simrig report"),
+        "{err}"
+    );
     Ok(())
 }

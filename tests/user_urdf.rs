@@ -10,7 +10,16 @@ use std::path::Path;
 
 /// A COLLADA cube of half-size `h` (what a CAD exporter writes, minus the decoration).
 fn dae_cube(h: f64) -> String {
-    let v: Vec<String> = (0..8).map(|i| format!("{} {} {}", if i & 4 != 0 { h } else { -h }, if i & 2 != 0 { h } else { -h }, if i & 1 != 0 { h } else { -h })).collect();
+    let v: Vec<String> = (0..8)
+        .map(|i| {
+            format!(
+                "{} {} {}",
+                if i & 4 != 0 { h } else { -h },
+                if i & 2 != 0 { h } else { -h },
+                if i & 1 != 0 { h } else { -h }
+            )
+        })
+        .collect();
     let tris = "0 1 3 0 3 2 4 6 7 4 7 5 0 4 5 0 5 1 2 3 7 2 7 6 0 2 6 0 6 4 1 5 7 1 7 3";
     format!(
         r##"<?xml version="1.0" encoding="utf-8"?>
@@ -36,8 +45,27 @@ fn dae_cube(h: f64) -> String {
 
 fn stl_cube(h: f32) -> Vec<u8> {
     let mut out = vec![0u8; 80];
-    let c = |i: u32| [if i & 4 != 0 { h } else { -h }, if i & 2 != 0 { h } else { -h }, if i & 1 != 0 { h } else { -h }];
-    let tris = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]];
+    let c = |i: u32| {
+        [
+            if i & 4 != 0 { h } else { -h },
+            if i & 2 != 0 { h } else { -h },
+            if i & 1 != 0 { h } else { -h },
+        ]
+    };
+    let tris = [
+        [0, 1, 3],
+        [0, 3, 2],
+        [4, 6, 7],
+        [4, 7, 5],
+        [0, 4, 5],
+        [0, 5, 1],
+        [2, 3, 7],
+        [2, 7, 6],
+        [0, 2, 6],
+        [0, 6, 4],
+        [1, 5, 7],
+        [1, 7, 3],
+    ];
     out.extend((tris.len() as u32).to_le_bytes());
     for t in tris {
         out.extend([0f32; 3].iter().flat_map(|f| f.to_le_bytes()));
@@ -65,8 +93,16 @@ fn write_ur5(pkg: &Path) -> std::path::PathBuf {
     }
     let mut links = String::from("  <link name=\"base_link\"/>\n");
     for (name, mass) in LINKS {
-        std::fs::write(pkg.join(format!("meshes/ur5/visual/{name}.dae")), dae_cube(0.04)).expect("dae");
-        std::fs::write(pkg.join(format!("meshes/ur5/collision/{name}.stl")), stl_cube(0.03)).expect("stl");
+        std::fs::write(
+            pkg.join(format!("meshes/ur5/visual/{name}.dae")),
+            dae_cube(0.04),
+        )
+        .expect("dae");
+        std::fs::write(
+            pkg.join(format!("meshes/ur5/collision/{name}.stl")),
+            stl_cube(0.03),
+        )
+        .expect("stl");
         links += &format!(
             r#"  <link name="{name}">
     <visual><geometry><mesh filename="package://ur_description/meshes/ur5/visual/{name}.dae"/></geometry></visual>
@@ -80,27 +116,108 @@ fn write_ur5(pkg: &Path) -> std::path::PathBuf {
     let pi2 = std::f64::consts::FRAC_PI_2;
     // UR5 kinematics: d1 0.089159, a2 -0.425, a3 -0.39225, d4 0.10915, d5 0.09465, d6 0.0823.
     let joints = [
-        ("base_inertia_joint", "fixed", "base_link", "base_link_inertia", "0 0 0", format!("0 0 {}", std::f64::consts::PI), ""),
-        ("shoulder_pan_joint", "revolute", "base_link_inertia", "shoulder_link", "0 0 0.089159", "0 0 0".to_string(), "6.2832"),
-        ("shoulder_lift_joint", "revolute", "shoulder_link", "upper_arm_link", "0 0 0", format!("{pi2} 0 0"), "6.2832"),
-        ("elbow_joint", "revolute", "upper_arm_link", "forearm_link", "-0.425 0 0", "0 0 0".to_string(), "3.1416"),
-        ("wrist_1_joint", "revolute", "forearm_link", "wrist_1_link", "-0.39225 0 0.10915", "0 0 0".to_string(), "6.2832"),
-        ("wrist_2_joint", "revolute", "wrist_1_link", "wrist_2_link", "0 -0.09465 0", format!("{pi2} 0 0"), "6.2832"),
-        ("wrist_3_joint", "continuous", "wrist_2_link", "wrist_3_link", "0 0.0823 0", format!("{} 0 0", -pi2), ""),
-        ("flange_joint", "fixed", "wrist_3_link", "flange", "0 0 0", format!("0 {} {}", -pi2, -pi2), ""),
-        ("tool0_joint", "fixed", "flange", "tool0", "0 0 0", format!("{pi2} 0 {pi2}"), ""),
+        (
+            "base_inertia_joint",
+            "fixed",
+            "base_link",
+            "base_link_inertia",
+            "0 0 0",
+            format!("0 0 {}", std::f64::consts::PI),
+            "",
+        ),
+        (
+            "shoulder_pan_joint",
+            "revolute",
+            "base_link_inertia",
+            "shoulder_link",
+            "0 0 0.089159",
+            "0 0 0".to_string(),
+            "6.2832",
+        ),
+        (
+            "shoulder_lift_joint",
+            "revolute",
+            "shoulder_link",
+            "upper_arm_link",
+            "0 0 0",
+            format!("{pi2} 0 0"),
+            "6.2832",
+        ),
+        (
+            "elbow_joint",
+            "revolute",
+            "upper_arm_link",
+            "forearm_link",
+            "-0.425 0 0",
+            "0 0 0".to_string(),
+            "3.1416",
+        ),
+        (
+            "wrist_1_joint",
+            "revolute",
+            "forearm_link",
+            "wrist_1_link",
+            "-0.39225 0 0.10915",
+            "0 0 0".to_string(),
+            "6.2832",
+        ),
+        (
+            "wrist_2_joint",
+            "revolute",
+            "wrist_1_link",
+            "wrist_2_link",
+            "0 -0.09465 0",
+            format!("{pi2} 0 0"),
+            "6.2832",
+        ),
+        (
+            "wrist_3_joint",
+            "continuous",
+            "wrist_2_link",
+            "wrist_3_link",
+            "0 0.0823 0",
+            format!("{} 0 0", -pi2),
+            "",
+        ),
+        (
+            "flange_joint",
+            "fixed",
+            "wrist_3_link",
+            "flange",
+            "0 0 0",
+            format!("0 {} {}", -pi2, -pi2),
+            "",
+        ),
+        (
+            "tool0_joint",
+            "fixed",
+            "flange",
+            "tool0",
+            "0 0 0",
+            format!("{pi2} 0 {pi2}"),
+            "",
+        ),
     ];
     let mut jx = String::new();
     for (name, kind, parent, child, xyz, rpy, lim) in joints {
-        jx += &format!("  <joint name=\"{name}\" type=\"{kind}\">\n    <parent link=\"{parent}\"/><child link=\"{child}\"/>\n    <origin xyz=\"{xyz}\" rpy=\"{rpy}\"/>\n");
+        jx += &format!(
+            "  <joint name=\"{name}\" type=\"{kind}\">\n    <parent link=\"{parent}\"/><child link=\"{child}\"/>\n    <origin xyz=\"{xyz}\" rpy=\"{rpy}\"/>\n"
+        );
         if kind != "fixed" {
             let effort = if name.starts_with("wrist") { 28 } else { 150 };
-            jx += &format!("    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"-{0}\" upper=\"{0}\" effort=\"{effort}\" velocity=\"3.14\"/>\n", if lim.is_empty() { "0" } else { lim });
+            jx += &format!(
+                "    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"-{0}\" upper=\"{0}\" effort=\"{effort}\" velocity=\"3.14\"/>\n",
+                if lim.is_empty() { "0" } else { lim }
+            );
         }
         jx += "  </joint>\n";
     }
     let urdf = pkg.join("urdf/ur5.urdf");
-    std::fs::write(&urdf, format!("<?xml version=\"1.0\"?>\n<robot name=\"ur5\">\n{links}{jx}</robot>\n")).expect("urdf");
+    std::fs::write(
+        &urdf,
+        format!("<?xml version=\"1.0\"?>\n<robot name=\"ur5\">\n{links}{jx}</robot>\n"),
+    )
+    .expect("urdf");
     urdf
 }
 
@@ -108,16 +225,34 @@ fn write_ur5(pkg: &Path) -> std::path::PathBuf {
 fn a_ur5_in_the_ros_layout_loads_and_matches_its_kinematics() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
     let urdf = write_ur5(&dir.path().join("ur_description"));
-    let text = common::default_text_with("../sim/robots/simrig_arm/simrig_arm.urdf", &urdf.to_string_lossy());
+    let text = common::default_text_with(
+        "../sim/robots/simrig_arm/simrig_arm.urdf",
+        &urdf.to_string_lossy(),
+    );
     let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
     // No gripper on this arm: drop the gripper block and the button presses.
     let start = text.find("  gripper:").expect("gripper block");
     let end = text[start..].find("  control:").expect("control") + start;
-    let text = format!("{}{}", &text[..start], &text[end..]).replace(", gripper: close", "").replace(", gripper: open", "");
-    let text = text.replace("ee_link: tcp", "ee_link: tool0").replace("home: [0.0, 0.267, 1.836, 0.0, 1.039, 0.0]", "home: [0.0, -1.2, 1.5, -1.87, -1.57, 0.0]");
+    let text = format!("{}{}", &text[..start], &text[end..])
+        .replace(", gripper: close", "")
+        .replace(", gripper: open", "");
+    let text = text.replace("ee_link: tcp", "ee_link: tool0").replace(
+        "home: [0.0, 0.267, 1.836, 0.0, 1.039, 0.0]",
+        "home: [0.0, -1.2, 1.5, -1.87, -1.57, 0.0]",
+    );
     let scenario = common::scenario_from_text(dir.path(), "ur5.yaml", &text)?;
     let mut world = World::from_scenario(&scenario)?;
-    assert_eq!(world.robot.arm_joint_names(), ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]);
+    assert_eq!(
+        world.robot.arm_joint_names(),
+        [
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint"
+        ]
+    );
     let model = world.robot.model.clone();
     let joints = world.robot.arm_model_joints();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -131,7 +266,10 @@ fn a_ur5_in_the_ros_layout_loads_and_matches_its_kinematics() -> anyhow::Result<
     // Stretched out at zero, the UR5's tool0 is a2 + a3 = 0.81725 m from the base axis.
     world.set_joint_positions(&[0.0; 6], None);
     let p = world.ee_pose().translation.vector;
-    assert!(((p.x * p.x + p.y * p.y).sqrt() - (0.425 + 0.39225 + 0.0)).abs() < 0.12, "{p:?}");
+    assert!(
+        ((p.x * p.x + p.y * p.y).sqrt() - (0.425 + 0.39225 + 0.0)).abs() < 0.12,
+        "{p:?}"
+    );
     // Compliant and compensated, it holds still at home.
     world.set_joint_positions(&scenario.file.robot.home, None);
     world.set_compliant();

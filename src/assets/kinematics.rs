@@ -8,7 +8,9 @@ use nalgebra::{DMatrix, DVector, Isometry3, Vector6};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IkError {
     /// No joint configuration within the limits reaches the pose.
-    #[error("pose unreachable: {position_error_m:.4} m / {rotation_error_rad:.4} rad left after {iterations} iterations")]
+    #[error(
+        "pose unreachable: {position_error_m:.4} m / {rotation_error_rad:.4} rad left after {iterations} iterations"
+    )]
     Unreachable {
         /// Position error left.
         position_error_m: f64,
@@ -43,7 +45,14 @@ impl RobotModel {
     /// Solves for arm joint positions that put `link` at `target` (root frame), starting from
     /// `q0`, by damped least squares with a numerical Jacobian, clamped to the joint limits.
     /// Restarts from deterministic perturbations of `q0` when a run ends in a local minimum.
-    pub fn inverse_kinematics(&self, link: usize, joints: &[usize], target: &Isometry3<f64>, q0: &[f64], tol: f64) -> Result<Vec<f64>, IkError> {
+    pub fn inverse_kinematics(
+        &self,
+        link: usize,
+        joints: &[usize],
+        target: &Isometry3<f64>,
+        q0: &[f64],
+        tol: f64,
+    ) -> Result<Vec<f64>, IkError> {
         let mut best = None;
         let mut seed = q0.to_vec();
         let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -51,7 +60,9 @@ impl RobotModel {
             match self.ik_from(link, joints, target, &seed, tol) {
                 Ok(q) => return Ok(q),
                 Err(e) => {
-                    let IkError::Unreachable { position_error_m, .. } = e;
+                    let IkError::Unreachable {
+                        position_error_m, ..
+                    } = e;
                     if best.as_ref().is_none_or(|b: &IkError| matches!(b, IkError::Unreachable { position_error_m: p, .. } if position_error_m < *p)) {
                         best = Some(e);
                     }
@@ -64,17 +75,36 @@ impl RobotModel {
                 state ^= state << 17;
                 let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
                 let l = self.joints[joints[k]].limits;
-                let span = if l[1].is_finite() && l[0].is_finite() { l[1] - l[0] } else { std::f64::consts::TAU };
+                let span = if l[1].is_finite() && l[0].is_finite() {
+                    l[1] - l[0]
+                } else {
+                    std::f64::consts::TAU
+                };
                 *s = (q0[k] + u * span * 0.5 * (1.0 + attempt as f64 / 4.0)).clamp(l[0], l[1]);
             }
         }
-        Err(best.unwrap_or(IkError::Unreachable { position_error_m: f64::INFINITY, rotation_error_rad: f64::INFINITY, iterations: 0 }))
+        Err(best.unwrap_or(IkError::Unreachable {
+            position_error_m: f64::INFINITY,
+            rotation_error_rad: f64::INFINITY,
+            iterations: 0,
+        }))
     }
 
-    fn ik_from(&self, link: usize, joints: &[usize], target: &Isometry3<f64>, q0: &[f64], tol: f64) -> Result<Vec<f64>, IkError> {
+    fn ik_from(
+        &self,
+        link: usize,
+        joints: &[usize],
+        target: &Isometry3<f64>,
+        q0: &[f64],
+        tol: f64,
+    ) -> Result<Vec<f64>, IkError> {
         let n = joints.len();
         let limits: Vec<[f64; 2]> = joints.iter().map(|&j| self.joints[j].limits).collect();
-        let mut q: Vec<f64> = q0.iter().zip(&limits).map(|(v, l)| v.clamp(l[0], l[1])).collect();
+        let mut q: Vec<f64> = q0
+            .iter()
+            .zip(&limits)
+            .map(|(v, l)| v.clamp(l[0], l[1]))
+            .collect();
         let lambda = 0.05;
         let max_iter = 300;
         for it in 0..max_iter {
@@ -108,6 +138,10 @@ impl RobotModel {
             }
         }
         let e = pose_error(target, &self.link_pose(link, joints, &q));
-        Err(IkError::Unreachable { position_error_m: e.fixed_rows::<3>(0).norm(), rotation_error_rad: e.fixed_rows::<3>(3).norm(), iterations: max_iter })
+        Err(IkError::Unreachable {
+            position_error_m: e.fixed_rows::<3>(0).norm(),
+            rotation_error_rad: e.fixed_rows::<3>(3).norm(),
+            iterations: max_iter,
+        })
     }
 }

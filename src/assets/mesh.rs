@@ -43,15 +43,25 @@ pub struct TriMeshData {
 
 /// A vertex position on a 0.1 µm grid: corners that an STL repeats per triangle compare equal.
 pub fn weld_key(p: &Point3<f64>) -> (i64, i64, i64) {
-    ((p.x * 1e7).round() as i64, (p.y * 1e7).round() as i64, (p.z * 1e7).round() as i64)
+    (
+        (p.x * 1e7).round() as i64,
+        (p.y * 1e7).round() as i64,
+        (p.z * 1e7).round() as i64,
+    )
 }
 
 /// Loads every mesh of a file and merges them into one.
 pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
     if !path.is_file() {
-        return Err(MeshError::Missing { path: path.to_path_buf() });
+        return Err(MeshError::Missing {
+            path: path.to_path_buf(),
+        });
     }
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     if !matches!(ext.as_str(), "stl" | "obj" | "dae") {
         return Err(MeshError::Parse {
             path: path.to_path_buf(),
@@ -62,27 +72,50 @@ pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
     let loaded = std::panic::catch_unwind(|| mesh_loader::Loader::default().load(path));
     let scene = match loaded {
         Ok(Ok(scene)) => scene,
-        Ok(Err(e)) => return Err(MeshError::Parse { path: path.to_path_buf(), message: e.to_string() }),
-        Err(_) => return Err(MeshError::Parse { path: path.to_path_buf(), message: "malformed mesh data".into() }),
+        Ok(Err(e)) => {
+            return Err(MeshError::Parse {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            });
+        }
+        Err(_) => {
+            return Err(MeshError::Parse {
+                path: path.to_path_buf(),
+                message: "malformed mesh data".into(),
+            });
+        }
     };
-    let mut mesh = TriMeshData { vertices: Vec::new(), triangles: Vec::new() };
+    let mut mesh = TriMeshData {
+        vertices: Vec::new(),
+        triangles: Vec::new(),
+    };
     for m in scene.meshes {
         let base = mesh.vertices.len() as u32;
         for v in &m.vertices {
             if !v.iter().all(|c| c.is_finite()) {
-                return Err(MeshError::Invalid { path: path.to_path_buf(), message: "non-finite vertex coordinates".into() });
+                return Err(MeshError::Invalid {
+                    path: path.to_path_buf(),
+                    message: "non-finite vertex coordinates".into(),
+                });
             }
-            mesh.vertices.push(Point3::new(v[0] as f64, v[1] as f64, v[2] as f64));
+            mesh.vertices
+                .push(Point3::new(v[0] as f64, v[1] as f64, v[2] as f64));
         }
         for f in &m.faces {
             if f.iter().any(|&i| (i as usize) >= m.vertices.len()) {
-                return Err(MeshError::Invalid { path: path.to_path_buf(), message: "a face indexes a missing vertex".into() });
+                return Err(MeshError::Invalid {
+                    path: path.to_path_buf(),
+                    message: "a face indexes a missing vertex".into(),
+                });
             }
             mesh.triangles.push([base + f[0], base + f[1], base + f[2]]);
         }
     }
     if mesh.triangles.is_empty() {
-        return Err(MeshError::Invalid { path: path.to_path_buf(), message: "the mesh has no triangles".into() });
+        return Err(MeshError::Invalid {
+            path: path.to_path_buf(),
+            message: "the mesh has no triangles".into(),
+        });
     }
     Ok(mesh)
 }
@@ -118,7 +151,8 @@ impl TriMeshData {
             first += v * (a + b + c) / 4.0;
             // Covariance of a tetrahedron with one vertex at the origin (canonical form).
             let s = a + b + c;
-            second += v / 20.0 * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
+            second += v / 20.0
+                * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
         }
         if !(vol > 0.0) || !vol.is_finite() {
             return None;
@@ -126,7 +160,12 @@ impl TriMeshData {
         let com = first / vol;
         let second_c = second - vol * com * com.transpose();
         let inertia = density * (Matrix3::identity() * second_c.trace() - second_c);
-        Some(MassProps { mass: density * vol, com: Point3::from(com), inertia, volume: vol })
+        Some(MassProps {
+            mass: density * vol,
+            com: Point3::from(com),
+            inertia,
+            volume: vol,
+        })
     }
 
     /// Whether the mesh is a closed, consistently wound surface facing outward: every edge
@@ -145,7 +184,9 @@ impl TriMeshData {
                 }
             }
         }
-        !edges.is_empty() && edges.values().all(|&uses| uses == [1, 1]) && self.mass_properties(1.0).is_some()
+        !edges.is_empty()
+            && edges.values().all(|&uses| uses == [1, 1])
+            && self.mass_properties(1.0).is_some()
     }
 
     /// Largest distance between two vertices (the object diameter used by ADD metrics).
@@ -165,13 +206,28 @@ mod tests {
     use super::*;
 
     fn unit_cube() -> TriMeshData {
-        let v: Vec<Point3<f64>> = (0..8).map(|i| Point3::new((i >> 2 & 1) as f64, (i >> 1 & 1) as f64, (i & 1) as f64)).collect();
+        let v: Vec<Point3<f64>> = (0..8)
+            .map(|i| Point3::new((i >> 2 & 1) as f64, (i >> 1 & 1) as f64, (i & 1) as f64))
+            .collect();
         // Faces oriented outward.
         let f = vec![
-            [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-            [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
         ];
-        TriMeshData { vertices: v, triangles: f }
+        TriMeshData {
+            vertices: v,
+            triangles: f,
+        }
     }
 
     #[test]
@@ -188,12 +244,19 @@ mod tests {
         assert!(!open.is_closed_outward(), "a missing triangle");
         let mut flipped = cube.clone();
         flipped.triangles[0].swap(1, 2);
-        assert!(!flipped.is_closed_outward(), "one triangle wound the other way");
+        assert!(
+            !flipped.is_closed_outward(),
+            "one triangle wound the other way"
+        );
         // Duplicated vertices (an STL's unwelded corners) are welded by position.
-        let mut soup = TriMeshData { vertices: Vec::new(), triangles: Vec::new() };
+        let mut soup = TriMeshData {
+            vertices: Vec::new(),
+            triangles: Vec::new(),
+        };
         for t in &cube.triangles {
             let n = soup.vertices.len() as u32;
-            soup.vertices.extend(t.iter().map(|&i| cube.vertices[i as usize]));
+            soup.vertices
+                .extend(t.iter().map(|&i| cube.vertices[i as usize]));
             soup.triangles.push([n, n + 1, n + 2]);
         }
         assert!(soup.is_closed_outward());
@@ -207,7 +270,11 @@ mod tests {
         assert!((m.com - Point3::new(0.5, 0.5, 0.5)).norm() < 1e-12);
         // Solid cube about its centre: m (a² + a²) / 12 on the diagonal, zero off it.
         for i in 0..3 {
-            assert!((m.inertia[(i, i)] - 2.0 * 2.0 / 12.0).abs() < 1e-12, "{}", m.inertia);
+            assert!(
+                (m.inertia[(i, i)] - 2.0 * 2.0 / 12.0).abs() < 1e-12,
+                "{}",
+                m.inertia
+            );
             for j in 0..3 {
                 if i != j {
                     assert!(m.inertia[(i, j)].abs() < 1e-12);

@@ -69,7 +69,10 @@ enum CollisionFile {
         #[serde(default)]
         segments: u32,
     },
-    Box { size: [f64; 3], center: [f64; 3] },
+    Box {
+        size: [f64; 3],
+        center: [f64; 3],
+    },
 }
 fn default_part_friction() -> f64 {
     0.8
@@ -173,64 +176,120 @@ pub struct PartModel {
 impl PartModel {
     /// Loads `part.yaml` and its mesh (relative to the yaml).
     pub fn load(path: &Path) -> Result<Self, PartError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PartError::Read { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| PartError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let f: PartFile = serde_saphyr::from_str(&text).map_err(|e| {
             let (line, column, message) = crate::scenario::yaml_error_parts(&e);
-            PartError::Syntax { path: path.to_path_buf(), line, column, message }
+            PartError::Syntax {
+                path: path.to_path_buf(),
+                line,
+                column,
+                message,
+            }
         })?;
-        let invalid = |key: &str, message: String| PartError::Invalid { path: path.to_path_buf(), key: key.into(), message };
+        let invalid = |key: &str, message: String| PartError::Invalid {
+            path: path.to_path_buf(),
+            key: key.into(),
+            message,
+        };
         if !(f.density > 0.0 && f.density.is_finite()) {
-            return Err(invalid("density", format!("{}: expected a density > 0 in kg/m³", f.density)));
+            return Err(invalid(
+                "density",
+                format!("{}: expected a density > 0 in kg/m³", f.density),
+            ));
         }
         if !(f.friction >= 0.0 && f.friction.is_finite()) {
-            return Err(invalid("friction", format!("{}: expected a friction coefficient >= 0", f.friction)));
+            return Err(invalid(
+                "friction",
+                format!("{}: expected a friction coefficient >= 0", f.friction),
+            ));
         }
         let unit_axis = |a: [f64; 3]| {
             let v = Vector3::from(a);
-            if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) { Ok(Unit::new_normalize(v)) } else { Err(invalid("symmetry.axis", "expected a non-zero axis".into())) }
+            if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) {
+                Ok(Unit::new_normalize(v))
+            } else {
+                Err(invalid("symmetry.axis", "expected a non-zero axis".into()))
+            }
         };
         let symmetry = match f.symmetry {
             SymmetryFile::None => Symmetry::None,
-            SymmetryFile::Continuous { axis } => Symmetry::Continuous { axis: unit_axis(axis)? },
+            SymmetryFile::Continuous { axis } => Symmetry::Continuous {
+                axis: unit_axis(axis)?,
+            },
             SymmetryFile::Discrete { axis, order } => {
                 if order < 2 {
-                    return Err(invalid("symmetry.order", format!("{order}: expected an order >= 2")));
+                    return Err(invalid(
+                        "symmetry.order",
+                        format!("{order}: expected an order >= 2"),
+                    ));
                 }
-                Symmetry::Discrete { axis: unit_axis(axis)?, order }
+                Symmetry::Discrete {
+                    axis: unit_axis(axis)?,
+                    order,
+                }
             }
         };
         if f.grasp_frames.is_empty() {
-            return Err(invalid("grasp_frames", "empty: expected at least one grasp frame".into()));
+            return Err(invalid(
+                "grasp_frames",
+                "empty: expected at least one grasp frame".into(),
+            ));
         }
         let grasps = f
             .grasp_frames
             .into_iter()
             .map(|g| GraspFrame {
                 name: g.name,
-                part_from_tcp: Isometry3::from_parts(Translation3::new(g.position[0], g.position[1], g.position[2]), rot_from_rpy(g.rpy)),
+                part_from_tcp: Isometry3::from_parts(
+                    Translation3::new(g.position[0], g.position[1], g.position[2]),
+                    rot_from_rpy(g.rpy),
+                ),
             })
             .collect();
         let mut collision = Vec::new();
         for (i, c) in f.collision.iter().enumerate() {
             let key = format!("collision[{i}]");
             let shape = match *c {
-                CollisionFile::Cylinder { radius, height, center, segments } => {
+                CollisionFile::Cylinder {
+                    radius,
+                    height,
+                    center,
+                    segments,
+                } => {
                     if !(radius > 0.0 && height > 0.0 && radius.is_finite() && height.is_finite()) {
-                        return Err(invalid(&key, format!("cylinder radius {radius}, height {height}: expected both > 0")));
+                        return Err(invalid(
+                            &key,
+                            format!("cylinder radius {radius}, height {height}: expected both > 0"),
+                        ));
                     }
                     if segments == 1 || segments == 2 {
-                        return Err(invalid(&key, format!("segments {segments}: expected 0 (analytic) or at least 3")));
+                        return Err(invalid(
+                            &key,
+                            format!("segments {segments}: expected 0 (analytic) or at least 3"),
+                        ));
                     }
-                    CollisionShape::Cylinder { radius, height, center, segments }
+                    CollisionShape::Cylinder {
+                        radius,
+                        height,
+                        center,
+                        segments,
+                    }
                 }
                 CollisionFile::Box { size, center } => {
                     if !size.iter().all(|v| *v > 0.0 && v.is_finite()) {
-                        return Err(invalid(&key, format!("box size {size:?}: expected three sizes > 0")));
+                        return Err(invalid(
+                            &key,
+                            format!("box size {size:?}: expected three sizes > 0"),
+                        ));
                     }
                     CollisionShape::Box { size, center }
                 }
             };
-            if let CollisionShape::Cylinder { center, .. } | CollisionShape::Box { center, .. } = shape
+            if let CollisionShape::Cylinder { center, .. } | CollisionShape::Box { center, .. } =
+                shape
                 && !center.iter().all(|v| v.is_finite())
             {
                 return Err(invalid(&key, "center: expected finite coordinates".into()));

@@ -2,10 +2,10 @@
 //! (joint origins and axes from the URDF, f64) that the world's rapier multibody is tested against
 //! and that model-based gravity compensation uses.
 
-use rapier3d_urdf::urdf_rs;
 use super::mesh::{MeshError, load_mesh};
 use crate::math::rot_from_rpy;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+use rapier3d_urdf::urdf_rs;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
@@ -127,18 +127,30 @@ impl RobotModel {
     /// Reads and checks a URDF: every joint names existing links, the links form one tree,
     /// masses and inertias are physical, limits are ordered, and every mesh loads.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = std::fs::read(path).map_err(|source| UrdfError::Read { path: path.to_path_buf(), source })?;
+        let text = std::fs::read(path).map_err(|source| UrdfError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let text = String::from_utf8(text).map_err(|_| UrdfError::Parse {
             path: path.to_path_buf(),
             message: "the file is not UTF-8 text (is it a binary file?)".into(),
         })?;
         if text.trim().is_empty() {
-            return Err(UrdfError::Parse { path: path.to_path_buf(), message: "the file is empty: expected a <robot> element".into() });
+            return Err(UrdfError::Parse {
+                path: path.to_path_buf(),
+                message: "the file is empty: expected a <robot> element".into(),
+            });
         }
-        let mut urdf = urdf_rs::read_from_string(&text)
-            .map_err(|e| UrdfError::Parse { path: path.to_path_buf(), message: one_line(&e.to_string()) })?;
+        let mut urdf = urdf_rs::read_from_string(&text).map_err(|e| UrdfError::Parse {
+            path: path.to_path_buf(),
+            message: one_line(&e.to_string()),
+        })?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let invalid = |element: String, message: String| UrdfError::Invalid { path: path.to_path_buf(), element, message };
+        let invalid = |element: String, message: String| UrdfError::Invalid {
+            path: path.to_path_buf(),
+            element,
+            message,
+        };
 
         if urdf.links.is_empty() {
             return Err(invalid("robot".into(), "no <link> elements".into()));
@@ -146,7 +158,10 @@ impl RobotModel {
         let mut index = HashMap::new();
         for (i, l) in urdf.links.iter().enumerate() {
             if index.insert(l.name.clone(), i).is_some() {
-                return Err(invalid(format!("link {:?}", l.name), "defined twice".into()));
+                return Err(invalid(
+                    format!("link {:?}", l.name),
+                    "defined twice".into(),
+                ));
             }
         }
         let mut inertials = Vec::with_capacity(urdf.links.len());
@@ -154,22 +169,42 @@ impl RobotModel {
             let el = format!("link {:?}", l.name);
             let m = l.inertial.mass.value;
             if !m.is_finite() || m < 0.0 {
-                return Err(invalid(el, format!("mass {m}: expected a finite mass >= 0 kg")));
+                return Err(invalid(
+                    el,
+                    format!("mass {m}: expected a finite mass >= 0 kg"),
+                ));
             }
             let i = &l.inertial.inertia;
             let diag = [i.ixx, i.iyy, i.izz];
-            if [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz].iter().any(|v| !v.is_finite()) || diag.iter().any(|&d| d < 0.0) {
-                return Err(invalid(el, "inertia: expected finite values with ixx, iyy, izz >= 0".into()));
+            if [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz]
+                .iter()
+                .any(|v| !v.is_finite())
+                || diag.iter().any(|&d| d < 0.0)
+            {
+                return Err(invalid(
+                    el,
+                    "inertia: expected finite values with ixx, iyy, izz >= 0".into(),
+                ));
             }
             if m > 0.0 && diag.iter().all(|&d| d == 0.0) {
-                return Err(invalid(el, format!("mass {m} kg with a zero inertia tensor: expected ixx, iyy, izz > 0")));
+                return Err(invalid(
+                    el,
+                    format!("mass {m} kg with a zero inertia tensor: expected ixx, iyy, izz > 0"),
+                ));
             }
             // Triangle inequality of principal moments (checked on the diagonal, as URDF tools do).
-            if m > 0.0 && (diag[0] + diag[1] < diag[2] * (1.0 - 1e-6) || diag[0] + diag[2] < diag[1] * (1.0 - 1e-6) || diag[1] + diag[2] < diag[0] * (1.0 - 1e-6)) {
+            if m > 0.0
+                && (diag[0] + diag[1] < diag[2] * (1.0 - 1e-6)
+                    || diag[0] + diag[2] < diag[1] * (1.0 - 1e-6)
+                    || diag[1] + diag[2] < diag[0] * (1.0 - 1e-6))
+            {
                 return Err(invalid(el, "inertia violates the triangle inequality (ixx + iyy >= izz …): not a physical body".into()));
             }
             let o = &l.inertial.origin.xyz.0;
-            inertials.push(LinkInertial { mass: m, com: Point3::new(o[0], o[1], o[2]) });
+            inertials.push(LinkInertial {
+                mass: m,
+                com: Point3::new(o[0], o[1], o[2]),
+            });
         }
 
         let mut joints = Vec::with_capacity(urdf.joints.len());
@@ -180,17 +215,32 @@ impl RobotModel {
             if !joint_names.insert(j.name.clone()) {
                 return Err(invalid(el, "defined twice".into()));
             }
-            let parent = *index
-                .get(&j.parent.link)
-                .ok_or_else(|| invalid(el.clone(), format!("parent link {:?} does not exist", j.parent.link)))?;
-            let child = *index
-                .get(&j.child.link)
-                .ok_or_else(|| invalid(el.clone(), format!("child link {:?} does not exist", j.child.link)))?;
+            let parent = *index.get(&j.parent.link).ok_or_else(|| {
+                invalid(
+                    el.clone(),
+                    format!("parent link {:?} does not exist", j.parent.link),
+                )
+            })?;
+            let child = *index.get(&j.child.link).ok_or_else(|| {
+                invalid(
+                    el.clone(),
+                    format!("child link {:?} does not exist", j.child.link),
+                )
+            })?;
             if parent == child {
-                return Err(invalid(el, format!("link {:?} is its own parent", j.parent.link)));
+                return Err(invalid(
+                    el,
+                    format!("link {:?} is its own parent", j.parent.link),
+                ));
             }
             if let Some(other) = parent_joint[child] {
-                return Err(invalid(el, format!("link {:?} already has parent joint {:?}: a URDF must be a tree", j.child.link, urdf.joints[other].name)));
+                return Err(invalid(
+                    el,
+                    format!(
+                        "link {:?} already has parent joint {:?}: a URDF must be a tree",
+                        j.child.link, urdf.joints[other].name
+                    ),
+                ));
             }
             parent_joint[child] = Some(ji);
             let kind = match &j.joint_type {
@@ -198,21 +248,45 @@ impl RobotModel {
                 urdf_rs::JointType::Revolute => JointKind::Revolute,
                 urdf_rs::JointType::Continuous => JointKind::Continuous,
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                other => return Err(invalid(el, format!("type {other:?} is not supported: expected fixed, revolute, continuous or prismatic"))),
+                other => {
+                    return Err(invalid(
+                        el,
+                        format!(
+                            "type {other:?} is not supported: expected fixed, revolute, continuous or prismatic"
+                        ),
+                    ));
+                }
             };
             let a = Vector3::from(j.axis.xyz.0);
             if kind.is_movable() && !(a.norm() > 1e-9 && a.iter().all(|v| v.is_finite())) {
-                return Err(invalid(el, "axis: expected a non-zero finite vector".into()));
+                return Err(invalid(
+                    el,
+                    "axis: expected a non-zero finite vector".into(),
+                ));
             }
             let limits = match kind {
                 JointKind::Continuous => [f64::NEG_INFINITY, f64::INFINITY],
                 _ => [j.limit.lower, j.limit.upper],
             };
-            if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(limits[0] <= limits[1]) {
-                return Err(invalid(el, format!("limit lower {} > upper {}: expected lower <= upper", limits[0], limits[1])));
+            if matches!(kind, JointKind::Revolute | JointKind::Prismatic)
+                && !(limits[0] <= limits[1])
+            {
+                return Err(invalid(
+                    el,
+                    format!(
+                        "limit lower {} > upper {}: expected lower <= upper",
+                        limits[0], limits[1]
+                    ),
+                ));
             }
             if kind.is_movable() && !(j.limit.effort >= 0.0 && j.limit.effort.is_finite()) {
-                return Err(invalid(el, format!("limit effort {}: expected a finite effort >= 0", j.limit.effort)));
+                return Err(invalid(
+                    el,
+                    format!(
+                        "limit effort {}: expected a finite effort >= 0",
+                        j.limit.effort
+                    ),
+                ));
             }
             let xyz = j.origin.xyz.0;
             let rpy = j.origin.rpy.0;
@@ -224,7 +298,10 @@ impl RobotModel {
                 kind,
                 parent,
                 child,
-                origin: Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rot_from_rpy(rpy)),
+                origin: Isometry3::from_parts(
+                    Translation3::new(xyz[0], xyz[1], xyz[2]),
+                    rot_from_rpy(rpy),
+                ),
                 axis: Unit::new_normalize(if a.norm() > 1e-9 { a } else { Vector3::x() }),
                 limits,
                 effort: j.limit.effort,
@@ -232,13 +309,26 @@ impl RobotModel {
                 damping: j.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
             });
         }
-        let roots: Vec<usize> = (0..urdf.links.len()).filter(|&l| parent_joint[l].is_none()).collect();
+        let roots: Vec<usize> = (0..urdf.links.len())
+            .filter(|&l| parent_joint[l].is_none())
+            .collect();
         let root = match roots.as_slice() {
             [r] => *r,
-            [] => return Err(invalid("robot".into(), "every link has a parent: the joints form a cycle".into())),
+            [] => {
+                return Err(invalid(
+                    "robot".into(),
+                    "every link has a parent: the joints form a cycle".into(),
+                ));
+            }
             many => {
                 let names: Vec<&str> = many.iter().map(|&i| urdf.links[i].name.as_str()).collect();
-                return Err(invalid("robot".into(), format!("{} root links {names:?}: expected one tree (a cycle or a disconnected link)", many.len())));
+                return Err(invalid(
+                    "robot".into(),
+                    format!(
+                        "{} root links {names:?}: expected one tree (a cycle or a disconnected link)",
+                        many.len()
+                    ),
+                ));
             }
         };
         // With one root and one parent per link, a cycle leaves links unreachable from the root.
@@ -249,7 +339,10 @@ impl RobotModel {
                 cur = joints[j].parent;
                 seen += 1;
                 if seen > urdf.links.len() {
-                    return Err(invalid(format!("link {:?}", urdf.links[l].name), "lies on a kinematic cycle".into()));
+                    return Err(invalid(
+                        format!("link {:?}", urdf.links[l].name),
+                        "lies on a kinematic cycle".into(),
+                    ));
                 }
             }
         }
@@ -257,11 +350,19 @@ impl RobotModel {
         // Resolve and load every mesh now: rapier3d-urdf skips meshes it cannot load silently.
         for link in &mut urdf.links {
             let el = format!("link {:?}", link.name);
-            let geoms = link.visual.iter_mut().map(|v| &mut v.geometry).chain(link.collision.iter_mut().map(|c| &mut c.geometry));
+            let geoms = link
+                .visual
+                .iter_mut()
+                .map(|v| &mut v.geometry)
+                .chain(link.collision.iter_mut().map(|c| &mut c.geometry));
             for g in geoms {
                 if let urdf_rs::Geometry::Mesh { filename, .. } = g {
                     let resolved = resolve_mesh_path(dir, filename);
-                    load_mesh(&resolved).map_err(|source| UrdfError::Mesh { path: path.to_path_buf(), element: el.clone(), source })?;
+                    load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
+                        path: path.to_path_buf(),
+                        element: el.clone(),
+                        source,
+                    })?;
                     *filename = resolved.to_string_lossy().into_owned();
                 }
             }
@@ -305,10 +406,14 @@ impl RobotModel {
         let joint = &self.joints[j];
         let motion = match joint.kind {
             JointKind::Fixed => Isometry3::identity(),
-            JointKind::Revolute | JointKind::Continuous => {
-                Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&joint.axis, q))
-            }
-            JointKind::Prismatic => Isometry3::from_parts(Translation3::from(joint.axis.into_inner() * q), UnitQuaternion::identity()),
+            JointKind::Revolute | JointKind::Continuous => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&joint.axis, q),
+            ),
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(joint.axis.into_inner() * q),
+                UnitQuaternion::identity(),
+            ),
         };
         joint.origin * motion
     }
@@ -330,7 +435,10 @@ impl RobotModel {
                 poses[self.joints[j].child] = Some(pose);
             }
         }
-        poses.into_iter().map(|p| p.unwrap_or_else(Isometry3::identity)).collect()
+        poses
+            .into_iter()
+            .map(|p| p.unwrap_or_else(Isometry3::identity))
+            .collect()
     }
 }
 

@@ -4,7 +4,9 @@
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
     /// No adapter at all (no GPU driver and no software Vulkan / GL).
-    #[error("no graphics adapter found: install a GPU driver, or Mesa's software Vulkan (Debian: apt-get install mesa-vulkan-drivers libvulkan1)")]
+    #[error(
+        "no graphics adapter found: install a GPU driver, or Mesa's software Vulkan (Debian: apt-get install mesa-vulkan-drivers libvulkan1)"
+    )]
     NoAdapter,
     /// The device could not be created.
     #[error("cannot open the graphics device {adapter}: {message}")]
@@ -38,7 +40,8 @@ impl GpuContext {
     /// Picks an adapter automatically: a discrete or integrated GPU when there is one, else the
     /// CPU (lavapipe / llvmpipe). `WGPU_BACKEND=vulkan|gl` forces a backend.
     pub fn new() -> Result<Self, CameraError> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
@@ -55,7 +58,15 @@ impl GpuContext {
             required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
             ..Default::default()
         }))
-        .map_err(|e| CameraError::Device { adapter: adapter_name.clone(), message: e.to_string() })?;
-        Ok(Self { device, queue, adapter_name, software: info.device_type == wgpu::DeviceType::Cpu })
+        .map_err(|e| CameraError::Device {
+            adapter: adapter_name.clone(),
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            device,
+            queue,
+            adapter_name,
+            software: info.device_type == wgpu::DeviceType::Cpu,
+        })
     }
 }

@@ -22,8 +22,15 @@ fn smoothstep(a: f64, b: f64, x: f64) -> f64 {
 pub fn studio(d: &Vector3<f64>) -> [f64; 3] {
     let d = d.normalize();
     let t = smoothstep(-0.25, 0.25, d.z);
-    let mut c = [0.22 + (0.95 - 0.22) * t, 0.20 + (0.95 - 0.20) * t, 0.18 + (0.97 - 0.18) * t];
-    let boxes = [(Vector3::new(0.3, 0.2, 1.0), [6.0, 6.0, 5.8], 0.88, 0.94), (Vector3::new(-0.8, 0.5, 0.35), [3.5, 3.2, 2.7], 0.90, 0.95)];
+    let mut c = [
+        0.22 + (0.95 - 0.22) * t,
+        0.20 + (0.95 - 0.20) * t,
+        0.18 + (0.97 - 0.18) * t,
+    ];
+    let boxes = [
+        (Vector3::new(0.3, 0.2, 1.0), [6.0, 6.0, 5.8], 0.88, 0.94),
+        (Vector3::new(-0.8, 0.5, 0.35), [3.5, 3.2, 2.7], 0.90, 0.95),
+    ];
     for (dir, col, a, b) in boxes {
         let w = smoothstep(a, b, d.dot(&dir.normalize()));
         for k in 0..3 {
@@ -31,7 +38,9 @@ pub fn studio(d: &Vector3<f64>) -> [f64; 3] {
         }
     }
     let az = (d.y.atan2(d.x) / std::f64::consts::TAU * 4.0 + 0.1).rem_euclid(1.0);
-    let flag = smoothstep(0.02, 0.08, az) * (1.0 - smoothstep(0.24, 0.30, az)) * (1.0 - smoothstep(0.35, 0.55, (d.z - 0.1).abs()));
+    let flag = smoothstep(0.02, 0.08, az)
+        * (1.0 - smoothstep(0.24, 0.30, az))
+        * (1.0 - smoothstep(0.35, 0.55, (d.z - 0.1).abs()));
     for v in &mut c {
         *v = *v * (1.0 - 0.9 * flag) + 0.02 * 0.9 * flag;
     }
@@ -46,7 +55,11 @@ fn direction(u: f64, v: f64) -> Vector3<f64> {
 
 /// Golden-spiral directions around `n` within a cone whose spread follows GGX's α = r².
 fn lobe(n: &Vector3<f64>, spread: f64, count: usize) -> Vec<(Vector3<f64>, f64)> {
-    let up = if n.z.abs() > 0.9 { Vector3::x() } else { Vector3::z() };
+    let up = if n.z.abs() > 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::z()
+    };
     let t = up.cross(n).normalize();
     let b = n.cross(&t);
     (0..count)
@@ -70,7 +83,11 @@ fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
         for x in 0..w {
             let n = direction((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
             let (mut acc, mut wsum) = ([0.0; 3], 0.0);
-            let lobe = if samples == 1 { vec![(n, 1.0)] } else { lobe(&n, a.max(0.02), samples) };
+            let lobe = if samples == 1 {
+                vec![(n, 1.0)]
+            } else {
+                lobe(&n, a.max(0.02), samples)
+            };
             for (d, w) in lobe {
                 let c = studio(&d);
                 for k in 0..3 {
@@ -78,7 +95,12 @@ fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
                 }
                 wsum += w;
             }
-            out.push([(acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32, 1.0]);
+            out.push([
+                (acc[0] / wsum) as f32,
+                (acc[1] / wsum) as f32,
+                (acc[2] / wsum) as f32,
+                1.0,
+            ]);
         }
     }
     out
@@ -101,7 +123,9 @@ pub fn prefetch() {
 }
 
 fn compute_layers() -> Vec<[f32; 4]> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(ROUGHNESS_LEVELS.len());
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(ROUGHNESS_LEVELS.len());
     let per_thread = ROUGHNESS_LEVELS.len().div_ceil(threads);
     let mut layers: Vec<Vec<[f32; 4]>> = vec![Vec::new(); ROUGHNESS_LEVELS.len()];
     std::thread::scope(|scope| {
@@ -121,11 +145,24 @@ fn compute_layers() -> Vec<[f32; 4]> {
 /// them: Y00, Y1−1 (y), Y10 (z), Y11 (x), Y2−2 (xy), Y2−1 (yz), Y20 (3z² − 1), Y21 (xz),
 /// Y22 (x² − y²) — here without their normalisation constants, which [`SH_NORM`] holds.
 fn sh_terms(d: &Vector3<f64>) -> [f64; 9] {
-    [1.0, d.y, d.z, d.x, d.x * d.y, d.y * d.z, 3.0 * d.z * d.z - 1.0, d.x * d.z, d.x * d.x - d.y * d.y]
+    [
+        1.0,
+        d.y,
+        d.z,
+        d.x,
+        d.x * d.y,
+        d.y * d.z,
+        3.0 * d.z * d.z - 1.0,
+        d.x * d.z,
+        d.x * d.x - d.y * d.y,
+    ]
 }
 
 /// Normalisation constants of [`sh_terms`].
-const SH_NORM: [f64; 9] = [0.282_095, 0.488_603, 0.488_603, 0.488_603, 1.092_548, 1.092_548, 0.315_392, 1.092_548, 0.546_274];
+const SH_NORM: [f64; 9] = [
+    0.282_095, 0.488_603, 0.488_603, 0.488_603, 1.092_548, 1.092_548, 0.315_392, 1.092_548,
+    0.546_274,
+];
 
 /// Irradiance over π (what a Lambertian albedo multiplies) as coefficients of [`sh_terms`]:
 /// the studio's radiance projected on the order-2 harmonics by quadrature over a 256 × 128
@@ -143,7 +180,8 @@ fn project_irradiance() -> [[f32; 3]; 9] {
     for y in 0..h {
         let v = (y as f64 + 0.5) / h as f64;
         let el = (0.5 - v) * std::f64::consts::PI;
-        let d_omega = (std::f64::consts::TAU / w as f64) * (std::f64::consts::PI / h as f64) * el.cos();
+        let d_omega =
+            (std::f64::consts::TAU / w as f64) * (std::f64::consts::PI / h as f64) * el.cos();
         for x in 0..w {
             let d = direction((x as f64 + 0.5) / w as f64, v);
             let c = studio(&d);
@@ -154,8 +192,20 @@ fn project_irradiance() -> [[f32; 3]; 9] {
             }
         }
     }
-    let band_gain = [1.0, 2.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0, 0.25, 0.25, 0.25, 0.25, 0.25]; // Â_l / π
-    std::array::from_fn(|k| std::array::from_fn(|ch| (radiance[k][ch] * band_gain[k] * SH_NORM[k]) as f32))
+    let band_gain = [
+        1.0,
+        2.0 / 3.0,
+        2.0 / 3.0,
+        2.0 / 3.0,
+        0.25,
+        0.25,
+        0.25,
+        0.25,
+        0.25,
+    ]; // Â_l / π
+    std::array::from_fn(|k| {
+        std::array::from_fn(|ch| (radiance[k][ch] * band_gain[k] * SH_NORM[k]) as f32)
+    })
 }
 
 #[cfg(test)]
@@ -165,12 +215,21 @@ mod tests {
     /// Evaluates [`irradiance_sh`] coefficients at a unit direction (the shader's sum).
     fn eval_sh(sh: &[[f32; 3]; 9], d: &Vector3<f64>) -> [f64; 3] {
         let t = sh_terms(d);
-        std::array::from_fn(|ch| (0..9).map(|k| sh[k][ch] as f64 * t[k]).sum::<f64>().max(0.0))
+        std::array::from_fn(|ch| {
+            (0..9)
+                .map(|k| sh[k][ch] as f64 * t[k])
+                .sum::<f64>()
+                .max(0.0)
+        })
     }
 
     /// Irradiance / π by brute force: the cosine-weighted average of the hemisphere about `n`.
     fn irradiance_direct(n: &Vector3<f64>) -> [f64; 3] {
-        let up = if n.z.abs() > 0.9 { Vector3::x() } else { Vector3::z() };
+        let up = if n.z.abs() > 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::z()
+        };
         let t = up.cross(n).normalize();
         let b = n.cross(&t);
         let count = 20_000;
@@ -190,14 +249,31 @@ mod tests {
     #[test]
     fn spherical_harmonic_irradiance_matches_the_hemisphere_integral() {
         let sh = irradiance_sh();
-        let normals = [Vector3::z(), -Vector3::z(), Vector3::x(), Vector3::new(-0.8, 0.5, 0.35), Vector3::new(0.3, -0.7, -0.2), Vector3::new(0.1, 0.9, 0.6)];
-        let pairs: Vec<_> = normals.iter().map(|n| n.normalize()).map(|n| (n, irradiance_direct(&n), eval_sh(sh, &n))).collect();
+        let normals = [
+            Vector3::z(),
+            -Vector3::z(),
+            Vector3::x(),
+            Vector3::new(-0.8, 0.5, 0.35),
+            Vector3::new(0.3, -0.7, -0.2),
+            Vector3::new(0.1, 0.9, 0.6),
+        ];
+        let pairs: Vec<_> = normals
+            .iter()
+            .map(|n| n.normalize())
+            .map(|n| (n, irradiance_direct(&n), eval_sh(sh, &n)))
+            .collect();
         // Within 3 % of the brightest irradiance (straight up, under the soft boxes): the
         // truncation's ringing is an absolute error, largest relative to the dark floor.
-        let peak = pairs.iter().flat_map(|(_, w, _)| w.iter().copied()).fold(0.0, f64::max);
+        let peak = pairs
+            .iter()
+            .flat_map(|(_, w, _)| w.iter().copied())
+            .fold(0.0, f64::max);
         for (n, want, got) in &pairs {
             for ch in 0..3 {
-                assert!((want[ch] - got[ch]).abs() < 0.03 * peak, "n {n:?} channel {ch}: direct {want:?}, harmonics {got:?}");
+                assert!(
+                    (want[ch] - got[ch]).abs() < 0.03 * peak,
+                    "n {n:?} channel {ch}: direct {want:?}, harmonics {got:?}"
+                );
             }
         }
     }

@@ -12,4 +12,6 @@ mod renderer;
 pub use context::{CameraError, GpuContext};
 pub use environment::prefetch as prefetch_environment;
 pub use intrinsics::Intrinsics;
-pub use renderer::{Background, Frame, Light, Material, PendingFrame, RenderObject, Renderer, SceneSetup};
+pub use renderer::{
+    Background, Frame, Light, Material, PendingFrame, RenderObject, Renderer, SceneSetup,
+};

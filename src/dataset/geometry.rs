@@ -6,12 +6,23 @@ use crate::camera::Intrinsics;
 use nalgebra::{Isometry3, Point3};
 
 /// Pixel coordinates of every model vertex under `camera_from_part` (None behind the camera).
-pub fn project_vertices(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics) -> Vec<Option<(f64, f64)>> {
-    mesh.vertices.iter().map(|v| k.project(&(camera_from_part * v))).collect()
+pub fn project_vertices(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+) -> Vec<Option<(f64, f64)>> {
+    mesh.vertices
+        .iter()
+        .map(|v| k.project(&(camera_from_part * v)))
+        .collect()
 }
 
 /// The silhouette of the mesh: a pixel is set when its centre lies inside a projected triangle.
-pub fn silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics) -> Vec<bool> {
+pub fn silhouette(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+) -> Vec<bool> {
     let (w, h) = (k.width as usize, k.height as usize);
     let mut out = vec![false; w * h];
     rasterize_silhouette(mesh, camera_from_part, k, |u, v| (u, v), w, h, &mut out);
@@ -22,39 +33,102 @@ pub fn silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Int
 /// a pixel is set when its centre (integer coordinates) lies inside a projected triangle.
 /// `to_px` maps image pixels to the target's (the identity, or into a crop). Scanline fill:
 /// per triangle and pixel row, the span between its edges.
-pub fn rasterize_silhouette(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, out: &mut [bool]) {
+pub fn rasterize_silhouette(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+    to_px: impl Fn(f64, f64) -> (f64, f64),
+    width: usize,
+    height: usize,
+    out: &mut [bool],
+) {
     rasterize(mesh, camera_from_part, k, to_px, width, height, false, out);
 }
 
 /// As [`rasterize_silhouette`] for a closed, outward-facing mesh
 /// ([`TriMeshData::is_closed_outward`]): only the triangles facing the camera are filled —
 /// the same silhouette (every line of sight through it meets a front face) for half the work.
-pub fn rasterize_silhouette_closed(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, out: &mut [bool]) {
+pub fn rasterize_silhouette_closed(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+    to_px: impl Fn(f64, f64) -> (f64, f64),
+    width: usize,
+    height: usize,
+    out: &mut [bool],
+) {
     rasterize(mesh, camera_from_part, k, to_px, width, height, true, out);
 }
 
 #[allow(clippy::too_many_arguments)]
-fn rasterize(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, front_only: bool, out: &mut [bool]) {
+fn rasterize(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+    to_px: impl Fn(f64, f64) -> (f64, f64),
+    width: usize,
+    height: usize,
+    front_only: bool,
+    out: &mut [bool],
+) {
     out.fill(false);
-    rasterize_spans(mesh, camera_from_part, k, to_px, width, height, front_only, |y, x0, x1| out[y * width + x0..=y * width + x1].fill(true));
+    rasterize_spans(
+        mesh,
+        camera_from_part,
+        k,
+        to_px,
+        width,
+        height,
+        front_only,
+        |y, x0, x1| out[y * width + x0..=y * width + x1].fill(true),
+    );
 }
 
 /// As [`rasterize_silhouette`] / [`rasterize_silhouette_closed`] into a bit mask (the same
 /// pixels): what a search that rasterises the model hundreds of times per image wants.
 #[allow(clippy::too_many_arguments)]
-pub fn rasterize_silhouette_bits(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), front_only: bool, out: &mut BitMask) {
+pub fn rasterize_silhouette_bits(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+    to_px: impl Fn(f64, f64) -> (f64, f64),
+    front_only: bool,
+    out: &mut BitMask,
+) {
     out.clear();
     let (w, h) = (out.width, out.height);
-    rasterize_spans(mesh, camera_from_part, k, to_px, w, h, front_only, |y, x0, x1| out.set_span(y, x0, x1));
+    rasterize_spans(
+        mesh,
+        camera_from_part,
+        k,
+        to_px,
+        w,
+        h,
+        front_only,
+        |y, x0, x1| out.set_span(y, x0, x1),
+    );
 }
 
 /// The scanline fill behind every silhouette: per triangle and pixel row, the span (inclusive)
 /// of pixel centres between its edges, clipped to the target.
 #[allow(clippy::too_many_arguments)]
-fn rasterize_spans(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), width: usize, height: usize, front_only: bool, mut span: impl FnMut(usize, usize, usize)) {
+fn rasterize_spans(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+    to_px: impl Fn(f64, f64) -> (f64, f64),
+    width: usize,
+    height: usize,
+    front_only: bool,
+    mut span: impl FnMut(usize, usize, usize),
+) {
     let (w, h) = (width as i64, height as i64);
-    let cam: Vec<nalgebra::Point3<f64>> = mesh.vertices.iter().map(|v| camera_from_part * v).collect();
-    let proj: Vec<Option<(f64, f64)>> = cam.iter().map(|p| k.project(p).map(|(u, v)| to_px(u, v))).collect();
+    let cam: Vec<nalgebra::Point3<f64>> =
+        mesh.vertices.iter().map(|v| camera_from_part * v).collect();
+    let proj: Vec<Option<(f64, f64)>> = cam
+        .iter()
+        .map(|p| k.project(p).map(|(u, v)| to_px(u, v)))
+        .collect();
     for t in &mesh.triangles {
         if front_only {
             // Facing the camera (at the origin): the outward normal points back towards it.
@@ -63,7 +137,9 @@ fn rasterize_spans(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &In
                 continue;
             }
         }
-        let [Some(a), Some(b), Some(c)] = t.map(|i| proj[i as usize]) else { continue };
+        let [Some(a), Some(b), Some(c)] = t.map(|i| proj[i as usize]) else {
+            continue;
+        };
         let ymin = a.1.min(b.1).min(c.1).ceil().max(0.0) as i64;
         let ymax = (a.1.max(b.1).max(c.1).floor() as i64).min(h - 1);
         for y in ymin..=ymax {
@@ -71,7 +147,9 @@ fn rasterize_spans(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &In
             let (mut xl, mut xr) = (f64::INFINITY, f64::NEG_INFINITY);
             for (p, q) in [(a, b), (b, c), (c, a)] {
                 if (p.1 <= yf && q.1 >= yf) || (q.1 <= yf && p.1 >= yf) {
-                    let (x, x2) = if (q.1 - p.1).abs() < 1e-12 { (p.0.min(q.0), p.0.max(q.0)) } else {
+                    let (x, x2) = if (q.1 - p.1).abs() < 1e-12 {
+                        (p.0.min(q.0), p.0.max(q.0))
+                    } else {
                         let x = p.0 + (yf - p.1) * (q.0 - p.0) / (q.1 - p.1);
                         (x, x)
                     };
@@ -108,7 +186,8 @@ impl OutlineModel {
     /// `None` unless the mesh is closed and consistently wound (every welded edge used once in
     /// each direction); the winding's sign does not matter here.
     pub fn new(mesh: &TriMeshData) -> Option<Self> {
-        let mut index: std::collections::HashMap<(i64, i64, i64), u32> = std::collections::HashMap::new();
+        let mut index: std::collections::HashMap<(i64, i64, i64), u32> =
+            std::collections::HashMap::new();
         let mut vertices = Vec::new();
         let welded: Vec<u32> = mesh
             .vertices
@@ -121,14 +200,21 @@ impl OutlineModel {
             })
             .collect();
         let mut planes = Vec::new();
-        let mut uses: std::collections::HashMap<(u32, u32), [Option<u32>; 2]> = std::collections::HashMap::new();
+        let mut uses: std::collections::HashMap<(u32, u32), [Option<u32>; 2]> =
+            std::collections::HashMap::new();
         for t in &mesh.triangles {
             let [a, b, c] = t.map(|i| welded.get(i as usize).copied());
-            let (Some(a), Some(b), Some(c)) = (a, b, c) else { return None };
+            let (Some(a), Some(b), Some(c)) = (a, b, c) else {
+                return None;
+            };
             if a == b || b == c || c == a {
                 continue;
             }
-            let (p, q, r) = (vertices[a as usize], vertices[b as usize], vertices[c as usize]);
+            let (p, q, r) = (
+                vertices[a as usize],
+                vertices[b as usize],
+                vertices[c as usize],
+            );
             let n = (q - p).cross(&(r - p));
             let ti = planes.len() as u32;
             planes.push((n, n.dot(&p.coords)));
@@ -147,13 +233,24 @@ impl OutlineModel {
         }
         // A fixed order: the fill's crossings are then sorted the same way on every run.
         edges.sort_unstable();
-        (!edges.is_empty()).then_some(Self { vertices, planes, edges })
+        (!edges.is_empty()).then_some(Self {
+            vertices,
+            planes,
+            edges,
+        })
     }
 
     /// Rasterises the silhouette into `out` (cleared first): as [`rasterize_silhouette`], a
     /// pixel is set when its centre is inside. `None` (and `out` untouched) when part of the
     /// outline is behind the camera: use the triangle rasteriser then.
-    pub fn rasterize(&self, camera_from_part: &Isometry3<f64>, k: &Intrinsics, to_px: impl Fn(f64, f64) -> (f64, f64), out: &mut BitMask, crossings: &mut Vec<(i64, f64, i32)>) -> Option<()> {
+    pub fn rasterize(
+        &self,
+        camera_from_part: &Isometry3<f64>,
+        k: &Intrinsics,
+        to_px: impl Fn(f64, f64) -> (f64, f64),
+        out: &mut BitMask,
+        crossings: &mut Vec<(i64, f64, i32)>,
+    ) -> Option<()> {
         // The camera centre in the part frame: a triangle faces it when it lies on the
         // triangle's outer side.
         let eye = camera_from_part.inverse_transform_point(&Point3::origin());
@@ -166,7 +263,9 @@ impl OutlineModel {
             if let Some(p) = projected[i as usize] {
                 return Some(p);
             }
-            let p = k.project(&(camera_from_part * self.vertices[i as usize])).map(|(u, v)| to_px(u, v))?;
+            let p = k
+                .project(&(camera_from_part * self.vertices[i as usize]))
+                .map(|(u, v)| to_px(u, v))?;
             projected[i as usize] = Some(p);
             Some(p)
         };
@@ -234,7 +333,12 @@ impl BitMask {
     /// An empty mask.
     pub fn new(width: usize, height: usize) -> Self {
         let words_per_row = width.div_ceil(64);
-        Self { width, height, words_per_row, words: vec![0; words_per_row * height] }
+        Self {
+            width,
+            height,
+            words_per_row,
+            words: vec![0; words_per_row * height],
+        }
     }
 
     /// From a row-major `bool` image.
@@ -281,7 +385,15 @@ impl BitMask {
     /// Set pixels in both, in either (masks of one size).
     pub fn overlap(&self, other: &BitMask) -> (usize, usize) {
         debug_assert_eq!((self.width, self.height), (other.width, other.height));
-        self.words.iter().zip(&other.words).fold((0, 0), |(i, u), (a, b)| (i + (a & b).count_ones() as usize, u + (a | b).count_ones() as usize))
+        self.words
+            .iter()
+            .zip(&other.words)
+            .fold((0, 0), |(i, u), (a, b)| {
+                (
+                    i + (a & b).count_ones() as usize,
+                    u + (a | b).count_ones() as usize,
+                )
+            })
     }
 
     /// Intersection over union (1 when both are empty).
@@ -295,7 +407,11 @@ impl BitMask {
 pub fn iou(a: &[bool], b: &[bool]) -> f64 {
     let inter = a.iter().zip(b).filter(|(x, y)| **x && **y).count();
     let union = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
-    if union == 0 { 1.0 } else { inter as f64 / union as f64 }
+    if union == 0 {
+        1.0
+    } else {
+        inter as f64 / union as f64
+    }
 }
 
 /// Whether pixel (u, v) is within `tol` px of a set mask pixel.
@@ -308,7 +424,9 @@ pub fn near_mask(mask: &[bool], width: usize, height: usize, u: f64, v: f64, tol
             if x < 0 || y < 0 || x >= width as i64 || y >= height as i64 {
                 continue;
             }
-            if ((x as f64 - u).powi(2) + (y as f64 - v).powi(2)).sqrt() <= tol + 0.5 && mask[y as usize * width + x as usize] {
+            if ((x as f64 - u).powi(2) + (y as f64 - v).powi(2)).sqrt() <= tol + 0.5
+                && mask[y as usize * width + x as usize]
+            {
                 return true;
             }
         }
@@ -318,15 +436,28 @@ pub fn near_mask(mask: &[bool], width: usize, height: usize, u: f64, v: f64, tol
 
 /// A point in front of the camera looking at `target` from `eye`, OpenCV frame (z forward,
 /// y down), rolled by `roll` about the view axis; `up` is the world up.
-pub fn look_at(eye: &Point3<f64>, target: &Point3<f64>, up: &nalgebra::Vector3<f64>, roll: f64) -> Isometry3<f64> {
+pub fn look_at(
+    eye: &Point3<f64>,
+    target: &Point3<f64>,
+    up: &nalgebra::Vector3<f64>,
+    roll: f64,
+) -> Isometry3<f64> {
     let z = (target - eye).normalize();
     let x0 = z.cross(up);
-    let x = if x0.norm() < 1e-9 { z.cross(&nalgebra::Vector3::x()).normalize() } else { x0.normalize() };
+    let x = if x0.norm() < 1e-9 {
+        z.cross(&nalgebra::Vector3::x()).normalize()
+    } else {
+        x0.normalize()
+    };
     let y = z.cross(&x);
     let (c, s) = (roll.cos(), roll.sin());
     let (xr, yr) = (x * c + y * s, -x * s + y * c);
-    let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[xr, yr, z]));
-    Isometry3::from_parts(nalgebra::Translation3::from(eye.coords), nalgebra::UnitQuaternion::from_rotation_matrix(&rot))
+    let rot =
+        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[xr, yr, z]));
+    Isometry3::from_parts(
+        nalgebra::Translation3::from(eye.coords),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
+    )
 }
 
 #[cfg(test)]
@@ -337,33 +468,55 @@ mod tests {
     #[test]
     fn front_faces_of_a_closed_part_give_its_whole_silhouette() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml")).expect("part");
+        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml"))
+            .expect("part");
         assert!(part.mesh.is_closed_outward());
         let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
         let (mut all, mut front) = (vec![false; 640 * 480], vec![false; 640 * 480]);
-        for (i, rpy) in [(0.3, 0.2, 0.1), (2.2, -0.4, 1.0), (-1.2, 0.9, 2.5), (3.0, 0.0, -0.7)].into_iter().enumerate() {
-            let pose = Isometry3::from_parts(Translation3::new(0.01 * i as f64, -0.005, 0.2), UnitQuaternion::from_euler_angles(rpy.0, rpy.1, rpy.2));
+        for (i, rpy) in [
+            (0.3, 0.2, 0.1),
+            (2.2, -0.4, 1.0),
+            (-1.2, 0.9, 2.5),
+            (3.0, 0.0, -0.7),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let pose = Isometry3::from_parts(
+                Translation3::new(0.01 * i as f64, -0.005, 0.2),
+                UnitQuaternion::from_euler_angles(rpy.0, rpy.1, rpy.2),
+            );
             rasterize_silhouette(&part.mesh, &pose, &k, |u, v| (u, v), 640, 480, &mut all);
             rasterize_silhouette_closed(&part.mesh, &pose, &k, |u, v| (u, v), 640, 480, &mut front);
             let set = all.iter().filter(|&&b| b).count();
             let differ = all.iter().zip(&front).filter(|(a, b)| a != b).count();
             assert!(set > 2000, "view {i}: part in view");
             // Pixel centres exactly on a shared edge may fall to either side: a few at most.
-            assert!(differ <= set / 500, "view {i}: {differ} of {set} pixels differ");
+            assert!(
+                differ <= set / 500,
+                "view {i}: {differ} of {set} pixels differ"
+            );
         }
     }
 
     #[test]
     fn the_bit_mask_silhouette_is_the_same_pixels_as_the_bool_one() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml")).expect("part");
+        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml"))
+            .expect("part");
         let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
         // A 130-pixel-wide target (three words a row, the last partly used) shifted so that
         // the silhouette runs off its edges.
         let (w, h) = (130, 97);
         let (mut bools, mut bits) = (vec![false; w * h], BitMask::new(w, h));
-        for (i, rpy) in [(0.3, 0.2, 0.1), (2.2, -0.4, 1.0), (-1.2, 0.9, 2.5)].into_iter().enumerate() {
-            let pose = Isometry3::from_parts(Translation3::new(0.004 * i as f64, -0.003, 0.15), UnitQuaternion::from_euler_angles(rpy.0, rpy.1, rpy.2));
+        for (i, rpy) in [(0.3, 0.2, 0.1), (2.2, -0.4, 1.0), (-1.2, 0.9, 2.5)]
+            .into_iter()
+            .enumerate()
+        {
+            let pose = Isometry3::from_parts(
+                Translation3::new(0.004 * i as f64, -0.003, 0.15),
+                UnitQuaternion::from_euler_angles(rpy.0, rpy.1, rpy.2),
+            );
             let to_px = |u: f64, v: f64| ((u - 320.0) * 0.8 + 60.0, (v - 240.0) * 0.8 + 40.0);
             for front_only in [false, true] {
                 if front_only {
@@ -373,9 +526,15 @@ mod tests {
                 }
                 rasterize_silhouette_bits(&part.mesh, &pose, &k, to_px, front_only, &mut bits);
                 let set = bools.iter().filter(|&&b| b).count();
-                assert!(set > 500 && set < w * h, "view {i}: the part is partly in the target ({set} px)");
+                assert!(
+                    set > 500 && set < w * h,
+                    "view {i}: the part is partly in the target ({set} px)"
+                );
                 assert_eq!(bits.count(), set, "view {i}");
-                assert!((0..h).all(|y| (0..w).all(|x| bits.get(x, y) == bools[y * w + x])), "view {i}: same pixels");
+                assert!(
+                    (0..h).all(|y| (0..w).all(|x| bits.get(x, y) == bools[y * w + x])),
+                    "view {i}: same pixels"
+                );
                 assert_eq!(BitMask::from_bools(&bools, w, h), bits);
             }
         }
@@ -389,27 +548,54 @@ mod tests {
     #[test]
     fn the_outline_fill_is_the_silhouette_of_the_front_faces() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml")).expect("part");
+        let part = crate::assets::PartModel::load(&root.join("sim/parts/brass_bushing/part.yaml"))
+            .expect("part");
         let outline = OutlineModel::new(&part.mesh).expect("the part is closed");
         let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
         let (w, h) = (128, 128);
-        let (mut bools, mut bits, mut crossings) = (vec![false; w * h], BitMask::new(w, h), Vec::new());
+        let (mut bools, mut bits, mut crossings) =
+            (vec![false; w * h], BitMask::new(w, h), Vec::new());
         let mut rng = crate::math::stage_rng(3, "outline test", 0);
         use rand::Rng;
         for i in 0..40 {
-            let rot = UnitQuaternion::from_euler_angles(rng.random_range(-3.1..3.1), rng.random_range(-1.5..1.5), rng.random_range(-3.1..3.1));
-            let pose = Isometry3::from_parts(Translation3::new(rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01), rng.random_range(0.12..0.3)), rot);
+            let rot = UnitQuaternion::from_euler_angles(
+                rng.random_range(-3.1..3.1),
+                rng.random_range(-1.5..1.5),
+                rng.random_range(-3.1..3.1),
+            );
+            let pose = Isometry3::from_parts(
+                Translation3::new(
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(0.12..0.3),
+                ),
+                rot,
+            );
             // A crop around the part, sometimes cutting it.
-            let c = k.project(&(pose * Point3::new(0.0, 0.0, 0.012))).expect("in front");
-            let (ox, oy, s) = (rng.random_range(-30.0..30.0), rng.random_range(-30.0..30.0), rng.random_range(0.6..1.6));
+            let c = k
+                .project(&(pose * Point3::new(0.0, 0.0, 0.012)))
+                .expect("in front");
+            let (ox, oy, s) = (
+                rng.random_range(-30.0..30.0),
+                rng.random_range(-30.0..30.0),
+                rng.random_range(0.6..1.6),
+            );
             let to_px = |u: f64, v: f64| ((u - c.0) * s + 64.0 + ox, (v - c.1) * s + 64.0 + oy);
             rasterize_silhouette_closed(&part.mesh, &pose, &k, to_px, w, h, &mut bools);
-            outline.rasterize(&pose, &k, to_px, &mut bits, &mut crossings).expect("the part is in front of the camera");
+            outline
+                .rasterize(&pose, &k, to_px, &mut bits, &mut crossings)
+                .expect("the part is in front of the camera");
             let set = bools.iter().filter(|&&b| b).count();
-            let differ = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).filter(|&(x, y)| bits.get(x, y) != bools[y * w + x]).count();
+            let differ = (0..h)
+                .flat_map(|y| (0..w).map(move |x| (x, y)))
+                .filter(|&(x, y)| bits.get(x, y) != bools[y * w + x])
+                .count();
             assert!(set > 300, "view {i}: part in the crop ({set} px)");
             // Pixel centres exactly on an edge or a vertex row may fall either way: a few at most.
-            assert!(differ <= 2 + set / 1000, "view {i}: {differ} of {set} pixels differ");
+            assert!(
+                differ <= 2 + set / 1000,
+                "view {i}: {differ} of {set} pixels differ"
+            );
         }
         // An open mesh has no outline model.
         let mut open = part.mesh.clone();

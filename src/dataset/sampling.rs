@@ -34,14 +34,31 @@ pub struct ShellSampler {
 
 impl ShellSampler {
     /// Checks the ranges.
-    pub fn new(radius: [f64; 2], elevation: [f64; 2], max_roll: f64, target_jitter: f64, mode: ShellMode) -> Result<Self, String> {
+    pub fn new(
+        radius: [f64; 2],
+        elevation: [f64; 2],
+        max_roll: f64,
+        target_jitter: f64,
+        mode: ShellMode,
+    ) -> Result<Self, String> {
         if !(radius[0] > 0.0 && radius[0] <= radius[1]) {
             return Err(format!("radius {radius:?}: expected 0 < min <= max"));
         }
-        if !(elevation[0] < elevation[1]) || elevation[0] < -std::f64::consts::FRAC_PI_2 || elevation[1] > std::f64::consts::FRAC_PI_2 {
-            return Err(format!("elevation {elevation:?}: expected a non-empty range within [-pi/2, pi/2]"));
+        if !(elevation[0] < elevation[1])
+            || elevation[0] < -std::f64::consts::FRAC_PI_2
+            || elevation[1] > std::f64::consts::FRAC_PI_2
+        {
+            return Err(format!(
+                "elevation {elevation:?}: expected a non-empty range within [-pi/2, pi/2]"
+            ));
         }
-        Ok(Self { radius, elevation, max_roll, target_jitter, mode })
+        Ok(Self {
+            radius,
+            elevation,
+            max_roll,
+            target_jitter,
+            mode,
+        })
     }
 
     /// `world_from_camera` looking at `target` (world z up).
@@ -49,13 +66,24 @@ impl ShellSampler {
         let r = rng.random_range(self.radius[0]..=self.radius[1]);
         let el = match self.mode {
             ShellMode::Shell => rng.random_range(self.elevation[0]..self.elevation[1]),
-            ShellMode::PartSphere => rng.random_range(self.elevation[0].sin()..self.elevation[1].sin()).asin(),
+            ShellMode::PartSphere => rng
+                .random_range(self.elevation[0].sin()..self.elevation[1].sin())
+                .asin(),
         };
         let az = rng.random_range(0.0..std::f64::consts::TAU);
         let eye = target + Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * r;
         let j = self.target_jitter;
-        let look = target + Vector3::new(rng.random_range(-j..=j), rng.random_range(-j..=j), rng.random_range(-j..=j));
-        let roll = if self.max_roll > 0.0 { rng.random_range(-self.max_roll..=self.max_roll) } else { 0.0 };
+        let look = target
+            + Vector3::new(
+                rng.random_range(-j..=j),
+                rng.random_range(-j..=j),
+                rng.random_range(-j..=j),
+            );
+        let roll = if self.max_roll > 0.0 {
+            rng.random_range(-self.max_roll..=self.max_roll)
+        } else {
+            0.0
+        };
         look_at(&eye, &look, &Vector3::z(), roll)
     }
 }
@@ -71,7 +99,11 @@ pub fn canonical_label(camera_from_part: &Isometry3<f64>, symmetry: &Symmetry) -
     };
     let a = axis.into_inner();
     // A reference direction perpendicular to the axis.
-    let helper = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let helper = if a.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     let e1 = (helper - a * a.dot(&helper)).normalize();
     let e2 = a.cross(&e1);
     let part_from_camera = camera_from_part.inverse();
@@ -100,14 +132,17 @@ mod tests {
 
     #[test]
     fn views_rotated_about_the_symmetry_axis_get_the_same_label() {
-        let sym = Symmetry::Continuous { axis: Vector3::z_axis() };
+        let sym = Symmetry::Continuous {
+            axis: Vector3::z_axis(),
+        };
         let s = ShellSampler::new([0.1, 0.3], [0.1, 1.2], 0.5, 0.0, ShellMode::PartSphere).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         for _ in 0..50 {
             let world_from_camera = s.sample(&mut rng, &Point3::origin());
             let camera_from_part = world_from_camera.inverse();
             // The same image: the part turned by any angle about its axis.
-            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.random_range(0.0..6.28));
+            let turn =
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.random_range(0.0..6.28));
             let turned = camera_from_part * turn;
             let a = canonical_label(&camera_from_part, &sym);
             let b = canonical_label(&turned, &sym);
@@ -120,13 +155,33 @@ mod tests {
 
     #[test]
     fn discrete_symmetry_folds_onto_one_sector() {
-        let sym = Symmetry::Discrete { axis: Vector3::z_axis(), order: 4 };
-        let base = look_at(&Point3::new(0.2, 0.05, 0.1), &Point3::origin(), &Vector3::z(), 0.0).inverse();
-        let quarter = base * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+        let sym = Symmetry::Discrete {
+            axis: Vector3::z_axis(),
+            order: 4,
+        };
+        let base = look_at(
+            &Point3::new(0.2, 0.05, 0.1),
+            &Point3::origin(),
+            &Vector3::z(),
+            0.0,
+        )
+        .inverse();
+        let quarter =
+            base * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
         let odd = base * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3);
-        let (a, b, c) = (canonical_label(&base, &sym), canonical_label(&quarter, &sym), canonical_label(&odd, &sym));
-        assert!(a.rotation.angle_to(&b.rotation) < 1e-9, "a quarter turn looks the same");
-        assert!(a.rotation.angle_to(&c.rotation) > 0.1, "a 0.3 rad turn does not");
+        let (a, b, c) = (
+            canonical_label(&base, &sym),
+            canonical_label(&quarter, &sym),
+            canonical_label(&odd, &sym),
+        );
+        assert!(
+            a.rotation.angle_to(&b.rotation) < 1e-9,
+            "a quarter turn looks the same"
+        );
+        assert!(
+            a.rotation.angle_to(&c.rotation) > 0.1,
+            "a 0.3 rad turn does not"
+        );
     }
 
     #[test]

@@ -9,7 +9,11 @@ use nalgebra::Isometry3;
 /// A `.npy` (format 1.0) of a little-endian float64 C-order array.
 pub fn npy_f64(shape: &[usize], data: &[f64]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape_s = if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
+    let shape_s = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
     let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape_s}, }}");
     // magic (6) + version (2) + header length (2) + header, padded with spaces to 64 bytes, '\n'.
     let total = 10 + header.len() + 1;
@@ -40,7 +44,9 @@ pub fn pose_3x4(camera_from_part: &Isometry3<f64>) -> [f64; 12] {
 /// K as `np.savetxt` writes it (readable by `np.loadtxt`).
 pub fn camera_txt(k: &Intrinsics) -> String {
     let m = k.k();
-    (0..3).map(|r| format!("{:.18e} {:.18e} {:.18e}\n", m[(r, 0)], m[(r, 1)], m[(r, 2)])).collect()
+    (0..3)
+        .map(|r| format!("{:.18e} {:.18e} {:.18e}\n", m[(r, 0)], m[(r, 1)], m[(r, 2)]))
+        .collect()
 }
 
 /// An ASCII PLY of the mesh (metres), vertices welded by position.
@@ -58,7 +64,11 @@ pub fn model_ply(mesh: &TriMeshData) -> String {
         });
         faces.push(f);
     }
-    let mut s = format!("ply\nformat ascii 1.0\ncomment simrig model, metres\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n", verts.len(), faces.len());
+    let mut s = format!(
+        "ply\nformat ascii 1.0\ncomment simrig model, metres\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        verts.len(),
+        faces.len()
+    );
     for p in &verts {
         s.push_str(&format!("{:.7} {:.7} {:.7}\n", p.x, p.y, p.z));
     }
@@ -72,7 +82,9 @@ pub fn model_ply(mesh: &TriMeshData) -> String {
 pub fn bop_gt(camera_from_part: &Isometry3<f64>, obj_id: u32) -> serde_json::Value {
     let r = camera_from_part.rotation.to_rotation_matrix();
     let m = r.matrix();
-    let rot: Vec<f64> = (0..3).flat_map(|i| (0..3).map(move |j| m[(i, j)])).collect();
+    let rot: Vec<f64> = (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect();
     let t = camera_from_part.translation.vector * 1000.0;
     serde_json::json!({"cam_R_m2c": rot, "cam_t_m2c": [t.x, t.y, t.z], "obj_id": obj_id})
 }
@@ -80,7 +92,9 @@ pub fn bop_gt(camera_from_part: &Isometry3<f64>, obj_id: u32) -> serde_json::Val
 /// BOP `scene_camera.json` entry.
 pub fn bop_camera(k: &Intrinsics) -> serde_json::Value {
     let m = k.k();
-    let cam_k: Vec<f64> = (0..3).flat_map(|i| (0..3).map(move |j| m[(i, j)])).collect();
+    let cam_k: Vec<f64> = (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect();
     serde_json::json!({"cam_K": cam_k, "depth_scale": 1.0})
 }
 
@@ -96,7 +110,11 @@ pub fn bbox(mask: &[bool], width: usize) -> [i64; 4] {
             y1 = y1.max(y);
         }
     }
-    if x1 < 0 { [-1, -1, 0, 0] } else { [x0, y0, x1 - x0 + 1, y1 - y0 + 1] }
+    if x1 < 0 {
+        [-1, -1, 0, 0]
+    } else {
+        [x0, y0, x1 - x0 + 1, y1 - y0 + 1]
+    }
 }
 
 /// BOP `scene_gt_info.json` entry from the object's full mask (unoccluded) and visible mask.
@@ -115,7 +133,14 @@ pub fn bop_gt_info(full: &[bool], visible: &[bool], width: usize) -> serde_json:
 
 /// The mesh in millimetres (BOP models are in mm).
 pub fn scaled(mesh: &TriMeshData, s: f64) -> TriMeshData {
-    TriMeshData { vertices: mesh.vertices.iter().map(|p| nalgebra::Point3::from(p.coords * s)).collect(), triangles: mesh.triangles.clone() }
+    TriMeshData {
+        vertices: mesh
+            .vertices
+            .iter()
+            .map(|p| nalgebra::Point3::from(p.coords * s))
+            .collect(),
+        triangles: mesh.triangles.clone(),
+    }
 }
 
 #[cfg(test)]
@@ -129,7 +154,11 @@ mod tests {
         let hl = u16::from_le_bytes([b[8], b[9]]) as usize;
         assert_eq!((10 + hl) % 64, 0, "header padded to 64 bytes");
         let header = std::str::from_utf8(&b[10..10 + hl]).unwrap();
-        assert!(header.contains("'descr': '<f8'") && header.contains("'shape': (3, 4)") && header.ends_with('\n'));
+        assert!(
+            header.contains("'descr': '<f8'")
+                && header.contains("'shape': (3, 4)")
+                && header.ends_with('\n')
+        );
         assert_eq!(b.len(), 10 + hl + 96);
     }
 

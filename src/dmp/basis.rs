@@ -16,10 +16,16 @@ impl Basis {
     /// `n` basis functions for a canonical system; neighbours overlap at about half height.
     pub fn new(n: usize, cs: &CanonicalSystem) -> Self {
         let n = n.max(2);
-        let centers: Vec<f64> = (0..n).map(|i| (-cs.alpha_x * i as f64 / (n - 1) as f64).exp()).collect();
+        let centers: Vec<f64> = (0..n)
+            .map(|i| (-cs.alpha_x * i as f64 / (n - 1) as f64).exp())
+            .collect();
         let widths = (0..n)
             .map(|i| {
-                let d = if i + 1 < n { centers[i] - centers[i + 1] } else { centers[i - 1] - centers[i] };
+                let d = if i + 1 < n {
+                    centers[i] - centers[i + 1]
+                } else {
+                    centers[i - 1] - centers[i]
+                };
                 // exp(−h (d/2)²) = 0.5 at the midpoint between neighbours.
                 4.0 * std::f64::consts::LN_2 / (d * d)
             })

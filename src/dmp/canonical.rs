@@ -13,7 +13,9 @@ pub struct CanonicalSystem {
 impl CanonicalSystem {
     /// A canonical system that decays to `x_end` at t = τ: α_x = −ln(x_end).
     pub fn reaching(x_end: f64) -> Self {
-        Self { alpha_x: -x_end.clamp(1e-12, 0.999_999).ln() }
+        Self {
+            alpha_x: -x_end.clamp(1e-12, 0.999_999).ln(),
+        }
     }
 
     /// Closed form x(t) = exp(−α_x t / τ).

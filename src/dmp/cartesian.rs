@@ -39,19 +39,36 @@ fn log3(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 
 impl CartesianDmp {
     /// Fits from a pose demonstration sampled at times `t`.
-    pub fn fit(t: &[f64], positions: &[Vector3<f64>], orientations: &[UnitQuaternion<f64>], params: DmpParams) -> Result<Self, DmpError> {
+    pub fn fit(
+        t: &[f64],
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        params: DmpParams,
+    ) -> Result<Self, DmpError> {
         if positions.len() != t.len() || orientations.len() != t.len() {
-            return Err(DmpError::Dimension("times, positions and orientations differ in length".into()));
+            return Err(DmpError::Dimension(
+                "times, positions and orientations differ in length".into(),
+            ));
         }
-        let demo = Trajectory { t: t.to_vec(), y: positions.iter().map(|p| vec![p.x, p.y, p.z]).collect(), ..Default::default() };
+        let demo = Trajectory {
+            t: t.to_vec(),
+            y: positions.iter().map(|p| vec![p.x, p.y, p.z]).collect(),
+            ..Default::default()
+        };
         let position = Dmp::fit(std::slice::from_ref(&demo), params)?;
         let q0 = orientations[0];
         let g = orientations[orientations.len() - 1];
         // Smooth the rotation vectors relative to the start, then differentiate the smoothed
         // quaternions for ω and ω̇.
-        let rv: Vec<Vec<f64>> = orientations.iter().map(|q| log3(&(q * q0.inverse())).as_slice().to_vec()).collect();
+        let rv: Vec<Vec<f64>> = orientations
+            .iter()
+            .map(|q| log3(&(q * q0.inverse())).as_slice().to_vec())
+            .collect();
         let (rs, _, _) = smooth_derivatives(t, &rv, params.smoothing_half_window);
-        let qs: Vec<UnitQuaternion<f64>> = rs.iter().map(|r| UnitQuaternion::from_scaled_axis(Vector3::new(r[0], r[1], r[2])) * q0).collect();
+        let qs: Vec<UnitQuaternion<f64>> = rs
+            .iter()
+            .map(|r| UnitQuaternion::from_scaled_axis(Vector3::new(r[0], r[1], r[2])) * q0)
+            .collect();
         let n = t.len();
         let mut omega = vec![Vector3::zeros(); n];
         for k in 0..n {
@@ -83,12 +100,33 @@ impl CartesianDmp {
                 den[i] += psi[i] * x * x;
             }
         }
-        let orientation_weights = num.iter().map(|nu| nu.iter().zip(&den).map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 }).collect()).collect();
-        Ok(Self { position, orientation_weights, basis, q0_demo: q0, g_demo: g })
+        let orientation_weights = num
+            .iter()
+            .map(|nu| {
+                nu.iter()
+                    .zip(&den)
+                    .map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        Ok(Self {
+            position,
+            orientation_weights,
+            basis,
+            q0_demo: q0,
+            g_demo: g,
+        })
     }
 
     /// Rolls out from a start pose to a goal pose (at rest), sampled every `dt`, for `duration`.
-    pub fn rollout(&self, start: &CartesianState, goal: &CartesianState, tau: f64, dt: f64, duration: f64) -> Result<Vec<CartesianState>, DmpError> {
+    pub fn rollout(
+        &self,
+        start: &CartesianState,
+        goal: &CartesianState,
+        tau: f64,
+        dt: f64,
+        duration: f64,
+    ) -> Result<Vec<CartesianState>, DmpError> {
         let p0 = [start.position.x, start.position.y, start.position.z];
         let pg = [goal.position.x, goal.position.y, goal.position.z];
         let mut pos = self.position.start(&p0, &[0.0; 3], &pg, tau)?;
@@ -107,7 +145,13 @@ impl CartesianDmp {
                 let sum = self.basis.eval(x, &mut psi).max(1e-300);
                 let mut f = Vector3::zeros();
                 for a in 0..3 {
-                    f[a] = psi.iter().zip(&self.orientation_weights[a]).map(|(p, w)| p * w).sum::<f64>() / sum * x;
+                    f[a] = psi
+                        .iter()
+                        .zip(&self.orientation_weights[a])
+                        .map(|(p, w)| p * w)
+                        .sum::<f64>()
+                        / sum
+                        * x;
                 }
                 let e = log3(&(goal.orientation * q.inverse()));
                 let eta_dot = (params.alpha_z * (params.beta_z * e - eta) + f) / tau;
@@ -115,7 +159,10 @@ impl CartesianDmp {
                 q = UnitQuaternion::from_scaled_axis(h / tau * eta) * q;
                 x = params.canonical.step(x, h, tau, 1.0);
             }
-            out.push(CartesianState { position: Vector3::new(pos.y[0], pos.y[1], pos.y[2]), orientation: q });
+            out.push(CartesianState {
+                position: Vector3::new(pos.y[0], pos.y[1], pos.y[2]),
+                orientation: q,
+            });
         }
         Ok(out)
     }

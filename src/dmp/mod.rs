@@ -12,9 +12,9 @@ mod basis;
 mod canonical;
 mod cartesian;
 mod error;
+mod skill;
 mod smooth;
 mod system;
-mod skill;
 
 pub use basis::Basis;
 pub use canonical::CanonicalSystem;

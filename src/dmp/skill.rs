@@ -38,20 +38,39 @@ pub struct SkillPlan {
 
 impl Skill {
     /// Fits one DMP per segment (`segments[i]` = (name, demonstrations of that sub-task)).
-    pub fn fit(joint_names: Vec<String>, segments: &[(String, Vec<Trajectory>)], params: DmpParams) -> Result<Self, DmpError> {
+    pub fn fit(
+        joint_names: Vec<String>,
+        segments: &[(String, Vec<Trajectory>)],
+        params: DmpParams,
+    ) -> Result<Self, DmpError> {
         if segments.is_empty() {
-            return Err(DmpError::Parameter("a skill needs at least one segment".into()));
+            return Err(DmpError::Parameter(
+                "a skill needs at least one segment".into(),
+            ));
         }
         let segments = segments
             .iter()
-            .map(|(name, demos)| Ok(SkillSegment { name: name.clone(), dmp: Dmp::fit(demos, params)? }))
+            .map(|(name, demos)| {
+                Ok(SkillSegment {
+                    name: name.clone(),
+                    dmp: Dmp::fit(demos, params)?,
+                })
+            })
             .collect::<Result<Vec<_>, DmpError>>()?;
         for s in &segments {
             if s.dmp.dofs() != joint_names.len() {
-                return Err(DmpError::Dimension(format!("segment {:?} has {} DoFs for {} joint names", s.name, s.dmp.dofs(), joint_names.len())));
+                return Err(DmpError::Dimension(format!(
+                    "segment {:?} has {} DoFs for {} joint names",
+                    s.name,
+                    s.dmp.dofs(),
+                    joint_names.len()
+                )));
             }
         }
-        Ok(Self { joint_names, segments })
+        Ok(Self {
+            joint_names,
+            segments,
+        })
     }
 
     /// The demonstrated goal of each segment (to replan the demonstration itself).
@@ -61,16 +80,30 @@ impl Skill {
 
     /// Plans the whole sequence from (q0, q̇0) through one goal per segment, sampled every `dt`,
     /// each segment running for its demonstrated duration (times `time_scale`) until converged.
-    pub fn plan(&self, q0: &[f64], qd0: &[f64], goals: &[Vec<f64>], time_scale: f64, dt: f64, tol: f64) -> Result<SkillPlan, DmpError> {
+    pub fn plan(
+        &self,
+        q0: &[f64],
+        qd0: &[f64],
+        goals: &[Vec<f64>],
+        time_scale: f64,
+        dt: f64,
+        tol: f64,
+    ) -> Result<SkillPlan, DmpError> {
         if goals.len() != self.segments.len() {
-            return Err(DmpError::Dimension(format!("{} goals for {} segments", goals.len(), self.segments.len())));
+            return Err(DmpError::Dimension(format!(
+                "{} goals for {} segments",
+                goals.len(),
+                self.segments.len()
+            )));
         }
         let mut out = SkillPlan::default();
         let mut y = q0.to_vec();
         let mut yd = qd0.to_vec();
         let mut t0 = 0.0;
         for (i, (seg, g)) in self.segments.iter().zip(goals).enumerate() {
-            let r = seg.dmp.rollout(&y, &yd, g, seg.dmp.tau_demo * time_scale, dt, tol)?;
+            let r = seg
+                .dmp
+                .rollout(&y, &yd, g, seg.dmp.tau_demo * time_scale, dt, tol)?;
             // The first sample repeats the previous segment's last one: skip it after segment 0.
             let skip = usize::from(i > 0);
             for k in skip..r.t.len() {

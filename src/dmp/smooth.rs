@@ -5,7 +5,11 @@ use nalgebra::{Matrix4, Vector4};
 
 /// Smoothed y, ẏ, ÿ for each column of `y` (`y[sample][dof]`) sampled at times `t`, using a
 /// window of ±`half_window` seconds (at least ±3 samples).
-pub fn smooth_derivatives(t: &[f64], y: &[Vec<f64>], half_window: f64) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+pub fn smooth_derivatives(
+    t: &[f64],
+    y: &[Vec<f64>],
+    half_window: f64,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let n = t.len();
     let dofs = y.first().map(|r| r.len()).unwrap_or(0);
     let mut ys = vec![vec![0.0; dofs]; n];
@@ -79,7 +83,10 @@ fn uniform_step(t: &[f64]) -> Option<f64> {
         return None;
     }
     let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-    (dt > 0.0 && t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt)).then_some(dt)
+    (dt > 0.0
+        && t.windows(2)
+            .all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt))
+    .then_some(dt)
 }
 
 /// Savitzky–Golay rows (value, first and second derivative) of a centred cubic fit over
@@ -126,7 +133,10 @@ mod tests {
     #[test]
     fn recovers_derivatives_of_a_cubic_exactly() {
         let t: Vec<f64> = (0..200).map(|k| k as f64 * 0.01).collect();
-        let y: Vec<Vec<f64>> = t.iter().map(|&t| vec![1.0 + 2.0 * t - 0.5 * t * t + 0.3 * t * t * t]).collect();
+        let y: Vec<Vec<f64>> = t
+            .iter()
+            .map(|&t| vec![1.0 + 2.0 * t - 0.5 * t * t + 0.3 * t * t * t])
+            .collect();
         let (ys, yd, ydd) = smooth_derivatives(&t, &y, 0.05);
         for (k, &tk) in t.iter().enumerate() {
             assert!((ys[k][0] - y[k][0]).abs() < 1e-9);
@@ -139,7 +149,10 @@ mod tests {
     fn is_much_less_noisy_than_finite_differences() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let t: Vec<f64> = (0..500).map(|k| k as f64 * 0.01).collect();
-        let y: Vec<Vec<f64>> = t.iter().map(|&t| vec![t.sin() + 1e-4 * rng.sample::<f64, _>(StandardNormal)]).collect();
+        let y: Vec<Vec<f64>> = t
+            .iter()
+            .map(|&t| vec![t.sin() + 1e-4 * rng.sample::<f64, _>(StandardNormal)])
+            .collect();
         let (_, yd, _) = smooth_derivatives(&t, &y, 0.08);
         let mut err_s = 0.0;
         let mut err_fd = 0.0;
@@ -147,6 +160,9 @@ mod tests {
             err_s += (yd[k][0] - t[k].cos()).powi(2);
             err_fd += ((y[k + 1][0] - y[k - 1][0]) / 0.02 - t[k].cos()).powi(2);
         }
-        assert!(err_s * 10.0 < err_fd, "smooth {err_s} vs finite differences {err_fd}");
+        assert!(
+            err_s * 10.0 < err_fd,
+            "smooth {err_s} vs finite differences {err_fd}"
+        );
     }
 }

@@ -112,12 +112,18 @@ impl Trajectory {
     /// Checks sample count, time monotonicity and finiteness.
     pub fn check(&self, min_samples: usize) -> Result<(), DmpError> {
         if self.t.len() < min_samples || self.y.len() != self.t.len() {
-            return Err(DmpError::TooFewSamples { got: self.t.len().min(self.y.len()), min: min_samples });
+            return Err(DmpError::TooFewSamples {
+                got: self.t.len().min(self.y.len()),
+                min: min_samples,
+            });
         }
         let d = self.dofs();
         for (i, row) in self.y.iter().enumerate() {
             if row.len() != d {
-                return Err(DmpError::Dimension(format!("sample {i} has {} DoFs, sample 0 has {d}", row.len())));
+                return Err(DmpError::Dimension(format!(
+                    "sample {i} has {} DoFs, sample 0 has {d}",
+                    row.len()
+                )));
             }
             if let Some(dof) = row.iter().position(|v| !v.is_finite()) {
                 return Err(DmpError::NonFinite { index: i, dof });
@@ -126,7 +132,11 @@ impl Trajectory {
                 return Err(DmpError::NonFinite { index: i, dof: 0 });
             }
             if i > 0 && !(self.t[i] > self.t[i - 1]) {
-                return Err(DmpError::NonMonotoneTime { index: i, t0: self.t[i - 1], t1: self.t[i] });
+                return Err(DmpError::NonMonotoneTime {
+                    index: i,
+                    t0: self.t[i - 1],
+                    t1: self.t[i],
+                });
             }
         }
         Ok(())
@@ -160,15 +170,28 @@ pub const MIN_FIT_SAMPLES: usize = 10;
 impl Dmp {
     /// Fits a DMP to one or more demonstrations of the same motion (same DoFs).
     pub fn fit(demos: &[Trajectory], params: DmpParams) -> Result<Self, DmpError> {
-        let first = demos.first().ok_or(DmpError::TooFewSamples { got: 0, min: MIN_FIT_SAMPLES })?;
+        let first = demos.first().ok_or(DmpError::TooFewSamples {
+            got: 0,
+            min: MIN_FIT_SAMPLES,
+        })?;
         let dofs = first.dofs();
-        if params.n_basis < 2 || !(params.alpha_z > 0.0) || !(params.beta_z > 0.0) || !(params.canonical.alpha_x > 0.0) {
-            return Err(DmpError::Parameter("need n_basis >= 2 and alpha_z, beta_z, alpha_x > 0".into()));
+        if params.n_basis < 2
+            || !(params.alpha_z > 0.0)
+            || !(params.beta_z > 0.0)
+            || !(params.canonical.alpha_x > 0.0)
+        {
+            return Err(DmpError::Parameter(
+                "need n_basis >= 2 and alpha_z, beta_z, alpha_x > 0".into(),
+            ));
         }
         for d in demos {
             d.check(MIN_FIT_SAMPLES)?;
             if d.dofs() != dofs {
-                return Err(DmpError::Dimension(format!("demonstrations have {} and {} DoFs", dofs, d.dofs())));
+                return Err(DmpError::Dimension(format!(
+                    "demonstrations have {} and {} DoFs",
+                    dofs,
+                    d.dofs()
+                )));
             }
         }
         let basis = Basis::new(params.n_basis, &params.canonical);
@@ -176,14 +199,22 @@ impl Dmp {
         let y0_demo = first.y[0].clone();
         let g_demo = first.y[first.y.len() - 1].clone();
         let range = |d: &Trajectory, j: usize| {
-            let (lo, hi) = d.y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| (lo.min(r[j]), hi.max(r[j])));
+            let (lo, hi) =
+                d.y.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                        (lo.min(r[j]), hi.max(r[j]))
+                    });
             (hi - lo).max(1e-9)
         };
-        let amplitude_demo: Vec<f64> = (0..dofs).map(|j| demos.iter().map(|d| range(d, j)).sum::<f64>() / demos.len() as f64).collect();
+        let amplitude_demo: Vec<f64> = (0..dofs)
+            .map(|j| demos.iter().map(|d| range(d, j)).sum::<f64>() / demos.len() as f64)
+            .collect();
         let goal_scaled: Vec<bool> = (0..dofs)
             .map(|j| match params.scaling {
                 Scaling::GoalDistance => true,
-                Scaling::DemoAmplitude => (g_demo[j] - y0_demo[j]).abs() >= 0.25 * amplitude_demo[j],
+                Scaling::DemoAmplitude => {
+                    (g_demo[j] - y0_demo[j]).abs() >= 0.25 * amplitude_demo[j]
+                }
             })
             .collect();
 
@@ -200,7 +231,15 @@ impl Dmp {
             let (_, yd, ydd) = smooth_derivatives(&d.t, &d.y, params.smoothing_half_window);
             let y0 = &d.y[0];
             let g = &d.y[d.y.len() - 1];
-            let s: Vec<f64> = (0..dofs).map(|j| if goal_scaled[j] { nonzero(g[j] - y0[j]) } else { range(d, j) }).collect();
+            let s: Vec<f64> = (0..dofs)
+                .map(|j| {
+                    if goal_scaled[j] {
+                        nonzero(g[j] - y0[j])
+                    } else {
+                        range(d, j)
+                    }
+                })
+                .collect();
             for k in 0..d.t.len() {
                 let x = params.canonical.phase_at(d.t[k] - t0, tau);
                 let sum = basis.eval(x, &mut psi).max(1e-300);
@@ -240,14 +279,37 @@ impl Dmp {
             }
         }
         let weights = match params.regression {
-            Regression::Lwr => num.iter().map(|n| n.iter().zip(&den).map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 }).collect()).collect(),
+            Regression::Lwr => num
+                .iter()
+                .map(|n| {
+                    n.iter()
+                        .zip(&den)
+                        .map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 })
+                        .collect()
+                })
+                .collect(),
             Regression::Ridge { lambda } => {
                 let m = ata + nalgebra::DMatrix::<f64>::identity(nb, nb) * lambda.max(0.0);
-                let chol = m.cholesky().ok_or_else(|| DmpError::Parameter("ridge normal equations are singular: increase ridge_lambda".into()))?;
-                atb.iter().map(|b| chol.solve(b).iter().copied().collect()).collect()
+                let chol = m.cholesky().ok_or_else(|| {
+                    DmpError::Parameter(
+                        "ridge normal equations are singular: increase ridge_lambda".into(),
+                    )
+                })?;
+                atb.iter()
+                    .map(|b| chol.solve(b).iter().copied().collect())
+                    .collect()
             }
         };
-        Ok(Self { params, basis, weights, y0_demo, g_demo, amplitude_demo, goal_scaled, tau_demo: first.duration() })
+        Ok(Self {
+            params,
+            basis,
+            weights,
+            y0_demo,
+            g_demo,
+            amplitude_demo,
+            goal_scaled,
+            tau_demo: first.duration(),
+        })
     }
 
     /// Number of DoFs.
@@ -257,20 +319,42 @@ impl Dmp {
 
     /// The forcing-term scale for a start and goal (per DoF).
     pub fn scale(&self, y0: &[f64], g: &[f64]) -> Vec<f64> {
-        (0..self.dofs()).map(|j| if self.goal_scaled[j] { g[j] - y0[j] } else { self.amplitude_demo[j] }).collect()
+        (0..self.dofs())
+            .map(|j| {
+                if self.goal_scaled[j] {
+                    g[j] - y0[j]
+                } else {
+                    self.amplitude_demo[j]
+                }
+            })
+            .collect()
     }
 
     /// Starts a rollout from (y0, ẏ0) to g with time constant τ.
-    pub fn start(&self, y0: &[f64], yd0: &[f64], g: &[f64], tau: f64) -> Result<DmpRollout<'_>, DmpError> {
+    pub fn start(
+        &self,
+        y0: &[f64],
+        yd0: &[f64],
+        g: &[f64],
+        tau: f64,
+    ) -> Result<DmpRollout<'_>, DmpError> {
         let n = self.dofs();
         if y0.len() != n || yd0.len() != n || g.len() != n {
-            return Err(DmpError::Dimension(format!("start/velocity/goal have {}/{}/{} values for {n} DoFs", y0.len(), yd0.len(), g.len())));
+            return Err(DmpError::Dimension(format!(
+                "start/velocity/goal have {}/{}/{} values for {n} DoFs",
+                y0.len(),
+                yd0.len(),
+                g.len()
+            )));
         }
         if !(tau > 0.0 && tau.is_finite()) {
             return Err(DmpError::Parameter(format!("tau = {tau}: expected > 0")));
         }
         if let Some(j) = y0.iter().chain(yd0).chain(g).position(|v| !v.is_finite()) {
-            return Err(DmpError::NonFinite { index: 0, dof: j % n });
+            return Err(DmpError::NonFinite {
+                index: 0,
+                dof: j % n,
+            });
         }
         Ok(DmpRollout {
             dmp: self,
@@ -288,16 +372,35 @@ impl Dmp {
             f0: vec![0.0; n],
             f1: vec![0.0; n],
             f_at: None,
-            step_cache: StepCache { h: f64::NAN, slowdown: f64::NAN, phase_factor: 1.0, goal_gain: 0.0, transition: [[0.0; 4]; 2] },
+            step_cache: StepCache {
+                h: f64::NAN,
+                slowdown: f64::NAN,
+                phase_factor: 1.0,
+                goal_gain: 0.0,
+                transition: [[0.0; 4]; 2],
+            },
             window_start: 0,
         })
     }
 
     /// Offline rollout sampled every `dt` until t ≥ τ and the state has converged to within
     /// `tol` of the goal (at most 3τ).
-    pub fn rollout(&self, y0: &[f64], yd0: &[f64], g: &[f64], tau: f64, dt: f64, tol: f64) -> Result<Trajectory, DmpError> {
+    pub fn rollout(
+        &self,
+        y0: &[f64],
+        yd0: &[f64],
+        g: &[f64],
+        tau: f64,
+        dt: f64,
+        tol: f64,
+    ) -> Result<Trajectory, DmpError> {
         let mut r = self.start(y0, yd0, g, tau)?;
-        let mut out = Trajectory { t: vec![0.0], y: vec![r.y.clone()], yd: vec![r.velocity()], ydd: vec![r.acceleration()] };
+        let mut out = Trajectory {
+            t: vec![0.0],
+            y: vec![r.y.clone()],
+            yd: vec![r.velocity()],
+            ydd: vec![r.acceleration()],
+        };
         while r.t < 3.0 * tau {
             r.step(dt, None);
             out.t.push(r.t);
@@ -313,7 +416,11 @@ impl Dmp {
 }
 
 fn nonzero(v: f64) -> f64 {
-    if v.abs() < 1e-12 { 1e-12_f64.copysign(v) } else { v }
+    if v.abs() < 1e-12 {
+        1e-12_f64.copysign(v)
+    } else {
+        v
+    }
 }
 
 /// Every DoF's forcing term at phase `x` before the scale s (Σψᵢwᵢ/Σψᵢ · x) into `out`, with the
@@ -400,7 +507,12 @@ impl DmpRollout<'_> {
         unscaled_forcing(self.dmp, self.x, &mut psi, 0, &mut f);
         let tau = self.tau * self.last_slowdown;
         let p = &self.dmp.params;
-        (0..self.y.len()).map(|j| (p.alpha_z * (p.beta_z * (self.g[j] - self.y[j]) - self.z[j]) + f[j] * self.s[j]) / (tau * tau)).collect()
+        (0..self.y.len())
+            .map(|j| {
+                (p.alpha_z * (p.beta_z * (self.g[j] - self.y[j]) - self.z[j]) + f[j] * self.s[j])
+                    / (tau * tau)
+            })
+            .collect()
     }
 
     /// The last phase-stopping factor 1 + α_e e² (1 when the robot tracks).
@@ -410,7 +522,11 @@ impl DmpRollout<'_> {
 
     /// Whether every DoF is within `tol` of the goal and nearly at rest.
     pub fn converged(&self, tol: f64) -> bool {
-        self.y.iter().zip(&self.g_target).all(|(y, g)| (y - g).abs() < tol) && self.velocity().iter().all(|v| v.abs() < 10.0 * tol)
+        self.y
+            .iter()
+            .zip(&self.g_target)
+            .all(|(y, g)| (y - g).abs() < tol)
+            && self.velocity().iter().all(|v| v.abs() < 10.0 * tol)
     }
 
     /// Fills `f0` or `f1` with every DoF's forcing term at phase `x`, before the scale s
@@ -449,10 +565,22 @@ impl DmpRollout<'_> {
         if self.step_cache.h != h || self.step_cache.slowdown != slowdown {
             let it = 1.0 / tau;
             let m = nalgebra::Matrix4::new(
-                0.0, it, 0.0, 0.0,
-                -p.alpha_z * p.beta_z * it, -p.alpha_z * it, it, 0.0,
-                0.0, 0.0, 0.0, 1.0,
-                0.0, 0.0, 0.0, 0.0,
+                0.0,
+                it,
+                0.0,
+                0.0,
+                -p.alpha_z * p.beta_z * it,
+                -p.alpha_z * it,
+                it,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
             );
             let e = (m * h).exp();
             self.step_cache = StepCache {
@@ -460,7 +588,10 @@ impl DmpRollout<'_> {
                 slowdown,
                 phase_factor: (-p.canonical.alpha_x * h / tau).exp(),
                 goal_gain: 1.0 - (-alpha_g * h / tau).exp(),
-                transition: [[e[(0, 0)], e[(0, 1)], e[(0, 2)], e[(0, 3)]], [e[(1, 0)], e[(1, 1)], e[(1, 2)], e[(1, 3)]]],
+                transition: [
+                    [e[(0, 0)], e[(0, 1)], e[(0, 2)], e[(0, 3)]],
+                    [e[(1, 0)], e[(1, 1)], e[(1, 2)], e[(1, 3)]],
+                ],
             };
         }
         let c = self.step_cache;
@@ -479,7 +610,11 @@ impl DmpRollout<'_> {
             for j in 0..n {
                 // Goal filter (exact for the step) and the forcing scale that follows the goal.
                 self.g[j] += c.goal_gain * (self.g_target[j] - self.g[j]);
-                let sj = if self.dmp.goal_scaled[j] { self.g[j] - self.y0[j] } else { self.dmp.amplitude_demo[j] };
+                let sj = if self.dmp.goal_scaled[j] {
+                    self.g[j] - self.y0[j]
+                } else {
+                    self.dmp.amplitude_demo[j]
+                };
                 self.s[j] = sj;
                 let (f0, f1) = (self.f0[j] * sj, self.f1[j] * sj);
                 let (u, z, r) = (self.y[j] - self.g[j], self.z[j], (f1 - f0) / h);

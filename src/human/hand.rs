@@ -30,7 +30,8 @@ pub fn hand_wrench(
         force *= fmax / force.norm();
     }
     let rot_err: UnitQuaternion<f64> = hand.rotation * tool.rotation.inverse();
-    let mut torque = cfg.rot_stiffness.get() * rot_err.scaled_axis() - cfg.rot_damping.get() * tool_angvel;
+    let mut torque =
+        cfg.rot_stiffness.get() * rot_err.scaled_axis() - cfg.rot_damping.get() * tool_angvel;
     let tmax = cfg.max_torque.get();
     if torque.norm() > tmax {
         torque *= tmax / torque.norm();
@@ -47,11 +48,17 @@ mod tests {
     fn force_points_to_the_hand_and_is_clipped() {
         let cfg = HandConfig::default();
         let tool = Isometry3::identity();
-        let hand = Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.0), UnitQuaternion::identity());
+        let hand = Isometry3::from_parts(
+            Translation3::new(0.01, 0.0, 0.0),
+            UnitQuaternion::identity(),
+        );
         let z = Vector3::zeros();
         let w = hand_wrench(&cfg, &hand, &z, &tool, &z, &z);
         assert!((w.force - Vector3::new(cfg.stiffness.get() * 0.01, 0.0, 0.0)).norm() < 1e-9);
-        let far = Isometry3::from_parts(Translation3::new(0.0, 0.0, -10.0), UnitQuaternion::identity());
+        let far = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, -10.0),
+            UnitQuaternion::identity(),
+        );
         let w = hand_wrench(&cfg, &far, &z, &tool, &z, &z);
         assert!((w.force.norm() - cfg.max_force.get()).abs() < 1e-9);
         assert!(w.force.z < 0.0);
@@ -61,7 +68,10 @@ mod tests {
     fn torque_turns_the_tool_towards_the_hand() {
         let cfg = HandConfig::default();
         let tool = Isometry3::identity();
-        let hand = Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.05));
+        let hand = Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.05),
+        );
         let z = Vector3::zeros();
         let w = hand_wrench(&cfg, &hand, &z, &tool, &z, &z);
         assert!(w.torque.z > 0.0 && w.torque.x.abs() < 1e-12 && w.torque.y.abs() < 1e-12);

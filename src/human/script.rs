@@ -19,7 +19,11 @@ pub struct ResolvedWaypoint {
 
 /// Puts each waypoint in the world: frame origin + position, tool pointing down (`Ry(π)`),
 /// yawed by the frame's yaw plus the waypoint's.
-pub fn resolve_waypoints(waypoints: &[Waypoint], world_from_part: &Isometry3<f64>, world_from_place: &Isometry3<f64>) -> Vec<ResolvedWaypoint> {
+pub fn resolve_waypoints(
+    waypoints: &[Waypoint],
+    world_from_part: &Isometry3<f64>,
+    world_from_place: &Isometry3<f64>,
+) -> Vec<ResolvedWaypoint> {
     waypoints
         .iter()
         .map(|w| {
@@ -32,8 +36,12 @@ pub fn resolve_waypoints(waypoints: &[Waypoint], world_from_part: &Isometry3<f64
             // π about y (its x flips, its y — the fingers' opening axis — keeps the frame's y).
             let yaw_frame = frame.rotation.euler_angles().2;
             let p = frame * nalgebra::Point3::from(Vector3::from(w.position));
-            let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_frame + w.yaw) * UnitQuaternion::from_euler_angles(0.0, std::f64::consts::PI, 0.0);
-            ResolvedWaypoint { spec: w.clone(), pose: Isometry3::from_parts(Translation3::from(p.coords), rot) }
+            let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_frame + w.yaw)
+                * UnitQuaternion::from_euler_angles(0.0, std::f64::consts::PI, 0.0);
+            ResolvedWaypoint {
+                spec: w.clone(),
+                pose: Isometry3::from_parts(Translation3::from(p.coords), rot),
+            }
         })
         .collect()
 }
@@ -94,7 +102,13 @@ pub struct ScriptedHuman<R: Rng> {
 
 impl<R: Rng> ScriptedHuman<R> {
     /// A human who starts with the hand on the tool at `start`.
-    pub fn new(cfg: TeachingConfig, waypoints: Vec<ResolvedWaypoint>, start: Isometry3<f64>, dt: f64, rng: R) -> Self {
+    pub fn new(
+        cfg: TeachingConfig,
+        waypoints: Vec<ResolvedWaypoint>,
+        start: Isometry3<f64>,
+        dt: f64,
+        rng: R,
+    ) -> Self {
         let tremor_a = (-2.0 * std::f64::consts::PI * cfg.tremor.frequency_hz.get() * dt).exp();
         let until = cfg.settle_time.get();
         Self {
@@ -122,7 +136,9 @@ impl<R: Rng> ScriptedHuman<R> {
     }
 
     fn hand_target(&self, t: f64) -> (Isometry3<f64>, Vector3<f64>) {
-        let Some(wp) = self.waypoints.get(self.index) else { return (self.from, Vector3::zeros()) };
+        let Some(wp) = self.waypoints.get(self.index) else {
+            return (self.from, Vector3::zeros());
+        };
         match self.phase {
             Phase::Start { .. } => (self.from, Vector3::zeros()),
             Phase::Moving { t0 } => {
@@ -138,7 +154,14 @@ impl<R: Rng> ScriptedHuman<R> {
 
     /// Advances the script to time `t` given the tool's state, and returns the human's action.
     /// `gripper_settled` tells whether the fingers have stopped moving.
-    pub fn update(&mut self, t: f64, tool: &Isometry3<f64>, tool_vel: &Vector3<f64>, tool_angvel: &Vector3<f64>, gripper_settled: bool) -> HumanAction {
+    pub fn update(
+        &mut self,
+        t: f64,
+        tool: &Isometry3<f64>,
+        tool_vel: &Vector3<f64>,
+        tool_angvel: &Vector3<f64>,
+        gripper_settled: bool,
+    ) -> HumanAction {
         let mut markers = Vec::new();
         let mut press = None;
         // Advance the state machine (several transitions may happen in one step).
@@ -162,12 +185,15 @@ impl<R: Rng> ScriptedHuman<R> {
                     if arrived || t - since >= self.cfg.hand.max_wait.get() {
                         self.arrival_errors.push(err);
                         press = wp.spec.gripper;
-                        self.phase = Phase::Dwelling { until: t + wp.spec.dwell.get() };
+                        self.phase = Phase::Dwelling {
+                            until: t + wp.spec.dwell.get(),
+                        };
                     }
                     break;
                 }
                 Phase::Dwelling { until } => {
-                    let waiting_for_fingers = self.waypoints[self.index].spec.gripper.is_some() && !gripper_settled;
+                    let waiting_for_fingers =
+                        self.waypoints[self.index].spec.gripper.is_some() && !gripper_settled;
                     if t >= until && !waiting_for_fingers {
                         self.index += 1;
                         if self.index < self.waypoints.len() {
@@ -175,10 +201,15 @@ impl<R: Rng> ScriptedHuman<R> {
                             continue;
                         }
                         if let Some(s) = self.current_subtask.take() {
-                            markers.push(MarkerEvent { subtask: s, begin: false });
+                            markers.push(MarkerEvent {
+                                subtask: s,
+                                begin: false,
+                            });
                         }
                         self.index = self.waypoints.len() - 1;
-                        self.phase = Phase::Finished { until: t + self.cfg.settle_time.get() };
+                        self.phase = Phase::Finished {
+                            until: t + self.cfg.settle_time.get(),
+                        };
                     }
                     break;
                 }
@@ -198,19 +229,43 @@ impl<R: Rng> ScriptedHuman<R> {
             }
             hand.translation.vector += self.tremor;
         }
-        let wrench = hand_wrench(&self.cfg.hand, &hand, &hand_vel, tool, tool_vel, tool_angvel);
-        HumanAction { wrench, hand, press, markers, waypoint: self.index, done }
+        let wrench = hand_wrench(
+            &self.cfg.hand,
+            &hand,
+            &hand_vel,
+            tool,
+            tool_vel,
+            tool_angvel,
+        );
+        HumanAction {
+            wrench,
+            hand,
+            press,
+            markers,
+            waypoint: self.index,
+            done,
+        }
     }
 
     fn begin_motion(&mut self, t: f64, tool: &Isometry3<f64>, markers: &mut Vec<MarkerEvent>) {
         // The hand starts from where the previous waypoint's target was (or the tool at start).
-        self.from = if self.index == 0 { *tool } else { self.waypoints[self.index - 1].pose };
+        self.from = if self.index == 0 {
+            *tool
+        } else {
+            self.waypoints[self.index - 1].pose
+        };
         let name = self.waypoints[self.index].spec.subtask.clone();
         if self.current_subtask.as_deref() != Some(name.as_str()) {
             if let Some(prev) = self.current_subtask.take() {
-                markers.push(MarkerEvent { subtask: prev, begin: false });
+                markers.push(MarkerEvent {
+                    subtask: prev,
+                    begin: false,
+                });
             }
-            markers.push(MarkerEvent { subtask: name.clone(), begin: true });
+            markers.push(MarkerEvent {
+                subtask: name.clone(),
+                begin: true,
+            });
             self.current_subtask = Some(name);
         }
         self.phase = Phase::Moving { t0: t };

@@ -6,8 +6,8 @@
 //! 10–85 % of the crop), which is also what inference sees: a downscaled full view to find the
 //! part, then a crop around it.
 
-use super::files::{read_camera_txt, read_ply, read_pose_npy, sample_count, sample_paths};
 use super::PoseError;
+use super::files::{read_camera_txt, read_ply, read_pose_npy, sample_count, sample_paths};
 use crate::assets::TriMeshData;
 use crate::camera::Intrinsics;
 use nalgebra::{Isometry3, Point3, Vector2};
@@ -55,8 +55,17 @@ pub struct Image {
 }
 
 fn decode_rgb(path: &Path) -> Result<Image, PoseError> {
-    let img = image::open(path).map_err(|e| PoseError::BadFile { path: path.to_path_buf(), message: format!("cannot decode the image: {e}") })?.to_rgb8();
-    Ok(Image { width: img.width(), height: img.height(), rgb: img.into_raw() })
+    let img = image::open(path)
+        .map_err(|e| PoseError::BadFile {
+            path: path.to_path_buf(),
+            message: format!("cannot decode the image: {e}"),
+        })?
+        .to_rgb8();
+    Ok(Image {
+        width: img.width(),
+        height: img.height(),
+        rgb: img.into_raw(),
+    })
 }
 
 /// Loads sample `i` of the dataset in `dir`, checking its sizes against the camera.
@@ -64,22 +73,51 @@ pub fn load_sample(dir: &Path, i: usize, width: u32, height: u32) -> Result<Samp
     let (rgb_p, mask_p, pose_p) = sample_paths(dir, i);
     let img = decode_rgb(&rgb_p)?;
     if (img.width, img.height) != (width, height) {
-        return Err(PoseError::BadFile { path: rgb_p, message: format!("image is {}×{}, the dataset's images are {width}×{height}", img.width, img.height) });
+        return Err(PoseError::BadFile {
+            path: rgb_p,
+            message: format!(
+                "image is {}×{}, the dataset's images are {width}×{height}",
+                img.width, img.height
+            ),
+        });
     }
     if !mask_p.exists() {
-        return Err(PoseError::BadFile { path: mask_p, message: format!("missing: sample {i} has an image but no mask") });
+        return Err(PoseError::BadFile {
+            path: mask_p,
+            message: format!("missing: sample {i} has an image but no mask"),
+        });
     }
-    let m = image::open(&mask_p).map_err(|e| PoseError::BadFile { path: mask_p.clone(), message: format!("cannot decode the mask: {e}") })?.to_luma8();
+    let m = image::open(&mask_p)
+        .map_err(|e| PoseError::BadFile {
+            path: mask_p.clone(),
+            message: format!("cannot decode the mask: {e}"),
+        })?
+        .to_luma8();
     if (m.width(), m.height()) != (width, height) {
-        return Err(PoseError::BadFile { path: mask_p, message: format!("mask is {}×{}, the image is {width}×{height}", m.width(), m.height()) });
+        return Err(PoseError::BadFile {
+            path: mask_p,
+            message: format!(
+                "mask is {}×{}, the image is {width}×{height}",
+                m.width(),
+                m.height()
+            ),
+        });
     }
     let mask: Vec<bool> = m.as_raw().iter().map(|v| *v > 127).collect();
     if !pose_p.exists() {
-        return Err(PoseError::BadFile { path: pose_p, message: format!("missing: sample {i} has an image but no pose") });
+        return Err(PoseError::BadFile {
+            path: pose_p,
+            message: format!("missing: sample {i} has an image but no pose"),
+        });
     }
     let pose = read_pose_npy(&pose_p)?;
     let bbox = mask_bbox(&mask, width, height);
-    Ok(Sample { rgb: img.rgb, mask, pose, bbox })
+    Ok(Sample {
+        rgb: img.rgb,
+        mask,
+        pose,
+        bbox,
+    })
 }
 
 /// The bounding box of the true pixels.
@@ -107,7 +145,10 @@ impl PoseDataset {
         let k = read_camera_txt(&dir.join("camera.txt"), w, h)?;
         let model = read_ply(&dir.join("model.ply"))?;
         let bar = crate::stages::progress_bar(n as u64, "loading dataset", progress);
-        let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).min(8);
+        let threads = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(2)
+            .min(8);
         let next = std::sync::atomic::AtomicUsize::new(0);
         let results: Vec<(usize, Result<Sample, PoseError>)> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..threads)
@@ -126,7 +167,10 @@ impl PoseDataset {
                     })
                 })
                 .collect();
-            handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_default())
+                .collect()
         });
         bar.finish_and_clear();
         let mut samples: Vec<Option<Sample>> = vec![None; n];
@@ -144,8 +188,19 @@ impl PoseDataset {
         if let Some((_, e)) = first_err {
             return Err(e);
         }
-        let samples = samples.into_iter().collect::<Option<Vec<_>>>().ok_or_else(|| PoseError::BadFile { path: dir.to_path_buf(), message: "a sample failed to load".into() })?;
-        Ok(Self { dir: dir.to_path_buf(), k, model, samples })
+        let samples = samples
+            .into_iter()
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| PoseError::BadFile {
+                path: dir.to_path_buf(),
+                message: "a sample failed to load".into(),
+            })?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            k,
+            model,
+            samples,
+        })
     }
 }
 
@@ -170,19 +225,39 @@ pub struct Crop {
 impl Crop {
     /// The whole image, resampled to `width`×`height`.
     pub fn full(src_w: u32, src_h: u32, width: u32, height: u32) -> Self {
-        Self { left: -0.5, top: -0.5, sx: src_w as f64 / width as f64, sy: src_h as f64 / height as f64, width, height }
+        Self {
+            left: -0.5,
+            top: -0.5,
+            sx: src_w as f64 / width as f64,
+            sy: src_h as f64 / height as f64,
+            width,
+            height,
+        }
     }
     /// A square of `side` px centred on (`cu`, `cv`), resampled to `size`².
     pub fn square(cu: f64, cv: f64, side: f64, size: u32) -> Self {
-        Self { left: cu - side / 2.0, top: cv - side / 2.0, sx: side / size as f64, sy: side / size as f64, width: size, height: size }
+        Self {
+            left: cu - side / 2.0,
+            top: cv - side / 2.0,
+            sx: side / size as f64,
+            sy: side / size as f64,
+            width: size,
+            height: size,
+        }
     }
     /// Full-image pixel → crop pixel.
     pub fn to_crop(&self, p: Vector2<f64>) -> Vector2<f64> {
-        Vector2::new((p.x - self.left) / self.sx - 0.5, (p.y - self.top) / self.sy - 0.5)
+        Vector2::new(
+            (p.x - self.left) / self.sx - 0.5,
+            (p.y - self.top) / self.sy - 0.5,
+        )
     }
     /// Crop pixel → full-image pixel.
     pub fn to_image(&self, p: Vector2<f64>) -> Vector2<f64> {
-        Vector2::new(self.left + (p.x + 0.5) * self.sx, self.top + (p.y + 0.5) * self.sy)
+        Vector2::new(
+            self.left + (p.x + 0.5) * self.sx,
+            self.top + (p.y + 0.5) * self.sy,
+        )
     }
     /// Resamples RGB bilinearly (edges clamped) into a `[3, H, W]` float buffer, normalised.
     pub fn sample_rgb(&self, rgb: &[u8], w: u32, h: u32, out: &mut [f32]) {
@@ -213,7 +288,11 @@ impl Crop {
             let y = (self.top + (j as f64 + 0.5) * self.sy).round();
             for i in 0..self.width {
                 let x = (self.left + (i as f64 + 0.5) * self.sx).round();
-                out[(j * self.width + i) as usize] = x >= 0.0 && y >= 0.0 && (x as u32) < w && (y as u32) < h && mask[(y as u32 * w + x as u32) as usize];
+                out[(j * self.width + i) as usize] = x >= 0.0
+                    && y >= 0.0
+                    && (x as u32) < w
+                    && (y as u32) < h
+                    && mask[(y as u32 * w + x as u32) as usize];
             }
         }
     }
@@ -248,7 +327,14 @@ pub struct Example {
 }
 
 /// A randomly cropped, colour-jittered training example of `sample`.
-pub fn training_example<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &[Point3<f64>], size: u32, augment: bool, rng: &mut R) -> Example {
+pub fn training_example<R: Rng>(
+    ds: &PoseDataset,
+    sample: &Sample,
+    keypoints: &[Point3<f64>],
+    size: u32,
+    augment: bool,
+    rng: &mut R,
+) -> Example {
     let (w, h) = (ds.k.width, ds.k.height);
     let crop = match sample.bbox {
         Some([x0, y0, x1, y1]) => {
@@ -265,7 +351,14 @@ pub fn training_example<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &[
             let side = (bs / frac).max(8.0);
             let slack = (side - bs) / 2.0 * 0.9;
             let (cu, cv) = ((x0 + x1) as f64 / 2.0, (y0 + y1) as f64 / 2.0);
-            let (du, dv) = if augment { (rng.random_range(-1.0..=1.0) * slack, rng.random_range(-1.0..=1.0) * slack) } else { (0.0, 0.0) };
+            let (du, dv) = if augment {
+                (
+                    rng.random_range(-1.0..=1.0) * slack,
+                    rng.random_range(-1.0..=1.0) * slack,
+                )
+            } else {
+                (0.0, 0.0)
+            };
             Crop::square(cu + du, cv + dv, side, size)
         }
         None => Crop::square(w as f64 / 2.0, h as f64 / 2.0, h as f64, size),
@@ -274,7 +367,14 @@ pub fn training_example<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &[
 }
 
 /// The example for a given crop.
-pub fn example_from_crop<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &[Point3<f64>], crop: &Crop, augment: bool, rng: &mut R) -> Example {
+pub fn example_from_crop<R: Rng>(
+    ds: &PoseDataset,
+    sample: &Sample,
+    keypoints: &[Point3<f64>],
+    crop: &Crop,
+    augment: bool,
+    rng: &mut R,
+) -> Example {
     let (w, h) = (ds.k.width, ds.k.height);
     let plane = (crop.width * crop.height) as usize;
     let mut input = vec![0f32; 3 * plane];
@@ -282,12 +382,18 @@ pub fn example_from_crop<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &
     if augment {
         let brightness = rng.random_range(0.7..1.3f32);
         let contrast = rng.random_range(0.7..1.3f32);
-        let gains = [rng.random_range(0.9..1.1f32), rng.random_range(0.9..1.1f32), rng.random_range(0.9..1.1f32)];
+        let gains = [
+            rng.random_range(0.9..1.1f32),
+            rng.random_range(0.9..1.1f32),
+            rng.random_range(0.9..1.1f32),
+        ];
         let noise = rng.random_range(0.0..6.0f32);
-        let normal = rand_distr::Normal::new(0.0f32, 1.0).unwrap_or_else(|_| unreachable!("σ = 1 is valid"));
+        let normal =
+            rand_distr::Normal::new(0.0f32, 1.0).unwrap_or_else(|_| unreachable!("σ = 1 is valid"));
         for c in 0..3 {
             for v in &mut input[c * plane..(c + 1) * plane] {
-                let x = ((*v - 128.0) * contrast + 128.0) * brightness * gains[c] + noise * rng.sample(normal);
+                let x = ((*v - 128.0) * contrast + 128.0) * brightness * gains[c]
+                    + noise * rng.sample(normal);
                 *v = x.clamp(0.0, 255.0);
             }
         }
@@ -295,7 +401,10 @@ pub fn example_from_crop<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &
     normalise(&mut input);
     let mut m = vec![false; plane];
     crop.sample_mask(&sample.mask, w, h, &mut m);
-    let kp: Vec<Vector2<f64>> = project(&ds.k, &sample.pose, keypoints).into_iter().map(|p| crop.to_crop(p)).collect();
+    let kp: Vec<Vector2<f64>> = project(&ds.k, &sample.pose, keypoints)
+        .into_iter()
+        .map(|p| crop.to_crop(p))
+        .collect();
     let mut vectors = vec![0f32; 2 * kp.len() * plane];
     for j in 0..crop.height {
         for i in 0..crop.width {
@@ -311,5 +420,9 @@ pub fn example_from_crop<R: Rng>(ds: &PoseDataset, sample: &Sample, keypoints: &
             }
         }
     }
-    Example { input, mask: m.into_iter().map(i64::from).collect(), vectors }
+    Example {
+        input,
+        mask: m.into_iter().map(i64::from).collect(),
+        vectors,
+    }
 }

@@ -9,24 +9,43 @@ use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaterni
 use std::path::{Path, PathBuf};
 
 fn bad(path: &Path, message: impl Into<String>) -> PoseError {
-    PoseError::BadFile { path: path.to_path_buf(), message: message.into() }
+    PoseError::BadFile {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, PoseError> {
-    std::fs::read(path).map_err(|e| PoseError::Io { path: path.to_path_buf(), source: e })
+    std::fs::read(path).map_err(|e| PoseError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })
 }
 
 /// Reads `camera.txt`: three rows of three numbers (K); the image size comes from the images.
 pub fn read_camera_txt(path: &Path, width: u32, height: u32) -> Result<Intrinsics, PoseError> {
     let text = String::from_utf8(read(path)?).map_err(|_| bad(path, "not UTF-8 text"))?;
     let mut v = Vec::new();
-    for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
         for tok in line.split_whitespace() {
-            v.push(tok.parse::<f64>().map_err(|_| bad(path, format!("line {}: `{tok}` is not a number", n + 1)))?);
+            v.push(
+                tok.parse::<f64>()
+                    .map_err(|_| bad(path, format!("line {}: `{tok}` is not a number", n + 1)))?,
+            );
         }
     }
     if v.len() != 9 {
-        return Err(bad(path, format!("expected a 3×3 camera matrix (9 numbers), found {}", v.len())));
+        return Err(bad(
+            path,
+            format!(
+                "expected a 3×3 camera matrix (9 numbers), found {}",
+                v.len()
+            ),
+        ));
     }
     Intrinsics::new(v[0], v[4], v[2], v[5], width, height).map_err(|m| bad(path, m))
 }
@@ -39,24 +58,46 @@ pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
     }
     let (hlen, start) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
         v => return Err(bad(path, format!("unsupported .npy version {v}"))),
     };
-    let header = bytes.get(start..start + hlen).ok_or_else(|| bad(path, "truncated .npy header"))?;
+    let header = bytes
+        .get(start..start + hlen)
+        .ok_or_else(|| bad(path, "truncated .npy header"))?;
     let header = String::from_utf8_lossy(header);
     let descr = if header.contains("'<f8'") {
         8
     } else if header.contains("'<f4'") {
         4
     } else {
-        return Err(bad(path, format!("expected float64 or float32 little-endian data, header is {}", header.trim())));
+        return Err(bad(
+            path,
+            format!(
+                "expected float64 or float32 little-endian data, header is {}",
+                header.trim()
+            ),
+        ));
     };
     if header.contains("'fortran_order': True") {
-        return Err(bad(path, "Fortran-ordered arrays are not supported (save with numpy's default C order)"));
+        return Err(bad(
+            path,
+            "Fortran-ordered arrays are not supported (save with numpy's default C order)",
+        ));
     }
-    let shape = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).map(|s| s.trim().trim_start_matches('(').replace(' ', "")).unwrap_or_default();
+    let shape = header
+        .split("'shape':")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .map(|s| s.trim().trim_start_matches('(').replace(' ', ""))
+        .unwrap_or_default();
     if shape != "3,4" {
-        return Err(bad(path, format!("expected a 3×4 pose [R|t], the array's shape is ({shape})")));
+        return Err(bad(
+            path,
+            format!("expected a 3×4 pose [R|t], the array's shape is ({shape})"),
+        ));
     }
     let data = &bytes[start + hlen..];
     if data.len() < 12 * descr {
@@ -65,7 +106,11 @@ pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
     let v: Vec<f64> = (0..12)
         .map(|i| {
             let b = &data[i * descr..(i + 1) * descr];
-            if descr == 8 { f64::from_le_bytes(b.try_into().unwrap_or([0; 8])) } else { f32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as f64 }
+            if descr == 8 {
+                f64::from_le_bytes(b.try_into().unwrap_or([0; 8]))
+            } else {
+                f32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as f64
+            }
         })
         .collect();
     if v.iter().any(|x| !x.is_finite()) {
@@ -76,13 +121,20 @@ pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
         return Err(bad(path, "the 3×3 block is not a rotation matrix"));
     }
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
-    Ok(Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), rot))
+    Ok(Isometry3::from_parts(
+        Translation3::new(v[3], v[7], v[11]),
+        rot,
+    ))
 }
 
 /// Reads the vertices and triangles of a PLY (ASCII or binary little-endian).
 pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
     let bytes = read(path)?;
-    let end = bytes.windows(11).position(|w| w == b"end_header\n").ok_or_else(|| bad(path, "no `end_header` line: not a PLY file"))? + 11;
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .ok_or_else(|| bad(path, "no `end_header` line: not a PLY file"))?
+        + 11;
     let header = String::from_utf8_lossy(&bytes[..end]);
     let mut lines = header.lines();
     if lines.next() != Some("ply") {
@@ -100,16 +152,39 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
         let t: Vec<&str> = line.split_whitespace().collect();
         match t.as_slice() {
             ["format", f, _] => format = f.to_string(),
-            ["element", name, count] => elements.push(Element { name: name.to_string(), count: count.parse().map_err(|_| bad(path, format!("bad element count in `{line}`")))?, props: Vec::new() }),
-            ["property", "list", ct, it, name] => elements.last_mut().ok_or_else(|| bad(path, "property before element"))?.props.push((name.to_string(), String::new(), Some((ct.to_string(), it.to_string())))),
-            ["property", ty, name] => elements.last_mut().ok_or_else(|| bad(path, "property before element"))?.props.push((name.to_string(), ty.to_string(), None)),
+            ["element", name, count] => elements.push(Element {
+                name: name.to_string(),
+                count: count
+                    .parse()
+                    .map_err(|_| bad(path, format!("bad element count in `{line}`")))?,
+                props: Vec::new(),
+            }),
+            ["property", "list", ct, it, name] => elements
+                .last_mut()
+                .ok_or_else(|| bad(path, "property before element"))?
+                .props
+                .push((
+                    name.to_string(),
+                    String::new(),
+                    Some((ct.to_string(), it.to_string())),
+                )),
+            ["property", ty, name] => elements
+                .last_mut()
+                .ok_or_else(|| bad(path, "property before element"))?
+                .props
+                .push((name.to_string(), ty.to_string(), None)),
             _ => {}
         }
     }
     let ascii = match format.as_str() {
         "ascii" => true,
         "binary_little_endian" => false,
-        f => return Err(bad(path, format!("PLY format `{f}` is not supported (ascii or binary_little_endian)"))),
+        f => {
+            return Err(bad(
+                path,
+                format!("PLY format `{f}` is not supported (ascii or binary_little_endian)"),
+            ));
+        }
     };
     let size = |ty: &str| match ty {
         "char" | "uchar" | "int8" | "uint8" => Some(1),
@@ -133,14 +208,21 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     let body = &bytes[end..];
-    let text = if ascii { String::from_utf8_lossy(body).into_owned() } else { String::new() };
+    let text = if ascii {
+        String::from_utf8_lossy(body).into_owned()
+    } else {
+        String::new()
+    };
     let mut tokens = text.split_whitespace();
     let mut off = 0usize;
     // The next scalar of type `ty` from the body, in either encoding.
     let mut next = |ty: &str| -> Result<f64, PoseError> {
         let truncated = || bad(path, "the PLY body ends early");
         if ascii {
-            return tokens.next().and_then(|t| t.parse::<f64>().ok()).ok_or_else(truncated);
+            return tokens
+                .next()
+                .and_then(|t| t.parse::<f64>().ok())
+                .ok_or_else(truncated);
         }
         let s = size(ty).ok_or_else(|| bad(path, format!("unknown PLY type `{ty}`")))?;
         let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ty);
@@ -182,15 +264,31 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
     if vertices.is_empty() {
         return Err(bad(path, "the PLY has no vertices"));
     }
-    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= vertices.len())) {
-        return Err(bad(path, format!("face {t:?} refers to a vertex beyond the {} vertices", vertices.len())));
+    if let Some(t) = triangles
+        .iter()
+        .find(|t| t.iter().any(|&i| i as usize >= vertices.len()))
+    {
+        return Err(bad(
+            path,
+            format!(
+                "face {t:?} refers to a vertex beyond the {} vertices",
+                vertices.len()
+            ),
+        ));
     }
-    Ok(TriMeshData { vertices, triangles })
+    Ok(TriMeshData {
+        vertices,
+        triangles,
+    })
 }
 
 /// The files of sample `i` in a clean-pvnet dataset.
 pub fn sample_paths(dir: &Path, i: usize) -> (PathBuf, PathBuf, PathBuf) {
-    (dir.join("rgb").join(format!("{i}.jpg")), dir.join("mask").join(format!("{i}.png")), dir.join("pose").join(format!("pose{i}.npy")))
+    (
+        dir.join("rgb").join(format!("{i}.jpg")),
+        dir.join("mask").join(format!("{i}.png")),
+        dir.join("pose").join(format!("pose{i}.npy")),
+    )
 }
 
 /// The number of samples: the count of `rgb/{i}.jpg` files with consecutive indices from 0.
@@ -216,20 +314,31 @@ mod tests {
     #[test]
     fn ascii_and_binary_ply_read_the_same_mesh() {
         let dir = tempfile::tempdir().expect("tempdir");
-        let verts = [[0.0f32, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.03]];
+        let verts = [
+            [0.0f32, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.0, 0.02, 0.0],
+            [0.0, 0.0, 0.03],
+        ];
         let faces = [[0u32, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]];
-        let header = |fmt: &str| format!("ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n");
+        let header = |fmt: &str| {
+            format!(
+                "ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n"
+            )
+        };
         let mut ascii = header("ascii");
         let mut bin = header("binary_little_endian").into_bytes();
         for v in &verts {
             ascii.push_str(&format!("{} {} {} 200\n", v[0], v[1], v[2]));
-            v.iter().for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
+            v.iter()
+                .for_each(|c| bin.extend_from_slice(&c.to_le_bytes()));
             bin.push(200);
         }
         for f in &faces {
             ascii.push_str(&format!("3 {} {} {}\n", f[0], f[1], f[2]));
             bin.push(3);
-            f.iter().for_each(|i| bin.extend_from_slice(&(*i as i32).to_le_bytes()));
+            f.iter()
+                .for_each(|i| bin.extend_from_slice(&(*i as i32).to_le_bytes()));
         }
         std::fs::write(dir.path().join("a.ply"), ascii).expect("write");
         std::fs::write(dir.path().join("b.ply"), &bin).expect("write");

@@ -1,13 +1,13 @@
 //! Inference: find the part in a downscaled full view, crop around it, segment and predict the
 //! vector field, vote the keypoints (RANSAC), then solve the uncertainty-weighted PnP.
 
+use super::PoseError;
 use super::data::{Crop, Image, normalise};
 use super::net::{NetConfig, PvNet};
 use super::pnp::{Correspondence, solve_pnp};
 use super::voting::{VotingConfig, vote};
-use super::PoseError;
-use crate::dataset::geometry::BitMask;
 use crate::camera::Intrinsics;
+use crate::dataset::geometry::BitMask;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -90,7 +90,12 @@ pub trait PoseEstimator {
     fn name(&self) -> &str;
     /// Estimates `camera_from_part`; `truth` is used only by the oracle.
     /// `Err(PoseError::NotFound)` when the part is not in the image.
-    fn estimate(&mut self, image: &Image, k: &Intrinsics, truth: Option<&Isometry3<f64>>) -> Result<Estimate, PoseError>;
+    fn estimate(
+        &mut self,
+        image: &Image,
+        k: &Intrinsics,
+        truth: Option<&Isometry3<f64>>,
+    ) -> Result<Estimate, PoseError>;
 }
 
 /// The ground truth, for ablations: separates perception failures from the rest.
@@ -101,9 +106,19 @@ impl PoseEstimator for OracleEstimator {
     fn name(&self) -> &str {
         "oracle"
     }
-    fn estimate(&mut self, _image: &Image, _k: &Intrinsics, truth: Option<&Isometry3<f64>>) -> Result<Estimate, PoseError> {
+    fn estimate(
+        &mut self,
+        _image: &Image,
+        _k: &Intrinsics,
+        truth: Option<&Isometry3<f64>>,
+    ) -> Result<Estimate, PoseError> {
         let pose = *truth.ok_or(PoseError::NotFound("the oracle needs the true pose".into()))?;
-        Ok(Estimate { pose, keypoints_2d: Vec::new(), mask: Vec::new(), times: StageTimes::default() })
+        Ok(Estimate {
+            pose,
+            keypoints_2d: Vec::new(),
+            mask: Vec::new(),
+            times: StageTimes::default(),
+        })
     }
 }
 
@@ -149,7 +164,9 @@ impl Precision {
         match std::env::var("SIMRIG_PRECISION").as_deref() {
             Ok("f32") => return Self::F32,
             Ok("bf16") => return Self::Bf16,
-            Ok(other) => tracing::warn!("SIMRIG_PRECISION={other:?} is neither `f32` nor `bf16`: ignored"),
+            Ok(other) => {
+                tracing::warn!("SIMRIG_PRECISION={other:?} is neither `f32` nor `bf16`: ignored")
+            }
             Err(_) => {}
         }
         if device != Device::Cpu {
@@ -178,7 +195,11 @@ fn channels_last(t: &Tensor) -> Tensor {
 
 /// The device: CUDA when available, else CPU (logged by the caller).
 pub fn pick_device() -> Device {
-    if tch::Cuda::is_available() { Device::Cuda(0) } else { Device::Cpu }
+    if tch::Cuda::is_available() {
+        Device::Cuda(0)
+    } else {
+        Device::Cpu
+    }
 }
 
 /// A human-readable name of the device.
@@ -193,18 +214,40 @@ impl PvNetEstimator {
     /// Loads `model.json` and the weights from `dir`.
     pub fn load(dir: &Path, device: Device) -> Result<Self, PoseError> {
         let mj = dir.join(MODEL_JSON);
-        let text = std::fs::read_to_string(&mj).map_err(|e| PoseError::Io { path: mj.clone(), source: e })?;
-        let info: ModelInfo = serde_json::from_str(&text).map_err(|e| PoseError::BadFile { path: mj.clone(), message: format!("line {}: {e}", e.line()) })?;
+        let text = std::fs::read_to_string(&mj).map_err(|e| PoseError::Io {
+            path: mj.clone(),
+            source: e,
+        })?;
+        let info: ModelInfo = serde_json::from_str(&text).map_err(|e| PoseError::BadFile {
+            path: mj.clone(),
+            message: format!("line {}: {e}", e.line()),
+        })?;
         if info.architecture != ARCHITECTURE {
-            return Err(PoseError::BadFile { path: mj, message: format!("architecture `{}` is not `{ARCHITECTURE}`: retrain with `simrig train`", info.architecture) });
+            return Err(PoseError::BadFile {
+                path: mj,
+                message: format!(
+                    "architecture `{}` is not `{ARCHITECTURE}`: retrain with `simrig train`",
+                    info.architecture
+                ),
+            });
         }
-        if info.keypoints.len() as i64 != info.net.keypoints || info.input_size % 8 != 0 || info.input_size < 32 {
-            return Err(PoseError::BadFile { path: mj, message: "inconsistent model: keypoint count or input size (a multiple of 8, ≥ 32)".into() });
+        if info.keypoints.len() as i64 != info.net.keypoints
+            || info.input_size % 8 != 0
+            || info.input_size < 32
+        {
+            return Err(PoseError::BadFile {
+                path: mj,
+                message: "inconsistent model: keypoint count or input size (a multiple of 8, ≥ 32)"
+                    .into(),
+            });
         }
         let mut vs = nn::VarStore::new(device);
         let net = PvNet::new(&vs.root(), info.net);
         let wp = dir.join(WEIGHTS);
-        vs.load(&wp).map_err(|e| PoseError::BadFile { path: wp.clone(), message: format!("weights do not fit the architecture in model.json: {e}") })?;
+        vs.load(&wp).map_err(|e| PoseError::BadFile {
+            path: wp.clone(),
+            message: format!("weights do not fit the architecture in model.json: {e}"),
+        })?;
         let mut est = Self::from_parts(info, net, vs, device);
         let ply = dir.join(MODEL_PLY);
         if ply.exists() {
@@ -244,7 +287,11 @@ impl PvNetEstimator {
         tch::no_grad(|| {
             for (_, mut v) in self.vs.variables() {
                 if v.dim() == 4 {
-                    let laid_out = if precision == Precision::Bf16 { channels_last(&v) } else { v.contiguous() };
+                    let laid_out = if precision == Precision::Bf16 {
+                        channels_last(&v)
+                    } else {
+                        v.contiguous()
+                    };
                     v.set_data(&laid_out);
                 }
             }
@@ -259,7 +306,17 @@ impl PvNetEstimator {
 
     /// Wraps a network being trained (shares its variables).
     pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
-        Self { info, net, vs, model: None, refine_silhouette: true, device, voting: VotingConfig::default(), precision: Precision::F32, detection_scale: 0.5 }
+        Self {
+            info,
+            net,
+            vs,
+            model: None,
+            refine_silhouette: true,
+            device,
+            voting: VotingConfig::default(),
+            precision: Precision::F32,
+            detection_scale: 0.5,
+        }
     }
 
     /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
@@ -268,15 +325,21 @@ impl PvNetEstimator {
         let mut buf = vec![0f32; 3 * plane];
         crop.sample_rgb(&image.rgb, image.width, image.height, &mut buf);
         normalise(&mut buf);
-        let mut x = Tensor::from_slice(&buf).view([1, 3, crop.height as i64, crop.width as i64]).to_device(self.device);
+        let mut x = Tensor::from_slice(&buf)
+            .view([1, 3, crop.height as i64, crop.width as i64])
+            .to_device(self.device);
         if self.precision == Precision::Bf16 {
             x = channels_last(&x.to_kind(Kind::BFloat16));
         }
         // One copy of the head's output; the part is where its logit beats the background's.
-        let out = tch::no_grad(|| self.net.forward_head(&x, false)).to_device(Device::Cpu).to_kind(Kind::Float).contiguous();
+        let out = tch::no_grad(|| self.net.forward_head(&x, false))
+            .to_device(Device::Cpu)
+            .to_kind(Kind::Float)
+            .contiguous();
         let channels = out.size()[1] as usize;
         let mut raw = vec![0f32; channels * plane];
-        out.f_copy_data(&mut raw, channels * plane).map_err(|e| PoseError::Torch(e.to_string()))?;
+        out.f_copy_data(&mut raw, channels * plane)
+            .map_err(|e| PoseError::Torch(e.to_string()))?;
         let fg: Vec<bool> = (0..plane).map(|i| raw[plane + i] > raw[i]).collect();
         raw.drain(..2 * plane);
         Ok((fg, raw))
@@ -285,8 +348,19 @@ impl PvNetEstimator {
     /// The full-view detection size: `detection_scale` × the input size on the long side (at
     /// least 64 px), multiples of 8.
     fn detection_size(&self, w: u32, h: u32) -> (u32, u32) {
-        let long = ((self.info.input_size as f64 * self.detection_scale / 8.0).round() as u32 * 8).max(64);
-        let (dw, dh) = if w >= h { (long, ((h as f64 * long as f64 / w as f64 / 8.0).round() as u32 * 8).max(8)) } else { (((w as f64 * long as f64 / h as f64 / 8.0).round() as u32 * 8).max(8), long) };
+        let long =
+            ((self.info.input_size as f64 * self.detection_scale / 8.0).round() as u32 * 8).max(64);
+        let (dw, dh) = if w >= h {
+            (
+                long,
+                ((h as f64 * long as f64 / w as f64 / 8.0).round() as u32 * 8).max(8),
+            )
+        } else {
+            (
+                ((w as f64 * long as f64 / h as f64 / 8.0).round() as u32 * 8).max(8),
+                long,
+            )
+        };
         (dw, dh)
     }
 }
@@ -296,9 +370,17 @@ impl PoseEstimator for PvNetEstimator {
         "pvnet"
     }
 
-    fn estimate(&mut self, image: &Image, k: &Intrinsics, _truth: Option<&Isometry3<f64>>) -> Result<Estimate, PoseError> {
+    fn estimate(
+        &mut self,
+        image: &Image,
+        k: &Intrinsics,
+        _truth: Option<&Isometry3<f64>>,
+    ) -> Result<Estimate, PoseError> {
         if (image.width, image.height) != (k.width, k.height) {
-            return Err(PoseError::ImageSize { got: (image.width, image.height), expected: (k.width, k.height) });
+            return Err(PoseError::ImageSize {
+                got: (image.width, image.height),
+                expected: (k.width, k.height),
+            });
         }
         let t0 = Instant::now();
         // Pass 1: where is the part?
@@ -307,7 +389,9 @@ impl PoseEstimator for PvNetEstimator {
         let (fg, _) = self.run(image, &full)?;
         let pts = foreground_in_image(&fg, &full);
         if pts.len() < 4 {
-            return Err(PoseError::NotFound("the segmentation found no part in the image".into()));
+            return Err(PoseError::NotFound(
+                "the segmentation found no part in the image".into(),
+            ));
         }
         let (lo, hi) = robust_extent(&pts, full.sx.max(full.sy));
         // Pass 2: a crop around it at the scale the network knows best; once more when the
@@ -340,16 +424,35 @@ impl PoseEstimator for PvNetEstimator {
         let plane = (size * size) as usize;
         let idx: Vec<usize> = (0..plane).filter(|&i| fg2[i]).collect();
         if idx.len() < 8 {
-            return Err(PoseError::NotFound(format!("only {} part pixels in the crop", idx.len())));
+            return Err(PoseError::NotFound(format!(
+                "only {} part pixels in the crop",
+                idx.len()
+            )));
         }
-        let px: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new((i % size as usize) as f64, (i / size as usize) as f64)).collect();
+        let px: Vec<Vector2<f64>> = idx
+            .iter()
+            .map(|&i| Vector2::new((i % size as usize) as f64, (i / size as usize) as f64))
+            .collect();
         let kcount = self.info.keypoints.len();
         // Each keypoint's RANSAC draws from its own seeded stream: an estimate is a function of
         // its image alone (shards and reruns agree), however the keypoints are shared out.
         let voting = self.voting;
         let vote_one = |kk: usize| {
-            let dirs: Vec<Vector2<f64>> = idx.iter().map(|&i| Vector2::new(vecs[2 * kk * plane + i] as f64, vecs[(2 * kk + 1) * plane + i] as f64)).collect();
-            vote(&px, &dirs, &voting, &mut crate::math::stage_rng(0, "voting", kk as u64))
+            let dirs: Vec<Vector2<f64>> = idx
+                .iter()
+                .map(|&i| {
+                    Vector2::new(
+                        vecs[2 * kk * plane + i] as f64,
+                        vecs[(2 * kk + 1) * plane + i] as f64,
+                    )
+                })
+                .collect();
+            vote(
+                &px,
+                &dirs,
+                &voting,
+                &mut crate::math::stage_rng(0, "voting", kk as u64),
+            )
         };
         // Half the keypoints on a second core (the network's threads are idle meanwhile).
         let voted = on_two_cores(kcount, vote_one);
@@ -361,11 +464,16 @@ impl PoseEstimator for PvNetEstimator {
             let cov = v.covariance * (crop.sx * crop.sy);
             kp2d.push(pos);
             let m = self.info.keypoints[kk];
-            corr.push(Correspondence { model: Point3::new(m[0], m[1], m[2]), pixel: pos, covariance: Some(cov) });
+            corr.push(Correspondence {
+                model: Point3::new(m[0], m[1], m[2]),
+                pixel: pos,
+                covariance: Some(cov),
+            });
         }
         let voting_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
-        let sol = solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
+        let sol =
+            solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
         // Silhouette refinement. A monocular keypoint pose is least certain along the viewing
         // ray (and in tilt), while the segmentation is sharp: first slide the pose along its
         // ray until the model's silhouette has the segmented area (the area scales as 1/z²),
@@ -396,7 +504,10 @@ impl PoseEstimator for PvNetEstimator {
         // The mask at full resolution, from the crop.
         let mut mask = vec![false; (image.width * image.height) as usize];
         for &i in &idx {
-            let p = crop.to_image(Vector2::new((i % size as usize) as f64, (i / size as usize) as f64));
+            let p = crop.to_image(Vector2::new(
+                (i % size as usize) as f64,
+                (i / size as usize) as f64,
+            ));
             let r = (crop.sx / 2.0).ceil() as i64;
             for dy in -r..=r {
                 for dx in -r..=r {
@@ -407,7 +518,16 @@ impl PoseEstimator for PvNetEstimator {
                 }
             }
         }
-        Ok(Estimate { pose, keypoints_2d: kp2d, mask, times: StageTimes { network_ms, voting_ms, pnp_ms } })
+        Ok(Estimate {
+            pose,
+            keypoints_2d: kp2d,
+            mask,
+            times: StageTimes {
+                network_ms,
+                voting_ms,
+                pnp_ms,
+            },
+        })
     }
 }
 
@@ -419,18 +539,29 @@ fn robust_extent(pts: &[Vector2<f64>], pixel: f64) -> (Vector2<f64>, Vector2<f64
     xs.sort_by(f64::total_cmp);
     ys.sort_by(f64::total_cmp);
     let q = |v: &[f64], f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    (Vector2::new(q(&xs, 0.02) - pixel, q(&ys, 0.02) - pixel), Vector2::new(q(&xs, 0.98) + pixel, q(&ys, 0.98) + pixel))
+    (
+        Vector2::new(q(&xs, 0.02) - pixel, q(&ys, 0.02) - pixel),
+        Vector2::new(q(&xs, 0.98) + pixel, q(&ys, 0.98) + pixel),
+    )
 }
 
 /// The mean of the model's vertices (the point the silhouette search turns the part about).
 fn centroid(mesh: &crate::assets::TriMeshData) -> Point3<f64> {
-    Point3::from(mesh.vertices.iter().fold(Vector3::zeros(), |a, v| a + v.coords) / mesh.vertices.len().max(1) as f64)
+    Point3::from(
+        mesh.vertices
+            .iter()
+            .fold(Vector3::zeros(), |a, v| a + v.coords)
+            / mesh.vertices.len().max(1) as f64,
+    )
 }
 
 /// The foreground pixels of a network output over `crop`, in image pixels.
 fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
     let w = crop.width as usize;
-    (0..fg.len()).filter(|&i| fg[i]).map(|i| crop.to_image(Vector2::new((i % w) as f64, (i / w) as f64))).collect()
+    (0..fg.len())
+        .filter(|&i| fg[i])
+        .map(|i| crop.to_image(Vector2::new((i % w) as f64, (i / w) as f64)))
+        .collect()
 }
 
 /// The part model whose silhouette refines a pose, prepared once: whether it is closed and
@@ -445,23 +576,47 @@ struct SilhouetteModel {
 impl SilhouetteModel {
     fn new(mesh: crate::assets::TriMeshData) -> Self {
         let closed = mesh.is_closed_outward();
-        let outline = if closed { crate::dataset::geometry::OutlineModel::new(&mesh) } else { None };
-        Self { mesh, closed, outline }
+        let outline = if closed {
+            crate::dataset::geometry::OutlineModel::new(&mesh)
+        } else {
+            None
+        };
+        Self {
+            mesh,
+            closed,
+            outline,
+        }
     }
 
     /// The model's silhouette in crop pixels (a pixel is set when its centre is inside).
     /// `crossings` is the outline fill's scratch.
-    fn draw(&self, pose: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, out: &mut BitMask, crossings: &mut Vec<(i64, f64, i32)>) {
+    fn draw(
+        &self,
+        pose: &Isometry3<f64>,
+        k: &Intrinsics,
+        crop: &Crop,
+        out: &mut BitMask,
+        crossings: &mut Vec<(i64, f64, i32)>,
+    ) {
         let to_crop = |u, v| {
             let p = crop.to_crop(Vector2::new(u, v));
             (p.x, p.y)
         };
         if let Some(outline) = &self.outline
-            && outline.rasterize(pose, k, to_crop, out, crossings).is_some()
+            && outline
+                .rasterize(pose, k, to_crop, out, crossings)
+                .is_some()
         {
             return;
         }
-        crate::dataset::geometry::rasterize_silhouette_bits(&self.mesh, pose, k, to_crop, self.closed, out);
+        crate::dataset::geometry::rasterize_silhouette_bits(
+            &self.mesh,
+            pose,
+            k,
+            to_crop,
+            self.closed,
+            out,
+        );
     }
 }
 
@@ -476,7 +631,11 @@ fn on_two_cores<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
         let second = scope.spawn(|| (split..n).map(&f).collect::<Vec<_>>());
         let mut first: Vec<T> = (0..split).map(&f).collect();
         // A panic on the other thread is a bug; it surfaces here.
-        first.extend(second.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        first.extend(
+            second
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e)),
+        );
         first
     })
 }
@@ -485,7 +644,14 @@ fn on_two_cores<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
 /// [`RESTART_BELOW`] — the search may have started in the wrong basin, usually the tilt —
 /// four more from the result tilted ±12° about the camera's x and y axes (two of them on a
 /// second core); the best of all. `hidden_weight` as in [`overlap_score`].
-fn fit_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, hidden_weight: f64) -> (Isometry3<f64>, f64) {
+fn fit_silhouette(
+    model: &SilhouetteModel,
+    start: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+    hidden_weight: f64,
+) -> (Isometry3<f64>, f64) {
     let (pose, score) = search_silhouette(model, start, k, crop, seg, 150, hidden_weight);
     if score >= RESTART_BELOW {
         return (pose, score);
@@ -499,7 +665,10 @@ fn fit_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsic
     };
     let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
     let candidates = on_two_cores(axes.len(), |i| restart(axes[i]));
-    candidates.into_iter().fold((pose, score), |best, cand| if cand.1 > best.1 { cand } else { best })
+    candidates.into_iter().fold(
+        (pose, score),
+        |best, cand| if cand.1 > best.1 { cand } else { best },
+    )
 }
 
 /// How much a model-silhouette pixel outside the segmentation counts against a pose,
@@ -528,7 +697,15 @@ fn overlap_score(inter: f64, sil: f64, seg: f64, hidden_weight: f64) -> f64 {
 /// pixels, from `start`, for at most `max_evals` evaluations; `hidden_weight` as in
 /// [`overlap_score`].
 #[allow(clippy::too_many_arguments)]
-fn search_silhouette(model: &SilhouetteModel, start: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask, max_evals: usize, hidden_weight: f64) -> (Isometry3<f64>, f64) {
+fn search_silhouette(
+    model: &SilhouetteModel,
+    start: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+    max_evals: usize,
+    hidden_weight: f64,
+) -> (Isometry3<f64>, f64) {
     let mut buf = BitMask::new(seg.width, seg.height);
     let mut crossings = Vec::new();
     let seg_count = seg.count() as f64;
@@ -585,15 +762,50 @@ mod tests {
     /// A closed box mesh (half extents), the part frame at its bottom centre.
     fn part_box() -> crate::assets::TriMeshData {
         let h = [0.011, 0.008, 0.017];
-        let vertices = (0..8).map(|i| Point3::new(if i & 4 != 0 { h[0] } else { -h[0] }, if i & 2 != 0 { h[1] } else { -h[1] }, if i & 1 != 0 { 2.0 * h[2] } else { 0.0 })).collect();
-        let triangles = vec![[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]];
-        crate::assets::TriMeshData { vertices, triangles }
+        let vertices = (0..8)
+            .map(|i| {
+                Point3::new(
+                    if i & 4 != 0 { h[0] } else { -h[0] },
+                    if i & 2 != 0 { h[1] } else { -h[1] },
+                    if i & 1 != 0 { 2.0 * h[2] } else { 0.0 },
+                )
+            })
+            .collect();
+        let triangles = vec![
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ];
+        crate::assets::TriMeshData {
+            vertices,
+            triangles,
+        }
     }
 
-    fn start_score(mesh: &crate::assets::TriMeshData, p: &Isometry3<f64>, k: &Intrinsics, crop: &Crop, seg: &BitMask) -> f64 {
+    fn start_score(
+        mesh: &crate::assets::TriMeshData,
+        p: &Isometry3<f64>,
+        k: &Intrinsics,
+        crop: &Crop,
+        seg: &BitMask,
+    ) -> f64 {
         let mut buf = BitMask::new(seg.width, seg.height);
         SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf, &mut Vec::new());
-        overlap_score(buf.overlap(seg).0 as f64, buf.count() as f64, seg.count() as f64, HIDDEN_WEIGHT)
+        overlap_score(
+            buf.overlap(seg).0 as f64,
+            buf.count() as f64,
+            seg.count() as f64,
+            HIDDEN_WEIGHT,
+        )
     }
 
     #[test]
@@ -601,7 +813,10 @@ mod tests {
         let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
         let mesh = part_box();
         assert!(mesh.is_closed_outward());
-        let truth = Isometry3::from_parts(Translation3::new(0.01, -0.005, 0.22), UnitQuaternion::from_euler_angles(2.2, 0.3, 0.4));
+        let truth = Isometry3::from_parts(
+            Translation3::new(0.01, -0.005, 0.22),
+            UnitQuaternion::from_euler_angles(2.2, 0.3, 0.4),
+        );
         let centre = truth * Point3::new(0.0, 0.0, 0.017);
         let (u, v) = k.project(&centre).expect("in view");
         let crop = Crop::square(u, v, 160.0, 128);
@@ -611,19 +826,34 @@ mod tests {
             let p = crop.to_crop(Vector2::new(u, v));
             (p.x, p.y)
         };
-        crate::dataset::geometry::rasterize_silhouette_bits(&mesh, &truth, &k, to_crop, false, &mut seg);
+        crate::dataset::geometry::rasterize_silhouette_bits(
+            &mesh, &truth, &k, to_crop, false, &mut seg,
+        );
         assert!(seg.count() > 1000, "the part covers the crop");
         // 8 % too far and tilted by 4°.
         let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(4f64.to_radians(), 0.0, 0.0));
-        let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.08), tilt * truth.rotation);
+        let start = Isometry3::from_parts(
+            Translation3::from(truth.translation.vector * 1.08),
+            tilt * truth.rotation,
+        );
         let model = SilhouetteModel::new(mesh.clone());
         assert!(model.outline.is_some(), "the search uses the outline fill");
-        let (refined, score) = search_silhouette(&model, &start, &k, &crop, &seg, 300, HIDDEN_WEIGHT);
+        let (refined, score) =
+            search_silhouette(&model, &start, &k, &crop, &seg, 300, HIDDEN_WEIGHT);
         let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
         assert!(score > 0.97, "final score {score}");
-        assert!(err(&refined) < 0.25 * err(&start), "translation error {} → {}", err(&start), err(&refined));
+        assert!(
+            err(&refined) < 0.25 * err(&start),
+            "translation error {} → {}",
+            err(&start),
+            err(&refined)
+        );
         // The outline constrains depth and position sharply, tilt less so: no worse than the start.
-        assert!(refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation), "rotation error {}°", refined.rotation.angle_to(&truth.rotation).to_degrees());
+        assert!(
+            refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation),
+            "rotation error {}°",
+            refined.rotation.angle_to(&truth.rotation).to_degrees()
+        );
         assert!(score > super::tests::start_score(&mesh, &start, &k, &crop, &seg));
     }
 
@@ -631,14 +861,21 @@ mod tests {
     fn a_partly_hidden_part_is_not_pushed_away_to_fit_its_visible_remainder() {
         let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
         let mesh = part_box();
-        let truth = Isometry3::from_parts(Translation3::new(0.004, 0.002, 0.2), UnitQuaternion::from_euler_angles(2.0, 0.4, 0.6));
-        let (u, v) = k.project(&(truth * Point3::new(0.0, 0.0, 0.017))).expect("in view");
+        let truth = Isometry3::from_parts(
+            Translation3::new(0.004, 0.002, 0.2),
+            UnitQuaternion::from_euler_angles(2.0, 0.4, 0.6),
+        );
+        let (u, v) = k
+            .project(&(truth * Point3::new(0.0, 0.0, 0.017)))
+            .expect("in view");
         let crop = Crop::square(u, v, 150.0, 128);
         let model = SilhouetteModel::new(mesh.clone());
         let mut full = BitMask::new(128, 128);
         model.draw(&truth, &k, &crop, &mut full, &mut Vec::new());
         // A box in front hides the bottom quarter of the part's rows.
-        let rows: Vec<usize> = (0..128).filter(|&y| (0..128).any(|x| full.get(x, y))).collect();
+        let rows: Vec<usize> = (0..128)
+            .filter(|&y| (0..128).any(|x| full.get(x, y)))
+            .collect();
         let cut = rows[0] + (rows.len() as f64 * 0.75) as usize;
         let mut seen = BitMask::new(128, 128);
         for y in rows[0]..cut {
@@ -650,13 +887,27 @@ mod tests {
         }
         assert!(seen.count() < full.count() * 17 / 20, "a real occlusion");
         // Started 5 % too far (a PnP depth error), the search comes back towards the truth.
-        let start = Isometry3::from_parts(Translation3::from(truth.translation.vector * 1.05), truth.rotation);
+        let start = Isometry3::from_parts(
+            Translation3::from(truth.translation.vector * 1.05),
+            truth.rotation,
+        );
         let (found, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, HIDDEN_WEIGHT);
-        let depth_err = |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
-        assert!(depth_err(&found) < 0.5 * depth_err(&start), "depth error {:.1} mm → {:.1} mm", depth_err(&start) * 1e3, depth_err(&found) * 1e3);
+        let depth_err =
+            |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
+        assert!(
+            depth_err(&found) < 0.5 * depth_err(&start),
+            "depth error {:.1} mm → {:.1} mm",
+            depth_err(&start) * 1e3,
+            depth_err(&found) * 1e3
+        );
         // The same search on plain IoU, which a smaller outline over the visible remainder
         // suits, hardly corrects the depth.
         let (plain, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, 1.0);
-        assert!(depth_err(&plain) > 0.8 * depth_err(&start), "plain IoU: depth error {:.1} mm → {:.1} mm", depth_err(&start) * 1e3, depth_err(&plain) * 1e3);
+        assert!(
+            depth_err(&plain) > 0.8 * depth_err(&start),
+            "plain IoU: depth error {:.1} mm → {:.1} mm",
+            depth_err(&start) * 1e3,
+            depth_err(&plain) * 1e3
+        );
     }
 }

@@ -7,7 +7,11 @@ use rand::Rng;
 
 /// Points sampled on the mesh surface, uniformly by area, deterministic for a given RNG.
 pub fn surface_points<R: Rng>(mesh: &TriMeshData, count: usize, rng: &mut R) -> Vec<Point3<f64>> {
-    let tri: Vec<[Point3<f64>; 3]> = mesh.triangles.iter().map(|t| t.map(|i| mesh.vertices[i as usize])).collect();
+    let tri: Vec<[Point3<f64>; 3]> = mesh
+        .triangles
+        .iter()
+        .map(|t| t.map(|i| mesh.vertices[i as usize]))
+        .collect();
     let mut cdf = Vec::with_capacity(tri.len());
     let mut acc = 0.0;
     for t in &tri {
@@ -50,11 +54,27 @@ pub fn farthest_points(points: &[Point3<f64>], count: usize) -> Vec<Point3<f64>>
         return Vec::new();
     }
     let c = bbox_center(points);
-    let first = points.iter().enumerate().max_by(|a, b| (a.1 - c).norm_squared().total_cmp(&(b.1 - c).norm_squared())).map(|(i, _)| i).unwrap_or(0);
+    let first = points
+        .iter()
+        .enumerate()
+        .max_by(|a, b| {
+            (a.1 - c)
+                .norm_squared()
+                .total_cmp(&(b.1 - c).norm_squared())
+        })
+        .map(|(i, _)| i)
+        .unwrap_or(0);
     let mut chosen = vec![points[first]];
-    let mut dist: Vec<f64> = points.iter().map(|p| (p - points[first]).norm_squared()).collect();
+    let mut dist: Vec<f64> = points
+        .iter()
+        .map(|p| (p - points[first]).norm_squared())
+        .collect();
     while chosen.len() < count.min(points.len()) {
-        let (i, _) = dist.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
+        let (i, _) = dist
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap_or((0, &0.0));
         let p = points[i];
         chosen.push(p);
         for (d, q) in dist.iter_mut().zip(points) {
@@ -80,8 +100,17 @@ mod tests {
     #[test]
     fn farthest_points_spread_out() {
         // Four far points around a cluster near the centre: FPS picks the far ones first.
-        let far = [Point3::new(1.0, 0.0, 0.0), Point3::new(-1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0), Point3::new(0.0, -1.0, 0.0)];
-        let pts: Vec<Point3<f64>> = far.iter().copied().chain((0..50).map(|i| Point3::new(0.002 * i as f64 - 0.05, 0.01, 0.0))).collect();
+        let far = [
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(-1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+            Point3::new(0.0, -1.0, 0.0),
+        ];
+        let pts: Vec<Point3<f64>> = far
+            .iter()
+            .copied()
+            .chain((0..50).map(|i| Point3::new(0.002 * i as f64 - 0.05, 0.01, 0.0)))
+            .collect();
         let k = farthest_points(&pts, 4);
         for p in &far {
             assert!(k.contains(p), "{p:?} not chosen: {k:?}");

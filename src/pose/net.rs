@@ -2,8 +2,8 @@
 //! decoder with skip connections at strides 4, 2 and 1 (clean-pvnet's 8s/4s/2s design, slimmer
 //! so that it trains on two CPU cores). Output: 2 segmentation logits + 2·K vector channels.
 
-use tch::nn::{self, ModuleT};
 use tch::Tensor;
+use tch::nn::{self, ModuleT};
 
 /// Architecture parameters, stored in `model.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -15,7 +15,19 @@ pub struct NetConfig {
 }
 
 fn conv(p: nn::Path, cin: i64, cout: i64, k: i64, stride: i64, dilation: i64) -> nn::Conv2D {
-    nn::conv2d(p, cin, cout, k, nn::ConvConfig { stride, padding: dilation * (k / 2), dilation, bias: false, ..Default::default() })
+    nn::conv2d(
+        p,
+        cin,
+        cout,
+        k,
+        nn::ConvConfig {
+            stride,
+            padding: dilation * (k / 2),
+            dilation,
+            bias: false,
+            ..Default::default()
+        },
+    )
 }
 
 /// conv–BN–ReLU.
@@ -27,7 +39,10 @@ struct ConvBn {
 
 impl ConvBn {
     fn new(p: &nn::Path, cin: i64, cout: i64, stride: i64, dilation: i64) -> Self {
-        Self { conv: conv(p / "conv", cin, cout, 3, stride, dilation), bn: nn::batch_norm2d(p / "bn", cout, Default::default()) }
+        Self {
+            conv: conv(p / "conv", cin, cout, 3, stride, dilation),
+            bn: nn::batch_norm2d(p / "bn", cout, Default::default()),
+        }
     }
     fn forward(&self, x: &Tensor, train: bool) -> Tensor {
         x.apply(&self.conv).apply_t(&self.bn, train).relu()
@@ -44,10 +59,20 @@ struct Residual {
 
 impl Residual {
     fn new(p: &nn::Path, c: i64, dilation: i64) -> Self {
-        Self { a: ConvBn::new(&(p / "a"), c, c, 1, dilation), conv: conv(p / "b", c, c, 3, 1, dilation), bn: nn::batch_norm2d(p / "bn", c, Default::default()) }
+        Self {
+            a: ConvBn::new(&(p / "a"), c, c, 1, dilation),
+            conv: conv(p / "b", c, c, 3, 1, dilation),
+            bn: nn::batch_norm2d(p / "bn", c, Default::default()),
+        }
     }
     fn forward(&self, x: &Tensor, train: bool) -> Tensor {
-        (self.a.forward(x, train).apply(&self.conv).apply_t(&self.bn, train) + x).relu()
+        (self
+            .a
+            .forward(x, train)
+            .apply(&self.conv)
+            .apply_t(&self.bn, train)
+            + x)
+            .relu()
     }
 }
 
@@ -109,14 +134,23 @@ impl PvNet {
         let s1 = self.stem.forward(x, train);
         let s2 = self.res1.forward(&self.down1.forward(&s1, train), train);
         let s4 = self.res2.forward(&self.down2.forward(&s2, train), train);
-        let s8 = self.res3b.forward(&self.res3a.forward(&self.down3.forward(&s4, train), train), train);
+        let s8 = self.res3b.forward(
+            &self.res3a.forward(&self.down3.forward(&s4, train), train),
+            train,
+        );
         let up = |x: &Tensor, like: &Tensor| {
             let s = like.size();
             x.upsample_bilinear2d([s[2], s[3]], false, None, None)
         };
-        let d4 = self.up4.forward(&Tensor::cat(&[up(&s8, &s4), s4.shallow_clone()], 1), train);
-        let d2 = self.up2.forward(&Tensor::cat(&[up(&d4, &s2), s2.shallow_clone()], 1), train);
-        let d1 = self.up1.forward(&Tensor::cat(&[up(&d2, &s1), s1.shallow_clone()], 1), train);
+        let d4 = self
+            .up4
+            .forward(&Tensor::cat(&[up(&s8, &s4), s4.shallow_clone()], 1), train);
+        let d2 = self
+            .up2
+            .forward(&Tensor::cat(&[up(&d4, &s2), s2.shallow_clone()], 1), train);
+        let d1 = self
+            .up1
+            .forward(&Tensor::cat(&[up(&d2, &s1), s1.shallow_clone()], 1), train);
         d1.apply(&self.head)
     }
 }

@@ -3,7 +3,10 @@
 //! reprojection error weighted by each 2D point's covariance (clean-pvnet's uncertainty PnP).
 
 use crate::camera::Intrinsics;
-use nalgebra::{DMatrix, Isometry3, Matrix2, Matrix3, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3, UnitQuaternion, Vector2, Vector3, Vector6};
+use nalgebra::{
+    DMatrix, Isometry3, Matrix2, Matrix3, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3,
+    UnitQuaternion, Vector2, Vector3, Vector6,
+};
 
 /// Why a pose could not be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -62,7 +65,10 @@ pub fn solve_pnp(corr: &[Correspondence], k: &Intrinsics) -> Result<PnpSolution,
     // well: also start from the best candidate turned by π about the camera's x and y axes
     // through the points' centroid.
     if let Some(first) = starts.first().copied() {
-        let c = corr.iter().fold(Vector3::zeros(), |a, p| a + (first * p.model).coords) / corr.len() as f64;
+        let c = corr
+            .iter()
+            .fold(Vector3::zeros(), |a, p| a + (first * p.model).coords)
+            / corr.len() as f64;
         for axis in [Vector3::x_axis(), Vector3::y_axis()] {
             let flip = UnitQuaternion::from_axis_angle(&axis, std::f64::consts::PI);
             let about_c = Isometry3::from_parts(Translation3::from(c - flip * c), flip);
@@ -74,7 +80,11 @@ pub fn solve_pnp(corr: &[Correspondence], k: &Intrinsics) -> Result<PnpSolution,
         let pose = refine_lm(corr, k, &initial, 50);
         let rms_px = rms(corr, k, &pose);
         if best.as_ref().is_none_or(|b| rms_px < b.rms_px) {
-            best = Some(PnpSolution { pose, rms_px, initial_rms_px });
+            best = Some(PnpSolution {
+                pose,
+                rms_px,
+                initial_rms_px,
+            });
         }
     }
     best.ok_or(PnpError::NoSolution)
@@ -83,19 +93,29 @@ pub fn solve_pnp(corr: &[Correspondence], k: &Intrinsics) -> Result<PnpSolution,
 /// The best closed-form initial pose: EPnP for non-coplanar points, a homography for coplanar ones.
 pub fn initial_pose(corr: &[Correspondence], k: &Intrinsics) -> Result<Isometry3<f64>, PnpError> {
     let c = candidate_poses(corr, k)?;
-    c.into_iter().min_by(|a, b| rms(corr, k, a).total_cmp(&rms(corr, k, b))).ok_or(PnpError::NoSolution)
+    c.into_iter()
+        .min_by(|a, b| rms(corr, k, a).total_cmp(&rms(corr, k, b)))
+        .ok_or(PnpError::NoSolution)
 }
 
 /// The closed-form candidates (EPnP's N = 1, 2, 3 solutions, or the homography's).
-pub fn candidate_poses(corr: &[Correspondence], k: &Intrinsics) -> Result<Vec<Isometry3<f64>>, PnpError> {
+pub fn candidate_poses(
+    corr: &[Correspondence],
+    k: &Intrinsics,
+) -> Result<Vec<Isometry3<f64>>, PnpError> {
     let n = corr.len();
     if n < 4 {
         return Err(PnpError::TooFewPoints(n));
     }
-    if corr.iter().any(|c| !(c.model.coords.iter().all(|v| v.is_finite()) && c.pixel.iter().all(|v| v.is_finite()))) {
+    if corr.iter().any(|c| {
+        !(c.model.coords.iter().all(|v| v.is_finite()) && c.pixel.iter().all(|v| v.is_finite()))
+    }) {
         return Err(PnpError::NonFinite);
     }
-    let centroid = corr.iter().fold(Vector3::zeros(), |a, c| a + c.model.coords) / n as f64;
+    let centroid = corr
+        .iter()
+        .fold(Vector3::zeros(), |a, c| a + c.model.coords)
+        / n as f64;
     let mut cov = Matrix3::zeros();
     for c in corr {
         let d = c.model.coords - centroid;
@@ -105,13 +125,23 @@ pub fn candidate_poses(corr: &[Correspondence], k: &Intrinsics) -> Result<Vec<Is
     let eig = SymmetricEigen::new(cov);
     let mut order = [0usize, 1, 2];
     order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    let (l0, l1, l2) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]], eig.eigenvalues[order[2]]);
+    let (l0, l1, l2) = (
+        eig.eigenvalues[order[0]],
+        eig.eigenvalues[order[1]],
+        eig.eigenvalues[order[2]],
+    );
     if l0 <= 1e-18 || l1 < 1e-10 * l0 {
         return Err(PnpError::Collinear);
     }
-    let normalized: Vec<Vector2<f64>> = corr.iter().map(|c| Vector2::new((c.pixel.x - k.cx) / k.fx, (c.pixel.y - k.cy) / k.fy)).collect();
+    let normalized: Vec<Vector2<f64>> = corr
+        .iter()
+        .map(|c| Vector2::new((c.pixel.x - k.cx) / k.fx, (c.pixel.y - k.cy) / k.fy))
+        .collect();
     let poses = if l2 < 1e-8 * l0 {
-        let axes = [eig.eigenvectors.column(order[0]).into_owned(), eig.eigenvectors.column(order[1]).into_owned()];
+        let axes = [
+            eig.eigenvectors.column(order[0]).into_owned(),
+            eig.eigenvectors.column(order[1]).into_owned(),
+        ];
         vec![planar_pose(corr, &normalized, centroid, axes)?]
     } else {
         let controls = [
@@ -127,7 +157,11 @@ pub fn candidate_poses(corr: &[Correspondence], k: &Intrinsics) -> Result<Vec<Is
 
 /// EPnP with the N = 1, 2, 3 approximations, each refined by Gauss–Newton on the four betas;
 /// the one with the smallest reprojection error wins.
-fn epnp(corr: &[Correspondence], uv: &[Vector2<f64>], c: &[Vector3<f64>; 4]) -> Result<Vec<Isometry3<f64>>, PnpError> {
+fn epnp(
+    corr: &[Correspondence],
+    uv: &[Vector2<f64>],
+    c: &[Vector3<f64>; 4],
+) -> Result<Vec<Isometry3<f64>>, PnpError> {
     let n = corr.len();
     let cm = Matrix3::from_columns(&[c[1] - c[0], c[2] - c[0], c[3] - c[0]]);
     let cinv = cm.try_inverse().ok_or(PnpError::Collinear)?;
@@ -161,9 +195,15 @@ fn epnp(corr: &[Correspondence], uv: &[Vector2<f64>], c: &[Vector3<f64>; 4]) -> 
         })
         .collect();
     let pairs = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
-    let rho: Vec<f64> = pairs.iter().map(|&(a, b)| (c[a] - c[b]).norm_squared()).collect();
+    let rho: Vec<f64> = pairs
+        .iter()
+        .map(|&(a, b)| (c[a] - c[b]).norm_squared())
+        .collect();
     // d[k][p]: difference of control points of pair p in null vector k.
-    let d: Vec<Vec<Vector3<f64>>> = v.iter().map(|vk| pairs.iter().map(|&(a, b)| vk[a] - vk[b]).collect()).collect();
+    let d: Vec<Vec<Vector3<f64>>> = v
+        .iter()
+        .map(|vk| pairs.iter().map(|&(a, b)| vk[a] - vk[b]).collect())
+        .collect();
 
     let mut candidates: Vec<[f64; 4]> = Vec::new();
     // N = 1.
@@ -179,7 +219,8 @@ fn epnp(corr: &[Correspondence], uv: &[Vector2<f64>], c: &[Vector3<f64>; 4]) -> 
     }
     // N = 2 and N = 3: linearised in the products β_i β_j.
     for nn in [2usize, 3] {
-        let prods: Vec<(usize, usize)> = (0..nn).flat_map(|i| (i..nn).map(move |j| (i, j))).collect();
+        let prods: Vec<(usize, usize)> =
+            (0..nn).flat_map(|i| (i..nn).map(move |j| (i, j))).collect();
         let mut l = DMatrix::<f64>::zeros(6, prods.len());
         for p in 0..6 {
             for (q, &(i, j)) in prods.iter().enumerate() {
@@ -188,7 +229,9 @@ fn epnp(corr: &[Correspondence], uv: &[Vector2<f64>], c: &[Vector3<f64>; 4]) -> 
             }
         }
         let r = nalgebra::DVector::from_column_slice(&rho);
-        let Ok(b) = l.clone().svd(true, true).solve(&r, 1e-12) else { continue };
+        let Ok(b) = l.clone().svd(true, true).solve(&r, 1e-12) else {
+            continue;
+        };
         let mut beta = [0.0; 4];
         beta[0] = b[0].abs().sqrt();
         for (q, &(i, j)) in prods.iter().enumerate() {
@@ -201,17 +244,34 @@ fn epnp(corr: &[Correspondence], uv: &[Vector2<f64>], c: &[Vector3<f64>; 4]) -> 
     let mut out: Vec<(f64, Isometry3<f64>)> = Vec::new();
     for mut beta in candidates {
         gauss_newton_betas(&mut beta, &d, &rho);
-        let ctrl: [Vector3<f64>; 4] = [0, 1, 2, 3].map(|j| (0..4).fold(Vector3::zeros(), |acc, k| acc + v[k][j] * beta[k]));
-        let mut pc: Vec<Vector3<f64>> = alphas.iter().map(|a| (0..4).fold(Vector3::zeros(), |acc, j| acc + ctrl[j] * a[j])).collect();
+        let ctrl: [Vector3<f64>; 4] =
+            [0, 1, 2, 3].map(|j| (0..4).fold(Vector3::zeros(), |acc, k| acc + v[k][j] * beta[k]));
+        let mut pc: Vec<Vector3<f64>> = alphas
+            .iter()
+            .map(|a| (0..4).fold(Vector3::zeros(), |acc, j| acc + ctrl[j] * a[j]))
+            .collect();
         // The null space fixes the solution up to sign: put the points in front of the camera.
         if pc.iter().map(|p| p.z).sum::<f64>() < 0.0 {
             pc.iter_mut().for_each(|p| *p = -*p);
         }
-        let Some(pose) = absolute_orientation(&corr.iter().map(|c| c.model.coords).collect::<Vec<_>>(), &pc) else { continue };
-        let e: f64 = corr.iter().zip(uv).map(|(c, q)| {
-            let p = pose * c.model;
-            if p.z <= 0.0 { f64::INFINITY } else { (Vector2::new(p.x / p.z, p.y / p.z) - q).norm_squared() }
-        }).sum();
+        let Some(pose) = absolute_orientation(
+            &corr.iter().map(|c| c.model.coords).collect::<Vec<_>>(),
+            &pc,
+        ) else {
+            continue;
+        };
+        let e: f64 = corr
+            .iter()
+            .zip(uv)
+            .map(|(c, q)| {
+                let p = pose * c.model;
+                if p.z <= 0.0 {
+                    f64::INFINITY
+                } else {
+                    (Vector2::new(p.x / p.z, p.y / p.z) - q).norm_squared()
+                }
+            })
+            .sum();
         out.push((e, pose));
     }
     if out.is_empty() {
@@ -232,7 +292,12 @@ fn gauss_newton_betas(beta: &mut [f64; 4], d: &[Vec<Vector3<f64>>], rho: &[f64])
             jtj += j * j.transpose();
             jtr += j * r;
         }
-        let Some(step) = (jtj + nalgebra::Matrix4::identity() * 1e-12).try_inverse().map(|inv| inv * jtr) else { return };
+        let Some(step) = (jtj + nalgebra::Matrix4::identity() * 1e-12)
+            .try_inverse()
+            .map(|inv| inv * jtr)
+        else {
+            return;
+        };
         for k in 0..4 {
             beta[k] -= step[k];
         }
@@ -243,12 +308,20 @@ fn gauss_newton_betas(beta: &mut [f64; 4], d: &[Vec<Vector3<f64>>], rho: &[f64])
 }
 
 /// Coplanar model points: DLT homography from plane coordinates to normalised image points.
-fn planar_pose(corr: &[Correspondence], uv: &[Vector2<f64>], centroid: Vector3<f64>, axes: [Vector3<f64>; 2]) -> Result<Isometry3<f64>, PnpError> {
+fn planar_pose(
+    corr: &[Correspondence],
+    uv: &[Vector2<f64>],
+    centroid: Vector3<f64>,
+    axes: [Vector3<f64>; 2],
+) -> Result<Isometry3<f64>, PnpError> {
     let n = corr.len();
-    let plane: Vec<Vector2<f64>> = corr.iter().map(|c| {
-        let d = c.model.coords - centroid;
-        Vector2::new(d.dot(&axes[0]), d.dot(&axes[1]))
-    }).collect();
+    let plane: Vec<Vector2<f64>> = corr
+        .iter()
+        .map(|c| {
+            let d = c.model.coords - centroid;
+            Vector2::new(d.dot(&axes[0]), d.dot(&axes[1]))
+        })
+        .collect();
     let mut a = DMatrix::<f64>::zeros(2 * n, 9);
     for i in 0..n {
         let (x, y) = (plane[i].x, plane[i].y);
@@ -261,10 +334,19 @@ fn planar_pose(corr: &[Correspondence], uv: &[Vector2<f64>], centroid: Vector3<f
         }
     }
     let eig = SymmetricEigen::new(a.transpose() * &a);
-    let (col, _) = eig.eigenvalues.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).ok_or(PnpError::NoSolution)?;
+    let (col, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .ok_or(PnpError::NoSolution)?;
     let h = eig.eigenvectors.column(col);
     let hm = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    let (h1, h2, h3) = (hm.column(0).into_owned(), hm.column(1).into_owned(), hm.column(2).into_owned());
+    let (h1, h2, h3) = (
+        hm.column(0).into_owned(),
+        hm.column(1).into_owned(),
+        hm.column(2).into_owned(),
+    );
     let mut lambda = 2.0 / (h1.norm() + h2.norm());
     if h3.z * lambda < 0.0 {
         lambda = -lambda;
@@ -285,7 +367,10 @@ fn planar_pose(corr: &[Correspondence], uv: &[Vector2<f64>], centroid: Vector3<f
 
 fn nearest_rotation(m: &Matrix3<f64>) -> Matrix3<f64> {
     let svd = m.svd(true, true);
-    let (u, vt) = (svd.u.unwrap_or_else(Matrix3::identity), svd.v_t.unwrap_or_else(Matrix3::identity));
+    let (u, vt) = (
+        svd.u.unwrap_or_else(Matrix3::identity),
+        svd.v_t.unwrap_or_else(Matrix3::identity),
+    );
     let mut d = Matrix3::identity();
     if (u * vt).determinant() < 0.0 {
         d[(2, 2)] = -1.0;
@@ -307,7 +392,10 @@ pub fn absolute_orientation(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<Is
     }
     let r = nearest_rotation(&h);
     let t = cb - r * ca;
-    Some(Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_matrix(&r)))
+    Some(Isometry3::from_parts(
+        Translation3::from(t),
+        UnitQuaternion::from_matrix(&r),
+    ))
 }
 
 /// RMS reprojection error in pixels.
@@ -331,17 +419,25 @@ fn whitening(cov: Option<Matrix2<f64>>) -> Matrix2<f64> {
 
 /// Levenberg–Marquardt on the covariance-weighted reprojection error, in the 6 parameters of a
 /// left perturbation (rotation vector, translation).
-pub fn refine_lm(corr: &[Correspondence], k: &Intrinsics, start: &Isometry3<f64>, iterations: usize) -> Isometry3<f64> {
+pub fn refine_lm(
+    corr: &[Correspondence],
+    k: &Intrinsics,
+    start: &Isometry3<f64>,
+    iterations: usize,
+) -> Isometry3<f64> {
     let w: Vec<Matrix2<f64>> = corr.iter().map(|c| whitening(c.covariance)).collect();
     let cost = |pose: &Isometry3<f64>| -> f64 {
-        corr.iter().zip(&w).map(|(c, w)| {
-            let p = pose * c.model;
-            if p.z <= 1e-9 {
-                return 1e12;
-            }
-            let u = Vector2::new(k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
-            (w * (u - c.pixel)).norm_squared()
-        }).sum()
+        corr.iter()
+            .zip(&w)
+            .map(|(c, w)| {
+                let p = pose * c.model;
+                if p.z <= 1e-9 {
+                    return 1e12;
+                }
+                let u = Vector2::new(k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
+                (w * (u - c.pixel)).norm_squared()
+            })
+            .sum()
     };
     let mut pose = *start;
     let mut current = cost(&pose);
@@ -357,12 +453,20 @@ pub fn refine_lm(corr: &[Correspondence], k: &Intrinsics, start: &Isometry3<f64>
             let (x, y, z) = (p.x, p.y, p.z);
             let u = Vector2::new(k.fx * x / z + k.cx, k.fy * y / z + k.cy);
             let r = w * (u - c.pixel);
-            let dproj = nalgebra::Matrix2x3::new(k.fx / z, 0.0, -k.fx * x / (z * z), 0.0, k.fy / z, -k.fy * y / (z * z));
+            let dproj = nalgebra::Matrix2x3::new(
+                k.fx / z,
+                0.0,
+                -k.fx * x / (z * z),
+                0.0,
+                k.fy / z,
+                -k.fy * y / (z * z),
+            );
             // ∂p/∂ω = −[p]×, ∂p/∂t = I.
             let skew = Matrix3::new(0.0, -z, y, z, 0.0, -x, -y, x, 0.0);
             let mut dp = nalgebra::Matrix3x6::<f64>::zeros();
             dp.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew));
-            dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+            dp.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&Matrix3::identity());
             let j = w * dproj * dp;
             jtj += j.transpose() * j;
             jtr += j.transpose() * r;
@@ -373,7 +477,9 @@ pub fn refine_lm(corr: &[Correspondence], k: &Intrinsics, start: &Isometry3<f64>
             for i in 0..6 {
                 a[(i, i)] += lambda * (1.0 + jtj[(i, i)]);
             }
-            let Some(step) = a.try_inverse().map(|inv| -(inv * jtr)) else { break };
+            let Some(step) = a.try_inverse().map(|inv| -(inv * jtr)) else {
+                break;
+            };
             let dr = Rotation3::new(Vector3::new(step[0], step[1], step[2]));
             let dt = Vector3::new(step[3], step[4], step[5]);
             let rot = UnitQuaternion::from_rotation_matrix(&dr) * pose.rotation;

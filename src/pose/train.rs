@@ -2,12 +2,14 @@
 //! channels, as clean-pvnet) + cross-entropy on the segmentation, Adam with a cosine schedule,
 //! batches built on a worker thread while libtorch computes.
 
+use super::PoseError;
 use super::data::{PoseDataset, training_example};
-use super::infer::{ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS};
+use super::infer::{
+    ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS,
+};
 use super::keypoints::pvnet_keypoints;
 use super::metrics::add_s;
 use super::net::{NetConfig, PvNet};
-use super::PoseError;
 use nalgebra::Point3;
 use rand::seq::SliceRandom;
 use std::path::{Path, PathBuf};
@@ -46,7 +48,20 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        Self { input_size: 128, epochs: 40, batch: 8, lr: 2e-3, val_fraction: 0.2, base_channels: 16, keypoints: 8, val_every: 10, val_images: 50, seed: 0, threads: 0, crop_fill: super::data::FILL }
+        Self {
+            input_size: 128,
+            epochs: 40,
+            batch: 8,
+            lr: 2e-3,
+            val_fraction: 0.2,
+            base_channels: 16,
+            keypoints: 8,
+            val_every: 10,
+            val_images: 50,
+            seed: 0,
+            threads: 0,
+            crop_fill: super::data::FILL,
+        }
     }
 }
 
@@ -91,7 +106,8 @@ pub struct Trained {
 pub fn split(n: usize, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
     let mut idx: Vec<usize> = (0..n).collect();
     idx.shuffle(&mut crate::math::stage_rng(seed, "split", 0));
-    let nval = ((n as f64 * fraction).round() as usize).clamp(if n > 1 { 1 } else { 0 }, n.saturating_sub(1));
+    let nval = ((n as f64 * fraction).round() as usize)
+        .clamp(if n > 1 { 1 } else { 0 }, n.saturating_sub(1));
     let val = idx.split_off(n - nval);
     let mut val = val;
     val.sort_unstable();
@@ -119,10 +135,21 @@ pub struct Checkpoints<'a> {
 }
 
 /// Trains a network on `ds`.
-pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, inputs_hash: String, checkpoints: Checkpoints<'_>, observer: &mut dyn TrainObserver, interrupt: Option<Arc<AtomicBool>>) -> Result<Trained, PoseError> {
+pub fn train(
+    ds: &PoseDataset,
+    cfg: &TrainConfig,
+    dataset_ref: DatasetRef,
+    inputs_hash: String,
+    checkpoints: Checkpoints<'_>,
+    observer: &mut dyn TrainObserver,
+    interrupt: Option<Arc<AtomicBool>>,
+) -> Result<Trained, PoseError> {
     let resume = checkpoints.resume;
     if cfg.input_size % 8 != 0 || cfg.input_size < 32 {
-        return Err(PoseError::Config(format!("input_size {} must be a multiple of 8 and at least 32", cfg.input_size)));
+        return Err(PoseError::Config(format!(
+            "input_size {} must be a multiple of 8 and at least 32",
+            cfg.input_size
+        )));
     }
     if cfg.threads > 0 {
         tch::set_num_threads(cfg.threads as i32);
@@ -131,24 +158,49 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
     let device = super::infer::pick_device();
     let (train_idx, val_idx) = split(ds.samples.len(), cfg.val_fraction, cfg.seed);
     if train_idx.is_empty() {
-        return Err(PoseError::Config("no training images after the validation split".into()));
+        return Err(PoseError::Config(
+            "no training images after the validation split".into(),
+        ));
     }
     let kps = pvnet_keypoints(&ds.model, cfg.keypoints, cfg.seed);
-    let net_cfg = NetConfig { keypoints: kps.len() as i64, base_channels: cfg.base_channels };
+    let net_cfg = NetConfig {
+        keypoints: kps.len() as i64,
+        base_channels: cfg.base_channels,
+    };
     let vs = nn::VarStore::new(device);
     let net = PvNet::new(&vs.root(), net_cfg);
     let mut start_epoch = 0;
-    let mut est = PvNetEstimator::from_parts(ModelInfo { epochs: 0, ..model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash) }, net, vs, device);
+    let mut est = PvNetEstimator::from_parts(
+        ModelInfo {
+            epochs: 0,
+            ..model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash)
+        },
+        net,
+        vs,
+        device,
+    );
     est.set_model(ds.model.clone());
     if let Some(dir) = resume {
         let prev = PvNetEstimator::load(dir, device)?;
-        if prev.info.net != net_cfg || prev.info.input_size != cfg.input_size || prev.info.keypoints != est.info.keypoints {
-            return Err(PoseError::BadFile { path: dir.join(MODEL_JSON), message: "the checkpoint's architecture or keypoints differ from the training settings".into() });
+        if prev.info.net != net_cfg
+            || prev.info.input_size != cfg.input_size
+            || prev.info.keypoints != est.info.keypoints
+        {
+            return Err(PoseError::BadFile {
+                path: dir.join(MODEL_JSON),
+                message:
+                    "the checkpoint's architecture or keypoints differ from the training settings"
+                        .into(),
+            });
         }
-        est.vs.load(dir.join(WEIGHTS)).map_err(|e| PoseError::Torch(e.to_string()))?;
+        est.vs
+            .load(dir.join(WEIGHTS))
+            .map_err(|e| PoseError::Torch(e.to_string()))?;
         start_epoch = prev.info.epochs.min(cfg.epochs);
     }
-    let mut opt = nn::Adam::default().build(&est.vs, cfg.lr).map_err(|e| PoseError::Torch(e.to_string()))?;
+    let mut opt = nn::Adam::default()
+        .build(&est.vs, cfg.lr)
+        .map_err(|e| PoseError::Torch(e.to_string()))?;
     let steps_per_epoch = train_idx.len().div_ceil(cfg.batch);
     let total_steps = (steps_per_epoch * cfg.epochs).max(1);
     let size = cfg.input_size as i64;
@@ -170,9 +222,21 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
                 order.shuffle(&mut rng);
                 for chunk in order.chunks(cfg.batch) {
                     let plane = (size * size) as usize;
-                    let mut b = CpuBatch { input: Vec::with_capacity(chunk.len() * 3 * plane), mask: Vec::with_capacity(chunk.len() * plane), vectors: Vec::with_capacity(chunk.len() * 2 * kcount * plane), n: chunk.len() };
+                    let mut b = CpuBatch {
+                        input: Vec::with_capacity(chunk.len() * 3 * plane),
+                        mask: Vec::with_capacity(chunk.len() * plane),
+                        vectors: Vec::with_capacity(chunk.len() * 2 * kcount * plane),
+                        n: chunk.len(),
+                    };
                     for &i in chunk {
-                        let ex = training_example(ds, &ds.samples[i], &kps2, cfg.input_size, true, &mut rng);
+                        let ex = training_example(
+                            ds,
+                            &ds.samples[i],
+                            &kps2,
+                            cfg.input_size,
+                            true,
+                            &mut rng,
+                        );
                         b.input.extend_from_slice(&ex.input);
                         b.mask.extend_from_slice(&ex.mask);
                         b.vectors.extend_from_slice(&ex.vectors);
@@ -186,16 +250,25 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
         let to_tensors = |b: &CpuBatch| -> Batch {
             let n = b.n as i64;
             (
-                Tensor::from_slice(&b.input).view([n, 3, size, size]).to_device(device),
-                Tensor::from_slice(&b.mask).view([n, size, size]).to_device(device),
-                Tensor::from_slice(&b.vectors).view([n, 2 * kcount as i64, size, size]).to_device(device),
+                Tensor::from_slice(&b.input)
+                    .view([n, 3, size, size])
+                    .to_device(device),
+                Tensor::from_slice(&b.mask)
+                    .view([n, size, size])
+                    .to_device(device),
+                Tensor::from_slice(&b.vectors)
+                    .view([n, 2 * kcount as i64, size, size])
+                    .to_device(device),
             )
         };
         let mut step = start_epoch * steps_per_epoch;
         for epoch in start_epoch..cfg.epochs {
             let (mut sum, mut sum_seg, mut sum_vec, mut count) = (0.0, 0.0, 0.0, 0usize);
             for k in 0..steps_per_epoch {
-                if interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+                if interrupt
+                    .as_ref()
+                    .is_some_and(|f| f.load(Ordering::Relaxed))
+                {
                     stop.store(true, Ordering::Relaxed);
                     drop(rx);
                     return Err(PoseError::Interrupted);
@@ -204,14 +277,24 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
                 let (x, m, v) = to_tensors(&b);
                 opt.set_lr(opt_lr(cfg, step, total_steps));
                 let (seg, vec) = est.net.forward(&x, true);
-                let seg_loss = seg.cross_entropy_loss::<Tensor>(&m, None, Reduction::Mean, -100, 0.0);
+                let seg_loss =
+                    seg.cross_entropy_loss::<Tensor>(&m, None, Reduction::Mean, -100, 0.0);
                 let w = m.unsqueeze(1).to_kind(Kind::Float);
-                let vec_loss = (&vec * &w).smooth_l1_loss(&(&v * &w), Reduction::Sum, 1.0) / (w.sum(Kind::Float) * (2 * kcount) as f64 + 1.0);
+                let vec_loss = (&vec * &w).smooth_l1_loss(&(&v * &w), Reduction::Sum, 1.0)
+                    / (w.sum(Kind::Float) * (2 * kcount) as f64 + 1.0);
                 let loss = &seg_loss + &vec_loss;
                 opt.backward_step(&loss);
-                let (l, ls, lv) = (loss.double_value(&[]), seg_loss.double_value(&[]), vec_loss.double_value(&[]));
+                let (l, ls, lv) = (
+                    loss.double_value(&[]),
+                    seg_loss.double_value(&[]),
+                    vec_loss.double_value(&[]),
+                );
                 if !l.is_finite() {
-                    return Err(PoseError::Torch(format!("the loss became {l} at epoch {} step {}", epoch + 1, k + 1)));
+                    return Err(PoseError::Torch(format!(
+                        "the loss became {l} at epoch {} step {}",
+                        epoch + 1,
+                        k + 1
+                    )));
                 }
                 sum += l;
                 sum_seg += ls;
@@ -221,7 +304,9 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
                 observer.step(epoch + 1, k + 1, steps_per_epoch, l);
             }
             let last = epoch + 1 == cfg.epochs;
-            let val_add_s = if !val_idx.is_empty() && (last || (cfg.val_every > 0 && (epoch + 1) % cfg.val_every == 0)) {
+            let val_add_s = if !val_idx.is_empty()
+                && (last || (cfg.val_every > 0 && (epoch + 1) % cfg.val_every == 0))
+            {
                 Some(validate(ds, &mut est, &val_idx[..val_idx.len().min(cfg.val_images)]).0)
             } else {
                 None
@@ -233,7 +318,15 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
                 est.info.epochs = epoch + 1;
                 save_model(&est, dir)?;
             }
-            let entry = EpochLog { epoch: epoch + 1, loss: sum / count.max(1) as f64, seg_loss: sum_seg / count.max(1) as f64, vec_loss: sum_vec / count.max(1) as f64, lr: opt_lr(cfg, step, total_steps), val_add_s, seconds: log_start.elapsed().as_secs_f64() };
+            let entry = EpochLog {
+                epoch: epoch + 1,
+                loss: sum / count.max(1) as f64,
+                seg_loss: sum_seg / count.max(1) as f64,
+                vec_loss: sum_vec / count.max(1) as f64,
+                lr: opt_lr(cfg, step, total_steps),
+                val_add_s,
+                seconds: log_start.elapsed().as_secs_f64(),
+            };
             observer.epoch(&entry);
             log.push(entry);
         }
@@ -243,14 +336,24 @@ pub fn train(ds: &PoseDataset, cfg: &TrainConfig, dataset_ref: DatasetRef, input
     });
     result?;
     est.info.epochs = cfg.epochs;
-    Ok(Trained { estimator: est, log })
+    Ok(Trained {
+        estimator: est,
+        log,
+    })
 }
 
 fn opt_lr(cfg: &TrainConfig, step: usize, total: usize) -> f64 {
     cfg.lr * (0.05 + 0.95 * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / total as f64).cos()))
 }
 
-fn model_info(cfg: &TrainConfig, net: NetConfig, kps: &[Point3<f64>], dataset: &DatasetRef, val: &[usize], inputs_hash: &str) -> ModelInfo {
+fn model_info(
+    cfg: &TrainConfig,
+    net: NetConfig,
+    kps: &[Point3<f64>],
+    dataset: &DatasetRef,
+    val: &[usize],
+    inputs_hash: &str,
+) -> ModelInfo {
     ModelInfo {
         format: "simrig-pose-model-1".into(),
         architecture: ARCHITECTURE.into(),
@@ -273,7 +376,11 @@ pub fn validate(ds: &PoseDataset, est: &mut dyn PoseEstimator, idx: &[usize]) ->
     let (mut ok, mut sum) = (0usize, 0.0);
     for &i in idx {
         let s = &ds.samples[i];
-        let img = super::data::Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
+        let img = super::data::Image {
+            width: ds.k.width,
+            height: ds.k.height,
+            rgb: s.rgb.clone(),
+        };
         let e = match est.estimate(&img, &ds.k, Some(&s.pose)) {
             Ok(e) => add_s(&pts, &e.pose, &s.pose),
             Err(_) => f64::INFINITY,
@@ -283,7 +390,10 @@ pub fn validate(ds: &PoseDataset, est: &mut dyn PoseEstimator, idx: &[usize]) ->
         }
         sum += e.min(diameter);
     }
-    (ok as f64 / idx.len().max(1) as f64, sum / idx.len().max(1) as f64)
+    (
+        ok as f64 / idx.len().max(1) as f64,
+        sum / idx.len().max(1) as f64,
+    )
 }
 
 /// Up to `n` model points (vertices, evenly strided) for the metrics.
@@ -295,16 +405,26 @@ pub fn model_points(mesh: &crate::assets::TriMeshData, n: usize) -> Vec<Point3<f
 /// Saves a model folder atomically: `<dir>.partial/` written, then renamed over `dir`.
 pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError> {
     let partial = dir.with_extension("partial");
-    let io = |path: &Path, e: std::io::Error| PoseError::Io { path: path.to_path_buf(), source: e };
+    let io = |path: &Path, e: std::io::Error| PoseError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
     if partial.exists() {
         std::fs::remove_dir_all(&partial).map_err(|e| io(&partial, e))?;
     }
     std::fs::create_dir_all(&partial).map_err(|e| io(&partial, e))?;
-    est.vs.save(partial.join(WEIGHTS)).map_err(|e| PoseError::Torch(e.to_string()))?;
-    let json = serde_json::to_string_pretty(&est.info).map_err(|e| PoseError::Torch(e.to_string()))?;
+    est.vs
+        .save(partial.join(WEIGHTS))
+        .map_err(|e| PoseError::Torch(e.to_string()))?;
+    let json =
+        serde_json::to_string_pretty(&est.info).map_err(|e| PoseError::Torch(e.to_string()))?;
     std::fs::write(partial.join(MODEL_JSON), json).map_err(|e| io(&partial, e))?;
     if let Some(m) = est.model() {
-        std::fs::write(partial.join(super::infer::MODEL_PLY), crate::dataset::writer::model_ply(m)).map_err(|e| io(&partial, e))?;
+        std::fs::write(
+            partial.join(super::infer::MODEL_PLY),
+            crate::dataset::writer::model_ply(m),
+        )
+        .map_err(|e| io(&partial, e))?;
     }
     if dir.exists() {
         std::fs::remove_dir_all(dir).map_err(|e| io(dir, e))?;

@@ -21,7 +21,11 @@ pub struct VotingConfig {
 
 impl Default for VotingConfig {
     fn default() -> Self {
-        Self { hypotheses: 64, inlier_cos: 0.99, max_pixels: 2500 }
+        Self {
+            hypotheses: 64,
+            inlier_cos: 0.99,
+            max_pixels: 2500,
+        }
     }
 }
 
@@ -38,8 +42,15 @@ pub struct VotedKeypoint {
 
 /// Votes one keypoint from foreground pixels `pixels` (pixel centres) and their predicted unit
 /// vectors `dirs`. None when there are fewer than two usable pixels or all rays are parallel.
-pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &VotingConfig, rng: &mut R) -> Option<VotedKeypoint> {
-    let mut idx: Vec<usize> = (0..pixels.len()).filter(|&i| dirs[i].norm_squared() > 1e-12 && dirs[i].iter().all(|v| v.is_finite())).collect();
+pub fn vote<R: Rng>(
+    pixels: &[Vector2<f64>],
+    dirs: &[Vector2<f64>],
+    cfg: &VotingConfig,
+    rng: &mut R,
+) -> Option<VotedKeypoint> {
+    let mut idx: Vec<usize> = (0..pixels.len())
+        .filter(|&i| dirs[i].norm_squared() > 1e-12 && dirs[i].iter().all(|v| v.is_finite()))
+        .collect();
     if idx.len() < 2 {
         return None;
     }
@@ -55,7 +66,12 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
     let d: Vec<Vector2<f64>> = idx.iter().map(|&i| dirs[i].normalize()).collect();
     let n = p.len();
     // Inlier counting, the inner loop (hypotheses × pixels per keypoint), reads columns.
-    let rays = Rays { px: p.iter().map(|v| v.x).collect(), py: p.iter().map(|v| v.y).collect(), dx: d.iter().map(|v| v.x).collect(), dy: d.iter().map(|v| v.y).collect() };
+    let rays = Rays {
+        px: p.iter().map(|v| v.x).collect(),
+        py: p.iter().map(|v| v.y).collect(),
+        dx: d.iter().map(|v| v.x).collect(),
+        dy: d.iter().map(|v| v.y).collect(),
+    };
     let mut hyps: Vec<(Vector2<f64>, usize)> = Vec::with_capacity(cfg.hypotheses);
     let mut tries = 0;
     while hyps.len() < cfg.hypotheses && tries < cfg.hypotheses * 20 {
@@ -65,7 +81,9 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
         if a == b {
             continue;
         }
-        let Some(h) = intersect(p[a], d[a], p[b], d[b]) else { continue };
+        let Some(h) = intersect(p[a], d[a], p[b], d[b]) else {
+            continue;
+        };
         let votes = rays.count_inliers(h, cfg.inlier_cos);
         hyps.push((h, votes));
     }
@@ -83,7 +101,11 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
             b += m * p[i];
         }
     }
-    let position = a.try_inverse().map(|inv| inv * b).filter(|x| x.iter().all(|v| v.is_finite())).unwrap_or(best);
+    let position = a
+        .try_inverse()
+        .map(|inv| inv * b)
+        .filter(|x| x.iter().all(|v| v.is_finite()))
+        .unwrap_or(best);
     // Uncertainty: vote-weighted spread of the hypotheses around the refined position.
     let total: f64 = hyps.iter().map(|(_, v)| *v as f64).sum();
     let mut cov = Matrix2::zeros();
@@ -93,7 +115,11 @@ pub fn vote<R: Rng>(pixels: &[Vector2<f64>], dirs: &[Vector2<f64>], cfg: &Voting
     }
     // Keep it usable as a PnP weight: at least 0.25 px² per axis.
     cov += Matrix2::identity() * 0.25;
-    Some(VotedKeypoint { position, covariance: cov, inlier_ratio: best_votes as f64 / n as f64 })
+    Some(VotedKeypoint {
+        position,
+        covariance: cov,
+        inlier_ratio: best_votes as f64 / n as f64,
+    })
 }
 
 /// Whether the ray at `p` along the unit vector `d` points at `h` within the angle whose
@@ -131,7 +157,12 @@ impl Rays {
 }
 
 /// The intersection of rays p1 + s·d1 and p2 + t·d2 (as lines), None when nearly parallel.
-fn intersect(p1: Vector2<f64>, d1: Vector2<f64>, p2: Vector2<f64>, d2: Vector2<f64>) -> Option<Vector2<f64>> {
+fn intersect(
+    p1: Vector2<f64>,
+    d1: Vector2<f64>,
+    p2: Vector2<f64>,
+    d2: Vector2<f64>,
+) -> Option<Vector2<f64>> {
     let den = d1.x * d2.y - d1.y * d2.x;
     if den.abs() < 1e-6 {
         return None;
@@ -148,7 +179,13 @@ mod tests {
 
     #[test]
     fn intersection_of_two_rays() {
-        let h = intersect(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0), Vector2::new(5.0, -3.0), Vector2::new(0.0, 1.0)).unwrap();
+        let h = intersect(
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 0.0),
+            Vector2::new(5.0, -3.0),
+            Vector2::new(0.0, 1.0),
+        )
+        .unwrap();
         assert!((h - Vector2::new(5.0, 0.0)).norm() < 1e-12);
         assert!(intersect(Vector2::zeros(), Vector2::x(), Vector2::y(), Vector2::x()).is_none());
     }
@@ -176,7 +213,11 @@ mod tests {
         }
         let k = vote(&px, &dirs, &VotingConfig::default(), &mut rng).unwrap();
         assert!((k.position - key).norm() < 0.5, "voted {:?}", k.position);
-        assert!(k.inlier_ratio > 0.5 && k.inlier_ratio < 0.85, "inlier ratio {}", k.inlier_ratio);
+        assert!(
+            k.inlier_ratio > 0.5 && k.inlier_ratio < 0.85,
+            "inlier ratio {}",
+            k.inlier_ratio
+        );
         assert!(k.covariance.determinant() > 0.0);
     }
 }

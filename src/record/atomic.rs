@@ -17,12 +17,22 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Creates the partial file (and the destination's folder).
     pub fn create(dest: &Path) -> std::io::Result<Self> {
-        let dir = dest.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let dir = dest
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
         std::fs::create_dir_all(dir)?;
-        let name = dest.file_name().and_then(|n| n.to_str()).unwrap_or("output");
+        let name = dest
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("output");
         let tmp = dir.join(format!(".{name}.partial"));
         let file = File::create(&tmp)?;
-        Ok(Self { dest: dest.to_path_buf(), tmp, writer: Some(BufWriter::new(file)) })
+        Ok(Self {
+            dest: dest.to_path_buf(),
+            tmp,
+            writer: Some(BufWriter::new(file)),
+        })
     }
 
     /// The partial file's path (for writers that need a path, such as rerun's).

@@ -86,13 +86,22 @@ pub const MIN_SAMPLES: usize = 10;
 /// Reads and checks a demonstration: joint states with finite values and strictly increasing
 /// time, at least [`MIN_SAMPLES`] samples, and sub-task markers that pair up.
 pub fn read_demo(path: &Path) -> Result<Demo, DemoError> {
-    let bytes = std::fs::read(path).map_err(|source| DemoError::Read { path: path.to_path_buf(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| DemoError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
     parse_demo(path, &bytes)
 }
 
 fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
-    let invalid = |message: String| DemoError::Invalid { path: path.to_path_buf(), message };
-    let mcap_err = |e: mcap::McapError| DemoError::Mcap { path: path.to_path_buf(), message: e.to_string() };
+    let invalid = |message: String| DemoError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mcap_err = |e: mcap::McapError| DemoError::Mcap {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
     let stream = mcap::MessageStream::new(bytes).map_err(mcap_err)?;
     let mut joint_names: Option<Vec<String>> = None;
     let mut samples = Vec::new();
@@ -103,41 +112,80 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
         let t = msg.log_time as f64 * 1e-9;
         match msg.channel.topic.as_str() {
             topics::JOINT_STATES => {
-                let js: JointStateRead = serde_json::from_slice(&msg.data)
-                    .map_err(|e| invalid(format!("{} message {}: {e}", topics::JOINT_STATES, msg.sequence)))?;
+                let js: JointStateRead = serde_json::from_slice(&msg.data).map_err(|e| {
+                    invalid(format!(
+                        "{} message {}: {e}",
+                        topics::JOINT_STATES,
+                        msg.sequence
+                    ))
+                })?;
                 let names = joint_names.get_or_insert_with(|| js.name.clone());
                 if *names != js.name || js.position.len() != js.name.len() {
-                    return Err(invalid(format!("{} message {}: joint names or sizes change within the demonstration", topics::JOINT_STATES, msg.sequence)));
+                    return Err(invalid(format!(
+                        "{} message {}: joint names or sizes change within the demonstration",
+                        topics::JOINT_STATES,
+                        msg.sequence
+                    )));
                 }
-                if let Some(bad) = js.position.iter().position(|v| !v.is_some_and(f64::is_finite)) {
-                    return Err(invalid(format!("joint {:?} is not finite at t = {t:.3} s (NaN or infinity in the recording)", js.name[bad])));
+                if let Some(bad) = js
+                    .position
+                    .iter()
+                    .position(|v| !v.is_some_and(f64::is_finite))
+                {
+                    return Err(invalid(format!(
+                        "joint {:?} is not finite at t = {t:.3} s (NaN or infinity in the recording)",
+                        js.name[bad]
+                    )));
                 }
-                samples.push(DemoSample { t, q: js.position.into_iter().flatten().collect() });
+                samples.push(DemoSample {
+                    t,
+                    q: js.position.into_iter().flatten().collect(),
+                });
             }
             topics::SUBTASK => {
-                let m: SubtaskMsg = serde_json::from_slice(&msg.data).map_err(|e| invalid(format!("{} message: {e}", topics::SUBTASK)))?;
+                let m: SubtaskMsg = serde_json::from_slice(&msg.data)
+                    .map_err(|e| invalid(format!("{} message: {e}", topics::SUBTASK)))?;
                 markers.push((t, m));
             }
             topics::GRIPPER => {
-                let g: GripperMsg = serde_json::from_slice(&msg.data).map_err(|e| invalid(format!("{} message: {e}", topics::GRIPPER)))?;
-                if gripper_events.last().map(|(_, c)| c != &g.command).unwrap_or(true) {
+                let g: GripperMsg = serde_json::from_slice(&msg.data)
+                    .map_err(|e| invalid(format!("{} message: {e}", topics::GRIPPER)))?;
+                if gripper_events
+                    .last()
+                    .map(|(_, c)| c != &g.command)
+                    .unwrap_or(true)
+                {
                     gripper_events.push((t, g.command));
                 }
             }
             _ => {}
         }
     }
-    let joint_names = joint_names.ok_or_else(|| invalid(format!("no {} messages: not a demonstration", topics::JOINT_STATES)))?;
+    let joint_names = joint_names.ok_or_else(|| {
+        invalid(format!(
+            "no {} messages: not a demonstration",
+            topics::JOINT_STATES
+        ))
+    })?;
     if samples.len() < MIN_SAMPLES {
-        return Err(invalid(format!("only {} joint-state samples: expected at least {MIN_SAMPLES}", samples.len())));
+        return Err(invalid(format!(
+            "only {} joint-state samples: expected at least {MIN_SAMPLES}",
+            samples.len()
+        )));
     }
     for w in samples.windows(2) {
         if !(w[1].t > w[0].t) {
-            return Err(invalid(format!("time is not strictly increasing: {:.6} s follows {:.6} s", w[1].t, w[0].t)));
+            return Err(invalid(format!(
+                "time is not strictly increasing: {:.6} s follows {:.6} s",
+                w[1].t, w[0].t
+            )));
         }
     }
     if markers.is_empty() {
-        return Err(invalid(format!("no sub-task markers on {}: cannot segment the demonstration into sub-tasks", topics::SUBTASK)));
+        return Err(invalid(format!(
+            "no sub-task markers on {}: cannot segment the demonstration into sub-tasks",
+            topics::SUBTASK
+        )));
     }
     let mut subtasks = Vec::new();
     let mut open: Option<(String, f64)> = None;
@@ -145,10 +193,19 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
         match (m.event.as_str(), &open) {
             ("begin", None) => open = Some((m.subtask, t)),
             ("end", Some((name, start))) if *name == m.subtask => {
-                subtasks.push(SubtaskSpan { name: name.clone(), start: *start, end: t });
+                subtasks.push(SubtaskSpan {
+                    name: name.clone(),
+                    start: *start,
+                    end: t,
+                });
                 open = None;
             }
-            _ => return Err(invalid(format!("sub-task marker {} {:?} at {t:.3} s does not pair with the previous marker", m.event, m.subtask))),
+            _ => {
+                return Err(invalid(format!(
+                    "sub-task marker {} {:?} at {t:.3} s does not pair with the previous marker",
+                    m.event, m.subtask
+                )));
+            }
         }
     }
     if let Some((name, _)) = open {
@@ -163,5 +220,13 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
             }
         }
     }
-    Ok(Demo { path: path.to_path_buf(), hash: crate::math::sha256_hex(bytes), joint_names, samples, subtasks, gripper_events, metadata })
+    Ok(Demo {
+        path: path.to_path_buf(),
+        hash: crate::math::sha256_hex(bytes),
+        joint_names,
+        samples,
+        subtasks,
+        gripper_events,
+        metadata,
+    })
 }

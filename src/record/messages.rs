@@ -34,7 +34,18 @@ pub mod topics {
     /// The trial's score (simrig.TrialScore).
     pub const SCORE: &str = "/score";
     /// Channels of a trial recording.
-    pub const TRIAL: [&str; 10] = [JOINT_STATES, EE_POSE, GRIPPER, TF, CAMERA_IMAGE, CAMERA_INFO, PART_ESTIMATED, PART_TRUE, PLAN, SCORE];
+    pub const TRIAL: [&str; 10] = [
+        JOINT_STATES,
+        EE_POSE,
+        GRIPPER,
+        TF,
+        CAMERA_IMAGE,
+        CAMERA_INFO,
+        PART_ESTIMATED,
+        PART_TRUE,
+        PLAN,
+        SCORE,
+    ];
 }
 
 /// Seconds + nanoseconds, as Foxglove and ROS stamp messages.
@@ -50,7 +61,10 @@ impl Time {
     /// From simulation seconds.
     pub fn from_secs(t: f64) -> Self {
         let ns = nanos(t);
-        Self { sec: (ns / 1_000_000_000) as u32, nsec: (ns % 1_000_000_000) as u32 }
+        Self {
+            sec: (ns / 1_000_000_000) as u32,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
     }
 }
 
@@ -112,7 +126,19 @@ impl PoseMsg {
     pub fn from_iso(p: &Isometry3<f64>) -> Self {
         let t = p.translation.vector;
         let q = p.rotation.quaternion();
-        Self { position: Vec3 { x: t.x, y: t.y, z: t.z }, orientation: Quat { x: q.i, y: q.j, z: q.k, w: q.w } }
+        Self {
+            position: Vec3 {
+                x: t.x,
+                y: t.y,
+                z: t.z,
+            },
+            orientation: Quat {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        }
     }
 
     /// To an isometry.
@@ -203,21 +229,45 @@ pub fn schema_for(name: &str) -> String {
     const TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}},"required":["sec","nsec"]}"#;
     const VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]}"#;
     const QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}"#;
-    let pose = format!(r#"{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}},"required":["position","orientation"]}}"#);
+    let pose = format!(
+        r#"{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}},"required":["position","orientation"]}}"#
+    );
     let body = match name {
-        "simrig.JointState" => r#""timestamp":TIME,"name":{"type":"array","items":{"type":"string"}},"position":{"type":"array","items":{"type":"number"}},"velocity":{"type":"array","items":{"type":"number"}},"effort":{"type":"array","items":{"type":"number"}}"#,
+        "simrig.JointState" => {
+            r#""timestamp":TIME,"name":{"type":"array","items":{"type":"string"}},"position":{"type":"array","items":{"type":"number"}},"velocity":{"type":"array","items":{"type":"number"}},"effort":{"type":"array","items":{"type":"number"}}"#
+        }
         "foxglove.PoseInFrame" => r#""timestamp":TIME,"frame_id":{"type":"string"},"pose":POSE"#,
-        "foxglove.FrameTransforms" => r#""transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":TIME,"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":VEC3,"rotation":QUAT}}}"#,
-        "simrig.GripperState" => r#""timestamp":TIME,"command":{"type":"string","enum":["open","close"]},"finger_positions":{"type":"array","items":{"type":"number"}}"#,
-        "simrig.Wrench" => r#""timestamp":TIME,"frame_id":{"type":"string"},"point":VEC3,"force":VEC3,"torque":VEC3,"hand":POSE"#,
-        "simrig.SubtaskMarker" => r#""timestamp":TIME,"subtask":{"type":"string"},"event":{"type":"string","enum":["begin","end"]}"#,
-        "foxglove.CompressedImage" => r#""timestamp":TIME,"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}"#,
-        "foxglove.CameraCalibration" => r#""timestamp":TIME,"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"distortion_model":{"type":"string"},"D":{"type":"array","items":{"type":"number"}},"K":{"type":"array","items":{"type":"number"}},"R":{"type":"array","items":{"type":"number"}},"P":{"type":"array","items":{"type":"number"}}"#,
-        "simrig.Plan" => r#""timestamp":TIME,"joint_names":{"type":"array","items":{"type":"string"}},"t":{"type":"array","items":{"type":"number"}},"positions":{"type":"array","items":{"type":"array","items":{"type":"number"}}},"segment":{"type":"array","items":{"type":"integer"}},"segment_names":{"type":"array","items":{"type":"string"}},"ee_path":{"type":"array","items":VEC3}"#,
-        "simrig.TrialScore" => r#""timestamp":TIME,"trial":{"type":"integer"},"outcome":{"type":"string","enum":["pass","fail"]},"failure":{"type":["string","null"]},"grasp_success":{"type":"boolean"},"place_success":{"type":"boolean"},"details":{"type":"object"}"#,
+        "foxglove.FrameTransforms" => {
+            r#""transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":TIME,"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":VEC3,"rotation":QUAT}}}"#
+        }
+        "simrig.GripperState" => {
+            r#""timestamp":TIME,"command":{"type":"string","enum":["open","close"]},"finger_positions":{"type":"array","items":{"type":"number"}}"#
+        }
+        "simrig.Wrench" => {
+            r#""timestamp":TIME,"frame_id":{"type":"string"},"point":VEC3,"force":VEC3,"torque":VEC3,"hand":POSE"#
+        }
+        "simrig.SubtaskMarker" => {
+            r#""timestamp":TIME,"subtask":{"type":"string"},"event":{"type":"string","enum":["begin","end"]}"#
+        }
+        "foxglove.CompressedImage" => {
+            r#""timestamp":TIME,"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}"#
+        }
+        "foxglove.CameraCalibration" => {
+            r#""timestamp":TIME,"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"distortion_model":{"type":"string"},"D":{"type":"array","items":{"type":"number"}},"K":{"type":"array","items":{"type":"number"}},"R":{"type":"array","items":{"type":"number"}},"P":{"type":"array","items":{"type":"number"}}"#
+        }
+        "simrig.Plan" => {
+            r#""timestamp":TIME,"joint_names":{"type":"array","items":{"type":"string"}},"t":{"type":"array","items":{"type":"number"}},"positions":{"type":"array","items":{"type":"array","items":{"type":"number"}}},"segment":{"type":"array","items":{"type":"integer"}},"segment_names":{"type":"array","items":{"type":"string"}},"ee_path":{"type":"array","items":VEC3}"#
+        }
+        "simrig.TrialScore" => {
+            r#""timestamp":TIME,"trial":{"type":"integer"},"outcome":{"type":"string","enum":["pass","fail"]},"failure":{"type":["string","null"]},"grasp_success":{"type":"boolean"},"place_success":{"type":"boolean"},"details":{"type":"object"}"#
+        }
         _ => "",
     };
-    let body = body.replace("TIME", TIME).replace("VEC3", VEC3).replace("QUAT", QUAT).replace("POSE", &pose);
+    let body = body
+        .replace("TIME", TIME)
+        .replace("VEC3", VEC3)
+        .replace("QUAT", QUAT)
+        .replace("POSE", &pose);
     format!(r#"{{"title":"{name}","type":"object","properties":{{{body}}}}}"#)
 }
 
@@ -227,10 +277,25 @@ mod tests {
 
     #[test]
     fn schemas_are_valid_json_objects() {
-        for name in ["simrig.JointState", "foxglove.PoseInFrame", "foxglove.FrameTransforms", "simrig.GripperState", "simrig.Wrench", "simrig.SubtaskMarker", "foxglove.CompressedImage", "foxglove.CameraCalibration", "simrig.Plan", "simrig.TrialScore"] {
-            let v: serde_json::Value = serde_json::from_str(&schema_for(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        for name in [
+            "simrig.JointState",
+            "foxglove.PoseInFrame",
+            "foxglove.FrameTransforms",
+            "simrig.GripperState",
+            "simrig.Wrench",
+            "simrig.SubtaskMarker",
+            "foxglove.CompressedImage",
+            "foxglove.CameraCalibration",
+            "simrig.Plan",
+            "simrig.TrialScore",
+        ] {
+            let v: serde_json::Value =
+                serde_json::from_str(&schema_for(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(v["title"], name);
-            assert!(v["properties"].as_object().is_some_and(|p| !p.is_empty()), "{name}");
+            assert!(
+                v["properties"].as_object().is_some_and(|p| !p.is_empty()),
+                "{name}"
+            );
         }
     }
 }
@@ -281,8 +346,16 @@ pub fn base64(bytes: &[u8]) -> String {
         let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
         out.push(T[(n >> 18) as usize & 63] as char);
         out.push(T[(n >> 12) as usize & 63] as char);
-        out.push(if c.len() > 1 { T[(n >> 6) as usize & 63] as char } else { '=' });
-        out.push(if c.len() > 2 { T[n as usize & 63] as char } else { '=' });
+        out.push(if c.len() > 1 {
+            T[(n >> 6) as usize & 63] as char
+        } else {
+            '='
+        });
+        out.push(if c.len() > 2 {
+            T[n as usize & 63] as char
+        } else {
+            '='
+        });
     }
     out
 }
@@ -291,7 +364,15 @@ pub fn base64(bytes: &[u8]) -> String {
 mod base64_tests {
     #[test]
     fn rfc4648_vectors() {
-        for (i, o) in [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("fooba", "Zm9vYmE="), ("foobar", "Zm9vYmFy")] {
+        for (i, o) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
             assert_eq!(super::base64(i.as_bytes()), o);
         }
     }

@@ -4,8 +4,8 @@
 
 mod atomic;
 mod demo;
-mod messages;
 mod mcap_file;
+mod messages;
 mod rrd;
 
 pub use atomic::AtomicFile;

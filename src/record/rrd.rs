@@ -1,12 +1,12 @@
 //! rerun `.rrd` recordings (rerun 0.36, file sink), written under a partial name and renamed
 //! when flushed. Includes the robot drawn from its URDF visuals.
 
-use rapier3d_urdf::urdf_rs;
 use super::atomic::AtomicFile;
 use super::mcap_file::RecordError;
 use crate::assets::{RobotModel, load_mesh};
 use crate::math::rot_from_rpy;
 use nalgebra::Isometry3;
+use rapier3d_urdf::urdf_rs;
 use std::path::{Path, PathBuf};
 
 /// A rerun recording written to a file.
@@ -19,22 +19,41 @@ pub struct RrdRecorder {
 impl RrdRecorder {
     /// Starts a recording with the given application id.
     pub fn create(path: &Path, app_id: &'static str) -> Result<Self, RecordError> {
-        let file = AtomicFile::create(path).map_err(|source| RecordError::Io { path: path.to_path_buf(), source })?;
+        let file = AtomicFile::create(path).map_err(|source| RecordError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let rec = rerun::RecordingStreamBuilder::new(app_id)
             .save(file.partial_path())
-            .map_err(|e| RecordError::Rerun { path: path.to_path_buf(), message: e.to_string() })?;
-        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(|e| RecordError::Rerun { path: path.to_path_buf(), message: e.to_string() })?;
-        Ok(Self { rec: Some(rec), file: Some(file), path: path.to_path_buf() })
+            .map_err(|e| RecordError::Rerun {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
+            .map_err(|e| RecordError::Rerun {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        Ok(Self {
+            rec: Some(rec),
+            file: Some(file),
+            path: path.to_path_buf(),
+        })
     }
 
     /// The stream (always present until finished).
     pub fn rec(&self) -> &rerun::RecordingStream {
-        self.rec.as_ref().unwrap_or_else(|| unreachable!("the stream lives until finish() consumes the recorder"))
+        self.rec.as_ref().unwrap_or_else(|| {
+            unreachable!("the stream lives until finish() consumes the recorder")
+        })
     }
 
     /// Maps a rerun error to a recording error for this file.
     pub fn err(&self, e: impl std::fmt::Display) -> RecordError {
-        RecordError::Rerun { path: self.path.clone(), message: e.to_string() }
+        RecordError::Rerun {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
     }
 
     /// Sets the simulation-time timeline.
@@ -48,26 +67,61 @@ impl RrdRecorder {
         for link in &model.urdf.links {
             for (k, vis) in link.visual.iter().enumerate() {
                 let entity = format!("world/robot/{}/visual_{k}", link.name);
-                let origin = Isometry3::from_parts(nalgebra::Translation3::from(nalgebra::Vector3::from(vis.origin.xyz.0)), rot_from_rpy(vis.origin.rpy.0));
-                let color = vis.material.as_ref().and_then(|m| m.color.as_ref()).map(|c| c.rgba.0).unwrap_or([0.7, 0.7, 0.72, 1.0]);
+                let origin = Isometry3::from_parts(
+                    nalgebra::Translation3::from(nalgebra::Vector3::from(vis.origin.xyz.0)),
+                    rot_from_rpy(vis.origin.rpy.0),
+                );
+                let color = vis
+                    .material
+                    .as_ref()
+                    .and_then(|m| m.color.as_ref())
+                    .map(|c| c.rgba.0)
+                    .unwrap_or([0.7, 0.7, 0.72, 1.0]);
                 let mesh = match &vis.geometry {
                     urdf_rs::Geometry::Mesh { filename, scale } => {
                         let m = load_mesh(Path::new(filename)).map_err(|e| self.err(e))?;
                         let s = scale.map(|s| s.0).unwrap_or([1.0; 3]);
-                        let pos: Vec<[f32; 3]> = m.vertices.iter().map(|p| [(p.x * s[0]) as f32, (p.y * s[1]) as f32, (p.z * s[2]) as f32]).collect();
+                        let pos: Vec<[f32; 3]> = m
+                            .vertices
+                            .iter()
+                            .map(|p| {
+                                [
+                                    (p.x * s[0]) as f32,
+                                    (p.y * s[1]) as f32,
+                                    (p.z * s[2]) as f32,
+                                ]
+                            })
+                            .collect();
                         let tri: Vec<[u32; 3]> = m.triangles.clone();
                         Some((pos, tri))
                     }
                     _ => None,
                 };
-                self.rec().log_static(entity.as_str(), &transform(&origin)).map_err(|e| self.err(e))?;
+                self.rec()
+                    .log_static(entity.as_str(), &transform(&origin))
+                    .map_err(|e| self.err(e))?;
                 if let Some((pos, tri)) = mesh {
-                    let rgba = rerun::Rgba32::from_unmultiplied_rgba((color[0] * 255.0) as u8, (color[1] * 255.0) as u8, (color[2] * 255.0) as u8, (color[3] * 255.0) as u8);
-                    let m = rerun::Mesh3D::new(pos).with_triangle_indices(tri).with_albedo_factor(rgba);
-                    self.rec().log_static(entity.as_str(), &m).map_err(|e| self.err(e))?;
+                    let rgba = rerun::Rgba32::from_unmultiplied_rgba(
+                        (color[0] * 255.0) as u8,
+                        (color[1] * 255.0) as u8,
+                        (color[2] * 255.0) as u8,
+                        (color[3] * 255.0) as u8,
+                    );
+                    let m = rerun::Mesh3D::new(pos)
+                        .with_triangle_indices(tri)
+                        .with_albedo_factor(rgba);
+                    self.rec()
+                        .log_static(entity.as_str(), &m)
+                        .map_err(|e| self.err(e))?;
                 } else if let urdf_rs::Geometry::Box { size } = &vis.geometry {
-                    let b = rerun::Boxes3D::from_half_sizes([[(size[0] / 2.0) as f32, (size[1] / 2.0) as f32, (size[2] / 2.0) as f32]]);
-                    self.rec().log_static(entity.as_str(), &b).map_err(|e| self.err(e))?;
+                    let b = rerun::Boxes3D::from_half_sizes([[
+                        (size[0] / 2.0) as f32,
+                        (size[1] / 2.0) as f32,
+                        (size[2] / 2.0) as f32,
+                    ]]);
+                    self.rec()
+                        .log_static(entity.as_str(), &b)
+                        .map_err(|e| self.err(e))?;
                 }
             }
         }
@@ -77,7 +131,9 @@ impl RrdRecorder {
     /// Logs `world_from_link` for each link at the current time.
     pub fn log_link_poses(&self, poses: &[(String, Isometry3<f64>)]) -> Result<(), RecordError> {
         for (name, pose) in poses {
-            self.rec().log(format!("world/robot/{name}"), &transform(pose)).map_err(|e| self.err(e))?;
+            self.rec()
+                .log(format!("world/robot/{name}"), &transform(pose))
+                .map_err(|e| self.err(e))?;
         }
         Ok(())
     }
@@ -90,7 +146,10 @@ impl RrdRecorder {
             drop(rec);
         }
         match self.file.take() {
-            Some(f) => f.commit().map_err(|source| RecordError::Io { path: self.path.clone(), source }),
+            Some(f) => f.commit().map_err(|source| RecordError::Io {
+                path: self.path.clone(),
+                source,
+            }),
             None => Ok(self.path.clone()),
         }
     }

@@ -141,18 +141,45 @@ pub fn wilson(k: usize, n: usize, z: f64) -> [f64; 2] {
 /// The standard normal quantile (Acklam's rational approximation, |error| < 1.2e-9).
 pub fn normal_quantile(p: f64) -> f64 {
     let p = p.clamp(1e-12, 1.0 - 1e-12);
-    let a = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
-    let b = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    let c = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
-    let d = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let a = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    let b = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    let c = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    let d = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
     let pl = 0.02425;
     if p < pl {
         let q = (-2.0 * p.ln()).sqrt();
-        (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
+        (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5])
+            / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
     } else if p <= 1.0 - pl {
         let q = p - 0.5;
         let r = q * q;
-        (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+        (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q
+            / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
     } else {
         -normal_quantile(1.0 - p)
     }
@@ -169,9 +196,16 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
             *failures.entry(r.as_str().to_string()).or_insert(0) += 1;
         }
     }
-    let mut errs: Vec<f64> = trials.iter().filter_map(|t| t.pose_error.map(|p| p.translation_m * 1e3)).collect();
+    let mut errs: Vec<f64> = trials
+        .iter()
+        .filter_map(|t| t.pose_error.map(|p| p.translation_m * 1e3))
+        .collect();
     errs.sort_by(f64::total_cmp);
-    let passing: Vec<f64> = trials.iter().filter(|t| t.outcome == "pass").map(|t| t.cycle_time_s).collect();
+    let passing: Vec<f64> = trials
+        .iter()
+        .filter(|t| t.outcome == "pass")
+        .map(|t| t.cycle_time_s)
+        .collect();
     Summary {
         trials: n,
         grasps,
@@ -181,7 +215,8 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
         place_success_rate: if n > 0 { places as f64 / n as f64 } else { 0.0 },
         failures,
         median_pose_error_mm: (!errs.is_empty()).then(|| errs[errs.len() / 2]),
-        mean_cycle_time_s: (!passing.is_empty()).then(|| passing.iter().sum::<f64>() / passing.len() as f64),
+        mean_cycle_time_s: (!passing.is_empty())
+            .then(|| passing.iter().sum::<f64>() / passing.len() as f64),
         trials_with_collisions: trials.iter().filter(|t| !t.collisions.is_empty()).count(),
     }
 }
@@ -190,26 +225,55 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
 /// confidence level) against the threshold.
 pub fn gate(summary: &Summary, threshold: f64, confidence: Option<f64>) -> Gate {
     let (criterion, value) = match confidence {
-        Some(c) => ("grasp_success_rate_wilson_lower".to_string(), wilson(summary.grasps, summary.trials, normal_quantile(c))[0]),
+        Some(c) => (
+            "grasp_success_rate_wilson_lower".to_string(),
+            wilson(summary.grasps, summary.trials, normal_quantile(c))[0],
+        ),
         None => ("grasp_success_rate".to_string(), summary.grasp_success_rate),
     };
-    Gate { criterion, threshold, confidence, value, passed: summary.trials > 0 && value >= threshold }
+    Gate {
+        criterion,
+        threshold,
+        confidence,
+        value,
+        passed: summary.trials > 0 && value >= threshold,
+    }
 }
 
 fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;").replace('\'', "&apos;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&apos;")
 }
 
 /// `junit.xml`: one test case per trial, failures with their reason; the gate as its own case.
 pub fn junit(report: &Report) -> String {
-    let failures = report.trials.iter().filter(|t| t.outcome != "pass").count() + usize::from(report.gate.as_ref().is_some_and(|g| !g.passed));
+    let failures = report.trials.iter().filter(|t| t.outcome != "pass").count()
+        + usize::from(report.gate.as_ref().is_some_and(|g| !g.passed));
     let cases = report.trials.len() + usize::from(report.gate.is_some());
-    let time = |i: usize| report.timing.trials.iter().find(|t| t.index == i).map(|t| t.total_s).unwrap_or(0.0);
+    let time = |i: usize| {
+        report
+            .timing
+            .trials
+            .iter()
+            .find(|t| t.index == i)
+            .map(|t| t.total_s)
+            .unwrap_or(0.0)
+    };
     let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    s.push_str(&format!("<testsuites name=\"simrig\" tests=\"{cases}\" failures=\"{failures}\">\n"));
+    s.push_str(&format!(
+        "<testsuites name=\"simrig\" tests=\"{cases}\" failures=\"{failures}\">\n"
+    ));
     s.push_str(&format!("  <testsuite name=\"{}\" tests=\"{cases}\" failures=\"{failures}\" errors=\"0\" time=\"{:.3}\">\n", xml_escape(&report.scenario), report.timing.wall_s));
     for t in &report.trials {
-        s.push_str(&format!("    <testcase classname=\"simrig.{}\" name=\"trial_{}\" time=\"{:.3}\"", xml_escape(&report.scenario), t.index, time(t.index)));
+        s.push_str(&format!(
+            "    <testcase classname=\"simrig.{}\" name=\"trial_{}\" time=\"{:.3}\"",
+            xml_escape(&report.scenario),
+            t.index,
+            time(t.index)
+        ));
         if t.outcome == "pass" {
             s.push_str("/>\n");
         } else {
@@ -218,7 +282,10 @@ pub fn junit(report: &Report) -> String {
         }
     }
     if let Some(g) = &report.gate {
-        s.push_str(&format!("    <testcase classname=\"simrig.{}\" name=\"gate\"", xml_escape(&report.scenario)));
+        s.push_str(&format!(
+            "    <testcase classname=\"simrig.{}\" name=\"gate\"",
+            xml_escape(&report.scenario)
+        ));
         if g.passed {
             s.push_str("/>\n");
         } else {
@@ -231,14 +298,19 @@ pub fn junit(report: &Report) -> String {
 
 /// The terminal table of a report.
 pub fn table(report: &Report) -> String {
-    let mut s = format!("{:>5}  {:<6} {:<14} {:>8} {:>8} {:>7} {:>7} {:>8}\n", "trial", "result", "failure", "pose mm", "lift mm", "grasp", "place", "cycle s");
+    let mut s = format!(
+        "{:>5}  {:<6} {:<14} {:>8} {:>8} {:>7} {:>7} {:>8}\n",
+        "trial", "result", "failure", "pose mm", "lift mm", "grasp", "place", "cycle s"
+    );
     for t in &report.trials {
         s.push_str(&format!(
             "{:>5}  {:<6} {:<14} {:>8} {:>8.1} {:>7} {:>7} {:>8.2}\n",
             t.index,
             t.outcome,
             t.failure.map(|r| r.as_str()).unwrap_or("-"),
-            t.pose_error.map(|p| format!("{:.1}", p.translation_m * 1e3)).unwrap_or_else(|| "-".into()),
+            t.pose_error
+                .map(|p| format!("{:.1}", p.translation_m * 1e3))
+                .unwrap_or_else(|| "-".into()),
             t.max_lift_m * 1e3,
             if t.grasp_success { "yes" } else { "no" },
             if t.place_success { "yes" } else { "no" },
@@ -259,36 +331,73 @@ pub fn table(report: &Report) -> String {
         report.perception
     ));
     if let Some(g) = &report.gate {
-        s.push_str(&format!("gate: {} = {:.3} {} {:.3}: {}\n", g.criterion, g.value, if g.passed { ">=" } else { "<" }, g.threshold, if g.passed { "PASS" } else { "FAIL" }));
+        s.push_str(&format!(
+            "gate: {} = {:.3} {} {:.3}: {}\n",
+            g.criterion,
+            g.value,
+            if g.passed { ">=" } else { "<" },
+            g.threshold,
+            if g.passed { "PASS" } else { "FAIL" }
+        ));
     }
     s
 }
 
 /// Reads a report.
 pub fn read_report(path: &Path) -> Result<Report, ReportError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ReportError::Io { path: path.to_path_buf(), source: e })?;
-    serde_json::from_str(&text).map_err(|e| ReportError::Parse { path: path.to_path_buf(), message: format!("line {} column {}: {e}", e.line(), e.column()) })
+    let text = std::fs::read_to_string(path).map_err(|e| ReportError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    serde_json::from_str(&text).map_err(|e| ReportError::Parse {
+        path: path.to_path_buf(),
+        message: format!("line {} column {}: {e}", e.line(), e.column()),
+    })
 }
 
 /// Merges shard reports into the report the unsharded run gives (timing summed).
-pub fn merge(reports: &[(PathBuf, Report)], threshold: Option<(f64, Option<f64>)>) -> Result<Report, ReportError> {
+pub fn merge(
+    reports: &[(PathBuf, Report)],
+    threshold: Option<(f64, Option<f64>)>,
+) -> Result<Report, ReportError> {
     let Some((_, first)) = reports.first() else {
-        return Err(ReportError::Parse { path: PathBuf::from("(no reports)"), message: "nothing to merge".into() });
+        return Err(ReportError::Parse {
+            path: PathBuf::from("(no reports)"),
+            message: "nothing to merge".into(),
+        });
     };
     let mut trials: BTreeMap<usize, TrialResult> = BTreeMap::new();
-    let mut timing = Timing { adapter: first.timing.adapter.clone(), device: first.timing.device.clone(), started: first.timing.started.clone(), ..Default::default() };
+    let mut timing = Timing {
+        adapter: first.timing.adapter.clone(),
+        device: first.timing.device.clone(),
+        started: first.timing.started.clone(),
+        ..Default::default()
+    };
     for (path, r) in reports {
-        for (what, a, b) in [("scenario", &r.scenario, &first.scenario), ("scenario hash", &r.scenario_hash, &first.scenario_hash), ("perception", &r.perception, &first.perception)] {
+        for (what, a, b) in [
+            ("scenario", &r.scenario, &first.scenario),
+            ("scenario hash", &r.scenario_hash, &first.scenario_hash),
+            ("perception", &r.perception, &first.perception),
+        ] {
             if a != b {
-                return Err(ReportError::Mismatch { path: path.clone(), message: format!("{what} `{a}` differs from `{b}` in the first report") });
+                return Err(ReportError::Mismatch {
+                    path: path.clone(),
+                    message: format!("{what} `{a}` differs from `{b}` in the first report"),
+                });
             }
         }
-        if r.seed != first.seed || r.trial_count != first.trial_count || r.artefacts != first.artefacts {
+        if r.seed != first.seed
+            || r.trial_count != first.trial_count
+            || r.artefacts != first.artefacts
+        {
             return Err(ReportError::Mismatch { path: path.clone(), message: "seed, trial count or artefacts differ from the first report: not shards of one run".into() });
         }
         for t in &r.trials {
             if trials.insert(t.index, t.clone()).is_some() {
-                return Err(ReportError::Mismatch { path: path.clone(), message: format!("trial {} appears in two reports", t.index) });
+                return Err(ReportError::Mismatch {
+                    path: path.clone(),
+                    message: format!("trial {} appears in two reports", t.index),
+                });
             }
         }
         timing.wall_s += r.timing.wall_s;
@@ -298,20 +407,53 @@ pub fn merge(reports: &[(PathBuf, Report)], threshold: Option<(f64, Option<f64>)
     timing.trials.sort_by_key(|t| t.index);
     fill_timing(&mut timing, trials.len());
     let summary = summarise(&trials);
-    let gate = threshold.map(|(t, c)| gate(&summary, t, c)).or_else(|| first.gate.as_ref().map(|g| gate(&summary, g.threshold, g.confidence)));
-    Ok(Report { shard: None, trials, summary, gate, timing, ..first.clone() })
+    let gate = threshold.map(|(t, c)| gate(&summary, t, c)).or_else(|| {
+        first
+            .gate
+            .as_ref()
+            .map(|g| gate(&summary, g.threshold, g.confidence))
+    });
+    Ok(Report {
+        shard: None,
+        trials,
+        summary,
+        gate,
+        timing,
+        ..first.clone()
+    })
 }
 
 /// Derived timing figures: trials per minute and the share of each part.
 pub fn fill_timing(timing: &mut Timing, trials: usize) {
-    timing.trials_per_minute = if timing.wall_s > 0.0 { trials as f64 * 60.0 / timing.wall_s } else { 0.0 };
-    let total: f64 = timing.trials.iter().map(|t| t.total_s).sum::<f64>().max(1e-12);
+    timing.trials_per_minute = if timing.wall_s > 0.0 {
+        trials as f64 * 60.0 / timing.wall_s
+    } else {
+        0.0
+    };
+    let total: f64 = timing
+        .trials
+        .iter()
+        .map(|t| t.total_s)
+        .sum::<f64>()
+        .max(1e-12);
     let mut share = BTreeMap::new();
     for (name, v) in [
-        ("physics", timing.trials.iter().map(|t| t.physics_s).sum::<f64>()),
-        ("rendering", timing.trials.iter().map(|t| t.render_s).sum::<f64>()),
-        ("inference", timing.trials.iter().map(|t| t.inference_s).sum::<f64>()),
-        ("recording", timing.trials.iter().map(|t| t.recording_s).sum::<f64>()),
+        (
+            "physics",
+            timing.trials.iter().map(|t| t.physics_s).sum::<f64>(),
+        ),
+        (
+            "rendering",
+            timing.trials.iter().map(|t| t.render_s).sum::<f64>(),
+        ),
+        (
+            "inference",
+            timing.trials.iter().map(|t| t.inference_s).sum::<f64>(),
+        ),
+        (
+            "recording",
+            timing.trials.iter().map(|t| t.recording_s).sum::<f64>(),
+        ),
     ] {
         share.insert(name.to_string(), v / total);
     }
@@ -326,7 +468,10 @@ mod tests {
     fn wilson_matches_known_values() {
         // 45/50 at 95 %: [0.7864, 0.9565] (textbook value).
         let w = wilson(45, 50, 1.959963984540054);
-        assert!((w[0] - 0.7864).abs() < 1e-3 && (w[1] - 0.9565).abs() < 1e-3, "{w:?}");
+        assert!(
+            (w[0] - 0.7864).abs() < 1e-3 && (w[1] - 0.9565).abs() < 1e-3,
+            "{w:?}"
+        );
         assert!((normal_quantile(0.975) - 1.959964).abs() < 1e-5);
         assert!((normal_quantile(0.9) - 1.281552).abs() < 1e-5);
     }

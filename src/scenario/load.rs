@@ -54,7 +54,10 @@ impl Scenario {
     /// Reads and checks a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref().to_path_buf();
-        let bytes = std::fs::read(&path).map_err(|source| ScenarioError::Read { path: path.clone(), source })?;
+        let bytes = std::fs::read(&path).map_err(|source| ScenarioError::Read {
+            path: path.clone(),
+            source,
+        })?;
         Self::from_bytes(&path, &bytes)
     }
 
@@ -62,7 +65,10 @@ impl Scenario {
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, ScenarioError> {
         let text = std::str::from_utf8(bytes).map_err(|e| ScenarioError::Syntax {
             path: path.to_path_buf(),
-            line: 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64,
+            line: 1 + bytes[..e.valid_up_to()]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count() as u64,
             column: 1,
             message: "the file is not UTF-8 text (is it a binary file?)".into(),
         })?;
@@ -74,8 +80,13 @@ impl Scenario {
                 message: "the scenario file is empty: expected a YAML mapping with `name`, `robot`, `part` and `teaching`".into(),
             });
         }
-        let file: ScenarioFile = serde_saphyr::from_str(text).map_err(|e| syntax_error(path, &e))?;
-        let scenario = Self { path: path.to_path_buf(), file, hash: sha256_hex(bytes) };
+        let file: ScenarioFile =
+            serde_saphyr::from_str(text).map_err(|e| syntax_error(path, &e))?;
+        let scenario = Self {
+            path: path.to_path_buf(),
+            file,
+            hash: sha256_hex(bytes),
+        };
         scenario.check()?;
         Ok(scenario)
     }
@@ -95,13 +106,22 @@ impl Scenario {
     }
 
     fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
-        ScenarioError::Invalid { path: self.path.clone(), key: key.into(), message: message.into() }
+        ScenarioError::Invalid {
+            path: self.path.clone(),
+            key: key.into(),
+            message: message.into(),
+        }
     }
 
     /// Cross-field rules that a single value's type cannot express.
     fn check(&self) -> Result<(), ScenarioError> {
         let f = &self.file;
-        if f.name.is_empty() || !f.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
+        if f.name.is_empty()
+            || !f
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        {
             return Err(self.invalid("name", format!("{:?}: expected a non-empty name of letters, digits, '-', '_' or '.' (it names the recordings folder)", f.name)));
         }
         if f.cell.solver_iterations == 0 {
@@ -115,40 +135,81 @@ impl Scenario {
         }
         if let Some(g) = &f.robot.gripper {
             if g.joints.is_empty() {
-                return Err(self.invalid("robot.gripper.joints", "expected at least one finger joint"));
+                return Err(
+                    self.invalid("robot.gripper.joints", "expected at least one finger joint")
+                );
             }
         }
         if f.teaching.waypoints.is_empty() {
-            return Err(self.invalid("teaching.waypoints", "empty: expected at least one waypoint"));
+            return Err(self.invalid(
+                "teaching.waypoints",
+                "empty: expected at least one waypoint",
+            ));
         }
         for (i, w) in f.teaching.waypoints.iter().enumerate() {
             if w.subtask.trim().is_empty() {
-                return Err(self.invalid(&format!("teaching.waypoints[{i}].subtask"), "expected a sub-task name"));
+                return Err(self.invalid(
+                    &format!("teaching.waypoints[{i}].subtask"),
+                    "expected a sub-task name",
+                ));
             }
-            if w.position.iter().chain([w.yaw].iter()).any(|v| !v.is_finite()) {
-                return Err(self.invalid(&format!("teaching.waypoints[{i}]"), "expected finite position and yaw"));
+            if w.position
+                .iter()
+                .chain([w.yaw].iter())
+                .any(|v| !v.is_finite())
+            {
+                return Err(self.invalid(
+                    &format!("teaching.waypoints[{i}]"),
+                    "expected finite position and yaw",
+                ));
             }
             if w.gripper.is_some() && f.robot.gripper.is_none() {
-                return Err(self.invalid(&format!("teaching.waypoints[{i}].gripper"), "a gripper action needs `robot.gripper`"));
+                return Err(self.invalid(
+                    &format!("teaching.waypoints[{i}].gripper"),
+                    "a gripper action needs `robot.gripper`",
+                ));
             }
         }
         if f.skill.basis_functions < 2 {
-            return Err(self.invalid("skill.basis_functions", format!("{}: expected at least 2", f.skill.basis_functions)));
+            return Err(self.invalid(
+                "skill.basis_functions",
+                format!("{}: expected at least 2", f.skill.basis_functions),
+            ));
         }
         if let Some(c) = &f.camera {
             if c.width == 0 || c.height == 0 {
-                return Err(self.invalid("camera", format!("{}x{}: expected a non-zero image size (zero-area intrinsics)", c.width, c.height)));
+                return Err(self.invalid(
+                    "camera",
+                    format!(
+                        "{}x{}: expected a non-zero image size (zero-area intrinsics)",
+                        c.width, c.height
+                    ),
+                ));
             }
             if c.width > 8192 || c.height > 8192 {
-                return Err(self.invalid("camera", format!("{}x{}: expected at most 8192 px a side", c.width, c.height)));
+                return Err(self.invalid(
+                    "camera",
+                    format!("{}x{}: expected at most 8192 px a side", c.width, c.height),
+                ));
             }
         }
         if let Some(d) = &f.dataset {
             if !(d.elevation[0] < d.elevation[1]) {
-                return Err(self.invalid("dataset.elevation", format!("{:?}: expected [min, max] with min < max", d.elevation)));
+                return Err(self.invalid(
+                    "dataset.elevation",
+                    format!("{:?}: expected [min, max] with min < max", d.elevation),
+                ));
             }
-            if d.elevation[0] < -std::f64::consts::FRAC_PI_2 || d.elevation[1] > std::f64::consts::FRAC_PI_2 {
-                return Err(self.invalid("dataset.elevation", format!("{:?}: expected angles within [-pi/2, pi/2] rad", d.elevation)));
+            if d.elevation[0] < -std::f64::consts::FRAC_PI_2
+                || d.elevation[1] > std::f64::consts::FRAC_PI_2
+            {
+                return Err(self.invalid(
+                    "dataset.elevation",
+                    format!(
+                        "{:?}: expected angles within [-pi/2, pi/2] rad",
+                        d.elevation
+                    ),
+                ));
             }
             if d.images == 0 {
                 return Err(self.invalid("dataset.images", "0: expected at least one image"));
@@ -163,17 +224,32 @@ impl Scenario {
 
 fn syntax_error(path: &Path, e: &serde_saphyr::Error) -> ScenarioError {
     let (line, column, message) = yaml_error_parts(e);
-    ScenarioError::Syntax { path: path.to_path_buf(), line, column, message }
+    ScenarioError::Syntax {
+        path: path.to_path_buf(),
+        line,
+        column,
+        message,
+    }
 }
 
 /// Line, column and a one-line message of a serde-saphyr error (it renders a snippet over
 /// several lines, starting with "line L column C: ", which simrig prints as `file:L:C:`).
 pub(crate) fn yaml_error_parts(e: &serde_saphyr::Error) -> (u64, u64, String) {
-    let (line, column) = e.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+    let (line, column) = e
+        .location()
+        .map(|l| (l.line(), l.column()))
+        .unwrap_or((0, 0));
     let rendered = e.to_string();
-    let first = rendered.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("invalid YAML");
+    let first = rendered
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .unwrap_or("invalid YAML");
     let rest = first.trim_start_matches("error: ");
-    let message = match rest.strip_prefix("line ").and_then(|after| after.find(": ").map(|pos| (after, pos))) {
+    let message = match rest
+        .strip_prefix("line ")
+        .and_then(|after| after.find(": ").map(|pos| (after, pos)))
+    {
         Some((after, pos)) if after[..pos].contains(" column ") => &after[pos + 2..],
         _ => rest,
     };

@@ -57,7 +57,10 @@ pub struct PoseConfig {
 
 impl Default for PoseConfig {
     fn default() -> Self {
-        Self { position: [0.0; 3], rpy: [0.0; 3] }
+        Self {
+            position: [0.0; 3],
+            rpy: [0.0; 3],
+        }
     }
 }
 
@@ -154,7 +157,12 @@ pub struct TableConfig {
 
 impl Default for TableConfig {
     fn default() -> Self {
-        Self { size: default_table_size(), center_xy: default_table_center(), top_z: 0.0, friction: default_friction() }
+        Self {
+            size: default_table_size(),
+            center_xy: default_table_center(),
+            top_z: 0.0,
+            friction: default_friction(),
+        }
     }
 }
 fn default_table_size() -> [Positive; 3] {
@@ -226,7 +234,10 @@ pub struct PlaceTarget {
 
 impl Default for PlaceTarget {
     fn default() -> Self {
-        Self { xy: default_place_xy(), yaw: 0.0 }
+        Self {
+            xy: default_place_xy(),
+            yaw: 0.0,
+        }
     }
 }
 fn default_place_xy() -> [f64; 2] {
@@ -320,7 +331,10 @@ pub struct PositionGains {
 }
 impl Default for PositionGains {
     fn default() -> Self {
-        Self { stiffness: default_kp(), damping: default_kd() }
+        Self {
+            stiffness: default_kp(),
+            damping: default_kd(),
+        }
     }
 }
 fn default_kp() -> Positive {
@@ -524,7 +538,10 @@ pub struct TremorConfig {
 }
 impl Default for TremorConfig {
     fn default() -> Self {
-        Self { amplitude: default_zero(), frequency_hz: default_tremor_hz() }
+        Self {
+            amplitude: default_zero(),
+            frequency_hz: default_tremor_hz(),
+        }
     }
 }
 fn default_zero() -> NonNegative {
@@ -898,7 +915,9 @@ impl Perception {
     }
     /// The estimator of a name (`pvnet`, `oracle`).
     pub fn from_name(name: &str) -> Option<Self> {
-        [Self::Pvnet, Self::Oracle].into_iter().find(|p| p.name() == name)
+        [Self::Pvnet, Self::Oracle]
+            .into_iter()
+            .find(|p| p.name() == name)
     }
 }
 
@@ -915,7 +934,10 @@ pub struct PerceptionNoise {
 }
 impl Default for PerceptionNoise {
     fn default() -> Self {
-        Self { position: zero(), rotation: zero() }
+        Self {
+            position: zero(),
+            rotation: zero(),
+        }
     }
 }
 fn zero() -> NonNegative {
@@ -935,7 +957,10 @@ pub struct PlaceTolerance {
 }
 impl Default for PlaceTolerance {
     fn default() -> Self {
-        Self { position: default_place_pos(), tilt: default_place_tilt() }
+        Self {
+            position: default_place_pos(),
+            tilt: default_place_tilt(),
+        }
     }
 }
 fn default_place_pos() -> Positive {

@@ -6,9 +6,13 @@
 use super::error::StageError;
 use super::progress::progress_bar;
 use crate::assets::{PartModel, TriMeshData};
-use crate::camera::{CameraError, Frame, GpuContext, Intrinsics, Light, Material, RenderObject, Renderer, SceneSetup};
+use crate::camera::{
+    CameraError, Frame, GpuContext, Intrinsics, Light, Material, RenderObject, Renderer, SceneSetup,
+};
 use crate::dataset::sampling::{ShellMode, ShellSampler, canonical_label};
-use crate::dataset::writer::{bop_camera, bop_gt, bop_gt_info, camera_txt, model_ply, npy_f64, pose_3x4, scaled};
+use crate::dataset::writer::{
+    bop_camera, bop_gt, bop_gt_info, camera_txt, model_ply, npy_f64, pose_3x4, scaled,
+};
 use crate::math::stage_rng;
 use crate::scenario::{DatasetBackground, DatasetConfig, DatasetFormat, Scenario};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -51,9 +55,33 @@ pub struct DatasetOutcome {
 
 /// The mesh of an axis-aligned box (distractors, the table).
 fn box_mesh(hx: f64, hy: f64, hz: f64) -> TriMeshData {
-    let vertices = (0..8).map(|i| Point3::new(if i & 4 != 0 { hx } else { -hx }, if i & 2 != 0 { hy } else { -hy }, if i & 1 != 0 { hz } else { -hz })).collect();
-    let triangles = vec![[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]];
-    TriMeshData { vertices, triangles }
+    let vertices = (0..8)
+        .map(|i| {
+            Point3::new(
+                if i & 4 != 0 { hx } else { -hx },
+                if i & 2 != 0 { hy } else { -hy },
+                if i & 1 != 0 { hz } else { -hz },
+            )
+        })
+        .collect();
+    let triangles = vec![
+        [0, 1, 3],
+        [0, 3, 2],
+        [4, 6, 7],
+        [4, 7, 5],
+        [0, 4, 5],
+        [0, 5, 1],
+        [2, 3, 7],
+        [2, 7, 6],
+        [0, 2, 6],
+        [0, 6, 4],
+        [1, 5, 7],
+        [1, 7, 3],
+    ];
+    TriMeshData {
+        vertices,
+        triangles,
+    }
 }
 
 /// The hash of what a dataset is made from: the dataset and camera sections, the part files,
@@ -62,7 +90,10 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
     let f = &scenario.file;
     let part_yaml = scenario.resolve(&f.part.model);
     let part_bytes = std::fs::read(&part_yaml).unwrap_or_default();
-    let mesh_bytes = PartModel::load(&part_yaml).ok().and_then(|p| std::fs::read(&p.mesh_path).ok()).unwrap_or_default();
+    let mesh_bytes = PartModel::load(&part_yaml)
+        .ok()
+        .and_then(|p| std::fs::read(&p.mesh_path).ok())
+        .unwrap_or_default();
     let v = serde_json::json!({
         "dataset": f.dataset, "camera": f.camera, "seed": f.seed, "images": images, "format": format!("{format:?}"), "version": crate::VERSION,
         "part_yaml": crate::math::sha256_hex(&part_bytes), "part_mesh": crate::math::sha256_hex(&mesh_bytes),
@@ -72,12 +103,30 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
 
 /// The camera model from the scenario.
 pub fn intrinsics(scenario: &Scenario) -> Result<Intrinsics, StageError> {
-    let c = scenario.file.camera.as_ref().ok_or_else(|| invalid(scenario, "camera", "missing: the dataset needs the camera's intrinsics"))?;
-    Intrinsics::new(c.fx.get(), c.fy.get(), c.cx.get(), c.cy.get(), c.width, c.height).map_err(|m| invalid(scenario, "camera", &m))
+    let c = scenario.file.camera.as_ref().ok_or_else(|| {
+        invalid(
+            scenario,
+            "camera",
+            "missing: the dataset needs the camera's intrinsics",
+        )
+    })?;
+    Intrinsics::new(
+        c.fx.get(),
+        c.fy.get(),
+        c.cx.get(),
+        c.cy.get(),
+        c.width,
+        c.height,
+    )
+    .map_err(|m| invalid(scenario, "camera", &m))
 }
 
 fn invalid(scenario: &Scenario, key: &str, message: &str) -> StageError {
-    StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: key.into(), message: message.into() })
+    StageError::Scenario(crate::scenario::ScenarioError::Invalid {
+        path: scenario.path.clone(),
+        key: key.into(),
+        message: message.into(),
+    })
 }
 
 fn camera_err(e: CameraError) -> StageError {
@@ -101,8 +150,17 @@ struct Job {
 
 /// The image box [x, y, w, h] that holds the part's projection with a 3 px margin (None if any
 /// vertex is behind the camera: then read the whole frame).
-fn part_region(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrinsics) -> Option<[u32; 4]> {
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+fn part_region(
+    mesh: &TriMeshData,
+    camera_from_part: &Isometry3<f64>,
+    k: &Intrinsics,
+) -> Option<[u32; 4]> {
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
     for v in &mesh.vertices {
         let (u, w) = k.project(&(camera_from_part * v))?;
         x0 = x0.min(u);
@@ -111,28 +169,50 @@ fn part_region(mesh: &TriMeshData, camera_from_part: &Isometry3<f64>, k: &Intrin
         y1 = y1.max(w);
     }
     let clamp = |v: f64, hi: u32| v.clamp(0.0, hi as f64) as u32;
-    let (ax, ay) = (clamp((x0 - 3.0).floor(), k.width - 1), clamp((y0 - 3.0).floor(), k.height - 1));
-    let (bx, by) = (clamp((x1 + 4.0).ceil(), k.width), clamp((y1 + 4.0).ceil(), k.height));
+    let (ax, ay) = (
+        clamp((x0 - 3.0).floor(), k.width - 1),
+        clamp((y0 - 3.0).floor(), k.height - 1),
+    );
+    let (bx, by) = (
+        clamp((x1 + 4.0).ceil(), k.width),
+        clamp((y1 + 4.0).ceil(), k.height),
+    );
     (bx > ax && by > ay).then_some([ax, ay, bx - ax, by - ay])
 }
 
 /// Loads every JPEG/PNG of a folder, resized (cover, centre crop) to the frame size.
 fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u8>>>, StageError> {
-    let io = |source| StageError::Io { path: dir.to_path_buf(), source };
+    let io = |source| StageError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io)?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
+        })
         .collect();
     files.sort();
     if files.is_empty() {
-        return Err(io(std::io::Error::other("dataset.background_images: no .jpg or .png images in this folder")));
+        return Err(io(std::io::Error::other(
+            "dataset.background_images: no .jpg or .png images in this folder",
+        )));
     }
     files
         .iter()
         .map(|f| {
-            let img = image::open(f).map_err(|e| StageError::Io { path: f.clone(), source: std::io::Error::other(format!("not a readable image: {e}")) })?;
-            Ok(Arc::new(img.resize_to_fill(width, height, image::imageops::FilterType::Triangle).to_rgb8().into_raw()))
+            let img = image::open(f).map_err(|e| StageError::Io {
+                path: f.clone(),
+                source: std::io::Error::other(format!("not a readable image: {e}")),
+            })?;
+            Ok(Arc::new(
+                img.resize_to_fill(width, height, image::imageops::FilterType::Triangle)
+                    .to_rgb8()
+                    .into_raw(),
+            ))
         })
         .collect()
 }
@@ -140,7 +220,9 @@ fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u
 /// Separable Gaussian blur of an RGB8 image in place.
 fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
     let r = (3.0 * sigma).ceil() as isize;
-    let kernel: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
+    let kernel: Vec<f32> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
     let norm: f32 = kernel.iter().sum();
     let kernel: Vec<f32> = kernel.iter().map(|w| w / norm).collect();
     let src: Vec<f32> = rgb.iter().map(|&v| v as f32).collect();
@@ -154,7 +236,14 @@ fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
 }
 
 /// One 1-D pass of a normalised kernel along x (`horizontal`) or y, clamping at the edges.
-fn blur_pass(src: &[f32], dst: &mut [f32], width: usize, height: usize, kernel: &[f32], horizontal: bool) {
+fn blur_pass(
+    src: &[f32],
+    dst: &mut [f32],
+    width: usize,
+    height: usize,
+    kernel: &[f32],
+    horizontal: bool,
+) {
     let r = (kernel.len() / 2) as isize;
     for y in 0..height {
         for x in 0..width {
@@ -208,17 +297,45 @@ struct Sink {
 impl Sink {
     /// Annotates and hands a frame to the encoders; false when they have stopped.
     fn emit(&mut self, frame: Frame, meta: Meta) -> bool {
-        let Meta { index, label, noise_seed, noise, blur, background, alone } = meta;
+        let Meta {
+            index,
+            label,
+            noise_seed,
+            noise,
+            blur,
+            background,
+            alone,
+        } = meta;
         if self.format == DatasetFormat::Bop {
             let visible: Vec<bool> = frame.ids.iter().map(|&id| id == 1).collect();
-            let full: Vec<bool> = alone.as_ref().map(|a| a.ids.iter().map(|&id| id == 1).collect()).unwrap_or_else(|| visible.clone());
+            let full: Vec<bool> = alone
+                .as_ref()
+                .map(|a| a.ids.iter().map(|&id| id == 1).collect())
+                .unwrap_or_else(|| visible.clone());
             let key = index.to_string();
             self.scene_camera.insert(key.clone(), bop_camera(&self.k));
-            self.scene_gt.insert(key.clone(), serde_json::json!([bop_gt(&label, 1)]));
-            self.scene_gt_info.insert(key, serde_json::json!([bop_gt_info(&full, &visible, self.k.width as usize)]));
+            self.scene_gt
+                .insert(key.clone(), serde_json::json!([bop_gt(&label, 1)]));
+            self.scene_gt_info.insert(
+                key,
+                serde_json::json!([bop_gt_info(&full, &visible, self.k.width as usize)]),
+            );
         }
         let full_mask = alone.map(|a| a.mask(1));
-        let sent = self.tx.send(Job { index, frame, label, noise_seed, noise, format: self.format, full_mask, blur, background }).is_ok();
+        let sent = self
+            .tx
+            .send(Job {
+                index,
+                frame,
+                label,
+                noise_seed,
+                noise,
+                format: self.format,
+                full_mask,
+                blur,
+                background,
+            })
+            .is_ok();
         self.pb.inc(1);
         sent
     }
@@ -231,21 +348,46 @@ const BOP_SCENE: &str = "train_pbr/000000";
 pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutcome, StageError> {
     let start = std::time::Instant::now();
     let f = &scenario.file;
-    let cfg: DatasetConfig = f.dataset.clone().ok_or_else(|| invalid(scenario, "dataset", "missing: add a `dataset:` section (images, radius, elevation)"))?;
+    let cfg: DatasetConfig = f.dataset.clone().ok_or_else(|| {
+        invalid(
+            scenario,
+            "dataset",
+            "missing: add a `dataset:` section (images, radius, elevation)",
+        )
+    })?;
     let k = intrinsics(scenario)?;
-    let sampler = ShellSampler::new(cfg.radius.map(|r| r.get()), cfg.elevation, cfg.max_roll.get(), 0.004, ShellMode::PartSphere)
-        .map_err(|m| invalid(scenario, "dataset", &m))?;
-    let part = PartModel::load(&scenario.resolve(&f.part.model)).map_err(|e| StageError::World(crate::world::WorldError::Part(e)))?;
+    let sampler = ShellSampler::new(
+        cfg.radius.map(|r| r.get()),
+        cfg.elevation,
+        cfg.max_roll.get(),
+        0.004,
+        ShellMode::PartSphere,
+    )
+    .map_err(|m| invalid(scenario, "dataset", &m))?;
+    let part = PartModel::load(&scenario.resolve(&f.part.model))
+        .map_err(|e| StageError::World(crate::world::WorldError::Part(e)))?;
     let images = opts.images.unwrap_or(cfg.images);
     let out = match (&opts.out, &cfg.out) {
         (Some(o), _) => o.clone(),
         (None, Some(o)) => scenario.resolve(o),
-        (None, None) => scenario.recordings_dir(&opts.recordings_root).join("dataset"),
+        (None, None) => scenario
+            .recordings_dir(&opts.recordings_root)
+            .join("dataset"),
     };
     if out.exists() && !out.is_dir() {
-        return Err(StageError::Io { path: out.clone(), source: std::io::Error::other("the output path is a file: expected a folder (or nothing)") });
+        return Err(StageError::Io {
+            path: out.clone(),
+            source: std::io::Error::other(
+                "the output path is a file: expected a folder (or nothing)",
+            ),
+        });
     }
-    let partial = out.with_file_name(format!("{}.partial", out.file_name().and_then(|n| n.to_str()).unwrap_or("dataset")));
+    let partial = out.with_file_name(format!(
+        "{}.partial",
+        out.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("dataset")
+    ));
     let io = |p: &Path| {
         let p = p.to_path_buf();
         move |source| StageError::Io { path: p, source }
@@ -256,12 +398,16 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     let format = opts.format.unwrap_or(cfg.format);
     let subs: &[&str] = match format {
         DatasetFormat::Pvnet => &["rgb", "mask", "pose"],
-        DatasetFormat::Bop => &["train_pbr/000000/rgb", "train_pbr/000000/mask", "train_pbr/000000/mask_visib", "models"],
+        DatasetFormat::Bop => &[
+            "train_pbr/000000/rgb",
+            "train_pbr/000000/mask",
+            "train_pbr/000000/mask_visib",
+            "models",
+        ],
     };
     for sub in subs {
         std::fs::create_dir_all(partial.join(sub)).map_err(io(&partial))?;
     }
-
 
     let backgrounds = match &cfg.background_images {
         Some(d) => load_backgrounds(&scenario.resolve(d), k.width, k.height)?,
@@ -274,7 +420,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let meshes = SceneMeshes {
             part: r.add_mesh(&part.mesh),
             table: r.add_mesh(&box_mesh(0.5, 0.5, 0.005)),
-            distractors: [r.add_mesh(&box_mesh(0.012, 0.02, 0.008)), r.add_mesh(&box_mesh(0.006, 0.006, 0.02))],
+            distractors: [
+                r.add_mesh(&box_mesh(0.012, 0.02, 0.008)),
+                r.add_mesh(&box_mesh(0.006, 0.006, 0.02)),
+            ],
         };
         Ok((r, meshes))
     };
@@ -284,7 +433,13 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     // vertex and binning stages on its queue's one thread, so a second renderer on a device
     // of its own keeps both cores busy. Frame i goes to renderer i mod n, and a frame depends
     // on its index alone: the dataset is the same whatever n.
-    let renderers = if first.0.software() { std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2) } else { 1 };
+    let renderers = if first.0.software() {
+        std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .clamp(1, 2)
+    } else {
+        1
+    };
     let setup_seconds = start.elapsed().as_secs_f64();
 
     // Encoders: two threads take frames while the renderers work on the next ones, and hand
@@ -324,10 +479,20 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         .collect();
 
     let pb = progress_bar(images as u64, "rendering", opts.progress);
-    let sink = Mutex::new(Sink { format, k, scene_camera: serde_json::Map::new(), scene_gt: serde_json::Map::new(), scene_gt_info: serde_json::Map::new(), tx, pb: pb.clone() });
+    let sink = Mutex::new(Sink {
+        format,
+        k,
+        scene_camera: serde_json::Map::new(),
+        scene_gt: serde_json::Map::new(),
+        scene_gt_info: serde_json::Map::new(),
+        tx,
+        pb: pb.clone(),
+    });
     let centre = Point3::new(0.0, 0.0, 0.017);
     // What frame i shows: every random choice is drawn from the frame's own seeded stream.
-    let scene = |i: usize, meshes: &SceneMeshes| -> (Isometry3<f64>, Vec<RenderObject>, SceneSetup, Meta) {
+    let scene = |i: usize,
+                 meshes: &SceneMeshes|
+     -> (Isometry3<f64>, Vec<RenderObject>, SceneSetup, Meta) {
         let mut rng = stage_rng(f.seed, "dataset", i as u64);
         let world_from_camera = sampler.sample(&mut rng, &centre);
         let mut brass = Material::brass();
@@ -341,10 +506,20 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             let lights = rng.random_range(1..=3);
             setup.lights = (0..lights)
                 .map(|_| {
-                    let (az, el) = (rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(0.3..1.5_f64));
+                    let (az, el) = (
+                        rng.random_range(0.0..std::f64::consts::TAU),
+                        rng.random_range(0.3..1.5_f64),
+                    );
                     let warm: f32 = rng.random_range(-0.1..0.1);
                     let intensity: f32 = rng.random_range(1.0..3.5);
-                    Light { direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()), color: [intensity * (1.0 + warm), intensity, intensity * (1.0 - warm)] }
+                    Light {
+                        direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
+                        color: [
+                            intensity * (1.0 + warm),
+                            intensity,
+                            intensity * (1.0 - warm),
+                        ],
+                    }
                 })
                 .collect();
             setup.environment = rng.random_range(0.6..1.4);
@@ -352,30 +527,81 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             setup.exposure = rng.random_range(0.8..1.2);
             noise = rng.random_range(0.0..3.0);
             let (b0, b1) = (cfg.blur_px[0].get(), cfg.blur_px[1].get());
-            blur = if b1 > b0 { rng.random_range(b0..b1) } else { b0 };
+            blur = if b1 > b0 {
+                rng.random_range(b0..b1)
+            } else {
+                b0
+            };
         }
-        let mut objects = vec![RenderObject { mesh: meshes.part, pose: Isometry3::identity(), material: brass, id: 1 }];
+        let mut objects = vec![RenderObject {
+            mesh: meshes.part,
+            pose: Isometry3::identity(),
+            material: brass,
+            id: 1,
+        }];
         if cfg.background == DatasetBackground::Table {
-            let mut table = Material::plastic([rng.random_range(0.3..0.9), rng.random_range(0.3..0.9), rng.random_range(0.3..0.9)], rng.random_range(0.4..0.9));
+            let mut table = Material::plastic(
+                [
+                    rng.random_range(0.3..0.9),
+                    rng.random_range(0.3..0.9),
+                    rng.random_range(0.3..0.9),
+                ],
+                rng.random_range(0.4..0.9),
+            );
             table.pattern = rng.random_range(0..4);
             table.pattern_scale = rng.random_range(10.0..60.0);
-            objects.push(RenderObject { mesh: meshes.table, pose: Isometry3::translation(0.0, 0.0, -0.005), material: table, id: 2 });
+            objects.push(RenderObject {
+                mesh: meshes.table,
+                pose: Isometry3::translation(0.0, 0.0, -0.005),
+                material: table,
+                id: 2,
+            });
             for d in 0..rng.random_range(0..4) {
-                let (r, a) = (rng.random_range(0.03..0.08), rng.random_range(0.0..std::f64::consts::TAU));
-                let pose = Isometry3::from_parts(Translation3::new(r * a.cos(), r * a.sin(), 0.01), UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)));
-                let m = Material::plastic([rng.random_range(0.1..0.9), rng.random_range(0.1..0.9), rng.random_range(0.1..0.9)], rng.random_range(0.3..0.8));
-                objects.push(RenderObject { mesh: meshes.distractors[d % 2], pose, material: m, id: 3 + d as u32 });
+                let (r, a) = (
+                    rng.random_range(0.03..0.08),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                );
+                let pose = Isometry3::from_parts(
+                    Translation3::new(r * a.cos(), r * a.sin(), 0.01),
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)),
+                );
+                let m = Material::plastic(
+                    [
+                        rng.random_range(0.1..0.9),
+                        rng.random_range(0.1..0.9),
+                        rng.random_range(0.1..0.9),
+                    ],
+                    rng.random_range(0.3..0.8),
+                );
+                objects.push(RenderObject {
+                    mesh: meshes.distractors[d % 2],
+                    pose,
+                    material: m,
+                    id: 3 + d as u32,
+                });
             }
         }
         let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
-        let background = (!backgrounds.is_empty()).then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
-        let meta = Meta { index: i, label, noise_seed: rng.random(), noise, blur, background, alone: None };
+        let background = (!backgrounds.is_empty())
+            .then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
+        let meta = Meta {
+            index: i,
+            label,
+            noise_seed: rng.random(),
+            noise,
+            blur,
+            background,
+            alone: None,
+        };
         (world_from_camera, objects, setup, meta)
     };
     // Stops the other renderers when one fails or the encoders have stopped.
     let stop = AtomicBool::new(false);
     let emit = |frame: Frame, meta: Meta| -> bool {
-        let sent = sink.lock().map(|mut s| s.emit(frame, meta)).unwrap_or(false);
+        let sent = sink
+            .lock()
+            .map(|mut s| s.emit(frame, meta))
+            .unwrap_or(false);
         if !sent {
             stop.store(true, Ordering::Relaxed);
         }
@@ -384,41 +610,60 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     let reuse = || recycle.lock().ok().and_then(|r| r.try_recv().ok());
     // Renders frames t, t + n, t + 2n, ...: frame i is submitted before frame i − n is read
     // back, so the device renders one while the CPU reads (and the encoders encode) the other.
-    let render_share = |renderer: &Renderer, meshes: &SceneMeshes, t: usize| -> Result<(), StageError> {
-        let mut in_flight: Option<(crate::camera::PendingFrame, Meta)> = None;
-        for i in (t..images).step_by(renderers) {
-            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
-                return Err(StageError::Interrupted);
-            }
-            if stop.load(Ordering::Relaxed) {
-                return Ok(());
-            }
-            let (world_from_camera, objects, setup, meta) = scene(i, meshes);
-            // Alone on a plain background, only the part's projected box (plus a margin)
-            // needs reading back: everything else is the clear colour.
-            let region = (objects.len() == 1).then(|| part_region(&part.mesh, &world_from_camera.inverse(), &k)).flatten();
-            let pending = renderer.submit_region(&world_from_camera, &objects, &setup, region).map_err(camera_err)?;
-            if let Some((p, m)) = in_flight.take()
-                && !emit(renderer.finish_reusing(p, reuse()).map_err(camera_err)?, m)
-            {
-                return Ok(());
-            }
-            // BOP with distractors: the part's unoccluded mask needs a pass of its own.
-            if format == DatasetFormat::Bop && objects.len() > 1 {
-                let frame = renderer.finish_reusing(pending, reuse()).map_err(camera_err)?;
-                let alone = renderer.render(&world_from_camera, &objects[..1], &setup).map_err(camera_err)?;
-                if !emit(frame, Meta { alone: Some(alone), ..meta }) {
+    let render_share =
+        |renderer: &Renderer, meshes: &SceneMeshes, t: usize| -> Result<(), StageError> {
+            let mut in_flight: Option<(crate::camera::PendingFrame, Meta)> = None;
+            for i in (t..images).step_by(renderers) {
+                if opts
+                    .interrupt
+                    .as_ref()
+                    .is_some_and(|f| f.load(Ordering::Relaxed))
+                {
+                    return Err(StageError::Interrupted);
+                }
+                if stop.load(Ordering::Relaxed) {
                     return Ok(());
                 }
-                continue;
+                let (world_from_camera, objects, setup, meta) = scene(i, meshes);
+                // Alone on a plain background, only the part's projected box (plus a margin)
+                // needs reading back: everything else is the clear colour.
+                let region = (objects.len() == 1)
+                    .then(|| part_region(&part.mesh, &world_from_camera.inverse(), &k))
+                    .flatten();
+                let pending = renderer
+                    .submit_region(&world_from_camera, &objects, &setup, region)
+                    .map_err(camera_err)?;
+                if let Some((p, m)) = in_flight.take()
+                    && !emit(renderer.finish_reusing(p, reuse()).map_err(camera_err)?, m)
+                {
+                    return Ok(());
+                }
+                // BOP with distractors: the part's unoccluded mask needs a pass of its own.
+                if format == DatasetFormat::Bop && objects.len() > 1 {
+                    let frame = renderer
+                        .finish_reusing(pending, reuse())
+                        .map_err(camera_err)?;
+                    let alone = renderer
+                        .render(&world_from_camera, &objects[..1], &setup)
+                        .map_err(camera_err)?;
+                    if !emit(
+                        frame,
+                        Meta {
+                            alone: Some(alone),
+                            ..meta
+                        },
+                    ) {
+                        return Ok(());
+                    }
+                    continue;
+                }
+                in_flight = Some((pending, meta));
             }
-            in_flight = Some((pending, meta));
-        }
-        if let Some((p, m)) = in_flight.take() {
-            emit(renderer.finish(p).map_err(camera_err)?, m);
-        }
-        Ok(())
-    };
+            if let Some((p, m)) = in_flight.take() {
+                emit(renderer.finish(p).map_err(camera_err)?, m);
+            }
+            Ok(())
+        };
     // Any failure (an interruption too) stops the other renderers.
     let guarded = |renderer: &Renderer, meshes: &SceneMeshes, t: usize| {
         let r = render_share(renderer, meshes, t);
@@ -439,13 +684,23 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             })
             .collect();
         let mut results = vec![guarded(&first.0, &first.1, 0)];
-        results.extend(others.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(panicked()))));
+        results.extend(
+            others
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err(panicked()))),
+        );
         results
     });
     // An interruption or a failure anywhere; an interruption is reported as such.
     results.sort_by_key(|r| !matches!(r, Err(StageError::Interrupted)));
     let mut result = results.into_iter().find(|r| r.is_err()).unwrap_or(Ok(()));
-    let Sink { tx, scene_camera, scene_gt, scene_gt_info, .. } = sink.into_inner().map_err(|_| panicked())?;
+    let Sink {
+        tx,
+        scene_camera,
+        scene_gt,
+        scene_gt_info,
+        ..
+    } = sink.into_inner().map_err(|_| panicked())?;
     drop(tx);
     for w in workers {
         let _ = w.join();
@@ -462,26 +717,48 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     match format {
         DatasetFormat::Pvnet => {
             std::fs::write(partial.join("camera.txt"), camera_txt(&k)).map_err(io(&partial))?;
-            std::fs::write(partial.join("model.ply"), model_ply(&part.mesh)).map_err(io(&partial))?;
-            std::fs::write(partial.join("diameter.txt"), format!("{:.9}\n", part.mesh.diameter())).map_err(io(&partial))?;
+            std::fs::write(partial.join("model.ply"), model_ply(&part.mesh))
+                .map_err(io(&partial))?;
+            std::fs::write(
+                partial.join("diameter.txt"),
+                format!("{:.9}\n", part.mesh.diameter()),
+            )
+            .map_err(io(&partial))?;
         }
         DatasetFormat::Bop => {
             let scene = partial.join(BOP_SCENE);
-            std::fs::write(scene.join("scene_camera.json"), json(&scene_camera.into())).map_err(io(&scene))?;
-            std::fs::write(scene.join("scene_gt.json"), json(&scene_gt.into())).map_err(io(&scene))?;
-            std::fs::write(scene.join("scene_gt_info.json"), json(&scene_gt_info.into())).map_err(io(&scene))?;
+            std::fs::write(scene.join("scene_camera.json"), json(&scene_camera.into()))
+                .map_err(io(&scene))?;
+            std::fs::write(scene.join("scene_gt.json"), json(&scene_gt.into()))
+                .map_err(io(&scene))?;
+            std::fs::write(
+                scene.join("scene_gt_info.json"),
+                json(&scene_gt_info.into()),
+            )
+            .map_err(io(&scene))?;
             let cam = serde_json::json!({"cx": k.cx, "cy": k.cy, "depth_scale": 1.0, "fx": k.fx, "fy": k.fy, "height": k.height, "width": k.width});
             std::fs::write(partial.join("camera.json"), json(&cam)).map_err(io(&partial))?;
             let mm = scaled(&part.mesh, 1000.0);
-            std::fs::write(partial.join("models/obj_000001.ply"), model_ply(&mm)).map_err(io(&partial))?;
-            let (lo, hi) = mm.vertices.iter().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), p| {
-                ([lo[0].min(p.x), lo[1].min(p.y), lo[2].min(p.z)], [hi[0].max(p.x), hi[1].max(p.y), hi[2].max(p.z)])
-            });
+            std::fs::write(partial.join("models/obj_000001.ply"), model_ply(&mm))
+                .map_err(io(&partial))?;
+            let (lo, hi) = mm.vertices.iter().fold(
+                ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+                |(lo, hi), p| {
+                    (
+                        [lo[0].min(p.x), lo[1].min(p.y), lo[2].min(p.z)],
+                        [hi[0].max(p.x), hi[1].max(p.y), hi[2].max(p.z)],
+                    )
+                },
+            );
             let mut info = serde_json::json!({"diameter": mm.diameter(), "min_x": lo[0], "min_y": lo[1], "min_z": lo[2], "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1], "size_z": hi[2] - lo[2]});
             if let crate::assets::Symmetry::Continuous { axis } = part.symmetry {
                 info["symmetries_continuous"] = serde_json::json!([{"axis": [axis.x, axis.y, axis.z], "offset": [0.0, 0.0, 0.0]}]);
             }
-            std::fs::write(partial.join("models/models_info.json"), json(&serde_json::json!({"1": info}))).map_err(io(&partial))?;
+            std::fs::write(
+                partial.join("models/models_info.json"),
+                json(&serde_json::json!({"1": info})),
+            )
+            .map_err(io(&partial))?;
         }
     }
     let manifest = serde_json::json!({
@@ -503,13 +780,23 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         "symmetry": format!("{:?}", part.symmetry),
         "pose": "camera_from_part, 3x4 [R|t], metres, canonicalised about the symmetry axis",
     });
-    std::fs::write(partial.join("manifest.json"), serde_json::to_vec_pretty(&manifest).unwrap_or_default()).map_err(io(&partial))?;
+    std::fs::write(
+        partial.join("manifest.json"),
+        serde_json::to_vec_pretty(&manifest).unwrap_or_default(),
+    )
+    .map_err(io(&partial))?;
     // Swap in: the previous dataset (if any) is removed only once the new one is complete.
     if out.exists() {
         std::fs::remove_dir_all(&out).map_err(io(&out))?;
     }
     std::fs::rename(&partial, &out).map_err(io(&out))?;
-    Ok(DatasetOutcome { dir: out, images, adapter, seconds: start.elapsed().as_secs_f64(), setup_seconds })
+    Ok(DatasetOutcome {
+        dir: out,
+        images,
+        adapter,
+        seconds: start.elapsed().as_secs_f64(),
+        setup_seconds,
+    })
 }
 
 /// Standard normal quantiles at the centres of 256 equal-probability bins: a byte of a
@@ -521,7 +808,11 @@ fn normal_quantiles() -> &'static [f64; 256] {
     TABLE.get_or_init(|| {
         let erf = |x: f64| {
             let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
-            let y = 1.0 - t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429)))) * (-x * x).exp();
+            let y = 1.0
+                - t * (0.254_829_592
+                    + t * (-0.284_496_736
+                        + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))))
+                    * (-x * x).exp();
             y.copysign(x)
         };
         let phi = |x: f64| 0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2));
@@ -553,7 +844,8 @@ fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
         state ^= state << 17;
         state
     };
-    let table: [i8; 256] = normal_quantiles().map(|z| (z * sigma).round().clamp(-127.0, 127.0) as i8);
+    let table: [i8; 256] =
+        normal_quantiles().map(|z| (z * sigma).round().clamp(-127.0, 127.0) as i8);
     let mut chunks = rgb.chunks_exact_mut(8);
     for chunk in &mut chunks {
         let r = next().to_le_bytes();
@@ -579,7 +871,17 @@ struct Scratch {
 
 /// Composes, encodes and writes one image's files; returns the frame for its buffers.
 fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, StageError> {
-    let Job { index, mut frame, label, noise_seed, noise, format, full_mask, blur, background } = job;
+    let Job {
+        index,
+        mut frame,
+        label,
+        noise_seed,
+        noise,
+        format,
+        full_mask,
+        blur,
+        background,
+    } = job;
     if let Some(bg) = background {
         for (p, &id) in frame.ids.iter().enumerate() {
             if id == 0 {
@@ -589,31 +891,78 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
     }
     // Lens blur and sensor noise act on the whole picture, after the scene is composed.
     if blur > 0.05 {
-        gaussian_blur(&mut frame.rgb, frame.width as usize, frame.height as usize, blur);
+        gaussian_blur(
+            &mut frame.rgb,
+            frame.width as usize,
+            frame.height as usize,
+            blur,
+        );
     }
     if noise > 0.0 {
         add_sensor_noise(&mut frame.rgb, noise, noise_seed);
     }
-    let io = |p: PathBuf| move |e: image::ImageError| StageError::Io { path: p, source: std::io::Error::other(e) };
+    let io = |p: PathBuf| {
+        move |e: image::ImageError| StageError::Io {
+            path: p,
+            source: std::io::Error::other(e),
+        }
+    };
     let (rgb_path, mask_path) = match format {
-        DatasetFormat::Pvnet => (dir.join("rgb").join(format!("{index}.jpg")), dir.join("mask").join(format!("{index}.png"))),
-        DatasetFormat::Bop => (dir.join(BOP_SCENE).join(format!("rgb/{index:06}.jpg")), dir.join(BOP_SCENE).join(format!("mask_visib/{index:06}_000000.png"))),
+        DatasetFormat::Pvnet => (
+            dir.join("rgb").join(format!("{index}.jpg")),
+            dir.join("mask").join(format!("{index}.png")),
+        ),
+        DatasetFormat::Bop => (
+            dir.join(BOP_SCENE).join(format!("rgb/{index:06}.jpg")),
+            dir.join(BOP_SCENE)
+                .join(format!("mask_visib/{index:06}_000000.png")),
+        ),
     };
     let jpg = &mut scratch.jpg;
-    scratch.jpeg.encode_rgb(&frame.rgb, frame.width, frame.height, 95, jpg).map_err(|e| StageError::Io { path: rgb_path.clone(), source: std::io::Error::other(e) })?;
-    std::fs::write(&rgb_path, &jpg).map_err(|source| StageError::Io { path: rgb_path.clone(), source })?;
+    scratch
+        .jpeg
+        .encode_rgb(&frame.rgb, frame.width, frame.height, 95, jpg)
+        .map_err(|e| StageError::Io {
+            path: rgb_path.clone(),
+            source: std::io::Error::other(e),
+        })?;
+    std::fs::write(&rgb_path, &jpg).map_err(|source| StageError::Io {
+        path: rgb_path.clone(),
+        source,
+    })?;
     let visible = &mut scratch.mask;
     frame.mask_into(1, visible);
-    image::save_buffer(&mask_path, visible, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(mask_path.clone()))?;
+    image::save_buffer(
+        &mask_path,
+        visible,
+        frame.width,
+        frame.height,
+        image::ExtendedColorType::L8,
+    )
+    .map_err(io(mask_path.clone()))?;
     match format {
         DatasetFormat::Pvnet => {
             let pose_path = dir.join("pose").join(format!("pose{index}.npy"));
-            std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&label))).map_err(|source| StageError::Io { path: pose_path, source })?;
+            std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&label))).map_err(|source| {
+                StageError::Io {
+                    path: pose_path,
+                    source,
+                }
+            })?;
         }
         DatasetFormat::Bop => {
-            let full_path = dir.join(BOP_SCENE).join(format!("mask/{index:06}_000000.png"));
+            let full_path = dir
+                .join(BOP_SCENE)
+                .join(format!("mask/{index:06}_000000.png"));
             let full = full_mask.as_ref().unwrap_or(visible);
-            image::save_buffer(&full_path, full, frame.width, frame.height, image::ExtendedColorType::L8).map_err(io(full_path.clone()))?;
+            image::save_buffer(
+                &full_path,
+                full,
+                frame.width,
+                frame.height,
+                image::ExtendedColorType::L8,
+            )
+            .map_err(io(full_path.clone()))?;
         }
     }
     Ok(frame)
@@ -635,10 +984,20 @@ mod tests {
             // Rounding to whole levels adds 1/12 of a level² of variance.
             let want = (sigma * sigma + 1.0 / 12.0).sqrt();
             assert!(mean.abs() < 0.02, "σ {sigma}: mean {mean}");
-            assert!((sd - want).abs() < 0.08 * want, "σ {sigma}: spread {sd}, want {want}");
+            assert!(
+                (sd - want).abs() < 0.08 * want,
+                "σ {sigma}: spread {sd}, want {want}"
+            );
             // Neighbouring channels are independent.
-            let lag: f64 = d.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / (d.len() - 1) as f64;
-            assert!(lag.abs() < 0.02 * sd * sd, "σ {sigma}: lag-1 covariance {lag}");
+            let lag: f64 = d
+                .windows(2)
+                .map(|w| (w[0] - mean) * (w[1] - mean))
+                .sum::<f64>()
+                / (d.len() - 1) as f64;
+            assert!(
+                lag.abs() < 0.02 * sd * sd,
+                "σ {sigma}: lag-1 covariance {lag}"
+            );
         }
         let (mut a, mut b, mut c) = (grey.clone(), grey.clone(), grey.clone());
         add_sensor_noise(&mut a, 2.0, 7);

@@ -112,16 +112,42 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs the eval stage.
 pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, StageError> {
-    let mdir = opts.model.clone().unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
+    let mdir = opts
+        .model
+        .clone()
+        .unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
     let device = crate::pose::infer::pick_device();
     let mut est = PvNetEstimator::load_for_inference(&mdir, device)?;
-    tracing::info!("evaluating on {}, {} inference", crate::pose::infer::device_name(device), est.precision().name());
-    let ds_dir = opts.dataset.clone().unwrap_or_else(|| if est.info.dataset.dir.is_dir() { est.info.dataset.dir.clone() } else { dataset_dir(scenario, &opts.recordings_root) });
+    tracing::info!(
+        "evaluating on {}, {} inference",
+        crate::pose::infer::device_name(device),
+        est.precision().name()
+    );
+    let ds_dir = opts.dataset.clone().unwrap_or_else(|| {
+        if est.info.dataset.dir.is_dir() {
+            est.info.dataset.dir.clone()
+        } else {
+            dataset_dir(scenario, &opts.recordings_root)
+        }
+    });
     let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;
-    let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| StageError::Pose(crate::pose::PoseError::BadFile { path: scenario.file.part.model.clone(), message: e.to_string() }))?;
+    let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| {
+        StageError::Pose(crate::pose::PoseError::BadFile {
+            path: scenario.file.part.model.clone(),
+            message: e.to_string(),
+        })
+    })?;
     let symmetry = part.symmetry;
-    let candidates: Vec<usize> = if opts.all_images { (0..ds.samples.len()).collect() } else { est.info.val_indices.clone() };
-    let idx: Vec<usize> = candidates.into_iter().filter(|&i| i < ds.samples.len()).take(opts.limit.unwrap_or(usize::MAX)).collect();
+    let candidates: Vec<usize> = if opts.all_images {
+        (0..ds.samples.len()).collect()
+    } else {
+        est.info.val_indices.clone()
+    };
+    let idx: Vec<usize> = candidates
+        .into_iter()
+        .filter(|&i| i < ds.samples.len())
+        .take(opts.limit.unwrap_or(usize::MAX))
+        .collect();
     let pts = model_points(&ds.model, 500);
     let diameter = ds.model.diameter();
     let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);
@@ -129,7 +155,11 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     let mut times = Vec::new();
     for &i in &idx {
         let s = &ds.samples[i];
-        let img = Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
+        let img = Image {
+            width: ds.k.width,
+            height: ds.k.height,
+            rgb: s.rgb.clone(),
+        };
         let item = match est.estimate(&img, &ds.k, None) {
             Ok(mut e) => {
                 // Compared in the symmetry's canonical frame, as the labels are: a turn about
@@ -148,7 +178,17 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
                     depth_error: e.pose.translation.vector.z - s.pose.translation.vector.z,
                 }
             }
-            Err(crate::pose::PoseError::NotFound(_)) => EvalItem { index: i, found: false, add: f64::INFINITY, add_s: f64::INFINITY, proj_2d: f64::INFINITY, translation: f64::INFINITY, rotation: std::f64::consts::PI, mask_iou: 0.0, depth_error: f64::NAN },
+            Err(crate::pose::PoseError::NotFound(_)) => EvalItem {
+                index: i,
+                found: false,
+                add: f64::INFINITY,
+                add_s: f64::INFINITY,
+                proj_2d: f64::INFINITY,
+                translation: f64::INFINITY,
+                rotation: std::f64::consts::PI,
+                mask_iou: 0.0,
+                depth_error: f64::NAN,
+            },
             Err(e) => return Err(e.into()),
         };
         items.push(item);
@@ -169,7 +209,13 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         median_translation_mm: median(items.iter().map(|i| i.translation * 1e3).collect()),
         median_rotation_deg: median(items.iter().map(|i| i.rotation.to_degrees()).collect()),
         median_proj_2d_px: median(items.iter().map(|i| i.proj_2d).collect()),
-        median_depth_error_mm: median(items.iter().filter(|i| i.found).map(|i| i.depth_error * 1e3).collect()),
+        median_depth_error_mm: median(
+            items
+                .iter()
+                .filter(|i| i.found)
+                .map(|i| i.depth_error * 1e3)
+                .collect(),
+        ),
         diameter,
         mean_network_ms: times.iter().map(|t| t.network_ms).sum::<f64>() / nt,
         mean_voting_ms: times.iter().map(|t| t.voting_ms).sum::<f64>() / nt,
@@ -180,8 +226,21 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
     });
     let path = mdir.with_file_name("eval.json");
-    AtomicFile::write_all(&path, serde_json::to_string_pretty(&json).unwrap_or_default().as_bytes()).map_err(|e| StageError::Io { path: path.clone(), source: e })?;
-    Ok(EvalOutcome { path, summary, items })
+    AtomicFile::write_all(
+        &path,
+        serde_json::to_string_pretty(&json)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| StageError::Io {
+        path: path.clone(),
+        source: e,
+    })?;
+    Ok(EvalOutcome {
+        path,
+        summary,
+        items,
+    })
 }
 
 fn finite(v: f64) -> Option<f64> {

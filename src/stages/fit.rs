@@ -2,8 +2,8 @@
 //! `skill.json`, and log demonstration vs reproduction to rerun (one plot per joint).
 
 use super::error::StageError;
-use crate::dmp::{Trajectory, DmpParams, Scaling, Skill};
 use crate::dmp::CanonicalSystem;
+use crate::dmp::{DmpParams, Scaling, Skill, Trajectory};
 use crate::record::{AtomicFile, Demo, RrdRecorder, read_demo};
 use crate::scenario::{AmplitudeScaling, Regression, Scenario};
 use serde::{Deserialize, Serialize};
@@ -20,7 +20,10 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        Self { recordings_root: PathBuf::from("recordings"), write_rrd: true }
+        Self {
+            recordings_root: PathBuf::from("recordings"),
+            write_rrd: true,
+        }
     }
 }
 
@@ -70,7 +73,9 @@ pub fn dmp_params(scenario: &Scenario) -> DmpParams {
         },
         regression: match s.regression {
             Regression::Lwr => crate::dmp::Regression::Lwr,
-            Regression::Ridge => crate::dmp::Regression::Ridge { lambda: s.ridge_lambda.get() },
+            Regression::Ridge => crate::dmp::Regression::Ridge {
+                lambda: s.ridge_lambda.get(),
+            },
         },
         smoothing_half_window: s.smoothing_window.get() / 2.0,
         ..DmpParams::default()
@@ -83,7 +88,11 @@ pub fn segment_demo(demo: &Demo, joints: &[usize]) -> Vec<(String, Trajectory)> 
         .iter()
         .map(|span| {
             let mut tr = Trajectory::default();
-            for s in demo.samples.iter().filter(|s| s.t >= span.start - 1e-9 && s.t <= span.end + 1e-9) {
+            for s in demo
+                .samples
+                .iter()
+                .filter(|s| s.t >= span.start - 1e-9 && s.t <= span.end + 1e-9)
+            {
                 tr.t.push(s.t - span.start);
                 tr.y.push(joints.iter().map(|&j| s.q[j]).collect());
             }
@@ -97,30 +106,65 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     let dir = scenario.recordings_dir(&opts.recordings_root);
     let demo_path = dir.join("demo.mcap");
     let demo = read_demo(&demo_path)?;
-    let gripper: Vec<String> = scenario.file.robot.gripper.as_ref().map(|g| g.joints.clone()).unwrap_or_default();
-    let joints: Vec<usize> = (0..demo.joint_names.len()).filter(|&j| !gripper.contains(&demo.joint_names[j])).collect();
-    let names: Vec<String> = joints.iter().map(|&j| demo.joint_names[j].clone()).collect();
+    let gripper: Vec<String> = scenario
+        .file
+        .robot
+        .gripper
+        .as_ref()
+        .map(|g| g.joints.clone())
+        .unwrap_or_default();
+    let joints: Vec<usize> = (0..demo.joint_names.len())
+        .filter(|&j| !gripper.contains(&demo.joint_names[j]))
+        .collect();
+    let names: Vec<String> = joints
+        .iter()
+        .map(|&j| demo.joint_names[j].clone())
+        .collect();
     let segments = segment_demo(&demo, &joints);
-    let grouped: Vec<(String, Vec<Trajectory>)> = segments.iter().map(|(n, t)| (n.clone(), vec![t.clone()])).collect();
-    let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(|source| StageError::Dmp { path: demo_path.clone(), source })?;
+    let grouped: Vec<(String, Vec<Trajectory>)> = segments
+        .iter()
+        .map(|(n, t)| (n.clone(), vec![t.clone()]))
+        .collect();
+    let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(|source| {
+        StageError::Dmp {
+            path: demo_path.clone(),
+            source,
+        }
+    })?;
 
     // Replay from the demonstration's start with its goals, and compare.
     let dt = 0.01;
     let first = &segments[0].1;
     let plan = skill
-        .plan(&first.y[0], &vec![0.0; names.len()], &skill.demo_goals(), 1.0, dt, 1e-4)
-        .map_err(|source| StageError::Dmp { path: demo_path.clone(), source })?;
+        .plan(
+            &first.y[0],
+            &vec![0.0; names.len()],
+            &skill.demo_goals(),
+            1.0,
+            dt,
+            1e-4,
+        )
+        .map_err(|source| StageError::Dmp {
+            path: demo_path.clone(),
+            source,
+        })?;
     let mut sq = vec![0.0; names.len()];
     let mut count = 0usize;
     let mut t0 = 0.0;
     let mut reproduced: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::new();
     for (i, (_, seg)) in segments.iter().enumerate() {
-        let idx: Vec<usize> = (0..plan.t.len()).filter(|&k| plan.segment[k] == i).collect();
+        let idx: Vec<usize> = (0..plan.t.len())
+            .filter(|&k| plan.segment[k] == i)
+            .collect();
         let seg_t0 = idx.first().map(|&k| plan.t[k]).unwrap_or(t0);
         for (k, &tk) in seg.t.iter().enumerate() {
             // Nearest planned sample at the same time into the segment.
             let target = seg_t0 + tk;
-            if let Some(&p) = idx.iter().min_by(|&&a, &&b| (plan.t[a] - target).abs().total_cmp(&(plan.t[b] - target).abs())) {
+            if let Some(&p) = idx.iter().min_by(|&&a, &&b| {
+                (plan.t[a] - target)
+                    .abs()
+                    .total_cmp(&(plan.t[b] - target).abs())
+            }) {
                 for j in 0..names.len() {
                     sq[j] += (plan.y[p][j] - seg.y[k][j]).powi(2);
                 }
@@ -130,7 +174,10 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         }
         t0 += seg.duration();
     }
-    let reproduction_rms: Vec<f64> = sq.iter().map(|s| (s / count.max(1) as f64).sqrt()).collect();
+    let reproduction_rms: Vec<f64> = sq
+        .iter()
+        .map(|s| (s / count.max(1) as f64).sqrt())
+        .collect();
     let joint_ranges: Vec<f64> = (0..names.len())
         .map(|j| {
             let it = demo.samples.iter().map(|s| s.q[joints[j]]);
@@ -140,7 +187,14 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     let gripper_after = demo
         .subtasks
         .iter()
-        .map(|span| demo.gripper_events.iter().rev().find(|(t, _)| *t <= span.end + 1e-6).map(|(_, c)| c.clone()).unwrap_or_else(|| "open".into()))
+        .map(|span| {
+            demo.gripper_events
+                .iter()
+                .rev()
+                .find(|(t, _)| *t <= span.end + 1e-6)
+                .map(|(_, c)| c.clone())
+                .unwrap_or_else(|| "open".into())
+        })
         .collect();
     let file = SkillFile {
         format: "simrig.skill/1".into(),
@@ -151,21 +205,43 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         skill,
         reproduction_rms,
     };
-    let json = serde_json::to_vec_pretty(&file).map_err(|e| StageError::Io { path: dir.join("skill.json"), source: std::io::Error::other(e) })?;
-    let skill_path = AtomicFile::write_all(&dir.join("skill.json"), &json).map_err(|source| StageError::Io { path: dir.join("skill.json"), source })?;
+    let json = serde_json::to_vec_pretty(&file).map_err(|e| StageError::Io {
+        path: dir.join("skill.json"),
+        source: std::io::Error::other(e),
+    })?;
+    let skill_path =
+        AtomicFile::write_all(&dir.join("skill.json"), &json).map_err(|source| StageError::Io {
+            path: dir.join("skill.json"),
+            source,
+        })?;
 
     let rrd = if opts.write_rrd {
         let r = RrdRecorder::create(&dir.join("fit.rrd"), "simrig_fit")?;
         for (t, demo_q, dmp_q) in &reproduced {
             r.set_time(*t);
             for (j, name) in names.iter().enumerate() {
-                r.rec().log(format!("joints/{name}/demo"), &rerun::Scalars::new([demo_q[j]])).map_err(|e| r.err(e))?;
-                r.rec().log(format!("joints/{name}/dmp"), &rerun::Scalars::new([dmp_q[j]])).map_err(|e| r.err(e))?;
+                r.rec()
+                    .log(
+                        format!("joints/{name}/demo"),
+                        &rerun::Scalars::new([demo_q[j]]),
+                    )
+                    .map_err(|e| r.err(e))?;
+                r.rec()
+                    .log(
+                        format!("joints/{name}/dmp"),
+                        &rerun::Scalars::new([dmp_q[j]]),
+                    )
+                    .map_err(|e| r.err(e))?;
             }
         }
         Some(r.finish()?)
     } else {
         None
     };
-    Ok(FitOutcome { skill_path, rrd, skill: file, joint_ranges })
+    Ok(FitOutcome {
+        skill_path,
+        rrd,
+        skill: file,
+        joint_ranges,
+    })
 }

@@ -10,12 +10,15 @@ mod run;
 mod teach;
 mod train;
 
+pub use dataset::dataset_inputs_hash;
 pub use dataset::{DatasetOptions, DatasetOutcome, dataset};
 pub use error::StageError;
+pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
 pub use fit::{FitOptions, FitOutcome, SkillFile, fit};
 pub use progress::progress_bar;
-pub use teach::{TeachOptions, TeachOutcome, teach};
-pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
-pub use train::{TrainOptions, TrainOutcome, dataset_dir, manifest_sha, model_dir, model_inputs_hash, train, training_config};
 pub use run::{RunOptions, RunOutcome, ensure_artefacts, parse_shard, run, run_id, write_report};
-pub use dataset::dataset_inputs_hash;
+pub use teach::{TeachOptions, TeachOutcome, teach};
+pub use train::{
+    TrainOptions, TrainOutcome, dataset_dir, manifest_sha, model_dir, model_inputs_hash, train,
+    training_config,
+};

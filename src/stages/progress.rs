@@ -5,11 +5,20 @@ use std::io::IsTerminal;
 
 /// A progress bar over `len` units with a message; hidden off-terminal or when `show` is false.
 pub fn progress_bar(len: u64, message: &str, show: bool) -> ProgressBar {
-    let pb = ProgressBar::with_draw_target(Some(len), if show && std::io::stderr().is_terminal() { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    let pb = ProgressBar::with_draw_target(
+        Some(len),
+        if show && std::io::stderr().is_terminal() {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        },
+    );
     pb.set_style(
-        ProgressStyle::with_template("{msg:12} [{bar:40.cyan/blue}] {percent:>3}% {elapsed_precise} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{msg:12} [{bar:40.cyan/blue}] {percent:>3}% {elapsed_precise} eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
     );
     pb.set_message(message.to_string());
     pb

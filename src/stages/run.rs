@@ -59,8 +59,17 @@ pub struct RunOutcome {
 
 /// Parses `i/n`.
 pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let (i, n) = s.split_once('/').ok_or_else(|| format!("shard `{s}`: expected i/n, e.g. 0/4"))?;
-    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| format!("shard `{s}`: `{i}` is not a number"))?, n.trim().parse().map_err(|_| format!("shard `{s}`: `{n}` is not a number"))?);
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("shard `{s}`: expected i/n, e.g. 0/4"))?;
+    let (i, n): (usize, usize) = (
+        i.trim()
+            .parse()
+            .map_err(|_| format!("shard `{s}`: `{i}` is not a number"))?,
+        n.trim()
+            .parse()
+            .map_err(|_| format!("shard `{s}`: `{n}` is not a number"))?,
+    );
     if n == 0 || i >= n {
         return Err(format!("shard `{s}`: expected 0 ≤ i < n"));
     }
@@ -77,30 +86,69 @@ pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) 
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
-    std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok())
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
 }
 
 /// Makes the artefacts the run needs when they are missing or stale; returns what was built.
-pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception, progress: bool, interrupt: Option<Arc<AtomicBool>>) -> Result<Vec<String>, StageError> {
+pub fn ensure_artefacts(
+    scenario: &Scenario,
+    root: &Path,
+    perception: Perception,
+    progress: bool,
+    interrupt: Option<Arc<AtomicBool>>,
+) -> Result<Vec<String>, StageError> {
     let mut built = Vec::new();
     let dir = scenario.recordings_dir(root);
     // Demonstration and skill: cheap, keyed on the whole scenario file.
     let demo = dir.join("demo.mcap");
-    let current = crate::record::read_demo(&demo).ok().filter(|d| d.metadata.get("simrig").and_then(|m| m.get("scenario_hash")) == Some(&scenario.hash));
+    let current = crate::record::read_demo(&demo).ok().filter(|d| {
+        d.metadata
+            .get("simrig")
+            .and_then(|m| m.get("scenario_hash"))
+            == Some(&scenario.hash)
+    });
     let demo_hash = match current {
         Some(d) => d.hash,
         None => {
-            tracing::info!("{}: teaching (demonstration missing or made from another scenario version)", demo.display());
-            super::teach(scenario, &super::TeachOptions { recordings_root: root.to_path_buf(), write_rrd: true, progress, interrupt: interrupt.clone() })?;
+            tracing::info!(
+                "{}: teaching (demonstration missing or made from another scenario version)",
+                demo.display()
+            );
+            super::teach(
+                scenario,
+                &super::TeachOptions {
+                    recordings_root: root.to_path_buf(),
+                    write_rrd: true,
+                    progress,
+                    interrupt: interrupt.clone(),
+                },
+            )?;
             built.push("demo".into());
-            crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io { path: demo.clone(), source: e })?)
+            crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io {
+                path: demo.clone(),
+                source: e,
+            })?)
         }
     };
     let skill_path = dir.join("skill.json");
-    let skill_ok = std::fs::read_to_string(&skill_path).ok().and_then(|t| serde_json::from_str::<SkillFile>(&t).ok()).is_some_and(|s| s.demo_hash == demo_hash && s.scenario_hash == scenario.hash);
+    let skill_ok = std::fs::read_to_string(&skill_path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<SkillFile>(&t).ok())
+        .is_some_and(|s| s.demo_hash == demo_hash && s.scenario_hash == scenario.hash);
     if !skill_ok {
-        tracing::info!("{}: fitting the skill (missing or stale)", skill_path.display());
-        super::fit(scenario, &super::FitOptions { recordings_root: root.to_path_buf(), write_rrd: true })?;
+        tracing::info!(
+            "{}: fitting the skill (missing or stale)",
+            skill_path.display()
+        );
+        super::fit(
+            scenario,
+            &super::FitOptions {
+                recordings_root: root.to_path_buf(),
+                write_rrd: true,
+            },
+        )?;
         built.push("skill".into());
     }
     if perception == Perception::Oracle {
@@ -110,25 +158,71 @@ pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception
     let ds_dir = dataset_dir(scenario, root);
     let cfg = scenario.file.dataset.clone().ok_or_else(|| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset".into(), message: "missing: the pvnet perception needs a dataset section (or run with --perception oracle)".into() }))?;
     let want = dataset_inputs_hash(scenario, cfg.images, cfg.format);
-    let have = read_json(&ds_dir.join("manifest.json")).and_then(|m| m["inputs_hash"].as_str().map(String::from));
+    let have = read_json(&ds_dir.join("manifest.json"))
+        .and_then(|m| m["inputs_hash"].as_str().map(String::from));
     if have.as_deref() != Some(want.as_str()) {
         if cfg.format != DatasetFormat::Pvnet {
-            return Err(StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset.format".into(), message: "the pose net trains on the pvnet layout: set `format: pvnet`".into() }));
+            return Err(StageError::Scenario(
+                crate::scenario::ScenarioError::Invalid {
+                    path: scenario.path.clone(),
+                    key: "dataset.format".into(),
+                    message: "the pose net trains on the pvnet layout: set `format: pvnet`".into(),
+                },
+            ));
         }
-        tracing::info!("{}: rendering the dataset ({})", ds_dir.display(), if have.is_some() { "stale" } else { "missing" });
-        super::dataset(scenario, &super::DatasetOptions { images: None, out: Some(ds_dir.clone()), format: None, recordings_root: root.to_path_buf(), progress, interrupt: interrupt.clone() })?;
+        tracing::info!(
+            "{}: rendering the dataset ({})",
+            ds_dir.display(),
+            if have.is_some() { "stale" } else { "missing" }
+        );
+        super::dataset(
+            scenario,
+            &super::DatasetOptions {
+                images: None,
+                out: Some(ds_dir.clone()),
+                format: None,
+                recordings_root: root.to_path_buf(),
+                progress,
+                interrupt: interrupt.clone(),
+            },
+        )?;
         built.push("dataset".into());
     }
     let mdir = model_dir(scenario, root);
     let tc = training_config(scenario);
     let want = model_inputs_hash(&manifest_sha(&ds_dir), &tc, scenario.file.seed);
     let info = read_json(&mdir.join(MODEL_JSON));
-    let have = info.as_ref().and_then(|m| m["inputs_hash"].as_str().map(String::from));
+    let have = info
+        .as_ref()
+        .and_then(|m| m["inputs_hash"].as_str().map(String::from));
     let complete = info.as_ref().and_then(|m| m["epochs"].as_u64()) == Some(tc.epochs as u64);
     if have.as_deref() != Some(want.as_str()) || !complete {
         let resume = have.as_deref() == Some(want.as_str()) && !complete;
-        tracing::info!("{}: training the pose net ({}; {} epochs)", mdir.display(), if resume { "resuming an interrupted training" } else if have.is_some() { "stale" } else { "missing" }, tc.epochs);
-        super::train(scenario, &super::TrainOptions { recordings_root: root.to_path_buf(), dataset: Some(ds_dir), out: Some(mdir), write_rrd: true, progress, interrupt, resume, ..Default::default() })?;
+        tracing::info!(
+            "{}: training the pose net ({}; {} epochs)",
+            mdir.display(),
+            if resume {
+                "resuming an interrupted training"
+            } else if have.is_some() {
+                "stale"
+            } else {
+                "missing"
+            },
+            tc.epochs
+        );
+        super::train(
+            scenario,
+            &super::TrainOptions {
+                recordings_root: root.to_path_buf(),
+                dataset: Some(ds_dir),
+                out: Some(mdir),
+                write_rrd: true,
+                progress,
+                interrupt,
+                resume,
+                ..Default::default()
+            },
+        )?;
         built.push("model".into());
     }
     Ok(built)
@@ -137,8 +231,19 @@ pub fn ensure_artefacts(scenario: &Scenario, root: &Path, perception: Perception
 /// Runs the trials.
 pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
     let started = now_rfc3339();
-    let invalid = |key: &str, message: &str| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: key.into(), message: message.into() });
-    let mut settings = scenario.file.trials.clone().ok_or_else(|| invalid("trials", "missing: `simrig run` needs a trials section (count, offset_range)"))?;
+    let invalid = |key: &str, message: &str| {
+        StageError::Scenario(crate::scenario::ScenarioError::Invalid {
+            path: scenario.path.clone(),
+            key: key.into(),
+            message: message.into(),
+        })
+    };
+    let mut settings = scenario.file.trials.clone().ok_or_else(|| {
+        invalid(
+            "trials",
+            "missing: `simrig run` needs a trials section (count, offset_range)",
+        )
+    })?;
     if let Some(n) = opts.trials {
         settings.count = n;
     }
@@ -151,13 +256,23 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         scenario.file.seed = s;
     }
     let scenario = &scenario;
-    let built = ensure_artefacts(scenario, &opts.recordings_root, perception, opts.progress, opts.interrupt.clone())?;
+    let built = ensure_artefacts(
+        scenario,
+        &opts.recordings_root,
+        perception,
+        opts.progress,
+        opts.interrupt.clone(),
+    )?;
     // The run's own time starts here: building artefacts is not trial time.
     let t0 = std::time::Instant::now();
     let rdir = scenario.recordings_dir(&opts.recordings_root);
     let skill_path = rdir.join("skill.json");
-    let skill_text = std::fs::read_to_string(&skill_path).map_err(|e| StageError::Io { path: skill_path.clone(), source: e })?;
-    let skill: SkillFile = serde_json::from_str(&skill_text).map_err(|e| StageError::Teaching(format!("{}: {e}", skill_path.display())))?;
+    let skill_text = std::fs::read_to_string(&skill_path).map_err(|e| StageError::Io {
+        path: skill_path.clone(),
+        source: e,
+    })?;
+    let skill: SkillFile = serde_json::from_str(&skill_text)
+        .map_err(|e| StageError::Teaching(format!("{}: {e}", skill_path.display())))?;
     let part_path = scenario.resolve(&scenario.file.part.model);
     let part = PartModel::load(&part_path).map_err(|e| invalid("part.model", &e.to_string()))?;
     let k = super::dataset::intrinsics(scenario)?;
@@ -165,7 +280,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let device = pick_device();
     let mut artefacts = BTreeMap::new();
     artefacts.insert("skill_demo_sha256".to_string(), skill.demo_hash.clone());
-    artefacts.insert("skill_sha256".to_string(), crate::math::sha256_hex(skill_text.as_bytes()));
+    artefacts.insert(
+        "skill_sha256".to_string(),
+        crate::math::sha256_hex(skill_text.as_bytes()),
+    );
     let mut precision = None;
     let mut estimator: Box<dyn PoseEstimator> = match perception {
         Perception::Oracle => Box::new(OracleEstimator),
@@ -173,9 +291,20 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
             let mdir = model_dir(scenario, &opts.recordings_root);
             let est = PvNetEstimator::load_for_inference(&mdir, device)?;
             precision = Some(est.precision());
-            artefacts.insert("model_inputs_hash".to_string(), est.info.inputs_hash.clone());
-            artefacts.insert("dataset_manifest_sha256".to_string(), est.info.dataset.manifest_sha256.clone());
-            artefacts.insert("model_weights_sha256".to_string(), crate::math::sha256_hex(&std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default()));
+            artefacts.insert(
+                "model_inputs_hash".to_string(),
+                est.info.inputs_hash.clone(),
+            );
+            artefacts.insert(
+                "dataset_manifest_sha256".to_string(),
+                est.info.dataset.manifest_sha256.clone(),
+            );
+            artefacts.insert(
+                "model_weights_sha256".to_string(),
+                crate::math::sha256_hex(
+                    &std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default(),
+                ),
+            );
             Box::new(est)
         }
     };
@@ -190,15 +319,23 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     } else {
         None
     };
-    let indices: Vec<usize> = (0..settings.count).filter(|i| opts.shard.is_none_or(|(s, n)| i % n == s)).collect();
+    let indices: Vec<usize> = (0..settings.count)
+        .filter(|i| opts.shard.is_none_or(|(s, n)| i % n == s))
+        .collect();
     tracing::info!(
         "{} trials{} with {} perception on {} / {}{}",
         indices.len(),
-        opts.shard.map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count)).unwrap_or_default(),
+        opts.shard
+            .map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count))
+            .unwrap_or_default(),
         estimator.name(),
         camera.adapter(),
         inference_device(device, precision),
-        if built.is_empty() { String::new() } else { format!("; built {}", built.join(", ")) }
+        if built.is_empty() {
+            String::new()
+        } else {
+            format!("; built {}", built.join(", "))
+        }
     );
     let write_mcap = opts.write_mcap && settings.record_mcap;
     let mut ctx = TrialContext {
@@ -219,7 +356,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let mut timings = Vec::new();
     let mut interrupted = false;
     for &i in &indices {
-        if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+        if opts
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
             interrupted = true;
             break;
         }
@@ -237,11 +378,27 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         r.finish()?;
     }
     if interrupted {
-        return Err(StageError::RunInterrupted { finished: trials.len(), dir: out });
+        return Err(StageError::RunInterrupted {
+            finished: trials.len(),
+            dir: out,
+        });
     }
     let summary = summarise(&trials);
-    let g = scenario.file.pass_criteria.as_ref().map(|p| gate(&summary, p.grasp_success_rate.get(), p.confidence.map(|c| c.get())));
-    let mut timing = Timing { wall_s: t0.elapsed().as_secs_f64(), adapter: camera.adapter().to_string(), device: inference_device(device, precision), started, trials: timings, ..Default::default() };
+    let g = scenario.file.pass_criteria.as_ref().map(|p| {
+        gate(
+            &summary,
+            p.grasp_success_rate.get(),
+            p.confidence.map(|c| c.get()),
+        )
+    });
+    let mut timing = Timing {
+        wall_s: t0.elapsed().as_secs_f64(),
+        adapter: camera.adapter().to_string(),
+        device: inference_device(device, precision),
+        started,
+        trials: timings,
+        ..Default::default()
+    };
     fill_timing(&mut timing, trials.len());
     let report = Report {
         format: "simrig-report-1".into(),
@@ -259,16 +416,28 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         timing,
     };
     write_report(&out, &report)?;
-    Ok(RunOutcome { dir: out, report, built })
+    Ok(RunOutcome {
+        dir: out,
+        report,
+        built,
+    })
 }
 
 /// Empties a run folder of a previous run's files (so no stale trial or report remains).
 fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
-    let io = |e| StageError::Io { path: out.to_path_buf(), source: e };
+    let io = |e| StageError::Io {
+        path: out.to_path_buf(),
+        source: e,
+    };
     if out.is_dir() {
         for entry in std::fs::read_dir(out).map_err(io)?.flatten() {
             let name = entry.file_name().to_string_lossy().to_string();
-            if name == "report.json" || name == "junit.xml" || name == "run.rrd" || (name.starts_with("trial_") && name.ends_with(".mcap")) || name.ends_with(".partial") {
+            if name == "report.json"
+                || name == "junit.xml"
+                || name == "run.rrd"
+                || (name.starts_with("trial_") && name.ends_with(".mcap"))
+                || name.ends_with(".partial")
+            {
                 std::fs::remove_file(entry.path()).map_err(io)?;
             }
         }
@@ -278,16 +447,26 @@ fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
 
 /// Writes `report.json` and `junit.xml` (each complete or absent).
 pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
-    let json = serde_json::to_string_pretty(report).map_err(|e| StageError::Teaching(e.to_string()))?;
+    let json =
+        serde_json::to_string_pretty(report).map_err(|e| StageError::Teaching(e.to_string()))?;
     let p = dir.join("report.json");
-    AtomicFile::write_all(&p, json.as_bytes()).map_err(|e| StageError::Io { path: p.clone(), source: e })?;
+    AtomicFile::write_all(&p, json.as_bytes()).map_err(|e| StageError::Io {
+        path: p.clone(),
+        source: e,
+    })?;
     let j = dir.join("junit.xml");
-    AtomicFile::write_all(&j, junit(report).as_bytes()).map_err(|e| StageError::Io { path: j.clone(), source: e })?;
+    AtomicFile::write_all(&j, junit(report).as_bytes()).map_err(|e| StageError::Io {
+        path: j.clone(),
+        source: e,
+    })?;
     Ok(())
 }
 
 fn now_rfc3339() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     let (days, rem) = (secs / 86400, secs % 86400);
     // Civil from days (Howard Hinnant's algorithm).
     let z = days as i64 + 719468;
@@ -300,11 +479,19 @@ fn now_rfc3339() -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = if m <= 2 { y + 1 } else { y };
-    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }
 
 /// The inference device and, for the net, its number format ("CPU (2 threads), bf16").
-fn inference_device(device: tch::Device, precision: Option<crate::pose::infer::Precision>) -> String {
+fn inference_device(
+    device: tch::Device,
+    precision: Option<crate::pose::infer::Precision>,
+) -> String {
     match precision {
         Some(p) => format!("{}, {}", device_name(device), p.name()),
         None => device_name(device),

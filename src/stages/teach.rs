@@ -29,7 +29,12 @@ pub struct TeachOptions {
 
 impl Default for TeachOptions {
     fn default() -> Self {
-        Self { recordings_root: PathBuf::from("recordings"), write_rrd: true, progress: true, interrupt: None }
+        Self {
+            recordings_root: PathBuf::from("recordings"),
+            write_rrd: true,
+            progress: true,
+            interrupt: None,
+        }
     }
 }
 
@@ -68,11 +73,20 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     world.set_gripper(GripperCommand::Open);
 
     let part = world.part_pose().unwrap_or_else(Isometry3::identity);
-    let part_frame = Isometry3::from_parts(Translation3::from(part.translation.vector), UnitQuaternion::from_euler_angles(0.0, 0.0, part.rotation.euler_angles().2));
+    let part_frame = Isometry3::from_parts(
+        Translation3::from(part.translation.vector),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, part.rotation.euler_angles().2),
+    );
     let place_frame = crate::world::place_frame(&f.cell);
     let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
     let rng = stage_rng(f.seed, "teach", 0);
-    let mut human = ScriptedHuman::new(f.teaching.clone(), waypoints.clone(), world.ee_pose(), world.dt, rng);
+    let mut human = ScriptedHuman::new(
+        f.teaching.clone(),
+        waypoints.clone(),
+        world.ee_pose(),
+        world.dt,
+        rng,
+    );
 
     let dir = scenario.recordings_dir(&opts.recordings_root);
     let demo_path = dir.join("demo.mcap");
@@ -100,17 +114,35 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         let r = RrdRecorder::create(&dir.join("demo.rrd"), "simrig_teach")?;
         r.log_robot_visuals(&world.robot.model)?;
         log_cell(&r, scenario)?;
-        let pts: Vec<[f32; 3]> = waypoints.iter().map(|w| to3(&w.pose.translation.vector)).collect();
+        let pts: Vec<[f32; 3]> = waypoints
+            .iter()
+            .map(|w| to3(&w.pose.translation.vector))
+            .collect();
         let labels: Vec<String> = waypoints.iter().map(|w| w.spec.subtask.clone()).collect();
-        r.rec().log_static("world/waypoints", &rerun::Points3D::new(pts).with_labels(labels).with_radii([0.006])).map_err(|e| r.err(e))?;
+        r.rec()
+            .log_static(
+                "world/waypoints",
+                &rerun::Points3D::new(pts)
+                    .with_labels(labels)
+                    .with_radii([0.006]),
+            )
+            .map_err(|e| r.err(e))?;
         Some(r)
     } else {
         None
     };
 
-    let scripted: f64 = f.teaching.waypoints.iter().map(|w| w.duration.get() + w.dwell.get()).sum::<f64>() + 2.0 * f.teaching.settle_time.get();
+    let scripted: f64 = f
+        .teaching
+        .waypoints
+        .iter()
+        .map(|w| w.duration.get() + w.dwell.get())
+        .sum::<f64>()
+        + 2.0 * f.teaching.settle_time.get();
     let max_time = scripted + SLACK;
-    let record_every = ((1.0 / f.teaching.record_rate_hz.get()) / world.dt).round().max(1.0) as u64;
+    let record_every = ((1.0 / f.teaching.record_rate_hz.get()) / world.dt)
+        .round()
+        .max(1.0) as u64;
     let rrd_every = ((1.0 / 30.0) / world.dt).round().max(1.0) as u64;
     let pb = progress_bar((scripted / world.dt) as u64, "teaching", opts.progress);
     let mut step: u64 = 0;
@@ -120,7 +152,11 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     let part_z0 = part.translation.vector.z;
     let mut part_peak_lift: f64 = 0.0;
     loop {
-        if opts.interrupt.as_ref().is_some_and(|i| i.load(Ordering::Relaxed)) {
+        if opts
+            .interrupt
+            .as_ref()
+            .is_some_and(|i| i.load(Ordering::Relaxed))
+        {
             return Err(StageError::Interrupted);
         }
         let t = world.time;
@@ -148,18 +184,52 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             part_peak_lift = part_peak_lift.max(p.translation.vector.z - part_z0);
         }
         for m in &action.markers {
-            mcap.write(topics::SUBTASK, t, &SubtaskMsg { timestamp: Time::from_secs(t), subtask: m.subtask.clone(), event: if m.begin { "begin" } else { "end" }.into() })?;
+            mcap.write(
+                topics::SUBTASK,
+                t,
+                &SubtaskMsg {
+                    timestamp: Time::from_secs(t),
+                    subtask: m.subtask.clone(),
+                    event: if m.begin { "begin" } else { "end" }.into(),
+                },
+            )?;
         }
         if step % record_every == 0 || action.done {
             let js = world.joint_state();
             let stamp = Time::from_secs(t);
-            mcap.write(topics::JOINT_STATES, t, &JointStateMsg { timestamp: stamp, name: js.names.clone(), position: js.position.clone(), velocity: js.velocity.clone(), effort: js.effort.clone() })?;
-            mcap.write(topics::EE_POSE, t, &PoseInFrame { timestamp: stamp, frame_id: "world".into(), pose: PoseMsg::from_iso(&ee) })?;
+            mcap.write(
+                topics::JOINT_STATES,
+                t,
+                &JointStateMsg {
+                    timestamp: stamp,
+                    name: js.names.clone(),
+                    position: js.position.clone(),
+                    velocity: js.velocity.clone(),
+                    effort: js.effort.clone(),
+                },
+            )?;
+            mcap.write(
+                topics::EE_POSE,
+                t,
+                &PoseInFrame {
+                    timestamp: stamp,
+                    frame_id: "world".into(),
+                    pose: PoseMsg::from_iso(&ee),
+                },
+            )?;
             let cmd = match world.robot.gripper_command() {
                 GripperCommand::Open => "open",
                 GripperCommand::Close => "close",
             };
-            mcap.write(topics::GRIPPER, t, &GripperMsg { timestamp: stamp, command: cmd.into(), finger_positions: js.position[n_arm..].to_vec() })?;
+            mcap.write(
+                topics::GRIPPER,
+                t,
+                &GripperMsg {
+                    timestamp: stamp,
+                    command: cmd.into(),
+                    finger_positions: js.position[n_arm..].to_vec(),
+                },
+            )?;
             let p = ee.translation.vector;
             mcap.write(
                 topics::HUMAN_WRENCH,
@@ -167,7 +237,11 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
                 &WrenchMsg {
                     timestamp: stamp,
                     frame_id: "world".into(),
-                    point: Vec3 { x: p.x, y: p.y, z: p.z },
+                    point: Vec3 {
+                        x: p.x,
+                        y: p.y,
+                        z: p.z,
+                    },
                     force: vec3(&action.wrench.force),
                     torque: vec3(&action.wrench.torque),
                     hand: PoseMsg::from_iso(&action.hand),
@@ -178,7 +252,13 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
                 .iter()
                 .map(|(name, pose)| {
                     let m = PoseMsg::from_iso(pose);
-                    FrameTransform { timestamp: stamp, parent_frame_id: "world".into(), child_frame_id: name.clone(), translation: m.position, rotation: m.orientation }
+                    FrameTransform {
+                        timestamp: stamp,
+                        parent_frame_id: "world".into(),
+                        child_frame_id: name.clone(),
+                        translation: m.position,
+                        rotation: m.orientation,
+                    }
                 })
                 .collect();
             mcap.write(topics::TF, t, &FrameTransforms { transforms })?;
@@ -191,13 +271,32 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             r.log_link_poses(&world.link_poses())?;
             let p = to3(&ee.translation.vector);
             let fv = action.wrench.force * 0.005; // 1 cm per 2 N
-            r.rec().log("world/human/force", &rerun::Arrows3D::from_vectors([[fv.x as f32, fv.y as f32, fv.z as f32]]).with_origins([p])).map_err(|e| r.err(e))?;
-            r.rec().log("world/human/hand", &rerun::Points3D::new([to3(&action.hand.translation.vector)]).with_radii([0.008])).map_err(|e| r.err(e))?;
+            r.rec()
+                .log(
+                    "world/human/force",
+                    &rerun::Arrows3D::from_vectors([[fv.x as f32, fv.y as f32, fv.z as f32]])
+                        .with_origins([p]),
+                )
+                .map_err(|e| r.err(e))?;
+            r.rec()
+                .log(
+                    "world/human/hand",
+                    &rerun::Points3D::new([to3(&action.hand.translation.vector)])
+                        .with_radii([0.008]),
+                )
+                .map_err(|e| r.err(e))?;
             if let Some(pp) = world.part_pose() {
-                r.rec().log("world/part", &crate::record::rerun_transform(&pp)).map_err(|e| r.err(e))?;
+                r.rec()
+                    .log("world/part", &crate::record::rerun_transform(&pp))
+                    .map_err(|e| r.err(e))?;
             }
             ee_path.push(p);
-            r.rec().log("plots/human_force_N", &rerun::Scalars::new([action.wrench.force.norm()])).map_err(|e| r.err(e))?;
+            r.rec()
+                .log(
+                    "plots/human_force_N",
+                    &rerun::Scalars::new([action.wrench.force.norm()]),
+                )
+                .map_err(|e| r.err(e))?;
         }
         if action.done {
             break;
@@ -209,11 +308,21 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             pb.set_position(step);
         }
         if step % 250 == 0 {
-            let pp = world.part_pose().map(|p| p.translation.vector).unwrap_or_default();
+            let pp = world
+                .part_pose()
+                .map(|p| p.translation.vector)
+                .unwrap_or_default();
             let e = ee.translation.vector;
             tracing::debug!(
                 "t {t:6.2} s  waypoint {}  ee ({:.3}, {:.3}, {:.3})  part ({:.3}, {:.3}, {:.3})  fingers {:?}",
-                action.waypoint, e.x, e.y, e.z, pp.x, pp.y, pp.z, world.gripper_positions()
+                action.waypoint,
+                e.x,
+                e.y,
+                e.z,
+                pp.x,
+                pp.y,
+                pp.z,
+                world.gripper_positions()
             );
             tracing::trace!("contacts {:?}", world.contacts());
         }
@@ -223,7 +332,9 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     let demo = mcap.finish()?;
     let rrd = match rrd {
         Some(r) => {
-            r.rec().log_static("world/ee_path", &rerun::LineStrips3D::new([ee_path])).map_err(|e| r.err(e))?;
+            r.rec()
+                .log_static("world/ee_path", &rerun::LineStrips3D::new([ee_path]))
+                .map_err(|e| r.err(e))?;
             if let Some(pm) = &world.part_model {
                 log_part(&r, pm)?;
             }
@@ -232,30 +343,64 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         None => None,
     };
     let part_final = world.part_pose();
-    Ok(TeachOutcome { demo, rrd, duration, arrival_errors: human.arrival_errors().to_vec(), samples, peak_force, part_peak_lift, part_final })
+    Ok(TeachOutcome {
+        demo,
+        rrd,
+        duration,
+        arrival_errors: human.arrival_errors().to_vec(),
+        samples,
+        peak_force,
+        part_peak_lift,
+        part_final,
+    })
 }
 
 /// The table and the tray as boxes (the same cuboids the physics uses).
 fn log_cell(r: &RrdRecorder, scenario: &Scenario) -> Result<(), crate::record::RecordError> {
     let f32s = |v: [f64; 3]| v.map(|x| x as f32);
     let (tc, th) = crate::world::table_box(&scenario.file.cell);
-    let table = rerun::Boxes3D::from_centers_and_half_sizes([f32s(tc)], [f32s(th)]).with_colors([rerun::Color::from_rgb(150, 120, 90)]).with_fill_mode(rerun::FillMode::Solid);
-    r.rec().log_static("world/table", &table).map_err(|e| r.err(e))?;
-    let boxes = crate::world::tray_boxes(&scenario.file.cell);
-    let tray = rerun::Boxes3D::from_centers_and_half_sizes(boxes.iter().map(|b| f32s(b.0)), boxes.iter().map(|b| f32s(b.1)))
-        .with_colors([rerun::Color::from_rgb(60, 90, 140)])
+    let table = rerun::Boxes3D::from_centers_and_half_sizes([f32s(tc)], [f32s(th)])
+        .with_colors([rerun::Color::from_rgb(150, 120, 90)])
         .with_fill_mode(rerun::FillMode::Solid);
-    r.rec().log_static("world/tray", &tray).map_err(|e| r.err(e))
+    r.rec()
+        .log_static("world/table", &table)
+        .map_err(|e| r.err(e))?;
+    let boxes = crate::world::tray_boxes(&scenario.file.cell);
+    let tray = rerun::Boxes3D::from_centers_and_half_sizes(
+        boxes.iter().map(|b| f32s(b.0)),
+        boxes.iter().map(|b| f32s(b.1)),
+    )
+    .with_colors([rerun::Color::from_rgb(60, 90, 140)])
+    .with_fill_mode(rerun::FillMode::Solid);
+    r.rec()
+        .log_static("world/tray", &tray)
+        .map_err(|e| r.err(e))
 }
 
-fn log_part(r: &RrdRecorder, part: &crate::assets::PartModel) -> Result<(), crate::record::RecordError> {
-    let pos: Vec<[f32; 3]> = part.mesh.vertices.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-    let mesh = rerun::Mesh3D::new(pos).with_triangle_indices(part.mesh.triangles.clone()).with_albedo_factor(rerun::Rgba32::from_rgb(200, 160, 60));
-    r.rec().log_static("world/part/mesh", &mesh).map_err(|e| r.err(e))
+fn log_part(
+    r: &RrdRecorder,
+    part: &crate::assets::PartModel,
+) -> Result<(), crate::record::RecordError> {
+    let pos: Vec<[f32; 3]> = part
+        .mesh
+        .vertices
+        .iter()
+        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
+        .collect();
+    let mesh = rerun::Mesh3D::new(pos)
+        .with_triangle_indices(part.mesh.triangles.clone())
+        .with_albedo_factor(rerun::Rgba32::from_rgb(200, 160, 60));
+    r.rec()
+        .log_static("world/part/mesh", &mesh)
+        .map_err(|e| r.err(e))
 }
 
 fn vec3(v: &Vector3<f64>) -> Vec3 {
-    Vec3 { x: v.x, y: v.y, z: v.z }
+    Vec3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
 }
 
 fn to3(v: &Vector3<f64>) -> [f32; 3] {

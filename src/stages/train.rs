@@ -60,13 +60,23 @@ pub fn dataset_dir(scenario: &Scenario, root: &Path) -> PathBuf {
     let t = training_config(scenario);
     t.dataset
         .map(|d| scenario.resolve(&d))
-        .or_else(|| scenario.file.dataset.as_ref().and_then(|d| d.out.as_ref()).map(|d| scenario.resolve(d)))
+        .or_else(|| {
+            scenario
+                .file
+                .dataset
+                .as_ref()
+                .and_then(|d| d.out.as_ref())
+                .map(|d| scenario.resolve(d))
+        })
         .unwrap_or_else(|| root.join(&scenario.file.name).join("dataset"))
 }
 
 /// The model folder of the scenario.
 pub fn model_dir(scenario: &Scenario, root: &Path) -> PathBuf {
-    training_config(scenario).out.map(|d| scenario.resolve(&d)).unwrap_or_else(|| root.join(&scenario.file.name).join("model"))
+    training_config(scenario)
+        .out
+        .map(|d| scenario.resolve(&d))
+        .unwrap_or_else(|| root.join(&scenario.file.name).join("model"))
 }
 
 /// The hash of what a model is made from: the dataset manifest and the training settings.
@@ -77,7 +87,9 @@ pub fn model_inputs_hash(dataset_manifest_sha: &str, cfg: &TrainingConfig, seed:
 
 /// SHA-256 of a dataset's `manifest.json` ("" when it has none: a dataset made elsewhere).
 pub fn manifest_sha(dir: &Path) -> String {
-    std::fs::read(dir.join("manifest.json")).map(|b| sha256_hex(&b)).unwrap_or_default()
+    std::fs::read(dir.join("manifest.json"))
+        .map(|b| sha256_hex(&b))
+        .unwrap_or_default()
 }
 
 struct Observer {
@@ -90,7 +102,8 @@ impl TrainObserver for Observer {
     fn step(&mut self, epoch: usize, step: usize, steps: usize, loss: f64) {
         self.step += 1;
         self.bar.inc(1);
-        self.bar.set_message(format!("ep {epoch} {step}/{steps} loss {loss:.3}"));
+        self.bar
+            .set_message(format!("ep {epoch} {step}/{steps} loss {loss:.3}"));
         if let Some(r) = &self.rrd {
             r.rec().set_time_sequence("step", self.step as i64);
             let _ = r.rec().log("train/loss", &rerun::Scalars::single(loss));
@@ -104,14 +117,20 @@ impl TrainObserver for Observer {
             log.seg_loss,
             log.vec_loss,
             log.lr,
-            log.val_add_s.map(|a| format!(", val ADD-S {:.1} %", 100.0 * a)).unwrap_or_default(),
+            log.val_add_s
+                .map(|a| format!(", val ADD-S {:.1} %", 100.0 * a))
+                .unwrap_or_default(),
             log.seconds
         );
         if let Some(r) = &self.rrd {
             r.rec().set_time_sequence("step", self.step as i64);
-            let _ = r.rec().log("train/epoch_loss", &rerun::Scalars::single(log.loss));
+            let _ = r
+                .rec()
+                .log("train/epoch_loss", &rerun::Scalars::single(log.loss));
             if let Some(a) = log.val_add_s {
-                let _ = r.rec().log("val/add_s_accuracy", &rerun::Scalars::single(a));
+                let _ = r
+                    .rec()
+                    .log("val/add_s_accuracy", &rerun::Scalars::single(a));
             }
         }
     }
@@ -121,8 +140,14 @@ impl TrainObserver for Observer {
 pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, StageError> {
     let t0 = std::time::Instant::now();
     let tc = training_config(scenario);
-    let ds_dir = opts.dataset.clone().unwrap_or_else(|| dataset_dir(scenario, &opts.recordings_root));
-    let out = opts.out.clone().unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
+    let ds_dir = opts
+        .dataset
+        .clone()
+        .unwrap_or_else(|| dataset_dir(scenario, &opts.recordings_root));
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
     let ds = PoseDataset::load(&ds_dir, opts.limit, opts.progress)?;
     let cfg = TrainConfig {
         input_size: tc.input_size,
@@ -139,18 +164,58 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         crop_fill: crate::pose::data::FILL,
     };
     let msha = manifest_sha(&ds_dir);
-    let hash = model_inputs_hash(&msha, &TrainingConfig { epochs: cfg.epochs, ..tc.clone() }, scenario.file.seed);
-    let steps = (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
+    let hash = model_inputs_hash(
+        &msha,
+        &TrainingConfig {
+            epochs: cfg.epochs,
+            ..tc.clone()
+        },
+        scenario.file.seed,
+    );
+    let steps =
+        (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
     let rrd_path = out.with_file_name("train.rrd");
-    let rrd = if opts.write_rrd { Some(RrdRecorder::create(&rrd_path, "simrig_train")?) } else { None };
-    let mut obs = Observer { bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress), rrd, step: 0 };
-    tracing::info!("training on {} images of {} ({}×{} crops, {} epochs) on {}", ds.samples.len(), ds_dir.display(), cfg.input_size, cfg.input_size, cfg.epochs, device_name(crate::pose::infer::pick_device()));
-    let resume = (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out.as_path());
+    let rrd = if opts.write_rrd {
+        Some(RrdRecorder::create(&rrd_path, "simrig_train")?)
+    } else {
+        None
+    };
+    let mut obs = Observer {
+        bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress),
+        rrd,
+        step: 0,
+    };
+    tracing::info!(
+        "training on {} images of {} ({}×{} crops, {} epochs) on {}",
+        ds.samples.len(),
+        ds_dir.display(),
+        cfg.input_size,
+        cfg.input_size,
+        cfg.epochs,
+        device_name(crate::pose::infer::pick_device())
+    );
+    let resume =
+        (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out.as_path());
     if let Some(r) = resume {
         tracing::info!("resuming from {}", r.display());
     }
-    let checkpoints = crate::pose::train::Checkpoints { resume, save_to: Some(out.as_path()) };
-    let trained = train_net(&ds, &cfg, DatasetRef { dir: ds_dir.clone(), manifest_sha256: msha }, hash, checkpoints, &mut obs, opts.interrupt.clone()).map_err(|e| match e {
+    let checkpoints = crate::pose::train::Checkpoints {
+        resume,
+        save_to: Some(out.as_path()),
+    };
+    let trained = train_net(
+        &ds,
+        &cfg,
+        DatasetRef {
+            dir: ds_dir.clone(),
+            manifest_sha256: msha,
+        },
+        hash,
+        checkpoints,
+        &mut obs,
+        opts.interrupt.clone(),
+    )
+    .map_err(|e| match e {
         crate::pose::PoseError::Interrupted => StageError::Interrupted,
         e => StageError::Pose(e),
     })?;
@@ -159,32 +224,92 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     let log = trained.log.clone();
     let log_json = serde_json::to_string_pretty(&log).unwrap_or_default();
     let lp = out.with_file_name("train_log.json");
-    AtomicFile::write_all(&lp, log_json.as_bytes()).map_err(|e| StageError::Io { path: lp, source: e })?;
+    AtomicFile::write_all(&lp, log_json.as_bytes()).map_err(|e| StageError::Io {
+        path: lp,
+        source: e,
+    })?;
     if let Some(r) = obs.rrd.take() {
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;
     }
-    Ok(TrainOutcome { dir, log, device: device_name(crate::pose::infer::pick_device()), seconds: t0.elapsed().as_secs_f64() })
+    Ok(TrainOutcome {
+        dir,
+        log,
+        device: device_name(crate::pose::infer::pick_device()),
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// A few held-out images with the predicted (orange) and true (green) keypoints and the
 /// predicted mask's outline, so a person can see what the net learnt.
-fn log_predictions(r: &RrdRecorder, ds: &PoseDataset, mut est: crate::pose::PvNetEstimator) -> Result<(), StageError> {
+fn log_predictions(
+    r: &RrdRecorder,
+    ds: &PoseDataset,
+    mut est: crate::pose::PvNetEstimator,
+) -> Result<(), StageError> {
     use crate::pose::PoseEstimator;
-    let kps: Vec<nalgebra::Point3<f64>> = est.info.keypoints.iter().map(|k| nalgebra::Point3::new(k[0], k[1], k[2])).collect();
+    let kps: Vec<nalgebra::Point3<f64>> = est
+        .info
+        .keypoints
+        .iter()
+        .map(|k| nalgebra::Point3::new(k[0], k[1], k[2]))
+        .collect();
     for (n, &i) in est.info.val_indices.clone().iter().take(6).enumerate() {
         let s = &ds.samples[i];
-        let img = crate::pose::data::Image { width: ds.k.width, height: ds.k.height, rgb: s.rgb.clone() };
+        let img = crate::pose::data::Image {
+            width: ds.k.width,
+            height: ds.k.height,
+            rgb: s.rgb.clone(),
+        };
         let base = format!("val/{n}");
-        r.rec().log(format!("{base}/image"), &rerun::Image::from_rgb24(s.rgb.clone(), [ds.k.width, ds.k.height])).map_err(|e| r.err(e))?;
-        let truth: Vec<[f32; 2]> = crate::pose::data::project(&ds.k, &s.pose, &kps).iter().map(|p| [p.x as f32, p.y as f32]).collect();
-        r.rec().log(format!("{base}/image/true_keypoints"), &rerun::Points2D::new(truth).with_colors([rerun::Color::from_rgb(40, 200, 60)]).with_radii([2.5])).map_err(|e| r.err(e))?;
+        r.rec()
+            .log(
+                format!("{base}/image"),
+                &rerun::Image::from_rgb24(s.rgb.clone(), [ds.k.width, ds.k.height]),
+            )
+            .map_err(|e| r.err(e))?;
+        let truth: Vec<[f32; 2]> = crate::pose::data::project(&ds.k, &s.pose, &kps)
+            .iter()
+            .map(|p| [p.x as f32, p.y as f32])
+            .collect();
+        r.rec()
+            .log(
+                format!("{base}/image/true_keypoints"),
+                &rerun::Points2D::new(truth)
+                    .with_colors([rerun::Color::from_rgb(40, 200, 60)])
+                    .with_radii([2.5]),
+            )
+            .map_err(|e| r.err(e))?;
         if let Ok(e) = est.estimate(&img, &ds.k, None) {
-            let voted: Vec<[f32; 2]> = e.keypoints_2d.iter().map(|p| [p.x as f32, p.y as f32]).collect();
-            r.rec().log(format!("{base}/image/voted_keypoints"), &rerun::Points2D::new(voted).with_colors([rerun::Color::from_rgb(255, 140, 0)]).with_radii([2.5])).map_err(|e| r.err(e))?;
+            let voted: Vec<[f32; 2]> = e
+                .keypoints_2d
+                .iter()
+                .map(|p| [p.x as f32, p.y as f32])
+                .collect();
+            r.rec()
+                .log(
+                    format!("{base}/image/voted_keypoints"),
+                    &rerun::Points2D::new(voted)
+                        .with_colors([rerun::Color::from_rgb(255, 140, 0)])
+                        .with_radii([2.5]),
+                )
+                .map_err(|e| r.err(e))?;
             let w = ds.k.width as usize;
-            let edge: Vec<[f32; 2]> = (0..e.mask.len()).filter(|&j| e.mask[j] && (j % w == 0 || !e.mask[j - 1] || j + 1 >= e.mask.len() || !e.mask[j + 1])).map(|j| [(j % w) as f32, (j / w) as f32]).collect();
-            r.rec().log(format!("{base}/image/predicted_mask_edge"), &rerun::Points2D::new(edge).with_colors([rerun::Color::from_rgb(80, 140, 255)]).with_radii([0.7])).map_err(|e| r.err(e))?;
+            let edge: Vec<[f32; 2]> = (0..e.mask.len())
+                .filter(|&j| {
+                    e.mask[j]
+                        && (j % w == 0 || !e.mask[j - 1] || j + 1 >= e.mask.len() || !e.mask[j + 1])
+                })
+                .map(|j| [(j % w) as f32, (j / w) as f32])
+                .collect();
+            r.rec()
+                .log(
+                    format!("{base}/image/predicted_mask_edge"),
+                    &rerun::Points2D::new(edge)
+                        .with_colors([rerun::Color::from_rgb(80, 140, 255)])
+                        .with_radii([0.7]),
+                )
+                .map_err(|e| r.err(e))?;
         }
     }
     Ok(())

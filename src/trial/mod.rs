@@ -180,7 +180,9 @@ struct Execution {
 /// was demonstrated (any is equivalent), for an n-fold part the equivalent yaw nearest to it,
 /// else the estimate's own.
 fn grasp_yaw(estimated_yaw: f64, demo_yaw: f64, symmetry: &Symmetry) -> f64 {
-    let wrap = |a: f64| (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let wrap = |a: f64| {
+        (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    };
     match symmetry {
         Symmetry::Continuous { .. } => demo_yaw,
         Symmetry::Discrete { order, .. } => {
@@ -200,20 +202,36 @@ fn to3(v: &Vector3<f64>) -> [f32; 3] {
 /// Runs trial `index`. Never panics outward: a panic or a physics blow-up is the trial's failure.
 pub fn run_trial(ctx: &mut TrialContext<'_>, index: usize) -> (TrialResult, TrialTiming) {
     let t0 = Instant::now();
-    let mut timing = TrialTiming { index, ..Default::default() };
+    let mut timing = TrialTiming {
+        index,
+        ..Default::default()
+    };
     let mut trace = Trace::default();
-    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| trial_inner(ctx, index, &mut timing, &mut trace)));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        trial_inner(ctx, index, &mut timing, &mut trace)
+    }));
     let mut result = match r {
         Ok(r) => r,
         Err(p) => {
-            let msg = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panic".into());
-            failed(index, [0.0; 4], FailureReason::PhysicsError, format!("the trial panicked: {msg}"))
+            let msg = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "panic".into());
+            failed(
+                index,
+                [0.0; 4],
+                FailureReason::PhysicsError,
+                format!("the trial panicked: {msg}"),
+            )
         }
     };
     if let Some(rrd) = ctx.rrd {
         let t = Instant::now();
         if let Err(e) = log_trial_rrd(rrd, &result, &trace, ctx.time_offset) {
-            result.message.get_or_insert_with(|| format!("rerun logging failed: {e}"));
+            result
+                .message
+                .get_or_insert_with(|| format!("rerun logging failed: {e}"));
         }
         timing.recording_s += t.elapsed().as_secs_f64();
     }
@@ -222,7 +240,11 @@ pub fn run_trial(ctx: &mut TrialContext<'_>, index: usize) -> (TrialResult, Tria
 }
 
 fn failed(index: usize, start: [f64; 4], reason: FailureReason, message: String) -> TrialResult {
-    TrialResult { failure: Some(reason), message: Some(message), ..TrialResult::new(index, start) }
+    TrialResult {
+        failure: Some(reason),
+        message: Some(message),
+        ..TrialResult::new(index, start)
+    }
 }
 
 impl TrialResult {
@@ -250,47 +272,90 @@ impl TrialResult {
     }
 }
 
-fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTiming, trace: &mut Trace) -> TrialResult {
+fn trial_inner(
+    ctx: &mut TrialContext<'_>,
+    index: usize,
+    timing: &mut TrialTiming,
+    trace: &mut Trace,
+) -> TrialResult {
     let f = &ctx.scenario.file;
     let st = &ctx.settings;
     let mut rng = stage_rng(f.seed, "trial", index as u64);
     let ox = rng.random_range(-1.0..=1.0) * st.offset_range[0].get() + st.part_offset[0];
     let oy = rng.random_range(-1.0..=1.0) * st.offset_range[1].get() + st.part_offset[1];
     let yaw = rng.random_range(-1.0..=1.0) * st.yaw_range.get();
-    let noise_n: [f64; 6] = std::array::from_fn(|_| Normal::new(0.0, 1.0).map(|n| n.sample(&mut rng)).unwrap_or(0.0));
+    let noise_n: [f64; 6] = std::array::from_fn(|_| {
+        Normal::new(0.0, 1.0)
+            .map(|n| n.sample(&mut rng))
+            .unwrap_or(0.0)
+    });
 
     let tp = Instant::now();
     let mut world = match World::from_scenario(ctx.scenario) {
         Ok(w) => w,
-        Err(e) => return failed(index, [ox, oy, 0.0, yaw], FailureReason::PhysicsError, e.to_string()),
+        Err(e) => {
+            return failed(
+                index,
+                [ox, oy, 0.0, yaw],
+                FailureReason::PhysicsError,
+                e.to_string(),
+            );
+        }
     };
     world.place_part([ox, oy], yaw);
     world.hold_position();
     world.set_gripper(GripperCommand::Open);
     if let Err(e) = world.run_for(0.3) {
-        return failed(index, [ox, oy, 0.0, yaw], FailureReason::PhysicsError, e.to_string());
+        return failed(
+            index,
+            [ox, oy, 0.0, yaw],
+            FailureReason::PhysicsError,
+            e.to_string(),
+        );
     }
     world.time = 0.0;
     let part_rest = world.part_pose().unwrap_or_else(Isometry3::identity);
-    let start = [part_rest.translation.vector.x, part_rest.translation.vector.y, part_rest.translation.vector.z, part_rest.rotation.euler_angles().2];
+    let start = [
+        part_rest.translation.vector.x,
+        part_rest.translation.vector.y,
+        part_rest.translation.vector.z,
+        part_rest.rotation.euler_angles().2,
+    ];
     timing.physics_s += tp.elapsed().as_secs_f64();
 
     // Perception.
     let tr = Instant::now();
     let frame = match ctx.camera.capture(&part_rest) {
         Ok(fr) => fr,
-        Err(e) => return failed(index, start, FailureReason::Perception, format!("camera: {e}")),
+        Err(e) => {
+            return failed(
+                index,
+                start,
+                FailureReason::Perception,
+                format!("camera: {e}"),
+            );
+        }
     };
     timing.render_s = tr.elapsed().as_secs_f64();
     let cam = ctx.camera.world_from_camera;
     let camera_from_part_true = cam.inverse() * part_rest;
-    let image = Image { width: frame.width, height: frame.height, rgb: frame.rgb };
+    let image = Image {
+        width: frame.width,
+        height: frame.height,
+        rgb: frame.rgb,
+    };
     let ti = Instant::now();
-    let estimate = ctx.estimator.estimate(&image, &ctx.k, Some(&camera_from_part_true));
+    let estimate = ctx
+        .estimator
+        .estimate(&image, &ctx.k, Some(&camera_from_part_true));
     timing.inference_s = ti.elapsed().as_secs_f64();
     let pts = crate::pose::train::model_points(&ctx.part.mesh, 300);
     let project = |pose: &Isometry3<f64>| -> Vec<[f32; 2]> {
-        pts.iter().step_by(3).filter_map(|p| ctx.k.project(&(pose * p))).map(|(u, v)| [u as f32, v as f32]).collect()
+        pts.iter()
+            .step_by(3)
+            .filter_map(|p| ctx.k.project(&(pose * p)))
+            .map(|(u, v)| [u as f32, v as f32])
+            .collect()
     };
     trace.true_px = project(&camera_from_part_true);
     if ctx.rrd.is_some() {
@@ -299,7 +364,14 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
     let visible = frame.ids.iter().filter(|&&i| i == PART_ID).count();
     let est = match estimate {
         Ok(e) => e,
-        Err(PoseError::NotFound(m)) => return failed(index, start, FailureReason::Perception, format!("{m} ({visible} part pixels visible)")),
+        Err(PoseError::NotFound(m)) => {
+            return failed(
+                index,
+                start,
+                FailureReason::Perception,
+                format!("{m} ({visible} part pixels visible)"),
+            );
+        }
         Err(e) => return failed(index, start, FailureReason::Perception, e.to_string()),
     };
     timing.inference_stages = est.times;
@@ -307,17 +379,33 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
     let mut camera_from_part_est = est.pose;
     if st.perception_noise.position.get() > 0.0 || st.perception_noise.rotation.get() > 0.0 {
         let mut w = cam * camera_from_part_est;
-        let dp = Vector3::new(noise_n[0], noise_n[1], noise_n[2]) * st.perception_noise.position.get();
+        let dp =
+            Vector3::new(noise_n[0], noise_n[1], noise_n[2]) * st.perception_noise.position.get();
         let axis = Vector3::new(noise_n[3], noise_n[4], noise_n[5]);
-        let dr = if axis.norm() > 1e-9 { UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), st.perception_noise.rotation.get() * axis.norm() / 3f64.sqrt()) } else { UnitQuaternion::identity() };
-        w = Isometry3::from_parts(Translation3::from(w.translation.vector + dp), dr * w.rotation);
+        let dr = if axis.norm() > 1e-9 {
+            UnitQuaternion::from_axis_angle(
+                &Unit::new_normalize(axis),
+                st.perception_noise.rotation.get() * axis.norm() / 3f64.sqrt(),
+            )
+        } else {
+            UnitQuaternion::identity()
+        };
+        w = Isometry3::from_parts(
+            Translation3::from(w.translation.vector + dp),
+            dr * w.rotation,
+        );
         camera_from_part_est = cam.inverse() * w;
     }
     trace.est_px = project(&camera_from_part_est);
     let world_from_part_est = cam * camera_from_part_est;
     let pose_error = PoseErrorMetrics {
-        translation_m: (world_from_part_est.translation.vector - part_rest.translation.vector).norm(),
-        rotation_rad: rotation_error(&world_from_part_est.rotation, &part_rest.rotation, &ctx.part.symmetry),
+        translation_m: (world_from_part_est.translation.vector - part_rest.translation.vector)
+            .norm(),
+        rotation_rad: rotation_error(
+            &world_from_part_est.rotation,
+            &part_rest.rotation,
+            &ctx.part.symmetry,
+        ),
         add_s_m: add_s(&pts, &world_from_part_est, &part_rest),
     };
     let raw_pos = world_from_part_est.translation.vector;
@@ -341,14 +429,25 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
 
     // Goals: the taught waypoints in the estimated part frame.
     let demo_yaw = f.part.teach_placement.yaw;
-    let gy = grasp_yaw(world_from_part_est.rotation.euler_angles().2, demo_yaw, &ctx.part.symmetry);
-    let part_frame = Isometry3::from_parts(Translation3::from(est_pos), UnitQuaternion::from_euler_angles(0.0, 0.0, gy));
+    let gy = grasp_yaw(
+        world_from_part_est.rotation.euler_angles().2,
+        demo_yaw,
+        &ctx.part.symmetry,
+    );
+    let part_frame = Isometry3::from_parts(
+        Translation3::from(est_pos),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, gy),
+    );
     let place = &f.cell.place_target;
     let place_frame = crate::world::place_frame(&f.cell);
     let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
     if waypoints.len() != ctx.skill.segments.len() {
         result.failure = Some(FailureReason::Unreachable);
-        result.message = Some(format!("the skill has {} segments but the scenario {} waypoints: refit the skill", ctx.skill.segments.len(), waypoints.len()));
+        result.message = Some(format!(
+            "the skill has {} segments but the scenario {} waypoints: refit the skill",
+            ctx.skill.segments.len(),
+            waypoints.len()
+        ));
         return result;
     }
     let mut goals = Vec::with_capacity(waypoints.len());
@@ -362,7 +461,10 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
             Err(e) => {
                 result.failure = Some(FailureReason::Unreachable);
                 let p = w.pose.translation.vector;
-                result.message = Some(format!("no IK solution for `{}` at ({:.3}, {:.3}, {:.3}) m: {e}", w.spec.subtask, p.x, p.y, p.z));
+                result.message = Some(format!(
+                    "no IK solution for `{}` at ({:.3}, {:.3}, {:.3}) m: {e}",
+                    w.spec.subtask, p.x, p.y, p.z
+                ));
                 return result;
             }
         }
@@ -370,9 +472,15 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
     // The offline plan (for the recording: planned vs executed).
     let q0 = world.arm_positions();
     let qd0 = world.arm_velocities();
-    let plan = ctx.skill.plan(&q0, &qd0, &goals, st.time_scale.get(), 0.02, 1e-3).ok();
+    let plan = ctx
+        .skill
+        .plan(&q0, &qd0, &goals, st.time_scale.get(), 0.02, 1e-3)
+        .ok();
     if let Some(p) = &plan {
-        trace.planned_path = p.y.iter().map(|q| to3(&world.robot.model_ee_pose(q).translation.vector)).collect();
+        trace.planned_path =
+            p.y.iter()
+                .map(|q| to3(&world.robot.model_ee_pose(q).translation.vector))
+                .collect();
     }
 
     // Recording.
@@ -389,13 +497,34 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         None => None,
     };
     if let Some(m) = mcap.as_mut() {
-        let _ = write_perception(m, ctx, &image, &cam, &part_rest, &world_from_part_est, plan.as_ref(), &world);
+        let _ = write_perception(
+            m,
+            ctx,
+            &image,
+            &cam,
+            &part_rest,
+            &world_from_part_est,
+            plan.as_ref(),
+            &world,
+        );
     }
     timing.recording_s += trec.elapsed().as_secs_f64();
 
     // Execution in closed loop.
-    let mut exec = Execution { world, physics_s: 0.0, recording_s: 0.0 };
-    let outcome = execute(ctx, &goals, &mut exec, mcap.as_mut(), &part_rest, trace, &mut result);
+    let mut exec = Execution {
+        world,
+        physics_s: 0.0,
+        recording_s: 0.0,
+    };
+    let outcome = execute(
+        ctx,
+        &goals,
+        &mut exec,
+        mcap.as_mut(),
+        &part_rest,
+        trace,
+        &mut result,
+    );
     timing.physics_s += exec.physics_s;
     timing.recording_s += exec.recording_s;
     let world = exec.world;
@@ -405,28 +534,66 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
     let final_pose = world.part_pose().unwrap_or(part_rest);
     let fp = final_pose.translation.vector;
     let place_err = ((fp.x - place.xy[0]).powi(2) + (fp.y - place.xy[1]).powi(2)).sqrt();
-    let tilt = (final_pose.rotation * Vector3::z()).dot(&Vector3::z()).clamp(-1.0, 1.0).acos();
+    let tilt = (final_pose.rotation * Vector3::z())
+        .dot(&Vector3::z())
+        .clamp(-1.0, 1.0)
+        .acos();
     result.place_error_m = Some(place_err);
     result.place_tilt_rad = Some(tilt);
-    result.place_success = result.grasp_success && place_err <= st.place_tolerance.position.get() && tilt <= st.place_tolerance.tilt.get() && fp.z < f.cell.table.top_z + 0.02;
+    result.place_success = result.grasp_success
+        && place_err <= st.place_tolerance.position.get()
+        && tilt <= st.place_tolerance.tilt.get()
+        && fp.z < f.cell.table.top_z + 0.02;
     if let Err((reason, message)) = outcome {
         result.failure = Some(reason);
         result.message = Some(message);
     } else if !result.grasp_success {
-        let reason = if result.max_lift_m >= st.lift_threshold.get() { FailureReason::Dropped } else { FailureReason::GraspSlipped };
+        let reason = if result.max_lift_m >= st.lift_threshold.get() {
+            FailureReason::Dropped
+        } else {
+            FailureReason::GraspSlipped
+        };
         result.failure = Some(reason);
-        result.message = Some(format!("part lifted {:.1} mm at most", result.max_lift_m * 1e3));
+        result.message = Some(format!(
+            "part lifted {:.1} mm at most",
+            result.max_lift_m * 1e3
+        ));
     } else if !result.place_success {
         result.failure = Some(FailureReason::Misplaced);
-        result.message = Some(format!("placed {:.1} mm from the target, tilted {:.1}°", place_err * 1e3, tilt.to_degrees()));
+        result.message = Some(format!(
+            "placed {:.1} mm from the target, tilted {:.1}°",
+            place_err * 1e3,
+            tilt.to_degrees()
+        ));
     }
     // A miss that follows a poor estimate is perception's fault.
-    let used_error = result.grasp_pose_error_m.unwrap_or(pose_error.translation_m);
-    if matches!(result.failure, Some(FailureReason::GraspSlipped | FailureReason::Dropped | FailureReason::Misplaced | FailureReason::Timeout)) && used_error > 0.005 {
-        result.message = Some(format!("{} after a {:.1} mm error in the grasp pose: {}", result.failure.map(|r| r.as_str()).unwrap_or(""), used_error * 1e3, result.message.clone().unwrap_or_default()));
+    let used_error = result
+        .grasp_pose_error_m
+        .unwrap_or(pose_error.translation_m);
+    if matches!(
+        result.failure,
+        Some(
+            FailureReason::GraspSlipped
+                | FailureReason::Dropped
+                | FailureReason::Misplaced
+                | FailureReason::Timeout
+        )
+    ) && used_error > 0.005
+    {
+        result.message = Some(format!(
+            "{} after a {:.1} mm error in the grasp pose: {}",
+            result.failure.map(|r| r.as_str()).unwrap_or(""),
+            used_error * 1e3,
+            result.message.clone().unwrap_or_default()
+        ));
         result.failure = Some(FailureReason::Perception);
     }
-    result.outcome = if result.failure.is_none() { "pass" } else { "fail" }.into();
+    result.outcome = if result.failure.is_none() {
+        "pass"
+    } else {
+        "fail"
+    }
+    .into();
     if let Some(mut m) = mcap {
         let t = Instant::now();
         let score = serde_json::json!({
@@ -436,7 +603,9 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
         });
         let _ = m.write(topics::SCORE, world.time, &score);
         if let Err(e) = m.finish() {
-            result.message.get_or_insert_with(|| format!("recording: {e}"));
+            result
+                .message
+                .get_or_insert_with(|| format!("recording: {e}"));
         }
         timing.recording_s += t.elapsed().as_secs_f64();
     }
@@ -444,7 +613,15 @@ fn trial_inner(ctx: &mut TrialContext<'_>, index: usize, timing: &mut TrialTimin
 }
 
 /// Executes the skill segment by segment. Err: the reason the execution stopped early.
-fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut mcap: Option<&mut McapRecorder>, part_rest: &Isometry3<f64>, trace: &mut Trace, result: &mut TrialResult) -> Result<(), (FailureReason, String)> {
+fn execute(
+    ctx: &TrialContext<'_>,
+    goals: &[Vec<f64>],
+    exec: &mut Execution,
+    mut mcap: Option<&mut McapRecorder>,
+    part_rest: &Isometry3<f64>,
+    trace: &mut Trace,
+    result: &mut TrialResult,
+) -> Result<(), (FailureReason, String)> {
     let st = &ctx.settings;
     let world = &mut exec.world;
     let dt = world.dt;
@@ -461,47 +638,110 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
         let q = world.arm_positions();
         let qd = world.arm_velocities();
         let tau = seg.dmp.tau_demo * st.time_scale.get();
-        let mut roll = seg.dmp.start(&q, &qd, &goals[i], tau).map_err(|e| (FailureReason::PhysicsError, format!("segment `{}`: {e}", seg.name)))?;
+        let mut roll = seg.dmp.start(&q, &qd, &goals[i], tau).map_err(|e| {
+            (
+                FailureReason::PhysicsError,
+                format!("segment `{}`: {e}", seg.name),
+            )
+        })?;
         let seg_start = world.time;
         loop {
             let actual = world.arm_positions();
             roll.step(dt, Some(&actual));
             result.max_slowdown = result.max_slowdown.max(roll.slowdown());
             world.set_position_targets(&roll.y, Some(&roll.velocity()));
-            world.step().map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
+            world
+                .step()
+                .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
             step += 1;
             observe(world, rest_z, &tool_link_names, result);
-            if step % 100 == 0 && tracing::enabled!(tracing::Level::TRACE) && let Some(p) = world.part_pose() {
+            if step % 100 == 0
+                && tracing::enabled!(tracing::Level::TRACE)
+                && let Some(p) = world.part_pose()
+            {
                 let e = world.ee_pose().translation.vector;
                 let v = p.translation.vector;
-                tracing::trace!("trial {} `{}` t {:.2}: tool ({:.3}, {:.3}, {:.3}) part ({:.3}, {:.3}, {:.3}) tilt {:.1}° fingers {:?} contacts {:?}", result.index, seg.name, world.time, e.x, e.y, e.z, v.x, v.y, v.z, (p.rotation * Vector3::z()).z.clamp(-1.0, 1.0).acos().to_degrees(), world.gripper_positions(), world.contacts().iter().filter(|c| c.0 == "part" || c.1 == "part").collect::<Vec<_>>());
+                tracing::trace!(
+                    "trial {} `{}` t {:.2}: tool ({:.3}, {:.3}, {:.3}) part ({:.3}, {:.3}, {:.3}) tilt {:.1}° fingers {:?} contacts {:?}",
+                    result.index,
+                    seg.name,
+                    world.time,
+                    e.x,
+                    e.y,
+                    e.z,
+                    v.x,
+                    v.y,
+                    v.z,
+                    (p.rotation * Vector3::z())
+                        .z
+                        .clamp(-1.0, 1.0)
+                        .acos()
+                        .to_degrees(),
+                    world.gripper_positions(),
+                    world
+                        .contacts()
+                        .iter()
+                        .filter(|c| c.0 == "part" || c.1 == "part")
+                        .collect::<Vec<_>>()
+                );
             }
             if step % record_every == 0
                 && let Some(m) = mcap.as_deref_mut()
             {
                 let t = Instant::now();
-                write_state(m, world).map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
+                write_state(m, world)
+                    .map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
                 exec.recording_s += t.elapsed().as_secs_f64();
             }
             if step % trace_every == 0 {
                 trace.ee_path.push(to3(&world.ee_pose().translation.vector));
                 if ctx.rrd.is_some() && step % (2 * trace_every) == 0 {
-                    trace.frames.push((world.time, world.link_poses(), world.part_pose()));
+                    trace
+                        .frames
+                        .push((world.time, world.link_poses(), world.part_pose()));
                 }
             }
-            let tracked = actual.iter().zip(&goals[i]).all(|(a, g)| (a - g).abs() < 5e-3);
+            let tracked = actual
+                .iter()
+                .zip(&goals[i])
+                .all(|(a, g)| (a - g).abs() < 5e-3);
             if roll.t >= tau && roll.converged(2e-3) && tracked {
                 break;
             }
             if world.time - seg_start > 3.0 * tau + 2.0 || world.time > timeout {
                 exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
-                return Err((FailureReason::Timeout, format!("sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})", seg.name, world.time - seg_start, roll.slowdown())));
+                return Err((
+                    FailureReason::Timeout,
+                    format!(
+                        "sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})",
+                        seg.name,
+                        world.time - seg_start,
+                        roll.slowdown()
+                    ),
+                ));
             }
         }
         if let Some(p) = world.part_pose() {
             let e = world.ee_pose().translation.vector;
             let v = p.translation.vector;
-            tracing::debug!("trial {}: `{}` done at {:.2} s: tool ({:.3}, {:.3}, {:.3}), part ({:.3}, {:.3}, {:.3}) tilted {:.1}°, fingers {:?}", result.index, seg.name, world.time, e.x, e.y, e.z, v.x, v.y, v.z, (p.rotation * Vector3::z()).z.clamp(-1.0, 1.0).acos().to_degrees(), world.gripper_positions());
+            tracing::debug!(
+                "trial {}: `{}` done at {:.2} s: tool ({:.3}, {:.3}, {:.3}), part ({:.3}, {:.3}, {:.3}) tilted {:.1}°, fingers {:?}",
+                result.index,
+                seg.name,
+                world.time,
+                e.x,
+                e.y,
+                e.z,
+                v.x,
+                v.y,
+                v.z,
+                (p.rotation * Vector3::z())
+                    .z
+                    .clamp(-1.0, 1.0)
+                    .acos()
+                    .to_degrees(),
+                world.gripper_positions()
+            );
         }
         // The gripper action that ended this sub-task in the demonstration.
         let cmd = ctx.gripper_after.get(i).map(String::as_str);
@@ -516,8 +756,12 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
             if c == GripperCommand::Open {
                 // The release: is the part still between the fingers?
                 let ee = world.ee_pose().translation.vector;
-                let p = world.part_pose().map(|p| p.translation.vector).unwrap_or_default();
-                let held = ((ee.x - p.x).powi(2) + (ee.y - p.y).powi(2)).sqrt() < 0.015 && (ee.z - p.z).abs() < 0.05;
+                let p = world
+                    .part_pose()
+                    .map(|p| p.translation.vector)
+                    .unwrap_or_default();
+                let held = ((ee.x - p.x).powi(2) + (ee.y - p.y).powi(2)).sqrt() < 0.015
+                    && (ee.z - p.z).abs() < 0.05;
                 if !released_once {
                     result.grasp_success = held && result.max_lift_m >= st.lift_threshold.get();
                     released_once = true;
@@ -528,10 +772,14 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
             let t_cmd = world.time;
             let mut settled_for = 0.0;
             while world.time - t_cmd < 1.5 && settled_for < 0.1 {
-                world.step().map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
+                world
+                    .step()
+                    .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
                 step += 1;
                 observe(world, rest_z, &tool_link_names, result);
-                if world.gripper_velocities().iter().all(|v| v.abs() < 2e-3) && world.time - t_cmd > 0.05 {
+                if world.gripper_velocities().iter().all(|v| v.abs() < 2e-3)
+                    && world.time - t_cmd > 0.05
+                {
                     settled_for += dt;
                 } else {
                     settled_for = 0.0;
@@ -540,7 +788,8 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
                     && let Some(m) = mcap.as_deref_mut()
                 {
                     let t = Instant::now();
-                    write_state(m, world).map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
+                    write_state(m, world)
+                        .map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
                     exec.recording_s += t.elapsed().as_secs_f64();
                 }
             }
@@ -550,7 +799,9 @@ fn execute(ctx: &TrialContext<'_>, goals: &[Vec<f64>], exec: &mut Execution, mut
     // Let the released part settle.
     let tp = Instant::now();
     world.hold_position();
-    world.run_for(0.3).map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
+    world
+        .run_for(0.3)
+        .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
     exec.physics_s += tp.elapsed().as_secs_f64();
     if !released_once {
         result.grasp_success = false;
@@ -564,18 +815,30 @@ fn observe(world: &World, rest_z: f64, links: &[String], result: &mut TrialResul
         result.max_lift_m = result.max_lift_m.max(p.translation.vector.z - rest_z);
     }
     for (a, b, impulse) in world.contacts() {
-        let (link, other) = if links.contains(&a) { (a, b) } else if links.contains(&b) { (b, a) } else { continue };
+        let (link, other) = if links.contains(&a) {
+            (a, b)
+        } else if links.contains(&b) {
+            (b, a)
+        } else {
+            continue;
+        };
         if other == "part" {
             continue;
         }
         result.peak_contact_force_n = result.peak_contact_force_n.max(impulse / world.dt);
-        if (other == "table" || other == "tray") && !result.collisions.contains(&format!("{link}-{other}")) {
+        if (other == "table" || other == "tray")
+            && !result.collisions.contains(&format!("{link}-{other}"))
+        {
             result.collisions.push(format!("{link}-{other}"));
         }
     }
 }
 
-fn open_trial_mcap(path: &Path, ctx: &TrialContext<'_>, index: usize) -> Result<McapRecorder, RecordError> {
+fn open_trial_mcap(
+    path: &Path,
+    ctx: &TrialContext<'_>,
+    index: usize,
+) -> Result<McapRecorder, RecordError> {
     let mut m = McapRecorder::create(path)?;
     for (topic, schema) in [
         (topics::JOINT_STATES, "simrig.JointState"),
@@ -603,12 +866,39 @@ fn open_trial_mcap(path: &Path, ctx: &TrialContext<'_>, index: usize) -> Result<
 }
 
 #[allow(clippy::too_many_arguments)]
-fn write_perception(m: &mut McapRecorder, ctx: &TrialContext<'_>, frame: &Image, cam: &Isometry3<f64>, truth: &Isometry3<f64>, est: &Isometry3<f64>, plan: Option<&crate::dmp::SkillPlan>, world: &World) -> Result<(), RecordError> {
+fn write_perception(
+    m: &mut McapRecorder,
+    ctx: &TrialContext<'_>,
+    frame: &Image,
+    cam: &Isometry3<f64>,
+    truth: &Isometry3<f64>,
+    est: &Isometry3<f64>,
+    plan: Option<&crate::dmp::SkillPlan>,
+    world: &World,
+) -> Result<(), RecordError> {
     let stamp = Time::from_secs(0.0);
     let mut jpeg = Vec::new();
     let enc = jpeg_encoder::Encoder::new(&mut jpeg, 90);
-    enc.encode(&frame.rgb, frame.width as u16, frame.height as u16, jpeg_encoder::ColorType::Rgb).map_err(|e| RecordError::Mcap { path: PathBuf::from("camera image"), message: e.to_string() })?;
-    m.write(topics::CAMERA_IMAGE, 0.0, &CompressedImageMsg { timestamp: stamp, frame_id: "camera".into(), data: base64(&jpeg), format: "jpeg".into() })?;
+    enc.encode(
+        &frame.rgb,
+        frame.width as u16,
+        frame.height as u16,
+        jpeg_encoder::ColorType::Rgb,
+    )
+    .map_err(|e| RecordError::Mcap {
+        path: PathBuf::from("camera image"),
+        message: e.to_string(),
+    })?;
+    m.write(
+        topics::CAMERA_IMAGE,
+        0.0,
+        &CompressedImageMsg {
+            timestamp: stamp,
+            frame_id: "camera".into(),
+            data: base64(&jpeg),
+            format: "jpeg".into(),
+        },
+    )?;
     let k = &ctx.k;
     m.write(
         topics::CAMERA_INFO,
@@ -622,19 +912,57 @@ fn write_perception(m: &mut McapRecorder, ctx: &TrialContext<'_>, frame: &Image,
             D: vec![0.0; 5],
             K: vec![k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
             R: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            P: vec![k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            P: vec![
+                k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ],
         },
     )?;
-    m.write(topics::PART_TRUE, 0.0, &PoseInFrame { timestamp: stamp, frame_id: "world".into(), pose: PoseMsg::from_iso(truth) })?;
-    m.write(topics::PART_ESTIMATED, 0.0, &PoseInFrame { timestamp: stamp, frame_id: "world".into(), pose: PoseMsg::from_iso(est) })?;
+    m.write(
+        topics::PART_TRUE,
+        0.0,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(truth),
+        },
+    )?;
+    m.write(
+        topics::PART_ESTIMATED,
+        0.0,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(est),
+        },
+    )?;
     let c = PoseMsg::from_iso(cam);
-    m.write(topics::TF, 0.0, &FrameTransforms { transforms: vec![FrameTransform { timestamp: stamp, parent_frame_id: "world".into(), child_frame_id: "camera".into(), translation: c.position, rotation: c.orientation }] })?;
+    m.write(
+        topics::TF,
+        0.0,
+        &FrameTransforms {
+            transforms: vec![FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: "world".into(),
+                child_frame_id: "camera".into(),
+                translation: c.position,
+                rotation: c.orientation,
+            }],
+        },
+    )?;
     if let Some(p) = plan {
         let every = 2;
-        let ee: Vec<Vec3> = p.y.iter().step_by(every).map(|q| {
-            let v = world.robot.model_ee_pose(q).translation.vector;
-            Vec3 { x: v.x, y: v.y, z: v.z }
-        }).collect();
+        let ee: Vec<Vec3> =
+            p.y.iter()
+                .step_by(every)
+                .map(|q| {
+                    let v = world.robot.model_ee_pose(q).translation.vector;
+                    Vec3 {
+                        x: v.x,
+                        y: v.y,
+                        z: v.z,
+                    }
+                })
+                .collect();
         let msg = serde_json::json!({
             "timestamp": stamp, "joint_names": ctx.skill.joint_names, "t": p.t.iter().step_by(every).collect::<Vec<_>>(),
             "positions": p.y.iter().step_by(every).collect::<Vec<_>>(), "segment": p.segment.iter().step_by(every).collect::<Vec<_>>(),
@@ -650,60 +978,164 @@ fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), RecordError> {
     let stamp = Time::from_secs(t);
     let js = world.joint_state();
     let n_arm = world.robot.arm_dofs();
-    m.write(topics::JOINT_STATES, t, &JointStateMsg { timestamp: stamp, name: js.names.clone(), position: js.position.clone(), velocity: js.velocity.clone(), effort: js.effort.clone() })?;
-    m.write(topics::EE_POSE, t, &PoseInFrame { timestamp: stamp, frame_id: "world".into(), pose: PoseMsg::from_iso(&world.ee_pose()) })?;
+    m.write(
+        topics::JOINT_STATES,
+        t,
+        &JointStateMsg {
+            timestamp: stamp,
+            name: js.names.clone(),
+            position: js.position.clone(),
+            velocity: js.velocity.clone(),
+            effort: js.effort.clone(),
+        },
+    )?;
+    m.write(
+        topics::EE_POSE,
+        t,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(&world.ee_pose()),
+        },
+    )?;
     let cmd = match world.robot.gripper_command() {
         GripperCommand::Open => "open",
         GripperCommand::Close => "close",
     };
-    m.write(topics::GRIPPER, t, &GripperMsg { timestamp: stamp, command: cmd.into(), finger_positions: js.position[n_arm.min(js.position.len())..].to_vec() })?;
+    m.write(
+        topics::GRIPPER,
+        t,
+        &GripperMsg {
+            timestamp: stamp,
+            command: cmd.into(),
+            finger_positions: js.position[n_arm.min(js.position.len())..].to_vec(),
+        },
+    )?;
     let mut transforms: Vec<FrameTransform> = world
         .link_poses()
         .iter()
         .map(|(name, pose)| {
             let p = PoseMsg::from_iso(pose);
-            FrameTransform { timestamp: stamp, parent_frame_id: "world".into(), child_frame_id: name.clone(), translation: p.position, rotation: p.orientation }
+            FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: "world".into(),
+                child_frame_id: name.clone(),
+                translation: p.position,
+                rotation: p.orientation,
+            }
         })
         .collect();
     if let Some(pp) = world.part_pose() {
         let p = PoseMsg::from_iso(&pp);
-        transforms.push(FrameTransform { timestamp: stamp, parent_frame_id: "world".into(), child_frame_id: "part".into(), translation: p.position, rotation: p.orientation });
+        transforms.push(FrameTransform {
+            timestamp: stamp,
+            parent_frame_id: "world".into(),
+            child_frame_id: "part".into(),
+            translation: p.position,
+            rotation: p.orientation,
+        });
     }
     m.write(topics::TF, t, &FrameTransforms { transforms })
 }
 
 /// One trial in the run's rerun recording: camera image with the true (green) and estimated
 /// (orange) model points, planned vs executed tool paths, the outcome.
-fn log_trial_rrd(r: &RrdRecorder, result: &TrialResult, trace: &Trace, offset: f64) -> Result<(), RecordError> {
+fn log_trial_rrd(
+    r: &RrdRecorder,
+    result: &TrialResult,
+    trace: &Trace,
+    offset: f64,
+) -> Result<(), RecordError> {
     let rec = r.rec();
     rec.set_time_sequence("trial", result.index as i64);
     for (t, links, part) in &trace.frames {
         rec.set_duration_secs("run_time", offset + t);
         r.log_link_poses(links)?;
         if let Some(p) = part {
-            rec.log("world/part", &crate::record::rerun_transform(p)).map_err(|e| r.err(e))?;
+            rec.log("world/part", &crate::record::rerun_transform(p))
+                .map_err(|e| r.err(e))?;
         }
     }
     rec.set_duration_secs("run_time", offset);
     let base = format!("trials/{}", result.index);
     if let Some((w, h, rgb)) = &trace.image {
-        rec.log(format!("{base}/camera/image"), &rerun::Image::from_rgb24(rgb.clone(), [*w, *h])).map_err(|e| r.err(e))?;
-        rec.log(format!("{base}/camera/image/true"), &rerun::Points2D::new(trace.true_px.clone()).with_colors([rerun::Color::from_rgb(40, 200, 60)]).with_radii([1.5])).map_err(|e| r.err(e))?;
+        rec.log(
+            format!("{base}/camera/image"),
+            &rerun::Image::from_rgb24(rgb.clone(), [*w, *h]),
+        )
+        .map_err(|e| r.err(e))?;
+        rec.log(
+            format!("{base}/camera/image/true"),
+            &rerun::Points2D::new(trace.true_px.clone())
+                .with_colors([rerun::Color::from_rgb(40, 200, 60)])
+                .with_radii([1.5]),
+        )
+        .map_err(|e| r.err(e))?;
         if !trace.est_px.is_empty() {
-            rec.log(format!("{base}/camera/image/estimated"), &rerun::Points2D::new(trace.est_px.clone()).with_colors([rerun::Color::from_rgb(255, 140, 0)]).with_radii([1.5])).map_err(|e| r.err(e))?;
+            rec.log(
+                format!("{base}/camera/image/estimated"),
+                &rerun::Points2D::new(trace.est_px.clone())
+                    .with_colors([rerun::Color::from_rgb(255, 140, 0)])
+                    .with_radii([1.5]),
+            )
+            .map_err(|e| r.err(e))?;
         }
     }
     if !trace.planned_path.is_empty() {
-        rec.log(format!("{base}/world/planned_path"), &rerun::LineStrips3D::new([trace.planned_path.clone()]).with_colors([rerun::Color::from_rgb(80, 140, 255)])).map_err(|e| r.err(e))?;
+        rec.log(
+            format!("{base}/world/planned_path"),
+            &rerun::LineStrips3D::new([trace.planned_path.clone()])
+                .with_colors([rerun::Color::from_rgb(80, 140, 255)]),
+        )
+        .map_err(|e| r.err(e))?;
     }
     if !trace.ee_path.is_empty() {
-        rec.log(format!("{base}/world/executed_path"), &rerun::LineStrips3D::new([trace.ee_path.clone()]).with_colors([if result.outcome == "pass" { rerun::Color::from_rgb(40, 200, 60) } else { rerun::Color::from_rgb(230, 50, 50) }])).map_err(|e| r.err(e))?;
+        rec.log(
+            format!("{base}/world/executed_path"),
+            &rerun::LineStrips3D::new([trace.ee_path.clone()]).with_colors([
+                if result.outcome == "pass" {
+                    rerun::Color::from_rgb(40, 200, 60)
+                } else {
+                    rerun::Color::from_rgb(230, 50, 50)
+                },
+            ]),
+        )
+        .map_err(|e| r.err(e))?;
     }
-    let text = format!("trial {}: {}{}{}", result.index, result.outcome, result.failure.map(|f| format!(" ({})", f.as_str())).unwrap_or_default(), result.message.as_ref().map(|m| format!(": {m}")).unwrap_or_default());
-    rec.log(format!("{base}/outcome"), &rerun::TextLog::new(text).with_level(if result.outcome == "pass" { rerun::TextLogLevel::INFO } else { rerun::TextLogLevel::WARN })).map_err(|e| r.err(e))?;
-    rec.log("summary/grasp_success", &rerun::Scalars::single(if result.grasp_success { 1.0 } else { 0.0 })).map_err(|e| r.err(e))?;
+    let text = format!(
+        "trial {}: {}{}{}",
+        result.index,
+        result.outcome,
+        result
+            .failure
+            .map(|f| format!(" ({})", f.as_str()))
+            .unwrap_or_default(),
+        result
+            .message
+            .as_ref()
+            .map(|m| format!(": {m}"))
+            .unwrap_or_default()
+    );
+    rec.log(
+        format!("{base}/outcome"),
+        &rerun::TextLog::new(text).with_level(if result.outcome == "pass" {
+            rerun::TextLogLevel::INFO
+        } else {
+            rerun::TextLogLevel::WARN
+        }),
+    )
+    .map_err(|e| r.err(e))?;
+    rec.log(
+        "summary/grasp_success",
+        &rerun::Scalars::single(if result.grasp_success { 1.0 } else { 0.0 }),
+    )
+    .map_err(|e| r.err(e))?;
     if let Some(pe) = &result.pose_error {
-        rec.log("summary/pose_error_mm", &rerun::Scalars::single(pe.translation_m * 1e3)).map_err(|e| r.err(e))?;
+        rec.log(
+            "summary/pose_error_mm",
+            &rerun::Scalars::single(pe.translation_m * 1e3),
+        )
+        .map_err(|e| r.err(e))?;
     }
     Ok(())
 }

@@ -2,7 +2,9 @@
 //! physics world has them (the arm is outside the camera's view at capture time and not drawn).
 
 use crate::assets::{PartModel, TriMeshData};
-use crate::camera::{CameraError, Frame, GpuContext, Intrinsics, Material, RenderObject, Renderer, SceneSetup};
+use crate::camera::{
+    CameraError, Frame, GpuContext, Intrinsics, Material, RenderObject, Renderer, SceneSetup,
+};
 use crate::math::rot_from_rpy;
 use crate::scenario::Scenario;
 use nalgebra::{Isometry3, Point3, Translation3};
@@ -20,16 +22,47 @@ pub struct CellCamera {
 }
 
 fn box_mesh(h: [f64; 3]) -> TriMeshData {
-    let vertices = (0..8).map(|i| Point3::new(if i & 4 != 0 { h[0] } else { -h[0] }, if i & 2 != 0 { h[1] } else { -h[1] }, if i & 1 != 0 { h[2] } else { -h[2] })).collect();
-    let triangles = vec![[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]];
-    TriMeshData { vertices, triangles }
+    let vertices = (0..8)
+        .map(|i| {
+            Point3::new(
+                if i & 4 != 0 { h[0] } else { -h[0] },
+                if i & 2 != 0 { h[1] } else { -h[1] },
+                if i & 1 != 0 { h[2] } else { -h[2] },
+            )
+        })
+        .collect();
+    let triangles = vec![
+        [0, 1, 3],
+        [0, 3, 2],
+        [4, 6, 7],
+        [4, 7, 5],
+        [0, 4, 5],
+        [0, 5, 1],
+        [2, 3, 7],
+        [2, 7, 6],
+        [0, 2, 6],
+        [0, 6, 4],
+        [1, 5, 7],
+        [1, 7, 3],
+    ];
+    TriMeshData {
+        vertices,
+        triangles,
+    }
 }
 
 impl CellCamera {
     /// Sets up the renderer for the scenario's camera, table, tray and part.
     pub fn new(scenario: &Scenario, k: Intrinsics, part: &PartModel) -> Result<Self, CameraError> {
-        let cam = scenario.file.camera.as_ref().ok_or_else(|| CameraError::Invalid("the scenario has no `camera` section: `simrig run` needs the cell camera".into()))?;
-        let world_from_camera = Isometry3::from_parts(Translation3::from(nalgebra::Vector3::from(cam.pose.position)), rot_from_rpy(cam.pose.rpy));
+        let cam = scenario.file.camera.as_ref().ok_or_else(|| {
+            CameraError::Invalid(
+                "the scenario has no `camera` section: `simrig run` needs the cell camera".into(),
+            )
+        })?;
+        let world_from_camera = Isometry3::from_parts(
+            Translation3::from(nalgebra::Vector3::from(cam.pose.position)),
+            rot_from_rpy(cam.pose.rpy),
+        );
         crate::camera::prefetch_environment();
         let mut renderer = Renderer::new(GpuContext::new()?, k)?;
         let part_mesh = renderer.add_mesh(&part.mesh);
@@ -45,7 +78,12 @@ impl CellCamera {
             let m = renderer.add_mesh(&box_mesh(h));
             boxes.push((m, Isometry3::translation(c[0], c[1], c[2]), tray));
         }
-        Ok(Self { renderer, part_mesh, boxes, world_from_camera })
+        Ok(Self {
+            renderer,
+            part_mesh,
+            boxes,
+            world_from_camera,
+        })
     }
 
     /// The adapter that renders.
@@ -55,8 +93,24 @@ impl CellCamera {
 
     /// Renders the cell with the part at `world_from_part`.
     pub fn capture(&self, world_from_part: &Isometry3<f64>) -> Result<Frame, CameraError> {
-        let mut objects: Vec<RenderObject> = self.boxes.iter().enumerate().map(|(i, (m, p, mat))| RenderObject { mesh: *m, pose: *p, material: *mat, id: 10 + i as u32 }).collect();
-        objects.push(RenderObject { mesh: self.part_mesh, pose: *world_from_part, material: Material::brass(), id: PART_ID });
-        self.renderer.render(&self.world_from_camera, &objects, &SceneSetup::default())
+        let mut objects: Vec<RenderObject> = self
+            .boxes
+            .iter()
+            .enumerate()
+            .map(|(i, (m, p, mat))| RenderObject {
+                mesh: *m,
+                pose: *p,
+                material: *mat,
+                id: 10 + i as u32,
+            })
+            .collect();
+        objects.push(RenderObject {
+            mesh: self.part_mesh,
+            pose: *world_from_part,
+            material: Material::brass(),
+            id: PART_ID,
+        });
+        self.renderer
+            .render(&self.world_from_camera, &objects, &SceneSetup::default())
     }
 }

@@ -15,14 +15,20 @@ const PREDICTION_DISTANCE_M: Real = 0.002;
 pub fn table_box(cell: &CellConfig) -> ([f64; 3], [f64; 3]) {
     let t = &cell.table;
     let [sx, sy, sz] = t.size.map(|v| v.get());
-    ([t.center_xy[0], t.center_xy[1], t.top_z - sz / 2.0], [sx / 2.0, sy / 2.0, sz / 2.0])
+    (
+        [t.center_xy[0], t.center_xy[1], t.top_z - sz / 2.0],
+        [sx / 2.0, sy / 2.0, sz / 2.0],
+    )
 }
 
 /// `world_from_place`: the place target on the table top, turned by its yaw (the frame of
 /// `place` waypoints, in teaching and in trials alike).
 pub fn place_frame(cell: &CellConfig) -> Isometry3<f64> {
     let p = &cell.place_target;
-    Isometry3::from_parts(Translation3::new(p.xy[0], p.xy[1], cell.table.top_z), UnitQuaternion::from_euler_angles(0.0, 0.0, p.yaw))
+    Isometry3::from_parts(
+        Translation3::new(p.xy[0], p.xy[1], cell.table.top_z),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, p.yaw),
+    )
 }
 
 /// The tray's floor and four walls as (centre, half extents) in the world.
@@ -33,11 +39,26 @@ pub fn tray_boxes(cell: &CellConfig) -> Vec<([f64; 3], [f64; 3])> {
     let (th, wh) = (tr.thickness.get(), tr.wall_height.get());
     let wz = z0 + th + wh / 2.0;
     vec![
-        ([cx, cy, z0 + th / 2.0], [ix / 2.0 + th, iy / 2.0 + th, th / 2.0]),
-        ([cx + ix / 2.0 + th / 2.0, cy, wz], [th / 2.0, iy / 2.0 + th, wh / 2.0]),
-        ([cx - ix / 2.0 - th / 2.0, cy, wz], [th / 2.0, iy / 2.0 + th, wh / 2.0]),
-        ([cx, cy + iy / 2.0 + th / 2.0, wz], [ix / 2.0, th / 2.0, wh / 2.0]),
-        ([cx, cy - iy / 2.0 - th / 2.0, wz], [ix / 2.0, th / 2.0, wh / 2.0]),
+        (
+            [cx, cy, z0 + th / 2.0],
+            [ix / 2.0 + th, iy / 2.0 + th, th / 2.0],
+        ),
+        (
+            [cx + ix / 2.0 + th / 2.0, cy, wz],
+            [th / 2.0, iy / 2.0 + th, wh / 2.0],
+        ),
+        (
+            [cx - ix / 2.0 - th / 2.0, cy, wz],
+            [th / 2.0, iy / 2.0 + th, wh / 2.0],
+        ),
+        (
+            [cx, cy + iy / 2.0 + th / 2.0, wz],
+            [ix / 2.0, th / 2.0, wh / 2.0],
+        ),
+        (
+            [cx, cy - iy / 2.0 - th / 2.0, wz],
+            [ix / 2.0, th / 2.0, wh / 2.0],
+        ),
     ]
 }
 
@@ -77,11 +98,20 @@ impl World {
     /// and the part placed at its teaching placement. The arm starts at `robot.home`, compliant.
     pub fn from_scenario(scenario: &Scenario) -> Result<Self, WorldError> {
         let f = &scenario.file;
-        let in_scenario = |key: &str, e: WorldError| WorldError::Asset { scenario: scenario.path.clone(), key: key.into(), error: Box::new(e) };
-        let model = RobotModel::load(&scenario.resolve(&f.robot.urdf)).map_err(|e| in_scenario("robot.urdf", e.into()))?;
-        let part = PartModel::load(&scenario.resolve(&f.part.model)).map_err(|e| in_scenario("part.model", e.into()))?;
+        let in_scenario = |key: &str, e: WorldError| WorldError::Asset {
+            scenario: scenario.path.clone(),
+            key: key.into(),
+            error: Box::new(e),
+        };
+        let model = RobotModel::load(&scenario.resolve(&f.robot.urdf))
+            .map_err(|e| in_scenario("robot.urdf", e.into()))?;
+        let part = PartModel::load(&scenario.resolve(&f.part.model))
+            .map_err(|e| in_scenario("part.model", e.into()))?;
         let mut world = Self::new(scenario, model, Some(part)).map_err(|e| match e {
-            WorldError::Config { .. } => WorldError::InScenario { scenario: scenario.path.clone(), error: Box::new(e) },
+            WorldError::Config { .. } => WorldError::InScenario {
+                scenario: scenario.path.clone(),
+                error: Box::new(e),
+            },
             other => other,
         })?;
         let p = f.part.teach_placement;
@@ -90,7 +120,11 @@ impl World {
     }
 
     /// Builds a world from already loaded models.
-    pub fn new(scenario: &Scenario, model: RobotModel, part: Option<PartModel>) -> Result<Self, WorldError> {
+    pub fn new(
+        scenario: &Scenario,
+        model: RobotModel,
+        part: Option<PartModel>,
+    ) -> Result<Self, WorldError> {
         let f = &scenario.file;
         let mut physics = PhysicsWorld::new();
         let gravity = Vector3::from(f.cell.gravity);
@@ -98,14 +132,23 @@ impl World {
         physics.integration_parameters.dt = f.cell.dt.get() as Real;
         physics.integration_parameters.num_solver_iterations = f.cell.solver_iterations as usize;
         physics.integration_parameters.length_unit = f.cell.length_unit.get() as Real;
-        physics.integration_parameters.contact_softness.natural_frequency = f.cell.contact_frequency_hz.get() as Real;
+        physics
+            .integration_parameters
+            .contact_softness
+            .natural_frequency = f.cell.contact_frequency_hz.get() as Real;
         // rapier's default speculative margin is 2 cm (sized for 60 Hz steps); at 1 kHz a body
         // moves ~1 mm per step, and a 2 cm margin lets soft speculative contacts stop the
         // fingers on a 22 mm part before they touch it.
-        physics.integration_parameters.normalized_prediction_distance = PREDICTION_DISTANCE_M / f.cell.length_unit.get() as Real;
+        physics
+            .integration_parameters
+            .normalized_prediction_distance =
+            PREDICTION_DISTANCE_M / f.cell.length_unit.get() as Real;
 
         let base = &f.robot.base_pose;
-        let world_from_base = Isometry3::from_parts(Translation3::from(Vector3::from(base.position)), rot_from_rpy(base.rpy));
+        let world_from_base = Isometry3::from_parts(
+            Translation3::from(Vector3::from(base.position)),
+            rot_from_rpy(base.rpy),
+        );
         let robot = Robot::insert(
             model,
             world_from_base,
@@ -120,33 +163,59 @@ impl World {
         if f.robot.home.len() != robot.arm_dofs() {
             return Err(WorldError::Config {
                 key: "robot.home".into(),
-                message: format!("{} values for {} arm joints {:?}", f.robot.home.len(), robot.arm_dofs(), robot.arm_joint_names()),
+                message: format!(
+                    "{} values for {} arm joints {:?}",
+                    f.robot.home.len(),
+                    robot.arm_dofs(),
+                    robot.arm_joint_names()
+                ),
             });
         }
 
         // Table: a box whose top face is at top_z.
         let t = &f.cell.table;
         let (center, half) = table_box(&f.cell);
-        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(center[0] as f32, center[1] as f32, center[2] as f32)));
-        let table_col = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32).friction(t.friction.get() as f32).build();
-        physics.colliders.insert_with_parent(table_col, table, &mut physics.bodies);
+        let table = physics
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(Vector::new(
+                center[0] as f32,
+                center[1] as f32,
+                center[2] as f32,
+            )));
+        let table_col = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
+            .friction(t.friction.get() as f32)
+            .build();
+        physics
+            .colliders
+            .insert_with_parent(table_col, table, &mut physics.bodies);
 
         // Tray: floor + four walls, all cuboids, standing on the table.
         let tr = &f.cell.tray;
         let tray = physics.bodies.insert(RigidBodyBuilder::fixed());
         for (center, half) in tray_boxes(&f.cell) {
             let c = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
-                .translation(Vector::new(center[0] as f32, center[1] as f32, center[2] as f32))
+                .translation(Vector::new(
+                    center[0] as f32,
+                    center[1] as f32,
+                    center[2] as f32,
+                ))
                 .friction(tr.friction.get() as f32)
                 .build();
-            physics.colliders.insert_with_parent(c, tray, &mut physics.bodies);
+            physics
+                .colliders
+                .insert_with_parent(c, tray, &mut physics.bodies);
         }
         let th = tr.thickness.get();
 
         let mut world = Self {
             physics,
             robot,
-            cell: CellBodies { table, tray, part: None, tray_floor_z: t.top_z + th },
+            cell: CellBodies {
+                table,
+                tray,
+                part: None,
+                tray_floor_z: t.top_z + th,
+            },
             part_model: None,
             time: 0.0,
             dt: f.cell.dt.get(),
@@ -164,38 +233,75 @@ impl World {
     }
 
     fn insert_part(&mut self, part: PartModel) -> Result<(), WorldError> {
-        let props = part.mesh.mass_properties(part.density).ok_or_else(|| WorldError::Config {
-            key: "part.model".into(),
-            message: format!("{}: mesh is not closed", part.mesh_path.display()),
-        })?;
+        let props = part
+            .mesh
+            .mass_properties(part.density)
+            .ok_or_else(|| WorldError::Config {
+                key: "part.model".into(),
+                message: format!("{}: mesh is not closed", part.mesh_path.display()),
+            })?;
         let mut builders = Vec::new();
         for c in &part.collision {
             builders.push(match *c {
-                CollisionShape::Cylinder { radius, height, center, segments: 0 } => ColliderBuilder::cylinder((height / 2.0) as Real, radius as Real)
+                CollisionShape::Cylinder {
+                    radius,
+                    height,
+                    center,
+                    segments: 0,
+                } => ColliderBuilder::cylinder((height / 2.0) as Real, radius as Real)
                     .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
-                    .translation(Vector::new(center[0] as Real, center[1] as Real, center[2] as Real)),
-                CollisionShape::Cylinder { radius, height, center, segments } => {
+                    .translation(Vector::new(
+                        center[0] as Real,
+                        center[1] as Real,
+                        center[2] as Real,
+                    )),
+                CollisionShape::Cylinder {
+                    radius,
+                    height,
+                    center,
+                    segments,
+                } => {
                     let mut pts = Vec::new();
                     for k in 0..segments {
                         let a = k as f64 * std::f64::consts::TAU / segments as f64;
                         for z in [center[2] - height / 2.0, center[2] + height / 2.0] {
-                            pts.push(Vector::new((center[0] + radius * a.cos()) as Real, (center[1] + radius * a.sin()) as Real, z as Real));
+                            pts.push(Vector::new(
+                                (center[0] + radius * a.cos()) as Real,
+                                (center[1] + radius * a.sin()) as Real,
+                                z as Real,
+                            ));
                         }
                     }
                     ColliderBuilder::convex_hull(&pts).ok_or_else(|| WorldError::Config {
                         key: "part.model".into(),
-                        message: format!("{}: cannot build the {segments}-gon prism of a collision cylinder", part.mesh_path.display()),
+                        message: format!(
+                            "{}: cannot build the {segments}-gon prism of a collision cylinder",
+                            part.mesh_path.display()
+                        ),
                     })?
                 }
-                CollisionShape::Box { size, center } => ColliderBuilder::cuboid((size[0] / 2.0) as Real, (size[1] / 2.0) as Real, (size[2] / 2.0) as Real)
-                    .translation(Vector::new(center[0] as Real, center[1] as Real, center[2] as Real)),
+                CollisionShape::Box { size, center } => ColliderBuilder::cuboid(
+                    (size[0] / 2.0) as Real,
+                    (size[1] / 2.0) as Real,
+                    (size[2] / 2.0) as Real,
+                )
+                .translation(Vector::new(
+                    center[0] as Real,
+                    center[1] as Real,
+                    center[2] as Real,
+                )),
             });
         }
         if builders.is_empty() {
             let pts: Vec<Vector> = part.mesh.vertices.iter().map(|p| v32(&p.coords)).collect();
-            builders.push(ColliderBuilder::convex_hull(&pts).ok_or_else(|| WorldError::Config {
-                key: "part.model".into(),
-                message: format!("{}: cannot build a convex hull of the mesh", part.mesh_path.display()),
+            builders.push(ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
+                WorldError::Config {
+                    key: "part.model".into(),
+                    message: format!(
+                        "{}: cannot build a convex hull of the mesh",
+                        part.mesh_path.display()
+                    ),
+                }
             })?);
         }
         let i = props.inertia;
@@ -203,17 +309,28 @@ impl World {
             v32(&props.com.coords),
             props.mass as Real,
             rapier3d::na::Matrix3::new(
-                i[(0, 0)] as Real, i[(0, 1)] as Real, i[(0, 2)] as Real,
-                i[(1, 0)] as Real, i[(1, 1)] as Real, i[(1, 2)] as Real,
-                i[(2, 0)] as Real, i[(2, 1)] as Real, i[(2, 2)] as Real,
+                i[(0, 0)] as Real,
+                i[(0, 1)] as Real,
+                i[(0, 2)] as Real,
+                i[(1, 0)] as Real,
+                i[(1, 1)] as Real,
+                i[(1, 2)] as Real,
+                i[(2, 0)] as Real,
+                i[(2, 1)] as Real,
+                i[(2, 2)] as Real,
             )
             .into(),
         );
         // The part may sleep while it rests in the tray (rapier wakes it when a finger touches it).
-        let body = self.physics.bodies.insert(RigidBodyBuilder::dynamic().additional_mass_properties(mprops));
+        let body = self
+            .physics
+            .bodies
+            .insert(RigidBodyBuilder::dynamic().additional_mass_properties(mprops));
         for b in builders {
             let col = b.density(0.0).friction(part.friction as Real).build();
-            self.physics.colliders.insert_with_parent(col, body, &mut self.physics.bodies);
+            self.physics
+                .colliders
+                .insert_with_parent(col, body, &mut self.physics.bodies);
         }
         self.cell.part = Some(body);
         self.part_model = Some(part);
@@ -222,8 +339,14 @@ impl World {
 
     /// Puts the part upright on the tray floor at an offset from the tray centre, at rest.
     pub fn place_part(&mut self, offset_xy: [f64; 2], yaw: f64) {
-        let (x, y) = (self.tray_center[0] + offset_xy[0], self.tray_center[1] + offset_xy[1]);
-        let pose = Isometry3::from_parts(Translation3::new(x, y, self.cell.tray_floor_z + 1e-4), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
+        let (x, y) = (
+            self.tray_center[0] + offset_xy[0],
+            self.tray_center[1] + offset_xy[1],
+        );
+        let pose = Isometry3::from_parts(
+            Translation3::new(x, y, self.cell.tray_floor_z + 1e-4),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+        );
         self.set_part_pose(&pose);
     }
 
@@ -244,12 +367,20 @@ impl World {
 
     /// `world_from_part`, if there is a part.
     pub fn part_pose(&self) -> Option<Isometry3<f64>> {
-        self.cell.part.and_then(|h| self.physics.bodies.get(h)).map(|rb| iso_from_pose(rb.position()))
+        self.cell
+            .part
+            .and_then(|h| self.physics.bodies.get(h))
+            .map(|rb| iso_from_pose(rb.position()))
     }
 
     /// Teleports the arm (and optionally the fingers) to joint positions, at rest.
     pub fn set_joint_positions(&mut self, arm_q: &[f64], gripper_q: Option<f64>) {
-        self.robot.set_positions(arm_q, gripper_q, &mut self.physics.bodies, &mut self.physics.multibody_joints);
+        self.robot.set_positions(
+            arm_q,
+            gripper_q,
+            &mut self.physics.bodies,
+            &mut self.physics.multibody_joints,
+        );
     }
 
     /// Puts every arm joint in compliant mode (teaching).
@@ -266,7 +397,10 @@ impl World {
     /// Position-mode targets for every arm joint (velocity feed-forward optional).
     pub fn set_position_targets(&mut self, q: &[f64], qd: Option<&[f64]>) {
         for (i, m) in self.robot.modes.iter_mut().enumerate() {
-            *m = ControlMode::Position { target: q[i], velocity: qd.map(|v| v[i]).unwrap_or(0.0) };
+            *m = ControlMode::Position {
+                target: q[i],
+                velocity: qd.map(|v| v[i]).unwrap_or(0.0),
+            };
         }
     }
 
@@ -282,22 +416,26 @@ impl World {
 
     /// Arm joint positions.
     pub fn arm_positions(&self) -> Vec<f64> {
-        self.robot.dof_positions(&self.robot.arm, &self.physics.multibody_joints)
+        self.robot
+            .dof_positions(&self.robot.arm, &self.physics.multibody_joints)
     }
 
     /// Arm joint velocities.
     pub fn arm_velocities(&self) -> Vec<f64> {
-        self.robot.dof_velocities(&self.robot.arm, &self.physics.multibody_joints)
+        self.robot
+            .dof_velocities(&self.robot.arm, &self.physics.multibody_joints)
     }
 
     /// Finger positions (opening of each finger from the centre, m).
     pub fn gripper_positions(&self) -> Vec<f64> {
-        self.robot.dof_positions(&self.robot.gripper, &self.physics.multibody_joints)
+        self.robot
+            .dof_positions(&self.robot.gripper, &self.physics.multibody_joints)
     }
 
     /// Finger velocities (m/s).
     pub fn gripper_velocities(&self) -> Vec<f64> {
-        self.robot.dof_velocities(&self.robot.gripper, &self.physics.multibody_joints)
+        self.robot
+            .dof_velocities(&self.robot.gripper, &self.physics.multibody_joints)
     }
 
     /// Arm and gripper joint state.
@@ -309,7 +447,12 @@ impl World {
         position.extend(self.robot.dof_positions(&self.robot.gripper, mb));
         let mut velocity = self.robot.dof_velocities(&self.robot.arm, mb);
         velocity.extend(self.robot.dof_velocities(&self.robot.gripper, mb));
-        JointState { names, position, velocity, effort: self.robot.efforts.clone() }
+        JointState {
+            names,
+            position,
+            velocity,
+            effort: self.robot.efforts.clone(),
+        }
     }
 
     /// `world_from_ee`.
@@ -330,14 +473,19 @@ impl World {
             .enumerate()
             .filter_map(|(i, h)| {
                 let rb = self.physics.bodies.get((*h)?)?;
-                Some((self.robot.model.links[i].clone(), iso_from_pose(rb.position())))
+                Some((
+                    self.robot.model.links[i].clone(),
+                    iso_from_pose(rb.position()),
+                ))
             })
             .collect()
     }
 
     /// What a collider belongs to: a robot link name, `table`, `tray`, `part` or `other`.
     pub fn collider_label(&self, c: ColliderHandle) -> String {
-        let Some(body) = self.physics.colliders.get(c).and_then(|c| c.parent()) else { return "other".into() };
+        let Some(body) = self.physics.colliders.get(c).and_then(|c| c.parent()) else {
+            return "other".into();
+        };
         if body == self.cell.table {
             return "table".into();
         }
@@ -361,7 +509,13 @@ impl World {
             .narrow_phase
             .contact_pairs()
             .filter(|p| p.has_any_active_contact())
-            .map(|p| (self.collider_label(p.collider1), self.collider_label(p.collider2), p.total_impulse_magnitude() as f64))
+            .map(|p| {
+                (
+                    self.collider_label(p.collider1),
+                    self.collider_label(p.collider2),
+                    p.total_impulse_magnitude() as f64,
+                )
+            })
             .collect()
     }
 
@@ -378,7 +532,11 @@ impl World {
     /// Clears last step's forces and applies the control modes; external wrenches may be added
     /// after this and before [`World::step_prepared`].
     pub fn prepare_step(&mut self) {
-        self.robot.apply_control(self.gravity, &mut self.physics.bodies, &mut self.physics.multibody_joints);
+        self.robot.apply_control(
+            self.gravity,
+            &mut self.physics.bodies,
+            &mut self.physics.multibody_joints,
+        );
     }
 
     /// Steps the physics once (after [`World::prepare_step`]) and checks for a blow-up.
@@ -404,7 +562,12 @@ impl World {
     }
 
     fn check_sane(&self) -> Result<(), WorldError> {
-        let blow = |message: String| Err(WorldError::BlowUp { time: self.time, message });
+        let blow = |message: String| {
+            Err(WorldError::BlowUp {
+                time: self.time,
+                message,
+            })
+        };
         let mb = &self.physics.multibody_joints;
         let q = self.robot.dof_positions(&self.robot.arm, mb);
         let qd = self.robot.dof_velocities(&self.robot.arm, mb);
@@ -416,7 +579,10 @@ impl World {
             }
             // The solver lets limits soften slightly; 0.1 rad past a limit is a torn joint.
             if q[i] < lim[0] - 0.1 || q[i] > lim[1] + 0.1 {
-                return blow(format!("joint {name:?} at {:.3} rad, torn past its limits [{:.3}, {:.3}]", q[i], lim[0], lim[1]));
+                return blow(format!(
+                    "joint {name:?} at {:.3} rad, torn past its limits [{:.3}, {:.3}]",
+                    q[i], lim[0], lim[1]
+                ));
             }
             if qd[i].abs() > 50.0 {
                 return blow(format!("joint {name:?} spins at {:.1} rad/s", qd[i]));

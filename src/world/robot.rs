@@ -99,15 +99,32 @@ impl Robot {
         colliders: &mut ColliderSet,
         multibodies: &mut MultibodyJointSet,
     ) -> Result<Self, WorldError> {
-        let cfg_err = |key: &str, message: String| WorldError::Config { key: key.into(), message };
-        let ee = model
-            .link_index(ee_link)
-            .ok_or_else(|| cfg_err("robot.ee_link", format!("{ee_link:?} is not a link of {}", model.path.display())))?;
-        let gripper_names: Vec<String> = gripper_cfg.as_ref().map(|g| g.joints.clone()).unwrap_or_default();
+        let cfg_err = |key: &str, message: String| WorldError::Config {
+            key: key.into(),
+            message,
+        };
+        let ee = model.link_index(ee_link).ok_or_else(|| {
+            cfg_err(
+                "robot.ee_link",
+                format!("{ee_link:?} is not a link of {}", model.path.display()),
+            )
+        })?;
+        let gripper_names: Vec<String> = gripper_cfg
+            .as_ref()
+            .map(|g| g.joints.clone())
+            .unwrap_or_default();
         for g in &gripper_names {
-            let j = model.joint_index(g).ok_or_else(|| cfg_err("robot.gripper.joints", format!("{g:?} is not a joint of the URDF")))?;
+            let j = model.joint_index(g).ok_or_else(|| {
+                cfg_err(
+                    "robot.gripper.joints",
+                    format!("{g:?} is not a joint of the URDF"),
+                )
+            })?;
             if model.joints[j].kind != JointKind::Prismatic {
-                return Err(cfg_err("robot.gripper.joints", format!("{g:?} is not prismatic: expected prismatic finger joints")));
+                return Err(cfg_err(
+                    "robot.gripper.joints",
+                    format!("{g:?} is not prismatic: expected prismatic finger joints"),
+                ));
             }
         }
         let arm_names: Vec<String> = match arm_joints {
@@ -115,12 +132,18 @@ impl Robot {
             None => model
                 .chain_to(ee)
                 .into_iter()
-                .filter(|&j| model.joints[j].kind.is_movable() && !gripper_names.contains(&model.joints[j].name))
+                .filter(|&j| {
+                    model.joints[j].kind.is_movable()
+                        && !gripper_names.contains(&model.joints[j].name)
+                })
                 .map(|j| model.joints[j].name.clone())
                 .collect(),
         };
         if arm_names.is_empty() {
-            return Err(cfg_err("robot.arm_joints", format!("no movable joint between the root and {ee_link:?}")));
+            return Err(cfg_err(
+                "robot.arm_joints",
+                format!("no movable joint between the root and {ee_link:?}"),
+            ));
         }
 
         let (loader_urdf, loader_shift) = reroot_empty_root(&model, world_from_base);
@@ -135,9 +158,22 @@ impl Robot {
         let dir = model.path.parent().unwrap_or(std::path::Path::new("."));
         let urdf_robot = UrdfRobot::from_robot(&loader_urdf, options, dir);
         // The loader's indices refer to `loader_urdf`; map them to the model by name.
-        let link_index: Vec<Option<usize>> = urdf_robot.links.iter().map(|l| model.link_index(&loader_urdf.links[l.urdf_link_index].name)).collect();
-        let joint_source: Vec<Option<usize>> = urdf_robot.joints.iter().map(|j| model.joint_index(&loader_urdf.joints[j.source_urdf_joint_index()].name)).collect();
-        let mut handles = urdf_robot.insert_using_multibody_joints(bodies, colliders, multibodies, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
+        let link_index: Vec<Option<usize>> = urdf_robot
+            .links
+            .iter()
+            .map(|l| model.link_index(&loader_urdf.links[l.urdf_link_index].name))
+            .collect();
+        let joint_source: Vec<Option<usize>> = urdf_robot
+            .joints
+            .iter()
+            .map(|j| model.joint_index(&loader_urdf.joints[j.source_urdf_joint_index()].name))
+            .collect();
+        let mut handles = urdf_robot.insert_using_multibody_joints(
+            bodies,
+            colliders,
+            multibodies,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
 
         let mut link_bodies = vec![None; model.links.len()];
         for (h, li) in handles.links.iter().zip(&link_index) {
@@ -146,7 +182,8 @@ impl Robot {
             }
         }
         // The multibody every movable joint belongs to, and each joint's DoF.
-        let mut dof_of_joint: Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>> = vec![None; model.joints.len()];
+        let mut dof_of_joint: Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>> =
+            vec![None; model.joints.len()];
         for (jh, src) in handles.joints.iter_mut().zip(&joint_source) {
             if let (Some(_), Some(src)) = (jh.joint, *src)
                 && model.joints[src].kind.is_movable()
@@ -157,16 +194,39 @@ impl Robot {
         }
         let mut multibody = None;
         let mut make_dof = |name: &str, key: &str| -> Result<Dof, WorldError> {
-            let j = model.joint_index(name).ok_or_else(|| cfg_err(key, format!("{name:?} is not a joint of the URDF")))?;
+            let j = model
+                .joint_index(name)
+                .ok_or_else(|| cfg_err(key, format!("{name:?} is not a joint of the URDF")))?;
             if !model.joints[j].kind.is_movable() {
-                return Err(cfg_err(key, format!("{name:?} is a fixed joint: expected a movable one")));
+                return Err(cfg_err(
+                    key,
+                    format!("{name:?} is a fixed joint: expected a movable one"),
+                ));
             }
-            let (body, link, mb) = dof_of_joint[j].ok_or_else(|| cfg_err(key, format!("joint {name:?} was not built as a multibody joint")))?;
+            let (body, link, mb) = dof_of_joint[j].ok_or_else(|| {
+                cfg_err(
+                    key,
+                    format!("joint {name:?} was not built as a multibody joint"),
+                )
+            })?;
             if *multibody.get_or_insert(mb) != mb {
-                return Err(cfg_err(key, format!("joint {name:?} is not in the same kinematic tree as the others")));
+                return Err(cfg_err(
+                    key,
+                    format!("joint {name:?} is not in the same kinematic tree as the others"),
+                ));
             }
-            let axis = if model.joints[j].kind == JointKind::Prismatic { JointAxis::LinX } else { JointAxis::AngX };
-            Ok(Dof { model_joint: j, body, link, dof: 0, axis })
+            let axis = if model.joints[j].kind == JointKind::Prismatic {
+                JointAxis::LinX
+            } else {
+                JointAxis::AngX
+            };
+            Ok(Dof {
+                model_joint: j,
+                body,
+                link,
+                dof: 0,
+                axis,
+            })
         };
         let mut arm = Vec::new();
         for n in &arm_names {
@@ -176,7 +236,8 @@ impl Robot {
         for n in &gripper_names {
             gripper.push(make_dof(n, "robot.gripper.joints")?);
         }
-        let multibody = multibody.ok_or_else(|| cfg_err("robot.arm_joints", "no multibody joint".into()))?;
+        let multibody =
+            multibody.ok_or_else(|| cfg_err("robot.arm_joints", "no multibody joint".into()))?;
         let mb = multibodies
             .get_multibody_mut(multibody)
             .ok_or_else(|| cfg_err("robot.urdf", "the multibody was not created".into()))?;
@@ -197,10 +258,17 @@ impl Robot {
         // The end effector may be a frame rapier merged into an ancestor body.
         let mut carrier = ee;
         while link_bodies[carrier].is_none() {
-            let Some(j) = model.parent_joint[carrier] else { break };
+            let Some(j) = model.parent_joint[carrier] else {
+                break;
+            };
             carrier = model.joints[j].parent;
         }
-        let ee_body = link_bodies[carrier].ok_or_else(|| cfg_err("robot.ee_link", "no body carries the end-effector link".into()))?;
+        let ee_body = link_bodies[carrier].ok_or_else(|| {
+            cfg_err(
+                "robot.ee_link",
+                "no body carries the end-effector link".into(),
+            )
+        })?;
         let fk = model.forward_kinematics(&vec![0.0; model.joints.len()]);
         let body_from_ee = fk[carrier].inverse() * fk[ee];
 
@@ -227,7 +295,12 @@ impl Robot {
     }
 
     /// Damping, sleeping, finger friction: what the URDF loader leaves to us.
-    fn configure_bodies(&self, bodies: &mut RigidBodySet, colliders: &mut ColliderSet, multibodies: &mut MultibodyJointSet) {
+    fn configure_bodies(
+        &self,
+        bodies: &mut RigidBodySet,
+        colliders: &mut ColliderSet,
+        multibodies: &mut MultibodyJointSet,
+    ) {
         for h in self.link_bodies.iter().flatten() {
             if let Some(rb) = bodies.get_mut(*h) {
                 *rb.activation_mut() = RigidBodyActivation::cannot_sleep();
@@ -252,17 +325,26 @@ impl Robot {
 
     /// Names of the arm joints, in order.
     pub fn arm_joint_names(&self) -> Vec<String> {
-        self.arm.iter().map(|d| self.model.joints[d.model_joint].name.clone()).collect()
+        self.arm
+            .iter()
+            .map(|d| self.model.joints[d.model_joint].name.clone())
+            .collect()
     }
 
     /// Names of the gripper joints.
     pub fn gripper_joint_names(&self) -> Vec<String> {
-        self.gripper.iter().map(|d| self.model.joints[d.model_joint].name.clone()).collect()
+        self.gripper
+            .iter()
+            .map(|d| self.model.joints[d.model_joint].name.clone())
+            .collect()
     }
 
     /// Joint limits of the arm joints.
     pub fn arm_limits(&self) -> Vec<[f64; 2]> {
-        self.arm.iter().map(|d| self.model.joints[d.model_joint].limits).collect()
+        self.arm
+            .iter()
+            .map(|d| self.model.joints[d.model_joint].limits)
+            .collect()
     }
 
     /// URDF joint indices of the arm joints, in order.
@@ -271,14 +353,22 @@ impl Robot {
     }
 
     /// Solves IK for a `world_from_ee` target from the arm posture `q0`.
-    pub fn solve_ik(&self, world_from_ee: &Isometry3<f64>, q0: &[f64]) -> Result<Vec<f64>, crate::assets::IkError> {
+    pub fn solve_ik(
+        &self,
+        world_from_ee: &Isometry3<f64>,
+        q0: &[f64],
+    ) -> Result<Vec<f64>, crate::assets::IkError> {
         let target = self.world_from_base.inverse() * world_from_ee;
-        self.model.inverse_kinematics(self.ee_link, &self.arm_model_joints(), &target, q0, 1e-5)
+        self.model
+            .inverse_kinematics(self.ee_link, &self.arm_model_joints(), &target, q0, 1e-5)
     }
 
     /// `world_from_ee` for arm positions `q` (forward kinematics of the model, no physics).
     pub fn model_ee_pose(&self, q: &[f64]) -> Isometry3<f64> {
-        self.world_from_base * self.model.link_pose(self.ee_link, &self.arm_model_joints(), q)
+        self.world_from_base
+            * self
+                .model
+                .link_pose(self.ee_link, &self.arm_model_joints(), q)
     }
 
     /// Number of arm joints.
@@ -302,26 +392,41 @@ impl Robot {
     }
 
     pub(crate) fn dof_positions(&self, dofs: &[Dof], multibodies: &MultibodyJointSet) -> Vec<f64> {
-        let Some(mb) = multibodies.get_multibody(self.multibody) else { return vec![f64::NAN; dofs.len()] };
+        let Some(mb) = multibodies.get_multibody(self.multibody) else {
+            return vec![f64::NAN; dofs.len()];
+        };
         dofs.iter()
             .map(|d| {
-                let c = mb.link(d.link).map(|l| l.joint.coords()).unwrap_or_default();
+                let c = mb
+                    .link(d.link)
+                    .map(|l| l.joint.coords())
+                    .unwrap_or_default();
                 c[d.axis as usize] as f64
             })
             .collect()
     }
 
     pub(crate) fn dof_velocities(&self, dofs: &[Dof], multibodies: &MultibodyJointSet) -> Vec<f64> {
-        let Some(mb) = multibodies.get_multibody(self.multibody) else { return vec![f64::NAN; dofs.len()] };
+        let Some(mb) = multibodies.get_multibody(self.multibody) else {
+            return vec![f64::NAN; dofs.len()];
+        };
         let v = mb.generalized_velocity();
         dofs.iter().map(|d| v[d.dof] as f64).collect()
     }
 
     /// Sets joint positions directly (teleport, zero velocity): used to start at `home`.
-    pub(crate) fn set_positions(&self, arm_q: &[f64], gripper_q: Option<f64>, bodies: &mut RigidBodySet, multibodies: &mut MultibodyJointSet) {
+    pub(crate) fn set_positions(
+        &self,
+        arm_q: &[f64],
+        gripper_q: Option<f64>,
+        bodies: &mut RigidBodySet,
+        multibodies: &mut MultibodyJointSet,
+    ) {
         let current_arm = self.dof_positions(&self.arm, multibodies);
         let current_grip = self.dof_positions(&self.gripper, multibodies);
-        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else { return };
+        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else {
+            return;
+        };
         let mut disp = vec![0.0 as Real; mb.ndofs()];
         for (i, d) in self.arm.iter().enumerate() {
             disp[d.dof] = (arm_q[i] - current_arm[i]) as Real;
@@ -338,7 +443,12 @@ impl Robot {
     }
 
     /// Applies the control modes and compensation for the coming step.
-    pub(crate) fn apply_control(&mut self, gravity: Vector3<f64>, bodies: &mut RigidBodySet, multibodies: &mut MultibodyJointSet) {
+    pub(crate) fn apply_control(
+        &mut self,
+        gravity: Vector3<f64>,
+        bodies: &mut RigidBodySet,
+        multibodies: &mut MultibodyJointSet,
+    ) {
         let q = self.dof_positions(&self.arm, multibodies);
         let qd = self.dof_velocities(&self.arm, multibodies);
         let gq = self.dof_positions(&self.gripper, multibodies);
@@ -351,20 +461,28 @@ impl Robot {
             if let Some(rb) = bodies.get_mut(*h) {
                 rb.reset_forces(false);
                 rb.reset_torques(false);
-                let scale = if comp.gravity_compensation == GravityCompensation::Exact { 0.0 } else { 1.0 };
+                let scale = if comp.gravity_compensation == GravityCompensation::Exact {
+                    0.0
+                } else {
+                    1.0
+                };
                 if rb.gravity_scale() != scale {
                     rb.set_gravity_scale(scale, false);
                 }
             }
         }
-        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else { return };
+        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else {
+            return;
+        };
         // Model-based compensation: τ = −Σ Jᵢᵀ (s·mᵢ) g, from the URDF inertials, applied as a
         // force −s·mᵢ·g at each link's URDF centre of mass — the same generalised force.
         let mut tau_g = vec![0.0; mb.ndofs()];
         if comp.gravity_compensation == GravityCompensation::Model {
             let s = comp.model_mass_scale.get();
             for (li, body) in self.link_bodies.iter().enumerate() {
-                let (Some(h), inertial) = (body, self.model.inertials[li]) else { continue };
+                let (Some(h), inertial) = (body, self.model.inertials[li]) else {
+                    continue;
+                };
                 if let (Some(rb), Some(link)) = (bodies.get_mut(*h), multibodies_link(mb, *h)) {
                     let f = -s * inertial.mass * gravity;
                     let com_world = iso_from_pose(rb.position()) * inertial.com;
@@ -378,15 +496,28 @@ impl Robot {
         }
         for (i, d) in self.arm.iter().enumerate() {
             let joint = &self.model.joints[d.model_joint];
-            let effort = if joint.effort > 0.0 { joint.effort } else { f64::MAX };
-            let Some(link) = mb.link_mut(d.link) else { continue };
+            let effort = if joint.effort > 0.0 {
+                joint.effort
+            } else {
+                f64::MAX
+            };
+            let Some(link) = mb.link_mut(d.link) else {
+                continue;
+            };
             let data = &mut link.joint.data;
             match self.modes[i] {
                 ControlMode::Position { target, velocity } => {
                     data.set_motor_model(d.axis, MotorModel::ForceBased);
-                    data.set_motor(d.axis, target as Real, velocity as Real, kp as Real, kd as Real);
+                    data.set_motor(
+                        d.axis,
+                        target as Real,
+                        velocity as Real,
+                        kp as Real,
+                        kd as Real,
+                    );
                     data.set_motor_max_force(d.axis, effort.min(1e9) as Real);
-                    self.efforts[i] = (kp * (target - q[i]) + kd * (velocity - qd[i])).clamp(-effort, effort);
+                    self.efforts[i] =
+                        (kp * (target - q[i]) + kd * (velocity - qd[i])).clamp(-effort, effort);
                 }
                 ControlMode::Compliant => {
                     data.motor_axes.remove(d.axis.into());
@@ -397,12 +528,18 @@ impl Robot {
         }
         let damping = comp.damping.get();
         for (i, d) in self.arm.iter().enumerate() {
-            mb.damping_mut()[d.dof] = if matches!(self.modes[i], ControlMode::Compliant) { damping as Real } else { 0.0 };
+            mb.damping_mut()[d.dof] = if matches!(self.modes[i], ControlMode::Compliant) {
+                damping as Real
+            } else {
+                0.0
+            };
         }
         if let Some(g) = &self.gripper_cfg {
             let f = g.max_force.get();
             for (i, d) in self.gripper.iter().enumerate() {
-                let Some(link) = mb.link_mut(d.link) else { continue };
+                let Some(link) = mb.link_mut(d.link) else {
+                    continue;
+                };
                 let data = &mut link.joint.data;
                 data.set_motor_model(d.axis, MotorModel::ForceBased);
                 match self.gripper_cmd {
@@ -413,7 +550,8 @@ impl Robot {
                     }
                     GripperCommand::Open => {
                         data.set_motor(d.axis, g.open_position.get() as Real, 0.0, 4000.0, 80.0);
-                        self.efforts[self.arm.len() + i] = (4000.0 * (g.open_position.get() - gq[i])).clamp(-f, f);
+                        self.efforts[self.arm.len() + i] =
+                            (4000.0 * (g.open_position.get() - gq[i])).clamp(-f, f);
                     }
                 }
                 data.set_motor_max_force(d.axis, f as Real);
@@ -436,10 +574,19 @@ impl Robot {
     /// axis, at the same point, on the child and the parent link.
     fn apply_prismatic_force(&self, d: &Dof, force: f64, bodies: &mut RigidBodySet) {
         let joint = &self.model.joints[d.model_joint];
-        let Some(parent) = self.link_body(joint.parent) else { return };
-        let Some(parent_pose) = bodies.get(parent).map(|rb| iso_from_pose(rb.position())) else { return };
+        let Some(parent) = self.link_body(joint.parent) else {
+            return;
+        };
+        let Some(parent_pose) = bodies.get(parent).map(|rb| iso_from_pose(rb.position())) else {
+            return;
+        };
         let axis_world = parent_pose.rotation * (joint.origin.rotation * joint.axis.into_inner());
-        let Some(point) = bodies.get(d.body).map(|rb| (iso_from_pose(rb.position()) * nalgebra::Point3::from(v64(rb.local_center_of_mass()))).coords) else { return };
+        let Some(point) = bodies.get(d.body).map(|rb| {
+            (iso_from_pose(rb.position()) * nalgebra::Point3::from(v64(rb.local_center_of_mass())))
+                .coords
+        }) else {
+            return;
+        };
         let fv = axis_world * force;
         if let Some(rb) = bodies.get_mut(d.body) {
             add_force_at_point(rb, fv, point);
@@ -451,12 +598,17 @@ impl Robot {
 
     /// `world_from_ee` from the rapier bodies.
     pub fn ee_pose(&self, bodies: &RigidBodySet) -> Isometry3<f64> {
-        bodies.get(self.ee_body).map(|rb| iso_from_pose(rb.position()) * self.body_from_ee).unwrap_or_else(Isometry3::identity)
+        bodies
+            .get(self.ee_body)
+            .map(|rb| iso_from_pose(rb.position()) * self.body_from_ee)
+            .unwrap_or_else(Isometry3::identity)
     }
 
     /// Linear and angular velocity of the end effector point in the world.
     pub fn ee_velocity(&self, bodies: &RigidBodySet) -> (Vector3<f64>, Vector3<f64>) {
-        let Some(rb) = bodies.get(self.ee_body) else { return (Vector3::zeros(), Vector3::zeros()) };
+        let Some(rb) = bodies.get(self.ee_body) else {
+            return (Vector3::zeros(), Vector3::zeros());
+        };
         let p = self.ee_pose(bodies).translation.vector;
         let v = rb.velocity_at_point(v32(&p));
         (v64(v), v64(rb.angvel()))
@@ -476,11 +628,19 @@ pub(crate) fn add_force_at_point(rb: &mut RigidBody, force: Vector3<f64>, point:
 /// rotated origin (the UR `base_link -> base_link_inertia` joint turns by π). rapier3d-urdf 0.36
 /// anchors such a child to the world *without* that origin, so the whole arm comes out rotated.
 /// Drop the empty root here and fold its joint's origin into the loader's shift instead.
-fn reroot_empty_root(model: &RobotModel, world_from_base: Isometry3<f64>) -> (rapier3d_urdf::urdf_rs::Robot, Isometry3<f64>) {
+fn reroot_empty_root(
+    model: &RobotModel,
+    world_from_base: Isometry3<f64>,
+) -> (rapier3d_urdf::urdf_rs::Robot, Isometry3<f64>) {
     let root = &model.urdf.links[model.root];
     let inertial_empty = root.inertial.mass.value == 0.0;
-    let children: Vec<usize> = (0..model.joints.len()).filter(|&j| model.joints[j].parent == model.root).collect();
-    if !(root.visual.is_empty() && root.collision.is_empty() && inertial_empty) || children.len() != 1 || model.joints[children[0]].kind != JointKind::Fixed {
+    let children: Vec<usize> = (0..model.joints.len())
+        .filter(|&j| model.joints[j].parent == model.root)
+        .collect();
+    if !(root.visual.is_empty() && root.collision.is_empty() && inertial_empty)
+        || children.len() != 1
+        || model.joints[children[0]].kind != JointKind::Fixed
+    {
         return (model.urdf.clone(), world_from_base);
     }
     let j = children[0];

@@ -15,7 +15,11 @@ pub fn default_scenario() -> Scenario {
 }
 
 /// A scenario from YAML text written beside the bundled ones (so relative paths resolve).
-pub fn scenario_from_text(dir: &Path, name: &str, text: &str) -> Result<Scenario, simrig::scenario::ScenarioError> {
+pub fn scenario_from_text(
+    dir: &Path,
+    name: &str,
+    text: &str,
+) -> Result<Scenario, simrig::scenario::ScenarioError> {
     let path = dir.join(name);
     std::fs::write(&path, text).expect("write scenario");
     Scenario::load(&path)
@@ -23,7 +27,8 @@ pub fn scenario_from_text(dir: &Path, name: &str, text: &str) -> Result<Scenario
 
 /// The default scenario's text with `from` replaced by `to` (must occur).
 pub fn default_text_with(from: &str, to: &str) -> String {
-    let text = std::fs::read_to_string(root().join("scenarios/brass_bushing.yaml")).expect("read default scenario");
+    let text = std::fs::read_to_string(root().join("scenarios/brass_bushing.yaml"))
+        .expect("read default scenario");
     assert!(text.contains(from), "default scenario has no {from:?}");
     text.replacen(from, to, 1)
 }
