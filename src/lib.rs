@@ -34,11 +34,14 @@
 //! - Adam's moments are not saved: `simrig train --resume` continues from the weights and epoch.
 //! - The camera has no lens distortion yet.
 
+#![warn(missing_docs)]
+
 pub mod assets;
 pub mod camera;
 pub mod dataset;
 pub mod dmp;
 pub mod human;
+pub mod input;
 pub mod math;
 pub mod pose;
 pub mod record;

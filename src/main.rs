@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use simrig::scenario::{DatasetFormat, Scenario, json_schema};
+use simrig::scenario::{DatasetFormat, Perception, Scenario, json_schema};
 use simrig::stages::{self, FitOptions, StageError, TeachOptions};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -54,14 +54,14 @@ enum Command {
         /// Scenario YAML file.
         scenario: PathBuf,
         /// Number of images (default: the scenario's dataset.images).
-        #[arg(long)]
+        #[arg(long, value_parser = count_arg::<1, 1_000_000>)]
         images: Option<usize>,
         /// Output folder (default: recordings/<scenario>/dataset).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Layout: pvnet (clean-pvnet's custom layout) or bop (default: the scenario's).
-        #[arg(long, value_parser = ["pvnet", "bop"])]
-        format: Option<String>,
+        #[arg(long, value_enum)]
+        format: Option<DatasetFormat>,
     },
     /// Trains the pose net (PVNet-style) on the scenario's dataset; writes recordings/<scenario>/model/.
     #[command(
@@ -77,7 +77,7 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Epochs (default: the scenario's training.epochs).
-        #[arg(long)]
+        #[arg(long, value_parser = count_arg::<1, 100_000>)]
         epochs: Option<usize>,
         /// Use only the first N images.
         #[arg(long)]
@@ -116,7 +116,7 @@ enum Command {
         /// Scenario YAML file.
         scenario: PathBuf,
         /// Number of trials (default: the scenario's trials.count).
-        #[arg(long)]
+        #[arg(long, value_parser = count_arg::<1, 1_000_000>)]
         trials: Option<usize>,
         /// Seed (default: the scenario's seed).
         #[arg(long)]
@@ -125,8 +125,8 @@ enum Command {
         #[arg(long, value_name = "i/n")]
         shard: Option<String>,
         /// Pose estimator: pvnet (the trained net) or oracle (the true pose).
-        #[arg(long, value_parser = ["pvnet", "oracle"])]
-        perception: Option<String>,
+        #[arg(long, value_enum)]
+        perception: Option<Perception>,
         /// Output folder (default: recordings/<scenario>/<run-id>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -150,8 +150,46 @@ enum Command {
     Schema,
 }
 
+/// A count argument in `LO..=HI`, as the scenario's counts are bounded.
+fn count_arg<const LO: usize, const HI: usize>(s: &str) -> Result<usize, String> {
+    let v: usize = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    if (LO..=HI).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v}: expected a number in [{LO}, {HI}]"))
+    }
+}
+
+/// Parses the command line; a usage error is one line on stderr and exit code 2 (help and
+/// version print as usual).
+fn parse_cli() -> Result<Cli, ExitCode> {
+    match Cli::try_parse() {
+        Ok(cli) => Ok(cli),
+        Err(e) if !e.use_stderr() => {
+            let _ = e.print();
+            Err(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            let rendered = e.render().to_string();
+            let first = rendered
+                .lines()
+                .map(str::trim)
+                .find(|l| !l.is_empty())
+                .unwrap_or("invalid arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("error: {first} (see simrig --help)");
+            Err(ExitCode::from(2))
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse_cli() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     let level = match cli.verbose {
         0 => "info",
         1 => "debug",
@@ -162,6 +200,8 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_target(false)
+        // Colour only on a terminal: CI logs and files get plain text.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_writer(std::io::stderr)
         .init();
 
@@ -212,6 +252,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         }
         Command::Teach { scenario } => {
             let s = Scenario::load(scenario)?;
+            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
             let opts = TeachOptions {
                 recordings_root: cli.recordings.clone(),
                 write_rrd: !cli.no_rrd,
@@ -245,13 +286,8 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             format,
         } => {
             let s = Scenario::load(scenario)?;
-            let format = format.as_deref().map(|f| {
-                if f == "bop" {
-                    DatasetFormat::Bop
-                } else {
-                    DatasetFormat::Pvnet
-                }
-            });
+            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+            let format = *format;
             let opts = stages::DatasetOptions {
                 images: *images,
                 out: out.clone(),
@@ -287,9 +323,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
                 .map(stages::parse_shard)
                 .transpose()
                 .map_err(anyhow::Error::msg)?;
-            let perception = perception
-                .as_deref()
-                .and_then(simrig::scenario::Perception::from_name);
+            let perception = *perception;
             let opts = stages::RunOptions {
                 recordings_root: cli.recordings.clone(),
                 trials: *trials,
@@ -356,6 +390,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
             resume,
         } => {
             let s = Scenario::load(scenario)?;
+            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
             let opts = stages::TrainOptions {
                 recordings_root: cli.recordings.clone(),
                 dataset: dataset.clone(),
@@ -444,6 +479,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         }
         Command::Fit { scenario } => {
             let s = Scenario::load(scenario)?;
+            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
             let out = stages::fit(
                 &s,
                 &FitOptions {

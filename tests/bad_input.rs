@@ -58,11 +58,26 @@ fn expect_error(scenario: &Path, names: &str, mentions: &[&str]) {
         );
     }
     assert!(stdout.is_empty(), "nothing on stdout: {stdout}");
-    assert_eq!(
-        std::fs::read_dir(rec.path()).expect("read").count(),
-        0,
-        "no output left behind"
+    assert!(
+        files_under(rec.path()).is_empty(),
+        "no output left behind: {:?}",
+        files_under(rec.path())
     );
+}
+
+/// Every file under `dir` but the advisory lock files (which hold nothing and must stay: a
+/// lock file removed while another process waits on it would let a third one in).
+fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(files_under(&p));
+        } else if !p.to_string_lossy().ends_with(".lock") {
+            out.push(p);
+        }
+    }
+    out
 }
 
 fn bad(name: &str) -> PathBuf {
@@ -81,7 +96,10 @@ fn malformed_scenarios_give_one_clear_line() {
         ("bad_enum.yaml", &[":26:", "magic", "`exact` or `model`"]),
         ("unclosed_bracket.yaml", &[":9:"]),
         ("bad_indentation.yaml", &[":16:"]),
-        ("zero_rate.yaml", &[":33:", "> 0"]),
+        (
+            "zero_rate.yaml",
+            &[":33:", "invalid value 0", "(0, 1e5] Hz"],
+        ),
         ("no_waypoints.yaml", &["teaching.waypoints", "at least one"]),
         ("bad_name.yaml", &["name", "recordings folder"]),
         (
@@ -160,6 +178,21 @@ fn malformed_urdfs_meshes_and_parts_give_one_clear_line() {
         ("part", "parts/negative_density.yaml", &["density", "-8470"]),
         (
             "part",
+            "parts/in_mm.yaml",
+            &["bushing_mm.stl", "m across", "millimetres"],
+        ),
+        (
+            "part",
+            "parts/open_mesh.yaml",
+            &["open.stl", "not a closed"],
+        ),
+        (
+            "part",
+            "parts/huge_segments.yaml",
+            &["collision[0]", "segments 4000000000", "3 to 256"],
+        ),
+        (
+            "part",
             "parts/missing_mesh.yaml",
             &["nowhere.stl", "not found"],
         ),
@@ -216,4 +249,171 @@ fn help_shows_examples() {
     let (code, stdout, _) = simrig(&["--help"]);
     assert_eq!(code, 0);
     assert!(stdout.contains("Examples:") && stdout.contains("simrig teach scenarios/"));
+}
+
+/// The 1-based line of the first line of `file` that contains `needle`.
+fn line_of(file: &Path, needle: &str) -> usize {
+    std::fs::read_to_string(file)
+        .expect("read")
+        .lines()
+        .position(|l| l.contains(needle))
+        .map(|i| i + 1)
+        .unwrap_or_else(|| panic!("{needle:?} not in {}", file.display()))
+}
+
+#[test]
+fn out_of_range_nan_and_unsafe_values_are_refused_at_their_line() {
+    // (file, the text on the bad line, what the error mentions)
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("nan_camera_pose.yaml", ".nan", &["NaN", "finite"]),
+        ("nan_base_pose.yaml", ".nan", &["NaN", "finite"]),
+        ("nan_part_offset.yaml", ".nan", &["NaN", "finite"]),
+        ("huge_offset_range.yaml", "1e308", &["1e308", "distance"]),
+        ("huge_fx.yaml", "1e308", &["1e308", "focal length"]),
+        ("huge_hand_stiffness.yaml", "1e308", &["1e308", "gain"]),
+        ("huge_duration.yaml", "1e308", &["1e308", "duration"]),
+        ("huge_settle_time.yaml", "1e308", &["1e308", "duration"]),
+        ("huge_gravity.yaml", "1e308", &["-1e308", "finite"]),
+        (
+            "huge_solver_iterations.yaml",
+            "4294967295",
+            &["4294967295", "[1, 100]"],
+        ),
+        (
+            "huge_basis_functions.yaml",
+            "100000000",
+            &["100000000", "[2, 1000]"],
+        ),
+        (
+            "huge_images.yaml",
+            "1000000000000",
+            &["1000000000000", "[1, 1000000]"],
+        ),
+        (
+            "zero_trials.yaml",
+            "count: 0",
+            &["invalid value 0", "[1, 1000000]"],
+        ),
+        ("zero_batch.yaml", "batch: 0", &["[1, 1024]"]),
+        ("zero_keypoints.yaml", "keypoints: 0", &["[4, 64]"]),
+        ("zero_base_channels.yaml", "base_channels: 0", &["[4, 256]"]),
+        ("val_fraction_one.yaml", "val_fraction", &["1", "[0, 0.9]"]),
+        ("low_confidence.yaml", "confidence: 0.0", &["(0.5, 1)"]),
+    ];
+    for (file, needle, mentions) in cases {
+        let path = bad(file);
+        let line = format!(":{}:", line_of(&path, needle));
+        let mut all: Vec<&str> = mentions.to_vec();
+        all.push(&line);
+        expect_error(&path, file, &all);
+    }
+    // Rules across fields name the key instead of a line.
+    expect_error(
+        &bad("odd_input_size.yaml"),
+        "training.input_size",
+        &["36", "multiple of 8"],
+    );
+    // A name is one safe path component: never the recordings root or its parent.
+    for file in ["name_dotdot.yaml", "name_dot.yaml", "name_slash.yaml"] {
+        expect_error(&bad(file), "name", &["recordings folder"]);
+    }
+}
+
+#[test]
+fn devices_fifos_and_folders_are_refused_without_reading_them() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let fifo = dir.path().join("scenario.yaml");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    let mut inputs = vec![dir.path().to_path_buf()];
+    if made.is_ok_and(|s| s.success()) {
+        inputs.push(fifo);
+    }
+    if Path::new("/dev/zero").exists() {
+        inputs.push(PathBuf::from("/dev/zero"));
+    }
+    for input in inputs {
+        let start = std::time::Instant::now();
+        let (code, _, err) = simrig(&["teach", &input.to_string_lossy(), "--no-rrd"]);
+        assert_eq!(code, 2, "{}: {err}", input.display());
+        assert!(
+            err.contains("regular file") || err.contains("a folder"),
+            "{err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            start.elapsed().as_secs() < 20,
+            "{} took too long",
+            input.display()
+        );
+    }
+    // The same for a report given to merge.
+    let (code, _, err) = simrig(&["merge", "/dev/zero"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("/dev/zero") && err.contains("regular file"),
+        "{err}"
+    );
+}
+
+#[test]
+fn deeply_nested_urdfs_and_lying_mesh_counts_are_errors_not_crashes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let urdf = dir.path().join("deep.urdf");
+    std::fs::write(
+        &urdf,
+        format!(
+            "<?xml version=\"1.0\"?>\n<robot name=\"deep\">\n{}{}\n</robot>\n",
+            "<a>".repeat(100_000),
+            "</a>".repeat(100_000)
+        ),
+    )
+    .expect("write");
+    let s = scenario_with(dir.path(), "urdf", &urdf);
+    expect_error(&s, "deep.urdf", &["nest more than 64"]);
+    let s = scenario_with(dir.path(), "part", &bad("parts/stl_count_lie.yaml"));
+    expect_error(
+        &s,
+        "stl_count_lie.stl",
+        &["declares 4000000000 triangles", "hold 0"],
+    );
+    for (file, mention) in [
+        ("ply_huge_face_list.ply", "expected 0 to 256"),
+        (
+            "ply_face_count_overflow.ply",
+            "declares 10000000000000 `face` elements",
+        ),
+    ] {
+        let e = simrig::pose::files::read_ply(&bad(file))
+            .map(|_| ())
+            .expect_err(file)
+            .to_string();
+        assert!(e.contains(file) && e.contains(mention), "{e}");
+    }
+}
+
+#[test]
+fn command_line_mistakes_are_one_line() {
+    let scenario = common::root().join("scenarios/brass_bushing.yaml");
+    let s = scenario.to_string_lossy();
+    for (args, mention) in [
+        (vec!["run", &*s, "--trials", "-1"], "-1"),
+        (vec!["run", &*s, "--trials", "0"], "[1, 1000000]"),
+        (
+            vec!["run", &*s, "--trials", "18446744073709551615"],
+            "[1, 1000000]",
+        ),
+        (vec!["run", &*s, "--shard", "-1/2"], "-1"),
+        (vec!["run", &*s, "--perception", "foo"], "foo"),
+        (vec!["dataset", &*s, "--images", "0"], "--images"),
+        (vec!["train", &*s, "--epochs", "0"], "--epochs"),
+    ] {
+        let (code, stdout, err) = simrig(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(mention),
+            "{args:?}: {err}"
+        );
+        assert!(stdout.is_empty());
+    }
 }

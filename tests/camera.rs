@@ -211,7 +211,7 @@ fn culling_the_back_faces_of_a_closed_part_changes_no_pixel() -> anyhow::Result<
             )
         };
         let (a, b) = (draw(closed)?, draw(open)?);
-        assert!(a.ids.iter().any(|&id| id == 1), "part in view");
+        assert!(a.ids.contains(&1), "part in view");
         assert_eq!(a.ids, b.ids, "view az {az} el {el}: masks");
         let differing = a.rgb.iter().zip(&b.rgb).filter(|(x, y)| x != y).count();
         // Coincident faces (none in a clean CAD mesh) could tie in depth; allow a handful.

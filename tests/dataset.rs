@@ -203,7 +203,7 @@ fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
             "elevation: [0.8, 0.8]",
             "dataset.elevation",
         ),
-        ("  width: 640", "  width: 0", "zero-area intrinsics"),
+        ("  width: 640", "  width: 0", "[1, 8192]"),
     ] {
         let text = common::default_text_with(from, to);
         let err = common::scenario_from_text(&dir, ".test_bad_dataset.yaml", &text)
@@ -212,6 +212,35 @@ fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
         assert!(err.contains(expect), "{err}");
     }
     let _ = std::fs::remove_file(dir.join(".test_bad_dataset.yaml"));
+    // A background folder that is not there: the key named, no dataset skeleton left behind.
+    let text = common::default_text_with(
+        "  randomize: true",
+        "  randomize: true\n  background_images: no_such_folder",
+    );
+    let s = common::scenario_from_text(&dir, ".test_no_backgrounds.yaml", &text)?;
+    let _ = std::fs::remove_file(dir.join(".test_no_backgrounds.yaml"));
+    let out = tmp.path().join("nobg");
+    let opts = DatasetOptions {
+        images: Some(2),
+        format: None,
+        out: Some(out.clone()),
+        recordings_root: tmp.path().to_path_buf(),
+        progress: false,
+        interrupt: None,
+    };
+    let err = dataset(&s, &opts)
+        .expect_err("missing backgrounds")
+        .to_string();
+    assert!(
+        err.contains("dataset.background_images") && err.contains("no_such_folder"),
+        "{err}"
+    );
+    let left: Vec<String> = std::fs::read_dir(tmp.path())?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains("nobg"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
     // Interrupted before the first image: nothing that looks like a dataset is left.
     let out = tmp.path().join("interrupted");
     let opts = DatasetOptions {
@@ -223,7 +252,12 @@ fn bad_dataset_input_is_a_clear_error() -> anyhow::Result<()> {
         interrupt: Some(Arc::new(AtomicBool::new(true))),
     };
     assert!(dataset(&common::default_scenario(), &opts).is_err());
-    assert!(!out.exists() && !tmp.path().join("interrupted.partial").exists());
+    let left: Vec<String> = std::fs::read_dir(tmp.path())?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains("interrupted"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
     let _ = Vector3::<f64>::zeros();
     Ok(())
 }

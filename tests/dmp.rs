@@ -65,7 +65,7 @@ fn unforced_dmp_matches_the_critically_damped_closed_form() {
     }
     let (y0, g, tau) = (vec![0.3; 7], vec![-0.7; 7], 1.5);
     let r = dmp
-        .rollout(&y0, &vec![0.0; 7], &g, tau, 0.005, 1e-9)
+        .rollout(&y0, &[0.0; 7], &g, tau, 0.005, 1e-9)
         .expect("rollout");
     // α_z = 25, β_z = α_z/4: ω = √(α_z β_z)/τ, y = g + (y0 − g)(1 + ωt)e^{−ωt}.
     let omega = (25.0f64 * 6.25).sqrt() / tau;
@@ -507,7 +507,9 @@ fn unusable_demonstrations_are_clear_errors() -> anyhow::Result<()> {
     write_demo(&p, &good, true)?;
     assert_eq!(read_demo(&p)?.subtasks.len(), 1);
 
-    let cases: Vec<(&str, Vec<(f64, Vec<f64>)>, bool, &str)> = vec![
+    // (name, samples (t, q), with markers, the error expected)
+    type Case<'a> = (&'a str, Vec<(f64, Vec<f64>)>, bool, &'a str);
+    let cases: Vec<Case> = vec![
         ("no_markers", good.clone(), false, "no sub-task markers"),
         (
             "nan",

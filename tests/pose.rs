@@ -339,8 +339,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     };
     let e = m
         .estimate(&small, &ds.k, None)
-        .err()
-        .expect("wrong size is an error");
+        .expect_err("wrong size is an error");
     assert!(
         matches!(e, PoseError::ImageSize { .. }) && e.to_string().contains("320×240"),
         "{e}"
@@ -365,8 +364,7 @@ fn bad_datasets_are_clear_errors() -> anyhow::Result<()> {
     let ds_dir = small_dataset(tmp.path(), 3);
     let err = |dir: &Path| {
         PoseDataset::load(dir, None, false)
-            .err()
-            .expect("an error")
+            .expect_err("an error")
             .to_string()
     };
     // A missing mask.

@@ -210,6 +210,48 @@ fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result
         err.contains("s8/report.json") && err.contains("not shards of one run"),
         "{err}"
     );
+    // An incomplete or repeated shard set is not the whole run.
+    let s0 = tmp
+        .path()
+        .join("s0/report.json")
+        .to_string_lossy()
+        .to_string();
+    for (args, mention) in [
+        (vec!["merge", &*s0], "shard 1/2 is missing"),
+        (vec!["merge", &*s0, &*s0], "given twice"),
+    ] {
+        let (code, _, err) = simrig(&args);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(mention), "{err}");
+    }
+    // A report from a future format, or with a trial outside its run, is refused.
+    let text = std::fs::read_to_string(&s0)?;
+    for (name, from, to, mention) in [
+        (
+            "future.json",
+            "\"simrig-report-1\"",
+            "\"simrig-report-9\"",
+            "report format",
+        ),
+        (
+            "far.json",
+            "\"index\": 2,",
+            "\"index\": 1000000000000000000,",
+            "outside the run",
+        ),
+    ] {
+        assert!(text.contains(from), "{from} not in the report");
+        let p = tmp.path().join(name);
+        std::fs::write(&p, text.replacen(from, to, 1))?;
+        let s1 = tmp
+            .path()
+            .join("s1/report.json")
+            .to_string_lossy()
+            .to_string();
+        let (code, _, err) = simrig(&["merge", &p.to_string_lossy(), &s1]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(mention) && err.contains(name), "{err}");
+    }
     Ok(())
 }
 
@@ -426,5 +468,237 @@ fn bad_run_input_is_one_clear_line() -> anyhow::Result<()> {
         err.contains("junk.json") && err.contains("not a simrig report"),
         "{err}"
     );
+    Ok(())
+}
+
+/// Starts simrig without waiting (for runs that overlap).
+fn spawn_simrig(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(args)
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()),
+        )
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start simrig")
+}
+
+fn finish(child: std::process::Child) -> (i32, String) {
+    let out = child.wait_with_output().expect("wait for simrig");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Every trial MCAP in `dir` reads back to its end (summary, footer and all).
+fn trial_mcaps_are_complete(dir: &Path) -> anyhow::Result<usize> {
+    let mut n = 0;
+    for e in std::fs::read_dir(dir)? {
+        let p = e?.path();
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        assert!(!name.ends_with(".partial"), "left behind: {}", p.display());
+        if name.ends_with(".mcap") {
+            let bytes = std::fs::read(&p)?;
+            for m in MessageStream::new(&bytes)? {
+                m?;
+            }
+            assert!(
+                mcap::Summary::read(&bytes)?.is_some(),
+                "{}: no summary",
+                p.display()
+            );
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+#[test]
+fn shards_started_at_once_on_an_empty_volume_build_once_and_merge_to_the_whole_run()
+-> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "k8s", &[]);
+    let s = s.to_string_lossy().to_string();
+    let args = |shard: &'static str, out: &str| -> Vec<String> {
+        [
+            "--recordings",
+            &rec,
+            "--no-rrd",
+            "run",
+            &s,
+            "--trials",
+            "4",
+            "--perception",
+            "oracle",
+            "--shard",
+            shard,
+            "--out",
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .chain([tmp.path().join(out).to_string_lossy().to_string()])
+        .collect()
+    };
+    let a0 = args("0/2", "s0");
+    let a1 = args("1/2", "s1");
+    let c0 = spawn_simrig(&a0.iter().map(String::as_str).collect::<Vec<_>>());
+    let c1 = spawn_simrig(&a1.iter().map(String::as_str).collect::<Vec<_>>());
+    let (code0, err0) = finish(c0);
+    let (code1, err1) = finish(c1);
+    assert!(code0 == 0 || code0 == 1, "shard 0: {err0}");
+    assert!(code1 == 0 || code1 == 1, "shard 1: {err1}");
+    // Both found the same demonstration (one taught it, the other waited and reused it).
+    let r0 = read_report(&tmp.path().join("s0/report.json"))?;
+    let r1 = read_report(&tmp.path().join("s1/report.json"))?;
+    assert_eq!(r0.artefacts, r1.artefacts);
+    assert!(
+        (err0 + &err1).contains("waiting for it"),
+        "one shard should have waited for the other's artefacts"
+    );
+    let (code, _, err) = simrig(&[
+        "merge",
+        &tmp.path().join("s0/report.json").to_string_lossy(),
+        &tmp.path().join("s1/report.json").to_string_lossy(),
+        "--out",
+        &tmp.path().join("m").to_string_lossy(),
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    let (code, _, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "--no-rrd",
+        "run",
+        &s,
+        "--trials",
+        "4",
+        "--perception",
+        "oracle",
+        "--out",
+        &tmp.path().join("whole").to_string_lossy(),
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(
+        without_timing(read_report(&tmp.path().join("m/report.json"))?),
+        without_timing(read_report(&tmp.path().join("whole/report.json"))?),
+        "the merged shards differ from the whole run"
+    );
+    Ok(())
+}
+
+#[test]
+fn two_runs_on_one_folder_take_turns_and_identical_runs_write_identical_files() -> anyhow::Result<()>
+{
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "twice", &[]);
+    let s = s.to_string_lossy().to_string();
+    let out = tmp.path().join("out").to_string_lossy().to_string();
+    let args = [
+        "--recordings",
+        &rec,
+        "--no-rrd",
+        "run",
+        &s,
+        "--trials",
+        "2",
+        "--perception",
+        "oracle",
+        "--out",
+        &out,
+    ];
+    // Build the artefacts first so that both runs spend their time on trials.
+    let (code, _, err) = simrig(&args);
+    assert!(code == 0 || code == 1, "{err}");
+    let first: Vec<Vec<u8>> = (0..2)
+        .map(|k| std::fs::read(tmp.path().join(format!("out/trial_{k}.mcap"))))
+        .collect::<Result<_, _>>()?;
+    let c0 = spawn_simrig(&args);
+    let c1 = spawn_simrig(&args);
+    let (code0, err0) = finish(c0);
+    let (code1, err1) = finish(c1);
+    assert!(code0 == 0 || code0 == 1, "run 0: {err0}");
+    assert!(code1 == 0 || code1 == 1, "run 1: {err1}");
+    let report = read_report(&tmp.path().join("out/report.json"))?;
+    assert_eq!(report.trials.len(), 2);
+    assert_eq!(trial_mcaps_are_complete(&tmp.path().join("out"))?, 2);
+    // Same scenario and seed: the same bytes, summary section included.
+    for (k, bytes) in first.iter().enumerate() {
+        assert!(
+            std::fs::read(tmp.path().join(format!("out/trial_{k}.mcap")))? == *bytes,
+            "trial_{k}.mcap differs between identical runs"
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn a_write_error_mid_run_ends_it_with_exit_2_naming_the_file() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "full", &[]);
+    let s = s.to_string_lossy().to_string();
+    let out = tmp.path().join("out");
+    // Artefacts first, without a limit.
+    let (code, _, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "--no-rrd",
+        "run",
+        &s,
+        "--trials",
+        "1",
+        "--perception",
+        "oracle",
+        "--no-mcap",
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    // Then a run whose files may not grow past 64 KiB: writes fail as on a full disk (EFBIG;
+    // SIGXFSZ ignored so that the write returns the error instead of killing the process).
+    for extra in [&["--no-rrd"][..], &[][..]] {
+        let cmd = "trap '' XFSZ; ulimit -f 64; exec \"$0\" \"$@\"".to_string();
+        let start = std::time::Instant::now();
+        let o = Command::new("bash")
+            .arg("-c")
+            .arg(cmd)
+            .arg(env!("CARGO_BIN_EXE_simrig"))
+            .args(["--recordings", &rec])
+            .args(extra)
+            .args([
+                "run",
+                &s,
+                "--trials",
+                "3",
+                "--perception",
+                "oracle",
+                "--out",
+            ])
+            .arg(&out)
+            .env("XDG_RUNTIME_DIR", "/tmp")
+            .output()?;
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        let last = err.lines().last().unwrap_or_default();
+        assert!(
+            last.starts_with("error: ") && (last.contains(".mcap") || last.contains(".rrd")),
+            "{extra:?}: {err}"
+        );
+        assert!(
+            start.elapsed().as_secs() < 120,
+            "took {:?}",
+            start.elapsed()
+        );
+        assert!(
+            !out.join("report.json").exists(),
+            "a report for a run that failed"
+        );
+        for e in std::fs::read_dir(&out)? {
+            let name = e?.file_name().to_string_lossy().to_string();
+            assert!(!name.ends_with(".partial"), "left behind: {name}");
+        }
+    }
     Ok(())
 }

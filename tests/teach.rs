@@ -18,9 +18,12 @@ fn teach_into(dir: &std::path::Path) -> anyhow::Result<simrig::stages::TeachOutc
     Ok(teach(&common::default_scenario(), &opts)?)
 }
 
-fn messages(path: &std::path::Path) -> anyhow::Result<BTreeMap<String, Vec<(u64, Vec<u8>)>>> {
+/// Per topic: (log time in ns, payload) of each message.
+type ByTopic = BTreeMap<String, Vec<(u64, Vec<u8>)>>;
+
+fn messages(path: &std::path::Path) -> anyhow::Result<ByTopic> {
     let bytes = std::fs::read(path)?;
-    let mut out: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let mut out = ByTopic::new();
     for m in mcap::MessageStream::new(&bytes)? {
         let m = m?;
         out.entry(m.channel.topic.clone())
@@ -226,7 +229,7 @@ fn fit_learns_the_taught_skill_from_demo_mcap() -> anyhow::Result<()> {
 }
 
 #[test]
-fn ctrl_c_stops_teaching_and_keeps_no_partial_recording() -> anyhow::Result<()> {
+fn ctrl_c_and_sigterm_stop_teaching_and_keep_no_partial_recording() -> anyhow::Result<()> {
     // A demonstration that dwells for a minute, interrupted after half a second.
     let text = common::default_text_with(
         "gripper: close, dwell: 0.5}",
@@ -236,28 +239,35 @@ fn ctrl_c_stops_teaching_and_keeps_no_partial_recording() -> anyhow::Result<()> 
     let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
     let scenario = dir.path().join("long.yaml");
     std::fs::write(&scenario, text)?;
-    let rec = dir.path().join("recordings");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrig"))
-        .args([
-            "teach",
-            &scenario.to_string_lossy(),
-            "--recordings",
-            &rec.to_string_lossy(),
-        ])
-        .stderr(std::process::Stdio::piped())
-        .spawn()?;
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()?;
-    let out = child.wait_with_output()?;
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let left: Vec<_> = std::fs::read_dir(rec.join("brass_bushing"))?.collect();
-    assert!(left.is_empty(), "partial files left: {left:?}");
+    for signal in ["-INT", "-TERM"] {
+        let rec = dir.path().join(format!("recordings{signal}"));
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrig"))
+            .args([
+                "teach",
+                &scenario.to_string_lossy(),
+                "--recordings",
+                &rec.to_string_lossy(),
+            ])
+            .stderr(std::process::Stdio::piped())
+            .spawn()?;
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        std::process::Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()?;
+        let out = child.wait_with_output()?;
+        assert_eq!(
+            out.status.code(),
+            Some(130),
+            "{signal}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // Only the (empty) advisory lock file stays.
+        let left: Vec<_> = std::fs::read_dir(rec.join("brass_bushing"))?
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .filter(|n| !n.ends_with(".lock"))
+            .collect();
+        assert!(left.is_empty(), "{signal}: partial files left: {left:?}");
+    }
     Ok(())
 }

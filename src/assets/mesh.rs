@@ -68,8 +68,25 @@ pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
             message: format!("unsupported mesh extension {ext:?}: expected .stl, .obj or .dae"),
         });
     }
+    let bytes = crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| {
+        MeshError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    })?;
+    if ext == "stl" {
+        check_binary_stl_count(&bytes).map_err(|message| MeshError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
+    }
     // mesh-loader panics on some malformed inputs; a bad file must be an error, not a crash.
-    let loaded = std::panic::catch_unwind(|| mesh_loader::Loader::default().load(path));
+    // Files it pulls in (an OBJ's material library) are read with the same bounds.
+    let loaded = std::panic::catch_unwind(|| {
+        mesh_loader::Loader::default().load_from_slice_with_reader(&bytes, path, |p| {
+            crate::input::read_bounded(p, crate::input::cap::MESH)
+        })
+    });
     let scene = match loaded {
         Ok(Ok(scene)) => scene,
         Ok(Err(e)) => {
@@ -118,6 +135,37 @@ pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
         });
     }
     Ok(mesh)
+}
+
+/// A binary STL's declared triangle count must match the bytes that follow it (mesh-loader
+/// trusts the file size instead, so a truncated or padded file would load as another mesh).
+/// ASCII STL (`solid …` whose size does not fit the binary layout) is left to the parser.
+fn check_binary_stl_count(bytes: &[u8]) -> Result<(), String> {
+    const HEADER: usize = 84;
+    const TRIANGLE: u64 = 50;
+    if bytes.len() < HEADER {
+        return if bytes.starts_with(b"solid") {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} bytes: too short for a binary STL (84-byte header) and not ASCII STL",
+                bytes.len()
+            ))
+        };
+    }
+    let declared = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64;
+    let body = (bytes.len() - HEADER) as u64;
+    if declared * TRIANGLE == body {
+        return Ok(());
+    }
+    if bytes.starts_with(b"solid") {
+        return Ok(());
+    }
+    Err(format!(
+        "binary STL declares {declared} triangles but its {} bytes hold {} (truncated or not an STL?)",
+        bytes.len(),
+        body / TRIANGLE
+    ))
 }
 
 /// Mass properties of a solid body.
@@ -174,7 +222,8 @@ impl TriMeshData {
     pub fn is_closed_outward(&self) -> bool {
         let key = |i: u32| weld_key(&self.vertices[i as usize]);
         // Per undirected edge (its ends in sorted order): uses as a → b and as b → a.
-        let mut edges: HashMap<((i64, i64, i64), (i64, i64, i64)), [u32; 2]> = HashMap::new();
+        type Welded = (i64, i64, i64);
+        let mut edges: HashMap<(Welded, Welded), [u32; 2]> = HashMap::new();
         for t in &self.triangles {
             let k = t.map(key);
             for (a, b) in [(k[0], k[1]), (k[1], k[2]), (k[2], k[0])] {

@@ -173,13 +173,44 @@ pub struct PartModel {
     pub collision: Vec<CollisionShape>,
 }
 
+/// The most segments a cylinder collision primitive may have.
+pub const MAX_SEGMENTS: u32 = 256;
+
+/// A part for a robot cell is between 1 mm and 2 m across; outside that the units are wrong.
+fn check_part_size(mesh: &TriMeshData) -> Result<(), String> {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for v in &mesh.vertices {
+        for k in 0..3 {
+            lo[k] = lo[k].min(v[k]);
+            hi[k] = hi[k].max(v[k]);
+        }
+    }
+    let size = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+    if !size.is_finite() || size > 2.0 {
+        Err(format!(
+            "the part is {} m across: is the mesh in millimetres? (the mesh must be in metres)",
+            crate::scenario::units::fmt_num(size)
+        ))
+    } else if size < 1e-3 {
+        Err(format!(
+            "the part is {} m across: is the mesh scaled down too far? (the mesh must be in metres)",
+            crate::scenario::units::fmt_num(size)
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 impl PartModel {
     /// Loads `part.yaml` and its mesh (relative to the yaml).
     pub fn load(path: &Path) -> Result<Self, PartError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PartError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::input::read_text_bounded(path, crate::input::cap::SETTINGS).map_err(
+            |source| PartError::Read {
+                path: path.to_path_buf(),
+                source,
+            },
+        )?;
         let f: PartFile = serde_saphyr::from_str(&text).map_err(|e| {
             let (line, column, message) = crate::scenario::yaml_error_parts(&e);
             PartError::Syntax {
@@ -194,16 +225,17 @@ impl PartModel {
             key: key.into(),
             message,
         };
-        if !(f.density > 0.0 && f.density.is_finite()) {
+        // Osmium, the densest element, is 22,590 kg/m³.
+        if !(f.density > 0.0 && f.density <= 30_000.0) {
             return Err(invalid(
                 "density",
-                format!("{}: expected a density > 0 in kg/m³", f.density),
+                format!("{}: expected a density in (0, 30000] kg/m³", f.density),
             ));
         }
-        if !(f.friction >= 0.0 && f.friction.is_finite()) {
+        if !(0.0..=10.0).contains(&f.friction) {
             return Err(invalid(
                 "friction",
-                format!("{}: expected a friction coefficient >= 0", f.friction),
+                format!("{}: expected a friction coefficient in [0, 10]", f.friction),
             ));
         }
         let unit_axis = |a: [f64; 3]| {
@@ -238,6 +270,17 @@ impl PartModel {
                 "empty: expected at least one grasp frame".into(),
             ));
         }
+        if let Some((i, _)) = f.grasp_frames.iter().enumerate().find(|(_, g)| {
+            g.position
+                .iter()
+                .chain(&g.rpy)
+                .any(|v| !v.is_finite() || v.abs() > 100.0)
+        }) {
+            return Err(invalid(
+                &format!("grasp_frames[{i}]"),
+                "expected finite position (m) and rpy (rad) within ±100".into(),
+            ));
+        }
         let grasps = f
             .grasp_frames
             .into_iter()
@@ -265,10 +308,12 @@ impl PartModel {
                             format!("cylinder radius {radius}, height {height}: expected both > 0"),
                         ));
                     }
-                    if segments == 1 || segments == 2 {
+                    if segments == 1 || segments == 2 || segments > MAX_SEGMENTS {
                         return Err(invalid(
                             &key,
-                            format!("segments {segments}: expected 0 (analytic) or at least 3"),
+                            format!(
+                                "segments {segments}: expected 0 (analytic) or 3 to {MAX_SEGMENTS}"
+                            ),
                         ));
                     }
                     CollisionShape::Cylinder {
@@ -298,6 +343,19 @@ impl PartModel {
         }
         let mesh_path = path.parent().unwrap_or(Path::new(".")).join(&f.mesh);
         let mesh = load_mesh(&mesh_path)?;
+        check_part_size(&mesh)
+            .map_err(|m| invalid("mesh", format!("{}: {m}", mesh_path.display())))?;
+        if !mesh.is_closed_outward() {
+            return Err(invalid(
+                "mesh",
+                format!(
+                    "{}: the mesh is not a closed, outward-facing surface (open edges, holes or \
+                     flipped triangles): the physics needs its volume and the renderer its outside; \
+                     repair it (e.g. make it watertight in the CAD export)",
+                    mesh_path.display()
+                ),
+            ));
+        }
         let props = mesh.mass_properties(f.density).ok_or_else(|| {
             invalid("mesh", format!("{}: the mesh is not a closed, outward-facing surface (its volume is not positive)", mesh_path.display()))
         })?;

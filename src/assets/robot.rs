@@ -123,13 +123,80 @@ pub struct RobotModel {
     pub parent_joint: Vec<Option<usize>>,
 }
 
+/// Deepest element nesting accepted in a URDF (real ones nest 4-6 deep); the XML parsers
+/// underneath recurse per level, so an adversarial file must be refused before they run.
+pub const MAX_XML_DEPTH: usize = 64;
+
+/// Checks that no element of an XML text nests deeper than `max`, in one linear scan that
+/// skips comments, CDATA, processing instructions and quoted attribute values.
+/// The error names the line of the first element too deep.
+pub fn check_xml_depth(text: &str, max: usize) -> Result<(), String> {
+    let b = text.as_bytes();
+    let mut depth = 0usize;
+    let mut i = 0usize;
+    let skip_to = |from: usize, end: &[u8]| -> usize {
+        b[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(b.len(), |p| from + p + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = skip_to(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, b">");
+        } else {
+            // An opening tag: find its end outside quoted values.
+            let start = i;
+            let mut quote = None;
+            i += 1;
+            while i < b.len() {
+                match (quote, b[i]) {
+                    (None, b'"' | b'\'') => quote = Some(b[i]),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            let self_closing = i > 0 && i < b.len() && b[i - 1] == b'/';
+            if !self_closing {
+                depth += 1;
+                if depth > max {
+                    let line = 1 + b[..start].iter().filter(|&&c| c == b'\n').count();
+                    return Err(format!(
+                        "line {line}: elements nest more than {max} deep: expected a URDF \
+                         (<robot> with <link> and <joint> elements a few levels deep)"
+                    ));
+                }
+            }
+            i += 1;
+        }
+    }
+    Ok(())
+}
+
 impl RobotModel {
     /// Reads and checks a URDF: every joint names existing links, the links form one tree,
     /// masses and inertias are physical, limits are ordered, and every mesh loads.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = std::fs::read(path).map_err(|source| UrdfError::Read {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::input::read_bounded(path, crate::input::cap::URDF).map_err(|source| {
+            UrdfError::Read {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         let text = String::from_utf8(text).map_err(|_| UrdfError::Parse {
             path: path.to_path_buf(),
@@ -141,6 +208,10 @@ impl RobotModel {
                 message: "the file is empty: expected a <robot> element".into(),
             });
         }
+        check_xml_depth(&text, MAX_XML_DEPTH).map_err(|message| UrdfError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
         let mut urdf = urdf_rs::read_from_string(&text).map_err(|e| UrdfError::Parse {
             path: path.to_path_buf(),
             message: one_line(&e.to_string()),

@@ -141,8 +141,10 @@ mod tests {
             let world_from_camera = s.sample(&mut rng, &Point3::origin());
             let camera_from_part = world_from_camera.inverse();
             // The same image: the part turned by any angle about its axis.
-            let turn =
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.random_range(0.0..6.28));
+            let turn = UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                rng.random_range(0.0..std::f64::consts::TAU),
+            );
             let turned = camera_from_part * turn;
             let a = canonical_label(&camera_from_part, &sym);
             let b = canonical_label(&turned, &sym);

@@ -3,13 +3,12 @@
 
 use nalgebra::{Matrix4, Vector4};
 
+/// y, ẏ and ÿ, each `[sample][dof]`.
+pub type Derivatives = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// Smoothed y, ẏ, ÿ for each column of `y` (`y[sample][dof]`) sampled at times `t`, using a
 /// window of ±`half_window` seconds (at least ±3 samples).
-pub fn smooth_derivatives(
-    t: &[f64],
-    y: &[Vec<f64>],
-    half_window: f64,
-) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+pub fn smooth_derivatives(t: &[f64], y: &[Vec<f64>], half_window: f64) -> Derivatives {
     let n = t.len();
     let dofs = y.first().map(|r| r.len()).unwrap_or(0);
     let mut ys = vec![vec![0.0; dofs]; n];
@@ -114,9 +113,7 @@ fn savitzky_golay(m: usize, dt: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 fn widen(lo: usize, hi: usize, n: usize, min_points: usize) -> (usize, usize) {
     let (mut a, mut b) = (lo, hi);
     while b - a + 1 < min_points.min(n) {
-        if a > 0 {
-            a -= 1;
-        }
+        a = a.saturating_sub(1);
         if b - a + 1 < min_points.min(n) && b + 1 < n {
             b += 1;
         }

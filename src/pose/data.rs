@@ -55,7 +55,21 @@ pub struct Image {
 }
 
 fn decode_rgb(path: &Path) -> Result<Image, PoseError> {
-    let img = image::open(path)
+    let bytes =
+        crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| PoseError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+    // A JPEG cut short still decodes (the missing rows come out grey): refuse one without its
+    // end-of-image marker rather than train on it.
+    if bytes.starts_with(&[0xFF, 0xD8]) && !jpeg_is_complete(&bytes) {
+        return Err(PoseError::BadFile {
+            path: path.to_path_buf(),
+            message: "truncated JPEG (no end-of-image marker): re-render or remove the sample"
+                .into(),
+        });
+    }
+    let img = image::load_from_memory(&bytes)
         .map_err(|e| PoseError::BadFile {
             path: path.to_path_buf(),
             message: format!("cannot decode the image: {e}"),
@@ -66,6 +80,12 @@ fn decode_rgb(path: &Path) -> Result<Image, PoseError> {
         height: img.height(),
         rgb: img.into_raw(),
     })
+}
+
+/// Whether a JPEG ends with its end-of-image marker (FF D9), allowing trailing padding.
+fn jpeg_is_complete(bytes: &[u8]) -> bool {
+    let tail = &bytes[bytes.len().saturating_sub(64)..];
+    tail.windows(2).any(|w| w == [0xFF, 0xD9])
 }
 
 /// Loads sample `i` of the dataset in `dir`, checking its sizes against the camera.
@@ -195,6 +215,15 @@ impl PoseDataset {
                 path: dir.to_path_buf(),
                 message: "a sample failed to load".into(),
             })?;
+        if !samples.is_empty() && samples.iter().all(|s| s.bbox.is_none()) {
+            return Err(PoseError::BadFile {
+                path: dir.join("mask"),
+                message: format!(
+                    "all {} masks are empty: nothing to learn the part from",
+                    samples.len()
+                ),
+            });
+        }
         Ok(Self {
             dir: dir.to_path_buf(),
             k,

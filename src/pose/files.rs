@@ -16,7 +16,7 @@ fn bad(path: &Path, message: impl Into<String>) -> PoseError {
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, PoseError> {
-    std::fs::read(path).map_err(|e| PoseError::Io {
+    crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| PoseError::Io {
         path: path.to_path_buf(),
         source: e,
     })
@@ -127,6 +127,12 @@ pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
     ))
 }
 
+/// A PLY list property's count and item types.
+type ListTypes = Option<(String, String)>;
+
+/// The most vertices a PLY face may list (polygons are fanned into triangles).
+const MAX_POLYGON: usize = 256;
+
 /// Reads the vertices and triangles of a PLY (ASCII or binary little-endian).
 pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
     let bytes = read(path)?;
@@ -144,7 +150,8 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
     struct Element {
         name: String,
         count: usize,
-        props: Vec<(String, String, Option<(String, String)>)>,
+        /// (name, scalar type, list (count type, item type)).
+        props: Vec<(String, String, ListTypes)>,
     }
     let mut format = String::new();
     let mut elements: Vec<Element> = Vec::new();
@@ -205,9 +212,25 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
             _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
         }
     };
+    let body = &bytes[end..];
+    // Every element takes at least one byte per property (two in ASCII: a digit and a space),
+    // so a count the body cannot hold is an error before any work or allocation.
+    for el in &elements {
+        let min = el.props.len().max(1) * if ascii { 2 } else { 1 };
+        if el.count.saturating_mul(min) > body.len() + 1 {
+            return Err(bad(
+                path,
+                format!(
+                    "the header declares {} `{}` elements but the body has only {} bytes",
+                    el.count,
+                    el.name,
+                    body.len()
+                ),
+            ));
+        }
+    }
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
-    let body = &bytes[end..];
     let text = if ascii {
         String::from_utf8_lossy(body).into_owned()
     } else {
@@ -234,7 +257,17 @@ pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
             let mut xyz = [0.0f64; 3];
             for (name, ty, list) in &el.props {
                 if let Some((ct, it)) = list {
-                    let n = next(ct)? as usize;
+                    let n = next(ct)?;
+                    if !(0.0..=MAX_POLYGON as f64).contains(&n) || n.fract() != 0.0 {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "a `{}` list of {n} entries: expected 0 to {MAX_POLYGON}",
+                                el.name
+                            ),
+                        ));
+                    }
+                    let n = n as usize;
                     let mut idx = Vec::with_capacity(n);
                     for _ in 0..n {
                         idx.push(next(it)? as u32);

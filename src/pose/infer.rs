@@ -214,10 +214,13 @@ impl PvNetEstimator {
     /// Loads `model.json` and the weights from `dir`.
     pub fn load(dir: &Path, device: Device) -> Result<Self, PoseError> {
         let mj = dir.join(MODEL_JSON);
-        let text = std::fs::read_to_string(&mj).map_err(|e| PoseError::Io {
-            path: mj.clone(),
-            source: e,
-        })?;
+        let text =
+            crate::input::read_text_bounded(&mj, crate::input::cap::REPORT).map_err(|e| {
+                PoseError::Io {
+                    path: mj.clone(),
+                    source: e,
+                }
+            })?;
         let info: ModelInfo = serde_json::from_str(&text).map_err(|e| PoseError::BadFile {
             path: mj.clone(),
             message: format!("line {}: {e}", e.line()),
@@ -231,15 +234,45 @@ impl PvNetEstimator {
                 ),
             });
         }
-        if info.keypoints.len() as i64 != info.net.keypoints
-            || info.input_size % 8 != 0
-            || info.input_size < 32
-        {
-            return Err(PoseError::BadFile {
-                path: mj,
-                message: "inconsistent model: keypoint count or input size (a multiple of 8, ≥ 32)"
-                    .into(),
-            });
+        // The same ranges the scenario's training settings allow: a hand-edited or hostile
+        // model.json must be an error here, not a panic inside libtorch or a huge allocation.
+        let bad = |message: String| PoseError::BadFile {
+            path: mj.clone(),
+            message,
+        };
+        if !(4..=256).contains(&info.net.base_channels) {
+            return Err(bad(format!(
+                "net.base_channels {}: expected 4 to 256",
+                info.net.base_channels
+            )));
+        }
+        if !(4..=64).contains(&info.net.keypoints) {
+            return Err(bad(format!(
+                "net.keypoints {}: expected 4 to 64",
+                info.net.keypoints
+            )));
+        }
+        if info.keypoints.len() as i64 != info.net.keypoints {
+            return Err(bad(format!(
+                "{} keypoints listed for a net with {}",
+                info.keypoints.len(),
+                info.net.keypoints
+            )));
+        }
+        if info.keypoints.iter().flatten().any(|c| !c.is_finite()) {
+            return Err(bad("keypoints: expected finite coordinates".into()));
+        }
+        if !(info.crop_fill > 0.05 && info.crop_fill <= 1.0) {
+            return Err(bad(format!(
+                "crop_fill {}: expected a fraction in (0.05, 1]",
+                info.crop_fill
+            )));
+        }
+        if !info.input_size.is_multiple_of(8) || !(32..=1024).contains(&info.input_size) {
+            return Err(bad(format!(
+                "input_size {}: expected a multiple of 8 from 32 to 1024",
+                info.input_size
+            )));
         }
         let mut vs = nn::VarStore::new(device);
         let net = PvNet::new(&vs.root(), info.net);
@@ -909,5 +942,46 @@ mod tests {
             depth_err(&start) * 1e3,
             depth_err(&plain) * 1e3
         );
+    }
+
+    #[test]
+    fn a_hostile_model_json_is_an_error_not_a_panic() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let info = |base_channels: i64, input_size: u32, crop_fill: f64| ModelInfo {
+            format: "simrig.model/1".into(),
+            architecture: ARCHITECTURE.into(),
+            net: NetConfig {
+                keypoints: 9,
+                base_channels,
+            },
+            input_size,
+            keypoints: vec![[0.0; 3]; 9],
+            crop_fill,
+            dataset: DatasetRef {
+                dir: dir.path().to_path_buf(),
+                manifest_sha256: String::new(),
+            },
+            val_indices: vec![],
+            epochs: 1,
+            simrig: crate::VERSION.into(),
+            inputs_hash: String::new(),
+        };
+        for (info, mention) in [
+            (info(-1, 128, 0.7), "base_channels -1"),
+            (info(100_000, 128, 0.7), "base_channels 100000"),
+            (info(16, 65_536, 0.7), "input_size 65536"),
+            (info(16, 128, -5.0), "crop_fill -5"),
+        ] {
+            std::fs::write(
+                dir.path().join(MODEL_JSON),
+                serde_json::to_string(&info).expect("json"),
+            )
+            .expect("write");
+            let e = match PvNetEstimator::load(dir.path(), Device::Cpu) {
+                Err(e) => e.to_string(),
+                Ok(_) => panic!("{mention}: accepted"),
+            };
+            assert!(e.contains(mention) && e.contains("model.json"), "{e}");
+        }
     }
 }

@@ -145,7 +145,7 @@ pub fn train(
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<Trained, PoseError> {
     let resume = checkpoints.resume;
-    if cfg.input_size % 8 != 0 || cfg.input_size < 32 {
+    if !cfg.input_size.is_multiple_of(8) || cfg.input_size < 32 {
         return Err(PoseError::Config(format!(
             "input_size {} must be a multiple of 8 and at least 32",
             cfg.input_size
@@ -404,7 +404,7 @@ pub fn model_points(mesh: &crate::assets::TriMeshData, n: usize) -> Vec<Point3<f
 
 /// Saves a model folder atomically: `<dir>.partial/` written, then renamed over `dir`.
 pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError> {
-    let partial = dir.with_extension("partial");
+    let partial = crate::record::atomic::unique_partial(dir);
     let io = |path: &Path, e: std::io::Error| PoseError::Io {
         path: path.to_path_buf(),
         source: e,
@@ -426,9 +426,6 @@ pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError
         )
         .map_err(|e| io(&partial, e))?;
     }
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).map_err(|e| io(dir, e))?;
-    }
-    std::fs::rename(&partial, dir).map_err(|e| io(dir, e))?;
+    crate::record::atomic::replace_dir(&partial, dir).map_err(|e| io(dir, e))?;
     Ok(dir.to_path_buf())
 }

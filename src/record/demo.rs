@@ -86,10 +86,13 @@ pub const MIN_SAMPLES: usize = 10;
 /// Reads and checks a demonstration: joint states with finite values and strictly increasing
 /// time, at least [`MIN_SAMPLES`] samples, and sub-task markers that pair up.
 pub fn read_demo(path: &Path) -> Result<Demo, DemoError> {
-    let bytes = std::fs::read(path).map_err(|source| DemoError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes =
+        crate::input::read_bounded(path, crate::input::cap::RECORDING).map_err(|source| {
+            DemoError::Read {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
     parse_demo(path, &bytes)
 }
 

@@ -2,7 +2,7 @@
 //! exists), rerun `.rrd`, and reading demonstrations back for the DMP stage. Every file is written
 //! under a temporary name and renamed when complete.
 
-mod atomic;
+pub mod atomic;
 mod demo;
 mod mcap_file;
 mod messages;

@@ -14,6 +14,65 @@ pub struct RrdRecorder {
     rec: Option<rerun::RecordingStream>,
     file: Option<AtomicFile>,
     path: PathBuf,
+    sink: Arc<Mutex<SinkState>>,
+}
+
+use rerun::external::re_log_encoding::{CrateVersion, Encoder, EncodingOptions};
+use std::sync::{Arc, Mutex};
+
+/// What the file sink has written, or the first error that stopped it.
+struct SinkState {
+    encoder: Option<Encoder<std::io::BufWriter<std::fs::File>>>,
+    error: Option<String>,
+}
+
+impl SinkState {
+    fn lock(state: &Mutex<SinkState>) -> std::sync::MutexGuard<'_, SinkState> {
+        state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn fail(&mut self, e: impl std::fmt::Display) {
+        if self.error.is_none() {
+            self.error = Some(e.to_string());
+        }
+        // Nothing more is written once a write failed (a full disk stays full).
+        self.encoder = None;
+    }
+}
+
+/// rerun's own file sink writes on a thread of its own and, when a write fails (a full disk),
+/// that thread ends and a blocking flush waits for it forever. This sink encodes on the
+/// caller's thread into the partial file and keeps the first I/O error for the recorder to
+/// report.
+struct SyncFileSink(Arc<Mutex<SinkState>>);
+
+impl rerun::sink::LogSink for SyncFileSink {
+    fn send(&self, msg: rerun::log::LogMsg) {
+        let mut st = SinkState::lock(&self.0);
+        if let Some(enc) = st.encoder.as_mut()
+            && let Err(e) = enc.append(&msg)
+        {
+            st.fail(e);
+        }
+    }
+
+    fn flush_blocking(
+        &self,
+        _timeout: std::time::Duration,
+    ) -> Result<(), rerun::sink::SinkFlushError> {
+        let mut st = SinkState::lock(&self.0);
+        if let Some(enc) = st.encoder.as_mut()
+            && let Err(e) = enc.flush_blocking()
+        {
+            st.fail(e);
+        }
+        match &st.error {
+            Some(e) => Err(rerun::sink::SinkFlushError::failed(e.clone())),
+            None => Ok(()),
+        }
+    }
 }
 
 impl RrdRecorder {
@@ -23,12 +82,32 @@ impl RrdRecorder {
             path: path.to_path_buf(),
             source,
         })?;
-        let rec = rerun::RecordingStreamBuilder::new(app_id)
-            .save(file.partial_path())
-            .map_err(|e| RecordError::Rerun {
+        let rerun_err = |e: &dyn std::fmt::Display| RecordError::Rerun {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let out = std::fs::OpenOptions::new()
+            .write(true)
+            .truncate(true)
+            .open(file.partial_path())
+            .map_err(|source| RecordError::Io {
                 path: path.to_path_buf(),
-                message: e.to_string(),
+                source,
             })?;
+        let encoder = Encoder::new_eager(
+            CrateVersion::LOCAL,
+            EncodingOptions::PROTOBUF_COMPRESSED,
+            std::io::BufWriter::new(out),
+        )
+        .map_err(|e| rerun_err(&e))?;
+        let sink = Arc::new(Mutex::new(SinkState {
+            encoder: Some(encoder),
+            error: None,
+        }));
+        let rec = rerun::RecordingStreamBuilder::new(app_id)
+            .buffered()
+            .map_err(|e| rerun_err(&e))?;
+        rec.set_sink(Box::new(SyncFileSink(sink.clone())));
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
             .map_err(|e| RecordError::Rerun {
                 path: path.to_path_buf(),
@@ -38,6 +117,7 @@ impl RrdRecorder {
             rec: Some(rec),
             file: Some(file),
             path: path.to_path_buf(),
+            sink,
         })
     }
 
@@ -139,12 +219,39 @@ impl RrdRecorder {
     }
 
     /// Flushes, closes and renames the file into place.
+    /// The first write error of the recording so far, if any (a full disk): the caller stops
+    /// there instead of computing what it can no longer record.
+    pub fn check(&self) -> Result<(), RecordError> {
+        match &SinkState::lock(&self.sink).error {
+            Some(e) => Err(self.err(e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Flushes and ends the recording and renames it into place; the first write error of the
+    /// recording, if any, instead.
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
         if let Some(rec) = self.rec.take() {
-            rec.flush_blocking().map_err(|e| self.err(e))?;
+            let flushed = rec.flush_with_timeout(std::time::Duration::from_secs(60));
             rec.disconnect();
             drop(rec);
+            flushed.map_err(|e| self.err(e))?;
         }
+        {
+            let mut st = SinkState::lock(&self.sink);
+            if let Some(mut enc) = st.encoder.take() {
+                let done = enc
+                    .finish()
+                    .and_then(|()| enc.flush_blocking())
+                    .and_then(|()| enc.into_inner());
+                match done.map(|w| w.into_inner().map_err(|e| e.into_error())) {
+                    Ok(Ok(_file)) => {}
+                    Ok(Err(e)) => st.fail(e),
+                    Err(e) => st.fail(e),
+                }
+            }
+        }
+        self.check()?;
         match self.file.take() {
             Some(f) => f.commit().map_err(|source| RecordError::Io {
                 path: self.path.clone(),

@@ -145,7 +145,7 @@ pub fn normal_quantile(p: f64) -> f64 {
         -3.969683028665376e1,
         2.209460984245205e2,
         -2.759285104469687e2,
-        1.383577518672690e2,
+        1.383_577_518_672_69e2,
         -3.066479806614716e1,
         2.506628277459239,
     ];
@@ -345,9 +345,11 @@ pub fn table(report: &Report) -> String {
 
 /// Reads a report.
 pub fn read_report(path: &Path) -> Result<Report, ReportError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ReportError::Io {
-        path: path.to_path_buf(),
-        source: e,
+    let text = crate::input::read_text_bounded(path, crate::input::cap::REPORT).map_err(|e| {
+        ReportError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        }
     })?;
     serde_json::from_str(&text).map_err(|e| ReportError::Parse {
         path: path.to_path_buf(),
@@ -355,7 +357,72 @@ pub fn read_report(path: &Path) -> Result<Report, ReportError> {
     })
 }
 
-/// Merges shard reports into the report the unsharded run gives (timing summed).
+/// The `format` tag of the reports this version writes and merges.
+pub const REPORT_FORMAT: &str = "simrig-report-1";
+
+/// The shard of a report: `(i, n)`, `(0, 1)` for a whole run.
+fn shard_of(path: &Path, r: &Report) -> Result<(usize, usize), ReportError> {
+    let mismatch = |message: String| ReportError::Mismatch {
+        path: path.to_path_buf(),
+        message,
+    };
+    let Some(s) = &r.shard else {
+        return Ok((0, 1));
+    };
+    let parsed = s.split_once('/').and_then(|(i, n)| {
+        Some((
+            i.trim().parse::<usize>().ok()?,
+            n.trim().parse::<usize>().ok()?,
+        ))
+    });
+    match parsed {
+        Some((i, n)) if n > 0 && i < n => Ok((i, n)),
+        _ => Err(mismatch(format!(
+            "shard {s:?}: expected i/n with 0 <= i < n"
+        ))),
+    }
+}
+
+/// Checks one report on its own: a known format, trials within the run and in its shard, a
+/// gate confidence that is a confidence.
+fn check_report(path: &Path, r: &Report) -> Result<(usize, usize), ReportError> {
+    let mismatch = |message: String| ReportError::Mismatch {
+        path: path.to_path_buf(),
+        message,
+    };
+    if r.format != REPORT_FORMAT {
+        return Err(mismatch(format!(
+            "report format {:?}: this simrig ({}) merges {REPORT_FORMAT:?}",
+            r.format,
+            crate::VERSION
+        )));
+    }
+    let (i, n) = shard_of(path, r)?;
+    if let Some(t) = r.trials.iter().find(|t| t.index >= r.trial_count) {
+        return Err(mismatch(format!(
+            "trial {} outside the run's {} trials",
+            t.index, r.trial_count
+        )));
+    }
+    if let Some(t) = r.trials.iter().find(|t| t.index % n != i) {
+        return Err(mismatch(format!(
+            "trial {} does not belong to shard {i}/{n}",
+            t.index
+        )));
+    }
+    if let Some(c) = r.gate.as_ref().and_then(|g| g.confidence)
+        && !(c > 0.5 && c < 1.0)
+    {
+        return Err(mismatch(format!(
+            "gate confidence {c}: expected a level in (0.5, 1)"
+        )));
+    }
+    Ok((i, n))
+}
+
+/// Merges shard reports into the report the unsharded run gives (timing summed). The shards
+/// must be the whole run: the same scenario, seed, artefacts and shard count, each shard once,
+/// every trial of the run present once.
 pub fn merge(
     reports: &[(PathBuf, Report)],
     threshold: Option<(f64, Option<f64>)>,
@@ -373,7 +440,24 @@ pub fn merge(
         started: first.timing.started.clone(),
         ..Default::default()
     };
+    let (_, first_n) = check_report(&reports[0].0, first)?;
+    let mut seen_shards = vec![None::<&Path>; first_n];
     for (path, r) in reports {
+        let (i, n) = check_report(path, r)?;
+        if n != first_n {
+            return Err(ReportError::Mismatch {
+                path: path.clone(),
+                message: format!(
+                    "a shard of {n} where the first report is one of {first_n}: not shards of one run"
+                ),
+            });
+        }
+        if let Some(other) = seen_shards[i].replace(path) {
+            return Err(ReportError::Mismatch {
+                path: path.clone(),
+                message: format!("shard {i}/{n} given twice (also {})", other.display()),
+            });
+        }
         for (what, a, b) in [
             ("scenario", &r.scenario, &first.scenario),
             ("scenario hash", &r.scenario_hash, &first.scenario_hash),
@@ -402,6 +486,23 @@ pub fn merge(
         }
         timing.wall_s += r.timing.wall_s;
         timing.trials.extend(r.timing.trials.iter().copied());
+    }
+    if let Some(missing) = seen_shards.iter().position(Option::is_none) {
+        return Err(ReportError::Mismatch {
+            path: reports[0].0.clone(),
+            message: format!(
+                "shard {missing}/{first_n} is missing: merge needs all {first_n} shards of the run"
+            ),
+        });
+    }
+    if let Some(missing) = (0..first.trial_count).find(|k| !trials.contains_key(k)) {
+        return Err(ReportError::Mismatch {
+            path: reports[0].0.clone(),
+            message: format!(
+                "trial {missing} of {} is in no report: an interrupted or incomplete shard",
+                first.trial_count
+            ),
+        });
     }
     let trials: Vec<TrialResult> = trials.into_values().collect();
     timing.trials.sort_by_key(|t| t.index);

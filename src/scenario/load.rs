@@ -54,10 +54,13 @@ impl Scenario {
     /// Reads and checks a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref().to_path_buf();
-        let bytes = std::fs::read(&path).map_err(|source| ScenarioError::Read {
-            path: path.clone(),
-            source,
-        })?;
+        let bytes =
+            crate::input::read_bounded(&path, crate::input::cap::SETTINGS).map_err(|source| {
+                ScenarioError::Read {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
         Self::from_bytes(&path, &bytes)
     }
 
@@ -116,16 +119,8 @@ impl Scenario {
     /// Cross-field rules that a single value's type cannot express.
     fn check(&self) -> Result<(), ScenarioError> {
         let f = &self.file;
-        if f.name.is_empty()
-            || !f
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        {
-            return Err(self.invalid("name", format!("{:?}: expected a non-empty name of letters, digits, '-', '_' or '.' (it names the recordings folder)", f.name)));
-        }
-        if f.cell.solver_iterations == 0 {
-            return Err(self.invalid("cell.solver_iterations", "0: expected at least 1"));
+        if !is_safe_name(&f.name) {
+            return Err(self.invalid("name", format!("{:?}: expected 1-64 letters, digits, '-', '_' or '.', starting with a letter or digit (it names the recordings folder)", f.name)));
         }
         if f.cell.gravity.iter().any(|g| !g.is_finite()) {
             return Err(self.invalid("cell.gravity", "expected three finite numbers in m/s²"));
@@ -133,12 +128,10 @@ impl Scenario {
         if f.robot.home.iter().any(|q| !q.is_finite()) {
             return Err(self.invalid("robot.home", "expected finite joint positions"));
         }
-        if let Some(g) = &f.robot.gripper {
-            if g.joints.is_empty() {
-                return Err(
-                    self.invalid("robot.gripper.joints", "expected at least one finger joint")
-                );
-            }
+        if let Some(g) = &f.robot.gripper
+            && g.joints.is_empty()
+        {
+            return Err(self.invalid("robot.gripper.joints", "expected at least one finger joint"));
         }
         if f.teaching.waypoints.is_empty() {
             return Err(self.invalid(
@@ -170,28 +163,16 @@ impl Scenario {
                 ));
             }
         }
-        if f.skill.basis_functions < 2 {
+        if let Some(t) = &f.training
+            && t.input_size % 8 != 0
+        {
             return Err(self.invalid(
-                "skill.basis_functions",
-                format!("{}: expected at least 2", f.skill.basis_functions),
+                "training.input_size",
+                format!(
+                    "{}: expected a multiple of 8 (the net's stride)",
+                    t.input_size
+                ),
             ));
-        }
-        if let Some(c) = &f.camera {
-            if c.width == 0 || c.height == 0 {
-                return Err(self.invalid(
-                    "camera",
-                    format!(
-                        "{}x{}: expected a non-zero image size (zero-area intrinsics)",
-                        c.width, c.height
-                    ),
-                ));
-            }
-            if c.width > 8192 || c.height > 8192 {
-                return Err(self.invalid(
-                    "camera",
-                    format!("{}x{}: expected at most 8192 px a side", c.width, c.height),
-                ));
-            }
         }
         if let Some(d) = &f.dataset {
             if !(d.elevation[0] < d.elevation[1]) {
@@ -220,6 +201,20 @@ impl Scenario {
         }
         Ok(())
     }
+}
+
+/// A name that becomes one path component (the recordings folder): 1 to 64 characters of
+/// letters, digits, '-', '_' and '.', starting with a letter or digit (so never `.`, `..` or a
+/// hidden folder).
+pub fn is_safe_name(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphanumeric())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
 }
 
 fn syntax_error(path: &Path, e: &serde_saphyr::Error) -> ScenarioError {

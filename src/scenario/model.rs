@@ -1,6 +1,9 @@
 //! The typed scenario model. Every struct denies unknown fields; every default is documented.
 
-use super::units::{Finite, Fraction, NonNegative, Positive, TimeStep};
+use super::units::{
+    Confidence, Damping, Distance, Finite, FocalLength, Force, Fraction, Frequency, Gain, Length,
+    NonNegative, Positive, Seconds, SecondsOrZero, SplitFraction, TimeStep,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -48,10 +51,10 @@ pub struct ScenarioFile {
 #[serde(deny_unknown_fields)]
 pub struct PoseConfig {
     /// Position in metres.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coords")]
     pub position: [f64; 3],
     /// Roll, pitch, yaw in radians: `Rz(yaw) * Ry(pitch) * Rx(roll)`.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coords")]
     pub rpy: [f64; 3],
 }
 
@@ -72,11 +75,17 @@ pub struct CellConfig {
     #[serde(default = "default_dt")]
     pub dt: TimeStep,
     /// Gravity in m/s², z up (default [0, 0, -9.81]).
-    #[serde(default = "default_gravity")]
+    #[serde(
+        default = "default_gravity",
+        deserialize_with = "crate::scenario::units::coords"
+    )]
     pub gravity: [f64; 3],
     /// Solver iterations per step (default 1: rapier's default of 4 is sized for 60 Hz steps;
     /// at dt = 1 ms one iteration holds the grasp and the joints as well, at 2-3x the speed).
-    #[serde(default = "default_iterations")]
+    #[serde(
+        default = "default_iterations",
+        deserialize_with = "crate::scenario::units::count32::<_, 1, 100>"
+    )]
     pub solver_iterations: u32,
     /// rapier's length unit in m (default 1.0): contact tolerances (allowed penetration,
     /// prediction distance) scale with it. Smaller values tighten contacts but let fast fingers
@@ -88,7 +97,7 @@ pub struct CellConfig {
     /// 50 g fingers and a 50 g part, 30 Hz lets a 10 N grip push the fingers through the part,
     /// while much stiffer settings (300 Hz) make speculative contacts catch fingers ~2 cm early.
     #[serde(default = "default_contact_hz")]
-    pub contact_frequency_hz: Positive,
+    pub contact_frequency_hz: Frequency,
     /// The table the robot stands on; its top is the world plane z = `top_z`.
     #[serde(default)]
     pub table: TableConfig,
@@ -124,17 +133,18 @@ fn default_gravity() -> [f64; 3] {
 fn default_iterations() -> u32 {
     1
 }
-fn default_contact_hz() -> Positive {
+fn default_contact_hz() -> Frequency {
     pos(100.0)
 }
 fn default_length_unit() -> Positive {
     pos(1.0)
 }
-fn pos(v: f64) -> Positive {
-    Positive::new(v).unwrap_or_else(|_| unreachable!("default {v} is positive"))
+/// A default value of a checked type (the defaults are in range by construction).
+fn pos<T: TryFrom<f64>>(v: f64) -> T {
+    T::try_from(v).unwrap_or_else(|_| unreachable!("default {v} is in range"))
 }
-fn nonneg(v: f64) -> NonNegative {
-    NonNegative::new(v).unwrap_or_else(|_| unreachable!("default {v} is non-negative"))
+fn nonneg<T: TryFrom<f64>>(v: f64) -> T {
+    pos(v)
 }
 
 /// A box table whose top face is at `top_z`.
@@ -143,12 +153,15 @@ fn nonneg(v: f64) -> NonNegative {
 pub struct TableConfig {
     /// Size x, y, thickness in metres (default [1.2, 1.0, 0.05]).
     #[serde(default = "default_table_size")]
-    pub size: [Positive; 3],
+    pub size: [Length; 3],
     /// Centre of the top face in x, y (default [0.3, 0.0]).
-    #[serde(default = "default_table_center")]
+    #[serde(
+        default = "default_table_center",
+        deserialize_with = "crate::scenario::units::coords"
+    )]
     pub center_xy: [f64; 2],
     /// Height of the top face (default 0).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coord")]
     pub top_z: f64,
     /// Coulomb friction coefficient (default 0.6).
     #[serde(default = "default_friction")]
@@ -165,7 +178,7 @@ impl Default for TableConfig {
         }
     }
 }
-fn default_table_size() -> [Positive; 3] {
+fn default_table_size() -> [Length; 3] {
     [pos(1.2), pos(1.0), pos(0.05)]
 }
 fn default_table_center() -> [f64; 2] {
@@ -180,17 +193,20 @@ fn default_friction() -> NonNegative {
 #[serde(deny_unknown_fields)]
 pub struct TrayConfig {
     /// Centre of the tray in x, y on the table (default [0.45, 0.15]).
-    #[serde(default = "default_tray_center")]
+    #[serde(
+        default = "default_tray_center",
+        deserialize_with = "crate::scenario::units::coords"
+    )]
     pub center_xy: [f64; 2],
     /// Inner size x, y in metres (default [0.16, 0.16]).
     #[serde(default = "default_tray_inner")]
-    pub inner_size: [Positive; 2],
+    pub inner_size: [Length; 2],
     /// Wall height above the floor's top (default 0.025).
     #[serde(default = "default_tray_wall_h")]
-    pub wall_height: Positive,
+    pub wall_height: Length,
     /// Wall and floor thickness (default 0.008).
     #[serde(default = "default_tray_thick")]
-    pub thickness: Positive,
+    pub thickness: Length,
     /// Friction coefficient (default 0.6).
     #[serde(default = "default_friction")]
     pub friction: NonNegative,
@@ -210,13 +226,13 @@ impl Default for TrayConfig {
 fn default_tray_center() -> [f64; 2] {
     [0.45, 0.15]
 }
-fn default_tray_inner() -> [Positive; 2] {
+fn default_tray_inner() -> [Length; 2] {
     [pos(0.16), pos(0.16)]
 }
-fn default_tray_wall_h() -> Positive {
+fn default_tray_wall_h() -> Length {
     pos(0.025)
 }
-fn default_tray_thick() -> Positive {
+fn default_tray_thick() -> Length {
     pos(0.008)
 }
 
@@ -225,10 +241,13 @@ fn default_tray_thick() -> Positive {
 #[serde(deny_unknown_fields)]
 pub struct PlaceTarget {
     /// x, y on the table (default [0.45, -0.15]).
-    #[serde(default = "default_place_xy")]
+    #[serde(
+        default = "default_place_xy",
+        deserialize_with = "crate::scenario::units::coords"
+    )]
     pub xy: [f64; 2],
     /// Yaw about world z (rad, default 0).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coord")]
     pub yaw: f64,
 }
 
@@ -282,24 +301,24 @@ pub struct GripperConfig {
     pub joints: Vec<String>,
     /// Grip force limit per finger in N (default 10).
     #[serde(default = "default_grip_force")]
-    pub max_force: Positive,
+    pub max_force: Force,
     /// Finger speed in m/s when opening or closing (default 0.05).
     #[serde(default = "default_grip_speed")]
     pub speed: Positive,
     /// Finger position when open, in m (default 0.02).
     #[serde(default = "default_open")]
-    pub open_position: NonNegative,
+    pub open_position: Distance,
     /// Friction coefficient of the finger pads (default 1.0).
     #[serde(default = "default_pad_friction")]
     pub pad_friction: NonNegative,
 }
-fn default_grip_force() -> Positive {
+fn default_grip_force() -> Force {
     pos(10.0)
 }
 fn default_grip_speed() -> Positive {
     pos(0.05)
 }
-fn default_open() -> NonNegative {
+fn default_open() -> Distance {
     nonneg(0.02)
 }
 fn default_pad_friction() -> NonNegative {
@@ -324,10 +343,10 @@ pub struct ControlConfig {
 pub struct PositionGains {
     /// Stiffness in N·m/rad (default 3000).
     #[serde(default = "default_kp")]
-    pub stiffness: Positive,
+    pub stiffness: Gain,
     /// Damping in N·m·s/rad (default 150).
     #[serde(default = "default_kd")]
-    pub damping: NonNegative,
+    pub damping: Damping,
 }
 impl Default for PositionGains {
     fn default() -> Self {
@@ -337,10 +356,10 @@ impl Default for PositionGains {
         }
     }
 }
-fn default_kp() -> Positive {
+fn default_kp() -> Gain {
     pos(3000.0)
 }
-fn default_kd() -> NonNegative {
+fn default_kd() -> Damping {
     nonneg(150.0)
 }
 
@@ -404,10 +423,10 @@ pub struct PartConfig {
 #[serde(deny_unknown_fields)]
 pub struct Placement {
     /// Offset from the tray centre in x, y (m).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coords")]
     pub offset_xy: [f64; 2],
     /// Yaw about world z (rad).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coord")]
     pub yaw: f64,
 }
 
@@ -416,13 +435,15 @@ pub struct Placement {
 #[serde(deny_unknown_fields)]
 pub struct CameraConfig {
     /// Image width in pixels.
+    #[serde(deserialize_with = "crate::scenario::units::count32::<_, 1, 8192>")]
     pub width: u32,
     /// Image height in pixels.
+    #[serde(deserialize_with = "crate::scenario::units::count32::<_, 1, 8192>")]
     pub height: u32,
     /// Focal length x in pixels.
-    pub fx: Positive,
+    pub fx: FocalLength,
     /// Focal length y in pixels.
-    pub fy: Positive,
+    pub fy: FocalLength,
     /// Principal point x in pixels.
     pub cx: Finite,
     /// Principal point y in pixels.
@@ -437,10 +458,10 @@ pub struct CameraConfig {
 pub struct TeachingConfig {
     /// Recording rate of joint states and poses in Hz (default 100).
     #[serde(default = "default_rate")]
-    pub record_rate_hz: Positive,
+    pub record_rate_hz: Frequency,
     /// Time the arm rests before the human starts and after the last waypoint (s, default 0.3).
     #[serde(default = "default_settle")]
-    pub settle_time: NonNegative,
+    pub settle_time: SecondsOrZero,
     /// The virtual hand holding the tool.
     #[serde(default)]
     pub hand: HandConfig,
@@ -450,10 +471,10 @@ pub struct TeachingConfig {
     /// Waypoints of the task, in order.
     pub waypoints: Vec<Waypoint>,
 }
-fn default_rate() -> Positive {
+fn default_rate() -> Frequency {
     pos(100.0)
 }
-fn default_settle() -> NonNegative {
+fn default_settle() -> SecondsOrZero {
     nonneg(0.3)
 }
 
@@ -463,28 +484,28 @@ fn default_settle() -> NonNegative {
 pub struct HandConfig {
     /// Translational stiffness in N/m (default 800).
     #[serde(default = "default_hand_k")]
-    pub stiffness: Positive,
+    pub stiffness: Gain,
     /// Translational damping in N·s/m (default 60).
     #[serde(default = "default_hand_d")]
-    pub damping: NonNegative,
+    pub damping: Damping,
     /// Rotational stiffness in N·m/rad (default 30).
     #[serde(default = "default_hand_kr")]
-    pub rot_stiffness: Positive,
+    pub rot_stiffness: Gain,
     /// Rotational damping in N·m·s/rad (default 1.5).
     #[serde(default = "default_hand_dr")]
-    pub rot_damping: NonNegative,
+    pub rot_damping: Damping,
     /// Force limit in N (a person pushes 10–50 N; default 40).
     #[serde(default = "default_hand_f")]
-    pub max_force: Positive,
+    pub max_force: Force,
     /// Torque limit in N·m (default 4).
     #[serde(default = "default_hand_t")]
-    pub max_torque: Positive,
+    pub max_torque: Force,
     /// Position tolerance the human waits for at each waypoint (m, default 0.004).
     #[serde(default = "default_hand_tol")]
-    pub tolerance: Positive,
+    pub tolerance: Length,
     /// Longest the human waits at a waypoint for the tool to arrive (s, default 3).
     #[serde(default = "default_hand_wait")]
-    pub max_wait: Positive,
+    pub max_wait: Seconds,
 }
 impl Default for HandConfig {
     fn default() -> Self {
@@ -500,28 +521,28 @@ impl Default for HandConfig {
         }
     }
 }
-fn default_hand_k() -> Positive {
+fn default_hand_k() -> Gain {
     pos(800.0)
 }
-fn default_hand_d() -> NonNegative {
+fn default_hand_d() -> Damping {
     nonneg(60.0)
 }
-fn default_hand_kr() -> Positive {
+fn default_hand_kr() -> Gain {
     pos(30.0)
 }
-fn default_hand_dr() -> NonNegative {
+fn default_hand_dr() -> Damping {
     nonneg(1.5)
 }
-fn default_hand_f() -> Positive {
+fn default_hand_f() -> Force {
     pos(40.0)
 }
-fn default_hand_t() -> Positive {
+fn default_hand_t() -> Force {
     pos(4.0)
 }
-fn default_hand_tol() -> Positive {
+fn default_hand_tol() -> Length {
     pos(0.004)
 }
-fn default_hand_wait() -> Positive {
+fn default_hand_wait() -> Seconds {
     pos(3.0)
 }
 
@@ -531,10 +552,10 @@ fn default_hand_wait() -> Positive {
 pub struct TremorConfig {
     /// RMS amplitude in m (default 0: no tremor; physiological tremor is ~0.5–1 mm).
     #[serde(default = "default_zero")]
-    pub amplitude: NonNegative,
+    pub amplitude: Distance,
     /// Filter cut-off in Hz (default 8, the physiological tremor band).
     #[serde(default = "default_tremor_hz")]
-    pub frequency_hz: Positive,
+    pub frequency_hz: Frequency,
 }
 impl Default for TremorConfig {
     fn default() -> Self {
@@ -544,10 +565,10 @@ impl Default for TremorConfig {
         }
     }
 }
-fn default_zero() -> NonNegative {
+fn default_zero() -> Distance {
     nonneg(0.0)
 }
-fn default_tremor_hz() -> Positive {
+fn default_tremor_hz() -> Frequency {
     pos(8.0)
 }
 
@@ -584,23 +605,24 @@ pub struct Waypoint {
     #[serde(default = "default_wp_frame")]
     pub frame: WaypointFrame,
     /// Tool centre point position in that frame (m).
+    #[serde(deserialize_with = "crate::scenario::units::coords")]
     pub position: [f64; 3],
     /// Tool yaw about the frame's z (rad, default 0).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coord")]
     pub yaw: f64,
     /// Duration of the hand's minimum-jerk motion (s).
-    pub duration: Positive,
+    pub duration: Seconds,
     /// Button press on arrival.
     #[serde(default)]
     pub gripper: Option<GripperAction>,
     /// Time to hold still after arrival (and after a button press), in s (default 0.3).
     #[serde(default = "default_dwell")]
-    pub dwell: NonNegative,
+    pub dwell: SecondsOrZero,
 }
 fn default_wp_frame() -> WaypointFrame {
     WaypointFrame::Part
 }
-fn default_dwell() -> NonNegative {
+fn default_dwell() -> SecondsOrZero {
     nonneg(0.3)
 }
 
@@ -633,11 +655,14 @@ pub enum Regression {
 #[serde(deny_unknown_fields)]
 pub struct SkillConfig {
     /// Basis functions per DMP (default 30).
-    #[serde(default = "default_basis")]
+    #[serde(
+        default = "default_basis",
+        deserialize_with = "crate::scenario::units::count::<_, 2, 1000>"
+    )]
     pub basis_functions: usize,
     /// α_z (default 25; β_z = α_z / 4).
     #[serde(default = "default_alpha_z")]
-    pub alpha_z: Positive,
+    pub alpha_z: Gain,
     /// Amplitude scaling (default demo_amplitude).
     #[serde(default)]
     pub scaling: AmplitudeScaling,
@@ -649,7 +674,7 @@ pub struct SkillConfig {
     pub ridge_lambda: NonNegative,
     /// Smoothing window of the differentiator, in s (default 0.05).
     #[serde(default = "default_smooth")]
-    pub smoothing_window: Positive,
+    pub smoothing_window: Seconds,
 }
 impl Default for SkillConfig {
     fn default() -> Self {
@@ -666,13 +691,13 @@ impl Default for SkillConfig {
 fn default_basis() -> usize {
     30
 }
-fn default_alpha_z() -> Positive {
+fn default_alpha_z() -> Gain {
     pos(25.0)
 }
 fn default_ridge() -> NonNegative {
     nonneg(1e-6)
 }
-fn default_smooth() -> Positive {
+fn default_smooth() -> Seconds {
     pos(0.05)
 }
 
@@ -681,13 +706,19 @@ fn default_smooth() -> Positive {
 #[serde(deny_unknown_fields)]
 pub struct DatasetConfig {
     /// Number of images (default 500).
-    #[serde(default = "default_images")]
+    #[serde(
+        default = "default_images",
+        deserialize_with = "crate::scenario::units::count::<_, 1, 1000000>"
+    )]
     pub images: usize,
     /// Camera distance range from the part in m (default [0.12, 0.30]).
     #[serde(default = "default_ds_radius")]
-    pub radius: [Positive; 2],
+    pub radius: [Length; 2],
     /// Elevation range in rad above the part's horizontal plane (default [0.2, 1.4]).
-    #[serde(default = "default_ds_elevation")]
+    #[serde(
+        default = "default_ds_elevation",
+        deserialize_with = "crate::scenario::units::coords"
+    )]
     pub elevation: [f64; 2],
     /// Largest in-plane camera roll in rad (default 0.5).
     #[serde(default = "default_ds_roll")]
@@ -719,7 +750,7 @@ fn default_blur() -> [NonNegative; 2] {
 fn default_images() -> usize {
     500
 }
-fn default_ds_radius() -> [Positive; 2] {
+fn default_ds_radius() -> [Length; 2] {
     [pos(0.12), pos(0.30)]
 }
 fn default_ds_elevation() -> [f64; 2] {
@@ -733,7 +764,9 @@ fn default_true() -> bool {
 }
 
 /// Dataset layout.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum DatasetFormat {
     /// clean-pvnet custom layout.
@@ -759,31 +792,52 @@ pub enum DatasetBackground {
 #[serde(deny_unknown_fields)]
 pub struct TrainingConfig {
     /// Square crop fed to the network in px, a multiple of 8 (default 128).
-    #[serde(default = "default_input_size")]
+    #[serde(
+        default = "default_input_size",
+        deserialize_with = "crate::scenario::units::count32::<_, 32, 1024>"
+    )]
     pub input_size: u32,
     /// Epochs (default 40).
-    #[serde(default = "default_epochs")]
+    #[serde(
+        default = "default_epochs",
+        deserialize_with = "crate::scenario::units::count::<_, 1, 100000>"
+    )]
     pub epochs: usize,
     /// Images per batch (default 8).
-    #[serde(default = "default_batch")]
+    #[serde(
+        default = "default_batch",
+        deserialize_with = "crate::scenario::units::count::<_, 1, 1024>"
+    )]
     pub batch: usize,
     /// Initial Adam learning rate, cosine-annealed to 5 % (default 0.002).
     #[serde(default = "default_lr")]
     pub learning_rate: Positive,
     /// Fraction of the dataset held out for validation and `simrig eval` (default 0.2).
     #[serde(default = "default_val_fraction")]
-    pub val_fraction: Fraction,
+    pub val_fraction: SplitFraction,
     /// Channels of the network's first stage (default 16).
-    #[serde(default = "default_base_channels")]
+    #[serde(
+        default = "default_base_channels",
+        deserialize_with = "crate::scenario::units::count32::<_, 4, 256>"
+    )]
     pub base_channels: u32,
     /// Surface keypoints from farthest point sampling; the centre is added (default 8).
-    #[serde(default = "default_keypoints")]
+    #[serde(
+        default = "default_keypoints",
+        deserialize_with = "crate::scenario::units::count::<_, 4, 64>"
+    )]
     pub keypoints: usize,
     /// Validate every this many epochs (default 10; 0: at the end only).
-    #[serde(default = "default_val_every")]
+    #[serde(
+        default = "default_val_every",
+        deserialize_with = "crate::scenario::units::count::<_, 0, 100000>"
+    )]
     pub val_every: usize,
     /// libtorch threads (default 0: all cores).
-    #[serde(default)]
+    #[serde(
+        default,
+        deserialize_with = "crate::scenario::units::count::<_, 0, 1024>"
+    )]
     pub threads: usize,
     /// Dataset folder relative to the scenario (default: the dataset stage's output).
     #[serde(default)]
@@ -821,8 +875,8 @@ fn default_batch() -> usize {
 fn default_lr() -> Positive {
     pos(0.002)
 }
-fn default_val_fraction() -> Fraction {
-    Fraction::new(0.2).unwrap_or_else(|_| unreachable!("0.2 is a fraction"))
+fn default_val_fraction() -> SplitFraction {
+    pos(0.2)
 }
 fn default_base_channels() -> u32 {
     16
@@ -839,13 +893,16 @@ fn default_val_every() -> usize {
 #[serde(deny_unknown_fields)]
 pub struct TrialsConfig {
     /// Number of trials (default 50).
-    #[serde(default = "default_trial_count")]
+    #[serde(
+        default = "default_trial_count",
+        deserialize_with = "crate::scenario::units::count::<_, 1, 1000000>"
+    )]
     pub count: usize,
     /// Half-range of the part's offset from the tray centre, x and y, in m (uniform).
-    pub offset_range: [NonNegative; 2],
+    pub offset_range: [Distance; 2],
     /// A fixed offset of the part from the tray centre, x and y, in m (default none; for reach
     /// studies: beyond the tray's walls the part rests on the table).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::units::coords")]
     pub part_offset: [f64; 2],
     /// Half-range of the part's yaw in rad (default π: any yaw).
     #[serde(default = "default_yaw_range")]
@@ -867,13 +924,13 @@ pub struct TrialsConfig {
     pub place_tolerance: PlaceTolerance,
     /// Height the part must be lifted above its rest height for a grasp to count (m, default 0.05).
     #[serde(default = "default_lift")]
-    pub lift_threshold: Positive,
+    pub lift_threshold: Length,
     /// DMP time scaling (1: the demonstrated speed; default 1).
     #[serde(default = "default_one")]
     pub time_scale: Positive,
     /// Longest a trial may run in simulation time (s, default 40).
     #[serde(default = "default_trial_timeout")]
-    pub timeout: Positive,
+    pub timeout: Seconds,
     /// Write `trial_{k}.mcap` per trial (default true).
     #[serde(default = "default_true")]
     pub record_mcap: bool,
@@ -884,18 +941,20 @@ fn default_trial_count() -> usize {
 fn default_yaw_range() -> NonNegative {
     nonneg(std::f64::consts::PI)
 }
-fn default_lift() -> Positive {
+fn default_lift() -> Length {
     pos(0.05)
 }
 fn default_one() -> Positive {
     pos(1.0)
 }
-fn default_trial_timeout() -> Positive {
+fn default_trial_timeout() -> Seconds {
     pos(40.0)
 }
 
 /// Which pose estimator the trials use.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Perception {
     /// The trained PVNet-style net on the rendered camera image.
@@ -926,8 +985,8 @@ impl Perception {
 #[serde(deny_unknown_fields)]
 pub struct PerceptionNoise {
     /// σ of the position error (m).
-    #[serde(default = "zero")]
-    pub position: NonNegative,
+    #[serde(default = "default_zero")]
+    pub position: Distance,
     /// σ of the rotation error (rad, about a random axis).
     #[serde(default = "zero")]
     pub rotation: NonNegative,
@@ -935,7 +994,7 @@ pub struct PerceptionNoise {
 impl Default for PerceptionNoise {
     fn default() -> Self {
         Self {
-            position: zero(),
+            position: pos(0.0),
             rotation: zero(),
         }
     }
@@ -950,7 +1009,7 @@ fn zero() -> NonNegative {
 pub struct PlaceTolerance {
     /// Largest horizontal distance from the place target (m).
     #[serde(default = "default_place_pos")]
-    pub position: Positive,
+    pub position: Length,
     /// Largest tilt of the part's axis from upright (rad).
     #[serde(default = "default_place_tilt")]
     pub tilt: Positive,
@@ -963,7 +1022,7 @@ impl Default for PlaceTolerance {
         }
     }
 }
-fn default_place_pos() -> Positive {
+fn default_place_pos() -> Length {
     pos(0.01)
 }
 fn default_place_tilt() -> Positive {
@@ -978,5 +1037,5 @@ pub struct PassCriteria {
     pub grasp_success_rate: Fraction,
     /// If set, the gate uses the Wilson lower bound at this confidence level.
     #[serde(default)]
-    pub confidence: Option<Fraction>,
+    pub confidence: Option<Confidence>,
 }

@@ -187,7 +187,12 @@ fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u
         source,
     };
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(io)?
+        .map_err(|e| {
+            io(std::io::Error::new(
+                e.kind(),
+                format!("dataset.background_images: {e}: expected a folder of .jpg or .png images"),
+            ))
+        })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
             p.extension()
@@ -382,12 +387,12 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
             ),
         });
     }
-    let partial = out.with_file_name(format!(
-        "{}.partial",
-        out.file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("dataset")
-    ));
+    // Inputs first: a bad background folder must not leave a dataset skeleton behind.
+    let backgrounds = match &cfg.background_images {
+        Some(d) => load_backgrounds(&scenario.resolve(d), k.width, k.height)?,
+        None => Vec::new(),
+    };
+    let partial = crate::record::atomic::unique_partial(&out);
     let io = |p: &Path| {
         let p = p.to_path_buf();
         move |source| StageError::Io { path: p, source }
@@ -409,10 +414,6 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         std::fs::create_dir_all(partial.join(sub)).map_err(io(&partial))?;
     }
 
-    let backgrounds = match &cfg.background_images {
-        Some(d) => load_backgrounds(&scenario.resolve(d), k.width, k.height)?,
-        None => Vec::new(),
-    };
     // The environment's pre-filtering overlaps with the device's creation.
     crate::camera::prefetch_environment();
     let new_renderer = || -> Result<(Renderer, SceneMeshes), StageError> {
@@ -563,6 +564,8 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
                 );
                 let pose = Isometry3::from_parts(
                     Translation3::new(r * a.cos(), r * a.sin(), 0.01),
+                    // Distractor yaw in [0, 3.14): not PI, so that seeded datasets stay the same.
+                    #[allow(clippy::approx_constant)]
                     UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)),
                 );
                 let m = Material::plastic(
@@ -782,14 +785,14 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     });
     std::fs::write(
         partial.join("manifest.json"),
-        serde_json::to_vec_pretty(&manifest).unwrap_or_default(),
+        serde_json::to_vec_pretty(&manifest).map_err(|e| StageError::Io {
+            path: partial.join("manifest.json"),
+            source: e.into(),
+        })?,
     )
     .map_err(io(&partial))?;
     // Swap in: the previous dataset (if any) is removed only once the new one is complete.
-    if out.exists() {
-        std::fs::remove_dir_all(&out).map_err(io(&out))?;
-    }
-    std::fs::rename(&partial, &out).map_err(io(&out))?;
+    crate::record::atomic::replace_dir(&partial, &out).map_err(io(&out))?;
     Ok(DatasetOutcome {
         dir: out,
         images,

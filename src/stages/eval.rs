@@ -143,9 +143,19 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     } else {
         est.info.val_indices.clone()
     };
+    if let Some(&i) = candidates.iter().find(|&&i| i >= ds.samples.len()) {
+        return Err(StageError::Pose(crate::pose::PoseError::BadFile {
+            path: mdir.join(crate::pose::infer::MODEL_JSON),
+            message: format!(
+                "val_indices names image {i}, but the dataset {} has {} images: \
+                 is this the dataset the model was trained on?",
+                ds_dir.display(),
+                ds.samples.len()
+            ),
+        }));
+    }
     let idx: Vec<usize> = candidates
         .into_iter()
-        .filter(|&i| i < ds.samples.len())
         .take(opts.limit.unwrap_or(usize::MAX))
         .collect();
     let pts = model_points(&ds.model, 500);

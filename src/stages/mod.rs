@@ -16,7 +16,9 @@ pub use error::StageError;
 pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
 pub use fit::{FitOptions, FitOutcome, SkillFile, fit};
 pub use progress::progress_bar;
-pub use run::{RunOptions, RunOutcome, ensure_artefacts, parse_shard, run, run_id, write_report};
+pub use run::{
+    RunOptions, RunOutcome, artefact_lock, ensure_artefacts, parse_shard, run, run_id, write_report,
+};
 pub use teach::{TeachOptions, TeachOutcome, teach};
 pub use train::{
     TrainOptions, TrainOutcome, dataset_dir, manifest_sha, model_dir, model_inputs_hash, train,

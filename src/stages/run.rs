@@ -86,7 +86,7 @@ pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) 
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
-    std::fs::read_to_string(path)
+    crate::input::read_text_bounded(path, crate::input::cap::REPORT)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
 }
@@ -101,6 +101,8 @@ pub fn ensure_artefacts(
 ) -> Result<Vec<String>, StageError> {
     let mut built = Vec::new();
     let dir = scenario.recordings_dir(root);
+    // Shards started at once on a fresh volume: one builds, the others wait and reuse.
+    let _lock = artefact_lock(&dir)?;
     // Demonstration and skill: cheap, keyed on the whole scenario file.
     let demo = dir.join("demo.mcap");
     let current = crate::record::read_demo(&demo).ok().filter(|d| {
@@ -133,7 +135,7 @@ pub fn ensure_artefacts(
         }
     };
     let skill_path = dir.join("skill.json");
-    let skill_ok = std::fs::read_to_string(&skill_path)
+    let skill_ok = crate::input::read_text_bounded(&skill_path, crate::input::cap::REPORT)
         .ok()
         .and_then(|t| serde_json::from_str::<SkillFile>(&t).ok())
         .is_some_and(|s| s.demo_hash == demo_hash && s.scenario_hash == scenario.hash);
@@ -228,6 +230,14 @@ pub fn ensure_artefacts(
     Ok(built)
 }
 
+/// The lock every process takes before it checks or builds a scenario's artefacts (demo,
+/// skill, dataset, model) in `dir` (the scenario's recordings folder).
+pub fn artefact_lock(dir: &Path) -> Result<crate::record::atomic::DirLock, StageError> {
+    let path = dir.join(".artefacts.lock");
+    crate::record::atomic::DirLock::acquire(&path, "this scenario's artefacts")
+        .map_err(|source| StageError::Io { path, source })
+}
+
 /// Runs the trials.
 pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
     let started = now_rfc3339();
@@ -310,6 +320,13 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     };
     let id = run_id(scenario.file.seed, perception, opts.shard);
     let out = opts.out.clone().unwrap_or_else(|| rdir.join(&id));
+    // Two runs on one folder take turns instead of writing over each other's trials.
+    let lock_path = out.with_extension("lock");
+    let _run_lock = crate::record::atomic::DirLock::acquire(&lock_path, "this run folder")
+        .map_err(|source| StageError::Io {
+            path: lock_path.clone(),
+            source,
+        })?;
     prepare_run_dir(&out)?;
     let rrd = if opts.write_rrd {
         let r = RrdRecorder::create(&out.join("run.rrd"), "simrig_run")?;
@@ -364,7 +381,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
             interrupted = true;
             break;
         }
-        let (r, t) = run_trial(&mut ctx, i);
+        let (r, t) = run_trial(&mut ctx, i)?;
+        if let Some(rec) = &rrd {
+            // A recording that can no longer be written (a full disk) ends the run now.
+            rec.check()?;
+        }
         ctx.time_offset += r.cycle_time_s + 1.0;
         tracing::debug!("trial {i}: {} {:?} {:?}", r.outcome, r.failure, r.message);
         trials.push(r);
@@ -401,7 +422,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     };
     fill_timing(&mut timing, trials.len());
     let report = Report {
-        format: "simrig-report-1".into(),
+        format: crate::report::REPORT_FORMAT.into(),
         simrig_version: crate::VERSION.into(),
         scenario: scenario.file.name.clone(),
         scenario_hash: scenario.hash.clone(),
@@ -423,7 +444,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     })
 }
 
-/// Empties a run folder of a previous run's files (so no stale trial or report remains).
+/// Empties a run folder of a previous run's trial files (so no stale trial remains). The
+/// previous `report.json` and `junit.xml` stay until the new run replaces them, complete.
 fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
     let io = |e| StageError::Io {
         path: out.to_path_buf(),
@@ -432,9 +454,7 @@ fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
     if out.is_dir() {
         for entry in std::fs::read_dir(out).map_err(io)?.flatten() {
             let name = entry.file_name().to_string_lossy().to_string();
-            if name == "report.json"
-                || name == "junit.xml"
-                || name == "run.rrd"
+            if name == "run.rrd"
                 || (name.starts_with("trial_") && name.ends_with(".mcap"))
                 || name.ends_with(".partial")
             {

@@ -194,7 +194,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
                 },
             )?;
         }
-        if step % record_every == 0 || action.done {
+        if step.is_multiple_of(record_every) || action.done {
             let js = world.joint_state();
             let stamp = Time::from_secs(t);
             mcap.write(
@@ -265,7 +265,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             samples += 1;
         }
         if let Some(r) = &rrd
-            && (step % rrd_every == 0 || action.done)
+            && (step.is_multiple_of(rrd_every) || action.done)
         {
             r.set_time(t);
             r.log_link_poses(&world.link_poses())?;
@@ -304,10 +304,10 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         world.apply_ee_wrench(action.wrench.force, action.wrench.torque);
         world.step_prepared()?;
         step += 1;
-        if step % 100 == 0 {
+        if step.is_multiple_of(100) {
             pb.set_position(step);
         }
-        if step % 250 == 0 {
+        if step.is_multiple_of(250) {
             let pp = world
                 .part_pose()
                 .map(|p| p.translation.vector)

@@ -158,6 +158,9 @@ pub struct TrialContext<'a> {
     pub time_offset: f64,
 }
 
+/// One animation frame: sim time, link poses, part pose.
+type Frame = (f64, Vec<(String, Isometry3<f64>)>, Option<Isometry3<f64>>);
+
 /// What the rerun recording shows of a trial, collected while it runs.
 #[derive(Default)]
 struct Trace {
@@ -167,7 +170,18 @@ struct Trace {
     est_px: Vec<[f32; 2]>,
     true_px: Vec<[f32; 2]>,
     /// (sim time, link poses, part pose) at 25 Hz, for the animated robot.
-    frames: Vec<(f64, Vec<(String, Isometry3<f64>)>, Option<Isometry3<f64>>)>,
+    frames: Vec<Frame>,
+    /// The first error writing the trial's MCAP: an I/O failure of the run (a full disk), not
+    /// something the robot did.
+    record_error: Option<RecordError>,
+}
+
+impl Trace {
+    fn record_failed(&mut self, e: RecordError) -> String {
+        let msg = format!("recording: {e}");
+        self.record_error.get_or_insert(e);
+        msg
+    }
 }
 
 struct Execution {
@@ -200,7 +214,12 @@ fn to3(v: &Vector3<f64>) -> [f32; 3] {
 }
 
 /// Runs trial `index`. Never panics outward: a panic or a physics blow-up is the trial's failure.
-pub fn run_trial(ctx: &mut TrialContext<'_>, index: usize) -> (TrialResult, TrialTiming) {
+/// Err: the trial's recording could not be written (an I/O error of the run, such as a full
+/// disk), which is not scored as the robot's failure.
+pub fn run_trial(
+    ctx: &mut TrialContext<'_>,
+    index: usize,
+) -> Result<(TrialResult, TrialTiming), RecordError> {
     let t0 = Instant::now();
     let mut timing = TrialTiming {
         index,
@@ -236,7 +255,10 @@ pub fn run_trial(ctx: &mut TrialContext<'_>, index: usize) -> (TrialResult, Tria
         timing.recording_s += t.elapsed().as_secs_f64();
     }
     timing.total_s = t0.elapsed().as_secs_f64();
-    (result, timing)
+    match trace.record_error {
+        Some(e) => Err(e),
+        None => Ok((result, timing)),
+    }
 }
 
 fn failed(index: usize, start: [f64; 4], reason: FailureReason, message: String) -> TrialResult {
@@ -490,14 +512,14 @@ fn trial_inner(
             Ok(m) => Some(m),
             Err(e) => {
                 result.failure = Some(FailureReason::PhysicsError);
-                result.message = Some(format!("recording: {e}"));
+                result.message = Some(trace.record_failed(e));
                 return result;
             }
         },
         None => None,
     };
-    if let Some(m) = mcap.as_mut() {
-        let _ = write_perception(
+    if let Some(m) = mcap.as_mut()
+        && let Err(e) = write_perception(
             m,
             ctx,
             &image,
@@ -506,7 +528,9 @@ fn trial_inner(
             &world_from_part_est,
             plan.as_ref(),
             &world,
-        );
+        )
+    {
+        trace.record_failed(e);
     }
     timing.recording_s += trec.elapsed().as_secs_f64();
 
@@ -601,11 +625,11 @@ fn trial_inner(
             "grasp_success": result.grasp_success, "place_success": result.place_success,
             "details": { "pose_error": result.pose_error, "max_lift_m": result.max_lift_m, "place_error_m": result.place_error_m, "cycle_time_s": result.cycle_time_s, "collisions": result.collisions, "peak_contact_force_n": result.peak_contact_force_n }
         });
-        let _ = m.write(topics::SCORE, world.time, &score);
-        if let Err(e) = m.finish() {
-            result
-                .message
-                .get_or_insert_with(|| format!("recording: {e}"));
+        if let Err(e) = m
+            .write(topics::SCORE, world.time, &score)
+            .and_then(|()| m.finish())
+        {
+            trace.record_failed(e);
         }
         timing.recording_s += t.elapsed().as_secs_f64();
     }
@@ -655,7 +679,7 @@ fn execute(
                 .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
             step += 1;
             observe(world, rest_z, &tool_link_names, result);
-            if step % 100 == 0
+            if step.is_multiple_of(100)
                 && tracing::enabled!(tracing::Level::TRACE)
                 && let Some(p) = world.part_pose()
             {
@@ -685,17 +709,17 @@ fn execute(
                         .collect::<Vec<_>>()
                 );
             }
-            if step % record_every == 0
+            if step.is_multiple_of(record_every)
                 && let Some(m) = mcap.as_deref_mut()
             {
                 let t = Instant::now();
                 write_state(m, world)
-                    .map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
+                    .map_err(|e| (FailureReason::PhysicsError, trace.record_failed(e)))?;
                 exec.recording_s += t.elapsed().as_secs_f64();
             }
-            if step % trace_every == 0 {
+            if step.is_multiple_of(trace_every) {
                 trace.ee_path.push(to3(&world.ee_pose().translation.vector));
-                if ctx.rrd.is_some() && step % (2 * trace_every) == 0 {
+                if ctx.rrd.is_some() && step.is_multiple_of(2 * trace_every) {
                     trace
                         .frames
                         .push((world.time, world.link_poses(), world.part_pose()));
@@ -784,12 +808,12 @@ fn execute(
                 } else {
                     settled_for = 0.0;
                 }
-                if step % record_every == 0
+                if step.is_multiple_of(record_every)
                     && let Some(m) = mcap.as_deref_mut()
                 {
                     let t = Instant::now();
                     write_state(m, world)
-                        .map_err(|e| (FailureReason::PhysicsError, format!("recording: {e}")))?;
+                        .map_err(|e| (FailureReason::PhysicsError, trace.record_failed(e)))?;
                     exec.recording_s += t.elapsed().as_secs_f64();
                 }
             }

@@ -427,7 +427,7 @@ impl Robot {
         let Some(mb) = multibodies.get_multibody_mut(self.multibody) else {
             return;
         };
-        let mut disp = vec![0.0 as Real; mb.ndofs()];
+        let mut disp = vec![0.0_f32; mb.ndofs()];
         for (i, d) in self.arm.iter().enumerate() {
             disp[d.dof] = (arm_q[i] - current_arm[i]) as Real;
         }

@@ -1,0 +1,9 @@
+name: huge_segments
+mesh: ../../../sim/parts/brass_bushing/bushing.stl
+material: brass
+density: 8470.0
+symmetry: {kind: continuous, axis: [0.0, 0.0, 1.0]}
+grasp_frames:
+  - {name: g, position: [0.0, 0.0, 0.02], rpy: [3.14159, 0.0, 0.0]}
+collision:
+  - {shape: cylinder, radius: 0.011, height: 0.04, center: [0.0, 0.0, 0.02], segments: 4000000000}

@@ -1,0 +1,7 @@
+name: in_mm
+mesh: bushing_mm.stl
+material: brass
+density: 8470.0
+symmetry: {kind: continuous, axis: [0.0, 0.0, 1.0]}
+grasp_frames:
+  - {name: g, position: [0.0, 0.0, 0.02], rpy: [3.14159, 0.0, 0.0]}
