@@ -2,6 +2,7 @@
 #   make demo   the whole pipeline on the default scenario: teach, fit, render the dataset, train the
 #               pose net (~10 min on 2 CPU cores), then 50 closed-loop trials with the learned net
 #   make test   the test suite (release profile: the physics is ~150x slower unoptimised)
+#   make check  rustfmt, clippy (-D warnings) and the build/test feature alignment
 #   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
 
 SCENARIO ?= scenarios/brass_bushing.yaml
@@ -10,7 +11,7 @@ export SIMRIG_VENV ?= $(CURDIR)/.venv
 export CARGO_TARGET_DIR ?= $(CURDIR)/target
 BIN := $(CARGO_TARGET_DIR)/release/simrig
 
-.PHONY: demo test bench build deps assets
+.PHONY: demo test check bench build deps assets
 
 deps:
 	@scripts/ensure-build-deps.sh
@@ -25,6 +26,11 @@ demo: build
 
 test: deps
 	scripts/run-tests.sh
+
+check: deps
+	$(CARGO) fmt --check
+	scripts/check-features.sh
+	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) clippy --release --all-targets --locked -- -D warnings
 
 bench: build
 	scripts/setup-python.sh >/dev/null
