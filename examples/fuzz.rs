@@ -280,7 +280,7 @@ fn main() {
             loop {
                 std::thread::sleep(Duration::from_millis(500));
                 let s = started.load(Ordering::Relaxed);
-                if s > 0 && t0.elapsed().as_millis() as u64 - s > 20_000 {
+                if s > 0 && (t0.elapsed().as_millis() as u64).saturating_sub(s) > 20_000 {
                     let _ = std::fs::copy(&current, out.join(format!("hang.{}", "bin")));
                     eprintln!(
                         "HANG: the input in {}/hang.bin ran for over 20 s",

@@ -179,7 +179,7 @@ fn malformed_urdfs_meshes_and_parts_give_one_clear_line() {
         (
             "part",
             "parts/in_mm.yaml",
-            &["bushing_mm.stl", "m across", "millimetres"],
+            &["bushing_mm.stl", "m across", "set `units: mm`"],
         ),
         (
             "part",

@@ -222,3 +222,69 @@ fn culling_the_back_faces_of_a_closed_part_changes_no_pixel() -> anyhow::Result<
     }
     Ok(())
 }
+
+#[test]
+fn a_red_plastic_part_renders_red_and_the_brass_part_renders_brass() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let text = std::fs::read_to_string(common::root().join("sim/parts/brass_bushing/part.yaml"))?
+        .replace(
+            "material: brass ",
+            "material: {base_color: [0.8, 0.03, 0.03], metallic: 0.0, roughness: 0.45} ",
+        );
+    assert!(
+        text.contains("base_color"),
+        "the reference part.yaml changed"
+    );
+    std::fs::copy(
+        common::root().join("sim/parts/brass_bushing/bushing.stl"),
+        dir.path().join("bushing.stl"),
+    )?;
+    std::fs::write(dir.path().join("part.yaml"), text)?;
+    let red = PartModel::load(&dir.path().join("part.yaml"))?;
+    let brass = part();
+    assert_eq!(red.material.name, "custom");
+    assert_eq!(brass.material.name, "brass");
+    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
+    let mut r = Renderer::new(GpuContext::new()?, k)?;
+    let mesh = r.add_mesh(&brass.mesh);
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    let eye = centre + Vector3::new(0.12, 0.05, 0.09);
+    let wfc = look_at(&eye, &centre, &Vector3::z(), 0.0);
+    let mean_in_mask = |p: &PartModel| -> anyhow::Result<[f64; 3]> {
+        let f = r.render(
+            &wfc,
+            &[RenderObject {
+                mesh,
+                pose: nalgebra::Isometry3::identity(),
+                material: p.material.render(),
+                id: 1,
+            }],
+            &SceneSetup::default(),
+        )?;
+        let mut sum = [0.0; 3];
+        let mut n = 0.0;
+        for (i, &id) in f.ids.iter().enumerate() {
+            if id == 1 {
+                for c in 0..3 {
+                    sum[c] += f.rgb[3 * i + c] as f64;
+                }
+                n += 1.0;
+            }
+        }
+        assert!(n > 500.0, "the part is in view");
+        Ok(sum.map(|s| s / n))
+    };
+    let [r0, g0, b0] = mean_in_mask(&red)?;
+    assert!(
+        r0 > 1.8 * g0 && r0 > 1.8 * b0,
+        "red plastic: mean rgb {r0:.0} {g0:.0} {b0:.0}"
+    );
+    let [r1, g1, b1] = mean_in_mask(&brass)?;
+    // Brass: yellow (red and green well above blue), and not red plastic.
+    assert!(
+        r1 > 1.2 * b1 && g1 > 1.1 * b1,
+        "brass: mean rgb {r1:.0} {g1:.0} {b1:.0}"
+    );
+    assert!(g1 > 0.6 * r1, "brass is not red: {r1:.0} {g1:.0} {b1:.0}");
+    Ok(())
+}

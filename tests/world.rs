@@ -267,3 +267,165 @@ fn physics_blow_ups_are_errors_not_panics() -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// The reference part's `part.yaml` in `dir` with `edit` applied and its mesh given by `mesh`
+/// (file name, bytes).
+fn part_variant(
+    dir: &std::path::Path,
+    edit: &[(&str, &str)],
+    mesh: (&str, &[u8]),
+) -> anyhow::Result<simrig::assets::PartModel> {
+    let mut text =
+        std::fs::read_to_string(common::root().join("sim/parts/brass_bushing/part.yaml"))?;
+    for (from, to) in edit {
+        assert!(text.contains(from), "part.yaml has no {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    std::fs::write(dir.join(mesh.0), mesh.1)?;
+    let p = dir.join(format!("{}.yaml", mesh.0));
+    std::fs::write(&p, text)?;
+    Ok(simrig::assets::PartModel::load(&p)?)
+}
+
+#[test]
+fn a_mesh_in_millimetres_or_as_ply_gives_the_same_part_as_in_metres() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let m =
+        simrig::assets::PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml"))?;
+    let mm_stl = std::fs::read(common::root().join("tests/bad/parts/bushing_mm.stl"))?;
+    let mm = part_variant(
+        dir.path(),
+        &[("mesh: bushing.stl", "mesh: b_mm.stl\nunits: mm")],
+        ("b_mm.stl", &mm_stl),
+    )?;
+    let ply = simrig::dataset::writer::model_ply(&m.mesh);
+    let as_ply = part_variant(
+        dir.path(),
+        &[("mesh: bushing.stl", "mesh: b.ply")],
+        ("b.ply", ply.as_bytes()),
+    )?;
+    for other in [&mm, &as_ply] {
+        assert!(
+            (other.mass - m.mass).abs() < 1e-6 * m.mass,
+            "{} vs {}",
+            other.mass,
+            m.mass
+        );
+        assert_eq!(other.mesh.triangles.len(), m.mesh.triangles.len());
+        assert!((other.mesh.diameter() - m.mesh.diameter()).abs() < 1e-6);
+    }
+    let worst = mm
+        .mesh
+        .vertices
+        .iter()
+        .zip(&m.mesh.vertices)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "vertices differ by {worst} m");
+    // Without `units: mm` the same file is 1000 times too large, and the error says what to set.
+    let e = part_variant(
+        dir.path(),
+        &[("mesh: bushing.stl", "mesh: b_mm2.stl")],
+        ("b_mm2.stl", &mm_stl),
+    )
+    .map(|_| ())
+    .expect_err("a mesh in mm read as metres")
+    .to_string();
+    assert!(
+        e.contains("m across") && e.contains("set `units: mm`"),
+        "{e}"
+    );
+    // An unknown material preset lists the known ones.
+    let e = part_variant(
+        dir.path(),
+        &[("material: brass", "material: unobtainium")],
+        (
+            "b3.stl",
+            &std::fs::read(common::root().join("sim/parts/brass_bushing/bushing.stl"))?,
+        ),
+    )
+    .map(|_| ())
+    .expect_err("unknown preset")
+    .to_string();
+    assert!(
+        e.contains("unobtainium") && e.contains("stainless_steel"),
+        "{e}"
+    );
+    Ok(())
+}
+
+/// A closed box mesh with corners `lo` and `hi`, outward-facing.
+fn box_mesh(lo: [f64; 3], hi: [f64; 3], mesh: &mut simrig::assets::TriMeshData) {
+    let b = mesh.vertices.len() as u32;
+    for k in 0..8 {
+        mesh.vertices.push(nalgebra::Point3::new(
+            if k & 1 == 0 { lo[0] } else { hi[0] },
+            if k & 2 == 0 { lo[1] } else { hi[1] },
+            if k & 4 == 0 { lo[2] } else { hi[2] },
+        ));
+    }
+    for t in [
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ] {
+        mesh.triangles.push(t.map(|i| b + i));
+    }
+}
+
+#[test]
+fn the_convex_decomposition_of_a_part_with_a_hole_leaves_the_hole_open() {
+    use simrig::world::convex_decomposition;
+    // A 40 mm square frame, 8 mm thick, around a 20 mm square hole.
+    let mut frame = simrig::assets::TriMeshData {
+        vertices: vec![],
+        triangles: vec![],
+    };
+    let (o, i, t) = (0.02, 0.01, 0.008);
+    box_mesh([-o, -o, 0.0], [-i, o, t], &mut frame);
+    box_mesh([i, -o, 0.0], [o, o, t], &mut frame);
+    box_mesh([-i, -o, 0.0], [i, -i, t], &mut frame);
+    box_mesh([-i, i, 0.0], [i, o, t], &mut frame);
+    let shape = convex_decomposition(&frame);
+    let down = |x: f32, y: f32| {
+        let ray = rapier3d::parry::query::Ray::new(
+            rapier3d::math::Vector::new(x, y, 0.05),
+            rapier3d::math::Vector::new(0.0, 0.0, -1.0),
+        );
+        shape.cast_local_ray(&ray, 1.0, true)
+    };
+    assert!(
+        down(0.0, 0.0).is_none(),
+        "a ray through the hole hits the part"
+    );
+    assert!(
+        down(0.003, -0.004).is_none(),
+        "a ray through the hole hits the part"
+    );
+    assert!(
+        down(-0.015, 0.0).is_some(),
+        "a ray onto the frame misses it"
+    );
+    assert!(down(0.0, 0.015).is_some(), "a ray onto the frame misses it");
+    // The convex hull, for comparison, fills the hole.
+    let pts: Vec<_> = frame
+        .vertices
+        .iter()
+        .map(|p| rapier3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32))
+        .collect();
+    let hull = rapier3d::geometry::SharedShape::convex_hull(&pts).expect("hull");
+    let ray = rapier3d::parry::query::Ray::new(
+        rapier3d::math::Vector::new(0.0, 0.0, 0.05),
+        rapier3d::math::Vector::new(0.0, 0.0, -1.0),
+    );
+    assert!(hull.cast_local_ray(&ray, 1.0, true).is_some());
+}

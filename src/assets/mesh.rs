@@ -62,10 +62,12 @@ pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
-    if !matches!(ext.as_str(), "stl" | "obj" | "dae") {
+    if !matches!(ext.as_str(), "stl" | "obj" | "dae" | "ply") {
         return Err(MeshError::Parse {
             path: path.to_path_buf(),
-            message: format!("unsupported mesh extension {ext:?}: expected .stl, .obj or .dae"),
+            message: format!(
+                "unsupported mesh extension {ext:?}: expected .stl, .obj, .dae or .ply"
+            ),
         });
     }
     let bytes = crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| {
@@ -74,6 +76,19 @@ pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
             message: e.to_string(),
         }
     })?;
+    if ext == "ply" {
+        let mesh = super::ply::parse_ply(&bytes).map_err(|message| MeshError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        if mesh.triangles.is_empty() {
+            return Err(MeshError::Invalid {
+                path: path.to_path_buf(),
+                message: "the mesh has no triangles".into(),
+            });
+        }
+        return Ok(mesh);
+    }
     if ext == "stl" {
         check_binary_stl_count(&bytes).map_err(|message| MeshError::Parse {
             path: path.to_path_buf(),

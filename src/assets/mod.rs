@@ -2,11 +2,14 @@
 //! independent kinematic model, mesh loading with mass properties, and the part description.
 
 mod kinematics;
+pub mod material;
 mod mesh;
 mod part;
+pub mod ply;
 mod robot;
 
 pub use kinematics::IkError;
+pub use material::PartMaterial;
 pub use mesh::{MeshError, TriMeshData, load_mesh, weld_key};
-pub use part::{CollisionShape, GraspFrame, PartError, PartModel, Symmetry};
+pub use part::{CollisionShape, GraspFrame, MeshUnits, PartError, PartModel, Symmetry};
 pub use robot::{JointKind, RobotJoint, RobotModel, UrdfError};

@@ -1,5 +1,6 @@
 //! The part model: `part.yaml` (material, density, symmetry, grasp frames) and its mesh.
 
+use super::material::{MaterialFile, PartMaterial};
 use super::mesh::{MeshError, TriMeshData, load_mesh};
 use crate::math::rot_from_rpy;
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
@@ -49,10 +50,17 @@ pub enum PartError {
 struct PartFile {
     name: String,
     mesh: PathBuf,
-    material: String,
+    /// The length unit of the mesh file's coordinates.
+    #[serde(default)]
+    units: MeshUnits,
+    /// A uniform scale applied after the unit (default 1).
+    #[serde(default = "one")]
+    scale: f64,
+    material: MaterialFile,
     density: f64,
-    #[serde(default = "default_part_friction")]
-    friction: f64,
+    /// Default: the material's.
+    #[serde(default)]
+    friction: Option<f64>,
     symmetry: SymmetryFile,
     grasp_frames: Vec<GraspFile>,
     #[serde(default)]
@@ -74,8 +82,43 @@ enum CollisionFile {
         center: [f64; 3],
     },
 }
-fn default_part_friction() -> f64 {
-    0.8
+/// The length unit a CAD export writes its coordinates in.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshUnits {
+    /// Metres (the default, and simrig's unit).
+    #[default]
+    M,
+    /// Centimetres.
+    Cm,
+    /// Millimetres (most CAD exports).
+    Mm,
+    /// Inches.
+    Inch,
+}
+
+impl MeshUnits {
+    /// Metres per unit.
+    pub fn metres(self) -> f64 {
+        match self {
+            Self::M => 1.0,
+            Self::Cm => 0.01,
+            Self::Mm => 0.001,
+            Self::Inch => 0.0254,
+        }
+    }
+
+    /// The unit in which a mesh `size` units across is a part that fits a gripper, if any.
+    fn suggest(size: f64) -> Option<&'static str> {
+        [(Self::Mm, "mm"), (Self::Inch, "inch"), (Self::Cm, "cm")]
+            .into_iter()
+            .find(|(u, _)| (0.002..=0.5).contains(&(size * u.metres())))
+            .map(|(_, n)| n)
+    }
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 #[derive(Debug, Deserialize)]
@@ -156,7 +199,7 @@ pub struct PartModel {
     /// The mesh (part frame, metres).
     pub mesh: TriMeshData,
     /// Material name (e.g. `brass`).
-    pub material: String,
+    pub material: PartMaterial,
     /// Density in kg/m³.
     pub density: f64,
     /// Friction coefficient.
@@ -177,7 +220,7 @@ pub struct PartModel {
 pub const MAX_SEGMENTS: u32 = 256;
 
 /// A part for a robot cell is between 1 mm and 2 m across; outside that the units are wrong.
-fn check_part_size(mesh: &TriMeshData) -> Result<(), String> {
+fn check_part_size(mesh: &TriMeshData, units: MeshUnits, scale: f64) -> Result<(), String> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for v in &mesh.vertices {
@@ -187,19 +230,20 @@ fn check_part_size(mesh: &TriMeshData) -> Result<(), String> {
         }
     }
     let size = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
-    if !size.is_finite() || size > 2.0 {
-        Err(format!(
-            "the part is {} m across: is the mesh in millimetres? (the mesh must be in metres)",
-            crate::scenario::units::fmt_num(size)
-        ))
-    } else if size < 1e-3 {
-        Err(format!(
-            "the part is {} m across: is the mesh scaled down too far? (the mesh must be in metres)",
-            crate::scenario::units::fmt_num(size)
-        ))
-    } else {
-        Ok(())
+    if size.is_finite() && (1e-3..=2.0).contains(&size) {
+        return Ok(());
     }
+    let as_given = units == MeshUnits::M && scale == 1.0;
+    let hint = match MeshUnits::suggest(size / (units.metres() * scale)) {
+        Some(u) if as_given => format!(": is the mesh in {u}? set `units: {u}`"),
+        _ => ": expected a part 1 mm to 2 m across; check `units` and `scale`".into(),
+    };
+    let shown = if size.is_finite() && (1e-4..1e6).contains(&size) {
+        format!("{size:.4}")
+    } else {
+        crate::scenario::units::fmt_num(size)
+    };
+    Err(format!("the part is {shown} m across{hint}"))
 }
 
 impl PartModel {
@@ -232,12 +276,21 @@ impl PartModel {
                 format!("{}: expected a density in (0, 30000] kg/m³", f.density),
             ));
         }
-        if !(0.0..=10.0).contains(&f.friction) {
+        let material = f.material.resolve().map_err(|m| invalid("material", m))?;
+        let friction = f.friction.unwrap_or(material.friction);
+        if !(0.0..=10.0).contains(&friction) {
             return Err(invalid(
                 "friction",
-                format!("{}: expected a friction coefficient in [0, 10]", f.friction),
+                format!("{friction}: expected a friction coefficient in [0, 10]"),
             ));
         }
+        if !(f.scale > 0.0 && f.scale <= 1e6) {
+            return Err(invalid(
+                "scale",
+                format!("{}: expected a uniform scale in (0, 1e6]", f.scale),
+            ));
+        }
+        let to_metres = f.units.metres() * f.scale;
         let unit_axis = |a: [f64; 3]| {
             let v = Vector3::from(a);
             if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) {
@@ -342,8 +395,11 @@ impl PartModel {
             collision.push(shape);
         }
         let mesh_path = path.parent().unwrap_or(Path::new(".")).join(&f.mesh);
-        let mesh = load_mesh(&mesh_path)?;
-        check_part_size(&mesh)
+        let mut mesh = load_mesh(&mesh_path)?;
+        for v in &mut mesh.vertices {
+            v.coords *= to_metres;
+        }
+        check_part_size(&mesh, f.units, f.scale)
             .map_err(|m| invalid("mesh", format!("{}: {m}", mesh_path.display())))?;
         if !mesh.is_closed_outward() {
             return Err(invalid(
@@ -363,9 +419,9 @@ impl PartModel {
             name: f.name,
             mesh_path,
             mesh,
-            material: f.material,
+            material,
             density: f.density,
-            friction: f.friction,
+            friction,
             mass: props.mass,
             symmetry,
             grasps,

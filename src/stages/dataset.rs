@@ -496,14 +496,16 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
      -> (Isometry3<f64>, Vec<RenderObject>, SceneSetup, Meta) {
         let mut rng = stage_rng(f.seed, "dataset", i as u64);
         let world_from_camera = sampler.sample(&mut rng, &centre);
-        let mut brass = Material::brass();
+        // The part's own material (brass for the reference bushing), varied about its values.
+        let mut surface = part.material.render();
         let mut setup = SceneSetup::default();
         let mut noise = 0.0;
         let mut blur = 0.0;
         if cfg.randomize {
-            brass.roughness = rng.random_range(0.2..0.4);
+            let [r0, r1] = part.material.roughness_range;
+            surface.roughness = rng.random_range(r0..r1);
             let tint: f32 = rng.random_range(0.95..1.05);
-            brass.base_color = brass.base_color.map(|c| (c * tint).min(1.0));
+            surface.base_color = surface.base_color.map(|c| (c * tint).min(1.0));
             let lights = rng.random_range(1..=3);
             setup.lights = (0..lights)
                 .map(|_| {
@@ -537,7 +539,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let mut objects = vec![RenderObject {
             mesh: meshes.part,
             pose: Isometry3::identity(),
-            material: brass,
+            material: surface,
             id: 1,
         }];
         if cfg.background == DatasetBackground::Table {

@@ -16,6 +16,8 @@ pub const PART_ID: u32 = 1;
 pub struct CellCamera {
     renderer: Renderer,
     part_mesh: usize,
+    /// The part's material, as in the dataset.
+    part_material: Material,
     boxes: Vec<(usize, Isometry3<f64>, Material)>,
     /// `world_from_camera`.
     pub world_from_camera: Isometry3<f64>,
@@ -81,6 +83,7 @@ impl CellCamera {
         Ok(Self {
             renderer,
             part_mesh,
+            part_material: part.material.render(),
             boxes,
             world_from_camera,
         })
@@ -107,7 +110,7 @@ impl CellCamera {
         objects.push(RenderObject {
             mesh: self.part_mesh,
             pose: *world_from_part,
-            material: Material::brass(),
+            material: self.part_material,
             id: PART_ID,
         });
         self.renderer

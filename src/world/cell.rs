@@ -293,16 +293,9 @@ impl World {
             });
         }
         if builders.is_empty() {
-            let pts: Vec<Vector> = part.mesh.vertices.iter().map(|p| v32(&p.coords)).collect();
-            builders.push(ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
-                WorldError::Config {
-                    key: "part.model".into(),
-                    message: format!(
-                        "{}: cannot build a convex hull of the mesh",
-                        part.mesh_path.display()
-                    ),
-                }
-            })?);
+            // No primitives: convex parts of the mesh (VHACD), so holes, slots and concave
+            // profiles stay open; one hull would fill them.
+            builders.push(ColliderBuilder::new(convex_decomposition(&part.mesh)));
         }
         let i = props.inertia;
         let mprops = MassProperties::with_inertia_matrix(
@@ -601,4 +594,40 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// The convex decomposition (VHACD) of a part mesh, computed once per mesh in a process (every
+/// trial builds a new world with the same part).
+pub fn convex_decomposition(mesh: &crate::assets::TriMeshData) -> rapier3d::geometry::SharedShape {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<HashMap<String, rapier3d::geometry::SharedShape>>> =
+        OnceLock::new();
+    let mut bytes = Vec::with_capacity(mesh.vertices.len() * 24 + mesh.triangles.len() * 12);
+    for v in &mesh.vertices {
+        for c in v.iter() {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for t in &mesh.triangles {
+        for i in t {
+            bytes.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let key = crate::math::sha256_hex(&bytes);
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(shape) = cache
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .get(&key)
+    {
+        return shape.clone();
+    }
+    let pts: Vec<Vector> = mesh.vertices.iter().map(|p| v32(&p.coords)).collect();
+    let shape = rapier3d::geometry::SharedShape::convex_decomposition(&pts, &mesh.triangles);
+    cache
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .insert(key, shape.clone());
+    shape
 }
