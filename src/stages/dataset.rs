@@ -6,17 +6,15 @@
 use super::error::StageError;
 use super::progress::progress_bar;
 use crate::assets::{PartModel, TriMeshData};
-use crate::camera::{
-    CameraError, Frame, GpuContext, Intrinsics, Light, Material, RenderObject, Renderer, SceneSetup,
-};
-use crate::dataset::sampling::{ShellMode, ShellSampler, canonical_label};
+use crate::camera::{CameraError, Frame, GpuContext, Intrinsics, Renderer};
+use crate::dataset::augment::{add_sensor_noise, gaussian_blur};
+use crate::dataset::sampling::{ShellMode, ShellSampler};
+use crate::dataset::scene::{Meta, SceneMeshes, ScenePlan};
 use crate::dataset::writer::{
     bop_camera, bop_gt, bop_gt_info, camera_txt, model_ply, npy_f64, pose_3x4, scaled,
 };
-use crate::math::stage_rng;
-use crate::scenario::{DatasetBackground, DatasetConfig, DatasetFormat, Scenario};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rand::Rng;
+use crate::scenario::{DatasetConfig, DatasetFormat, Scenario};
+use nalgebra::{Isometry3, Point3};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
@@ -222,72 +220,6 @@ fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u
         .collect()
 }
 
-/// Separable Gaussian blur of an RGB8 image in place.
-fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
-    let r = (3.0 * sigma).ceil() as isize;
-    let kernel: Vec<f32> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
-        .collect();
-    let norm: f32 = kernel.iter().sum();
-    let kernel: Vec<f32> = kernel.iter().map(|w| w / norm).collect();
-    let src: Vec<f32> = rgb.iter().map(|&v| v as f32).collect();
-    let mut tmp = vec![0f32; rgb.len()];
-    let mut out = vec![0f32; rgb.len()];
-    blur_pass(&src, &mut tmp, width, height, &kernel, true);
-    blur_pass(&tmp, &mut out, width, height, &kernel, false);
-    for (d, v) in rgb.iter_mut().zip(&out) {
-        *d = v.round().clamp(0.0, 255.0) as u8;
-    }
-}
-
-/// One 1-D pass of a normalised kernel along x (`horizontal`) or y, clamping at the edges.
-fn blur_pass(
-    src: &[f32],
-    dst: &mut [f32],
-    width: usize,
-    height: usize,
-    kernel: &[f32],
-    horizontal: bool,
-) {
-    let r = (kernel.len() / 2) as isize;
-    for y in 0..height {
-        for x in 0..width {
-            for c in 0..3 {
-                let mut acc = 0.0;
-                for (k, w) in kernel.iter().enumerate() {
-                    let o = k as isize - r;
-                    let (xx, yy) = if horizontal {
-                        ((x as isize + o).clamp(0, width as isize - 1) as usize, y)
-                    } else {
-                        (x, (y as isize + o).clamp(0, height as isize - 1) as usize)
-                    };
-                    acc += w * src[(yy * width + xx) * 3 + c];
-                }
-                dst[(y * width + x) * 3 + c] = acc;
-            }
-        }
-    }
-}
-
-/// A renderer's mesh indices.
-struct SceneMeshes {
-    part: usize,
-    table: usize,
-    distractors: [usize; 2],
-}
-
-/// What a frame needs besides its pixels, decided when it is submitted.
-struct Meta {
-    index: usize,
-    label: Isometry3<f64>,
-    noise_seed: u64,
-    noise: f64,
-    blur: f64,
-    background: Option<Arc<Vec<u8>>>,
-    /// The part rendered alone (BOP with distractors).
-    alone: Option<Frame>,
-}
-
 /// Where finished frames go: the BOP annotations, then the encoder threads.
 struct Sink {
     format: DatasetFormat,
@@ -491,115 +423,15 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     });
     let centre = Point3::new(0.0, 0.0, 0.017);
     // What frame i shows: every random choice is drawn from the frame's own seeded stream.
-    let scene = |i: usize,
-                 meshes: &SceneMeshes|
-     -> (Isometry3<f64>, Vec<RenderObject>, SceneSetup, Meta) {
-        let mut rng = stage_rng(f.seed, "dataset", i as u64);
-        let world_from_camera = sampler.sample(&mut rng, &centre);
-        // The part's own material (brass for the reference bushing), varied about its values.
-        let mut surface = part.material.render();
-        let mut setup = SceneSetup::default();
-        let mut noise = 0.0;
-        let mut blur = 0.0;
-        if cfg.randomize {
-            let [r0, r1] = part.material.roughness_range;
-            surface.roughness = rng.random_range(r0..r1);
-            let tint: f32 = rng.random_range(0.95..1.05);
-            surface.base_color = surface.base_color.map(|c| (c * tint).min(1.0));
-            let lights = rng.random_range(1..=3);
-            setup.lights = (0..lights)
-                .map(|_| {
-                    let (az, el) = (
-                        rng.random_range(0.0..std::f64::consts::TAU),
-                        rng.random_range(0.3..1.5_f64),
-                    );
-                    let warm: f32 = rng.random_range(-0.1..0.1);
-                    let intensity: f32 = rng.random_range(1.0..3.5);
-                    Light {
-                        direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
-                        color: [
-                            intensity * (1.0 + warm),
-                            intensity,
-                            intensity * (1.0 - warm),
-                        ],
-                    }
-                })
-                .collect();
-            setup.environment = rng.random_range(0.6..1.4);
-            setup.environment_yaw = rng.random_range(0.0..std::f32::consts::TAU);
-            setup.exposure = rng.random_range(0.8..1.2);
-            noise = rng.random_range(0.0..3.0);
-            let (b0, b1) = (cfg.blur_px[0].get(), cfg.blur_px[1].get());
-            blur = if b1 > b0 {
-                rng.random_range(b0..b1)
-            } else {
-                b0
-            };
-        }
-        let mut objects = vec![RenderObject {
-            mesh: meshes.part,
-            pose: Isometry3::identity(),
-            material: surface,
-            id: 1,
-        }];
-        if cfg.background == DatasetBackground::Table {
-            let mut table = Material::plastic(
-                [
-                    rng.random_range(0.3..0.9),
-                    rng.random_range(0.3..0.9),
-                    rng.random_range(0.3..0.9),
-                ],
-                rng.random_range(0.4..0.9),
-            );
-            table.pattern = rng.random_range(0..4);
-            table.pattern_scale = rng.random_range(10.0..60.0);
-            objects.push(RenderObject {
-                mesh: meshes.table,
-                pose: Isometry3::translation(0.0, 0.0, -0.005),
-                material: table,
-                id: 2,
-            });
-            for d in 0..rng.random_range(0..4) {
-                let (r, a) = (
-                    rng.random_range(0.03..0.08),
-                    rng.random_range(0.0..std::f64::consts::TAU),
-                );
-                let pose = Isometry3::from_parts(
-                    Translation3::new(r * a.cos(), r * a.sin(), 0.01),
-                    // Distractor yaw in [0, 3.14): not PI, so that seeded datasets stay the same.
-                    #[allow(clippy::approx_constant)]
-                    UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)),
-                );
-                let m = Material::plastic(
-                    [
-                        rng.random_range(0.1..0.9),
-                        rng.random_range(0.1..0.9),
-                        rng.random_range(0.1..0.9),
-                    ],
-                    rng.random_range(0.3..0.8),
-                );
-                objects.push(RenderObject {
-                    mesh: meshes.distractors[d % 2],
-                    pose,
-                    material: m,
-                    id: 3 + d as u32,
-                });
-            }
-        }
-        let label = canonical_label(&world_from_camera.inverse(), &part.symmetry);
-        let background = (!backgrounds.is_empty())
-            .then(|| backgrounds[rng.random_range(0..backgrounds.len())].clone());
-        let meta = Meta {
-            index: i,
-            label,
-            noise_seed: rng.random(),
-            noise,
-            blur,
-            background,
-            alone: None,
-        };
-        (world_from_camera, objects, setup, meta)
+    let plan = ScenePlan {
+        seed: f.seed,
+        sampler: &sampler,
+        centre,
+        part: &part,
+        cfg: &cfg,
+        backgrounds: &backgrounds,
     };
+    let scene = |i: usize, meshes: &SceneMeshes| plan.frame(i, meshes);
     // Stops the other renderers when one fails or the encoders have stopped.
     let stop = AtomicBool::new(false);
     let emit = |frame: Frame, meta: Meta| -> bool {
@@ -804,68 +636,6 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     })
 }
 
-/// Standard normal quantiles at the centres of 256 equal-probability bins: a byte of a
-/// uniform random stream indexes one, so each sample is a (discretised) Gaussian variate with
-/// tails cut at ±2.9 σ. Built once, by bisection on Φ (erf per Abramowitz & Stegun 7.1.26,
-/// |error| < 1.5e-7).
-fn normal_quantiles() -> &'static [f64; 256] {
-    static TABLE: std::sync::OnceLock<[f64; 256]> = std::sync::OnceLock::new();
-    TABLE.get_or_init(|| {
-        let erf = |x: f64| {
-            let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
-            let y = 1.0
-                - t * (0.254_829_592
-                    + t * (-0.284_496_736
-                        + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))))
-                    * (-x * x).exp();
-            y.copysign(x)
-        };
-        let phi = |x: f64| 0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2));
-        let mut q = std::array::from_fn(|i| {
-            let p = (i as f64 + 0.5) / 256.0;
-            let (mut lo, mut hi) = (-8.0, 8.0);
-            for _ in 0..60 {
-                let mid = 0.5 * (lo + hi);
-                if phi(mid) < p { lo = mid } else { hi = mid }
-            }
-            0.5 * (lo + hi)
-        });
-        // Rescale to unit variance (the binning shrinks it by 0.5 %).
-        let var = q.iter().map(|z| z * z).sum::<f64>() / 256.0;
-        q.iter_mut().for_each(|z| *z /= var.sqrt());
-        q
-    })
-}
-
-/// Adds zero-mean sensor noise of standard deviation `sigma` (in 8-bit levels), independent
-/// per pixel channel: a seeded xorshift's bytes index a 256-entry table of Gaussian quantiles
-/// scaled to `sigma` — one random word per 8 channels, cheap enough to leave on, and
-/// reproducible.
-fn add_sensor_noise(rgb: &mut [u8], sigma: f64, seed: u64) {
-    let mut state = seed | 1;
-    let mut next = || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
-    let table: [i8; 256] =
-        normal_quantiles().map(|z| (z * sigma).round().clamp(-127.0, 127.0) as i8);
-    let mut chunks = rgb.chunks_exact_mut(8);
-    for chunk in &mut chunks {
-        let r = next().to_le_bytes();
-        let noise: [i16; 8] = std::array::from_fn(|k| table[r[k] as usize] as i16);
-        // Branch-free, so the compiler adds the eight channels in one vector.
-        for (v, n) in chunk.iter_mut().zip(noise) {
-            *v = (*v as i16 + n).clamp(0, 255) as u8;
-        }
-    }
-    let r = next().to_le_bytes();
-    for (v, b) in chunks.into_remainder().iter_mut().zip(r) {
-        *v = v.saturating_add_signed(table[b as usize]);
-    }
-}
-
 /// An encoder thread's reusable buffers.
 #[derive(Default)]
 struct Scratch {
@@ -971,55 +741,4 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
         }
     }
     Ok(frame)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sensor_noise_has_the_requested_spread_and_follows_its_seed() {
-        let grey = vec![128u8; 640 * 480 * 3];
-        for sigma in [0.7, 2.0, 3.0] {
-            let mut img = grey.clone();
-            add_sensor_noise(&mut img, sigma, 42);
-            let d: Vec<f64> = img.iter().map(|&v| v as f64 - 128.0).collect();
-            let mean = d.iter().sum::<f64>() / d.len() as f64;
-            let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
-            // Rounding to whole levels adds 1/12 of a level² of variance.
-            let want = (sigma * sigma + 1.0 / 12.0).sqrt();
-            assert!(mean.abs() < 0.02, "σ {sigma}: mean {mean}");
-            assert!(
-                (sd - want).abs() < 0.08 * want,
-                "σ {sigma}: spread {sd}, want {want}"
-            );
-            // Neighbouring channels are independent.
-            let lag: f64 = d
-                .windows(2)
-                .map(|w| (w[0] - mean) * (w[1] - mean))
-                .sum::<f64>()
-                / (d.len() - 1) as f64;
-            assert!(
-                lag.abs() < 0.02 * sd * sd,
-                "σ {sigma}: lag-1 covariance {lag}"
-            );
-        }
-        let (mut a, mut b, mut c) = (grey.clone(), grey.clone(), grey.clone());
-        add_sensor_noise(&mut a, 2.0, 7);
-        add_sensor_noise(&mut b, 2.0, 7);
-        add_sensor_noise(&mut c, 2.0, 8);
-        assert_eq!(a, b, "same seed, same noise");
-        assert_ne!(a, c, "another seed, other noise");
-    }
-
-    #[test]
-    fn quantile_table_is_a_unit_gaussian() {
-        let q = normal_quantiles();
-        assert!(q.windows(2).all(|w| w[0] < w[1]), "increasing");
-        assert!((q[128] + q[127]).abs() < 1e-9, "symmetric");
-        // Φ⁻¹(128.5 / 256) and Φ⁻¹(255.5 / 256), over the table's σ before rescaling
-        // (√0.99498; Python's statistics.NormalDist gives the same to 1e-6).
-        assert!((q[128] - 0.004_908_1).abs() < 1e-5, "{}", q[128]);
-        assert!((q[255] - 2.892_90).abs() < 1e-3, "tail {}", q[255]);
-    }
 }
