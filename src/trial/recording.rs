@@ -1,0 +1,311 @@
+//! What a trial records: its MCAP (scene, camera image and calibration, perception, plan, joint
+//! states and tf at the recording rate, score) and its part of the run's rerun recording.
+
+use super::*;
+
+/// Creates `trial_<k>.mcap` with its channels and the trial's static records.
+pub(super) fn open_trial_mcap(
+    path: &Path,
+    ctx: &TrialContext<'_>,
+    index: usize,
+) -> Result<McapRecorder, RecordError> {
+    let mut m = McapRecorder::create(path)?;
+    for (topic, schema) in [
+        (topics::JOINT_STATES, "simrig.JointState"),
+        (topics::EE_POSE, "foxglove.PoseInFrame"),
+        (topics::GRIPPER, "simrig.GripperState"),
+        (topics::TF, "foxglove.FrameTransforms"),
+        (topics::CAMERA_IMAGE, "foxglove.CompressedImage"),
+        (topics::CAMERA_INFO, "foxglove.CameraCalibration"),
+        (topics::PART_ESTIMATED, "foxglove.PoseInFrame"),
+        (topics::PART_TRUE, "foxglove.PoseInFrame"),
+        (topics::PLAN, "simrig.Plan"),
+        (topics::SCORE, "simrig.TrialScore"),
+    ] {
+        m.add_channel(topic, schema)?;
+    }
+    let mut meta = BTreeMap::new();
+    meta.insert("scenario".into(), ctx.scenario.file.name.clone());
+    meta.insert("scenario_hash".into(), ctx.scenario.hash.clone());
+    meta.insert("seed".into(), ctx.scenario.file.seed.to_string());
+    meta.insert("trial".into(), index.to_string());
+    meta.insert("perception".into(), ctx.estimator.name().to_string());
+    meta.insert("simrig_version".into(), crate::VERSION.into());
+    m.metadata("simrig", meta)?;
+    Ok(m)
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn write_perception(
+    m: &mut McapRecorder,
+    ctx: &TrialContext<'_>,
+    frame: &Image,
+    cam: &Isometry3<f64>,
+    truth: &Isometry3<f64>,
+    est: &Isometry3<f64>,
+    plan: Option<&crate::dmp::SkillPlan>,
+    world: &World,
+) -> Result<(), RecordError> {
+    let stamp = Time::from_secs(0.0);
+    let mut jpeg = Vec::new();
+    let enc = jpeg_encoder::Encoder::new(&mut jpeg, 90);
+    enc.encode(
+        &frame.rgb,
+        frame.width as u16,
+        frame.height as u16,
+        jpeg_encoder::ColorType::Rgb,
+    )
+    .map_err(|e| RecordError::Mcap {
+        path: PathBuf::from("camera image"),
+        message: e.to_string(),
+    })?;
+    m.write(
+        topics::CAMERA_IMAGE,
+        0.0,
+        &CompressedImageMsg {
+            timestamp: stamp,
+            frame_id: "camera".into(),
+            data: base64(&jpeg),
+            format: "jpeg".into(),
+        },
+    )?;
+    let k = &ctx.k;
+    m.write(
+        topics::CAMERA_INFO,
+        0.0,
+        &CameraCalibrationMsg {
+            timestamp: stamp,
+            frame_id: "camera".into(),
+            width: k.width,
+            height: k.height,
+            distortion_model: "plumb_bob".into(),
+            D: vec![0.0; 5],
+            K: vec![k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+            R: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            P: vec![
+                k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ],
+        },
+    )?;
+    m.write(
+        topics::PART_TRUE,
+        0.0,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(truth),
+        },
+    )?;
+    m.write(
+        topics::PART_ESTIMATED,
+        0.0,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(est),
+        },
+    )?;
+    let c = PoseMsg::from_iso(cam);
+    m.write(
+        topics::TF,
+        0.0,
+        &FrameTransforms {
+            transforms: vec![FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: "world".into(),
+                child_frame_id: "camera".into(),
+                translation: c.position,
+                rotation: c.orientation,
+            }],
+        },
+    )?;
+    if let Some(p) = plan {
+        let every = 2;
+        let ee: Vec<Vec3> =
+            p.y.iter()
+                .step_by(every)
+                .map(|q| {
+                    let v = world.robot.model_ee_pose(q).translation.vector;
+                    Vec3 {
+                        x: v.x,
+                        y: v.y,
+                        z: v.z,
+                    }
+                })
+                .collect();
+        let msg = serde_json::json!({
+            "timestamp": stamp, "joint_names": ctx.skill.joint_names, "t": p.t.iter().step_by(every).collect::<Vec<_>>(),
+            "positions": p.y.iter().step_by(every).collect::<Vec<_>>(), "segment": p.segment.iter().step_by(every).collect::<Vec<_>>(),
+            "segment_names": ctx.skill.segments.iter().map(|s| s.name.clone()).collect::<Vec<_>>(), "ee_path": ee,
+        });
+        m.write(topics::PLAN, 0.0, &msg)?;
+    }
+    Ok(())
+}
+
+pub(super) fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), RecordError> {
+    let t = world.time;
+    let stamp = Time::from_secs(t);
+    let js = world.joint_state();
+    let n_arm = world.robot.arm_dofs();
+    m.write(
+        topics::JOINT_STATES,
+        t,
+        &JointStateMsg {
+            timestamp: stamp,
+            name: js.names.clone(),
+            position: js.position.clone(),
+            velocity: js.velocity.clone(),
+            effort: js.effort.clone(),
+        },
+    )?;
+    m.write(
+        topics::EE_POSE,
+        t,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(&world.ee_pose()),
+        },
+    )?;
+    let cmd = match world.robot.gripper_command() {
+        GripperCommand::Open => "open",
+        GripperCommand::Close => "close",
+    };
+    m.write(
+        topics::GRIPPER,
+        t,
+        &GripperMsg {
+            timestamp: stamp,
+            command: cmd.into(),
+            finger_positions: js.position[n_arm.min(js.position.len())..].to_vec(),
+        },
+    )?;
+    let mut transforms: Vec<FrameTransform> = world
+        .link_poses()
+        .iter()
+        .map(|(name, pose)| {
+            let p = PoseMsg::from_iso(pose);
+            FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: "world".into(),
+                child_frame_id: name.clone(),
+                translation: p.position,
+                rotation: p.orientation,
+            }
+        })
+        .collect();
+    if let Some(pp) = world.part_pose() {
+        let p = PoseMsg::from_iso(&pp);
+        transforms.push(FrameTransform {
+            timestamp: stamp,
+            parent_frame_id: "world".into(),
+            child_frame_id: "part".into(),
+            translation: p.position,
+            rotation: p.orientation,
+        });
+    }
+    m.write(topics::TF, t, &FrameTransforms { transforms })
+}
+
+/// One trial in the run's rerun recording: camera image with the true (green) and estimated
+/// (orange) model points, planned vs executed tool paths, the outcome.
+pub(super) fn log_trial_rrd(
+    r: &RrdRecorder,
+    result: &TrialResult,
+    trace: &Trace,
+    offset: f64,
+) -> Result<(), RecordError> {
+    let rec = r.rec();
+    rec.set_time_sequence("trial", result.index as i64);
+    for (t, links, part) in &trace.frames {
+        rec.set_duration_secs("run_time", offset + t);
+        r.log_link_poses(links)?;
+        if let Some(p) = part {
+            rec.log("world/part", &crate::record::rerun_transform(p))
+                .map_err(|e| r.err(e))?;
+        }
+    }
+    rec.set_duration_secs("run_time", offset);
+    let base = format!("trials/{}", result.index);
+    if let Some((w, h, rgb)) = &trace.image {
+        rec.log(
+            format!("{base}/camera/image"),
+            &rerun::Image::from_rgb24(rgb.clone(), [*w, *h]),
+        )
+        .map_err(|e| r.err(e))?;
+        rec.log(
+            format!("{base}/camera/image/true"),
+            &rerun::Points2D::new(trace.true_px.clone())
+                .with_colors([rerun::Color::from_rgb(40, 200, 60)])
+                .with_radii([1.5]),
+        )
+        .map_err(|e| r.err(e))?;
+        if !trace.est_px.is_empty() {
+            rec.log(
+                format!("{base}/camera/image/estimated"),
+                &rerun::Points2D::new(trace.est_px.clone())
+                    .with_colors([rerun::Color::from_rgb(255, 140, 0)])
+                    .with_radii([1.5]),
+            )
+            .map_err(|e| r.err(e))?;
+        }
+    }
+    if !trace.planned_path.is_empty() {
+        rec.log(
+            format!("{base}/world/planned_path"),
+            &rerun::LineStrips3D::new([trace.planned_path.clone()])
+                .with_colors([rerun::Color::from_rgb(80, 140, 255)]),
+        )
+        .map_err(|e| r.err(e))?;
+    }
+    if !trace.ee_path.is_empty() {
+        rec.log(
+            format!("{base}/world/executed_path"),
+            &rerun::LineStrips3D::new([trace.ee_path.clone()]).with_colors([
+                if result.outcome == "pass" {
+                    rerun::Color::from_rgb(40, 200, 60)
+                } else {
+                    rerun::Color::from_rgb(230, 50, 50)
+                },
+            ]),
+        )
+        .map_err(|e| r.err(e))?;
+    }
+    let text = format!(
+        "trial {}: {}{}{}",
+        result.index,
+        result.outcome,
+        result
+            .failure
+            .map(|f| format!(" ({})", f.as_str()))
+            .unwrap_or_default(),
+        result
+            .message
+            .as_ref()
+            .map(|m| format!(": {m}"))
+            .unwrap_or_default()
+    );
+    rec.log(
+        format!("{base}/outcome"),
+        &rerun::TextLog::new(text).with_level(if result.outcome == "pass" {
+            rerun::TextLogLevel::INFO
+        } else {
+            rerun::TextLogLevel::WARN
+        }),
+    )
+    .map_err(|e| r.err(e))?;
+    rec.log(
+        "summary/grasp_success",
+        &rerun::Scalars::single(if result.grasp_success { 1.0 } else { 0.0 }),
+    )
+    .map_err(|e| r.err(e))?;
+    if let Some(pe) = &result.pose_error {
+        rec.log(
+            "summary/pose_error_mm",
+            &rerun::Scalars::single(pe.translation_m * 1e3),
+        )
+        .map_err(|e| r.err(e))?;
+    }
+    Ok(())
+}
