@@ -304,7 +304,8 @@ fn trial_inner(
     trace: &mut Trace,
 ) -> TrialResult {
     match steps::trial_steps(ctx, index, timing, trace) {
-        Ok(r) | Err(r) => r,
+        Ok(r) => r,
+        Err(r) => *r,
     }
 }
 

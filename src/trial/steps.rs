@@ -4,6 +4,9 @@
 
 use super::*;
 
+/// How a step ends the trial early: with the trial's (failed) result.
+pub(super) type Stop = Box<TrialResult>;
+
 /// The trial's random draws, all from its own seeded stream, in this order.
 struct Draw {
     offset: [f64; 2],
@@ -43,11 +46,16 @@ fn settle(
     index: usize,
     d: &Draw,
     timing: &mut TrialTiming,
-) -> Result<Settled, TrialResult> {
+) -> Result<Settled, Stop> {
     let tp = Instant::now();
     let drawn = [d.offset[0], d.offset[1], 0.0, d.yaw];
     let fail = |e: &dyn std::fmt::Display| {
-        failed(index, drawn, FailureReason::PhysicsError, e.to_string())
+        Box::new(failed(
+            index,
+            drawn,
+            FailureReason::PhysicsError,
+            e.to_string(),
+        ))
     };
     let mut world = World::from_scenario(ctx.scenario).map_err(|e| fail(&e))?;
     world.place_part(d.offset, d.yaw);
@@ -80,15 +88,15 @@ fn perceive(
     noise: &[f64; 6],
     timing: &mut TrialTiming,
     trace: &mut Trace,
-) -> Result<Perceived, TrialResult> {
+) -> Result<Perceived, Stop> {
     let tr = Instant::now();
     let frame = ctx.camera.capture(&s.part_rest).map_err(|e| {
-        failed(
+        Box::new(failed(
             index,
             s.start,
             FailureReason::Perception,
             format!("camera: {e}"),
-        )
+        ))
     })?;
     timing.render_s = tr.elapsed().as_secs_f64();
     let cam = ctx.camera.world_from_camera;
@@ -121,7 +129,7 @@ fn perceive(
             PoseError::NotFound(m) => format!("{m} ({visible} part pixels visible)"),
             e => e.to_string(),
         };
-        failed(index, s.start, FailureReason::Perception, message)
+        Box::new(failed(index, s.start, FailureReason::Perception, message))
     })?;
     timing.inference_stages = est.times;
     // Ablation noise is applied in the world frame; without it the estimate is used as it is.
@@ -372,7 +380,7 @@ pub(super) fn trial_steps(
     index: usize,
     timing: &mut TrialTiming,
     trace: &mut Trace,
-) -> Result<TrialResult, TrialResult> {
+) -> Result<TrialResult, Stop> {
     let d = draw(ctx, index);
     let s = settle(ctx, index, &d, timing)?;
     let p = perceive(ctx, index, &s, &d.noise, timing, trace)?;
@@ -392,7 +400,7 @@ pub(super) fn trial_steps(
         Err((reason, message)) => {
             result.failure = Some(reason);
             result.message = Some(message);
-            return Err(result);
+            return Err(Box::new(result));
         }
     };
     // The offline plan (for the recording: planned vs executed).
@@ -413,7 +421,7 @@ pub(super) fn trial_steps(
         Err(message) => {
             result.failure = Some(FailureReason::PhysicsError);
             result.message = Some(message);
-            return Err(result);
+            return Err(Box::new(result));
         }
     };
     timing.recording_s += trec.elapsed().as_secs_f64();
