@@ -36,118 +36,146 @@ enum Command {
     /// Kinesthetic teaching: the scripted human pushes the compliant arm through the task;
     /// writes recordings/<scenario>/demo.mcap and demo.rrd.
     #[command(after_help = "Example:\n  simrig teach scenarios/brass_bushing.yaml")]
-    Teach {
-        /// Scenario YAML file.
-        scenario: PathBuf,
-    },
+    Teach(TeachArgs),
     /// Learns the taught task: one DMP per sub-task of demo.mcap; writes skill.json and fit.rrd.
     #[command(after_help = "Example:\n  simrig fit scenarios/brass_bushing.yaml")]
-    Fit {
-        /// Scenario YAML file.
-        scenario: PathBuf,
-    },
+    Fit(FitArgs),
     /// Renders the synthetic pose dataset (clean-pvnet layout) of the scenario's part.
     #[command(
         after_help = "Examples:\n  simrig dataset scenarios/brass_bushing.yaml\n  simrig dataset scenarios/brass_bushing.yaml --images 50 --out /tmp/ds\n  simrig dataset scenarios/brass_bushing.yaml --format bop"
     )]
-    Dataset {
-        /// Scenario YAML file.
-        scenario: PathBuf,
-        /// Number of images (default: the scenario's dataset.images).
-        #[arg(long, value_parser = count_arg::<1, 1_000_000>)]
-        images: Option<usize>,
-        /// Output folder (default: recordings/<scenario>/dataset).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Layout: pvnet (clean-pvnet's custom layout) or bop (default: the scenario's).
-        #[arg(long, value_enum)]
-        format: Option<DatasetFormat>,
-    },
+    Dataset(DatasetArgs),
     /// Trains the pose net (PVNet-style) on the scenario's dataset; writes recordings/<scenario>/model/.
     #[command(
         after_help = "Examples:\n  simrig train scenarios/brass_bushing.yaml\n  simrig train scenarios/brass_bushing.yaml --epochs 5 --limit 100\n  simrig train scenarios/brass_bushing.yaml --dataset /data/clean-pvnet/custom --resume\n\nView the loss curves: rerun recordings/<scenario>/train.rrd"
     )]
-    Train {
-        /// Scenario YAML file.
-        scenario: PathBuf,
-        /// Dataset folder in the clean-pvnet layout (default: the scenario's dataset).
-        #[arg(long)]
-        dataset: Option<PathBuf>,
-        /// Model folder (default: recordings/<scenario>/model).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Epochs (default: the scenario's training.epochs).
-        #[arg(long, value_parser = count_arg::<1, 100_000>)]
-        epochs: Option<usize>,
-        /// Use only the first N images.
-        #[arg(long)]
-        limit: Option<usize>,
-        /// Continue from the weights in the model folder.
-        #[arg(long)]
-        resume: bool,
-    },
+    Train(TrainArgs),
     /// Pose metrics of the trained net on its held-out split: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU, timing.
     #[command(
         after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20\n  simrig eval scenarios/brass_bushing.yaml --dataset /tmp/unseen --all-images   # a dataset the net never saw"
     )]
-    Eval {
-        /// Scenario YAML file.
-        scenario: PathBuf,
-        /// Model folder (default: recordings/<scenario>/model).
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Dataset folder (default: the one the model was trained on).
-        #[arg(long)]
-        dataset: Option<PathBuf>,
-        /// At most N held-out images.
-        #[arg(long)]
-        limit: Option<usize>,
-        /// Every image of the dataset, not only the model's held-out split (for a dataset the
-        /// model was not trained on, e.g. one rendered with another seed).
-        #[arg(long)]
-        all_images: bool,
-    },
+    Eval(EvalArgs),
     /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
     /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
     #[command(
         after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}"
     )]
-    Run {
-        /// Scenario YAML file.
-        scenario: PathBuf,
-        /// Number of trials (default: the scenario's trials.count).
-        #[arg(long, value_parser = count_arg::<1, 1_000_000>)]
-        trials: Option<usize>,
-        /// Seed (default: the scenario's seed).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Run only the trials with index = i mod n.
-        #[arg(long, value_name = "i/n")]
-        shard: Option<String>,
-        /// Pose estimator: pvnet (the trained net) or oracle (the true pose).
-        #[arg(long, value_enum)]
-        perception: Option<Perception>,
-        /// Output folder (default: recordings/<scenario>/<run-id>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Do not write trial_<k>.mcap files.
-        #[arg(long)]
-        no_mcap: bool,
-    },
+    Run(RunArgs),
     /// Merges shard reports into the report (and gate) of the whole run.
     #[command(
         after_help = "Example:\n  simrig merge shard0/report.json shard1/report.json --out merged/"
     )]
-    Merge {
-        /// Shard reports (report.json files).
-        #[arg(required = true)]
-        reports: Vec<PathBuf>,
-        /// Output folder for the merged report.json and junit.xml (default: beside the first report, `merged/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Merge(MergeArgs),
     /// Prints the JSON Schema of scenario files.
     Schema,
+}
+
+/// The arguments of `simrig teach`.
+#[derive(clap::Args)]
+struct TeachArgs {
+    /// Scenario YAML file.
+    scenario: PathBuf,
+}
+
+/// The arguments of `simrig fit`.
+#[derive(clap::Args)]
+struct FitArgs {
+    /// Scenario YAML file.
+    scenario: PathBuf,
+}
+
+/// The arguments of `simrig dataset`.
+#[derive(clap::Args)]
+struct DatasetArgs {
+    /// Scenario YAML file.
+    scenario: PathBuf,
+    /// Number of images (default: the scenario's dataset.images).
+    #[arg(long, value_parser = count_arg::<1, 1_000_000>)]
+    images: Option<usize>,
+    /// Output folder (default: recordings/<scenario>/dataset).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Layout: pvnet (clean-pvnet's custom layout) or bop (default: the scenario's).
+    #[arg(long, value_enum)]
+    format: Option<DatasetFormat>,
+}
+
+/// The arguments of `simrig train`.
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Scenario YAML file.
+    scenario: PathBuf,
+    /// Dataset folder in the clean-pvnet layout (default: the scenario's dataset).
+    #[arg(long)]
+    dataset: Option<PathBuf>,
+    /// Model folder (default: recordings/<scenario>/model).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Epochs (default: the scenario's training.epochs).
+    #[arg(long, value_parser = count_arg::<1, 100_000>)]
+    epochs: Option<usize>,
+    /// Use only the first N images.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Continue from the weights in the model folder.
+    #[arg(long)]
+    resume: bool,
+}
+
+/// The arguments of `simrig eval`.
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Scenario YAML file.
+    scenario: PathBuf,
+    /// Model folder (default: recordings/<scenario>/model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Dataset folder (default: the one the model was trained on).
+    #[arg(long)]
+    dataset: Option<PathBuf>,
+    /// At most N held-out images.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Every image of the dataset, not only the model's held-out split (for a dataset the
+    /// model was not trained on, e.g. one rendered with another seed).
+    #[arg(long)]
+    all_images: bool,
+}
+
+/// The arguments of `simrig run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario YAML file.
+    scenario: PathBuf,
+    /// Number of trials (default: the scenario's trials.count).
+    #[arg(long, value_parser = count_arg::<1, 1_000_000>)]
+    trials: Option<usize>,
+    /// Seed (default: the scenario's seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run only the trials with index = i mod n.
+    #[arg(long, value_name = "i/n")]
+    shard: Option<String>,
+    /// Pose estimator: pvnet (the trained net) or oracle (the true pose).
+    #[arg(long, value_enum)]
+    perception: Option<Perception>,
+    /// Output folder (default: recordings/<scenario>/<run-id>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Do not write trial_<k>.mcap files.
+    #[arg(long)]
+    no_mcap: bool,
+}
+
+/// The arguments of `simrig merge`.
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// Shard reports (report.json files).
+    #[arg(required = true)]
+    reports: Vec<PathBuf>,
+    /// Output folder for the merged report.json and junit.xml (default: beside the first report, `merged/`).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 /// A count argument in `LO..=HI`, as the scenario's counts are bounded.
@@ -249,260 +277,298 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
     match &cli.command {
         Command::Schema => {
             println!("{}", json_schema());
+            Ok(ExitCode::SUCCESS)
         }
-        Command::Teach { scenario } => {
-            let s = Scenario::load(scenario)?;
-            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
-            let opts = TeachOptions {
-                recordings_root: cli.recordings.clone(),
-                write_rrd: !cli.no_rrd,
-                progress: true,
-                interrupt: Some(interrupt),
-            };
-            let out = stages::teach(&s, &opts)?;
-            let worst = out.arrival_errors.iter().cloned().fold(0.0, f64::max);
-            tracing::info!(
-                "taught {:.1} s, {} samples, {} waypoints reached (worst {:.1} mm), peak human force {:.1} N, part lifted {:.0} mm",
-                out.duration,
-                out.samples,
-                out.arrival_errors.len(),
-                worst * 1e3,
-                out.peak_force,
-                out.part_peak_lift * 1e3
-            );
-            if let Some(p) = out.part_final {
-                let v = p.translation.vector;
-                tracing::info!("part ends at ({:.3}, {:.3}, {:.3}) m", v.x, v.y, v.z);
-            }
-            println!("{}", out.demo.display());
-            if let Some(r) = out.rrd {
-                println!("{}", r.display());
-            }
-        }
-        Command::Dataset {
-            scenario,
-            images,
-            out,
-            format,
-        } => {
-            let s = Scenario::load(scenario)?;
-            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
-            let format = *format;
-            let opts = stages::DatasetOptions {
-                images: *images,
-                out: out.clone(),
-                format,
-                recordings_root: cli.recordings.clone(),
-                progress: true,
-                interrupt: Some(interrupt),
-            };
-            let out = stages::dataset(&s, &opts)?;
-            tracing::info!(
-                "{} images in {:.1} s ({:.1} images/s; start-up {:.2} s) on {}, JPEG by {}",
-                out.images,
-                out.seconds,
-                out.images as f64 / out.seconds.max(1e-9),
-                out.setup_seconds,
-                out.adapter,
-                simrig::dataset::jpeg::encoder_name()
-            );
-            println!("{}", out.dir.display());
-        }
-        Command::Run {
-            scenario,
-            trials,
-            seed,
-            shard,
-            perception,
-            out,
-            no_mcap,
-        } => {
-            let s = Scenario::load(scenario)?;
-            let shard = shard
-                .as_deref()
-                .map(stages::parse_shard)
-                .transpose()
-                .map_err(anyhow::Error::msg)?;
-            let perception = *perception;
-            let opts = stages::RunOptions {
-                recordings_root: cli.recordings.clone(),
-                trials: *trials,
-                seed: *seed,
-                shard,
-                perception,
-                write_rrd: !cli.no_rrd,
-                write_mcap: !*no_mcap,
-                out: out.clone(),
-                progress: true,
-                interrupt: Some(interrupt),
-            };
-            let out = stages::run(&s, &opts)?;
-            print!("{}", simrig::report::table(&out.report));
-            let t = &out.report.timing;
-            tracing::info!(
-                "{:.1} trials/min; time in physics {:.0} %, rendering {:.0} %, inference {:.0} %, recording {:.0} %",
-                t.trials_per_minute,
-                100.0 * t.share.get("physics").unwrap_or(&0.0),
-                100.0 * t.share.get("rendering").unwrap_or(&0.0),
-                100.0 * t.share.get("inference").unwrap_or(&0.0),
-                100.0 * t.share.get("recording").unwrap_or(&0.0)
-            );
-            println!("{}", out.dir.display());
-            if out.report.gate.as_ref().is_some_and(|g| !g.passed) {
-                return Ok(ExitCode::from(1));
-            }
-        }
-        Command::Merge { reports, out } => {
-            let mut loaded = Vec::new();
-            for p in reports {
-                loaded.push((p.clone(), simrig::report::read_report(p)?));
-            }
-            let merged = simrig::report::merge(&loaded, None)?;
-            let dir = out.clone().unwrap_or_else(|| {
-                reports[0]
-                    .parent()
-                    .and_then(|p| p.parent())
-                    .unwrap_or(std::path::Path::new("."))
-                    .join(format!(
-                        "{}-merged",
-                        stages::run_id(
-                            merged.seed,
-                            simrig::scenario::Perception::from_name(&merged.perception)
-                                .unwrap_or_default(),
-                            None
-                        )
-                    ))
-            });
-            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            stages::write_report(&dir, &merged)?;
-            print!("{}", simrig::report::table(&merged));
-            println!("{}", dir.display());
-            if merged.gate.as_ref().is_some_and(|g| !g.passed) {
-                return Ok(ExitCode::from(1));
-            }
-        }
-        Command::Train {
-            scenario,
-            dataset,
-            out,
-            epochs,
-            limit,
-            resume,
-        } => {
-            let s = Scenario::load(scenario)?;
-            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
-            let opts = stages::TrainOptions {
-                recordings_root: cli.recordings.clone(),
-                dataset: dataset.clone(),
-                out: out.clone(),
-                epochs: *epochs,
-                limit: *limit,
-                resume: *resume,
-                write_rrd: !cli.no_rrd,
-                progress: true,
-                interrupt: Some(interrupt),
-            };
-            let out = stages::train(&s, &opts)?;
-            let last = out.log.last();
-            tracing::info!(
-                "trained {} epochs in {:.0} s on {}; final loss {:.4}{}",
-                out.log.len(),
-                out.seconds,
-                out.device,
-                last.map(|l| l.loss).unwrap_or(f64::NAN),
-                last.and_then(|l| l.val_add_s)
-                    .map(|a| format!(", val ADD-S {:.1} %", a * 100.0))
-                    .unwrap_or_default()
-            );
-            println!("{}", out.dir.display());
-        }
-        Command::Eval {
-            scenario,
-            model,
-            dataset,
-            limit,
-            all_images,
-        } => {
-            let s = Scenario::load(scenario)?;
-            let out = stages::eval(
-                &s,
-                &stages::EvalOptions {
-                    recordings_root: cli.recordings.clone(),
-                    model: model.clone(),
-                    dataset: dataset.clone(),
-                    limit: *limit,
-                    all_images: *all_images,
-                    progress: true,
-                },
-            )?;
-            let m = &out.summary;
-            println!("{:<28} {:>10}", "metric", "value");
-            println!(
-                "{:<28} {:>10}",
-                "images (not found)",
-                format!("{} ({})", m.images, m.not_found)
-            );
-            for (name, v) in [
-                ("ADD < 10% diameter", m.add_accuracy),
-                ("ADD-S < 10% diameter", m.add_s_accuracy),
-                ("2D projection < 5 px", m.proj_2d_accuracy),
-                ("5 cm 5 deg", m.cm5_deg5_accuracy),
-                ("mean mask IoU", m.mean_mask_iou),
-            ] {
-                println!("{:<28} {:>9.1}%", name, 100.0 * v);
-            }
-            println!(
-                "{:<28} {:>10.2}",
-                "median translation (mm)", m.median_translation_mm
-            );
-            println!(
-                "{:<28} {:>10.2}",
-                "median rotation (deg, sym)", m.median_rotation_deg
-            );
-            println!(
-                "{:<28} {:>10.2}",
-                "median 2D projection (px)", m.median_proj_2d_px
-            );
-            println!(
-                "{:<28} {:>10.2}",
-                "median depth error (mm)", m.median_depth_error_mm
-            );
-            println!(
-                "{:<28} {:>10}",
-                "time net/vote/PnP (ms)",
-                format!(
-                    "{:.1}/{:.1}/{:.1}",
-                    m.mean_network_ms, m.mean_voting_ms, m.mean_pnp_ms
+        Command::Teach(args) => cmd_teach(cli, args, interrupt),
+        Command::Dataset(args) => cmd_dataset(cli, args, interrupt),
+        Command::Run(args) => cmd_run(cli, args, interrupt),
+        Command::Merge(args) => cmd_merge(args),
+        Command::Train(args) => cmd_train(cli, args, interrupt),
+        Command::Eval(args) => cmd_eval(cli, args),
+        Command::Fit(args) => cmd_fit(cli, args),
+    }
+}
+
+/// `simrig teach`.
+fn cmd_teach(cli: &Cli, args: &TeachArgs, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
+    let TeachArgs { scenario } = args;
+    let s = Scenario::load(scenario)?;
+    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let opts = TeachOptions {
+        recordings_root: cli.recordings.clone(),
+        write_rrd: !cli.no_rrd,
+        progress: true,
+        interrupt: Some(interrupt),
+    };
+    let out = stages::teach(&s, &opts)?;
+    let worst = out.arrival_errors.iter().cloned().fold(0.0, f64::max);
+    tracing::info!(
+        "taught {:.1} s, {} samples, {} waypoints reached (worst {:.1} mm), peak human force {:.1} N, part lifted {:.0} mm",
+        out.duration,
+        out.samples,
+        out.arrival_errors.len(),
+        worst * 1e3,
+        out.peak_force,
+        out.part_peak_lift * 1e3
+    );
+    if let Some(p) = out.part_final {
+        let v = p.translation.vector;
+        tracing::info!("part ends at ({:.3}, {:.3}, {:.3}) m", v.x, v.y, v.z);
+    }
+    println!("{}", out.demo.display());
+    if let Some(r) = out.rrd {
+        println!("{}", r.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `simrig dataset`.
+fn cmd_dataset(
+    cli: &Cli,
+    args: &DatasetArgs,
+    interrupt: Arc<AtomicBool>,
+) -> anyhow::Result<ExitCode> {
+    let DatasetArgs {
+        scenario,
+        images,
+        out,
+        format,
+    } = args;
+    let s = Scenario::load(scenario)?;
+    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let format = *format;
+    let opts = stages::DatasetOptions {
+        images: *images,
+        out: out.clone(),
+        format,
+        recordings_root: cli.recordings.clone(),
+        progress: true,
+        interrupt: Some(interrupt),
+    };
+    let out = stages::dataset(&s, &opts)?;
+    tracing::info!(
+        "{} images in {:.1} s ({:.1} images/s; start-up {:.2} s) on {}, JPEG by {}",
+        out.images,
+        out.seconds,
+        out.images as f64 / out.seconds.max(1e-9),
+        out.setup_seconds,
+        out.adapter,
+        simrig::dataset::jpeg::encoder_name()
+    );
+    println!("{}", out.dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `simrig run`.
+fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
+    let RunArgs {
+        scenario,
+        trials,
+        seed,
+        shard,
+        perception,
+        out,
+        no_mcap,
+    } = args;
+    let s = Scenario::load(scenario)?;
+    let shard = shard
+        .as_deref()
+        .map(stages::parse_shard)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    let perception = *perception;
+    let opts = stages::RunOptions {
+        recordings_root: cli.recordings.clone(),
+        trials: *trials,
+        seed: *seed,
+        shard,
+        perception,
+        write_rrd: !cli.no_rrd,
+        write_mcap: !*no_mcap,
+        out: out.clone(),
+        progress: true,
+        interrupt: Some(interrupt),
+    };
+    let out = stages::run(&s, &opts)?;
+    print!("{}", simrig::report::table(&out.report));
+    let t = &out.report.timing;
+    tracing::info!(
+        "{:.1} trials/min; time in physics {:.0} %, rendering {:.0} %, inference {:.0} %, recording {:.0} %",
+        t.trials_per_minute,
+        100.0 * t.share.get("physics").unwrap_or(&0.0),
+        100.0 * t.share.get("rendering").unwrap_or(&0.0),
+        100.0 * t.share.get("inference").unwrap_or(&0.0),
+        100.0 * t.share.get("recording").unwrap_or(&0.0)
+    );
+    println!("{}", out.dir.display());
+    if out.report.gate.as_ref().is_some_and(|g| !g.passed) {
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `simrig merge`.
+fn cmd_merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let MergeArgs { reports, out } = args;
+    let mut loaded = Vec::new();
+    for p in reports {
+        loaded.push((p.clone(), simrig::report::read_report(p)?));
+    }
+    let merged = simrig::report::merge(&loaded, None)?;
+    let dir = out.clone().unwrap_or_else(|| {
+        reports[0]
+            .parent()
+            .and_then(|p| p.parent())
+            .unwrap_or(std::path::Path::new("."))
+            .join(format!(
+                "{}-merged",
+                stages::run_id(
+                    merged.seed,
+                    simrig::scenario::Perception::from_name(&merged.perception).unwrap_or_default(),
+                    None
                 )
-            );
-            println!("{}", out.path.display());
-        }
-        Command::Fit { scenario } => {
-            let s = Scenario::load(scenario)?;
-            let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
-            let out = stages::fit(
-                &s,
-                &FitOptions {
-                    recordings_root: cli.recordings.clone(),
-                    write_rrd: !cli.no_rrd,
-                },
-            )
-            .with_context(|| format!("fitting {}", scenario.display()))?;
-            for (j, name) in out.skill.skill.joint_names.iter().enumerate() {
-                let range = out.joint_ranges[j];
-                let rms = out.skill.reproduction_rms[j];
-                tracing::info!(
-                    "{name:>22}: reproduction RMS {:.5} rad ({:.2} % of its {:.3} rad range)",
-                    rms,
-                    100.0 * rms / range.max(1e-9),
-                    range
-                );
-            }
-            println!("{}", out.skill_path.display());
-            if let Some(r) = out.rrd {
-                println!("{}", r.display());
-            }
-        }
+            ))
+    });
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    stages::write_report(&dir, &merged)?;
+    print!("{}", simrig::report::table(&merged));
+    println!("{}", dir.display());
+    if merged.gate.as_ref().is_some_and(|g| !g.passed) {
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `simrig train`.
+fn cmd_train(cli: &Cli, args: &TrainArgs, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
+    let TrainArgs {
+        scenario,
+        dataset,
+        out,
+        epochs,
+        limit,
+        resume,
+    } = args;
+    let s = Scenario::load(scenario)?;
+    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let opts = stages::TrainOptions {
+        recordings_root: cli.recordings.clone(),
+        dataset: dataset.clone(),
+        out: out.clone(),
+        epochs: *epochs,
+        limit: *limit,
+        resume: *resume,
+        write_rrd: !cli.no_rrd,
+        progress: true,
+        interrupt: Some(interrupt),
+    };
+    let out = stages::train(&s, &opts)?;
+    let last = out.log.last();
+    tracing::info!(
+        "trained {} epochs in {:.0} s on {}; final loss {:.4}{}",
+        out.log.len(),
+        out.seconds,
+        out.device,
+        last.map(|l| l.loss).unwrap_or(f64::NAN),
+        last.and_then(|l| l.val_add_s)
+            .map(|a| format!(", val ADD-S {:.1} %", a * 100.0))
+            .unwrap_or_default()
+    );
+    println!("{}", out.dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `simrig eval`.
+fn cmd_eval(cli: &Cli, args: &EvalArgs) -> anyhow::Result<ExitCode> {
+    let EvalArgs {
+        scenario,
+        model,
+        dataset,
+        limit,
+        all_images,
+    } = args;
+    let s = Scenario::load(scenario)?;
+    let out = stages::eval(
+        &s,
+        &stages::EvalOptions {
+            recordings_root: cli.recordings.clone(),
+            model: model.clone(),
+            dataset: dataset.clone(),
+            limit: *limit,
+            all_images: *all_images,
+            progress: true,
+        },
+    )?;
+    let m = &out.summary;
+    println!("{:<28} {:>10}", "metric", "value");
+    println!(
+        "{:<28} {:>10}",
+        "images (not found)",
+        format!("{} ({})", m.images, m.not_found)
+    );
+    for (name, v) in [
+        ("ADD < 10% diameter", m.add_accuracy),
+        ("ADD-S < 10% diameter", m.add_s_accuracy),
+        ("2D projection < 5 px", m.proj_2d_accuracy),
+        ("5 cm 5 deg", m.cm5_deg5_accuracy),
+        ("mean mask IoU", m.mean_mask_iou),
+    ] {
+        println!("{:<28} {:>9.1}%", name, 100.0 * v);
+    }
+    println!(
+        "{:<28} {:>10.2}",
+        "median translation (mm)", m.median_translation_mm
+    );
+    println!(
+        "{:<28} {:>10.2}",
+        "median rotation (deg, sym)", m.median_rotation_deg
+    );
+    println!(
+        "{:<28} {:>10.2}",
+        "median 2D projection (px)", m.median_proj_2d_px
+    );
+    println!(
+        "{:<28} {:>10.2}",
+        "median depth error (mm)", m.median_depth_error_mm
+    );
+    println!(
+        "{:<28} {:>10}",
+        "time net/vote/PnP (ms)",
+        format!(
+            "{:.1}/{:.1}/{:.1}",
+            m.mean_network_ms, m.mean_voting_ms, m.mean_pnp_ms
+        )
+    );
+    println!("{}", out.path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `simrig fit`.
+fn cmd_fit(cli: &Cli, args: &FitArgs) -> anyhow::Result<ExitCode> {
+    let FitArgs { scenario } = args;
+    let s = Scenario::load(scenario)?;
+    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let out = stages::fit(
+        &s,
+        &FitOptions {
+            recordings_root: cli.recordings.clone(),
+            write_rrd: !cli.no_rrd,
+        },
+    )
+    .with_context(|| format!("fitting {}", scenario.display()))?;
+    for (j, name) in out.skill.skill.joint_names.iter().enumerate() {
+        let range = out.joint_ranges[j];
+        let rms = out.skill.reproduction_rms[j];
+        tracing::info!(
+            "{name:>22}: reproduction RMS {:.5} rad ({:.2} % of its {:.3} rad range)",
+            rms,
+            100.0 * rms / range.max(1e-9),
+            range
+        );
+    }
+    println!("{}", out.skill_path.display());
+    if let Some(r) = out.rrd {
+        println!("{}", r.display());
     }
     Ok(ExitCode::SUCCESS)
 }
