@@ -252,17 +252,13 @@ fn main() -> ExitCode {
                     StageError::Interrupted | StageError::RunInterrupted { .. }
                 )
             });
-            // One line: each cause once (library errors already quote their sources).
-            let mut line = String::new();
-            for cause in e.chain() {
-                let msg = cause.to_string();
-                if !line.contains(&msg) {
-                    if !line.is_empty() {
-                        line.push_str(": ");
-                    }
-                    line.push_str(&msg);
-                }
-            }
+            // One line. Library errors quote their causes in their message and do not chain
+            // them, so the chain is main's own context (if any) followed by the library error.
+            let line = e
+                .chain()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(": ");
             eprintln!("error: {}", line.replace('\n', " "));
             if interrupted {
                 ExitCode::from(130)

@@ -11,12 +11,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum PartError {
     /// `part.yaml` cannot be read.
-    #[error("{path}: cannot read part description: {source}")]
+    #[error("{path}: cannot read part description: {cause}")]
     Read {
         /// The path.
         path: PathBuf,
         /// The IO error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// `part.yaml` does not match the expected fields.
     #[error("{path}:{line}:{column}: {message}")]
@@ -41,7 +41,7 @@ pub enum PartError {
         message: String,
     },
     /// The mesh cannot be loaded.
-    #[error("{0}")]
+    #[error(transparent)]
     Mesh(#[from] MeshError),
 }
 
@@ -252,7 +252,7 @@ impl PartModel {
         let text = crate::input::read_text_bounded(path, crate::input::cap::SETTINGS).map_err(
             |source| PartError::Read {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             },
         )?;
         let f: PartFile = serde_saphyr::from_str(&text).map_err(|e| {

@@ -13,12 +13,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum UrdfError {
     /// The file cannot be read.
-    #[error("{path}: cannot read URDF: {source}")]
+    #[error("{path}: cannot read URDF: {cause}")]
     Read {
         /// The URDF path.
         path: PathBuf,
         /// The IO error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The XML is not a URDF robot.
     #[error("{path}: not a valid URDF: {message}")]
@@ -39,14 +39,14 @@ pub enum UrdfError {
         message: String,
     },
     /// A referenced mesh cannot be loaded.
-    #[error("{path}: {element}: {source}")]
+    #[error("{path}: {element}: {cause}")]
     Mesh {
         /// The URDF path.
         path: PathBuf,
         /// The link that references the mesh.
         element: String,
         /// The mesh error.
-        source: MeshError,
+        cause: MeshError,
     },
 }
 
@@ -195,7 +195,7 @@ impl RobotModel {
         let text = crate::input::read_bounded(path, crate::input::cap::URDF).map_err(|source| {
             UrdfError::Read {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             }
         })?;
         let text = String::from_utf8(text).map_err(|_| UrdfError::Parse {
@@ -432,7 +432,7 @@ impl RobotModel {
                     load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
                         path: path.to_path_buf(),
                         element: el.clone(),
-                        source,
+                        cause: source,
                     })?;
                     *filename = resolved.to_string_lossy().into_owned();
                 }

@@ -58,7 +58,7 @@ fn decode_rgb(path: &Path) -> Result<Image, PoseError> {
     let bytes =
         crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| PoseError::Io {
             path: path.to_path_buf(),
-            source: e,
+            cause: e,
         })?;
     // A JPEG cut short still decodes (the missing rows come out grey): refuse one without its
     // end-of-image marker rather than train on it.

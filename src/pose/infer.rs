@@ -218,7 +218,7 @@ impl PvNetEstimator {
             crate::input::read_text_bounded(&mj, crate::input::cap::REPORT).map_err(|e| {
                 PoseError::Io {
                     path: mj.clone(),
-                    source: e,
+                    cause: e,
                 }
             })?;
         let info: ModelInfo = serde_json::from_str(&text).map_err(|e| PoseError::BadFile {

@@ -27,12 +27,12 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum PoseError {
     /// A file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A file's content is wrong.
     #[error("{}: {message}", path.display())]

@@ -407,7 +407,7 @@ pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError
     let partial = crate::record::atomic::unique_partial(dir);
     let io = |path: &Path, e: std::io::Error| PoseError::Io {
         path: path.to_path_buf(),
-        source: e,
+        cause: e,
     };
     if partial.exists() {
         std::fs::remove_dir_all(&partial).map_err(|e| io(&partial, e))?;

@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
     /// The file cannot be read.
-    #[error("{path}: cannot read demonstration: {source}")]
+    #[error("{path}: cannot read demonstration: {cause}")]
     Read {
         /// The file.
         path: PathBuf,
         /// The IO error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Not a readable MCAP.
     #[error("{path}: not a readable MCAP file: {message}")]
@@ -90,7 +90,7 @@ pub fn read_demo(path: &Path) -> Result<Demo, DemoError> {
         crate::input::read_bounded(path, crate::input::cap::RECORDING).map_err(|source| {
             DemoError::Read {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             }
         })?;
     parse_demo(path, &bytes)

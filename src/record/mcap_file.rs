@@ -10,12 +10,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// Filesystem error.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The IO error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// MCAP encoding error.
     #[error("{path}: MCAP: {message}")]
@@ -50,7 +50,7 @@ impl McapRecorder {
     pub fn create(path: &Path) -> Result<Self, RecordError> {
         let io = |source| RecordError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         };
         let file = AtomicFile::create(path).map_err(io)?;
         let writer = mcap::WriteOptions::new()
@@ -161,7 +161,7 @@ impl McapRecorder {
         let file = w.into_inner();
         file.commit().map_err(|source| RecordError::Io {
             path: self.path.clone(),
-            source,
+            cause: source,
         })
     }
 }

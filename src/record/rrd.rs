@@ -80,7 +80,7 @@ impl RrdRecorder {
     pub fn create(path: &Path, app_id: &'static str) -> Result<Self, RecordError> {
         let file = AtomicFile::create(path).map_err(|source| RecordError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         let rerun_err = |e: &dyn std::fmt::Display| RecordError::Rerun {
             path: path.to_path_buf(),
@@ -92,7 +92,7 @@ impl RrdRecorder {
             .open(file.partial_path())
             .map_err(|source| RecordError::Io {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             })?;
         let encoder = Encoder::new_eager(
             CrateVersion::LOCAL,
@@ -255,7 +255,7 @@ impl RrdRecorder {
         match self.file.take() {
             Some(f) => f.commit().map_err(|source| RecordError::Io {
                 path: self.path.clone(),
-                source,
+                cause: source,
             }),
             None => Ok(self.path.clone()),
         }

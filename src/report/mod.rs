@@ -11,12 +11,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A report is malformed.
     #[error("{}: not a simrig report: {message}", path.display())]
@@ -348,7 +348,7 @@ pub fn read_report(path: &Path) -> Result<Report, ReportError> {
     let text = crate::input::read_text_bounded(path, crate::input::cap::REPORT).map_err(|e| {
         ReportError::Io {
             path: path.to_path_buf(),
-            source: e,
+            cause: e,
         }
     })?;
     serde_json::from_str(&text).map_err(|e| ReportError::Parse {

@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file cannot be read.
-    #[error("{path}: cannot read scenario: {source}")]
+    #[error("{path}: cannot read scenario: {cause}")]
     Read {
         /// The scenario path.
         path: PathBuf,
         /// The IO error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The YAML does not match the scenario model (syntax, type, unknown key, range).
     #[error("{path}:{line}:{column}: {message}")]
@@ -58,7 +58,7 @@ impl Scenario {
             crate::input::read_bounded(&path, crate::input::cap::SETTINGS).map_err(|source| {
                 ScenarioError::Read {
                     path: path.clone(),
-                    source,
+                    cause: source,
                 }
             })?;
         Self::from_bytes(&path, &bytes)

@@ -182,7 +182,7 @@ fn part_region(
 fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u8>>>, StageError> {
     let io = |source| StageError::Io {
         path: dir.to_path_buf(),
-        source,
+        cause: source,
     };
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| {
@@ -209,7 +209,7 @@ fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u
         .map(|f| {
             let img = image::open(f).map_err(|e| StageError::Io {
                 path: f.clone(),
-                source: std::io::Error::other(format!("not a readable image: {e}")),
+                cause: std::io::Error::other(format!("not a readable image: {e}")),
             })?;
             Ok(Arc::new(
                 img.resize_to_fill(width, height, image::imageops::FilterType::Triangle)
@@ -314,7 +314,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     if out.exists() && !out.is_dir() {
         return Err(StageError::Io {
             path: out.clone(),
-            source: std::io::Error::other(
+            cause: std::io::Error::other(
                 "the output path is a file: expected a folder (or nothing)",
             ),
         });
@@ -327,7 +327,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
     let partial = crate::record::atomic::unique_partial(&out);
     let io = |p: &Path| {
         let p = p.to_path_buf();
-        move |source| StageError::Io { path: p, source }
+        move |source| StageError::Io {
+            path: p,
+            cause: source,
+        }
     };
     if partial.exists() {
         std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
@@ -621,7 +624,7 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         partial.join("manifest.json"),
         serde_json::to_vec_pretty(&manifest).map_err(|e| StageError::Io {
             path: partial.join("manifest.json"),
-            source: e.into(),
+            cause: e.into(),
         })?,
     )
     .map_err(io(&partial))?;
@@ -679,7 +682,7 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
     let io = |p: PathBuf| {
         move |e: image::ImageError| StageError::Io {
             path: p,
-            source: std::io::Error::other(e),
+            cause: std::io::Error::other(e),
         }
     };
     let (rgb_path, mask_path) = match format {
@@ -699,11 +702,11 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
         .encode_rgb(&frame.rgb, frame.width, frame.height, 95, jpg)
         .map_err(|e| StageError::Io {
             path: rgb_path.clone(),
-            source: std::io::Error::other(e),
+            cause: std::io::Error::other(e),
         })?;
     std::fs::write(&rgb_path, &jpg).map_err(|source| StageError::Io {
         path: rgb_path.clone(),
-        source,
+        cause: source,
     })?;
     let visible = &mut scratch.mask;
     frame.mask_into(1, visible);
@@ -721,7 +724,7 @@ fn write_job(dir: &Path, job: Job, scratch: &mut Scratch) -> Result<Frame, Stage
             std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&label))).map_err(|source| {
                 StageError::Io {
                     path: pose_path,
-                    source,
+                    cause: source,
                 }
             })?;
         }

@@ -22,20 +22,20 @@ pub enum StageError {
     #[error(transparent)]
     Demo(#[from] DemoError),
     /// DMP fitting failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Dmp {
         /// The demonstration.
         path: PathBuf,
         /// The DMP error.
-        source: DmpError,
+        cause: DmpError,
     },
     /// A file cannot be written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The IO error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The camera cannot render.
     #[error(transparent)]

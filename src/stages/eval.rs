@@ -244,7 +244,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     )
     .map_err(|e| StageError::Io {
         path: path.clone(),
-        source: e,
+        cause: e,
     })?;
     Ok(EvalOutcome {
         path,

@@ -128,7 +128,7 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(|source| {
         StageError::Dmp {
             path: demo_path.clone(),
-            source,
+            cause: source,
         }
     })?;
 
@@ -146,7 +146,7 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         )
         .map_err(|source| StageError::Dmp {
             path: demo_path.clone(),
-            source,
+            cause: source,
         })?;
     let mut sq = vec![0.0; names.len()];
     let mut count = 0usize;
@@ -207,12 +207,12 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     };
     let json = serde_json::to_vec_pretty(&file).map_err(|e| StageError::Io {
         path: dir.join("skill.json"),
-        source: std::io::Error::other(e),
+        cause: std::io::Error::other(e),
     })?;
     let skill_path =
         AtomicFile::write_all(&dir.join("skill.json"), &json).map_err(|source| StageError::Io {
             path: dir.join("skill.json"),
-            source,
+            cause: source,
         })?;
 
     let rrd = if opts.write_rrd {

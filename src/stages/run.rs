@@ -130,7 +130,7 @@ pub fn ensure_artefacts(
             built.push("demo".into());
             crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io {
                 path: demo.clone(),
-                source: e,
+                cause: e,
             })?)
         }
     };
@@ -234,8 +234,12 @@ pub fn ensure_artefacts(
 /// skill, dataset, model) in `dir` (the scenario's recordings folder).
 pub fn artefact_lock(dir: &Path) -> Result<crate::record::atomic::DirLock, StageError> {
     let path = dir.join(".artefacts.lock");
-    crate::record::atomic::DirLock::acquire(&path, "this scenario's artefacts")
-        .map_err(|source| StageError::Io { path, source })
+    crate::record::atomic::DirLock::acquire(&path, "this scenario's artefacts").map_err(|source| {
+        StageError::Io {
+            path,
+            cause: source,
+        }
+    })
 }
 
 /// Runs the trials.
@@ -279,7 +283,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let skill_path = rdir.join("skill.json");
     let skill_text = std::fs::read_to_string(&skill_path).map_err(|e| StageError::Io {
         path: skill_path.clone(),
-        source: e,
+        cause: e,
     })?;
     let skill: SkillFile = serde_json::from_str(&skill_text)
         .map_err(|e| StageError::Teaching(format!("{}: {e}", skill_path.display())))?;
@@ -325,7 +329,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let _run_lock = crate::record::atomic::DirLock::acquire(&lock_path, "this run folder")
         .map_err(|source| StageError::Io {
             path: lock_path.clone(),
-            source,
+            cause: source,
         })?;
     prepare_run_dir(&out)?;
     let rrd = if opts.write_rrd {
@@ -449,7 +453,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
 fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
     let io = |e| StageError::Io {
         path: out.to_path_buf(),
-        source: e,
+        cause: e,
     };
     if out.is_dir() {
         for entry in std::fs::read_dir(out).map_err(io)?.flatten() {
@@ -472,12 +476,12 @@ pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
     let p = dir.join("report.json");
     AtomicFile::write_all(&p, json.as_bytes()).map_err(|e| StageError::Io {
         path: p.clone(),
-        source: e,
+        cause: e,
     })?;
     let j = dir.join("junit.xml");
     AtomicFile::write_all(&j, junit(report).as_bytes()).map_err(|e| StageError::Io {
         path: j.clone(),
-        source: e,
+        cause: e,
     })?;
     Ok(())
 }

@@ -224,10 +224,8 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     let log = trained.log.clone();
     let log_json = serde_json::to_string_pretty(&log).unwrap_or_default();
     let lp = out.with_file_name("train_log.json");
-    AtomicFile::write_all(&lp, log_json.as_bytes()).map_err(|e| StageError::Io {
-        path: lp,
-        source: e,
-    })?;
+    AtomicFile::write_all(&lp, log_json.as_bytes())
+        .map_err(|e| StageError::Io { path: lp, cause: e })?;
     if let Some(r) = obs.rrd.take() {
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;
