@@ -105,7 +105,7 @@ impl PartMaterial {
             base_color: self.base_color,
             metallic: self.metallic,
             roughness: self.roughness,
-            pattern: 0,
+            pattern: crate::camera::Pattern::Plain,
             pattern_scale: 1.0,
         }
     }

@@ -13,5 +13,5 @@ pub use context::{CameraError, GpuContext};
 pub use environment::prefetch as prefetch_environment;
 pub use intrinsics::Intrinsics;
 pub use renderer::{
-    Background, Frame, Light, Material, PendingFrame, RenderObject, Renderer, SceneSetup,
+    Background, Frame, Light, Material, Pattern, PendingFrame, RenderObject, Renderer, SceneSetup,
 };

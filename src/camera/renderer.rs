@@ -15,6 +15,30 @@ const OBJECT_STRIDE: u64 = 256;
 const NEAR: f64 = 0.01;
 const FAR: f64 = 20.0;
 
+/// A procedural albedo pattern (the shader's `pattern` uniform is its index).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Pattern {
+    /// The base colour alone.
+    #[default]
+    Plain,
+    /// A checkerboard.
+    Checker,
+    /// Value noise.
+    Noise,
+    /// Wood grain.
+    Wood,
+}
+
+impl Pattern {
+    /// The patterns in the shader's order.
+    pub const ALL: [Pattern; 4] = [Self::Plain, Self::Checker, Self::Noise, Self::Wood];
+
+    /// The shader's index of the pattern.
+    pub fn index(self) -> u32 {
+        self as u32
+    }
+}
+
 /// A metallic-roughness material.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
@@ -24,8 +48,8 @@ pub struct Material {
     pub metallic: f32,
     /// Perceptual roughness in [0.04, 1].
     pub roughness: f32,
-    /// Albedo pattern: 0 plain, 1 checker, 2 noise, 3 wood.
-    pub pattern: u32,
+    /// Albedo pattern.
+    pub pattern: Pattern,
     /// Pattern frequency (per metre).
     pub pattern_scale: f32,
 }
@@ -37,7 +61,7 @@ impl Material {
             base_color: [0.91, 0.78, 0.42],
             metallic: 1.0,
             roughness: 0.3,
-            pattern: 0,
+            pattern: Pattern::Plain,
             pattern_scale: 1.0,
         }
     }
@@ -48,7 +72,7 @@ impl Material {
             base_color: color,
             metallic: 0.0,
             roughness,
-            pattern: 0,
+            pattern: Pattern::Plain,
             pattern_scale: 1.0,
         }
     }
@@ -267,7 +291,7 @@ impl PipelineKey {
     fn new(closed: bool, m: &Material) -> Self {
         Self {
             cull: closed,
-            patterned: m.pattern != 0,
+            patterned: m.pattern != Pattern::Plain,
             metal: m.metallic >= 1.0,
         }
     }
@@ -768,7 +792,7 @@ impl Renderer {
             ou.mat = [
                 o.material.metallic,
                 o.material.roughness,
-                o.material.pattern as f32,
+                o.material.pattern.index() as f32,
                 o.material.pattern_scale,
             ];
             ou.id = [o.id, 0, 0, 0];

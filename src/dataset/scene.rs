@@ -4,7 +4,7 @@
 //! same whichever renderer draws it and however many there are.
 
 use crate::assets::PartModel;
-use crate::camera::{Frame, Light, Material, RenderObject, SceneSetup};
+use crate::camera::{Frame, Light, Material, Pattern, RenderObject, SceneSetup};
 use crate::dataset::sampling::{ShellSampler, canonical_label};
 use crate::math::stage_rng;
 use crate::scenario::{DatasetBackground, DatasetConfig};
@@ -120,7 +120,8 @@ impl ScenePlan<'_> {
                 ],
                 rng.random_range(0.4..0.9),
             );
-            table.pattern = rng.random_range(0..4);
+            // Drawn as u32, as ever: the same stream gives the same datasets.
+            table.pattern = Pattern::ALL[rng.random_range(0..4u32) as usize];
             table.pattern_scale = rng.random_range(10.0..60.0);
             objects.push(RenderObject {
                 mesh: meshes.table,

@@ -2,7 +2,7 @@
 //! wall-clock figures in one `timing` section), `junit.xml`, the terminal table, the gate, and
 //! merging shard reports into the report a single run gives.
 
-use crate::trial::{TrialResult, TrialTiming};
+use crate::trial::{Outcome, TrialResult, TrialTiming};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -203,7 +203,7 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
     errs.sort_by(f64::total_cmp);
     let passing: Vec<f64> = trials
         .iter()
-        .filter(|t| t.outcome == "pass")
+        .filter(|t| t.outcome == Outcome::Pass)
         .map(|t| t.cycle_time_s)
         .collect();
     Summary {
@@ -250,7 +250,11 @@ fn xml_escape(s: &str) -> String {
 
 /// `junit.xml`: one test case per trial, failures with their reason; the gate as its own case.
 pub fn junit(report: &Report) -> String {
-    let failures = report.trials.iter().filter(|t| t.outcome != "pass").count()
+    let failures = report
+        .trials
+        .iter()
+        .filter(|t| t.outcome != Outcome::Pass)
+        .count()
         + usize::from(report.gate.as_ref().is_some_and(|g| !g.passed));
     let cases = report.trials.len() + usize::from(report.gate.is_some());
     let time = |i: usize| {
@@ -274,7 +278,7 @@ pub fn junit(report: &Report) -> String {
             t.index,
             time(t.index)
         ));
-        if t.outcome == "pass" {
+        if t.outcome == Outcome::Pass {
             s.push_str("/>\n");
         } else {
             let reason = t.failure.map(|r| r.as_str()).unwrap_or("fail");

@@ -30,6 +30,32 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// A trial's verdict: `pass` when nothing failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Grasped, carried and placed within tolerance, nothing failed.
+    Pass,
+    /// A failure reason was recorded.
+    Fail,
+}
+
+impl Outcome {
+    /// `pass` or `fail`, as in report.json and the trial MCAP.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Pass => "pass",
+            Self::Fail => "fail",
+        }
+    }
+}
+
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.as_str())
+    }
+}
+
 /// Why a trial failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -82,7 +108,7 @@ pub struct TrialResult {
     /// Trial index.
     pub index: usize,
     /// `pass` or `fail` (pass: grasped and placed).
-    pub outcome: String,
+    pub outcome: Outcome,
     /// Why it failed.
     pub failure: Option<FailureReason>,
     /// Details of the failure.
@@ -277,7 +303,7 @@ impl TrialResult {
     fn new(index: usize, start: [f64; 4]) -> Self {
         Self {
             index,
-            outcome: "fail".into(),
+            outcome: Outcome::Fail,
             failure: None,
             message: None,
             part_start: start,

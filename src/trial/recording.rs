@@ -263,7 +263,7 @@ pub(super) fn log_trial_rrd(
         rec.log(
             format!("{base}/world/executed_path"),
             &rerun::LineStrips3D::new([trace.ee_path.clone()]).with_colors([
-                if result.outcome == "pass" {
+                if result.outcome == Outcome::Pass {
                     rerun::Color::from_rgb(40, 200, 60)
                 } else {
                     rerun::Color::from_rgb(230, 50, 50)
@@ -288,7 +288,7 @@ pub(super) fn log_trial_rrd(
     );
     rec.log(
         format!("{base}/outcome"),
-        &rerun::TextLog::new(text).with_level(if result.outcome == "pass" {
+        &rerun::TextLog::new(text).with_level(if result.outcome == Outcome::Pass {
             rerun::TextLogLevel::INFO
         } else {
             rerun::TextLogLevel::WARN

@@ -71,7 +71,7 @@ impl CellCamera {
         let mut boxes = Vec::new();
         let (tc, th) = crate::world::table_box(&scenario.file.cell);
         let mut table = Material::plastic([0.55, 0.5, 0.45], 0.7);
-        table.pattern = 2;
+        table.pattern = crate::camera::Pattern::Noise;
         table.pattern_scale = 30.0;
         let m = renderer.add_mesh(&box_mesh(th));
         boxes.push((m, Isometry3::translation(tc[0], tc[1], tc[2]), table));

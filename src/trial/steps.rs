@@ -321,11 +321,10 @@ fn score(
     }
     blame_perception(result, pose_error);
     result.outcome = if result.failure.is_none() {
-        "pass"
+        Outcome::Pass
     } else {
-        "fail"
-    }
-    .into();
+        Outcome::Fail
+    };
 }
 
 /// A miss that follows a grasp-pose error over 5 mm is perception's fault.
@@ -362,7 +361,7 @@ fn record_score(
     trace: &mut Trace,
 ) {
     let score = serde_json::json!({
-        "timestamp": Time::from_secs(time), "trial": index, "outcome": result.outcome, "failure": result.failure.map(|r| r.as_str()),
+        "timestamp": Time::from_secs(time), "trial": index, "outcome": result.outcome.as_str(), "failure": result.failure.map(|r| r.as_str()),
         "grasp_success": result.grasp_success, "place_success": result.place_success,
         "details": { "pose_error": result.pose_error, "max_lift_m": result.max_lift_m, "place_error_m": result.place_error_m, "cycle_time_s": result.cycle_time_s, "collisions": result.collisions, "peak_contact_force_n": result.peak_contact_force_n }
     });
