@@ -117,6 +117,12 @@ pub fn load_mesh(path: &Path) -> Result<TriMeshData, MeshError> {
             });
         }
     };
+    merge_scene(path, scene)
+}
+
+/// The meshes of a loaded scene as one, checked: finite vertices, faces within range, at least
+/// one triangle.
+fn merge_scene(path: &Path, scene: mesh_loader::Scene) -> Result<TriMeshData, MeshError> {
     let mut mesh = TriMeshData {
         vertices: Vec::new(),
         triangles: Vec::new(),

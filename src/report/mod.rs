@@ -424,6 +424,32 @@ fn check_report(path: &Path, r: &Report) -> Result<(usize, usize), ReportError> 
     Ok((i, n))
 }
 
+/// Whether report `r` (at `path`) is a shard of the same run as `first`.
+fn same_run(path: &Path, r: &Report, first: &Report) -> Result<(), ReportError> {
+    for (what, a, b) in [
+        ("scenario", &r.scenario, &first.scenario),
+        ("scenario hash", &r.scenario_hash, &first.scenario_hash),
+        ("perception", &r.perception, &first.perception),
+    ] {
+        if a != b {
+            return Err(ReportError::Mismatch {
+                path: path.to_path_buf(),
+                message: format!("{what} `{a}` differs from `{b}` in the first report"),
+            });
+        }
+    }
+    if r.seed != first.seed || r.trial_count != first.trial_count || r.artefacts != first.artefacts
+    {
+        return Err(ReportError::Mismatch {
+            path: path.to_path_buf(),
+            message:
+                "seed, trial count or artefacts differ from the first report: not shards of one run"
+                    .into(),
+        });
+    }
+    Ok(())
+}
+
 /// Merges shard reports into the report the unsharded run gives (timing summed). The shards
 /// must be the whole run: the same scenario, seed, artefacts and shard count, each shard once,
 /// every trial of the run present once.
@@ -431,12 +457,13 @@ pub fn merge(
     reports: &[(PathBuf, Report)],
     threshold: Option<(f64, Option<f64>)>,
 ) -> Result<Report, ReportError> {
-    let Some((_, first)) = reports.first() else {
+    let Some((first_path, first)) = reports.first() else {
         return Err(ReportError::Parse {
             path: PathBuf::from("(no reports)"),
             message: "nothing to merge".into(),
         });
     };
+    check_shard_set(reports)?;
     let mut trials: BTreeMap<usize, TrialResult> = BTreeMap::new();
     let mut timing = Timing {
         adapter: first.timing.adapter.clone(),
@@ -444,42 +471,8 @@ pub fn merge(
         started: first.timing.started.clone(),
         ..Default::default()
     };
-    let (_, first_n) = check_report(&reports[0].0, first)?;
-    let mut seen_shards = vec![None::<&Path>; first_n];
     for (path, r) in reports {
-        let (i, n) = check_report(path, r)?;
-        if n != first_n {
-            return Err(ReportError::Mismatch {
-                path: path.clone(),
-                message: format!(
-                    "a shard of {n} where the first report is one of {first_n}: not shards of one run"
-                ),
-            });
-        }
-        if let Some(other) = seen_shards[i].replace(path) {
-            return Err(ReportError::Mismatch {
-                path: path.clone(),
-                message: format!("shard {i}/{n} given twice (also {})", other.display()),
-            });
-        }
-        for (what, a, b) in [
-            ("scenario", &r.scenario, &first.scenario),
-            ("scenario hash", &r.scenario_hash, &first.scenario_hash),
-            ("perception", &r.perception, &first.perception),
-        ] {
-            if a != b {
-                return Err(ReportError::Mismatch {
-                    path: path.clone(),
-                    message: format!("{what} `{a}` differs from `{b}` in the first report"),
-                });
-            }
-        }
-        if r.seed != first.seed
-            || r.trial_count != first.trial_count
-            || r.artefacts != first.artefacts
-        {
-            return Err(ReportError::Mismatch { path: path.clone(), message: "seed, trial count or artefacts differ from the first report: not shards of one run".into() });
-        }
+        same_run(path, r, first)?;
         for t in &r.trials {
             if trials.insert(t.index, t.clone()).is_some() {
                 return Err(ReportError::Mismatch {
@@ -491,17 +484,9 @@ pub fn merge(
         timing.wall_s += r.timing.wall_s;
         timing.trials.extend(r.timing.trials.iter().copied());
     }
-    if let Some(missing) = seen_shards.iter().position(Option::is_none) {
-        return Err(ReportError::Mismatch {
-            path: reports[0].0.clone(),
-            message: format!(
-                "shard {missing}/{first_n} is missing: merge needs all {first_n} shards of the run"
-            ),
-        });
-    }
     if let Some(missing) = (0..first.trial_count).find(|k| !trials.contains_key(k)) {
         return Err(ReportError::Mismatch {
-            path: reports[0].0.clone(),
+            path: first_path.clone(),
             message: format!(
                 "trial {missing} of {} is in no report: an interrupted or incomplete shard",
                 first.trial_count
@@ -526,6 +511,42 @@ pub fn merge(
         timing,
         ..first.clone()
     })
+}
+
+/// Every report well-formed, all shards of the same count, each shard exactly once.
+fn check_shard_set(reports: &[(PathBuf, Report)]) -> Result<(), ReportError> {
+    let Some((first_path, first)) = reports.first() else {
+        return Ok(());
+    };
+    let (_, first_n) = check_report(first_path, first)?;
+    let mut seen = vec![None::<&Path>; first_n];
+    for (path, r) in reports {
+        let mismatch = |message: String| ReportError::Mismatch {
+            path: path.clone(),
+            message,
+        };
+        let (i, n) = check_report(path, r)?;
+        if n != first_n {
+            return Err(mismatch(format!(
+                "a shard of {n} where the first report is one of {first_n}: not shards of one run"
+            )));
+        }
+        if let Some(other) = seen[i].replace(path) {
+            return Err(mismatch(format!(
+                "shard {i}/{n} given twice (also {})",
+                other.display()
+            )));
+        }
+    }
+    match seen.iter().position(Option::is_none) {
+        Some(missing) => Err(ReportError::Mismatch {
+            path: first_path.clone(),
+            message: format!(
+                "shard {missing}/{first_n} is missing: merge needs all {first_n} shards of the run"
+            ),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Derived timing figures: trials per minute and the share of each part.

@@ -122,9 +122,6 @@ impl Scenario {
         if !is_safe_name(&f.name) {
             return Err(self.invalid("name", format!("{:?}: expected 1-64 letters, digits, '-', '_' or '.', starting with a letter or digit (it names the recordings folder)", f.name)));
         }
-        if f.cell.gravity.iter().any(|g| !g.is_finite()) {
-            return Err(self.invalid("cell.gravity", "expected three finite numbers in m/s²"));
-        }
         if f.robot.home.iter().any(|q| !q.is_finite()) {
             return Err(self.invalid("robot.home", "expected finite joint positions"));
         }
@@ -133,6 +130,27 @@ impl Scenario {
         {
             return Err(self.invalid("robot.gripper.joints", "expected at least one finger joint"));
         }
+        self.check_waypoints()?;
+        if let Some(t) = &f.training
+            && t.input_size % 8 != 0
+        {
+            return Err(self.invalid(
+                "training.input_size",
+                format!(
+                    "{}: expected a multiple of 8 (the net's stride)",
+                    t.input_size
+                ),
+            ));
+        }
+        if let Some(d) = &f.dataset {
+            self.check_dataset(d)?;
+        }
+        Ok(())
+    }
+
+    /// The demonstration's waypoints: at least one, named, gripper actions only with a gripper.
+    fn check_waypoints(&self) -> Result<(), ScenarioError> {
+        let f = &self.file;
         if f.teaching.waypoints.is_empty() {
             return Err(self.invalid(
                 "teaching.waypoints",
@@ -146,16 +164,6 @@ impl Scenario {
                     "expected a sub-task name",
                 ));
             }
-            if w.position
-                .iter()
-                .chain([w.yaw].iter())
-                .any(|v| !v.is_finite())
-            {
-                return Err(self.invalid(
-                    &format!("teaching.waypoints[{i}]"),
-                    "expected finite position and yaw",
-                ));
-            }
             if w.gripper.is_some() && f.robot.gripper.is_none() {
                 return Err(self.invalid(
                     &format!("teaching.waypoints[{i}].gripper"),
@@ -163,41 +171,30 @@ impl Scenario {
                 ));
             }
         }
-        if let Some(t) = &f.training
-            && t.input_size % 8 != 0
+        Ok(())
+    }
+
+    /// The dataset's ranges: elevation within ±π/2, ordered ranges.
+    fn check_dataset(&self, d: &super::model::DatasetConfig) -> Result<(), ScenarioError> {
+        if !(d.elevation[0] < d.elevation[1]) {
+            return Err(self.invalid(
+                "dataset.elevation",
+                format!("{:?}: expected [min, max] with min < max", d.elevation),
+            ));
+        }
+        if d.elevation[0] < -std::f64::consts::FRAC_PI_2
+            || d.elevation[1] > std::f64::consts::FRAC_PI_2
         {
             return Err(self.invalid(
-                "training.input_size",
+                "dataset.elevation",
                 format!(
-                    "{}: expected a multiple of 8 (the net's stride)",
-                    t.input_size
+                    "{:?}: expected angles within [-pi/2, pi/2] rad",
+                    d.elevation
                 ),
             ));
         }
-        if let Some(d) = &f.dataset {
-            if !(d.elevation[0] < d.elevation[1]) {
-                return Err(self.invalid(
-                    "dataset.elevation",
-                    format!("{:?}: expected [min, max] with min < max", d.elevation),
-                ));
-            }
-            if d.elevation[0] < -std::f64::consts::FRAC_PI_2
-                || d.elevation[1] > std::f64::consts::FRAC_PI_2
-            {
-                return Err(self.invalid(
-                    "dataset.elevation",
-                    format!(
-                        "{:?}: expected angles within [-pi/2, pi/2] rad",
-                        d.elevation
-                    ),
-                ));
-            }
-            if d.images == 0 {
-                return Err(self.invalid("dataset.images", "0: expected at least one image"));
-            }
-            if d.radius[0] > d.radius[1] {
-                return Err(self.invalid("dataset.radius", "expected [min, max] with min <= max"));
-            }
+        if d.radius[0] > d.radius[1] {
+            return Err(self.invalid("dataset.radius", "expected [min, max] with min <= max"));
         }
         Ok(())
     }
