@@ -47,6 +47,7 @@ pub mod pose;
 pub mod record;
 pub mod report;
 pub mod scenario;
+pub mod settings;
 pub mod stages;
 pub mod trial;
 pub mod world;

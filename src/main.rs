@@ -218,6 +218,20 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(code) => return code,
     };
+    // The library reads no environment: its process-wide choices are made here, once.
+    let env = |k: &str| std::env::var(k).ok();
+    match simrig::settings::Settings::from_env_values(
+        env("SIMRIG_PRECISION").as_deref(),
+        env("SIMRIG_JPEG").as_deref(),
+    ) {
+        Ok(s) => {
+            simrig::settings::set(s);
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
     let level = match cli.verbose {
         0 => "info",
         1 => "debug",

@@ -49,17 +49,13 @@ struct TurboLib {
 const TJPF_RGB: c_int = 0;
 const TJSAMP_420: c_int = 2;
 
-/// The library, loaded once; `None` when the system lacks it or `SIMRIG_JPEG=rust` asks for
+/// The library, loaded once; `None` when the system lacks it or [`crate::settings`] asks for
 /// the fallback.
 fn turbo() -> Option<&'static TurboLib> {
     static LIB: OnceLock<Option<TurboLib>> = OnceLock::new();
     LIB.get_or_init(|| {
-        match std::env::var("SIMRIG_JPEG").as_deref() {
-            Ok("rust") => return None,
-            Ok(other) => tracing::warn!(
-                "SIMRIG_JPEG={other:?} is not `rust` (the only choice it takes): ignored"
-            ),
-            Err(_) => {}
+        if crate::settings::get().jpeg == crate::settings::JpegChoice::Rust {
+            return None;
         }
         // SAFETY: loading libturbojpeg runs no initialisation code with preconditions, and the
         // symbols are read with the signatures turbojpeg.h declares.

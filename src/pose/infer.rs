@@ -159,15 +159,10 @@ pub enum Precision {
 
 impl Precision {
     /// For inference on `device`: bf16 on a CPU that computes in it, f32 elsewhere (CUDA, or
-    /// a CPU that would only emulate bf16). `SIMRIG_PRECISION=f32` or `bf16` overrides.
+    /// a CPU that would only emulate bf16). [`crate::settings`]' precision overrides.
     pub fn auto(device: Device) -> Self {
-        match std::env::var("SIMRIG_PRECISION").as_deref() {
-            Ok("f32") => return Self::F32,
-            Ok("bf16") => return Self::Bf16,
-            Ok(other) => {
-                tracing::warn!("SIMRIG_PRECISION={other:?} is neither `f32` nor `bf16`: ignored")
-            }
-            Err(_) => {}
+        if let Some(p) = crate::settings::get().precision {
+            return p;
         }
         if device != Device::Cpu {
             return Self::F32;
