@@ -702,3 +702,60 @@ fn a_write_error_mid_run_ends_it_with_exit_2_naming_the_file() -> anyhow::Result
     }
     Ok(())
 }
+
+#[test]
+fn a_task_taught_in_grasp_frames_runs_like_the_one_taught_in_part_frames() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    // The default task, its waypoints relative to the bushing's grasp point (24 mm up its axis)
+    // instead of its base: the same tool poses, in terms that carry over to another part.
+    let s = scenario(
+        tmp.path(),
+        "grasp_frames",
+        &[
+            (
+                "frame: part,  position: [0.0, 0.0, 0.10]",
+                "frame: grasp, position: [0.0, 0.0, 0.076]",
+            ),
+            (
+                "frame: part,  position: [0.0, 0.0, 0.024]",
+                "frame: grasp, position: [0.0, 0.0, 0.0]",
+            ),
+            (
+                "frame: part,  position: [0.0, 0.0, 0.12]",
+                "frame: grasp, position: [0.0, 0.0, 0.096]",
+            ),
+            (
+                "frame: place, position: [0.0, 0.0, 0.12]",
+                "frame: place_grasp, position: [0.0, 0.0, 0.096]",
+            ),
+            (
+                "frame: place, position: [0.0, 0.0, 0.0255]",
+                "frame: place_grasp, position: [0.0, 0.0, 0.0015]",
+            ),
+            (
+                "frame: place, position: [0.0, 0.0, 0.12]",
+                "frame: place_grasp, position: [0.0, 0.0, 0.096]",
+            ),
+        ],
+    );
+    let (code, out, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "--no-rrd",
+        "run",
+        &s.to_string_lossy(),
+        "--trials",
+        "3",
+        "--perception",
+        "oracle",
+        "--no-mcap",
+        "--out",
+        &tmp.path().join("out").to_string_lossy(),
+    ]);
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    let r = read_report(&tmp.path().join("out/report.json"))?;
+    assert_eq!(r.summary.grasps, 3, "{:?}", r.summary);
+    assert_eq!(r.summary.places, 3, "{:?}", r.summary);
+    Ok(())
+}

@@ -334,6 +334,16 @@ impl PartModel {
                 "expected finite position (m) and rpy (rad) within ±100".into(),
             ));
         }
+        // The tool reaches every grasp from above (the hand, the waypoints and IK assume it).
+        if let Some((i, _)) = f.grasp_frames.iter().enumerate().find(|(_, g)| {
+            let z = rot_from_rpy(g.rpy) * Vector3::z();
+            z.z > -(30f64.to_radians().cos())
+        }) {
+            return Err(invalid(
+                &format!("grasp_frames[{i}].rpy"),
+                "the tool's z axis must point down (within 30°): simrig's grasps approach from above, e.g. rpy [3.14159, 0, 0]".into(),
+            ));
+        }
         let grasps = f
             .grasp_frames
             .into_iter()

@@ -17,13 +17,32 @@ pub struct ResolvedWaypoint {
     pub pose: Isometry3<f64>,
 }
 
+/// The yaw a top-down grasp turns the tool by: the direction of its y axis (the fingers'
+/// opening axis) in the part's xy plane, taken modulo π (two parallel fingers are the same
+/// either way round), so `rpy: [π, 0, 0]` and `[0, π, 0]` are both yaw 0.
+pub fn grasp_yaw_offset(part_from_tcp: &Isometry3<f64>) -> f64 {
+    let y = part_from_tcp.rotation * Vector3::y();
+    let a = y.y.atan2(y.x) - std::f64::consts::FRAC_PI_2;
+    let half = std::f64::consts::PI;
+    let wrapped = (a + half / 2.0).rem_euclid(half) - half / 2.0;
+    // Round off the last ulp so that a grasp of exactly yaw 0 resolves exactly like `part`.
+    if wrapped.abs() < 1e-12 { 0.0 } else { wrapped }
+}
+
 /// Puts each waypoint in the world: frame origin + position, tool pointing down (`Ry(π)`),
-/// yawed by the frame's yaw plus the waypoint's.
+/// yawed by the frame's yaw plus the waypoint's. `part_from_grasp` is the part's grasp (for
+/// `grasp` and `place_grasp` waypoints).
 pub fn resolve_waypoints(
     waypoints: &[Waypoint],
     world_from_part: &Isometry3<f64>,
     world_from_place: &Isometry3<f64>,
+    part_from_grasp: &Isometry3<f64>,
 ) -> Vec<ResolvedWaypoint> {
+    let at_grasp = |world_from_frame: &Isometry3<f64>| {
+        let point = world_from_frame * nalgebra::Point3::from(part_from_grasp.translation.vector);
+        let yaw = world_from_frame.rotation.euler_angles().2 + grasp_yaw_offset(part_from_grasp);
+        (point, yaw)
+    };
     waypoints
         .iter()
         .map(|w| {
@@ -31,6 +50,21 @@ pub fn resolve_waypoints(
                 WaypointFrame::Part => *world_from_part,
                 WaypointFrame::Place => *world_from_place,
                 WaypointFrame::World => Isometry3::identity(),
+                WaypointFrame::Grasp | WaypointFrame::PlaceGrasp => {
+                    let on = if w.frame == WaypointFrame::Grasp {
+                        world_from_part
+                    } else {
+                        world_from_place
+                    };
+                    let (point, yaw) = at_grasp(on);
+                    let p = point + Vector3::from(w.position);
+                    let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw + w.yaw)
+                        * UnitQuaternion::from_euler_angles(0.0, std::f64::consts::PI, 0.0);
+                    return ResolvedWaypoint {
+                        spec: w.clone(),
+                        pose: Isometry3::from_parts(Translation3::from(p.coords), rot),
+                    };
+                }
             };
             // Only the frame's position and yaw matter: the tool always points down, turned by
             // π about y (its x flips, its y — the fingers' opening axis — keeps the frame's y).
@@ -269,5 +303,61 @@ impl<R: Rng> ScriptedHuman<R> {
             self.current_subtask = Some(name);
         }
         self.phase = Phase::Moving { t0: t };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Waypoint;
+
+    fn wp(frame: &str, z: f64) -> Waypoint {
+        serde_saphyr::from_str(&format!(
+            "{{subtask: s, frame: {frame}, position: [0.0, 0.0, {z}], duration: 1.0}}"
+        ))
+        .expect("waypoint")
+    }
+
+    #[test]
+    fn a_grasp_frame_waypoint_resolves_to_the_part_frame_pose_it_spells_out() {
+        // The bushing's grasp: 24 mm up its axis, tool down.
+        let grasp = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.024),
+            crate::math::rot_from_rpy([std::f64::consts::PI, 0.0, 0.0]),
+        );
+        assert_eq!(grasp_yaw_offset(&grasp), 0.0);
+        let part = Isometry3::from_parts(
+            Translation3::new(0.43, 0.17, 0.011),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.7),
+        );
+        let place = Isometry3::from_parts(
+            Translation3::new(0.45, -0.15, 0.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, -0.3),
+        );
+        let r = resolve_waypoints(
+            &[
+                wp("part", 0.024),
+                wp("grasp", 0.0),
+                wp("place", 0.0255),
+                wp("place_grasp", 0.0015),
+            ],
+            &part,
+            &place,
+            &grasp,
+        );
+        for (a, b) in [(&r[0], &r[1]), (&r[2], &r[3])] {
+            let d = (a.pose.translation.vector - b.pose.translation.vector).norm();
+            assert!(d < 1e-12, "{d}");
+            assert!(a.pose.rotation.angle_to(&b.pose.rotation) < 1e-12);
+        }
+        // A grasp turned by 0.4 rad about the part's axis turns the tool with it; the same
+        // grasp turned by π is the same grasp for two parallel fingers.
+        for (turn, want) in [(0.4, 0.4), (0.4 + std::f64::consts::PI, 0.4)] {
+            let g = Isometry3::from_parts(
+                grasp.translation,
+                UnitQuaternion::from_euler_angles(0.0, 0.0, turn) * grasp.rotation,
+            );
+            assert!((grasp_yaw_offset(&g) - want).abs() < 1e-9, "{turn}");
+        }
     }
 }

@@ -582,6 +582,12 @@ pub enum WaypointFrame {
     Place,
     /// The world frame.
     World,
+    /// The part's grasp point where the part lies (its first `grasp_frames` entry): the offset is
+    /// in world-aligned axes (z up), the tool yawed as the grasp. A task taught in `grasp` and
+    /// `place_grasp` frames runs unchanged on another part.
+    Grasp,
+    /// The same grasp point with the part standing at the place target.
+    PlaceGrasp,
 }
 
 /// A gripper button press on arrival at a waypoint.

@@ -78,7 +78,19 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         UnitQuaternion::from_euler_angles(0.0, 0.0, part.rotation.euler_angles().2),
     );
     let place_frame = crate::world::place_frame(&f.cell);
-    let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
+    // The world holds the part it loaded; every part has at least one grasp frame.
+    let part_from_grasp = world
+        .part_model
+        .as_ref()
+        .and_then(|p| p.grasps.first())
+        .map(|g| g.part_from_tcp)
+        .unwrap_or_else(Isometry3::identity);
+    let waypoints = resolve_waypoints(
+        &f.teaching.waypoints,
+        &part_frame,
+        &place_frame,
+        &part_from_grasp,
+    );
     let rng = stage_rng(f.seed, "teach", 0);
     let mut human = ScriptedHuman::new(
         f.teaching.clone(),

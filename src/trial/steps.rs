@@ -213,7 +213,16 @@ fn solve_goals(
         UnitQuaternion::from_euler_angles(0.0, 0.0, gy),
     );
     let place_frame = crate::world::place_frame(&f.cell);
-    let waypoints = resolve_waypoints(&f.teaching.waypoints, &part_frame, &place_frame);
+    let waypoints = resolve_waypoints(
+        &f.teaching.waypoints,
+        &part_frame,
+        &place_frame,
+        &ctx.part
+            .grasps
+            .first()
+            .map(|g| g.part_from_tcp)
+            .unwrap_or_else(Isometry3::identity),
+    );
     if waypoints.len() != ctx.skill.segments.len() {
         return Err((
             FailureReason::Unreachable,
