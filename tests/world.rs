@@ -429,3 +429,27 @@ fn the_convex_decomposition_of_a_part_with_a_hole_leaves_the_hole_open() {
     );
     assert!(hull.cast_local_ray(&ray, 1.0, true).is_some());
 }
+
+#[test]
+fn without_a_declared_symmetry_the_bushing_is_found_turned_about_its_axis() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let stl = std::fs::read(common::root().join("sim/parts/brass_bushing/bushing.stl"))?;
+    let p = part_variant(
+        dir.path(),
+        &[
+            ("mesh: bushing.stl", "mesh: b.stl"),
+            (
+                "symmetry:\n  kind: continuous       # rotation about the axis is not observable\n  axis: [0.0, 0.0, 1.0]\n",
+                "",
+            ),
+        ],
+        ("b.stl", &stl),
+    )?;
+    match p.symmetry {
+        simrig::assets::Symmetry::Continuous { axis } => {
+            assert!((axis.into_inner() - Vector3::z()).norm() < 1e-9, "{axis:?}")
+        }
+        other => panic!("detected {other:?}"),
+    }
+    Ok(())
+}

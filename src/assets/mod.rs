@@ -7,6 +7,7 @@ mod mesh;
 mod part;
 pub mod ply;
 mod robot;
+pub mod symmetry;
 
 pub use kinematics::IkError;
 pub use material::PartMaterial;

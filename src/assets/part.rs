@@ -61,7 +61,9 @@ struct PartFile {
     /// Default: the material's.
     #[serde(default)]
     friction: Option<f64>,
-    symmetry: SymmetryFile,
+    /// Default: found from the mesh (about the part frame's z, then x, then y axis).
+    #[serde(default)]
+    symmetry: Option<SymmetryFile>,
     grasp_frames: Vec<GraspFile>,
     #[serde(default)]
     collision: Vec<CollisionFile>,
@@ -216,6 +218,66 @@ pub struct PartModel {
     pub collision: Vec<CollisionShape>,
 }
 
+/// The declared symmetry, checked against the mesh (a warning, once per process and mesh, when
+/// they disagree), or the mesh's own when none is declared.
+fn symmetry_of(mesh: &TriMeshData, path: &Path, declared: Option<Symmetry>) -> Symmetry {
+    use super::symmetry::{agrees, detect_symmetry};
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static SEEN: OnceLock<Mutex<HashMap<String, Symmetry>>> = OnceLock::new();
+    let key = format!("{}|{declared:?}", path.display());
+    let seen = SEEN.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(s) = seen
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .get(&key)
+    {
+        return *s;
+    }
+    let origin = nalgebra::Point3::origin();
+    let chosen = match declared {
+        Some(d) => {
+            let axis = match d {
+                Symmetry::Continuous { axis } | Symmetry::Discrete { axis, .. } => axis,
+                Symmetry::None => Vector3::z_axis(),
+            };
+            if let Some(found) = detect_symmetry(mesh, &origin, &axis)
+                && !agrees(&d, &found)
+            {
+                let a = axis.into_inner();
+                tracing::warn!(
+                    "{}: symmetry: declared {} but the mesh is {} about [{:.2}, {:.2}, {:.2}]; the declared one is used",
+                    path.display(),
+                    describe(&d),
+                    describe(&found),
+                    a.x,
+                    a.y,
+                    a.z
+                );
+            }
+            d
+        }
+        None => [Vector3::z_axis(), Vector3::x_axis(), Vector3::y_axis()]
+            .iter()
+            .filter_map(|axis| detect_symmetry(mesh, &origin, axis))
+            .find(|s| *s != Symmetry::None)
+            .unwrap_or(Symmetry::None),
+    };
+    seen.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .insert(key, chosen);
+    chosen
+}
+
+/// A symmetry in the words of `part.yaml`.
+fn describe(s: &Symmetry) -> String {
+    match s {
+        Symmetry::None => "without symmetry".into(),
+        Symmetry::Continuous { .. } => "continuous (turned)".into(),
+        Symmetry::Discrete { order, .. } => format!("{order}-fold"),
+    }
+}
+
 /// The most segments a cylinder collision primitive may have.
 pub const MAX_SEGMENTS: u32 = 256;
 
@@ -299,22 +361,23 @@ impl PartModel {
                 Err(invalid("symmetry.axis", "expected a non-zero axis".into()))
             }
         };
-        let symmetry = match f.symmetry {
-            SymmetryFile::None => Symmetry::None,
-            SymmetryFile::Continuous { axis } => Symmetry::Continuous {
+        let declared = match f.symmetry {
+            None => None,
+            Some(SymmetryFile::None) => Some(Symmetry::None),
+            Some(SymmetryFile::Continuous { axis }) => Some(Symmetry::Continuous {
                 axis: unit_axis(axis)?,
-            },
-            SymmetryFile::Discrete { axis, order } => {
+            }),
+            Some(SymmetryFile::Discrete { axis, order }) => {
                 if order < 2 {
                     return Err(invalid(
                         "symmetry.order",
                         format!("{order}: expected an order >= 2"),
                     ));
                 }
-                Symmetry::Discrete {
+                Some(Symmetry::Discrete {
                     axis: unit_axis(axis)?,
                     order,
-                }
+                })
             }
         };
         if f.grasp_frames.is_empty() {
@@ -422,6 +485,7 @@ impl PartModel {
                 ),
             ));
         }
+        let symmetry = symmetry_of(&mesh, &mesh_path, declared);
         let props = mesh.mass_properties(f.density).ok_or_else(|| {
             invalid("mesh", format!("{}: the mesh is not a closed, outward-facing surface (its volume is not positive)", mesh_path.display()))
         })?;
