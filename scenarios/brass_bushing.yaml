@@ -75,5 +75,6 @@ trials:
   offset_range: [0.04, 0.04]   # m, uniform about the tray centre
   yaw_range: 3.141592653589793
 
-pass_criteria:
+pass_criteria:                # every criterion must hold; a run that places nothing fails
+  success_rate: 0.85          # grasped, carried and placed
   grasp_success_rate: 0.9

@@ -424,7 +424,7 @@ fn cmd_merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     for p in reports {
         loaded.push((p.clone(), simrig::report::read_report(p)?));
     }
-    let merged = simrig::report::merge(&loaded, None)?;
+    let merged = simrig::report::merge(&loaded)?;
     let dir = out.clone().unwrap_or_else(|| {
         reports[0]
             .parent()

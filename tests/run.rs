@@ -53,7 +53,10 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
     let pass = scenario(
         tmp.path(),
         "pass",
-        &[("  grasp_success_rate: 0.9", "  grasp_success_rate: 0.5")],
+        &[
+            ("  grasp_success_rate: 0.9", "  grasp_success_rate: 0.5"),
+            ("  success_rate: 0.85", "  success_rate: 0.5"),
+        ],
     );
     let (code, out, err) = simrig(&[
         "--recordings",
@@ -128,10 +131,41 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
     assert!(
         junit.contains("<testcase")
             && junit.contains("name=\"trial_2\"")
-            && junit.contains("name=\"gate\"")
+            && junit.contains("name=\"gate.grasp_success_rate\"")
             && junit.contains("<failure type=\"gate\""),
         "{junit}"
     );
+    // Grasped but never placed: the grasp rate holds, the success rate does not, the gate fails.
+    let unplaced = scenario(
+        tmp.path(),
+        "unplaced",
+        &[(
+            "  yaw_range: 3.141592653589793",
+            "  yaw_range: 3.141592653589793\n  place_tolerance: {position: 0.000001, tilt: 0.26}",
+        )],
+    );
+    let (code, out, err) = simrig(&[
+        "--recordings",
+        &rec_s,
+        "--no-rrd",
+        "run",
+        unplaced.to_str().unwrap_or_default(),
+        "--trials",
+        "3",
+        "--perception",
+        "oracle",
+        "--no-mcap",
+        "--out",
+        &tmp.path().join("unplaced").to_string_lossy(),
+    ]);
+    assert_eq!(code, 1, "stdout {out}\nstderr {err}");
+    let r = read_report(&tmp.path().join("unplaced/report.json"))?;
+    assert_eq!(r.summary.successes, 0, "{:?}", r.summary);
+    let g = r.gate.expect("gate");
+    let by = |m: &str| g.criteria.iter().find(|c| c.metric == m).map(|c| c.passed);
+    assert_eq!(by("grasp_success_rate"), Some(true), "{g:?}");
+    assert_eq!(by("success_rate"), Some(false), "{g:?}");
+    assert!(!g.passed);
     Ok(())
 }
 
@@ -229,7 +263,7 @@ fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result
     for (name, from, to, mention) in [
         (
             "future.json",
-            "\"simrig-report-1\"",
+            "\"simrig-report-2\"",
             "\"simrig-report-9\"",
             "report format",
         ),

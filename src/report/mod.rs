@@ -2,6 +2,10 @@
 //! wall-clock figures in one `timing` section), `junit.xml`, the terminal table, the gate, and
 //! merging shard reports into the report a single run gives.
 
+mod gate;
+
+pub use gate::{Criterion, Gate, clopper_pearson, gate};
+
 use crate::trial::{Outcome, TrialResult, TrialTiming};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -36,32 +40,25 @@ pub enum ReportError {
     },
 }
 
-/// The gate of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Gate {
-    /// What is compared: `grasp_success_rate` or its Wilson lower bound.
-    pub criterion: String,
-    /// The required value.
-    pub threshold: f64,
-    /// Confidence level of the Wilson bound, if used.
-    pub confidence: Option<f64>,
-    /// The measured value compared with the threshold.
-    pub value: f64,
-    /// Passed.
-    pub passed: bool,
-}
-
 /// Aggregates over trials.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Trials.
     pub trials: usize,
+    /// Trials that passed (grasped, carried and placed, nothing failed).
+    pub successes: usize,
+    /// Success rate.
+    pub success_rate: f64,
+    /// Two-sided 95 % Clopper–Pearson interval of the success rate (each end at 97.5 %).
+    pub success_rate_clopper_pearson_95: [f64; 2],
     /// Grasp successes.
     pub grasps: usize,
     /// Grasp success rate.
     pub grasp_success_rate: f64,
     /// Wilson score interval of the grasp rate at 95 %.
     pub grasp_rate_wilson_95: [f64; 2],
+    /// Two-sided 95 % Clopper–Pearson interval of the grasp rate.
+    pub grasp_rate_clopper_pearson_95: [f64; 2],
     /// Place successes.
     pub places: usize,
     /// Place success rate.
@@ -206,8 +203,22 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
         .filter(|t| t.outcome == Outcome::Pass)
         .map(|t| t.cycle_time_s)
         .collect();
+    let successes = trials.iter().filter(|t| t.outcome == Outcome::Pass).count();
+    let two_sided = |k: usize| {
+        let [lo, _] = clopper_pearson(k, n, 0.975);
+        let [_, hi] = clopper_pearson(k, n, 0.975);
+        [lo, hi]
+    };
     Summary {
         trials: n,
+        successes,
+        success_rate: if n > 0 {
+            successes as f64 / n as f64
+        } else {
+            0.0
+        },
+        success_rate_clopper_pearson_95: two_sided(successes),
+        grasp_rate_clopper_pearson_95: two_sided(grasps),
         grasps,
         grasp_success_rate: if n > 0 { grasps as f64 / n as f64 } else { 0.0 },
         grasp_rate_wilson_95: wilson(grasps, n, 1.959963984540054),
@@ -218,25 +229,6 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
         mean_cycle_time_s: (!passing.is_empty())
             .then(|| passing.iter().sum::<f64>() / passing.len() as f64),
         trials_with_collisions: trials.iter().filter(|t| !t.collisions.is_empty()).count(),
-    }
-}
-
-/// The gate for a summary: the grasp success rate (or its one-sided Wilson lower bound at the
-/// confidence level) against the threshold.
-pub fn gate(summary: &Summary, threshold: f64, confidence: Option<f64>) -> Gate {
-    let (criterion, value) = match confidence {
-        Some(c) => (
-            "grasp_success_rate_wilson_lower".to_string(),
-            wilson(summary.grasps, summary.trials, normal_quantile(c))[0],
-        ),
-        None => ("grasp_success_rate".to_string(), summary.grasp_success_rate),
-    };
-    Gate {
-        criterion,
-        threshold,
-        confidence,
-        value,
-        passed: summary.trials > 0 && value >= threshold,
     }
 }
 
@@ -255,8 +247,13 @@ pub fn junit(report: &Report) -> String {
         .iter()
         .filter(|t| t.outcome != Outcome::Pass)
         .count()
-        + usize::from(report.gate.as_ref().is_some_and(|g| !g.passed));
-    let cases = report.trials.len() + usize::from(report.gate.is_some());
+        + report
+            .gate
+            .iter()
+            .flat_map(|g| &g.criteria)
+            .filter(|c| !c.passed)
+            .count();
+    let cases = report.trials.len() + report.gate.iter().map(|g| g.criteria.len()).sum::<usize>();
     let time = |i: usize| {
         report
             .timing
@@ -285,15 +282,19 @@ pub fn junit(report: &Report) -> String {
             s.push_str(&format!(">\n      <failure type=\"{reason}\" message=\"{}\">part start {:?}; pose error {:?}; grasp {}; place {}</failure>\n    </testcase>\n", xml_escape(t.message.as_deref().unwrap_or(reason)), t.part_start, t.pose_error.map(|p| p.translation_m), t.grasp_success, t.place_success));
         }
     }
-    if let Some(g) = &report.gate {
+    for c in report.gate.iter().flat_map(|g| &g.criteria) {
         s.push_str(&format!(
-            "    <testcase classname=\"simrig.{}\" name=\"gate\"",
-            xml_escape(&report.scenario)
+            "    <testcase classname=\"simrig.{}\" name=\"gate.{}\"",
+            xml_escape(&report.scenario),
+            c.metric
         ));
-        if g.passed {
+        if c.passed {
             s.push_str("/>\n");
         } else {
-            s.push_str(&format!(">\n      <failure type=\"gate\" message=\"{} {:.3} &lt; {:.3}\"/>\n    </testcase>\n", g.criterion, g.value, g.threshold));
+            s.push_str(&format!(
+                ">\n      <failure type=\"gate\" message=\"{}\"/>\n    </testcase>\n",
+                xml_escape(&criterion_line(c))
+            ));
         }
     }
     s.push_str("  </testsuite>\n</testsuites>\n");
@@ -322,29 +323,50 @@ pub fn table(report: &Report) -> String {
         ));
     }
     let m = &report.summary;
+    let pct = |v: [f64; 2]| format!("[{:.1}, {:.1}] %", 100.0 * v[0], 100.0 * v[1]);
     s.push_str(&format!(
-        "grasp {}/{} = {:.1} % (Wilson 95 % [{:.1}, {:.1}] %), place {}/{} = {:.1} %, perception {}\n",
+        "success {}/{} = {:.1} % (Clopper-Pearson 95 % {}), grasp {}/{} = {:.1} % \
+         (Clopper-Pearson {}, Wilson {}), place {}/{} = {:.1} %, perception {}\n",
+        m.successes,
+        m.trials,
+        100.0 * m.success_rate,
+        pct(m.success_rate_clopper_pearson_95),
         m.grasps,
         m.trials,
         100.0 * m.grasp_success_rate,
-        100.0 * m.grasp_rate_wilson_95[0],
-        100.0 * m.grasp_rate_wilson_95[1],
+        pct(m.grasp_rate_clopper_pearson_95),
+        pct(m.grasp_rate_wilson_95),
         m.places,
         m.trials,
         100.0 * m.place_success_rate,
         report.perception
     ));
     if let Some(g) = &report.gate {
-        s.push_str(&format!(
-            "gate: {} = {:.3} {} {:.3}: {}\n",
-            g.criterion,
-            g.value,
-            if g.passed { ">=" } else { "<" },
-            g.threshold,
-            if g.passed { "PASS" } else { "FAIL" }
-        ));
+        for c in &g.criteria {
+            s.push_str(&format!("gate: {}\n", criterion_line(c)));
+        }
+        s.push_str(if g.passed {
+            "gate: PASS\n"
+        } else {
+            "gate: FAIL\n"
+        });
     }
     s
+}
+
+/// `success_rate 0.940 (clopper_pearson_lower 0.853) >= 0.850: pass`
+fn criterion_line(c: &Criterion) -> String {
+    let value = match &c.bound {
+        Some(b) => format!("{:.3} ({b} {:.3})", c.measured, c.value),
+        None => format!("{:.3}", c.value),
+    };
+    format!(
+        "{} {value} {} {:.3}: {}",
+        c.metric,
+        c.comparison,
+        c.threshold,
+        if c.passed { "pass" } else { "FAIL" }
+    )
 }
 
 /// Reads a report.
@@ -362,7 +384,7 @@ pub fn read_report(path: &Path) -> Result<Report, ReportError> {
 }
 
 /// The `format` tag of the reports this version writes and merges.
-pub const REPORT_FORMAT: &str = "simrig-report-1";
+pub const REPORT_FORMAT: &str = "simrig-report-2";
 
 /// The shard of a report: `(i, n)`, `(0, 1)` for a whole run.
 fn shard_of(path: &Path, r: &Report) -> Result<(usize, usize), ReportError> {
@@ -414,13 +436,6 @@ fn check_report(path: &Path, r: &Report) -> Result<(usize, usize), ReportError> 
             t.index
         )));
     }
-    if let Some(c) = r.gate.as_ref().and_then(|g| g.confidence)
-        && !(c > 0.5 && c < 1.0)
-    {
-        return Err(mismatch(format!(
-            "gate confidence {c}: expected a level in (0.5, 1)"
-        )));
-    }
     Ok((i, n))
 }
 
@@ -453,10 +468,7 @@ fn same_run(path: &Path, r: &Report, first: &Report) -> Result<(), ReportError> 
 /// Merges shard reports into the report the unsharded run gives (timing summed). The shards
 /// must be the whole run: the same scenario, seed, artefacts and shard count, each shard once,
 /// every trial of the run present once.
-pub fn merge(
-    reports: &[(PathBuf, Report)],
-    threshold: Option<(f64, Option<f64>)>,
-) -> Result<Report, ReportError> {
+pub fn merge(reports: &[(PathBuf, Report)]) -> Result<Report, ReportError> {
     let Some((first_path, first)) = reports.first() else {
         return Err(ReportError::Parse {
             path: PathBuf::from("(no reports)"),
@@ -497,12 +509,7 @@ pub fn merge(
     timing.trials.sort_by_key(|t| t.index);
     fill_timing(&mut timing, trials.len());
     let summary = summarise(&trials);
-    let gate = threshold.map(|(t, c)| gate(&summary, t, c)).or_else(|| {
-        first
-            .gate
-            .as_ref()
-            .map(|g| gate(&summary, g.threshold, g.confidence))
-    });
+    let gate = first.gate.as_ref().map(|g| gate(&summary, &g.spec));
     Ok(Report {
         shard: None,
         trials,

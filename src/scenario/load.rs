@@ -145,6 +145,19 @@ impl Scenario {
         if let Some(d) = &f.dataset {
             self.check_dataset(d)?;
         }
+        if let Some(p) = &f.pass_criteria
+            && p.success_rate.is_none()
+            && p.grasp_success_rate.is_none()
+            && p.place_success_rate.is_none()
+            && p.max_mean_cycle_time_s.is_none()
+            && p.max_collision_rate.is_none()
+        {
+            return Err(self.invalid(
+                "pass_criteria",
+                "no criterion: expected at least one of success_rate, grasp_success_rate, \
+                 place_success_rate, max_mean_cycle_time_s, max_collision_rate",
+            ));
+        }
         Ok(())
     }
 

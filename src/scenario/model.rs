@@ -1035,13 +1035,42 @@ fn default_place_tilt() -> Positive {
     pos(0.26)
 }
 
-/// The CI gate.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+/// The CI gate: every criterion given must hold. Rates are compared as measured or, with
+/// `confidence`, on their one-sided bound (the lower bound of a minimum rate, the upper bound of
+/// a maximum rate).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PassCriteria {
+    /// Minimum rate of trials that passed (grasped, carried and placed, nothing failed).
+    #[serde(default)]
+    pub success_rate: Option<Fraction>,
     /// Minimum grasp success rate.
-    pub grasp_success_rate: Fraction,
-    /// If set, the gate uses the Wilson lower bound at this confidence level.
+    #[serde(default)]
+    pub grasp_success_rate: Option<Fraction>,
+    /// Minimum place success rate.
+    #[serde(default)]
+    pub place_success_rate: Option<Fraction>,
+    /// Maximum mean cycle time of the passing trials (s).
+    #[serde(default)]
+    pub max_mean_cycle_time_s: Option<Seconds>,
+    /// Maximum rate of trials in which the arm touched the table or tray.
+    #[serde(default)]
+    pub max_collision_rate: Option<Fraction>,
+    /// If set, rates are compared on their one-sided confidence bound at this level.
     #[serde(default)]
     pub confidence: Option<Confidence>,
+    /// The bound: `clopper_pearson` (exact, the default) or `wilson`.
+    #[serde(default)]
+    pub bound: BoundMethod,
+}
+
+/// How a rate's confidence bound is computed.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundMethod {
+    /// Clopper–Pearson: exact (the binomial tail), never optimistic.
+    #[default]
+    ClopperPearson,
+    /// Wilson score interval (normal approximation).
+    Wilson,
 }

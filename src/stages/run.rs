@@ -409,13 +409,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         });
     }
     let summary = summarise(&trials);
-    let g = scenario.file.pass_criteria.as_ref().map(|p| {
-        gate(
-            &summary,
-            p.grasp_success_rate.get(),
-            p.confidence.map(|c| c.get()),
-        )
-    });
+    let g = scenario
+        .file
+        .pass_criteria
+        .as_ref()
+        .map(|p| gate(&summary, p));
     let mut timing = Timing {
         wall_s: t0.elapsed().as_secs_f64(),
         adapter: camera.adapter().to_string(),
