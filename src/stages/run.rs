@@ -15,7 +15,7 @@ use crate::record::{AtomicFile, RrdRecorder};
 use crate::report::{Report, Timing, fill_timing, gate, junit, summarise};
 use crate::scenario::{DatasetFormat, Perception, Scenario};
 use crate::trial::scene::CellCamera;
-use crate::trial::{TrialContext, run_trial};
+use crate::trial::{TrialContext, TrialResult, TrialTiming, run_trial};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -298,30 +298,13 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         "skill_sha256".to_string(),
         crate::math::sha256_hex(skill_text.as_bytes()),
     );
-    let mut precision = None;
-    let mut estimator: Box<dyn PoseEstimator> = match perception {
-        Perception::Oracle => Box::new(OracleEstimator),
-        Perception::Pvnet => {
-            let mdir = model_dir(scenario, &opts.recordings_root);
-            let est = PvNetEstimator::load_for_inference(&mdir, device)?;
-            precision = Some(est.precision());
-            artefacts.insert(
-                "model_inputs_hash".to_string(),
-                est.info.inputs_hash.clone(),
-            );
-            artefacts.insert(
-                "dataset_manifest_sha256".to_string(),
-                est.info.dataset.manifest_sha256.clone(),
-            );
-            artefacts.insert(
-                "model_weights_sha256".to_string(),
-                crate::math::sha256_hex(
-                    &std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default(),
-                ),
-            );
-            Box::new(est)
-        }
-    };
+    let (mut estimator, precision) = load_estimator(
+        scenario,
+        &opts.recordings_root,
+        perception,
+        device,
+        &mut artefacts,
+    )?;
     let id = run_id(scenario.file.seed, perception, opts.shard);
     let out = opts.out.clone().unwrap_or_else(|| rdir.join(&id));
     // Two runs on one folder take turns instead of writing over each other's trials.
@@ -372,11 +355,88 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         rrd: rrd.as_ref(),
         time_offset: 0.0,
     };
+    let (trials, timings, interrupted) = run_trials(&mut ctx, &indices, opts, rrd.as_ref())?;
+    if let Some(r) = rrd {
+        r.finish()?;
+    }
+    if interrupted {
+        return Err(StageError::RunInterrupted {
+            finished: trials.len(),
+            dir: out,
+        });
+    }
+    let mut timing = Timing {
+        wall_s: t0.elapsed().as_secs_f64(),
+        adapter: camera.adapter().to_string(),
+        device: inference_device(device, precision),
+        started,
+        trials: timings,
+        ..Default::default()
+    };
+    fill_timing(&mut timing, trials.len());
+    let report = make_report(scenario, &settings, opts.shard, artefacts, trials, timing);
+    write_report(&out, &report)?;
+    Ok(RunOutcome {
+        dir: out,
+        report,
+        built,
+    })
+}
+
+/// A run's pose estimator and the net's precision (None for the oracle).
+type Estimator = (
+    Box<dyn PoseEstimator>,
+    Option<crate::pose::infer::Precision>,
+);
+
+/// The pose estimator of a run (and the artefact hashes it adds to the report): the oracle, or
+/// the trained net in the precision its device runs best.
+fn load_estimator(
+    scenario: &Scenario,
+    root: &Path,
+    perception: Perception,
+    device: tch::Device,
+    artefacts: &mut BTreeMap<String, String>,
+) -> Result<Estimator, StageError> {
+    Ok(match perception {
+        Perception::Oracle => (Box::new(OracleEstimator), None),
+        Perception::Pvnet => {
+            let mdir = model_dir(scenario, root);
+            let est = PvNetEstimator::load_for_inference(&mdir, device)?;
+            let precision = Some(est.precision());
+            artefacts.insert(
+                "model_inputs_hash".to_string(),
+                est.info.inputs_hash.clone(),
+            );
+            artefacts.insert(
+                "dataset_manifest_sha256".to_string(),
+                est.info.dataset.manifest_sha256.clone(),
+            );
+            artefacts.insert(
+                "model_weights_sha256".to_string(),
+                crate::math::sha256_hex(
+                    &std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default(),
+                ),
+            );
+            (Box::new(est), precision)
+        }
+    })
+}
+
+/// Runs the trials in index order until done or interrupted; stops at the first recording
+/// that can no longer be written. Returns the results, their timings and whether it was
+/// interrupted.
+fn run_trials(
+    ctx: &mut TrialContext<'_>,
+    indices: &[usize],
+    opts: &RunOptions,
+    rrd: Option<&RrdRecorder>,
+) -> Result<(Vec<TrialResult>, Vec<TrialTiming>, bool), StageError> {
     let bar = progress_bar(indices.len() as u64, "trials", opts.progress);
     let mut trials = Vec::new();
     let mut timings = Vec::new();
     let mut interrupted = false;
-    for &i in &indices {
+    for &i in indices {
         if opts
             .interrupt
             .as_ref()
@@ -385,8 +445,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
             interrupted = true;
             break;
         }
-        let (r, t) = run_trial(&mut ctx, i)?;
-        if let Some(rec) = &rrd {
+        let (r, t) = run_trial(ctx, i)?;
+        if let Some(rec) = rrd {
             // A recording that can no longer be written (a full disk) ends the run now.
             rec.check()?;
         }
@@ -399,51 +459,39 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         bar.inc(1);
     }
     bar.finish_and_clear();
-    if let Some(r) = rrd {
-        r.finish()?;
-    }
-    if interrupted {
-        return Err(StageError::RunInterrupted {
-            finished: trials.len(),
-            dir: out,
-        });
-    }
+    Ok((trials, timings, interrupted))
+}
+
+/// The run's report: the trials, their summary, the gate, the timing.
+fn make_report(
+    scenario: &Scenario,
+    settings: &crate::scenario::TrialsConfig,
+    shard: Option<(usize, usize)>,
+    artefacts: BTreeMap<String, String>,
+    trials: Vec<TrialResult>,
+    timing: Timing,
+) -> Report {
     let summary = summarise(&trials);
-    let g = scenario
+    let gate = scenario
         .file
         .pass_criteria
         .as_ref()
         .map(|p| gate(&summary, p));
-    let mut timing = Timing {
-        wall_s: t0.elapsed().as_secs_f64(),
-        adapter: camera.adapter().to_string(),
-        device: inference_device(device, precision),
-        started,
-        trials: timings,
-        ..Default::default()
-    };
-    fill_timing(&mut timing, trials.len());
-    let report = Report {
+    Report {
         format: crate::report::REPORT_FORMAT.into(),
         simrig_version: crate::VERSION.into(),
         scenario: scenario.file.name.clone(),
         scenario_hash: scenario.hash.clone(),
         seed: scenario.file.seed,
         trial_count: settings.count,
-        shard: opts.shard.map(|(i, n)| format!("{i}/{n}")),
-        perception: perception.name().into(),
+        shard: shard.map(|(i, n)| format!("{i}/{n}")),
+        perception: settings.perception.name().into(),
         artefacts,
         trials,
         summary,
-        gate: g,
+        gate,
         timing,
-    };
-    write_report(&out, &report)?;
-    Ok(RunOutcome {
-        dir: out,
-        report,
-        built,
-    })
+    }
 }
 
 /// Empties a run folder of a previous run's trial files (so no stale trial remains). The
