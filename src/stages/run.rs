@@ -156,6 +156,22 @@ pub fn ensure_artefacts(
     if perception == Perception::Oracle {
         return Ok(built);
     }
+    if ensure_dataset(scenario, root, progress, interrupt.clone())? {
+        built.push("dataset".into());
+    }
+    if ensure_model(scenario, root, progress, interrupt)? {
+        built.push("model".into());
+    }
+    Ok(built)
+}
+
+/// Renders the dataset when it is missing or was made from other inputs; true when it did.
+fn ensure_dataset(
+    scenario: &Scenario,
+    root: &Path,
+    progress: bool,
+    interrupt: Option<Arc<AtomicBool>>,
+) -> Result<bool, StageError> {
     // Dataset and model: keyed on the sections that make them.
     let ds_dir = dataset_dir(scenario, root);
     let cfg = scenario.file.dataset.clone().ok_or_else(|| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset".into(), message: "missing: the pvnet perception needs a dataset section (or run with --perception oracle)".into() }))?;
@@ -188,8 +204,19 @@ pub fn ensure_artefacts(
                 interrupt: interrupt.clone(),
             },
         )?;
-        built.push("dataset".into());
+        return Ok(true);
     }
+    Ok(false)
+}
+
+/// Trains the pose net when it is missing, stale or was interrupted; true when it did.
+fn ensure_model(
+    scenario: &Scenario,
+    root: &Path,
+    progress: bool,
+    interrupt: Option<Arc<AtomicBool>>,
+) -> Result<bool, StageError> {
+    let ds_dir = dataset_dir(scenario, root);
     let mdir = model_dir(scenario, root);
     let tc = training_config(scenario);
     let want = model_inputs_hash(&manifest_sha(&ds_dir), &tc, scenario.file.seed);
@@ -225,9 +252,9 @@ pub fn ensure_artefacts(
                 ..Default::default()
             },
         )?;
-        built.push("model".into());
+        return Ok(true);
     }
-    Ok(built)
+    Ok(false)
 }
 
 /// The lock every process takes before it checks or builds a scenario's artefacts (demo,
