@@ -7,10 +7,13 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 # The pose net links libtorch from the PyPI torch wheel (installed on first use).
 LIBTORCH="$("$(dirname "$0")/setup-libtorch.sh")" || exit 1
 export LIBTORCH
-cargo test --release --locked --no-fail-fast --lib --bins --tests "$@" 2>&1 | tee /dev/stderr | awk '
-  /^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
-  END { printf "%d passed, %d failed\n", p, f }' > "${TMPDIR:-/tmp}/simrig-test-summary.$$"
+# The output goes to stdout as it comes and to a log the summary is counted from (tee to a
+# file of its own: teeing to /dev/stderr would truncate a log file stderr is redirected to).
+log="$(mktemp "${TMPDIR:-/tmp}/simrig-tests.XXXXXX")"
+cargo test --release --locked --no-fail-fast --lib --bins --tests "$@" 2>&1 | tee "$log"
 status=${PIPESTATUS[0]}
-cat "${TMPDIR:-/tmp}/simrig-test-summary.$$"
-rm -f "${TMPDIR:-/tmp}/simrig-test-summary.$$"
+awk '
+  /^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+  END { printf "%d passed, %d failed\n", p, f }' "$log"
+rm -f "$log"
 exit "$status"
