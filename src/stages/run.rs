@@ -172,7 +172,7 @@ fn ensure_dataset(
     progress: bool,
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<bool, StageError> {
-    // Dataset and model: keyed on the sections that make them.
+    // Keyed on the sections that make it (hash in its manifest.json).
     let ds_dir = dataset_dir(scenario, root);
     let cfg = scenario.file.dataset.clone().ok_or_else(|| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset".into(), message: "missing: the pvnet perception needs a dataset section (or run with --perception oracle)".into() }))?;
     let want = dataset_inputs_hash(scenario, cfg.images, cfg.format);
