@@ -182,7 +182,6 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         world.prepare_step();
         let ee = world.ee_pose();
         let (v, w) = world.ee_velocity();
-        let n_arm = world.robot.arm_dofs();
         let gripper_settled = world.gripper_velocities().iter().all(|v| v.abs() < 2e-3);
         let action = human.update(t, &ee, &v, &w, gripper_settled);
         if let Some(p) = action.press {
@@ -207,108 +206,14 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             )?;
         }
         if step.is_multiple_of(record_every) || action.done {
-            let js = world.joint_state();
-            let stamp = Time::from_secs(t);
-            mcap.write(
-                topics::JOINT_STATES,
-                t,
-                &JointStateMsg {
-                    timestamp: stamp,
-                    name: js.names.clone(),
-                    position: js.position.clone(),
-                    velocity: js.velocity.clone(),
-                    effort: js.effort.clone(),
-                },
-            )?;
-            mcap.write(
-                topics::EE_POSE,
-                t,
-                &PoseInFrame {
-                    timestamp: stamp,
-                    frame_id: "world".into(),
-                    pose: PoseMsg::from_iso(&ee),
-                },
-            )?;
-            let cmd = match world.robot.gripper_command() {
-                GripperCommand::Open => "open",
-                GripperCommand::Close => "close",
-            };
-            mcap.write(
-                topics::GRIPPER,
-                t,
-                &GripperMsg {
-                    timestamp: stamp,
-                    command: cmd.into(),
-                    finger_positions: js.position[n_arm..].to_vec(),
-                },
-            )?;
-            let p = ee.translation.vector;
-            mcap.write(
-                topics::HUMAN_WRENCH,
-                t,
-                &WrenchMsg {
-                    timestamp: stamp,
-                    frame_id: "world".into(),
-                    point: Vec3 {
-                        x: p.x,
-                        y: p.y,
-                        z: p.z,
-                    },
-                    force: vec3(&action.wrench.force),
-                    torque: vec3(&action.wrench.torque),
-                    hand: PoseMsg::from_iso(&action.hand),
-                },
-            )?;
-            let links = world.link_poses();
-            let transforms = links
-                .iter()
-                .map(|(name, pose)| {
-                    let m = PoseMsg::from_iso(pose);
-                    FrameTransform {
-                        timestamp: stamp,
-                        parent_frame_id: "world".into(),
-                        child_frame_id: name.clone(),
-                        translation: m.position,
-                        rotation: m.orientation,
-                    }
-                })
-                .collect();
-            mcap.write(topics::TF, t, &FrameTransforms { transforms })?;
+            record_sample(&mut mcap, &world, t, &ee, &action)?;
             samples += 1;
         }
         if let Some(r) = &rrd
             && (step.is_multiple_of(rrd_every) || action.done)
         {
-            r.set_time(t);
-            r.log_link_poses(&world.link_poses())?;
-            let p = to3(&ee.translation.vector);
-            let fv = action.wrench.force * 0.005; // 1 cm per 2 N
-            r.rec()
-                .log(
-                    "world/human/force",
-                    &rerun::Arrows3D::from_vectors([[fv.x as f32, fv.y as f32, fv.z as f32]])
-                        .with_origins([p]),
-                )
-                .map_err(|e| r.err(e))?;
-            r.rec()
-                .log(
-                    "world/human/hand",
-                    &rerun::Points3D::new([to3(&action.hand.translation.vector)])
-                        .with_radii([0.008]),
-                )
-                .map_err(|e| r.err(e))?;
-            if let Some(pp) = world.part_pose() {
-                r.rec()
-                    .log("world/part", &crate::record::rerun_transform(&pp))
-                    .map_err(|e| r.err(e))?;
-            }
-            ee_path.push(p);
-            r.rec()
-                .log(
-                    "plots/human_force_N",
-                    &rerun::Scalars::new([action.wrench.force.norm()]),
-                )
-                .map_err(|e| r.err(e))?;
+            log_rrd_step(r, &world, t, &ee, &action)?;
+            ee_path.push(to3(&ee.translation.vector));
         }
         if action.done {
             break;
@@ -417,4 +322,123 @@ fn vec3(v: &Vector3<f64>) -> Vec3 {
 
 fn to3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// One recorded sample of the demonstration: joint states, tool pose, gripper, the human's
+/// wrench and the tf tree.
+fn record_sample(
+    mcap: &mut McapRecorder,
+    world: &World,
+    t: f64,
+    ee: &Isometry3<f64>,
+    action: &crate::human::HumanAction,
+) -> Result<(), StageError> {
+    let n_arm = world.robot.arm_dofs();
+    let js = world.joint_state();
+    let stamp = Time::from_secs(t);
+    mcap.write(
+        topics::JOINT_STATES,
+        t,
+        &JointStateMsg {
+            timestamp: stamp,
+            name: js.names.clone(),
+            position: js.position.clone(),
+            velocity: js.velocity.clone(),
+            effort: js.effort.clone(),
+        },
+    )?;
+    mcap.write(
+        topics::EE_POSE,
+        t,
+        &PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(ee),
+        },
+    )?;
+    let cmd = match world.robot.gripper_command() {
+        GripperCommand::Open => "open",
+        GripperCommand::Close => "close",
+    };
+    mcap.write(
+        topics::GRIPPER,
+        t,
+        &GripperMsg {
+            timestamp: stamp,
+            command: cmd.into(),
+            finger_positions: js.position[n_arm..].to_vec(),
+        },
+    )?;
+    let p = ee.translation.vector;
+    mcap.write(
+        topics::HUMAN_WRENCH,
+        t,
+        &WrenchMsg {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            point: Vec3 {
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            },
+            force: vec3(&action.wrench.force),
+            torque: vec3(&action.wrench.torque),
+            hand: PoseMsg::from_iso(&action.hand),
+        },
+    )?;
+    let links = world.link_poses();
+    let transforms = links
+        .iter()
+        .map(|(name, pose)| {
+            let m = PoseMsg::from_iso(pose);
+            FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: "world".into(),
+                child_frame_id: name.clone(),
+                translation: m.position,
+                rotation: m.orientation,
+            }
+        })
+        .collect();
+    mcap.write(topics::TF, t, &FrameTransforms { transforms })?;
+    Ok(())
+}
+
+/// The demonstration's rerun frame: the arm, the human's force and hand, the part.
+fn log_rrd_step(
+    r: &RrdRecorder,
+    world: &World,
+    t: f64,
+    ee: &Isometry3<f64>,
+    action: &crate::human::HumanAction,
+) -> Result<(), StageError> {
+    r.set_time(t);
+    r.log_link_poses(&world.link_poses())?;
+    let p = to3(&ee.translation.vector);
+    let fv = action.wrench.force * 0.005; // 1 cm per 2 N
+    r.rec()
+        .log(
+            "world/human/force",
+            &rerun::Arrows3D::from_vectors([[fv.x as f32, fv.y as f32, fv.z as f32]])
+                .with_origins([p]),
+        )
+        .map_err(|e| r.err(e))?;
+    r.rec()
+        .log(
+            "world/human/hand",
+            &rerun::Points3D::new([to3(&action.hand.translation.vector)]).with_radii([0.008]),
+        )
+        .map_err(|e| r.err(e))?;
+    if let Some(pp) = world.part_pose() {
+        r.rec()
+            .log("world/part", &crate::record::rerun_transform(&pp))
+            .map_err(|e| r.err(e))?;
+    }
+    r.rec()
+        .log(
+            "plots/human_force_N",
+            &rerun::Scalars::new([action.wrench.force.norm()]),
+        )
+        .map_err(|e| r.err(e))?;
+    Ok(())
 }
