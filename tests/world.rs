@@ -354,32 +354,15 @@ fn a_mesh_in_millimetres_or_as_ply_gives_the_same_part_as_in_metres() -> anyhow:
     Ok(())
 }
 
-/// A closed box mesh with corners `lo` and `hi`, outward-facing.
-fn box_mesh(lo: [f64; 3], hi: [f64; 3], mesh: &mut simrig::assets::TriMeshData) {
-    let b = mesh.vertices.len() as u32;
-    for k in 0..8 {
-        mesh.vertices.push(nalgebra::Point3::new(
-            if k & 1 == 0 { lo[0] } else { hi[0] },
-            if k & 2 == 0 { lo[1] } else { hi[1] },
-            if k & 4 == 0 { lo[2] } else { hi[2] },
-        ));
-    }
-    for t in [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ] {
-        mesh.triangles.push(t.map(|i| b + i));
-    }
+/// Appends a closed box with corners `lo` and `hi` to `mesh`.
+fn add_box(lo: [f64; 3], hi: [f64; 3], mesh: &mut simrig::assets::TriMeshData) {
+    let half = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
+    let centre = nalgebra::Vector3::from([0, 1, 2].map(|k| 0.5 * (hi[k] + lo[k])));
+    let b = simrig::assets::TriMeshData::cuboid(half);
+    let base = mesh.vertices.len() as u32;
+    mesh.vertices.extend(b.vertices.iter().map(|v| v + centre));
+    mesh.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|i| base + i)));
 }
 
 #[test]
@@ -391,10 +374,10 @@ fn the_convex_decomposition_of_a_part_with_a_hole_leaves_the_hole_open() {
         triangles: vec![],
     };
     let (o, i, t) = (0.02, 0.01, 0.008);
-    box_mesh([-o, -o, 0.0], [-i, o, t], &mut frame);
-    box_mesh([i, -o, 0.0], [o, o, t], &mut frame);
-    box_mesh([-i, -o, 0.0], [i, -i, t], &mut frame);
-    box_mesh([-i, i, 0.0], [i, o, t], &mut frame);
+    add_box([-o, -o, 0.0], [-i, o, t], &mut frame);
+    add_box([i, -o, 0.0], [o, o, t], &mut frame);
+    add_box([-i, -o, 0.0], [i, -i, t], &mut frame);
+    add_box([-i, i, 0.0], [i, o, t], &mut frame);
     let shape = convex_decomposition(&frame);
     let down = |x: f32, y: f32| {
         let ray = rapier3d::parry::query::Ray::new(

@@ -203,6 +203,37 @@ pub struct MassProps {
 }
 
 impl TriMeshData {
+    /// A box centred on the origin with half-extents `half`, outward-facing (12 triangles).
+    pub fn cuboid(half: [f64; 3]) -> Self {
+        let vertices = (0..8)
+            .map(|i| {
+                Point3::new(
+                    if i & 4 != 0 { half[0] } else { -half[0] },
+                    if i & 2 != 0 { half[1] } else { -half[1] },
+                    if i & 1 != 0 { half[2] } else { -half[2] },
+                )
+            })
+            .collect();
+        let triangles = vec![
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ];
+        Self {
+            vertices,
+            triangles,
+        }
+    }
+
     /// Mass properties of the closed, outward-oriented mesh at a uniform density, by signed
     /// tetrahedra (exact for polyhedra). Returns `None` when the volume is not positive (an open
     /// or inward-facing mesh).

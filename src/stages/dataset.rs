@@ -51,37 +51,6 @@ pub struct DatasetOutcome {
     pub setup_seconds: f64,
 }
 
-/// The mesh of an axis-aligned box (distractors, the table).
-fn box_mesh(hx: f64, hy: f64, hz: f64) -> TriMeshData {
-    let vertices = (0..8)
-        .map(|i| {
-            Point3::new(
-                if i & 4 != 0 { hx } else { -hx },
-                if i & 2 != 0 { hy } else { -hy },
-                if i & 1 != 0 { hz } else { -hz },
-            )
-        })
-        .collect();
-    let triangles = vec![
-        [0, 1, 3],
-        [0, 3, 2],
-        [4, 6, 7],
-        [4, 7, 5],
-        [0, 4, 5],
-        [0, 5, 1],
-        [2, 3, 7],
-        [2, 7, 6],
-        [0, 2, 6],
-        [0, 6, 4],
-        [1, 5, 7],
-        [1, 7, 3],
-    ];
-    TriMeshData {
-        vertices,
-        triangles,
-    }
-}
-
 /// The hash of what a dataset is made from: the dataset and camera sections, the part files,
 /// the seed and the simrig version (`simrig run` re-renders when it changes).
 pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFormat) -> String {
@@ -355,10 +324,10 @@ pub fn dataset(scenario: &Scenario, opts: &DatasetOptions) -> Result<DatasetOutc
         let mut r = Renderer::new(GpuContext::new().map_err(camera_err)?, k).map_err(camera_err)?;
         let meshes = SceneMeshes {
             part: r.add_mesh(&part.mesh),
-            table: r.add_mesh(&box_mesh(0.5, 0.5, 0.005)),
+            table: r.add_mesh(&TriMeshData::cuboid([0.5, 0.5, 0.005])),
             distractors: [
-                r.add_mesh(&box_mesh(0.012, 0.02, 0.008)),
-                r.add_mesh(&box_mesh(0.006, 0.006, 0.02)),
+                r.add_mesh(&TriMeshData::cuboid([0.012, 0.02, 0.008])),
+                r.add_mesh(&TriMeshData::cuboid([0.006, 0.006, 0.02])),
             ],
         };
         Ok((r, meshes))

@@ -7,7 +7,7 @@ use crate::camera::{
 };
 use crate::math::rot_from_rpy;
 use crate::scenario::Scenario;
-use nalgebra::{Isometry3, Point3, Translation3};
+use nalgebra::{Isometry3, Translation3};
 
 /// Instance id of the part in the id target.
 pub const PART_ID: u32 = 1;
@@ -21,36 +21,6 @@ pub struct CellCamera {
     boxes: Vec<(usize, Isometry3<f64>, Material)>,
     /// `world_from_camera`.
     pub world_from_camera: Isometry3<f64>,
-}
-
-fn box_mesh(h: [f64; 3]) -> TriMeshData {
-    let vertices = (0..8)
-        .map(|i| {
-            Point3::new(
-                if i & 4 != 0 { h[0] } else { -h[0] },
-                if i & 2 != 0 { h[1] } else { -h[1] },
-                if i & 1 != 0 { h[2] } else { -h[2] },
-            )
-        })
-        .collect();
-    let triangles = vec![
-        [0, 1, 3],
-        [0, 3, 2],
-        [4, 6, 7],
-        [4, 7, 5],
-        [0, 4, 5],
-        [0, 5, 1],
-        [2, 3, 7],
-        [2, 7, 6],
-        [0, 2, 6],
-        [0, 6, 4],
-        [1, 5, 7],
-        [1, 7, 3],
-    ];
-    TriMeshData {
-        vertices,
-        triangles,
-    }
 }
 
 impl CellCamera {
@@ -73,11 +43,11 @@ impl CellCamera {
         let mut table = Material::plastic([0.55, 0.5, 0.45], 0.7);
         table.pattern = crate::camera::Pattern::Noise;
         table.pattern_scale = 30.0;
-        let m = renderer.add_mesh(&box_mesh(th));
+        let m = renderer.add_mesh(&TriMeshData::cuboid(th));
         boxes.push((m, Isometry3::translation(tc[0], tc[1], tc[2]), table));
         let tray = Material::plastic([0.2, 0.35, 0.6], 0.5);
         for (c, h) in crate::world::tray_boxes(&scenario.file.cell) {
-            let m = renderer.add_mesh(&box_mesh(h));
+            let m = renderer.add_mesh(&TriMeshData::cuboid(h));
             boxes.push((m, Isometry3::translation(c[0], c[1], c[2]), tray));
         }
         Ok(Self {
