@@ -123,7 +123,7 @@ impl AtomicFile {
         })
     }
 
-    /// The partial file's path (for writers that need a path, such as rerun's).
+    /// The partial file's path (unique per writer).
     pub fn partial_path(&self) -> &Path {
         &self.tmp
     }

@@ -12,7 +12,6 @@ use std::path::{Path, PathBuf};
 /// A rerun recording written to a file.
 pub struct RrdRecorder {
     rec: Option<rerun::RecordingStream>,
-    file: Option<AtomicFile>,
     path: PathBuf,
     sink: Arc<Mutex<SinkState>>,
 }
@@ -22,7 +21,9 @@ use std::sync::{Arc, Mutex};
 
 /// What the file sink has written, or the first error that stopped it.
 struct SinkState {
-    encoder: Option<Encoder<std::io::BufWriter<std::fs::File>>>,
+    /// Writes into the recording's partial file; dropped (and the partial file with it) at the
+    /// first failed write.
+    encoder: Option<Encoder<AtomicFile>>,
     error: Option<String>,
 }
 
@@ -44,8 +45,8 @@ impl SinkState {
 
 /// rerun's own file sink writes on a thread of its own and, when a write fails (a full disk),
 /// that thread ends and a blocking flush waits for it forever. This sink encodes on the
-/// caller's thread into the partial file and keeps the first I/O error for the recorder to
-/// report.
+/// caller's thread into the recording's [`AtomicFile`] and keeps the first I/O error for the
+/// recorder to report.
 struct SyncFileSink(Arc<Mutex<SinkState>>);
 
 impl rerun::sink::LogSink for SyncFileSink {
@@ -86,18 +87,10 @@ impl RrdRecorder {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
-        let out = std::fs::OpenOptions::new()
-            .write(true)
-            .truncate(true)
-            .open(file.partial_path())
-            .map_err(|source| RecordError::Io {
-                path: path.to_path_buf(),
-                cause: source,
-            })?;
         let encoder = Encoder::new_eager(
             CrateVersion::LOCAL,
             EncodingOptions::PROTOBUF_COMPRESSED,
-            std::io::BufWriter::new(out),
+            file,
         )
         .map_err(|e| rerun_err(&e))?;
         let sink = Arc::new(Mutex::new(SinkState {
@@ -115,7 +108,6 @@ impl RrdRecorder {
             })?;
         Ok(Self {
             rec: Some(rec),
-            file: Some(file),
             path: path.to_path_buf(),
             sink,
         })
@@ -237,28 +229,23 @@ impl RrdRecorder {
             drop(rec);
             flushed.map_err(|e| self.err(e))?;
         }
-        {
-            let mut st = SinkState::lock(&self.sink);
-            if let Some(mut enc) = st.encoder.take() {
-                let done = enc
-                    .finish()
-                    .and_then(|()| enc.flush_blocking())
-                    .and_then(|()| enc.into_inner());
-                match done.map(|w| w.into_inner().map_err(|e| e.into_error())) {
-                    Ok(Ok(_file)) => {}
-                    Ok(Err(e)) => st.fail(e),
-                    Err(e) => st.fail(e),
-                }
-            }
-        }
-        self.check()?;
-        match self.file.take() {
-            Some(f) => f.commit().map_err(|source| RecordError::Io {
-                path: self.path.clone(),
-                cause: source,
-            }),
-            None => Ok(self.path.clone()),
-        }
+        let mut st = SinkState::lock(&self.sink);
+        let Some(mut enc) = st.encoder.take() else {
+            // The encoder went at the first failed write: that error is the result.
+            return Err(self.err(
+                st.error
+                    .as_deref()
+                    .unwrap_or("the recording was not written"),
+            ));
+        };
+        let file = enc
+            .finish()
+            .and_then(|()| enc.into_inner())
+            .map_err(|e| self.err(e))?;
+        file.commit().map_err(|cause| RecordError::Io {
+            path: self.path.clone(),
+            cause,
+        })
     }
 }
 
