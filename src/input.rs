@@ -15,6 +15,8 @@ pub mod cap {
     pub const URDF: u64 = 32 << 20;
     /// A mesh file (STL, OBJ, DAE, PLY).
     pub const MESH: u64 = 512 << 20;
+    /// A dataset file (an image, a mask, a pose, `camera.txt`).
+    pub const DATA: u64 = 512 << 20;
     /// A report, a skill or a model's JSON.
     pub const REPORT: u64 = 256 << 20;
     /// A demonstration recording.

@@ -203,6 +203,22 @@ pub struct MassProps {
 }
 
 impl TriMeshData {
+    /// SHA-256 of the vertices and triangles (a key for what is computed once per mesh).
+    pub fn content_hash(&self) -> String {
+        let mut bytes = Vec::with_capacity(self.vertices.len() * 24 + self.triangles.len() * 12);
+        for v in &self.vertices {
+            for c in v.iter() {
+                bytes.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        for t in &self.triangles {
+            for i in t {
+                bytes.extend_from_slice(&i.to_le_bytes());
+            }
+        }
+        crate::math::sha256_hex(&bytes)
+    }
+
     /// A box centred on the origin with half-extents `half`, outward-facing (12 triangles).
     pub fn cuboid(half: [f64; 3]) -> Self {
         let vertices = (0..8)

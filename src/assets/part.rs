@@ -218,14 +218,15 @@ pub struct PartModel {
     pub collision: Vec<CollisionShape>,
 }
 
-/// The declared symmetry, checked against the mesh (a warning, once per process and mesh, when
-/// they disagree), or the mesh's own when none is declared.
+/// The declared symmetry, checked against the mesh (a warning, once per process, mesh and
+/// declaration, when they disagree), or the mesh's own when none is declared.
 fn symmetry_of(mesh: &TriMeshData, path: &Path, declared: Option<Symmetry>) -> Symmetry {
     use super::symmetry::{agrees, detect_symmetry};
     use std::collections::HashMap;
     use std::sync::{Mutex, OnceLock};
     static SEEN: OnceLock<Mutex<HashMap<String, Symmetry>>> = OnceLock::new();
-    let key = format!("{}|{declared:?}", path.display());
+    // Keyed on the mesh as loaded (after units and scale), not its path.
+    let key = format!("{}|{declared:?}", mesh.content_hash());
     let seen = SEEN.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(s) = seen
         .lock()
@@ -306,6 +307,17 @@ fn check_part_size(mesh: &TriMeshData, units: MeshUnits, scale: f64) -> Result<(
         crate::scenario::units::fmt_num(size)
     };
     Err(format!("the part is {shown} m across{hint}"))
+}
+
+impl PartModel {
+    /// The grasp that `frame: grasp` waypoints are relative to: the first of `grasp_frames`
+    /// (a loaded part has at least one).
+    pub fn part_from_grasp(&self) -> Isometry3<f64> {
+        self.grasps
+            .first()
+            .map(|g| g.part_from_tcp)
+            .unwrap_or_else(Isometry3::identity)
+    }
 }
 
 impl PartModel {

@@ -56,7 +56,7 @@ pub struct Image {
 
 fn decode_rgb(path: &Path) -> Result<Image, PoseError> {
     let bytes =
-        crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| PoseError::Io {
+        crate::input::read_bounded(path, crate::input::cap::DATA).map_err(|e| PoseError::Io {
             path: path.to_path_buf(),
             cause: e,
         })?;

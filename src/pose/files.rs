@@ -16,7 +16,7 @@ fn bad(path: &Path, message: impl Into<String>) -> PoseError {
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, PoseError> {
-    crate::input::read_bounded(path, crate::input::cap::MESH).map_err(|e| PoseError::Io {
+    crate::input::read_bounded(path, crate::input::cap::DATA).map_err(|e| PoseError::Io {
         path: path.to_path_buf(),
         cause: e,
     })

@@ -100,11 +100,9 @@ pub fn clopper_pearson(k: usize, n: usize, confidence: f64) -> [f64; 2] {
 pub fn gate(summary: &Summary, spec: &PassCriteria) -> Gate {
     let n = summary.trials;
     let confidence = spec.confidence.map(|c| c.get());
-    let bound_of = |k: usize, lower: bool| -> (Option<String>, f64) {
-        let measured = if n > 0 { k as f64 / n as f64 } else { 0.0 };
-        let Some(c) = confidence else {
-            return (None, measured);
-        };
+    // The bound compared for k of n, or None: the measured rate itself.
+    let bound_of = |k: usize, lower: bool| -> Option<(String, f64)> {
+        let c = confidence?;
         let [lo, hi] = match spec.bound {
             BoundMethod::ClopperPearson => clopper_pearson(k, n, c),
             BoundMethod::Wilson => {
@@ -117,23 +115,27 @@ pub fn gate(summary: &Summary, spec: &PassCriteria) -> Gate {
             BoundMethod::ClopperPearson => "clopper_pearson",
             BoundMethod::Wilson => "wilson",
         };
-        if lower {
-            (Some(format!("{method}_lower")), lo)
+        Some(if lower {
+            (format!("{method}_lower"), lo)
         } else {
-            (Some(format!("{method}_upper")), hi)
-        }
+            (format!("{method}_upper"), hi)
+        })
     };
     let mut criteria = Vec::new();
     let mut rate = |metric: &str, k: usize, threshold: Option<f64>, minimum: bool| {
         if let Some(t) = threshold {
-            let (bound, value) = bound_of(k, minimum);
+            let measured = if n > 0 { k as f64 / n as f64 } else { 0.0 };
+            let (bound, value) = match bound_of(k, minimum) {
+                Some((name, v)) => (Some(name), v),
+                None => (None, measured),
+            };
             let passed = n > 0 && if minimum { value >= t } else { value <= t };
             criteria.push(Criterion {
                 metric: metric.into(),
                 comparison: if minimum { ">=" } else { "<=" }.into(),
                 threshold: t,
                 bound,
-                measured: if n > 0 { k as f64 / n as f64 } else { 0.0 },
+                measured,
                 value,
                 passed,
             });

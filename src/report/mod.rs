@@ -204,11 +204,8 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
         .map(|t| t.cycle_time_s)
         .collect();
     let successes = trials.iter().filter(|t| t.outcome == Outcome::Pass).count();
-    let two_sided = |k: usize| {
-        let [lo, _] = clopper_pearson(k, n, 0.975);
-        let [_, hi] = clopper_pearson(k, n, 0.975);
-        [lo, hi]
-    };
+    // The one-sided bounds at 97.5 % are the ends of the two-sided 95 % interval.
+    let two_sided = |k: usize| clopper_pearson(k, n, 0.975);
     Summary {
         trials: n,
         successes,
@@ -522,17 +519,19 @@ pub fn merge(reports: &[(PathBuf, Report)]) -> Result<Report, ReportError> {
 
 /// Every report well-formed, all shards of the same count, each shard exactly once.
 fn check_shard_set(reports: &[(PathBuf, Report)]) -> Result<(), ReportError> {
-    let Some((first_path, first)) = reports.first() else {
+    let shards = reports
+        .iter()
+        .map(|(path, r)| check_report(path, r))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (Some((first_path, _)), Some(&(_, first_n))) = (reports.first(), shards.first()) else {
         return Ok(());
     };
-    let (_, first_n) = check_report(first_path, first)?;
     let mut seen = vec![None::<&Path>; first_n];
-    for (path, r) in reports {
+    for ((path, _), &(i, n)) in reports.iter().zip(&shards) {
         let mismatch = |message: String| ReportError::Mismatch {
             path: path.clone(),
             message,
         };
-        let (i, n) = check_report(path, r)?;
         if n != first_n {
             return Err(mismatch(format!(
                 "a shard of {n} where the first report is one of {first_n}: not shards of one run"

@@ -308,10 +308,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let t0 = std::time::Instant::now();
     let rdir = scenario.recordings_dir(&opts.recordings_root);
     let skill_path = rdir.join("skill.json");
-    let skill_text = std::fs::read_to_string(&skill_path).map_err(|e| StageError::Io {
-        path: skill_path.clone(),
-        cause: e,
-    })?;
+    let skill_text = crate::input::read_text_bounded(&skill_path, crate::input::cap::REPORT)
+        .map_err(|e| StageError::Io {
+            path: skill_path.clone(),
+            cause: e,
+        })?;
     let skill: SkillFile = serde_json::from_str(&skill_text)
         .map_err(|e| StageError::Teaching(format!("{}: {e}", skill_path.display())))?;
     let part_path = scenario.resolve(&scenario.file.part.model);
@@ -442,7 +443,11 @@ fn load_estimator(
             artefacts.insert(
                 "model_weights_sha256".to_string(),
                 crate::math::sha256_hex(
-                    &std::fs::read(mdir.join(crate::pose::infer::WEIGHTS)).unwrap_or_default(),
+                    &crate::input::read_bounded(
+                        &mdir.join(crate::pose::infer::WEIGHTS),
+                        crate::input::cap::WEIGHTS,
+                    )
+                    .unwrap_or_default(),
                 ),
             );
             (Box::new(est), precision)

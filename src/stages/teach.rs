@@ -78,12 +78,11 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         UnitQuaternion::from_euler_angles(0.0, 0.0, part.rotation.euler_angles().2),
     );
     let place_frame = crate::world::place_frame(&f.cell);
-    // The world holds the part it loaded; every part has at least one grasp frame.
+    // The world holds the part it loaded.
     let part_from_grasp = world
         .part_model
         .as_ref()
-        .and_then(|p| p.grasps.first())
-        .map(|g| g.part_from_tcp)
+        .map(|p| p.part_from_grasp())
         .unwrap_or_else(Isometry3::identity);
     let waypoints = resolve_waypoints(
         &f.teaching.waypoints,

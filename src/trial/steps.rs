@@ -217,11 +217,7 @@ fn solve_goals(
         &f.teaching.waypoints,
         &part_frame,
         &place_frame,
-        &ctx.part
-            .grasps
-            .first()
-            .map(|g| g.part_from_tcp)
-            .unwrap_or_else(Isometry3::identity),
+        &ctx.part.part_from_grasp(),
     );
     if waypoints.len() != ctx.skill.segments.len() {
         return Err((

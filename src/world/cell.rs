@@ -603,18 +603,7 @@ pub fn convex_decomposition(mesh: &crate::assets::TriMeshData) -> rapier3d::geom
     use std::sync::{Mutex, OnceLock};
     static CACHE: OnceLock<Mutex<HashMap<String, rapier3d::geometry::SharedShape>>> =
         OnceLock::new();
-    let mut bytes = Vec::with_capacity(mesh.vertices.len() * 24 + mesh.triangles.len() * 12);
-    for v in &mesh.vertices {
-        for c in v.iter() {
-            bytes.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for t in &mesh.triangles {
-        for i in t {
-            bytes.extend_from_slice(&i.to_le_bytes());
-        }
-    }
-    let key = crate::math::sha256_hex(&bytes);
+    let key = mesh.content_hash();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(shape) = cache
         .lock()
