@@ -436,3 +436,46 @@ fn without_a_declared_symmetry_the_bushing_is_found_turned_about_its_axis() -> a
     }
     Ok(())
 }
+
+#[test]
+fn a_nearly_closed_mesh_loads_and_an_open_shell_does_not() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    // The bushing with one triangle doubled (as CAD exports and public meshes sometimes have):
+    // three of its edges are now shared by three triangles.
+    let stl = std::fs::read(common::root().join("sim/parts/brass_bushing/bushing.stl"))?;
+    let n = u32::from_le_bytes([stl[80], stl[81], stl[82], stl[83]]);
+    let mut doubled = stl.clone();
+    doubled[80..84].copy_from_slice(&(n + 1).to_le_bytes());
+    doubled.extend_from_slice(&stl[84..134]);
+    let p = part_variant(
+        dir.path(),
+        &[("mesh: bushing.stl", "mesh: doubled.stl")],
+        ("doubled.stl", &doubled),
+    )?;
+    let reference =
+        simrig::assets::PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml"))?;
+    let defective = p.mesh.defective_edge_fraction();
+    assert!(
+        defective > 0.0 && defective < simrig::assets::MAX_DEFECTIVE_EDGES,
+        "{defective}"
+    );
+    // The doubled triangle adds its tetrahedron once more: the mass moves by a sliver.
+    assert!((p.mass - reference.mass).abs() < 0.02 * reference.mass);
+    // Half of the bushing's triangles: an open shell, refused.
+    let mut half = stl[..84].to_vec();
+    half[80..84].copy_from_slice(&(n / 2).to_le_bytes());
+    half.extend_from_slice(&stl[84..84 + 50 * (n as usize / 2)]);
+    let e = part_variant(
+        dir.path(),
+        &[("mesh: bushing.stl", "mesh: half.stl")],
+        ("half.stl", &half),
+    )
+    .map(|_| ())
+    .expect_err("an open shell")
+    .to_string();
+    assert!(
+        e.contains("not a closed") && e.contains("% of its edges"),
+        "{e}"
+    );
+    Ok(())
+}

@@ -41,8 +41,11 @@ pub struct TriMeshData {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// A vertex position welded to the 0.1 µm grid of [`weld_key`].
+type Welded = (i64, i64, i64);
+
 /// A vertex position on a 0.1 µm grid: corners that an STL repeats per triangle compare equal.
-pub fn weld_key(p: &Point3<f64>) -> (i64, i64, i64) {
+pub fn weld_key(p: &Point3<f64>) -> Welded {
     (
         (p.x * 1e7).round() as i64,
         (p.y * 1e7).round() as i64,
@@ -288,9 +291,27 @@ impl TriMeshData {
     /// (between welded positions) is used once in each direction and the signed volume is
     /// positive. Then no back face is ever visible from outside, and a renderer may cull them.
     pub fn is_closed_outward(&self) -> bool {
+        let edges = self.edge_uses();
+        !edges.is_empty()
+            && edges.values().all(|&uses| uses == [1, 1])
+            && self.mass_properties(1.0).is_some()
+    }
+
+    /// The share of the mesh's edges (between welded positions) that are not used exactly once
+    /// in each direction: 0 for a closed, consistently wound surface; near 0 for a CAD export
+    /// with a few T-junctions or doubled faces; large for an open shell.
+    pub fn defective_edge_fraction(&self) -> f64 {
+        let edges = self.edge_uses();
+        if edges.is_empty() {
+            return 1.0;
+        }
+        edges.values().filter(|&&uses| uses != [1, 1]).count() as f64 / edges.len() as f64
+    }
+
+    /// Per undirected edge (its welded ends in sorted order): uses as a → b and as b → a.
+    fn edge_uses(&self) -> HashMap<(Welded, Welded), [u32; 2]> {
         let key = |i: u32| weld_key(&self.vertices[i as usize]);
         // Per undirected edge (its ends in sorted order): uses as a → b and as b → a.
-        type Welded = (i64, i64, i64);
         let mut edges: HashMap<(Welded, Welded), [u32; 2]> = HashMap::new();
         for t in &self.triangles {
             let k = t.map(key);
@@ -301,9 +322,7 @@ impl TriMeshData {
                 }
             }
         }
-        !edges.is_empty()
-            && edges.values().all(|&uses| uses == [1, 1])
-            && self.mass_properties(1.0).is_some()
+        edges
     }
 
     /// Largest distance between two vertices (the object diameter used by ADD metrics).

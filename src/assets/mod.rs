@@ -12,5 +12,7 @@ pub mod symmetry;
 pub use kinematics::IkError;
 pub use material::PartMaterial;
 pub use mesh::{MeshError, TriMeshData, load_mesh, weld_key};
-pub use part::{CollisionShape, GraspFrame, MeshUnits, PartError, PartModel, Symmetry};
+pub use part::{
+    CollisionShape, GraspFrame, MAX_DEFECTIVE_EDGES, MeshUnits, PartError, PartModel, Symmetry,
+};
 pub use robot::{JointKind, RobotJoint, RobotModel, UrdfError};

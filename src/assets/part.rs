@@ -279,6 +279,10 @@ fn describe(s: &Symmetry) -> String {
     }
 }
 
+/// The largest share of defective edges a part mesh may have (see
+/// [`TriMeshData::defective_edge_fraction`]).
+pub const MAX_DEFECTIVE_EDGES: f64 = 0.01;
+
 /// The most segments a cylinder collision primitive may have.
 pub const MAX_SEGMENTS: u32 = 256;
 
@@ -486,16 +490,29 @@ impl PartModel {
         }
         check_part_size(&mesh, f.units, f.scale)
             .map_err(|m| invalid("mesh", format!("{}: {m}", mesh_path.display())))?;
-        if !mesh.is_closed_outward() {
+        // A few defective edges (T-junctions, doubled faces: common in public and CAD meshes)
+        // barely change the volume the mass comes from: a warning. An open shell is an error.
+        let defective = mesh.defective_edge_fraction();
+        if defective > MAX_DEFECTIVE_EDGES {
             return Err(invalid(
                 "mesh",
                 format!(
-                    "{}: the mesh is not a closed, outward-facing surface (open edges, holes or \
-                     flipped triangles): the physics needs its volume and the renderer its outside; \
-                     repair it (e.g. make it watertight in the CAD export)",
-                    mesh_path.display()
+                    "{}: the mesh is not a closed, outward-facing surface ({:.1} % of its edges are \
+                     open, flipped or shared by more than two triangles): the physics needs its \
+                     volume and the renderer its outside; repair it (e.g. make it watertight in \
+                     the CAD export)",
+                    mesh_path.display(),
+                    100.0 * defective
                 ),
             ));
+        }
+        if defective > 0.0 {
+            tracing::warn!(
+                "{}: {:.2} % of the mesh's edges are open or shared by more than two triangles: \
+                 its mass and inertia are approximate",
+                mesh_path.display(),
+                100.0 * defective
+            );
         }
         let symmetry = symmetry_of(&mesh, &mesh_path, declared);
         let props = mesh.mass_properties(f.density).ok_or_else(|| {
