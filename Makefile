@@ -28,6 +28,8 @@ test: deps
 	scripts/run-tests.sh
 
 check: deps
+	@$(CARGO) fmt --version >/dev/null 2>&1 && $(CARGO) clippy --version >/dev/null 2>&1 || \
+	  { echo "make check needs rustfmt and clippy: rustup component add rustfmt clippy" >&2; exit 1; }
 	$(CARGO) fmt --check
 	scripts/check-features.sh
 	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) clippy --release --all-targets --locked -- -D warnings

@@ -101,6 +101,10 @@ fn malformed_scenarios_give_one_clear_line() {
             &[":33:", "invalid value 0", "(0, 1e5] Hz"],
         ),
         ("no_waypoints.yaml", &["teaching.waypoints", "at least one"]),
+        (
+            "no_gate_criterion.yaml",
+            &["pass_criteria", "no criterion", "success_rate"],
+        ),
         ("bad_name.yaml", &["name", "recordings folder"]),
         (
             "home_wrong_length.yaml",
@@ -186,6 +190,12 @@ fn malformed_urdfs_meshes_and_parts_give_one_clear_line() {
             "parts/open_mesh.yaml",
             &["open.stl", "not a closed"],
         ),
+        (
+            "part",
+            "parts/grasp_from_below.yaml",
+            &["grasp_frames[0].rpy", "point down"],
+        ),
+        ("part", "parts/zero_scale.yaml", &["scale", "(0, 1e6]"]),
         (
             "part",
             "parts/huge_segments.yaml",

@@ -394,6 +394,27 @@ fn bad_datasets_are_clear_errors() -> anyhow::Result<()> {
     image::RgbImage::new(320, 240).save(d.join("rgb/2.jpg"))?;
     let e = err(&d);
     assert!(e.contains("rgb/2.jpg") && e.contains("320×240"), "{e}");
+    // A JPEG cut short (it would still decode, its lower rows grey).
+    let d = tmp.path().join("truncated");
+    copy_dir(&ds_dir, &d)?;
+    let jpg = std::fs::read(d.join("rgb/1.jpg"))?;
+    std::fs::write(d.join("rgb/1.jpg"), &jpg[..jpg.len() / 2])?;
+    let e = err(&d);
+    assert!(
+        e.contains("rgb/1.jpg") && e.contains("truncated JPEG"),
+        "{e}"
+    );
+    // Every mask empty: nothing to learn the part from.
+    let d = tmp.path().join("emptymasks");
+    copy_dir(&ds_dir, &d)?;
+    for i in 0..3 {
+        image::GrayImage::new(640, 480).save(d.join(format!("mask/{i}.png")))?;
+    }
+    let e = err(&d);
+    assert!(
+        e.contains("mask") && e.contains("all 3 masks are empty"),
+        "{e}"
+    );
     // Not a dataset at all.
     let e = err(tmp.path());
     assert!(e.contains("rgb/"), "{e}");
