@@ -255,7 +255,7 @@ fn main() {
     seed_files.extend(files_with(&root.join("sim"), exts));
     let mut seeds = read_seeds(&seed_files);
     if target == "ply" {
-        seeds.push(simrig::dataset::writer::model_ply(&cube()).into_bytes());
+        seeds.push(simrig::dataset::pvnet::model_ply(&cube()).into_bytes());
     }
     if seeds.is_empty() {
         eprintln!("no seed files for {target}");
@@ -355,7 +355,7 @@ fn run_one(target: &str, path: &Path) -> bool {
         "scenario" => simrig::scenario::Scenario::load(path).is_ok(),
         "urdf" => simrig::assets::RobotModel::load(path).is_ok(),
         "mesh" => simrig::assets::load_mesh(path).is_ok(),
-        _ => simrig::pose::files::read_ply(path).is_ok(),
+        _ => simrig::dataset::pvnet::read_ply(path).is_ok(),
     }
 }
 

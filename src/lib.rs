@@ -5,6 +5,7 @@
 //! (kinesthetic teaching), and Dynamic Movement Primitives that learn the taught task and replan it.
 //!
 //! ## Module map
+//! - [`artefact`]: where each artefact lives, its typed manifest, and whether it is current.
 //! - [`scenario`]: the typed scenario model, YAML loading with file:line:column errors, JSON Schema.
 //! - [`assets`]: URDF checking and kinematics, meshes and their mass properties, the part model.
 //! - [`camera`]: the wgpu virtual camera (PBR brass, masks, OpenCV intrinsics).
@@ -36,6 +37,7 @@
 
 #![warn(missing_docs)]
 
+pub mod artefact;
 pub mod assets;
 pub mod camera;
 pub mod dataset;

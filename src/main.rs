@@ -303,7 +303,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
 fn cmd_teach(cli: &Cli, args: &TeachArgs, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
     let TeachArgs { scenario } = args;
     let s = Scenario::load(scenario)?;
-    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
     let opts = TeachOptions {
         recordings_root: cli.recordings.clone(),
         write_rrd: !cli.no_rrd,
@@ -345,7 +345,7 @@ fn cmd_dataset(
         format,
     } = args;
     let s = Scenario::load(scenario)?;
-    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
     let format = *format;
     let opts = stages::DatasetOptions {
         images: *images,
@@ -460,7 +460,7 @@ fn cmd_train(cli: &Cli, args: &TrainArgs, interrupt: Arc<AtomicBool>) -> anyhow:
         resume,
     } = args;
     let s = Scenario::load(scenario)?;
-    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
     let opts = stages::TrainOptions {
         recordings_root: cli.recordings.clone(),
         dataset: dataset.clone(),
@@ -557,7 +557,7 @@ fn cmd_eval(cli: &Cli, args: &EvalArgs) -> anyhow::Result<ExitCode> {
 fn cmd_fit(cli: &Cli, args: &FitArgs) -> anyhow::Result<ExitCode> {
     let FitArgs { scenario } = args;
     let s = Scenario::load(scenario)?;
-    let _lock = stages::artefact_lock(&s.recordings_dir(&cli.recordings))?;
+    let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
     let out = stages::fit(
         &s,
         &FitOptions {

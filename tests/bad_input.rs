@@ -393,7 +393,7 @@ fn deeply_nested_urdfs_and_lying_mesh_counts_are_errors_not_crashes() {
             "declares 10000000000000 `face` elements",
         ),
     ] {
-        let e = simrig::pose::files::read_ply(&bad(file))
+        let e = simrig::dataset::pvnet::read_ply(&bad(file))
             .map(|_| ())
             .expect_err(file)
             .to_string();

@@ -298,7 +298,7 @@ fn a_mesh_in_millimetres_or_as_ply_gives_the_same_part_as_in_metres() -> anyhow:
         &[("mesh: bushing.stl", "mesh: b_mm.stl\nunits: mm")],
         ("b_mm.stl", &mm_stl),
     )?;
-    let ply = simrig::dataset::writer::model_ply(&m.mesh);
+    let ply = simrig::dataset::pvnet::model_ply(&m.mesh);
     let as_ply = part_variant(
         dir.path(),
         &[("mesh: bushing.stl", "mesh: b.ply")],

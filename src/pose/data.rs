@@ -7,9 +7,9 @@
 //! part, then a crop around it.
 
 use super::PoseError;
-use super::files::{read_camera_txt, read_ply, read_pose_npy, sample_count, sample_paths};
 use crate::assets::TriMeshData;
 use crate::camera::Intrinsics;
+use crate::dataset::pvnet::{read_camera_txt, read_ply, read_pose_npy, sample_count, sample_paths};
 use nalgebra::{Isometry3, Point3, Vector2};
 use rand::Rng;
 use std::path::{Path, PathBuf};

@@ -279,7 +279,7 @@ impl PvNetEstimator {
         let mut est = Self::from_parts(info, net, vs, device);
         let ply = dir.join(MODEL_PLY);
         if ply.exists() {
-            est.set_model(super::files::read_ply(&ply)?);
+            est.set_model(crate::dataset::pvnet::read_ply(&ply)?);
         }
         Ok(est)
     }

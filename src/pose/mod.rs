@@ -1,7 +1,6 @@
 //! The pose net: PVNet-style keypoint voting (Peng et al. 2019) on tch (libtorch).
 //!
 //! - [`keypoints`]: farthest-point keypoints on the part model.
-//! - [`files`]: the clean-pvnet dataset layout (camera.txt, pose .npy, model.ply).
 //! - [`data`]: the dataset in memory, label-consistent crops, augmentation.
 //! - [`net`]: the encoder–decoder network.
 //! - [`train`]: losses, Adam, validation, saving.
@@ -11,7 +10,6 @@
 //! - [`metrics`]: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU.
 
 pub mod data;
-pub mod files;
 pub mod infer;
 pub mod keypoints;
 pub mod metrics;
@@ -62,4 +60,15 @@ pub enum PoseError {
     /// Ctrl-C.
     #[error("interrupted")]
     Interrupted,
+}
+
+impl From<crate::dataset::LayoutError> for PoseError {
+    fn from(e: crate::dataset::LayoutError) -> Self {
+        match e {
+            crate::dataset::LayoutError::Io { path, cause } => Self::Io { path, cause },
+            crate::dataset::LayoutError::BadFile { path, message } => {
+                Self::BadFile { path, message }
+            }
+        }
+    }
 }

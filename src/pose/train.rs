@@ -422,7 +422,7 @@ pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError
     if let Some(m) = est.model() {
         std::fs::write(
             partial.join(super::infer::MODEL_PLY),
-            crate::dataset::writer::model_ply(m),
+            crate::dataset::pvnet::model_ply(m),
         )
         .map_err(|e| io(&partial, e))?;
     }

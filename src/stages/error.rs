@@ -43,6 +43,9 @@ pub enum StageError {
     /// The demonstration did not go as scripted.
     #[error("teaching failed: {0}")]
     Teaching(String),
+    /// `skill.json` cannot be read.
+    #[error(transparent)]
+    Skill(#[from] crate::artefact::SkillFileError),
     /// The pose net failed (bad dataset or model file, libtorch).
     #[error(transparent)]
     Pose(#[from] crate::pose::PoseError),

@@ -4,7 +4,7 @@
 
 use super::error::StageError;
 use super::progress::progress_bar;
-use super::train::{dataset_dir, model_dir};
+use crate::artefact::Artefacts;
 use crate::assets::{PartModel, Symmetry};
 use crate::pose::data::{Image, PoseDataset};
 use crate::pose::metrics::{add, add_s, mask_iou, proj_2d, rotation_error};
@@ -112,10 +112,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs the eval stage.
 pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, StageError> {
+    let artefacts = Artefacts::new(scenario, &opts.recordings_root);
     let mdir = opts
         .model
         .clone()
-        .unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
+        .unwrap_or_else(|| artefacts.model().to_path_buf());
     let device = crate::pose::infer::pick_device();
     let mut est = PvNetEstimator::load_for_inference(&mdir, device)?;
     tracing::info!(
@@ -127,7 +128,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         if est.info.dataset.dir.is_dir() {
             est.info.dataset.dir.clone()
         } else {
-            dataset_dir(scenario, &opts.recordings_root)
+            artefacts.dataset().to_path_buf()
         }
     });
     let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;
@@ -235,7 +236,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
         "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
     });
-    let path = mdir.with_file_name("eval.json");
+    let path = Artefacts::eval_of(&mdir);
     AtomicFile::write_all(
         &path,
         serde_json::to_string_pretty(&json)

@@ -2,11 +2,12 @@
 //! `skill.json`, and log demonstration vs reproduction to rerun (one plot per joint).
 
 use super::error::StageError;
+use crate::artefact::Artefacts;
+pub use crate::artefact::SkillFile;
 use crate::dmp::CanonicalSystem;
 use crate::dmp::{DmpParams, Scaling, Skill, Trajectory};
 use crate::record::{AtomicFile, Demo, RrdRecorder, read_demo};
 use crate::scenario::{AmplitudeScaling, Regression, Scenario};
-use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// Options of the fit stage.
@@ -25,25 +26,6 @@ impl Default for FitOptions {
             write_rrd: true,
         }
     }
-}
-
-/// `skill.json`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct SkillFile {
-    /// Format tag.
-    pub format: String,
-    /// simrig version that wrote it.
-    pub simrig_version: String,
-    /// SHA-256 of the demonstration it was fitted to.
-    pub demo_hash: String,
-    /// SHA-256 of the scenario file.
-    pub scenario_hash: String,
-    /// The gripper command at the end of each segment (`open` / `close`).
-    pub gripper_after: Vec<String>,
-    /// The fitted skill.
-    pub skill: Skill,
-    /// Reproduction RMS error per joint (rad), fitted skill replayed from the demo's start.
-    pub reproduction_rms: Vec<f64>,
 }
 
 /// What fitting produced.
@@ -103,8 +85,8 @@ pub fn segment_demo(demo: &Demo, joints: &[usize]) -> Vec<(String, Trajectory)> 
 
 /// Runs the fit stage.
 pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageError> {
-    let dir = scenario.recordings_dir(&opts.recordings_root);
-    let demo_path = dir.join("demo.mcap");
+    let artefacts = Artefacts::new(scenario, &opts.recordings_root);
+    let demo_path = artefacts.demo();
     let demo = read_demo(&demo_path)?;
     let gripper: Vec<String> = scenario
         .file
@@ -205,18 +187,19 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         skill,
         reproduction_rms,
     };
+    let skill_path = artefacts.skill();
     let json = serde_json::to_vec_pretty(&file).map_err(|e| StageError::Io {
-        path: dir.join("skill.json"),
+        path: skill_path.clone(),
         cause: std::io::Error::other(e),
     })?;
     let skill_path =
-        AtomicFile::write_all(&dir.join("skill.json"), &json).map_err(|source| StageError::Io {
-            path: dir.join("skill.json"),
+        AtomicFile::write_all(&skill_path, &json).map_err(|source| StageError::Io {
+            path: skill_path.clone(),
             cause: source,
         })?;
 
     let rrd = if opts.write_rrd {
-        let r = RrdRecorder::create(&dir.join("fit.rrd"), "simrig_fit")?;
+        let r = RrdRecorder::create(&artefacts.fit_rrd(), "simrig_fit")?;
         for (t, demo_q, dmp_q) in &reproduced {
             r.set_time(*t);
             for (j, name) in names.iter().enumerate() {

@@ -3,17 +3,16 @@
 //! `report.json`, `junit.xml`, `trial_{k}.mcap` and `run.rrd` into
 //! `recordings/<scenario>/<run-id>/`, and decides the gate.
 
-use super::dataset::dataset_inputs_hash;
+use super::ensure::ensure_artefacts;
 use super::error::StageError;
-use super::fit::SkillFile;
 use super::progress::progress_bar;
-use super::train::{dataset_dir, manifest_sha, model_dir, model_inputs_hash, training_config};
+use crate::artefact::{Artefacts, JUNIT_XML, REPORT_JSON, RUN_RRD, SkillFile};
 use crate::assets::PartModel;
-use crate::pose::infer::{MODEL_JSON, device_name, pick_device};
+use crate::pose::infer::{device_name, pick_device};
 use crate::pose::{OracleEstimator, PoseEstimator, PvNetEstimator};
 use crate::record::{AtomicFile, RrdRecorder};
 use crate::report::{Report, Timing, fill_timing, gate, junit, summarise};
-use crate::scenario::{DatasetFormat, Perception, Scenario};
+use crate::scenario::{Perception, Scenario};
 use crate::trial::scene::CellCamera;
 use crate::trial::{TrialContext, TrialResult, TrialTiming, run_trial};
 use std::collections::BTreeMap;
@@ -85,190 +84,6 @@ pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) 
     }
 }
 
-fn read_json(path: &Path) -> Option<serde_json::Value> {
-    crate::input::read_text_bounded(path, crate::input::cap::REPORT)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-}
-
-/// Makes the artefacts the run needs when they are missing or stale; returns what was built.
-pub fn ensure_artefacts(
-    scenario: &Scenario,
-    root: &Path,
-    perception: Perception,
-    progress: bool,
-    interrupt: Option<Arc<AtomicBool>>,
-) -> Result<Vec<String>, StageError> {
-    let mut built = Vec::new();
-    let dir = scenario.recordings_dir(root);
-    // Shards started at once on a fresh volume: one builds, the others wait and reuse.
-    let _lock = artefact_lock(&dir)?;
-    // Demonstration and skill: cheap, keyed on the whole scenario file.
-    let demo = dir.join("demo.mcap");
-    let current = crate::record::read_demo(&demo).ok().filter(|d| {
-        d.metadata
-            .get("simrig")
-            .and_then(|m| m.get("scenario_hash"))
-            == Some(&scenario.hash)
-    });
-    let demo_hash = match current {
-        Some(d) => d.hash,
-        None => {
-            tracing::info!(
-                "{}: teaching (demonstration missing or made from another scenario version)",
-                demo.display()
-            );
-            super::teach(
-                scenario,
-                &super::TeachOptions {
-                    recordings_root: root.to_path_buf(),
-                    write_rrd: true,
-                    progress,
-                    interrupt: interrupt.clone(),
-                },
-            )?;
-            built.push("demo".into());
-            crate::math::sha256_hex(&std::fs::read(&demo).map_err(|e| StageError::Io {
-                path: demo.clone(),
-                cause: e,
-            })?)
-        }
-    };
-    let skill_path = dir.join("skill.json");
-    let skill_ok = crate::input::read_text_bounded(&skill_path, crate::input::cap::REPORT)
-        .ok()
-        .and_then(|t| serde_json::from_str::<SkillFile>(&t).ok())
-        .is_some_and(|s| s.demo_hash == demo_hash && s.scenario_hash == scenario.hash);
-    if !skill_ok {
-        tracing::info!(
-            "{}: fitting the skill (missing or stale)",
-            skill_path.display()
-        );
-        super::fit(
-            scenario,
-            &super::FitOptions {
-                recordings_root: root.to_path_buf(),
-                write_rrd: true,
-            },
-        )?;
-        built.push("skill".into());
-    }
-    if perception == Perception::Oracle {
-        return Ok(built);
-    }
-    if ensure_dataset(scenario, root, progress, interrupt.clone())? {
-        built.push("dataset".into());
-    }
-    if ensure_model(scenario, root, progress, interrupt)? {
-        built.push("model".into());
-    }
-    Ok(built)
-}
-
-/// Renders the dataset when it is missing or was made from other inputs; true when it did.
-fn ensure_dataset(
-    scenario: &Scenario,
-    root: &Path,
-    progress: bool,
-    interrupt: Option<Arc<AtomicBool>>,
-) -> Result<bool, StageError> {
-    // Keyed on the sections that make it (hash in its manifest.json).
-    let ds_dir = dataset_dir(scenario, root);
-    let cfg = scenario.file.dataset.clone().ok_or_else(|| StageError::Scenario(crate::scenario::ScenarioError::Invalid { path: scenario.path.clone(), key: "dataset".into(), message: "missing: the pvnet perception needs a dataset section (or run with --perception oracle)".into() }))?;
-    let want = dataset_inputs_hash(scenario, cfg.images, cfg.format);
-    let have = read_json(&ds_dir.join("manifest.json"))
-        .and_then(|m| m["inputs_hash"].as_str().map(String::from));
-    if have.as_deref() != Some(want.as_str()) {
-        if cfg.format != DatasetFormat::Pvnet {
-            return Err(StageError::Scenario(
-                crate::scenario::ScenarioError::Invalid {
-                    path: scenario.path.clone(),
-                    key: "dataset.format".into(),
-                    message: "the pose net trains on the pvnet layout: set `format: pvnet`".into(),
-                },
-            ));
-        }
-        tracing::info!(
-            "{}: rendering the dataset ({})",
-            ds_dir.display(),
-            if have.is_some() { "stale" } else { "missing" }
-        );
-        super::dataset(
-            scenario,
-            &super::DatasetOptions {
-                images: None,
-                out: Some(ds_dir.clone()),
-                format: None,
-                recordings_root: root.to_path_buf(),
-                progress,
-                interrupt: interrupt.clone(),
-            },
-        )?;
-        return Ok(true);
-    }
-    Ok(false)
-}
-
-/// Trains the pose net when it is missing, stale or was interrupted; true when it did.
-fn ensure_model(
-    scenario: &Scenario,
-    root: &Path,
-    progress: bool,
-    interrupt: Option<Arc<AtomicBool>>,
-) -> Result<bool, StageError> {
-    let ds_dir = dataset_dir(scenario, root);
-    let mdir = model_dir(scenario, root);
-    let tc = training_config(scenario);
-    let want = model_inputs_hash(&manifest_sha(&ds_dir), &tc, scenario.file.seed);
-    let info = read_json(&mdir.join(MODEL_JSON));
-    let have = info
-        .as_ref()
-        .and_then(|m| m["inputs_hash"].as_str().map(String::from));
-    let complete = info.as_ref().and_then(|m| m["epochs"].as_u64()) == Some(tc.epochs as u64);
-    if have.as_deref() != Some(want.as_str()) || !complete {
-        let resume = have.as_deref() == Some(want.as_str()) && !complete;
-        tracing::info!(
-            "{}: training the pose net ({}; {} epochs)",
-            mdir.display(),
-            if resume {
-                "resuming an interrupted training"
-            } else if have.is_some() {
-                "stale"
-            } else {
-                "missing"
-            },
-            tc.epochs
-        );
-        super::train(
-            scenario,
-            &super::TrainOptions {
-                recordings_root: root.to_path_buf(),
-                dataset: Some(ds_dir),
-                out: Some(mdir),
-                write_rrd: true,
-                progress,
-                interrupt,
-                resume,
-                ..Default::default()
-            },
-        )?;
-        return Ok(true);
-    }
-    Ok(false)
-}
-
-/// The lock every process takes before it checks or builds a scenario's artefacts (demo,
-/// skill, dataset, model) in `dir` (the scenario's recordings folder).
-pub fn artefact_lock(dir: &Path) -> Result<crate::record::atomic::DirLock, StageError> {
-    let path = dir.join(".artefacts.lock");
-    crate::record::atomic::DirLock::acquire(&path, "this scenario's artefacts").map_err(|source| {
-        StageError::Io {
-            path,
-            cause: source,
-        }
-    })
-}
-
 /// Runs the trials.
 pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
     let started = now_rfc3339();
@@ -306,15 +121,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     )?;
     // The run's own time starts here: building artefacts is not trial time.
     let t0 = std::time::Instant::now();
-    let rdir = scenario.recordings_dir(&opts.recordings_root);
-    let skill_path = rdir.join("skill.json");
-    let skill_text = crate::input::read_text_bounded(&skill_path, crate::input::cap::REPORT)
-        .map_err(|e| StageError::Io {
-            path: skill_path.clone(),
-            cause: e,
-        })?;
-    let skill: SkillFile = serde_json::from_str(&skill_text)
-        .map_err(|e| StageError::Teaching(format!("{}: {e}", skill_path.display())))?;
+    let artefacts_at = Artefacts::new(scenario, &opts.recordings_root);
+    let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
     let part_path = scenario.resolve(&scenario.file.part.model);
     let part = PartModel::load(&part_path).map_err(|e| invalid("part.model", &e.to_string()))?;
     let k = super::dataset::intrinsics(scenario)?;
@@ -334,7 +142,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         &mut artefacts,
     )?;
     let id = run_id(scenario.file.seed, perception, opts.shard);
-    let out = opts.out.clone().unwrap_or_else(|| rdir.join(&id));
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| artefacts_at.dir().join(&id));
     // Two runs on one folder take turns instead of writing over each other's trials.
     let lock_path = out.with_extension("lock");
     let _run_lock = crate::record::atomic::DirLock::acquire(&lock_path, "this run folder")
@@ -344,7 +155,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         })?;
     prepare_run_dir(&out)?;
     let rrd = if opts.write_rrd {
-        let r = RrdRecorder::create(&out.join("run.rrd"), "simrig_run")?;
+        let r = RrdRecorder::create(&out.join(RUN_RRD), "simrig_run")?;
         let world = crate::world::World::from_scenario(scenario)?;
         r.log_robot_visuals(&world.robot.model)?;
         Some(r)
@@ -429,7 +240,7 @@ fn load_estimator(
     Ok(match perception {
         Perception::Oracle => (Box::new(OracleEstimator), None),
         Perception::Pvnet => {
-            let mdir = model_dir(scenario, root);
+            let mdir = Artefacts::new(scenario, root).model().to_path_buf();
             let est = PvNetEstimator::load_for_inference(&mdir, device)?;
             let precision = Some(est.precision());
             artefacts.insert(
@@ -536,7 +347,7 @@ fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
     if out.is_dir() {
         for entry in std::fs::read_dir(out).map_err(io)?.flatten() {
             let name = entry.file_name().to_string_lossy().to_string();
-            if name == "run.rrd"
+            if name == RUN_RRD
                 || (name.starts_with("trial_") && name.ends_with(".mcap"))
                 || name.ends_with(".partial")
             {
@@ -549,14 +360,16 @@ fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
 
 /// Writes `report.json` and `junit.xml` (each complete or absent).
 pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
-    let json =
-        serde_json::to_string_pretty(report).map_err(|e| StageError::Teaching(e.to_string()))?;
-    let p = dir.join("report.json");
+    let p = dir.join(REPORT_JSON);
+    let json = serde_json::to_string_pretty(report).map_err(|e| StageError::Io {
+        path: p.clone(),
+        cause: std::io::Error::other(e),
+    })?;
     AtomicFile::write_all(&p, json.as_bytes()).map_err(|e| StageError::Io {
         path: p.clone(),
         cause: e,
     })?;
-    let j = dir.join("junit.xml");
+    let j = dir.join(JUNIT_XML);
     AtomicFile::write_all(&j, junit(report).as_bytes()).map_err(|e| StageError::Io {
         path: j.clone(),
         cause: e,

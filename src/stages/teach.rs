@@ -99,8 +99,8 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         rng,
     );
 
-    let dir = scenario.recordings_dir(&opts.recordings_root);
-    let demo_path = dir.join("demo.mcap");
+    let artefacts = crate::artefact::Artefacts::new(scenario, &opts.recordings_root);
+    let demo_path = artefacts.demo();
     let mut mcap = McapRecorder::create(&demo_path)?;
     for (topic, schema) in [
         (topics::JOINT_STATES, "simrig.JointState"),
@@ -122,7 +122,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     mcap.metadata("simrig", meta)?;
 
     let rrd = if opts.write_rrd {
-        let r = RrdRecorder::create(&dir.join("demo.rrd"), "simrig_teach")?;
+        let r = RrdRecorder::create(&artefacts.demo_rrd(), "simrig_teach")?;
         r.log_robot_visuals(&world.robot.model)?;
         log_cell(&r, scenario)?;
         let pts: Vec<[f32; 3]> = waypoints

@@ -4,13 +4,13 @@
 
 use super::error::StageError;
 use super::progress::progress_bar;
-use crate::math::sha256_hex;
+use crate::artefact::{Artefacts, manifest_sha, model_inputs_hash};
 use crate::pose::data::PoseDataset;
 use crate::pose::infer::{DatasetRef, device_name};
 use crate::pose::train::{EpochLog, TrainConfig, TrainObserver, save_model, train as train_net};
 use crate::record::{AtomicFile, RrdRecorder};
 use crate::scenario::{Scenario, TrainingConfig};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -53,43 +53,6 @@ pub struct TrainOutcome {
 /// The training settings of the scenario (defaults when it has no `training` section).
 pub fn training_config(scenario: &Scenario) -> TrainingConfig {
     scenario.file.training.clone().unwrap_or_default()
-}
-
-/// The dataset folder the scenario trains on.
-pub fn dataset_dir(scenario: &Scenario, root: &Path) -> PathBuf {
-    let t = training_config(scenario);
-    t.dataset
-        .map(|d| scenario.resolve(&d))
-        .or_else(|| {
-            scenario
-                .file
-                .dataset
-                .as_ref()
-                .and_then(|d| d.out.as_ref())
-                .map(|d| scenario.resolve(d))
-        })
-        .unwrap_or_else(|| root.join(&scenario.file.name).join("dataset"))
-}
-
-/// The model folder of the scenario.
-pub fn model_dir(scenario: &Scenario, root: &Path) -> PathBuf {
-    training_config(scenario)
-        .out
-        .map(|d| scenario.resolve(&d))
-        .unwrap_or_else(|| root.join(&scenario.file.name).join("model"))
-}
-
-/// The hash of what a model is made from: the dataset manifest and the training settings.
-pub fn model_inputs_hash(dataset_manifest_sha: &str, cfg: &TrainingConfig, seed: u64) -> String {
-    let settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
-    sha256_hex(settings.to_string().as_bytes())
-}
-
-/// SHA-256 of a dataset's `manifest.json` ("" when it has none: a dataset made elsewhere).
-pub fn manifest_sha(dir: &Path) -> String {
-    std::fs::read(dir.join("manifest.json"))
-        .map(|b| sha256_hex(&b))
-        .unwrap_or_default()
 }
 
 struct Observer {
@@ -140,14 +103,15 @@ impl TrainObserver for Observer {
 pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, StageError> {
     let t0 = std::time::Instant::now();
     let tc = training_config(scenario);
+    let artefacts = Artefacts::new(scenario, &opts.recordings_root);
     let ds_dir = opts
         .dataset
         .clone()
-        .unwrap_or_else(|| dataset_dir(scenario, &opts.recordings_root));
+        .unwrap_or_else(|| artefacts.dataset().to_path_buf());
     let out = opts
         .out
         .clone()
-        .unwrap_or_else(|| model_dir(scenario, &opts.recordings_root));
+        .unwrap_or_else(|| artefacts.model().to_path_buf());
     let ds = PoseDataset::load(&ds_dir, opts.limit, opts.progress)?;
     let cfg = TrainConfig {
         input_size: tc.input_size,

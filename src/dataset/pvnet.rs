@@ -1,29 +1,30 @@
-//! Reading the clean-pvnet dataset layout: `camera.txt` (K), `pose/pose{i}.npy` (3×4 float64
-//! camera_from_part), `model.ply` (ASCII or binary little-endian PLY, metres), `rgb/{i}.jpg`,
-//! `mask/{i}.png`. Every error names the file and what was expected.
+//! clean-pvnet's custom layout: `camera.txt` (K), `pose/pose{i}.npy` (3×4 float64
+//! camera_from_part), `model.ply` (ASCII or binary little-endian PLY, metres), `diameter.txt`,
+//! `rgb/{i}.jpg`, `mask/{i}.png`. The writers the dataset stage uses and the readers the pose
+//! net trains from, side by side; every read error names the file and what was expected.
 
-use super::PoseError;
+use super::LayoutError;
 use crate::assets::TriMeshData;
 use crate::camera::Intrinsics;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 use std::path::{Path, PathBuf};
 
-fn bad(path: &Path, message: impl Into<String>) -> PoseError {
-    PoseError::BadFile {
+fn bad(path: &Path, message: impl Into<String>) -> LayoutError {
+    LayoutError::BadFile {
         path: path.to_path_buf(),
         message: message.into(),
     }
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, PoseError> {
-    crate::input::read_bounded(path, crate::input::cap::DATA).map_err(|e| PoseError::Io {
+fn read(path: &Path) -> Result<Vec<u8>, LayoutError> {
+    crate::input::read_bounded(path, crate::input::cap::DATA).map_err(|e| LayoutError::Io {
         path: path.to_path_buf(),
         cause: e,
     })
 }
 
 /// Reads `camera.txt`: three rows of three numbers (K); the image size comes from the images.
-pub fn read_camera_txt(path: &Path, width: u32, height: u32) -> Result<Intrinsics, PoseError> {
+pub fn read_camera_txt(path: &Path, width: u32, height: u32) -> Result<Intrinsics, LayoutError> {
     let text = String::from_utf8(read(path)?).map_err(|_| bad(path, "not UTF-8 text"))?;
     let mut v = Vec::new();
     for (n, line) in text
@@ -51,7 +52,7 @@ pub fn read_camera_txt(path: &Path, width: u32, height: u32) -> Result<Intrinsic
 }
 
 /// Reads a `(3, 4)` little-endian float64 (or float32) `.npy` as `camera_from_part`.
-pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
+pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, LayoutError> {
     let bytes = read(path)?;
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err(bad(path, "not a .npy file (missing the \\x93NUMPY magic)"));
@@ -129,12 +130,13 @@ pub fn read_pose_npy(path: &Path) -> Result<Isometry3<f64>, PoseError> {
 
 /// Reads the vertices and triangles of a PLY (ASCII or binary little-endian): see
 /// [`crate::assets::ply`].
-pub fn read_ply(path: &Path) -> Result<TriMeshData, PoseError> {
+pub fn read_ply(path: &Path) -> Result<TriMeshData, LayoutError> {
     let bytes = read(path)?;
     crate::assets::ply::parse_ply(&bytes).map_err(|m| bad(path, m))
 }
 
-/// The files of sample `i` in a clean-pvnet dataset.
+/// The files of sample `i` in a clean-pvnet dataset: `rgb/{i}.jpg`, `mask/{i}.png`,
+/// `pose/pose{i}.npy`.
 pub fn sample_paths(dir: &Path, i: usize) -> (PathBuf, PathBuf, PathBuf) {
     (
         dir.join("rgb").join(format!("{i}.jpg")),
@@ -143,8 +145,21 @@ pub fn sample_paths(dir: &Path, i: usize) -> (PathBuf, PathBuf, PathBuf) {
     )
 }
 
+/// The folders of the layout, made before the samples are written.
+pub const FOLDERS: [&str; 3] = ["rgb", "mask", "pose"];
+
+/// Writes the dataset-wide files: `camera.txt`, `model.ply` and `diameter.txt`.
+pub fn write_meta(dir: &Path, k: &Intrinsics, mesh: &TriMeshData) -> std::io::Result<()> {
+    std::fs::write(dir.join("camera.txt"), camera_txt(k))?;
+    std::fs::write(dir.join("model.ply"), model_ply(mesh))?;
+    std::fs::write(
+        dir.join("diameter.txt"),
+        format!("{:.9}\n", mesh.diameter()),
+    )
+}
+
 /// The number of samples: the count of `rgb/{i}.jpg` files with consecutive indices from 0.
-pub fn sample_count(dir: &Path) -> Result<usize, PoseError> {
+pub fn sample_count(dir: &Path) -> Result<usize, LayoutError> {
     let rgb = dir.join("rgb");
     if !rgb.is_dir() {
         return Err(bad(dir, "not a clean-pvnet dataset: no rgb/ folder"));
@@ -159,9 +174,122 @@ pub fn sample_count(dir: &Path) -> Result<usize, PoseError> {
     Ok(n)
 }
 
+/// A `.npy` (format 1.0) of a little-endian float64 C-order array.
+pub fn npy_f64(shape: &[usize], data: &[f64]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape_s = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape_s}, }}");
+    // magic (6) + version (2) + header length (2) + header, padded with spaces to 64 bytes, '\n'.
+    let total = 10 + header.len() + 1;
+    header.push_str(&" ".repeat(total.div_ceil(64) * 64 - total));
+    header.push('\n');
+    let mut out = Vec::with_capacity(10 + header.len() + data.len() * 8);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for v in data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// `camera_from_part` as a row-major 3×4 [R|t] in metres.
+pub fn pose_3x4(camera_from_part: &Isometry3<f64>) -> [f64; 12] {
+    let m = camera_from_part.to_homogeneous();
+    let mut out = [0.0; 12];
+    for r in 0..3 {
+        for c in 0..4 {
+            out[r * 4 + c] = m[(r, c)];
+        }
+    }
+    out
+}
+
+/// K as `np.savetxt` writes it (readable by `np.loadtxt`).
+pub fn camera_txt(k: &Intrinsics) -> String {
+    let m = k.k();
+    (0..3)
+        .map(|r| format!("{:.18e} {:.18e} {:.18e}\n", m[(r, 0)], m[(r, 1)], m[(r, 2)]))
+        .collect()
+}
+
+/// An ASCII PLY of the mesh (metres), vertices welded by position.
+pub fn model_ply(mesh: &TriMeshData) -> String {
+    let mut index = std::collections::HashMap::new();
+    let mut verts = Vec::new();
+    let mut faces = Vec::new();
+    for t in &mesh.triangles {
+        let f = t.map(|i| {
+            let p = mesh.vertices[i as usize];
+            *index.entry(crate::assets::weld_key(&p)).or_insert_with(|| {
+                verts.push(p);
+                verts.len() - 1
+            })
+        });
+        faces.push(f);
+    }
+    let mut s = format!(
+        "ply\nformat ascii 1.0\ncomment simrig model, metres\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        verts.len(),
+        faces.len()
+    );
+    for p in &verts {
+        s.push_str(&format!("{:.7} {:.7} {:.7}\n", p.x, p.y, p.z));
+    }
+    for f in &faces {
+        s.push_str(&format!("3 {} {} {}\n", f[0], f[1], f[2]));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn npy_header_is_numpy_format_1() {
+        let b = npy_f64(&[3, 4], &[0.5; 12]);
+        assert_eq!(&b[..8], b"\x93NUMPY\x01\x00");
+        let hl = u16::from_le_bytes([b[8], b[9]]) as usize;
+        assert_eq!((10 + hl) % 64, 0, "header padded to 64 bytes");
+        let header = std::str::from_utf8(&b[10..10 + hl]).unwrap();
+        assert!(
+            header.contains("'descr': '<f8'")
+                && header.contains("'shape': (3, 4)")
+                && header.ends_with('\n')
+        );
+        assert_eq!(b.len(), 10 + hl + 96);
+    }
+
+    #[test]
+    fn a_written_sample_reads_back_as_written() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let k = Intrinsics::new(900.0, 880.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = TriMeshData::cuboid([0.01, 0.02, 0.005]);
+        write_meta(dir.path(), &k, &mesh).expect("meta");
+        for f in FOLDERS {
+            std::fs::create_dir_all(dir.path().join(f)).expect("folder");
+        }
+        let pose = Isometry3::new(
+            nalgebra::Vector3::new(0.01, -0.02, 0.25),
+            nalgebra::Vector3::new(0.3, -0.2, 1.1),
+        );
+        let (rgb, _, pose_path) = sample_paths(dir.path(), 0);
+        std::fs::write(&pose_path, npy_f64(&[3, 4], &pose_3x4(&pose))).expect("pose");
+        std::fs::write(&rgb, b"jpeg").expect("rgb");
+        let back = read_pose_npy(&pose_path).expect("read pose");
+        assert!((back.to_homogeneous() - pose.to_homogeneous()).norm() < 1e-12);
+        let kb = read_camera_txt(&dir.path().join("camera.txt"), 640, 480).expect("camera");
+        assert_eq!((kb.fx, kb.fy, kb.cx, kb.cy), (k.fx, k.fy, k.cx, k.cy));
+        let mb = read_ply(&dir.path().join("model.ply")).expect("model");
+        assert_eq!(mb.triangles.len(), mesh.triangles.len());
+        assert!((mb.diameter() - mesh.diameter()).abs() < 1e-6);
+        assert_eq!(sample_count(dir.path()).expect("count"), 1);
+    }
 
     #[test]
     fn ascii_and_binary_ply_read_the_same_mesh() {
