@@ -7,8 +7,9 @@ use rand::{Rng, SeedableRng};
 use simrig::camera::Intrinsics;
 use simrig::pose::data::{Image, PoseDataset};
 use simrig::pose::infer::{DatasetRef, MODEL_JSON, WEIGHTS};
+use simrig::pose::metrics::model_points;
 use simrig::pose::pnp::{Correspondence, PnpError, solve_pnp};
-use simrig::pose::train::{TrainConfig, model_points, save_model, train, validate};
+use simrig::pose::train::{TrainConfig, save_model, train, validate};
 use simrig::pose::{PoseError, PoseEstimator, PvNetEstimator};
 use std::path::Path;
 
@@ -247,7 +248,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
             rgb: s.rgb.clone(),
         };
         iou += est
-            .estimate(&img, &ds.k, None)
+            .estimate(&img, &ds.k)
             .map(|e| simrig::pose::metrics::mask_iou(&e.mask, &s.mask))
             .unwrap_or(0.0);
     }
@@ -264,10 +265,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
         height: ds.k.height,
         rgb: s.rgb.clone(),
     };
-    let (a, b) = (
-        est.estimate(&img, &ds.k, None),
-        back.estimate(&img, &ds.k, None),
-    );
+    let (a, b) = (est.estimate(&img, &ds.k), back.estimate(&img, &ds.k));
     match (a, b) {
         (Ok(a), Ok(b)) => {
             assert_eq!(a.pose, b.pose, "reloaded model gives another pose");
@@ -293,10 +291,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
             height: ds.k.height,
             rgb: s.rgb.clone(),
         };
-        if let (Ok(a), Ok(b)) = (
-            back.estimate(&img, &ds.k, None),
-            b16.estimate(&img, &ds.k, None),
-        ) {
+        if let (Ok(a), Ok(b)) = (back.estimate(&img, &ds.k), b16.estimate(&img, &ds.k)) {
             agree += simrig::pose::metrics::mask_iou(&b.mask, &a.mask);
         }
     }
@@ -338,7 +333,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
         rgb: vec![0; 320 * 240 * 3],
     };
     let e = m
-        .estimate(&small, &ds.k, None)
+        .estimate(&small, &ds.k)
         .expect_err("wrong size is an error");
     assert!(
         matches!(e, PoseError::ImageSize { .. }) && e.to_string().contains("320×240"),
@@ -351,7 +346,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
         rgb: vec![255; 640 * 480 * 3],
     };
     assert!(matches!(
-        m.estimate(&blank, &ds.k, None),
+        m.estimate(&blank, &ds.k),
         Err(PoseError::NotFound(_))
     ));
     let _ = model_points(&ds.model, 10);

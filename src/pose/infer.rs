@@ -76,50 +76,33 @@ pub struct StageTimes {
 pub struct Estimate {
     /// `camera_from_part`.
     pub pose: Isometry3<f64>,
-    /// Voted keypoints in image pixels (empty for the oracle).
+    /// Voted keypoints in image pixels (empty for an exact pose).
     pub keypoints_2d: Vec<Vector2<f64>>,
-    /// The predicted mask at full resolution (empty for the oracle).
+    /// The predicted mask at full resolution (empty for an exact pose).
     pub mask: Vec<bool>,
     /// Timing.
     pub times: StageTimes,
 }
 
-/// Something that estimates the part's pose from a camera image.
-pub trait PoseEstimator {
-    /// A short name (`pvnet`, `oracle`).
-    fn name(&self) -> &str;
-    /// Estimates `camera_from_part`; `truth` is used only by the oracle.
-    /// `Err(PoseError::NotFound)` when the part is not in the image.
-    fn estimate(
-        &mut self,
-        image: &Image,
-        k: &Intrinsics,
-        truth: Option<&Isometry3<f64>>,
-    ) -> Result<Estimate, PoseError>;
-}
-
-/// The ground truth, for ablations: separates perception failures from the rest.
-#[derive(Debug, Default)]
-pub struct OracleEstimator;
-
-impl PoseEstimator for OracleEstimator {
-    fn name(&self) -> &str {
-        "oracle"
-    }
-    fn estimate(
-        &mut self,
-        _image: &Image,
-        _k: &Intrinsics,
-        truth: Option<&Isometry3<f64>>,
-    ) -> Result<Estimate, PoseError> {
-        let pose = *truth.ok_or(PoseError::NotFound("the oracle needs the true pose".into()))?;
-        Ok(Estimate {
-            pose,
+impl Estimate {
+    /// A pose known exactly (the trial's oracle, which reads it from the scene).
+    pub fn exact(camera_from_part: Isometry3<f64>) -> Self {
+        Self {
+            pose: camera_from_part,
             keypoints_2d: Vec::new(),
             mask: Vec::new(),
             times: StageTimes::default(),
-        })
+        }
     }
+}
+
+/// Something that estimates the part's pose from a camera image.
+pub trait PoseEstimator {
+    /// A short name (`pvnet`).
+    fn name(&self) -> &str;
+    /// Estimates `camera_from_part` from the image alone.
+    /// `Err(PoseError::NotFound)` when the part is not in the image.
+    fn estimate(&mut self, image: &Image, k: &Intrinsics) -> Result<Estimate, PoseError>;
 }
 
 /// The trained network with its description.
@@ -398,12 +381,7 @@ impl PoseEstimator for PvNetEstimator {
         "pvnet"
     }
 
-    fn estimate(
-        &mut self,
-        image: &Image,
-        k: &Intrinsics,
-        _truth: Option<&Isometry3<f64>>,
-    ) -> Result<Estimate, PoseError> {
+    fn estimate(&mut self, image: &Image, k: &Intrinsics) -> Result<Estimate, PoseError> {
         if (image.width, image.height) != (k.width, k.height) {
             return Err(PoseError::ImageSize {
                 got: (image.width, image.height),

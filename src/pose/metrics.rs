@@ -85,6 +85,12 @@ pub fn mask_iou(a: &[bool], b: &[bool]) -> f64 {
     }
 }
 
+/// Up to `n` model points (vertices, evenly strided) for the metrics.
+pub fn model_points(mesh: &crate::assets::TriMeshData, n: usize) -> Vec<Point3<f64>> {
+    let step = mesh.vertices.len().div_ceil(n.max(1)).max(1);
+    mesh.vertices.iter().step_by(step).copied().collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,7 +6,7 @@
 //! - [`train`]: losses, Adam, validation, saving.
 //! - [`voting`]: RANSAC keypoint voting with uncertainty.
 //! - [`pnp`]: EPnP + uncertainty-weighted Levenberg–Marquardt.
-//! - [`infer`]: the [`PoseEstimator`] trait, the network estimator and the oracle.
+//! - [`infer`]: the [`PoseEstimator`] trait and the network estimator.
 //! - [`metrics`]: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU.
 
 pub mod data;
@@ -18,7 +18,7 @@ pub mod pnp;
 pub mod train;
 pub mod voting;
 
-pub use infer::{Estimate, ModelInfo, OracleEstimator, PoseEstimator, PvNetEstimator, StageTimes};
+pub use infer::{Estimate, ModelInfo, PoseEstimator, PvNetEstimator, StageTimes};
 use std::path::PathBuf;
 
 /// Errors of the pose stages.

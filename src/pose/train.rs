@@ -8,7 +8,7 @@ use super::infer::{
     ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS,
 };
 use super::keypoints::pvnet_keypoints;
-use super::metrics::add_s;
+use super::metrics::{add_s, model_points};
 use super::net::{NetConfig, PvNet};
 use nalgebra::Point3;
 use rand::seq::SliceRandom;
@@ -381,7 +381,7 @@ pub fn validate(ds: &PoseDataset, est: &mut dyn PoseEstimator, idx: &[usize]) ->
             height: ds.k.height,
             rgb: s.rgb.clone(),
         };
-        let e = match est.estimate(&img, &ds.k, Some(&s.pose)) {
+        let e = match est.estimate(&img, &ds.k) {
             Ok(e) => add_s(&pts, &e.pose, &s.pose),
             Err(_) => f64::INFINITY,
         };
@@ -394,12 +394,6 @@ pub fn validate(ds: &PoseDataset, est: &mut dyn PoseEstimator, idx: &[usize]) ->
         ok as f64 / idx.len().max(1) as f64,
         sum / idx.len().max(1) as f64,
     )
-}
-
-/// Up to `n` model points (vertices, evenly strided) for the metrics.
-pub fn model_points(mesh: &crate::assets::TriMeshData, n: usize) -> Vec<Point3<f64>> {
-    let step = mesh.vertices.len().div_ceil(n.max(1)).max(1);
-    mesh.vertices.iter().step_by(step).copied().collect()
 }
 
 /// Saves a model folder atomically: `<dir>.partial/` written, then renamed over `dir`.

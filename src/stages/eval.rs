@@ -7,8 +7,7 @@ use super::progress::progress_bar;
 use crate::artefact::Artefacts;
 use crate::assets::{PartModel, Symmetry};
 use crate::pose::data::{Image, PoseDataset};
-use crate::pose::metrics::{add, add_s, mask_iou, proj_2d, rotation_error};
-use crate::pose::train::model_points;
+use crate::pose::metrics::{add, add_s, mask_iou, model_points, proj_2d, rotation_error};
 use crate::pose::{PoseEstimator, PvNetEstimator};
 use crate::record::AtomicFile;
 use crate::scenario::Scenario;
@@ -171,7 +170,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
             height: ds.k.height,
             rgb: s.rgb.clone(),
         };
-        let item = match est.estimate(&img, &ds.k, None) {
+        let item = match est.estimate(&img, &ds.k) {
             Ok(mut e) => {
                 // Compared in the symmetry's canonical frame, as the labels are: a turn about
                 // the axis of a turned part is not an error (ADD-S ignores it anyway).

@@ -9,12 +9,12 @@ use super::progress::progress_bar;
 use crate::artefact::{Artefacts, JUNIT_XML, REPORT_JSON, RUN_RRD, SkillFile};
 use crate::assets::PartModel;
 use crate::pose::infer::{device_name, pick_device};
-use crate::pose::{OracleEstimator, PoseEstimator, PvNetEstimator};
+use crate::pose::{PoseEstimator, PvNetEstimator};
 use crate::record::{AtomicFile, RrdRecorder};
 use crate::report::{Report, Timing, fill_timing, gate, junit, summarise};
 use crate::scenario::{Perception, Scenario};
 use crate::trial::scene::CellCamera;
-use crate::trial::{TrialContext, TrialResult, TrialTiming, run_trial};
+use crate::trial::{Estimator, TrialContext, TrialResult, TrialTiming, run_trial};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -171,7 +171,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         opts.shard
             .map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count))
             .unwrap_or_default(),
-        estimator.name(),
+        perception.name(),
         camera.adapter(),
         inference_device(device, precision),
         if built.is_empty() {
@@ -189,7 +189,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         gripper_after: &skill.gripper_after,
         camera: &camera,
         k,
-        estimator: estimator.as_mut(),
+        estimator: match estimator.as_mut() {
+            Some(e) => Estimator::Net(e.as_mut()),
+            None => Estimator::Oracle,
+        },
         mcap_dir: write_mcap.then(|| out.clone()),
         rrd: rrd.as_ref(),
         time_offset: 0.0,
@@ -222,9 +225,9 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     })
 }
 
-/// A run's pose estimator and the net's precision (None for the oracle).
-type Estimator = (
-    Box<dyn PoseEstimator>,
+/// A run's pose estimator and the net's precision (None, None for the oracle).
+type LoadedEstimator = (
+    Option<Box<dyn PoseEstimator>>,
     Option<crate::pose::infer::Precision>,
 );
 
@@ -236,9 +239,9 @@ fn load_estimator(
     perception: Perception,
     device: tch::Device,
     artefacts: &mut BTreeMap<String, String>,
-) -> Result<Estimator, StageError> {
+) -> Result<LoadedEstimator, StageError> {
     Ok(match perception {
-        Perception::Oracle => (Box::new(OracleEstimator), None),
+        Perception::Oracle => (None, None),
         Perception::Pvnet => {
             let mdir = Artefacts::new(scenario, root).model().to_path_buf();
             let est = PvNetEstimator::load_for_inference(&mdir, device)?;
@@ -261,7 +264,7 @@ fn load_estimator(
                     .unwrap_or_default(),
                 ),
             );
-            (Box::new(est), precision)
+            (Some(Box::new(est)), precision)
         }
     })
 }

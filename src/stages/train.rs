@@ -242,7 +242,7 @@ fn log_predictions(
                     .with_radii([2.5]),
             )
             .map_err(|e| r.err(e))?;
-        if let Ok(e) = est.estimate(&img, &ds.k, None) {
+        if let Ok(e) = est.estimate(&img, &ds.k) {
             let voted: Vec<[f32; 2]> = e
                 .keypoints_2d
                 .iter()

@@ -5,9 +5,15 @@
 //! actual state and execute them with the joint controllers in closed loop (phase stopping on
 //! tracking error; the gripper closes by force, friction holds the part); score.
 
+pub mod cell;
+#[cfg(test)]
+mod doubles;
+mod execute;
 mod recording;
 pub mod scene;
 mod steps;
+#[cfg(test)]
+mod tests;
 
 use crate::assets::{PartModel, Symmetry};
 use crate::camera::Intrinsics;
@@ -20,11 +26,13 @@ use crate::pose::{PoseError, PoseEstimator, StageTimes};
 use crate::record::*;
 use crate::scenario::{Scenario, TrialsConfig};
 use crate::world::{GripperCommand, World};
+use cell::Camera;
+use execute::{Execution, execute};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use recording::{log_trial_rrd, open_trial_mcap, write_perception, write_state};
-use scene::{CellCamera, PART_ID};
+use scene::PART_ID;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -173,11 +181,11 @@ pub struct TrialContext<'a> {
     /// The gripper command after each skill segment.
     pub gripper_after: &'a [String],
     /// The camera.
-    pub camera: &'a CellCamera,
+    pub camera: &'a dyn Camera,
     /// Its intrinsics.
     pub k: Intrinsics,
     /// The pose estimator.
-    pub estimator: &'a mut dyn PoseEstimator,
+    pub estimator: Estimator<'a>,
     /// Where `trial_{k}.mcap` goes (None: not written).
     pub mcap_dir: Option<PathBuf>,
     /// The run's rerun recording.
@@ -185,6 +193,25 @@ pub struct TrialContext<'a> {
     /// Where this trial starts on the recording's `run_time` timeline (s): trials play one
     /// after another.
     pub time_offset: f64,
+}
+
+/// Where the trial's pose estimate comes from.
+pub enum Estimator<'a> {
+    /// The true pose, read from the settled scene (ablation: separates perception failures
+    /// from planning and control).
+    Oracle,
+    /// An estimator that sees the camera image only (the trained net).
+    Net(&'a mut dyn PoseEstimator),
+}
+
+impl Estimator<'_> {
+    /// `oracle`, or the estimator's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::Oracle => "oracle",
+            Self::Net(e) => e.name(),
+        }
+    }
 }
 
 /// One animation frame: sim time, link poses, part pose.
@@ -211,12 +238,6 @@ impl Trace {
         self.record_error.get_or_insert(e);
         msg
     }
-}
-
-struct Execution {
-    world: World,
-    physics_s: f64,
-    recording_s: f64,
 }
 
 /// The yaw of the part frame used to resolve `part` waypoints: for a turned part the yaw that
@@ -332,227 +353,5 @@ fn trial_inner(
     match steps::trial_steps(ctx, index, timing, trace) {
         Ok(r) => r,
         Err(r) => *r,
-    }
-}
-
-/// Executes the skill segment by segment. Err: the reason the execution stopped early.
-fn execute(
-    ctx: &TrialContext<'_>,
-    goals: &[Vec<f64>],
-    exec: &mut Execution,
-    mut mcap: Option<&mut McapRecorder>,
-    part_rest: &Isometry3<f64>,
-    trace: &mut Trace,
-    result: &mut TrialResult,
-) -> Result<(), (FailureReason, String)> {
-    let st = &ctx.settings;
-    let world = &mut exec.world;
-    let dt = world.dt;
-    let record_every = (0.01 / dt).round().max(1.0) as u64;
-    let trace_every = (0.02 / dt).round().max(1.0) as u64;
-    let rest_z = part_rest.translation.vector.z;
-    let timeout = st.timeout.get();
-    let mut step: u64 = 0;
-    let mut released_once = false;
-    let tool_link_names: Vec<String> = world.robot.model.links.clone();
-    for (i, seg) in ctx.skill.segments.iter().enumerate() {
-        let tp = Instant::now();
-        let rec_before = exec.recording_s;
-        let q = world.arm_positions();
-        let qd = world.arm_velocities();
-        let tau = seg.dmp.tau_demo * st.time_scale.get();
-        let mut roll = seg.dmp.start(&q, &qd, &goals[i], tau).map_err(|e| {
-            (
-                FailureReason::PhysicsError,
-                format!("segment `{}`: {e}", seg.name),
-            )
-        })?;
-        let seg_start = world.time;
-        loop {
-            let actual = world.arm_positions();
-            roll.step(dt, Some(&actual));
-            result.max_slowdown = result.max_slowdown.max(roll.slowdown());
-            world.set_position_targets(&roll.y, Some(&roll.velocity()));
-            world
-                .step()
-                .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
-            step += 1;
-            observe(world, rest_z, &tool_link_names, result);
-            if step.is_multiple_of(100)
-                && tracing::enabled!(tracing::Level::TRACE)
-                && let Some(p) = world.part_pose()
-            {
-                let e = world.ee_pose().translation.vector;
-                let v = p.translation.vector;
-                tracing::trace!(
-                    "trial {} `{}` t {:.2}: tool ({:.3}, {:.3}, {:.3}) part ({:.3}, {:.3}, {:.3}) tilt {:.1}° fingers {:?} contacts {:?}",
-                    result.index,
-                    seg.name,
-                    world.time,
-                    e.x,
-                    e.y,
-                    e.z,
-                    v.x,
-                    v.y,
-                    v.z,
-                    (p.rotation * Vector3::z())
-                        .z
-                        .clamp(-1.0, 1.0)
-                        .acos()
-                        .to_degrees(),
-                    world.gripper_positions(),
-                    world
-                        .contacts()
-                        .iter()
-                        .filter(|c| c.0 == "part" || c.1 == "part")
-                        .collect::<Vec<_>>()
-                );
-            }
-            if step.is_multiple_of(record_every)
-                && let Some(m) = mcap.as_deref_mut()
-            {
-                let t = Instant::now();
-                write_state(m, world)
-                    .map_err(|e| (FailureReason::PhysicsError, trace.record_failed(e)))?;
-                exec.recording_s += t.elapsed().as_secs_f64();
-            }
-            if step.is_multiple_of(trace_every) {
-                trace.ee_path.push(to3(&world.ee_pose().translation.vector));
-                if ctx.rrd.is_some() && step.is_multiple_of(2 * trace_every) {
-                    trace
-                        .frames
-                        .push((world.time, world.link_poses(), world.part_pose()));
-                }
-            }
-            let tracked = actual
-                .iter()
-                .zip(&goals[i])
-                .all(|(a, g)| (a - g).abs() < 5e-3);
-            if roll.t >= tau && roll.converged(2e-3) && tracked {
-                break;
-            }
-            if world.time - seg_start > 3.0 * tau + 2.0 || world.time > timeout {
-                exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
-                return Err((
-                    FailureReason::Timeout,
-                    format!(
-                        "sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})",
-                        seg.name,
-                        world.time - seg_start,
-                        roll.slowdown()
-                    ),
-                ));
-            }
-        }
-        if let Some(p) = world.part_pose() {
-            let e = world.ee_pose().translation.vector;
-            let v = p.translation.vector;
-            tracing::debug!(
-                "trial {}: `{}` done at {:.2} s: tool ({:.3}, {:.3}, {:.3}), part ({:.3}, {:.3}, {:.3}) tilted {:.1}°, fingers {:?}",
-                result.index,
-                seg.name,
-                world.time,
-                e.x,
-                e.y,
-                e.z,
-                v.x,
-                v.y,
-                v.z,
-                (p.rotation * Vector3::z())
-                    .z
-                    .clamp(-1.0, 1.0)
-                    .acos()
-                    .to_degrees(),
-                world.gripper_positions()
-            );
-        }
-        // The gripper action that ended this sub-task in the demonstration.
-        let cmd = ctx.gripper_after.get(i).map(String::as_str);
-        let want = match cmd {
-            Some("close") => Some(GripperCommand::Close),
-            Some("open") => Some(GripperCommand::Open),
-            _ => None,
-        };
-        if let Some(c) = want
-            && c != world.robot.gripper_command()
-        {
-            if c == GripperCommand::Open {
-                // The release: is the part still between the fingers?
-                let ee = world.ee_pose().translation.vector;
-                let p = world
-                    .part_pose()
-                    .map(|p| p.translation.vector)
-                    .unwrap_or_default();
-                let held = ((ee.x - p.x).powi(2) + (ee.y - p.y).powi(2)).sqrt() < 0.015
-                    && (ee.z - p.z).abs() < 0.05;
-                if !released_once {
-                    result.grasp_success = held && result.max_lift_m >= st.lift_threshold.get();
-                    released_once = true;
-                }
-            }
-            world.hold_position();
-            world.set_gripper(c);
-            let t_cmd = world.time;
-            let mut settled_for = 0.0;
-            while world.time - t_cmd < 1.5 && settled_for < 0.1 {
-                world
-                    .step()
-                    .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
-                step += 1;
-                observe(world, rest_z, &tool_link_names, result);
-                if world.gripper_velocities().iter().all(|v| v.abs() < 2e-3)
-                    && world.time - t_cmd > 0.05
-                {
-                    settled_for += dt;
-                } else {
-                    settled_for = 0.0;
-                }
-                if step.is_multiple_of(record_every)
-                    && let Some(m) = mcap.as_deref_mut()
-                {
-                    let t = Instant::now();
-                    write_state(m, world)
-                        .map_err(|e| (FailureReason::PhysicsError, trace.record_failed(e)))?;
-                    exec.recording_s += t.elapsed().as_secs_f64();
-                }
-            }
-        }
-        exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
-    }
-    // Let the released part settle.
-    let tp = Instant::now();
-    world.hold_position();
-    world
-        .run_for(0.3)
-        .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
-    exec.physics_s += tp.elapsed().as_secs_f64();
-    if !released_once {
-        result.grasp_success = false;
-    }
-    Ok(())
-}
-
-/// Per-step bookkeeping: the part's lift, arm contacts with the furniture.
-fn observe(world: &World, rest_z: f64, links: &[String], result: &mut TrialResult) {
-    if let Some(p) = world.part_pose() {
-        result.max_lift_m = result.max_lift_m.max(p.translation.vector.z - rest_z);
-    }
-    for (a, b, impulse) in world.contacts() {
-        let (link, other) = if links.contains(&a) {
-            (a, b)
-        } else if links.contains(&b) {
-            (b, a)
-        } else {
-            continue;
-        };
-        if other == "part" {
-            continue;
-        }
-        result.peak_contact_force_n = result.peak_contact_force_n.max(impulse / world.dt);
-        if (other == "table" || other == "tray")
-            && !result.collisions.contains(&format!("{link}-{other}"))
-        {
-            result.collisions.push(format!("{link}-{other}"));
-        }
     }
 }

@@ -2,6 +2,7 @@
 //! plan (goals by IK, the offline plan), record the perception, execute in closed loop, score.
 //! Each step returns plain data, or the trial's failed result.
 
+use super::cell::{Arm, Kinematics};
 use super::*;
 
 /// How a step ends the trial early: with the trial's (failed) result.
@@ -75,43 +76,46 @@ fn settle(
 }
 
 /// What the camera saw and what the estimator made of it.
-struct Perceived {
-    image: Image,
-    world_from_part_est: Isometry3<f64>,
-    pose_error: PoseErrorMetrics,
+pub(super) struct Perceived {
+    pub image: Image,
+    pub world_from_part_est: Isometry3<f64>,
+    pub pose_error: PoseErrorMetrics,
 }
 
-fn perceive(
+pub(super) fn perceive(
     ctx: &mut TrialContext<'_>,
     index: usize,
-    s: &Settled,
+    part_rest: &Isometry3<f64>,
+    start: [f64; 4],
     noise: &[f64; 6],
     timing: &mut TrialTiming,
     trace: &mut Trace,
 ) -> Result<Perceived, Stop> {
     let tr = Instant::now();
-    let frame = ctx.camera.capture(&s.part_rest).map_err(|e| {
+    let frame = ctx.camera.capture(part_rest).map_err(|e| {
         Box::new(failed(
             index,
-            s.start,
+            start,
             FailureReason::Perception,
             format!("camera: {e}"),
         ))
     })?;
     timing.render_s = tr.elapsed().as_secs_f64();
-    let cam = ctx.camera.world_from_camera;
-    let camera_from_part_true = cam.inverse() * s.part_rest;
+    let cam = ctx.camera.world_from_camera();
+    let camera_from_part_true = cam.inverse() * part_rest;
     let image = Image {
         width: frame.width,
         height: frame.height,
         rgb: frame.rgb,
     };
     let ti = Instant::now();
-    let estimate = ctx
-        .estimator
-        .estimate(&image, &ctx.k, Some(&camera_from_part_true));
+    let estimate = match &mut ctx.estimator {
+        // The oracle reads the truth from the scene it was rendered from.
+        Estimator::Oracle => Ok(crate::pose::Estimate::exact(camera_from_part_true)),
+        Estimator::Net(e) => e.estimate(&image, &ctx.k),
+    };
     timing.inference_s = ti.elapsed().as_secs_f64();
-    let pts = crate::pose::train::model_points(&ctx.part.mesh, 300);
+    let pts = crate::pose::metrics::model_points(&ctx.part.mesh, 300);
     let project = |pose: &Isometry3<f64>| -> Vec<[f32; 2]> {
         pts.iter()
             .step_by(3)
@@ -129,7 +133,7 @@ fn perceive(
             PoseError::NotFound(m) => format!("{m} ({visible} part pixels visible)"),
             e => e.to_string(),
         };
-        Box::new(failed(index, s.start, FailureReason::Perception, message))
+        Box::new(failed(index, start, FailureReason::Perception, message))
     })?;
     timing.inference_stages = est.times;
     // Ablation noise is applied in the world frame; without it the estimate is used as it is.
@@ -140,14 +144,14 @@ fn perceive(
     trace.est_px = project(&camera_from_part_est);
     let world_from_part_est = cam * camera_from_part_est;
     let pose_error = PoseErrorMetrics {
-        translation_m: (world_from_part_est.translation.vector - s.part_rest.translation.vector)
+        translation_m: (world_from_part_est.translation.vector - part_rest.translation.vector)
             .norm(),
         rotation_rad: rotation_error(
             &world_from_part_est.rotation,
-            &s.part_rest.rotation,
+            &part_rest.rotation,
             &ctx.part.symmetry,
         ),
-        add_s_m: add_s(&pts, &world_from_part_est, &s.part_rest),
+        add_s_m: add_s(&pts, &world_from_part_est, part_rest),
     };
     Ok(Perceived {
         image,
@@ -196,9 +200,9 @@ fn on_support_plane(camera: &Vector3<f64>, estimate: &Vector3<f64>, floor_z: f64
 
 /// The joint goals of every sub-task: the taught waypoints in the estimated part frame, by IK
 /// from the previous goal.
-fn solve_goals(
+pub(super) fn solve_goals<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
-    world: &World,
+    world: &W,
     world_from_part_est: &Isometry3<f64>,
     grasp_position: &Vector3<f64>,
 ) -> Result<Vec<Vec<f64>>, (FailureReason, String)> {
@@ -232,7 +236,7 @@ fn solve_goals(
     let mut goals = Vec::with_capacity(waypoints.len());
     let mut q_prev = world.arm_positions();
     for w in &waypoints {
-        let q = world.robot.solve_ik(&w.pose, &q_prev).map_err(|e| {
+        let q = world.solve_ik(&w.pose, &q_prev).map_err(|e| {
             let p = w.pose.translation.vector;
             (
                 FailureReason::Unreachable,
@@ -266,7 +270,7 @@ fn record_perception(
         &mut m,
         ctx,
         &p.image,
-        &ctx.camera.world_from_camera,
+        &ctx.camera.world_from_camera(),
         &s.part_rest,
         &p.world_from_part_est,
         plan,
@@ -280,7 +284,7 @@ fn record_perception(
 /// Grasp and place success from the part's final pose, and the failure reason: the
 /// execution's own, else what the motion shows, and perception's when a miss followed a poor
 /// estimate.
-fn score(
+pub(super) fn score(
     ctx: &TrialContext<'_>,
     final_pose: &Isometry3<f64>,
     outcome: Result<(), (FailureReason, String)>,
@@ -387,13 +391,13 @@ pub(super) fn trial_steps(
 ) -> Result<TrialResult, Stop> {
     let d = draw(ctx, index);
     let s = settle(ctx, index, &d, timing)?;
-    let p = perceive(ctx, index, &s, &d.noise, timing, trace)?;
+    let p = perceive(ctx, index, &s.part_rest, s.start, &d.noise, timing, trace)?;
     let raw_pos = p.world_from_part_est.translation.vector;
     let mut result = TrialResult::new(index, s.start);
     result.estimated_position = Some([raw_pos.x, raw_pos.y, raw_pos.z]);
     result.pose_error = Some(p.pose_error);
     let grasp_position = if ctx.settings.rest_on_plane {
-        let camera = ctx.camera.world_from_camera.translation.vector;
+        let camera = ctx.camera.world_from_camera().translation.vector;
         on_support_plane(&camera, &raw_pos, s.world.cell_floor_z())
     } else {
         raw_pos
@@ -434,15 +438,21 @@ pub(super) fn trial_steps(
         physics_s: 0.0,
         recording_s: 0.0,
     };
-    let outcome = execute(
-        ctx,
-        &goals,
-        &mut exec,
-        mcap.as_mut(),
-        &s.part_rest,
-        trace,
-        &mut result,
-    );
+    let outcome = {
+        let mut record = mcap.as_mut().map(|m| move |w: &World| write_state(m, w));
+        let record = record
+            .as_mut()
+            .map(|r| r as &mut dyn FnMut(&World) -> Result<(), RecordError>);
+        execute(
+            ctx,
+            &goals,
+            &mut exec,
+            record,
+            &s.part_rest,
+            trace,
+            &mut result,
+        )
+    };
     timing.physics_s += exec.physics_s;
     timing.recording_s += exec.recording_s;
     let world = exec.world;

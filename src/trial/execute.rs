@@ -1,0 +1,275 @@
+//! Executing the plan in closed loop: each sub-task's DMP is started from the arm's actual
+//! state and stepped against the measured joints (phase stopping on tracking error), the
+//! gripper action that ended the sub-task in the demonstration follows, and every step is
+//! observed (lift, contacts) and recorded. Generic over the [`Cell`], so that the trial's
+//! logic is tested with a kinematic double.
+
+use super::cell::Cell;
+use super::{FailureReason, TrialContext, TrialResult, to3};
+use crate::record::RecordError;
+use crate::world::GripperCommand;
+use nalgebra::{Isometry3, Vector3};
+use std::time::Instant;
+
+/// How a step ends the execution early.
+pub(super) type Stopped = (FailureReason, String);
+
+/// The world being driven and the wall time spent on it.
+pub(super) struct Execution<W> {
+    pub world: W,
+    pub physics_s: f64,
+    pub recording_s: f64,
+}
+
+/// Writes the world's state into the trial's recording (every 10 ms of simulated time).
+pub(super) type RecordState<'r, W> = &'r mut dyn FnMut(&W) -> Result<(), RecordError>;
+
+/// The per-step bookkeeping of an execution: the step count, the recording, the trace.
+struct Stepper<'r, W> {
+    step: u64,
+    record_every: u64,
+    trace_every: u64,
+    record: Option<RecordState<'r, W>>,
+    rest_z: f64,
+    links: Vec<String>,
+    animate: bool,
+}
+
+impl<W: Cell> Stepper<'_, W> {
+    /// Steps the world once and observes, records and (for motion) traces it.
+    fn step(
+        &mut self,
+        exec: &mut Execution<W>,
+        trace: &mut super::Trace,
+        result: &mut TrialResult,
+        motion: bool,
+    ) -> Result<(), Stopped> {
+        let world = &mut exec.world;
+        world
+            .step()
+            .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
+        self.step += 1;
+        observe(world, self.rest_z, &self.links, result);
+        if motion && self.step.is_multiple_of(100) && tracing::enabled!(tracing::Level::TRACE) {
+            trace_state(world, result.index, "motion");
+        }
+        if self.step.is_multiple_of(self.record_every)
+            && let Some(record) = self.record.as_mut()
+        {
+            let t = Instant::now();
+            record(world).map_err(|e| (FailureReason::PhysicsError, trace.record_failed(e)))?;
+            exec.recording_s += t.elapsed().as_secs_f64();
+        }
+        if motion && self.step.is_multiple_of(self.trace_every) {
+            trace.ee_path.push(to3(&world.ee_pose().translation.vector));
+            if self.animate && self.step.is_multiple_of(2 * self.trace_every) {
+                let frame = (world.time(), world.link_poses(), world.part_pose());
+                trace.frames.push(frame);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Executes the skill segment by segment towards `goals`. Err: why it stopped early.
+pub(super) fn execute<W: Cell>(
+    ctx: &TrialContext<'_>,
+    goals: &[Vec<f64>],
+    exec: &mut Execution<W>,
+    record: Option<RecordState<'_, W>>,
+    part_rest: &Isometry3<f64>,
+    trace: &mut super::Trace,
+    result: &mut TrialResult,
+) -> Result<(), Stopped> {
+    let dt = exec.world.dt();
+    let mut stepper = Stepper {
+        step: 0,
+        record_every: (0.01 / dt).round().max(1.0) as u64,
+        trace_every: (0.02 / dt).round().max(1.0) as u64,
+        record,
+        rest_z: part_rest.translation.vector.z,
+        links: exec.world.link_names(),
+        animate: ctx.rrd.is_some(),
+    };
+    let mut released_once = false;
+    for (i, goal) in goals.iter().enumerate() {
+        let tp = Instant::now();
+        let rec_before = exec.recording_s;
+        let outcome = run_segment(ctx, i, goal, exec, &mut stepper, trace, result);
+        let spent = |exec: &mut Execution<W>| {
+            exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
+        };
+        if let Err(e) = outcome {
+            spent(exec);
+            return Err(e);
+        }
+        if tracing::enabled!(tracing::Level::DEBUG) {
+            trace_state(&exec.world, result.index, &ctx.skill.segments[i].name);
+        }
+        // The gripper action that ended this sub-task in the demonstration.
+        let want = match ctx.gripper_after.get(i).map(String::as_str) {
+            Some("close") => Some(GripperCommand::Close),
+            Some("open") => Some(GripperCommand::Open),
+            _ => None,
+        };
+        if let Some(c) = want
+            && c != exec.world.gripper_command()
+        {
+            if c == GripperCommand::Open && !released_once {
+                // The release: is the part still between the fingers?
+                result.grasp_success =
+                    held(&exec.world) && result.max_lift_m >= ctx.settings.lift_threshold.get();
+                released_once = true;
+            }
+            gripper_action(c, exec, &mut stepper, trace, result)?;
+        }
+        spent(exec);
+    }
+    // Let the released part settle.
+    let tp = Instant::now();
+    exec.world.hold_position();
+    exec.world
+        .run_for(0.3)
+        .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
+    exec.physics_s += tp.elapsed().as_secs_f64();
+    if !released_once {
+        result.grasp_success = false;
+    }
+    Ok(())
+}
+
+/// Runs sub-task `i`'s DMP from the arm's state until it has converged on its goal and the arm
+/// tracks it, or the sub-task times out.
+fn run_segment<W: Cell>(
+    ctx: &TrialContext<'_>,
+    i: usize,
+    goal: &[f64],
+    exec: &mut Execution<W>,
+    stepper: &mut Stepper<'_, W>,
+    trace: &mut super::Trace,
+    result: &mut TrialResult,
+) -> Result<(), Stopped> {
+    let seg = &ctx.skill.segments[i];
+    let (q, qd) = (exec.world.arm_positions(), exec.world.arm_velocities());
+    let tau = seg.dmp.tau_demo * ctx.settings.time_scale.get();
+    let mut roll = seg.dmp.start(&q, &qd, goal, tau).map_err(|e| {
+        (
+            FailureReason::PhysicsError,
+            format!("segment `{}`: {e}", seg.name),
+        )
+    })?;
+    let (dt, seg_start, timeout) = (
+        exec.world.dt(),
+        exec.world.time(),
+        ctx.settings.timeout.get(),
+    );
+    loop {
+        let actual = exec.world.arm_positions();
+        roll.step(dt, Some(&actual));
+        result.max_slowdown = result.max_slowdown.max(roll.slowdown());
+        exec.world
+            .set_position_targets(&roll.y, Some(&roll.velocity()));
+        stepper.step(exec, trace, result, true)?;
+        let tracked = actual.iter().zip(goal).all(|(a, g)| (a - g).abs() < 5e-3);
+        if roll.t >= tau && roll.converged(2e-3) && tracked {
+            return Ok(());
+        }
+        let now = exec.world.time();
+        if now - seg_start > 3.0 * tau + 2.0 || now > timeout {
+            return Err((
+                FailureReason::Timeout,
+                format!(
+                    "sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})",
+                    seg.name,
+                    now - seg_start,
+                    roll.slowdown()
+                ),
+            ));
+        }
+    }
+}
+
+/// Holds the arm and opens or closes the gripper until the fingers have stopped (0.1 s still,
+/// at most 1.5 s).
+fn gripper_action<W: Cell>(
+    c: GripperCommand,
+    exec: &mut Execution<W>,
+    stepper: &mut Stepper<'_, W>,
+    trace: &mut super::Trace,
+    result: &mut TrialResult,
+) -> Result<(), Stopped> {
+    exec.world.hold_position();
+    exec.world.set_gripper(c);
+    let (t_cmd, dt) = (exec.world.time(), exec.world.dt());
+    let mut settled_for = 0.0;
+    while exec.world.time() - t_cmd < 1.5 && settled_for < 0.1 {
+        stepper.step(exec, trace, result, false)?;
+        let w = &exec.world;
+        if w.gripper_velocities().iter().all(|v| v.abs() < 2e-3) && w.time() - t_cmd > 0.05 {
+            settled_for += dt;
+        } else {
+            settled_for = 0.0;
+        }
+    }
+    Ok(())
+}
+
+/// Whether the part is between the fingers: within 15 mm of the tool axis, 50 mm of its height.
+fn held<W: Cell>(world: &W) -> bool {
+    let ee = world.ee_pose().translation.vector;
+    let p = world
+        .part_pose()
+        .map(|p| p.translation.vector)
+        .unwrap_or_default();
+    ((ee.x - p.x).powi(2) + (ee.y - p.y).powi(2)).sqrt() < 0.015 && (ee.z - p.z).abs() < 0.05
+}
+
+/// The tool, the part, its tilt and the fingers, for the debug and trace logs.
+fn trace_state<W: Cell>(world: &W, index: usize, what: &str) {
+    let Some(p) = world.part_pose() else { return };
+    let e = world.ee_pose().translation.vector;
+    let v = p.translation.vector;
+    let tilt = (p.rotation * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+    let part_contacts: Vec<_> = world
+        .contacts()
+        .into_iter()
+        .filter(|c| c.0 == "part" || c.1 == "part")
+        .collect();
+    tracing::debug!(
+        "trial {index} `{what}` t {:.2}: tool ({:.3}, {:.3}, {:.3}) part ({:.3}, {:.3}, {:.3}) tilted {:.1}°, fingers {:?}, part contacts {:?}",
+        world.time(),
+        e.x,
+        e.y,
+        e.z,
+        v.x,
+        v.y,
+        v.z,
+        tilt.to_degrees(),
+        world.gripper_positions(),
+        part_contacts
+    );
+}
+
+/// Per-step bookkeeping: the part's lift, arm contacts with the furniture.
+pub(super) fn observe<W: Cell>(world: &W, rest_z: f64, links: &[String], result: &mut TrialResult) {
+    if let Some(p) = world.part_pose() {
+        result.max_lift_m = result.max_lift_m.max(p.translation.vector.z - rest_z);
+    }
+    for (a, b, impulse) in world.contacts() {
+        let (link, other) = if links.contains(&a) {
+            (a, b)
+        } else if links.contains(&b) {
+            (b, a)
+        } else {
+            continue;
+        };
+        if other == "part" {
+            continue;
+        }
+        result.peak_contact_force_n = result.peak_contact_force_n.max(impulse / world.dt());
+        let pair = format!("{link}-{other}");
+        if (other == "table" || other == "tray") && !result.collisions.contains(&pair) {
+            result.collisions.push(pair);
+        }
+    }
+}
