@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Checks that two simrig binaries give the same outputs on the default scenario at its seed: the
-# taught demo and skill, a 40-image dataset, and a 6-trial oracle run (report without its timing
-# section, trial MCAPs byte for byte). Used to show that a refactor changed no behaviour.
+# taught demo and skill, a 40-image dataset, a 2-epoch training on it (weights byte for byte),
+# and a 6-trial oracle run (report without its timing section, trial MCAPs byte for byte). Used
+# to show that a refactor changed no behaviour.
 #
 #   scripts/same-outputs.sh OLD_BINARY NEW_BINARY [SCENARIO]
 #
@@ -18,12 +19,20 @@ export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 for side in old new; do
   bin=${!side}
   "$bin" dataset "$scenario" --images 40 --no-rrd --recordings "$work/$side" --out "$work/$side/ds" --format pvnet >/dev/null 2>&1
+  "$bin" train "$scenario" --dataset "$work/$side/ds" --epochs 2 --no-rrd --recordings "$work/$side" --out "$work/$side/model" >/dev/null 2>&1
   "$bin" run "$scenario" --trials 6 --perception oracle --no-rrd --recordings "$work/$side" --out "$work/$side/run" >/dev/null 2>&1 || true
   python3 - "$work/$side/run/report.json" > "$work/$side/report.json" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))
 r.pop("timing", None)
 print(json.dumps(r, indent=1, sort_keys=True))
+PY
+  # model.json names the dataset folder it was trained on, which differs between the sides.
+  python3 - "$work/$side/model/model.json" > "$work/$side/model.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+m["dataset"].pop("dir", None)
+print(json.dumps(m, indent=1, sort_keys=True))
 PY
 done
 
@@ -32,6 +41,8 @@ same() { if cmp -s "$1" "$2"; then echo "same: ${1#$work/old/}"; else echo "DIFF
 same "$work/old/$name/demo.mcap" "$work/new/$name/demo.mcap"
 same "$work/old/$name/skill.json" "$work/new/$name/skill.json"
 same "$work/old/report.json" "$work/new/report.json"
+same "$work/old/model.json" "$work/new/model.json"
+same "$work/old/model/weights.safetensors" "$work/new/model/weights.safetensors"
 for f in "$work"/old/run/trial_*.mcap; do same "$f" "$work/new/run/$(basename "$f")"; done
 if diff -r "$work/old/ds" "$work/new/ds" >/dev/null; then
   echo "same: dataset ($(find "$work/old/ds" -type f | wc -l) files)"

@@ -192,37 +192,12 @@ impl RobotModel {
     /// Reads and checks a URDF: every joint names existing links, the links form one tree,
     /// masses and inertias are physical, limits are ordered, and every mesh loads.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = crate::input::read_bounded(path, crate::input::cap::URDF).map_err(|source| {
-            UrdfError::Read {
-                path: path.to_path_buf(),
-                cause: source,
-            }
-        })?;
-        let text = String::from_utf8(text).map_err(|_| UrdfError::Parse {
-            path: path.to_path_buf(),
-            message: "the file is not UTF-8 text (is it a binary file?)".into(),
-        })?;
-        if text.trim().is_empty() {
-            return Err(UrdfError::Parse {
-                path: path.to_path_buf(),
-                message: "the file is empty: expected a <robot> element".into(),
-            });
-        }
-        check_xml_depth(&text, MAX_XML_DEPTH).map_err(|message| UrdfError::Parse {
-            path: path.to_path_buf(),
-            message,
-        })?;
-        let mut urdf = urdf_rs::read_from_string(&text).map_err(|e| UrdfError::Parse {
-            path: path.to_path_buf(),
-            message: one_line(&e.to_string()),
-        })?;
-        let dir = path.parent().unwrap_or(Path::new("."));
+        let mut urdf = read_urdf(path)?;
         let invalid = |element: String, message: String| UrdfError::Invalid {
             path: path.to_path_buf(),
             element,
             message,
         };
-
         if urdf.links.is_empty() {
             return Err(invalid("robot".into(), "no <link> elements".into()));
         }
@@ -235,49 +210,11 @@ impl RobotModel {
                 ));
             }
         }
-        let mut inertials = Vec::with_capacity(urdf.links.len());
-        for l in &urdf.links {
-            let el = format!("link {:?}", l.name);
-            let m = l.inertial.mass.value;
-            if !m.is_finite() || m < 0.0 {
-                return Err(invalid(
-                    el,
-                    format!("mass {m}: expected a finite mass >= 0 kg"),
-                ));
-            }
-            let i = &l.inertial.inertia;
-            let diag = [i.ixx, i.iyy, i.izz];
-            if [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz]
-                .iter()
-                .any(|v| !v.is_finite())
-                || diag.iter().any(|&d| d < 0.0)
-            {
-                return Err(invalid(
-                    el,
-                    "inertia: expected finite values with ixx, iyy, izz >= 0".into(),
-                ));
-            }
-            if m > 0.0 && diag.iter().all(|&d| d == 0.0) {
-                return Err(invalid(
-                    el,
-                    format!("mass {m} kg with a zero inertia tensor: expected ixx, iyy, izz > 0"),
-                ));
-            }
-            // Triangle inequality of principal moments (checked on the diagonal, as URDF tools do).
-            if m > 0.0
-                && (diag[0] + diag[1] < diag[2] * (1.0 - 1e-6)
-                    || diag[0] + diag[2] < diag[1] * (1.0 - 1e-6)
-                    || diag[1] + diag[2] < diag[0] * (1.0 - 1e-6))
-            {
-                return Err(invalid(el, "inertia violates the triangle inequality (ixx + iyy >= izz …): not a physical body".into()));
-            }
-            let o = &l.inertial.origin.xyz.0;
-            inertials.push(LinkInertial {
-                mass: m,
-                com: Point3::new(o[0], o[1], o[2]),
-            });
-        }
-
+        let inertials = urdf
+            .links
+            .iter()
+            .map(|l| link_inertial(l).map_err(|m| invalid(format!("link {:?}", l.name), m)))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut joints = Vec::with_capacity(urdf.joints.len());
         let mut parent_joint: Vec<Option<usize>> = vec![None; urdf.links.len()];
         let mut joint_names = HashSet::new();
@@ -286,25 +223,8 @@ impl RobotModel {
             if !joint_names.insert(j.name.clone()) {
                 return Err(invalid(el, "defined twice".into()));
             }
-            let parent = *index.get(&j.parent.link).ok_or_else(|| {
-                invalid(
-                    el.clone(),
-                    format!("parent link {:?} does not exist", j.parent.link),
-                )
-            })?;
-            let child = *index.get(&j.child.link).ok_or_else(|| {
-                invalid(
-                    el.clone(),
-                    format!("child link {:?} does not exist", j.child.link),
-                )
-            })?;
-            if parent == child {
-                return Err(invalid(
-                    el,
-                    format!("link {:?} is its own parent", j.parent.link),
-                ));
-            }
-            if let Some(other) = parent_joint[child] {
+            let joint = robot_joint(j, &index).map_err(|m| invalid(el.clone(), m))?;
+            if let Some(other) = parent_joint[joint.child] {
                 return Err(invalid(
                     el,
                     format!(
@@ -313,132 +233,12 @@ impl RobotModel {
                     ),
                 ));
             }
-            parent_joint[child] = Some(ji);
-            let kind = match &j.joint_type {
-                urdf_rs::JointType::Fixed => JointKind::Fixed,
-                urdf_rs::JointType::Revolute => JointKind::Revolute,
-                urdf_rs::JointType::Continuous => JointKind::Continuous,
-                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                other => {
-                    return Err(invalid(
-                        el,
-                        format!(
-                            "type {other:?} is not supported: expected fixed, revolute, continuous or prismatic"
-                        ),
-                    ));
-                }
-            };
-            let a = Vector3::from(j.axis.xyz.0);
-            if kind.is_movable() && !(a.norm() > 1e-9 && a.iter().all(|v| v.is_finite())) {
-                return Err(invalid(
-                    el,
-                    "axis: expected a non-zero finite vector".into(),
-                ));
-            }
-            let limits = match kind {
-                JointKind::Continuous => [f64::NEG_INFINITY, f64::INFINITY],
-                _ => [j.limit.lower, j.limit.upper],
-            };
-            if matches!(kind, JointKind::Revolute | JointKind::Prismatic)
-                && !(limits[0] <= limits[1])
-            {
-                return Err(invalid(
-                    el,
-                    format!(
-                        "limit lower {} > upper {}: expected lower <= upper",
-                        limits[0], limits[1]
-                    ),
-                ));
-            }
-            if kind.is_movable() && !(j.limit.effort >= 0.0 && j.limit.effort.is_finite()) {
-                return Err(invalid(
-                    el,
-                    format!(
-                        "limit effort {}: expected a finite effort >= 0",
-                        j.limit.effort
-                    ),
-                ));
-            }
-            let xyz = j.origin.xyz.0;
-            let rpy = j.origin.rpy.0;
-            if xyz.iter().chain(rpy.iter()).any(|v| !v.is_finite()) {
-                return Err(invalid(el, "origin: expected finite xyz and rpy".into()));
-            }
-            joints.push(RobotJoint {
-                name: j.name.clone(),
-                kind,
-                parent,
-                child,
-                origin: Isometry3::from_parts(
-                    Translation3::new(xyz[0], xyz[1], xyz[2]),
-                    rot_from_rpy(rpy),
-                ),
-                axis: Unit::new_normalize(if a.norm() > 1e-9 { a } else { Vector3::x() }),
-                limits,
-                effort: j.limit.effort,
-                velocity: j.limit.velocity,
-                damping: j.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
-            });
+            parent_joint[joint.child] = Some(ji);
+            joints.push(joint);
         }
-        let roots: Vec<usize> = (0..urdf.links.len())
-            .filter(|&l| parent_joint[l].is_none())
-            .collect();
-        let root = match roots.as_slice() {
-            [r] => *r,
-            [] => {
-                return Err(invalid(
-                    "robot".into(),
-                    "every link has a parent: the joints form a cycle".into(),
-                ));
-            }
-            many => {
-                let names: Vec<&str> = many.iter().map(|&i| urdf.links[i].name.as_str()).collect();
-                return Err(invalid(
-                    "robot".into(),
-                    format!(
-                        "{} root links {names:?}: expected one tree (a cycle or a disconnected link)",
-                        many.len()
-                    ),
-                ));
-            }
-        };
-        // With one root and one parent per link, a cycle leaves links unreachable from the root.
-        for l in 0..urdf.links.len() {
-            let mut seen = 0;
-            let mut cur = l;
-            while let Some(j) = parent_joint[cur] {
-                cur = joints[j].parent;
-                seen += 1;
-                if seen > urdf.links.len() {
-                    return Err(invalid(
-                        format!("link {:?}", urdf.links[l].name),
-                        "lies on a kinematic cycle".into(),
-                    ));
-                }
-            }
-        }
-
+        let root = tree_root(&urdf, &joints, &parent_joint).map_err(|(el, m)| invalid(el, m))?;
         // Resolve and load every mesh now: rapier3d-urdf skips meshes it cannot load silently.
-        for link in &mut urdf.links {
-            let el = format!("link {:?}", link.name);
-            let geoms = link
-                .visual
-                .iter_mut()
-                .map(|v| &mut v.geometry)
-                .chain(link.collision.iter_mut().map(|c| &mut c.geometry));
-            for g in geoms {
-                if let urdf_rs::Geometry::Mesh { filename, .. } = g {
-                    let resolved = resolve_mesh_path(dir, filename);
-                    load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
-                        path: path.to_path_buf(),
-                        element: el.clone(),
-                        cause: source,
-                    })?;
-                    *filename = resolved.to_string_lossy().into_owned();
-                }
-            }
-        }
-
+        resolve_meshes(path, &mut urdf)?;
         Ok(Self {
             path: path.to_path_buf(),
             links: urdf.links.iter().map(|l| l.name.clone()).collect(),
@@ -511,6 +311,200 @@ impl RobotModel {
             .map(|p| p.unwrap_or_else(Isometry3::identity))
             .collect()
     }
+}
+
+/// Reads and parses a URDF file (bounded, UTF-8, nesting depth checked first).
+fn read_urdf(path: &Path) -> Result<urdf_rs::Robot, UrdfError> {
+    let parse = |message: String| UrdfError::Parse {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = crate::input::read_bounded(path, crate::input::cap::URDF).map_err(|source| {
+        UrdfError::Read {
+            path: path.to_path_buf(),
+            cause: source,
+        }
+    })?;
+    let text = String::from_utf8(text)
+        .map_err(|_| parse("the file is not UTF-8 text (is it a binary file?)".into()))?;
+    if text.trim().is_empty() {
+        return Err(parse(
+            "the file is empty: expected a <robot> element".into(),
+        ));
+    }
+    check_xml_depth(&text, MAX_XML_DEPTH).map_err(parse)?;
+    urdf_rs::read_from_string(&text).map_err(|e| parse(one_line(&e.to_string())))
+}
+
+/// A link's mass and centre of mass, after checking that its inertia is a physical body's.
+fn link_inertial(l: &urdf_rs::Link) -> Result<LinkInertial, String> {
+    let m = l.inertial.mass.value;
+    if !m.is_finite() || m < 0.0 {
+        return Err(format!("mass {m}: expected a finite mass >= 0 kg"));
+    }
+    let i = &l.inertial.inertia;
+    let diag = [i.ixx, i.iyy, i.izz];
+    if [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz]
+        .iter()
+        .any(|v| !v.is_finite())
+        || diag.iter().any(|&d| d < 0.0)
+    {
+        return Err("inertia: expected finite values with ixx, iyy, izz >= 0".into());
+    }
+    if m > 0.0 && diag.iter().all(|&d| d == 0.0) {
+        return Err(format!(
+            "mass {m} kg with a zero inertia tensor: expected ixx, iyy, izz > 0"
+        ));
+    }
+    // Triangle inequality of principal moments (checked on the diagonal, as URDF tools do).
+    if m > 0.0
+        && (diag[0] + diag[1] < diag[2] * (1.0 - 1e-6)
+            || diag[0] + diag[2] < diag[1] * (1.0 - 1e-6)
+            || diag[1] + diag[2] < diag[0] * (1.0 - 1e-6))
+    {
+        return Err(
+            "inertia violates the triangle inequality (ixx + iyy >= izz …): not a physical body"
+                .into(),
+        );
+    }
+    let o = &l.inertial.origin.xyz.0;
+    Ok(LinkInertial {
+        mass: m,
+        com: Point3::new(o[0], o[1], o[2]),
+    })
+}
+
+/// A joint with its links looked up and its type, axis, limits and origin checked.
+fn robot_joint(j: &urdf_rs::Joint, index: &HashMap<String, usize>) -> Result<RobotJoint, String> {
+    let link = |name: &str, role: &str| {
+        index
+            .get(name)
+            .copied()
+            .ok_or_else(|| format!("{role} link {name:?} does not exist"))
+    };
+    let parent = link(&j.parent.link, "parent")?;
+    let child = link(&j.child.link, "child")?;
+    if parent == child {
+        return Err(format!("link {:?} is its own parent", j.parent.link));
+    }
+    let kind = match &j.joint_type {
+        urdf_rs::JointType::Fixed => JointKind::Fixed,
+        urdf_rs::JointType::Revolute => JointKind::Revolute,
+        urdf_rs::JointType::Continuous => JointKind::Continuous,
+        urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+        other => {
+            return Err(format!(
+                "type {other:?} is not supported: expected fixed, revolute, continuous or prismatic"
+            ));
+        }
+    };
+    let a = Vector3::from(j.axis.xyz.0);
+    if kind.is_movable() && !(a.norm() > 1e-9 && a.iter().all(|v| v.is_finite())) {
+        return Err("axis: expected a non-zero finite vector".into());
+    }
+    let limits = match kind {
+        JointKind::Continuous => [f64::NEG_INFINITY, f64::INFINITY],
+        _ => [j.limit.lower, j.limit.upper],
+    };
+    if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(limits[0] <= limits[1]) {
+        return Err(format!(
+            "limit lower {} > upper {}: expected lower <= upper",
+            limits[0], limits[1]
+        ));
+    }
+    if kind.is_movable() && !(j.limit.effort >= 0.0 && j.limit.effort.is_finite()) {
+        return Err(format!(
+            "limit effort {}: expected a finite effort >= 0",
+            j.limit.effort
+        ));
+    }
+    let (xyz, rpy) = (j.origin.xyz.0, j.origin.rpy.0);
+    if xyz.iter().chain(rpy.iter()).any(|v| !v.is_finite()) {
+        return Err("origin: expected finite xyz and rpy".into());
+    }
+    Ok(RobotJoint {
+        name: j.name.clone(),
+        kind,
+        parent,
+        child,
+        origin: Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rot_from_rpy(rpy)),
+        axis: Unit::new_normalize(if a.norm() > 1e-9 { a } else { Vector3::x() }),
+        limits,
+        effort: j.limit.effort,
+        velocity: j.limit.velocity,
+        damping: j.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
+    })
+}
+
+/// The one root link of the tree; Err: (element, message) for a cycle or a forest.
+fn tree_root(
+    urdf: &urdf_rs::Robot,
+    joints: &[RobotJoint],
+    parent_joint: &[Option<usize>],
+) -> Result<usize, (String, String)> {
+    let roots: Vec<usize> = (0..urdf.links.len())
+        .filter(|&l| parent_joint[l].is_none())
+        .collect();
+    let root = match roots.as_slice() {
+        [r] => *r,
+        [] => {
+            return Err((
+                "robot".into(),
+                "every link has a parent: the joints form a cycle".into(),
+            ));
+        }
+        many => {
+            let names: Vec<&str> = many.iter().map(|&i| urdf.links[i].name.as_str()).collect();
+            return Err((
+                "robot".into(),
+                format!(
+                    "{} root links {names:?}: expected one tree (a cycle or a disconnected link)",
+                    many.len()
+                ),
+            ));
+        }
+    };
+    // With one root and one parent per link, a cycle leaves links unreachable from the root.
+    for l in 0..urdf.links.len() {
+        let (mut seen, mut cur) = (0, l);
+        while let Some(j) = parent_joint[cur] {
+            cur = joints[j].parent;
+            seen += 1;
+            if seen > urdf.links.len() {
+                return Err((
+                    format!("link {:?}", urdf.links[l].name),
+                    "lies on a kinematic cycle".into(),
+                ));
+            }
+        }
+    }
+    Ok(root)
+}
+
+/// Resolves every mesh file name (relative or `package://`) and loads it once, so that a
+/// missing or broken mesh is an error here and not a link without a shape later.
+fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    for link in &mut urdf.links {
+        let el = format!("link {:?}", link.name);
+        let geoms = link
+            .visual
+            .iter_mut()
+            .map(|v| &mut v.geometry)
+            .chain(link.collision.iter_mut().map(|c| &mut c.geometry));
+        for g in geoms {
+            if let urdf_rs::Geometry::Mesh { filename, .. } = g {
+                let resolved = resolve_mesh_path(dir, filename);
+                load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
+                    path: path.to_path_buf(),
+                    element: el.clone(),
+                    cause: source,
+                })?;
+                *filename = resolved.to_string_lossy().into_owned();
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Resolves a URDF mesh reference: `package://pkg/rest` looks for a folder named `pkg` among the

@@ -115,9 +115,6 @@ pub fn split(n: usize, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
     (idx, val)
 }
 
-/// Batches as tensors: input, mask, vectors.
-type Batch = (Tensor, Tensor, Tensor);
-
 struct CpuBatch {
     input: Vec<f32>,
     mask: Vec<i64>,
@@ -144,7 +141,6 @@ pub fn train(
     observer: &mut dyn TrainObserver,
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<Trained, PoseError> {
-    let resume = checkpoints.resume;
     if !cfg.input_size.is_multiple_of(8) || cfg.input_size < 32 {
         return Err(PoseError::Config(format!(
             "input_size {} must be a multiple of 8 and at least 32",
@@ -169,126 +165,142 @@ pub fn train(
     };
     let vs = nn::VarStore::new(device);
     let net = PvNet::new(&vs.root(), net_cfg);
-    let mut start_epoch = 0;
-    let mut est = PvNetEstimator::from_parts(
-        ModelInfo {
-            epochs: 0,
-            ..model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash)
-        },
-        net,
-        vs,
-        device,
-    );
+    let info = model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash);
+    let mut est = PvNetEstimator::from_parts(ModelInfo { epochs: 0, ..info }, net, vs, device);
     est.set_model(ds.model.clone());
-    if let Some(dir) = resume {
-        let prev = PvNetEstimator::load(dir, device)?;
-        if prev.info.net != net_cfg
-            || prev.info.input_size != cfg.input_size
-            || prev.info.keypoints != est.info.keypoints
-        {
-            return Err(PoseError::BadFile {
-                path: dir.join(MODEL_JSON),
-                message:
-                    "the checkpoint's architecture or keypoints differ from the training settings"
-                        .into(),
-            });
-        }
-        est.vs
-            .load(dir.join(WEIGHTS))
-            .map_err(|e| PoseError::Torch(e.to_string()))?;
-        start_epoch = prev.info.epochs.min(cfg.epochs);
-    }
-    let mut opt = nn::Adam::default()
-        .build(&est.vs, cfg.lr)
-        .map_err(|e| PoseError::Torch(e.to_string()))?;
-    let steps_per_epoch = train_idx.len().div_ceil(cfg.batch);
-    let total_steps = (steps_per_epoch * cfg.epochs).max(1);
-    let size = cfg.input_size as i64;
-    let kcount = kps.len();
-
+    let start_epoch = match checkpoints.resume {
+        Some(dir) => resume_from(&mut est, dir, cfg, device)?,
+        None => 0,
+    };
+    let mut run = Run {
+        ds,
+        cfg,
+        kps: &kps,
+        val_idx: &val_idx,
+        steps_per_epoch: train_idx.len().div_ceil(cfg.batch),
+        checkpoints,
+        started: std::time::Instant::now(),
+        log: Vec::new(),
+    };
     // Batches are made on a worker thread, one epoch ahead at most.
     let (tx, rx) = mpsc::sync_channel::<CpuBatch>(4);
-    let stop = Arc::new(AtomicBool::new(false));
-    let log_start = std::time::Instant::now();
-    let mut log = Vec::new();
-    let result = std::thread::scope(|s| -> Result<(), PoseError> {
-        let stop2 = stop.clone();
-        let train_idx2 = train_idx.clone();
-        let kps2 = kps.clone();
-        s.spawn(move || {
-            for epoch in start_epoch..cfg.epochs {
-                let mut rng = crate::math::stage_rng(cfg.seed, "train-batches", epoch as u64);
-                let mut order = train_idx2.clone();
-                order.shuffle(&mut rng);
-                for chunk in order.chunks(cfg.batch) {
-                    let plane = (size * size) as usize;
-                    let mut b = CpuBatch {
-                        input: Vec::with_capacity(chunk.len() * 3 * plane),
-                        mask: Vec::with_capacity(chunk.len() * plane),
-                        vectors: Vec::with_capacity(chunk.len() * 2 * kcount * plane),
-                        n: chunk.len(),
-                    };
-                    for &i in chunk {
-                        let ex = training_example(
-                            ds,
-                            &ds.samples[i],
-                            &kps2,
-                            cfg.input_size,
-                            true,
-                            &mut rng,
-                        );
-                        b.input.extend_from_slice(&ex.input);
-                        b.mask.extend_from_slice(&ex.mask);
-                        b.vectors.extend_from_slice(&ex.vectors);
-                    }
-                    if stop2.load(Ordering::Relaxed) || tx.send(b).is_err() {
-                        return;
-                    }
-                }
-            }
+    let stop = AtomicBool::new(false);
+    let (kps_ref, train_ref, stop_ref) = (&kps, &train_idx, &stop);
+    std::thread::scope(|s| -> Result<(), PoseError> {
+        // The batch maker owns the sender: when it is done, a receive past the end fails.
+        s.spawn(move || make_batches(ds, cfg, kps_ref, train_ref, start_epoch, &tx, stop_ref));
+        let r = run.epochs(&mut est, start_epoch, &rx, observer, interrupt.as_deref());
+        // Stops the batch maker (it may be blocked on a full queue: dropping rx frees it).
+        stop.store(true, Ordering::Relaxed);
+        drop(rx);
+        r
+    })?;
+    est.info.epochs = cfg.epochs;
+    Ok(Trained {
+        estimator: est,
+        log: run.log,
+    })
+}
+
+/// Loads the weights of the checkpoint in `dir` into `est`; the epoch to continue from.
+fn resume_from(
+    est: &mut PvNetEstimator,
+    dir: &Path,
+    cfg: &TrainConfig,
+    device: tch::Device,
+) -> Result<usize, PoseError> {
+    let prev = PvNetEstimator::load(dir, device)?;
+    if prev.info.net != est.info.net
+        || prev.info.input_size != cfg.input_size
+        || prev.info.keypoints != est.info.keypoints
+    {
+        return Err(PoseError::BadFile {
+            path: dir.join(MODEL_JSON),
+            message: "the checkpoint's architecture or keypoints differ from the training settings"
+                .into(),
         });
-        let to_tensors = |b: &CpuBatch| -> Batch {
-            let n = b.n as i64;
-            (
-                Tensor::from_slice(&b.input)
-                    .view([n, 3, size, size])
-                    .to_device(device),
-                Tensor::from_slice(&b.mask)
-                    .view([n, size, size])
-                    .to_device(device),
-                Tensor::from_slice(&b.vectors)
-                    .view([n, 2 * kcount as i64, size, size])
-                    .to_device(device),
-            )
-        };
-        let mut step = start_epoch * steps_per_epoch;
+    }
+    est.vs
+        .load(dir.join(WEIGHTS))
+        .map_err(|e| PoseError::Torch(e.to_string()))?;
+    Ok(prev.info.epochs.min(cfg.epochs))
+}
+
+/// The batch maker: every epoch's shuffled training examples (augmented, seeded per epoch),
+/// `cfg.batch` at a time, until the epochs are done or `stop` is set.
+fn make_batches(
+    ds: &PoseDataset,
+    cfg: &TrainConfig,
+    kps: &[Point3<f64>],
+    train_idx: &[usize],
+    start_epoch: usize,
+    tx: &mpsc::SyncSender<CpuBatch>,
+    stop: &AtomicBool,
+) {
+    let plane = (cfg.input_size as usize).pow(2);
+    for epoch in start_epoch..cfg.epochs {
+        let mut rng = crate::math::stage_rng(cfg.seed, "train-batches", epoch as u64);
+        let mut order = train_idx.to_vec();
+        order.shuffle(&mut rng);
+        for chunk in order.chunks(cfg.batch) {
+            let mut b = CpuBatch {
+                input: Vec::with_capacity(chunk.len() * 3 * plane),
+                mask: Vec::with_capacity(chunk.len() * plane),
+                vectors: Vec::with_capacity(chunk.len() * 2 * kps.len() * plane),
+                n: chunk.len(),
+            };
+            for &i in chunk {
+                let ex = training_example(ds, &ds.samples[i], kps, cfg.input_size, true, &mut rng);
+                b.input.extend_from_slice(&ex.input);
+                b.mask.extend_from_slice(&ex.mask);
+                b.vectors.extend_from_slice(&ex.vectors);
+            }
+            if stop.load(Ordering::Relaxed) || tx.send(b).is_err() {
+                return;
+            }
+        }
+    }
+}
+
+/// What the training loop keeps across epochs.
+struct Run<'a> {
+    ds: &'a PoseDataset,
+    cfg: &'a TrainConfig,
+    kps: &'a [Point3<f64>],
+    val_idx: &'a [usize],
+    steps_per_epoch: usize,
+    checkpoints: Checkpoints<'a>,
+    started: std::time::Instant,
+    log: Vec<EpochLog>,
+}
+
+impl Run<'_> {
+    /// The epochs from `start_epoch`: steps on the batches, validation and checkpoints.
+    fn epochs(
+        &mut self,
+        est: &mut PvNetEstimator,
+        start_epoch: usize,
+        rx: &mpsc::Receiver<CpuBatch>,
+        observer: &mut dyn TrainObserver,
+        interrupt: Option<&AtomicBool>,
+    ) -> Result<(), PoseError> {
+        let cfg = self.cfg;
+        let mut opt = nn::Adam::default()
+            .build(&est.vs, cfg.lr)
+            .map_err(|e| PoseError::Torch(e.to_string()))?;
+        let total_steps = (self.steps_per_epoch * cfg.epochs).max(1);
+        let mut step = start_epoch * self.steps_per_epoch;
         for epoch in start_epoch..cfg.epochs {
-            let (mut sum, mut sum_seg, mut sum_vec, mut count) = (0.0, 0.0, 0.0, 0usize);
-            for k in 0..steps_per_epoch {
-                if interrupt
-                    .as_ref()
-                    .is_some_and(|f| f.load(Ordering::Relaxed))
-                {
-                    stop.store(true, Ordering::Relaxed);
-                    drop(rx);
+            let mut sums = [0.0; 3];
+            let mut count = 0usize;
+            for k in 0..self.steps_per_epoch {
+                if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
                     return Err(PoseError::Interrupted);
                 }
                 let Ok(b) = rx.recv() else { break };
-                let (x, m, v) = to_tensors(&b);
                 opt.set_lr(opt_lr(cfg, step, total_steps));
-                let (seg, vec) = est.net.forward(&x, true);
-                let seg_loss =
-                    seg.cross_entropy_loss::<Tensor>(&m, None, Reduction::Mean, -100, 0.0);
-                let w = m.unsqueeze(1).to_kind(Kind::Float);
-                let vec_loss = (&vec * &w).smooth_l1_loss(&(&v * &w), Reduction::Sum, 1.0)
-                    / (w.sum(Kind::Float) * (2 * kcount) as f64 + 1.0);
-                let loss = &seg_loss + &vec_loss;
-                opt.backward_step(&loss);
-                let (l, ls, lv) = (
-                    loss.double_value(&[]),
-                    seg_loss.double_value(&[]),
-                    vec_loss.double_value(&[]),
-                );
+                let losses = self.step(est, &mut opt, &b);
+                let l = losses[0];
                 if !l.is_finite() {
                     return Err(PoseError::Torch(format!(
                         "the loss became {l} at epoch {} step {}",
@@ -296,50 +308,78 @@ pub fn train(
                         k + 1
                     )));
                 }
-                sum += l;
-                sum_seg += ls;
-                sum_vec += lv;
+                for (s, v) in sums.iter_mut().zip(losses) {
+                    *s += v;
+                }
                 count += 1;
                 step += 1;
-                observer.step(epoch + 1, k + 1, steps_per_epoch, l);
+                observer.step(epoch + 1, k + 1, self.steps_per_epoch, l);
             }
-            let last = epoch + 1 == cfg.epochs;
-            let val_add_s = if !val_idx.is_empty()
-                && (last || (cfg.val_every > 0 && (epoch + 1) % cfg.val_every == 0))
-            {
-                Some(validate(ds, &mut est, &val_idx[..val_idx.len().min(cfg.val_images)]).0)
-            } else {
-                None
-            };
-            if val_add_s.is_some()
-                && !last
-                && let Some(dir) = checkpoints.save_to
-            {
-                est.info.epochs = epoch + 1;
-                save_model(&est, dir)?;
-            }
+            let mean = sums.map(|s| s / count.max(1) as f64);
+            let val_add_s = self.validate_and_save(est, epoch)?;
             let entry = EpochLog {
                 epoch: epoch + 1,
-                loss: sum / count.max(1) as f64,
-                seg_loss: sum_seg / count.max(1) as f64,
-                vec_loss: sum_vec / count.max(1) as f64,
+                loss: mean[0],
+                seg_loss: mean[1],
+                vec_loss: mean[2],
                 lr: opt_lr(cfg, step, total_steps),
                 val_add_s,
-                seconds: log_start.elapsed().as_secs_f64(),
+                seconds: self.started.elapsed().as_secs_f64(),
             };
             observer.epoch(&entry);
-            log.push(entry);
+            self.log.push(entry);
         }
-        stop.store(true, Ordering::Relaxed);
-        drop(rx);
         Ok(())
-    });
-    result?;
-    est.info.epochs = cfg.epochs;
-    Ok(Trained {
-        estimator: est,
-        log,
-    })
+    }
+
+    /// One optimiser step on a batch: the total, segmentation and vector-field losses.
+    fn step(&self, est: &mut PvNetEstimator, opt: &mut nn::Optimizer, b: &CpuBatch) -> [f64; 3] {
+        let (n, size, kcount) = (b.n as i64, self.cfg.input_size as i64, self.kps.len());
+        let device = est.vs.device();
+        let x = Tensor::from_slice(&b.input)
+            .view([n, 3, size, size])
+            .to_device(device);
+        let m = Tensor::from_slice(&b.mask)
+            .view([n, size, size])
+            .to_device(device);
+        let v = Tensor::from_slice(&b.vectors)
+            .view([n, 2 * kcount as i64, size, size])
+            .to_device(device);
+        let (seg, vec) = est.net.forward(&x, true);
+        let seg_loss = seg.cross_entropy_loss::<Tensor>(&m, None, Reduction::Mean, -100, 0.0);
+        let w = m.unsqueeze(1).to_kind(Kind::Float);
+        let vec_loss = (&vec * &w).smooth_l1_loss(&(&v * &w), Reduction::Sum, 1.0)
+            / (w.sum(Kind::Float) * (2 * kcount) as f64 + 1.0);
+        let loss = &seg_loss + &vec_loss;
+        opt.backward_step(&loss);
+        [
+            loss.double_value(&[]),
+            seg_loss.double_value(&[]),
+            vec_loss.double_value(&[]),
+        ]
+    }
+
+    /// ADD-S accuracy on the held-out images every `val_every` epochs and after the last, and
+    /// a checkpoint with each validation before the last.
+    fn validate_and_save(
+        &self,
+        est: &mut PvNetEstimator,
+        epoch: usize,
+    ) -> Result<Option<f64>, PoseError> {
+        let cfg = self.cfg;
+        let last = epoch + 1 == cfg.epochs;
+        let due = last || (cfg.val_every > 0 && (epoch + 1).is_multiple_of(cfg.val_every));
+        if self.val_idx.is_empty() || !due {
+            return Ok(None);
+        }
+        let n = self.val_idx.len().min(cfg.val_images);
+        let acc = validate(self.ds, est, &self.val_idx[..n]).0;
+        if !last && let Some(dir) = self.checkpoints.save_to {
+            est.info.epochs = epoch + 1;
+            save_model(est, dir)?;
+        }
+        Ok(Some(acc))
+    }
 }
 
 fn opt_lr(cfg: &TrainConfig, step: usize, total: usize) -> f64 {

@@ -3,7 +3,7 @@
 
 use super::error::StageError;
 use super::progress::progress_bar;
-use crate::human::{ScriptedHuman, resolve_waypoints};
+use crate::human::{HumanAction, ResolvedWaypoint, ScriptedHuman, resolve_waypoints};
 use crate::math::stage_rng;
 use crate::record::*;
 use crate::scenario::{GripperAction, Scenario};
@@ -64,6 +64,64 @@ const SLACK: f64 = 30.0;
 
 /// Runs the demonstration.
 pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, StageError> {
+    let (mut world, waypoints, part) = start(scenario)?;
+    let f = &scenario.file;
+    let mut human = ScriptedHuman::new(
+        f.teaching.clone(),
+        waypoints.clone(),
+        world.ee_pose(),
+        world.dt,
+        stage_rng(f.seed, "teach", 0),
+    );
+    let artefacts = crate::artefact::Artefacts::new(scenario, &opts.recordings_root);
+    let mut mcap = open_demo_mcap(&artefacts.demo(), scenario, &world)?;
+    let rrd = match opts.write_rrd {
+        true => Some(open_demo_rrd(
+            &artefacts.demo_rrd(),
+            scenario,
+            &world,
+            &waypoints,
+        )?),
+        false => None,
+    };
+    let mut rec = Recording {
+        mcap: &mut mcap,
+        rrd: rrd.as_ref(),
+        samples: 0,
+        ee_path: Vec::new(),
+    };
+    let (peak_force, part_peak_lift) = demonstrate(
+        scenario,
+        opts,
+        &mut world,
+        &mut human,
+        waypoints.len(),
+        part.translation.vector.z,
+        &mut rec,
+    )?;
+    let (samples, ee_path) = (rec.samples, rec.ee_path);
+    let demo = mcap.finish()?;
+    let rrd = match rrd {
+        Some(r) => Some(finish_demo_rrd(r, ee_path, &world)?),
+        None => None,
+    };
+    Ok(TeachOutcome {
+        demo,
+        rrd,
+        duration: world.time,
+        arrival_errors: human.arrival_errors().to_vec(),
+        samples,
+        peak_force,
+        part_peak_lift,
+        part_final: world.part_pose(),
+    })
+}
+
+/// The cell with the part settled in the tray and the arm compliant with the gripper open,
+/// the waypoints resolved where the part lies, and the part's pose.
+fn start(
+    scenario: &Scenario,
+) -> Result<(World, Vec<ResolvedWaypoint>, Isometry3<f64>), StageError> {
     let f = &scenario.file;
     let mut world = World::from_scenario(scenario)?;
     // Let the part settle in the tray with the arm held at home, then start the clock.
@@ -71,7 +129,6 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     world.time = 0.0;
     world.set_compliant();
     world.set_gripper(GripperCommand::Open);
-
     let part = world.part_pose().unwrap_or_else(Isometry3::identity);
     let part_frame = Isometry3::from_parts(
         Translation3::from(part.translation.vector),
@@ -90,18 +147,17 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         &place_frame,
         &part_from_grasp,
     );
-    let rng = stage_rng(f.seed, "teach", 0);
-    let mut human = ScriptedHuman::new(
-        f.teaching.clone(),
-        waypoints.clone(),
-        world.ee_pose(),
-        world.dt,
-        rng,
-    );
+    Ok((world, waypoints, part))
+}
 
-    let artefacts = crate::artefact::Artefacts::new(scenario, &opts.recordings_root);
-    let demo_path = artefacts.demo();
-    let mut mcap = McapRecorder::create(&demo_path)?;
+/// `demo.mcap` with its channels and the scenario's metadata.
+fn open_demo_mcap(
+    path: &std::path::Path,
+    scenario: &Scenario,
+    world: &World,
+) -> Result<McapRecorder, StageError> {
+    let f = &scenario.file;
+    let mut mcap = McapRecorder::create(path)?;
     for (topic, schema) in [
         (topics::JOINT_STATES, "simrig.JointState"),
         (topics::EE_POSE, "foxglove.PoseInFrame"),
@@ -120,48 +176,82 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
     meta.insert("urdf".into(), world.robot.model.path.display().to_string());
     meta.insert("dt".into(), world.dt.to_string());
     mcap.metadata("simrig", meta)?;
+    Ok(mcap)
+}
 
-    let rrd = if opts.write_rrd {
-        let r = RrdRecorder::create(&artefacts.demo_rrd(), "simrig_teach")?;
-        r.log_robot_visuals(&world.robot.model)?;
-        log_cell(&r, scenario)?;
-        let pts: Vec<[f32; 3]> = waypoints
-            .iter()
-            .map(|w| to3(&w.pose.translation.vector))
-            .collect();
-        let labels: Vec<String> = waypoints.iter().map(|w| w.spec.subtask.clone()).collect();
-        r.rec()
-            .log_static(
-                "world/waypoints",
-                &rerun::Points3D::new(pts)
-                    .with_labels(labels)
-                    .with_radii([0.006]),
-            )
-            .map_err(|e| r.err(e))?;
-        Some(r)
-    } else {
-        None
-    };
+/// `demo.rrd` with the robot, the cell and the waypoints.
+fn open_demo_rrd(
+    path: &std::path::Path,
+    scenario: &Scenario,
+    world: &World,
+    waypoints: &[ResolvedWaypoint],
+) -> Result<RrdRecorder, StageError> {
+    let r = RrdRecorder::create(path, "simrig_teach")?;
+    r.log_robot_visuals(&world.robot.model)?;
+    log_cell(&r, scenario)?;
+    let pts: Vec<[f32; 3]> = waypoints
+        .iter()
+        .map(|w| to3(&w.pose.translation.vector))
+        .collect();
+    let labels: Vec<String> = waypoints.iter().map(|w| w.spec.subtask.clone()).collect();
+    let points = rerun::Points3D::new(pts)
+        .with_labels(labels)
+        .with_radii([0.006]);
+    r.rec()
+        .log_static("world/waypoints", &points)
+        .map_err(|e| r.err(e))?;
+    Ok(r)
+}
 
-    let scripted: f64 = f
-        .teaching
+/// The tool's path and the part, then the recording is closed.
+fn finish_demo_rrd(
+    r: RrdRecorder,
+    ee_path: Vec<[f32; 3]>,
+    world: &World,
+) -> Result<PathBuf, StageError> {
+    r.rec()
+        .log_static("world/ee_path", &rerun::LineStrips3D::new([ee_path]))
+        .map_err(|e| r.err(e))?;
+    if let Some(pm) = &world.part_model {
+        log_part(&r, pm)?;
+    }
+    Ok(r.finish()?)
+}
+
+/// Where the demonstration is written while it runs.
+struct Recording<'a> {
+    mcap: &'a mut McapRecorder,
+    rrd: Option<&'a RrdRecorder>,
+    samples: usize,
+    ee_path: Vec<[f32; 3]>,
+}
+
+/// Steps the world with the human's wrench on the tool until the script is done; the largest
+/// force the human applied (N) and the part's highest lift (m).
+fn demonstrate(
+    scenario: &Scenario,
+    opts: &TeachOptions,
+    world: &mut World,
+    human: &mut ScriptedHuman<rand_chacha::ChaCha8Rng>,
+    n_waypoints: usize,
+    part_z0: f64,
+    rec: &mut Recording<'_>,
+) -> Result<(f64, f64), StageError> {
+    let teaching = &scenario.file.teaching;
+    let scripted: f64 = teaching
         .waypoints
         .iter()
         .map(|w| w.duration.get() + w.dwell.get())
         .sum::<f64>()
-        + 2.0 * f.teaching.settle_time.get();
+        + 2.0 * teaching.settle_time.get();
     let max_time = scripted + SLACK;
-    let record_every = ((1.0 / f.teaching.record_rate_hz.get()) / world.dt)
-        .round()
-        .max(1.0) as u64;
-    let rrd_every = ((1.0 / 30.0) / world.dt).round().max(1.0) as u64;
+    let every = |seconds: f64| (seconds / world.dt).round().max(1.0) as u64;
+    let (record_every, rrd_every) = (
+        every(1.0 / teaching.record_rate_hz.get()),
+        every(1.0 / 30.0),
+    );
     let pb = progress_bar((scripted / world.dt) as u64, "teaching", opts.progress);
-    let mut step: u64 = 0;
-    let mut samples = 0;
-    let mut peak_force: f64 = 0.0;
-    let mut ee_path: Vec<[f32; 3]> = Vec::new();
-    let part_z0 = part.translation.vector.z;
-    let mut part_peak_lift: f64 = 0.0;
+    let (mut step, mut peak_force, mut part_peak_lift) = (0u64, 0.0f64, 0.0f64);
     loop {
         if opts
             .interrupt
@@ -175,7 +265,7 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             return Err(StageError::Teaching(format!(
                 "the demonstration did not finish within {max_time:.1} s (stuck at waypoint {} of {})",
                 human.arrival_errors().len() + 1,
-                waypoints.len()
+                n_waypoints
             )));
         }
         world.prepare_step();
@@ -193,27 +283,11 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         if let Some(p) = world.part_pose() {
             part_peak_lift = part_peak_lift.max(p.translation.vector.z - part_z0);
         }
-        for m in &action.markers {
-            mcap.write(
-                topics::SUBTASK,
-                t,
-                &SubtaskMsg {
-                    timestamp: Time::from_secs(t),
-                    subtask: m.subtask.clone(),
-                    event: if m.begin { "begin" } else { "end" }.into(),
-                },
-            )?;
-        }
-        if step.is_multiple_of(record_every) || action.done {
-            record_sample(&mut mcap, &world, t, &ee, &action)?;
-            samples += 1;
-        }
-        if let Some(r) = &rrd
-            && (step.is_multiple_of(rrd_every) || action.done)
-        {
-            log_rrd_step(r, &world, t, &ee, &action)?;
-            ee_path.push(to3(&ee.translation.vector));
-        }
+        let (record, draw) = (
+            step.is_multiple_of(record_every) || action.done,
+            step.is_multiple_of(rrd_every) || action.done,
+        );
+        record_step(rec, world, t, &ee, &action, record, draw)?;
         if action.done {
             break;
         }
@@ -224,51 +298,62 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
             pb.set_position(step);
         }
         if step.is_multiple_of(250) {
-            let pp = world
-                .part_pose()
-                .map(|p| p.translation.vector)
-                .unwrap_or_default();
-            let e = ee.translation.vector;
-            tracing::debug!(
-                "t {t:6.2} s  waypoint {}  ee ({:.3}, {:.3}, {:.3})  part ({:.3}, {:.3}, {:.3})  fingers {:?}",
-                action.waypoint,
-                e.x,
-                e.y,
-                e.z,
-                pp.x,
-                pp.y,
-                pp.z,
-                world.gripper_positions()
-            );
-            tracing::trace!("contacts {:?}", world.contacts());
+            log_progress(world, t, &ee, action.waypoint);
         }
     }
     pb.finish_and_clear();
-    let duration = world.time;
-    let demo = mcap.finish()?;
-    let rrd = match rrd {
-        Some(r) => {
-            r.rec()
-                .log_static("world/ee_path", &rerun::LineStrips3D::new([ee_path]))
-                .map_err(|e| r.err(e))?;
-            if let Some(pm) = &world.part_model {
-                log_part(&r, pm)?;
-            }
-            Some(r.finish()?)
-        }
-        None => None,
-    };
-    let part_final = world.part_pose();
-    Ok(TeachOutcome {
-        demo,
-        rrd,
-        duration,
-        arrival_errors: human.arrival_errors().to_vec(),
-        samples,
-        peak_force,
-        part_peak_lift,
-        part_final,
-    })
+    Ok((peak_force, part_peak_lift))
+}
+
+/// Writes this step's sub-task markers, and the sample (`record`) and rerun frame (`draw`).
+fn record_step(
+    rec: &mut Recording<'_>,
+    world: &World,
+    t: f64,
+    ee: &Isometry3<f64>,
+    action: &HumanAction,
+    record: bool,
+    draw: bool,
+) -> Result<(), StageError> {
+    for m in &action.markers {
+        let marker = SubtaskMsg {
+            timestamp: Time::from_secs(t),
+            subtask: m.subtask.clone(),
+            event: if m.begin { "begin" } else { "end" }.into(),
+        };
+        rec.mcap.write(topics::SUBTASK, t, &marker)?;
+    }
+    if record {
+        record_sample(rec.mcap, world, t, ee, action)?;
+        rec.samples += 1;
+    }
+    if let Some(r) = rec.rrd
+        && draw
+    {
+        log_rrd_step(r, world, t, ee, action)?;
+        rec.ee_path.push(to3(&ee.translation.vector));
+    }
+    Ok(())
+}
+
+/// The tool, the part and the fingers, for the debug log.
+fn log_progress(world: &World, t: f64, ee: &Isometry3<f64>, waypoint: usize) {
+    let pp = world
+        .part_pose()
+        .map(|p| p.translation.vector)
+        .unwrap_or_default();
+    let e = ee.translation.vector;
+    tracing::debug!(
+        "t {t:6.2} s  waypoint {waypoint}  ee ({:.3}, {:.3}, {:.3})  part ({:.3}, {:.3}, {:.3})  fingers {:?}",
+        e.x,
+        e.y,
+        e.z,
+        pp.x,
+        pp.y,
+        pp.z,
+        world.gripper_positions()
+    );
+    tracing::trace!("contacts {:?}", world.contacts());
 }
 
 /// The table and the tray as boxes (the same cuboids the physics uses).
