@@ -7,6 +7,7 @@ use crate::math::{iso_from_pose, pose_from_iso, rot_from_rpy, v32, v64};
 use crate::scenario::{CellConfig, Scenario};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
+use std::path::Path;
 
 /// Speculative contact margin in metres.
 const PREDICTION_DISTANCE_M: Real = 0.002;
@@ -126,24 +127,7 @@ impl World {
         part: Option<PartModel>,
     ) -> Result<Self, WorldError> {
         let f = &scenario.file;
-        let mut physics = PhysicsWorld::new();
-        let gravity = Vector3::from(f.cell.gravity);
-        physics.gravity = v32(&gravity);
-        physics.integration_parameters.dt = f.cell.dt.get() as Real;
-        physics.integration_parameters.num_solver_iterations = f.cell.solver_iterations as usize;
-        physics.integration_parameters.length_unit = f.cell.length_unit.get() as Real;
-        physics
-            .integration_parameters
-            .contact_softness
-            .natural_frequency = f.cell.contact_frequency_hz.get() as Real;
-        // rapier's default speculative margin is 2 cm (sized for 60 Hz steps); at 1 kHz a body
-        // moves ~1 mm per step, and a 2 cm margin lets soft speculative contacts stop the
-        // fingers on a 22 mm part before they touch it.
-        physics
-            .integration_parameters
-            .normalized_prediction_distance =
-            PREDICTION_DISTANCE_M / f.cell.length_unit.get() as Real;
-
+        let mut physics = physics_world(&f.cell);
         let base = &f.robot.base_pose;
         let world_from_base = Isometry3::from_parts(
             Translation3::from(Vector3::from(base.position)),
@@ -171,55 +155,15 @@ impl World {
                 ),
             });
         }
-
-        // Table: a box whose top face is at top_z.
-        let t = &f.cell.table;
-        let (center, half) = table_box(&f.cell);
-        let table = physics
-            .bodies
-            .insert(RigidBodyBuilder::fixed().translation(Vector::new(
-                center[0] as f32,
-                center[1] as f32,
-                center[2] as f32,
-            )));
-        let table_col = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
-            .friction(t.friction.get() as f32)
-            .build();
-        physics
-            .colliders
-            .insert_with_parent(table_col, table, &mut physics.bodies);
-
-        // Tray: floor + four walls, all cuboids, standing on the table.
-        let tr = &f.cell.tray;
-        let tray = physics.bodies.insert(RigidBodyBuilder::fixed());
-        for (center, half) in tray_boxes(&f.cell) {
-            let c = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
-                .translation(Vector::new(
-                    center[0] as f32,
-                    center[1] as f32,
-                    center[2] as f32,
-                ))
-                .friction(tr.friction.get() as f32)
-                .build();
-            physics
-                .colliders
-                .insert_with_parent(c, tray, &mut physics.bodies);
-        }
-        let th = tr.thickness.get();
-
+        let cell = insert_furniture(&mut physics, &f.cell);
         let mut world = Self {
             physics,
             robot,
-            cell: CellBodies {
-                table,
-                tray,
-                part: None,
-                tray_floor_z: t.top_z + th,
-            },
+            cell,
             part_model: None,
             time: 0.0,
             dt: f.cell.dt.get(),
-            gravity,
+            gravity: Vector3::from(f.cell.gravity),
             tray_center: f.cell.tray.center_xy,
         };
         if let Some(p) = part {
@@ -240,58 +184,11 @@ impl World {
                 key: "part.model".into(),
                 message: format!("{}: mesh is not closed", part.mesh_path.display()),
             })?;
-        let mut builders = Vec::new();
-        for c in &part.collision {
-            builders.push(match *c {
-                CollisionShape::Cylinder {
-                    radius,
-                    height,
-                    center,
-                    segments: 0,
-                } => ColliderBuilder::cylinder((height / 2.0) as Real, radius as Real)
-                    .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
-                    .translation(Vector::new(
-                        center[0] as Real,
-                        center[1] as Real,
-                        center[2] as Real,
-                    )),
-                CollisionShape::Cylinder {
-                    radius,
-                    height,
-                    center,
-                    segments,
-                } => {
-                    let mut pts = Vec::new();
-                    for k in 0..segments {
-                        let a = k as f64 * std::f64::consts::TAU / segments as f64;
-                        for z in [center[2] - height / 2.0, center[2] + height / 2.0] {
-                            pts.push(Vector::new(
-                                (center[0] + radius * a.cos()) as Real,
-                                (center[1] + radius * a.sin()) as Real,
-                                z as Real,
-                            ));
-                        }
-                    }
-                    ColliderBuilder::convex_hull(&pts).ok_or_else(|| WorldError::Config {
-                        key: "part.model".into(),
-                        message: format!(
-                            "{}: cannot build the {segments}-gon prism of a collision cylinder",
-                            part.mesh_path.display()
-                        ),
-                    })?
-                }
-                CollisionShape::Box { size, center } => ColliderBuilder::cuboid(
-                    (size[0] / 2.0) as Real,
-                    (size[1] / 2.0) as Real,
-                    (size[2] / 2.0) as Real,
-                )
-                .translation(Vector::new(
-                    center[0] as Real,
-                    center[1] as Real,
-                    center[2] as Real,
-                )),
-            });
-        }
+        let mut builders = part
+            .collision
+            .iter()
+            .map(|c| collider(c, &part.mesh_path))
+            .collect::<Result<Vec<_>, _>>()?;
         if builders.is_empty() {
             // No primitives: convex parts of the mesh (VHACD), so holes, slots and concave
             // profiles stay open; one hull would fill them.
@@ -594,6 +491,105 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// The physics pipeline with the cell's gravity, step, solver and contact settings.
+fn physics_world(cell: &CellConfig) -> PhysicsWorld {
+    let mut physics = PhysicsWorld::new();
+    physics.gravity = v32(&Vector3::from(cell.gravity));
+    let p = &mut physics.integration_parameters;
+    p.dt = cell.dt.get() as Real;
+    p.num_solver_iterations = cell.solver_iterations as usize;
+    p.length_unit = cell.length_unit.get() as Real;
+    p.contact_softness.natural_frequency = cell.contact_frequency_hz.get() as Real;
+    // rapier's default speculative margin is 2 cm (sized for 60 Hz steps); at 1 kHz a body
+    // moves ~1 mm per step, and a 2 cm margin lets soft speculative contacts stop the
+    // fingers on a 22 mm part before they touch it.
+    p.normalized_prediction_distance = PREDICTION_DISTANCE_M / cell.length_unit.get() as Real;
+    physics
+}
+
+/// A cuboid collider of half extents `half` (m).
+fn cuboid(half: [f64; 3]) -> ColliderBuilder {
+    ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
+}
+
+fn vector(v: [f64; 3]) -> Vector {
+    Vector::new(v[0] as Real, v[1] as Real, v[2] as Real)
+}
+
+/// The table (a box whose top face is at `top_z`) and the tray (floor and four walls, standing
+/// on the table), both fixed.
+fn insert_furniture(physics: &mut PhysicsWorld, cell: &CellConfig) -> CellBodies {
+    let (center, half) = table_box(cell);
+    let table = physics
+        .bodies
+        .insert(RigidBodyBuilder::fixed().translation(vector(center)));
+    let table_col = cuboid(half)
+        .friction(cell.table.friction.get() as f32)
+        .build();
+    physics
+        .colliders
+        .insert_with_parent(table_col, table, &mut physics.bodies);
+    let tray = physics.bodies.insert(RigidBodyBuilder::fixed());
+    for (center, half) in tray_boxes(cell) {
+        let c = cuboid(half)
+            .translation(vector(center))
+            .friction(cell.tray.friction.get() as f32)
+            .build();
+        physics
+            .colliders
+            .insert_with_parent(c, tray, &mut physics.bodies);
+    }
+    CellBodies {
+        table,
+        tray,
+        part: None,
+        tray_floor_z: cell.table.top_z + cell.tray.thickness.get(),
+    }
+}
+
+/// The collider of one of the part's collision primitives (a cylinder with `segments` > 0 is
+/// that prism, as the part's mesh is).
+fn collider(c: &CollisionShape, mesh_path: &Path) -> Result<ColliderBuilder, WorldError> {
+    Ok(match *c {
+        CollisionShape::Cylinder {
+            radius,
+            height,
+            center,
+            segments: 0,
+        } => ColliderBuilder::cylinder((height / 2.0) as Real, radius as Real)
+            .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+            .translation(vector(center)),
+        CollisionShape::Cylinder {
+            radius,
+            height,
+            center,
+            segments,
+        } => {
+            let mut pts = Vec::new();
+            for k in 0..segments {
+                let a = k as f64 * std::f64::consts::TAU / segments as f64;
+                for z in [center[2] - height / 2.0, center[2] + height / 2.0] {
+                    pts.push(Vector::new(
+                        (center[0] + radius * a.cos()) as Real,
+                        (center[1] + radius * a.sin()) as Real,
+                        z as Real,
+                    ));
+                }
+            }
+            ColliderBuilder::convex_hull(&pts).ok_or_else(|| WorldError::Config {
+                key: "part.model".into(),
+                message: format!(
+                    "{}: cannot build the {segments}-gon prism of a collision cylinder",
+                    mesh_path.display()
+                ),
+            })?
+        }
+        CollisionShape::Box { size, center } => {
+            cuboid([size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]).translation(vector(center))
+        }
+    })
 }
 
 /// The convex decomposition (VHACD) of a part mesh, computed once per mesh in a process (every

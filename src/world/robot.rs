@@ -99,179 +99,26 @@ impl Robot {
         colliders: &mut ColliderSet,
         multibodies: &mut MultibodyJointSet,
     ) -> Result<Self, WorldError> {
-        let cfg_err = |key: &str, message: String| WorldError::Config {
-            key: key.into(),
-            message,
-        };
-        let ee = model.link_index(ee_link).ok_or_else(|| {
-            cfg_err(
-                "robot.ee_link",
-                format!("{ee_link:?} is not a link of {}", model.path.display()),
-            )
-        })?;
-        let gripper_names: Vec<String> = gripper_cfg
-            .as_ref()
-            .map(|g| g.joints.clone())
-            .unwrap_or_default();
-        for g in &gripper_names {
-            let j = model.joint_index(g).ok_or_else(|| {
-                cfg_err(
-                    "robot.gripper.joints",
-                    format!("{g:?} is not a joint of the URDF"),
-                )
-            })?;
-            if model.joints[j].kind != JointKind::Prismatic {
-                return Err(cfg_err(
-                    "robot.gripper.joints",
-                    format!("{g:?} is not prismatic: expected prismatic finger joints"),
-                ));
-            }
-        }
-        let arm_names: Vec<String> = match arm_joints {
-            Some(names) => names.to_vec(),
-            None => model
-                .chain_to(ee)
-                .into_iter()
-                .filter(|&j| {
-                    model.joints[j].kind.is_movable()
-                        && !gripper_names.contains(&model.joints[j].name)
-                })
-                .map(|j| model.joints[j].name.clone())
-                .collect(),
-        };
-        if arm_names.is_empty() {
-            return Err(cfg_err(
-                "robot.arm_joints",
-                format!("no movable joint between the root and {ee_link:?}"),
-            ));
-        }
-
-        let (loader_urdf, loader_shift) = reroot_empty_root(&model, world_from_base);
-        let options = UrdfLoaderOptions {
-            create_colliders_from_collision_shapes: true,
-            create_colliders_from_visual_shapes: false,
-            make_roots_fixed: true,
-            shift: crate::math::pose_from_iso(&loader_shift),
-            collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
-            ..Default::default()
-        };
-        let dir = model.path.parent().unwrap_or(std::path::Path::new("."));
-        let urdf_robot = UrdfRobot::from_robot(&loader_urdf, options, dir);
-        // The loader's indices refer to `loader_urdf`; map them to the model by name.
-        let link_index: Vec<Option<usize>> = urdf_robot
-            .links
-            .iter()
-            .map(|l| model.link_index(&loader_urdf.links[l.urdf_link_index].name))
-            .collect();
-        let joint_source: Vec<Option<usize>> = urdf_robot
-            .joints
-            .iter()
-            .map(|j| model.joint_index(&loader_urdf.joints[j.source_urdf_joint_index()].name))
-            .collect();
-        let mut handles = urdf_robot.insert_using_multibody_joints(
-            bodies,
-            colliders,
-            multibodies,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
-
-        let mut link_bodies = vec![None; model.links.len()];
-        for (h, li) in handles.links.iter().zip(&link_index) {
-            if let Some(li) = *li {
-                link_bodies[li] = Some(h.body);
-            }
-        }
-        // The multibody every movable joint belongs to, and each joint's DoF.
-        let mut dof_of_joint: Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>> =
-            vec![None; model.joints.len()];
-        for (jh, src) in handles.joints.iter_mut().zip(&joint_source) {
-            if let (Some(_), Some(src)) = (jh.joint, *src)
-                && model.joints[src].kind.is_movable()
-                && let Some(link) = multibodies.rigid_body_link(jh.link2)
-            {
-                dof_of_joint[src] = Some((jh.link2, link.id, link.multibody));
-            }
-        }
+        let (ee, arm_names, gripper_names) =
+            joint_roles(&model, ee_link, arm_joints, gripper_cfg.as_ref())?;
+        let (link_bodies, dof_of_joint) =
+            build_multibody(&model, world_from_base, bodies, colliders, multibodies);
         let mut multibody = None;
-        let mut make_dof = |name: &str, key: &str| -> Result<Dof, WorldError> {
-            let j = model
-                .joint_index(name)
-                .ok_or_else(|| cfg_err(key, format!("{name:?} is not a joint of the URDF")))?;
-            if !model.joints[j].kind.is_movable() {
-                return Err(cfg_err(
-                    key,
-                    format!("{name:?} is a fixed joint: expected a movable one"),
-                ));
-            }
-            let (body, link, mb) = dof_of_joint[j].ok_or_else(|| {
-                cfg_err(
-                    key,
-                    format!("joint {name:?} was not built as a multibody joint"),
-                )
-            })?;
-            if *multibody.get_or_insert(mb) != mb {
-                return Err(cfg_err(
-                    key,
-                    format!("joint {name:?} is not in the same kinematic tree as the others"),
-                ));
-            }
-            let axis = if model.joints[j].kind == JointKind::Prismatic {
-                JointAxis::LinX
-            } else {
-                JointAxis::AngX
-            };
-            Ok(Dof {
-                model_joint: j,
-                body,
-                link,
-                dof: 0,
-                axis,
-            })
+        let mut dofs = |names: &[String], key: &str| -> Result<Vec<Dof>, WorldError> {
+            names
+                .iter()
+                .map(|n| make_dof(&model, &dof_of_joint, n, key, &mut multibody))
+                .collect()
         };
-        let mut arm = Vec::new();
-        for n in &arm_names {
-            arm.push(make_dof(n, "robot.arm_joints")?);
-        }
-        let mut gripper = Vec::new();
-        for n in &gripper_names {
-            gripper.push(make_dof(n, "robot.gripper.joints")?);
-        }
+        let mut arm = dofs(&arm_names, "robot.arm_joints")?;
+        let mut gripper = dofs(&gripper_names, "robot.gripper.joints")?;
         let multibody =
             multibody.ok_or_else(|| cfg_err("robot.arm_joints", "no multibody joint".into()))?;
-        let mb = multibodies
-            .get_multibody_mut(multibody)
-            .ok_or_else(|| cfg_err("robot.urdf", "the multibody was not created".into()))?;
-        // Settle the root type (fixed) so that the DoF count is final, then take the
-        // generalised-coordinate offset of every link (links are stored parent-first).
-        mb.forward_kinematics(bodies, true);
-        mb.update_rigid_bodies(bodies, true);
-        let mut offsets = Vec::with_capacity(mb.num_links());
-        let mut acc = 0;
-        for l in mb.links() {
-            offsets.push(acc);
-            acc += l.joint.ndofs();
-        }
+        let offsets = dof_offsets(multibodies, multibody, bodies)?;
         for d in arm.iter_mut().chain(gripper.iter_mut()) {
             d.dof = offsets[d.link];
         }
-
-        // The end effector may be a frame rapier merged into an ancestor body.
-        let mut carrier = ee;
-        while link_bodies[carrier].is_none() {
-            let Some(j) = model.parent_joint[carrier] else {
-                break;
-            };
-            carrier = model.joints[j].parent;
-        }
-        let ee_body = link_bodies[carrier].ok_or_else(|| {
-            cfg_err(
-                "robot.ee_link",
-                "no body carries the end-effector link".into(),
-            )
-        })?;
-        let fk = model.forward_kinematics(&vec![0.0; model.joints.len()]);
-        let body_from_ee = fk[carrier].inverse() * fk[ee];
-
+        let (ee_body, body_from_ee) = ee_carrier(&model, &link_bodies, ee)?;
         let n = arm.len() + gripper.len();
         let mut robot = Self {
             model,
@@ -452,48 +299,78 @@ impl Robot {
         let q = self.dof_positions(&self.arm, multibodies);
         let qd = self.dof_velocities(&self.arm, multibodies);
         let gq = self.dof_positions(&self.gripper, multibodies);
-        let comp = self.control.compliant.clone();
-        let kp = self.control.position.stiffness.get();
-        let kd = self.control.position.damping.get();
+        self.reset_forces(bodies);
+        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else {
+            return;
+        };
+        let tau_g = match self.control.compliant.gravity_compensation {
+            GravityCompensation::Model => self.model_gravity(mb, bodies, gravity),
+            _ => vec![0.0; mb.ndofs()],
+        };
+        self.arm_motors(mb, &q, &qd, &tau_g);
+        if let Some(g) = self.gripper_cfg.clone() {
+            self.gripper_motors(mb, &g, &gq);
+            // Independent fingers let a held part slide sideways with both of them. A real
+            // parallel gripper couples its jaws (rack and pinion); here a centring force
+            // K·(mean − qᵢ) on each finger does it while closed.
+            if self.gripper_cmd == GripperCommand::Close && gq.len() >= 2 {
+                let mean = gq.iter().sum::<f64>() / gq.len() as f64;
+                for (i, d) in self.gripper.iter().enumerate() {
+                    let force = FINGER_CENTRING_STIFFNESS * (mean - gq[i]);
+                    self.apply_prismatic_force(d, force, bodies);
+                    self.efforts[self.arm.len() + i] += force;
+                }
+            }
+        }
+    }
 
-        // Forces are accumulated by rapier until reset: start every step clean.
+    /// Clears the forces rapier accumulated, and turns gravity off on the links under exact
+    /// compensation.
+    fn reset_forces(&self, bodies: &mut RigidBodySet) {
+        let exact = self.control.compliant.gravity_compensation == GravityCompensation::Exact;
+        let scale = if exact { 0.0 } else { 1.0 };
         for h in self.link_bodies.iter().flatten() {
             if let Some(rb) = bodies.get_mut(*h) {
                 rb.reset_forces(false);
                 rb.reset_torques(false);
-                let scale = if comp.gravity_compensation == GravityCompensation::Exact {
-                    0.0
-                } else {
-                    1.0
-                };
                 if rb.gravity_scale() != scale {
                     rb.set_gravity_scale(scale, false);
                 }
             }
         }
-        let Some(mb) = multibodies.get_multibody_mut(self.multibody) else {
-            return;
-        };
-        // Model-based compensation: τ = −Σ Jᵢᵀ (s·mᵢ) g, from the URDF inertials, applied as a
-        // force −s·mᵢ·g at each link's URDF centre of mass — the same generalised force.
+    }
+
+    /// Model-based compensation: τ = −Σ Jᵢᵀ (s·mᵢ) g, from the URDF inertials, applied as a
+    /// force −s·mᵢ·g at each link's URDF centre of mass — the same generalised force. Returns τ.
+    fn model_gravity(
+        &self,
+        mb: &mut Multibody,
+        bodies: &mut RigidBodySet,
+        gravity: Vector3<f64>,
+    ) -> Vec<f64> {
+        let s = self.control.compliant.model_mass_scale.get();
         let mut tau_g = vec![0.0; mb.ndofs()];
-        if comp.gravity_compensation == GravityCompensation::Model {
-            let s = comp.model_mass_scale.get();
-            for (li, body) in self.link_bodies.iter().enumerate() {
-                let (Some(h), inertial) = (body, self.model.inertials[li]) else {
-                    continue;
-                };
-                if let (Some(rb), Some(link)) = (bodies.get_mut(*h), multibodies_link(mb, *h)) {
-                    let f = -s * inertial.mass * gravity;
-                    let com_world = iso_from_pose(rb.position()) * inertial.com;
-                    add_force_at_point(rb, f, com_world.coords);
-                    let jac = mb.body_jacobian(link);
-                    for k in 0..mb.ndofs() {
-                        tau_g[k] += (0..3).map(|r| jac[(r, k)] as f64 * f[r]).sum::<f64>();
-                    }
+        for (li, body) in self.link_bodies.iter().enumerate() {
+            let (Some(h), inertial) = (body, self.model.inertials[li]) else {
+                continue;
+            };
+            if let (Some(rb), Some(link)) = (bodies.get_mut(*h), multibodies_link(mb, *h)) {
+                let f = -s * inertial.mass * gravity;
+                let com_world = iso_from_pose(rb.position()) * inertial.com;
+                add_force_at_point(rb, f, com_world.coords);
+                let jac = mb.body_jacobian(link);
+                for k in 0..mb.ndofs() {
+                    tau_g[k] += (0..3).map(|r| jac[(r, k)] as f64 * f[r]).sum::<f64>();
                 }
             }
         }
+        tau_g
+    }
+
+    /// The arm joints' motors (position mode) or none (compliant, damped), and the efforts.
+    fn arm_motors(&mut self, mb: &mut Multibody, q: &[f64], qd: &[f64], tau_g: &[f64]) {
+        let kp = self.control.position.stiffness.get();
+        let kd = self.control.position.damping.get();
         for (i, d) in self.arm.iter().enumerate() {
             let joint = &self.model.joints[d.model_joint];
             let effort = if joint.effort > 0.0 {
@@ -526,7 +403,7 @@ impl Robot {
             }
             self.efforts[i] += tau_g[d.dof];
         }
-        let damping = comp.damping.get();
+        let damping = self.control.compliant.damping.get();
         for (i, d) in self.arm.iter().enumerate() {
             mb.damping_mut()[d.dof] = if matches!(self.modes[i], ControlMode::Compliant) {
                 damping as Real
@@ -534,39 +411,30 @@ impl Robot {
                 0.0
             };
         }
-        if let Some(g) = &self.gripper_cfg {
-            let f = g.max_force.get();
-            for (i, d) in self.gripper.iter().enumerate() {
-                let Some(link) = mb.link_mut(d.link) else {
-                    continue;
-                };
-                let data = &mut link.joint.data;
-                data.set_motor_model(d.axis, MotorModel::ForceBased);
-                match self.gripper_cmd {
-                    GripperCommand::Close => {
-                        // A velocity motor capped at the grip force: squeezes with `max_force` once blocked.
-                        data.set_motor_velocity(d.axis, -(g.speed.get() as Real), 2000.0);
-                        self.efforts[self.arm.len() + i] = -f;
-                    }
-                    GripperCommand::Open => {
-                        data.set_motor(d.axis, g.open_position.get() as Real, 0.0, 4000.0, 80.0);
-                        self.efforts[self.arm.len() + i] =
-                            (4000.0 * (g.open_position.get() - gq[i])).clamp(-f, f);
-                    }
+    }
+
+    /// The finger motors: a velocity motor capped at the grip force to close (it squeezes with
+    /// `max_force` once blocked), a position motor to open.
+    fn gripper_motors(&mut self, mb: &mut Multibody, g: &GripperConfig, gq: &[f64]) {
+        let f = g.max_force.get();
+        for (i, d) in self.gripper.iter().enumerate() {
+            let Some(link) = mb.link_mut(d.link) else {
+                continue;
+            };
+            let data = &mut link.joint.data;
+            data.set_motor_model(d.axis, MotorModel::ForceBased);
+            match self.gripper_cmd {
+                GripperCommand::Close => {
+                    data.set_motor_velocity(d.axis, -(g.speed.get() as Real), 2000.0);
+                    self.efforts[self.arm.len() + i] = -f;
                 }
-                data.set_motor_max_force(d.axis, f as Real);
-            }
-            // Independent fingers let a held part slide sideways with both of them. A real
-            // parallel gripper couples its jaws (rack and pinion); here a centring force
-            // K·(mean − qᵢ) on each finger does it while closed.
-            if self.gripper_cmd == GripperCommand::Close && gq.len() >= 2 {
-                let mean = gq.iter().sum::<f64>() / gq.len() as f64;
-                for (i, d) in self.gripper.iter().enumerate() {
-                    let force = FINGER_CENTRING_STIFFNESS * (mean - gq[i]);
-                    self.apply_prismatic_force(d, force, bodies);
-                    self.efforts[self.arm.len() + i] += force;
+                GripperCommand::Open => {
+                    data.set_motor(d.axis, g.open_position.get() as Real, 0.0, 4000.0, 80.0);
+                    self.efforts[self.arm.len() + i] =
+                        (4000.0 * (g.open_position.get() - gq[i])).clamp(-f, f);
                 }
             }
+            data.set_motor_max_force(d.axis, f as Real);
         }
     }
 
@@ -622,6 +490,210 @@ pub(crate) fn add_force_at_point(rb: &mut RigidBody, force: Vector3<f64>, point:
     let torque = (point - com.coords).cross(&force);
     rb.add_force(v32(&force), true);
     rb.add_torque(v32(&torque), true);
+}
+
+fn cfg_err(key: &str, message: String) -> WorldError {
+    WorldError::Config {
+        key: key.into(),
+        message,
+    }
+}
+
+/// The end-effector link and the names of the arm and finger joints, checked against the
+/// URDF (the arm defaults to the movable joints from the root to the end effector).
+fn joint_roles(
+    model: &RobotModel,
+    ee_link: &str,
+    arm_joints: Option<&[String]>,
+    gripper_cfg: Option<&GripperConfig>,
+) -> Result<(usize, Vec<String>, Vec<String>), WorldError> {
+    let ee = model.link_index(ee_link).ok_or_else(|| {
+        cfg_err(
+            "robot.ee_link",
+            format!("{ee_link:?} is not a link of {}", model.path.display()),
+        )
+    })?;
+    let gripper_names: Vec<String> = gripper_cfg.map(|g| g.joints.clone()).unwrap_or_default();
+    for g in &gripper_names {
+        let j = model.joint_index(g).ok_or_else(|| {
+            cfg_err(
+                "robot.gripper.joints",
+                format!("{g:?} is not a joint of the URDF"),
+            )
+        })?;
+        if model.joints[j].kind != JointKind::Prismatic {
+            return Err(cfg_err(
+                "robot.gripper.joints",
+                format!("{g:?} is not prismatic: expected prismatic finger joints"),
+            ));
+        }
+    }
+    let arm_names: Vec<String> = match arm_joints {
+        Some(names) => names.to_vec(),
+        None => model
+            .chain_to(ee)
+            .into_iter()
+            .filter(|&j| {
+                model.joints[j].kind.is_movable() && !gripper_names.contains(&model.joints[j].name)
+            })
+            .map(|j| model.joints[j].name.clone())
+            .collect(),
+    };
+    if arm_names.is_empty() {
+        return Err(cfg_err(
+            "robot.arm_joints",
+            format!("no movable joint between the root and {ee_link:?}"),
+        ));
+    }
+    Ok((ee, arm_names, gripper_names))
+}
+
+/// Where each movable URDF joint lives in rapier: the child body, its multibody link and the
+/// multibody.
+type JointDofs = Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>>;
+
+/// Builds the robot as one multibody (rapier3d-urdf): the body of every URDF link rapier kept
+/// and the multibody place of every movable joint.
+fn build_multibody(
+    model: &RobotModel,
+    world_from_base: Isometry3<f64>,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    multibodies: &mut MultibodyJointSet,
+) -> (Vec<Option<RigidBodyHandle>>, JointDofs) {
+    let (loader_urdf, loader_shift) = reroot_empty_root(model, world_from_base);
+    let options = UrdfLoaderOptions {
+        create_colliders_from_collision_shapes: true,
+        create_colliders_from_visual_shapes: false,
+        make_roots_fixed: true,
+        shift: crate::math::pose_from_iso(&loader_shift),
+        collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
+        ..Default::default()
+    };
+    let dir = model.path.parent().unwrap_or(std::path::Path::new("."));
+    let urdf_robot = UrdfRobot::from_robot(&loader_urdf, options, dir);
+    // The loader's indices refer to `loader_urdf`; map them to the model by name.
+    let link_index: Vec<Option<usize>> = urdf_robot
+        .links
+        .iter()
+        .map(|l| model.link_index(&loader_urdf.links[l.urdf_link_index].name))
+        .collect();
+    let joint_source: Vec<Option<usize>> = urdf_robot
+        .joints
+        .iter()
+        .map(|j| model.joint_index(&loader_urdf.joints[j.source_urdf_joint_index()].name))
+        .collect();
+    let mut handles = urdf_robot.insert_using_multibody_joints(
+        bodies,
+        colliders,
+        multibodies,
+        UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+    );
+    let mut link_bodies = vec![None; model.links.len()];
+    for (h, li) in handles.links.iter().zip(&link_index) {
+        if let Some(li) = *li {
+            link_bodies[li] = Some(h.body);
+        }
+    }
+    let mut dof_of_joint: JointDofs = vec![None; model.joints.len()];
+    for (jh, src) in handles.joints.iter_mut().zip(&joint_source) {
+        if let (Some(_), Some(src)) = (jh.joint, *src)
+            && model.joints[src].kind.is_movable()
+            && let Some(link) = multibodies.rigid_body_link(jh.link2)
+        {
+            dof_of_joint[src] = Some((jh.link2, link.id, link.multibody));
+        }
+    }
+    (link_bodies, dof_of_joint)
+}
+
+/// The controlled DoF of joint `name` (its generalised-coordinate offset is filled in later);
+/// every DoF must be in the same multibody.
+fn make_dof(
+    model: &RobotModel,
+    dof_of_joint: &JointDofs,
+    name: &str,
+    key: &str,
+    multibody: &mut Option<MultibodyIndex>,
+) -> Result<Dof, WorldError> {
+    let j = model
+        .joint_index(name)
+        .ok_or_else(|| cfg_err(key, format!("{name:?} is not a joint of the URDF")))?;
+    if !model.joints[j].kind.is_movable() {
+        return Err(cfg_err(
+            key,
+            format!("{name:?} is a fixed joint: expected a movable one"),
+        ));
+    }
+    let (body, link, mb) = dof_of_joint[j].ok_or_else(|| {
+        cfg_err(
+            key,
+            format!("joint {name:?} was not built as a multibody joint"),
+        )
+    })?;
+    if *multibody.get_or_insert(mb) != mb {
+        return Err(cfg_err(
+            key,
+            format!("joint {name:?} is not in the same kinematic tree as the others"),
+        ));
+    }
+    let axis = if model.joints[j].kind == JointKind::Prismatic {
+        JointAxis::LinX
+    } else {
+        JointAxis::AngX
+    };
+    Ok(Dof {
+        model_joint: j,
+        body,
+        link,
+        dof: 0,
+        axis,
+    })
+}
+
+/// The generalised-coordinate offset of every multibody link (links are stored parent-first),
+/// after settling the root type (fixed) so that the DoF count is final.
+fn dof_offsets(
+    multibodies: &mut MultibodyJointSet,
+    multibody: MultibodyIndex,
+    bodies: &mut RigidBodySet,
+) -> Result<Vec<usize>, WorldError> {
+    let mb = multibodies
+        .get_multibody_mut(multibody)
+        .ok_or_else(|| cfg_err("robot.urdf", "the multibody was not created".into()))?;
+    mb.forward_kinematics(bodies, true);
+    mb.update_rigid_bodies(bodies, true);
+    let mut offsets = Vec::with_capacity(mb.num_links());
+    let mut acc = 0;
+    for l in mb.links() {
+        offsets.push(acc);
+        acc += l.joint.ndofs();
+    }
+    Ok(offsets)
+}
+
+/// The body that carries the end effector (it may be a frame rapier merged into an ancestor
+/// body) and `body_from_ee`.
+fn ee_carrier(
+    model: &RobotModel,
+    link_bodies: &[Option<RigidBodyHandle>],
+    ee: usize,
+) -> Result<(RigidBodyHandle, Isometry3<f64>), WorldError> {
+    let mut carrier = ee;
+    while link_bodies[carrier].is_none() {
+        let Some(j) = model.parent_joint[carrier] else {
+            break;
+        };
+        carrier = model.joints[j].parent;
+    }
+    let ee_body = link_bodies[carrier].ok_or_else(|| {
+        cfg_err(
+            "robot.ee_link",
+            "no body carries the end-effector link".into(),
+        )
+    })?;
+    let fk = model.forward_kinematics(&vec![0.0; model.joints.len()]);
+    Ok((ee_body, fk[carrier].inverse() * fk[ee]))
 }
 
 /// ROS descriptions often start with an empty `base_link` fixed to the first real link with a
