@@ -13,39 +13,32 @@ MAX_FN, MAX_FILE = 80, 700
 FN = re.compile(r'^\s*(pub(\([^)]*\))?\s+)?(const\s+)?(async\s+)?(unsafe\s+)?(extern\s+"[^"]*"\s+)?fn\s+(\w+)')
 
 
-def strip(line: str) -> str:
-    """The line without string/char literals and // comments (enough to count braces)."""
-    line = re.sub(r'"(\\.|[^"\\])*"', '""', line)
-    line = re.sub(r"'(\\.|[^'\\])'", "''", line)
-    return line.split('//', 1)[0]
-
-
 def functions(path: Path):
+    """(name, first line, length) of every function with a body. The code is rustfmt-formatted,
+    so a body ends at the first later line that is the signature's indentation plus `}`
+    (counting braces instead would trip over braces in strings, chars and format specs)."""
     lines = path.read_text().splitlines()
-    i = 0
-    while i < len(lines):
-        m = FN.match(lines[i])
-        if not m or lines[i].lstrip().startswith('//'):
-            i += 1
+    for i, line in enumerate(lines):
+        m = FN.match(line)
+        if not m or line.lstrip().startswith('//'):
             continue
-        # Find the body's opening brace (the signature may span lines; `;` ends a declaration).
-        j, depth, opened = i, 0, False
+        indent = line[: len(line) - len(line.lstrip())]
+        # The signature may span lines: it ends with `{` (a body), `;` (a declaration) or is a
+        # whole one-line function.
+        j = i
         while j < len(lines):
-            code = strip(lines[j])
-            if not opened and ';' in code and '{' not in code:
-                break
-            for c in code:
-                if c == '{':
-                    depth += 1
-                    opened = True
-                elif c == '}':
-                    depth -= 1
-            if opened and depth <= 0:
+            code = lines[j].split('//', 1)[0].rstrip()
+            if code.endswith('{') or code.endswith(';') or code.endswith('}'):
                 break
             j += 1
-        if opened:
-            yield m.group(7), i + 1, j - i + 1
-        i += 1
+        if j >= len(lines) or lines[j].split('//', 1)[0].rstrip().endswith(';'):
+            continue
+        if lines[j].rstrip().endswith('}') and j == i:
+            yield m.group(7), i + 1, 1
+            continue
+        end = next((k for k in range(j + 1, len(lines)) if lines[k] == indent + '}'), None)
+        if end is not None:
+            yield m.group(7), i + 1, end - i + 1
 
 
 def main() -> int:

@@ -342,181 +342,29 @@ impl PartModel {
                 message,
             }
         })?;
-        let invalid = |key: &str, message: String| PartError::Invalid {
+        let invalid = |(key, message): (String, String)| PartError::Invalid {
             path: path.to_path_buf(),
-            key: key.into(),
+            key,
             message,
         };
-        // Osmium, the densest element, is 22,590 kg/m³.
-        if !(f.density > 0.0 && f.density <= 30_000.0) {
-            return Err(invalid(
-                "density",
-                format!("{}: expected a density in (0, 30000] kg/m³", f.density),
-            ));
-        }
-        let material = f.material.resolve().map_err(|m| invalid("material", m))?;
-        let friction = f.friction.unwrap_or(material.friction);
-        if !(0.0..=10.0).contains(&friction) {
-            return Err(invalid(
-                "friction",
-                format!("{friction}: expected a friction coefficient in [0, 10]"),
-            ));
-        }
-        if !(f.scale > 0.0 && f.scale <= 1e6) {
-            return Err(invalid(
-                "scale",
-                format!("{}: expected a uniform scale in (0, 1e6]", f.scale),
-            ));
-        }
-        let to_metres = f.units.metres() * f.scale;
-        let unit_axis = |a: [f64; 3]| {
-            let v = Vector3::from(a);
-            if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) {
-                Ok(Unit::new_normalize(v))
-            } else {
-                Err(invalid("symmetry.axis", "expected a non-zero axis".into()))
-            }
-        };
-        let declared = match f.symmetry {
-            None => None,
-            Some(SymmetryFile::None) => Some(Symmetry::None),
-            Some(SymmetryFile::Continuous { axis }) => Some(Symmetry::Continuous {
-                axis: unit_axis(axis)?,
-            }),
-            Some(SymmetryFile::Discrete { axis, order }) => {
-                if order < 2 {
-                    return Err(invalid(
-                        "symmetry.order",
-                        format!("{order}: expected an order >= 2"),
-                    ));
-                }
-                Some(Symmetry::Discrete {
-                    axis: unit_axis(axis)?,
-                    order,
-                })
-            }
-        };
-        if f.grasp_frames.is_empty() {
-            return Err(invalid(
-                "grasp_frames",
-                "empty: expected at least one grasp frame".into(),
-            ));
-        }
-        if let Some((i, _)) = f.grasp_frames.iter().enumerate().find(|(_, g)| {
-            g.position
-                .iter()
-                .chain(&g.rpy)
-                .any(|v| !v.is_finite() || v.abs() > 100.0)
-        }) {
-            return Err(invalid(
-                &format!("grasp_frames[{i}]"),
-                "expected finite position (m) and rpy (rad) within ±100".into(),
-            ));
-        }
-        // The tool reaches every grasp from above (the hand, the waypoints and IK assume it).
-        if let Some((i, _)) = f.grasp_frames.iter().enumerate().find(|(_, g)| {
-            let z = rot_from_rpy(g.rpy) * Vector3::z();
-            z.z > -(30f64.to_radians().cos())
-        }) {
-            return Err(invalid(
-                &format!("grasp_frames[{i}].rpy"),
-                "the tool's z axis must point down (within 30°): simrig's grasps approach from above, e.g. rpy [3.14159, 0, 0]".into(),
-            ));
-        }
-        let grasps = f
-            .grasp_frames
-            .into_iter()
-            .map(|g| GraspFrame {
-                name: g.name,
-                part_from_tcp: Isometry3::from_parts(
-                    Translation3::new(g.position[0], g.position[1], g.position[2]),
-                    rot_from_rpy(g.rpy),
-                ),
-            })
-            .collect();
-        let mut collision = Vec::new();
-        for (i, c) in f.collision.iter().enumerate() {
-            let key = format!("collision[{i}]");
-            let shape = match *c {
-                CollisionFile::Cylinder {
-                    radius,
-                    height,
-                    center,
-                    segments,
-                } => {
-                    if !(radius > 0.0 && height > 0.0 && radius.is_finite() && height.is_finite()) {
-                        return Err(invalid(
-                            &key,
-                            format!("cylinder radius {radius}, height {height}: expected both > 0"),
-                        ));
-                    }
-                    if segments == 1 || segments == 2 || segments > MAX_SEGMENTS {
-                        return Err(invalid(
-                            &key,
-                            format!(
-                                "segments {segments}: expected 0 (analytic) or 3 to {MAX_SEGMENTS}"
-                            ),
-                        ));
-                    }
-                    CollisionShape::Cylinder {
-                        radius,
-                        height,
-                        center,
-                        segments,
-                    }
-                }
-                CollisionFile::Box { size, center } => {
-                    if !size.iter().all(|v| *v > 0.0 && v.is_finite()) {
-                        return Err(invalid(
-                            &key,
-                            format!("box size {size:?}: expected three sizes > 0"),
-                        ));
-                    }
-                    CollisionShape::Box { size, center }
-                }
-            };
-            if let CollisionShape::Cylinder { center, .. } | CollisionShape::Box { center, .. } =
-                shape
-                && !center.iter().all(|v| v.is_finite())
-            {
-                return Err(invalid(&key, "center: expected finite coordinates".into()));
-            }
-            collision.push(shape);
-        }
+        let (material, friction) = physical(&f).map_err(invalid)?;
+        let declared = declared_symmetry(f.symmetry.as_ref()).map_err(invalid)?;
+        let grasps = grasp_frames(&f.grasp_frames).map_err(invalid)?;
+        let collision = f
+            .collision
+            .iter()
+            .enumerate()
+            .map(|(i, c)| collision_shape(c).map_err(|m| (format!("collision[{i}]"), m)))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(invalid)?;
         let mesh_path = path.parent().unwrap_or(Path::new(".")).join(&f.mesh);
-        let mut mesh = load_mesh(&mesh_path)?;
-        for v in &mut mesh.vertices {
-            v.coords *= to_metres;
-        }
-        check_part_size(&mesh, f.units, f.scale)
-            .map_err(|m| invalid("mesh", format!("{}: {m}", mesh_path.display())))?;
-        // A few defective edges (T-junctions, doubled faces: common in public and CAD meshes)
-        // barely change the volume the mass comes from: a warning. An open shell is an error.
-        let defective = mesh.defective_edge_fraction();
-        if defective > MAX_DEFECTIVE_EDGES {
-            return Err(invalid(
-                "mesh",
-                format!(
-                    "{}: the mesh is not a closed, outward-facing surface ({:.1} % of its edges are \
-                     open, flipped or shared by more than two triangles): the physics needs its \
-                     volume and the renderer its outside; repair it (e.g. make it watertight in \
-                     the CAD export)",
-                    mesh_path.display(),
-                    100.0 * defective
-                ),
-            ));
-        }
-        if defective > 0.0 {
-            tracing::warn!(
-                "{}: {:.2} % of the mesh's edges are open or shared by more than two triangles: \
-                 its mass and inertia are approximate",
-                mesh_path.display(),
-                100.0 * defective
-            );
-        }
+        let mesh = part_mesh(&mesh_path, &f).map_err(|e| match e {
+            MeshOrKey::Mesh(e) => e,
+            MeshOrKey::Key(m) => invalid(("mesh".into(), format!("{}: {m}", mesh_path.display()))),
+        })?;
         let symmetry = symmetry_of(&mesh, &mesh_path, declared);
         let props = mesh.mass_properties(f.density).ok_or_else(|| {
-            invalid("mesh", format!("{}: the mesh is not a closed, outward-facing surface (its volume is not positive)", mesh_path.display()))
+            invalid(("mesh".into(), format!("{}: the mesh is not a closed, outward-facing surface (its volume is not positive)", mesh_path.display())))
         })?;
         Ok(Self {
             name: f.name,
@@ -531,4 +379,185 @@ impl PartModel {
             collision,
         })
     }
+}
+
+/// A check that failed: the key and what was expected.
+type KeyError = (String, String);
+
+fn key_error(key: &str, message: String) -> KeyError {
+    (key.into(), message)
+}
+
+/// The material (a preset or explicit) and the friction (the material's unless given), with
+/// the density and scale checked.
+fn physical(f: &PartFile) -> Result<(PartMaterial, f64), KeyError> {
+    // Osmium, the densest element, is 22,590 kg/m³.
+    if !(f.density > 0.0 && f.density <= 30_000.0) {
+        return Err(key_error(
+            "density",
+            format!("{}: expected a density in (0, 30000] kg/m³", f.density),
+        ));
+    }
+    let material = f.material.resolve().map_err(|m| key_error("material", m))?;
+    let friction = f.friction.unwrap_or(material.friction);
+    if !(0.0..=10.0).contains(&friction) {
+        return Err(key_error(
+            "friction",
+            format!("{friction}: expected a friction coefficient in [0, 10]"),
+        ));
+    }
+    if !(f.scale > 0.0 && f.scale <= 1e6) {
+        return Err(key_error(
+            "scale",
+            format!("{}: expected a uniform scale in (0, 1e6]", f.scale),
+        ));
+    }
+    Ok((material, friction))
+}
+
+/// The symmetry `part.yaml` declares (None: detect it from the mesh).
+fn declared_symmetry(s: Option<&SymmetryFile>) -> Result<Option<Symmetry>, KeyError> {
+    let unit_axis = |a: [f64; 3]| {
+        let v = Vector3::from(a);
+        if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) {
+            Ok(Unit::new_normalize(v))
+        } else {
+            Err(key_error("symmetry.axis", "expected a non-zero axis".into()))
+        }
+    };
+    Ok(match s {
+        None => None,
+        Some(SymmetryFile::None) => Some(Symmetry::None),
+        Some(SymmetryFile::Continuous { axis }) => Some(Symmetry::Continuous {
+            axis: unit_axis(*axis)?,
+        }),
+        Some(&SymmetryFile::Discrete { axis, order }) => {
+            if order < 2 {
+                return Err(key_error(
+                    "symmetry.order",
+                    format!("{order}: expected an order >= 2"),
+                ));
+            }
+            Some(Symmetry::Discrete {
+                axis: unit_axis(axis)?,
+                order,
+            })
+        }
+    })
+}
+
+/// The grasp frames, checked: at least one, finite, every tool z axis pointing down.
+fn grasp_frames(frames: &[GraspFile]) -> Result<Vec<GraspFrame>, KeyError> {
+    if frames.is_empty() {
+        return Err(key_error(
+            "grasp_frames",
+            "empty: expected at least one grasp frame".into(),
+        ));
+    }
+    let mut grasps = Vec::with_capacity(frames.len());
+    for (i, g) in frames.iter().enumerate() {
+        if g.position
+            .iter()
+            .chain(&g.rpy)
+            .any(|v| !v.is_finite() || v.abs() > 100.0)
+        {
+            return Err(key_error(
+                &format!("grasp_frames[{i}]"),
+                "expected finite position (m) and rpy (rad) within ±100".into(),
+            ));
+        }
+        // The tool reaches every grasp from above (the hand, the waypoints and IK assume it).
+        if (rot_from_rpy(g.rpy) * Vector3::z()).z > -(30f64.to_radians().cos()) {
+            return Err(key_error(
+                &format!("grasp_frames[{i}].rpy"),
+                "the tool's z axis must point down (within 30°): simrig's grasps approach from above, e.g. rpy [3.14159, 0, 0]".into(),
+            ));
+        }
+        grasps.push(GraspFrame {
+            name: g.name.clone(),
+            part_from_tcp: Isometry3::from_parts(
+                Translation3::new(g.position[0], g.position[1], g.position[2]),
+                rot_from_rpy(g.rpy),
+            ),
+        });
+    }
+    Ok(grasps)
+}
+
+/// One collision primitive, checked.
+fn collision_shape(c: &CollisionFile) -> Result<CollisionShape, String> {
+    let shape = match *c {
+        CollisionFile::Cylinder {
+            radius,
+            height,
+            center,
+            segments,
+        } => {
+            if !(radius > 0.0 && height > 0.0 && radius.is_finite() && height.is_finite()) {
+                return Err(format!(
+                    "cylinder radius {radius}, height {height}: expected both > 0"
+                ));
+            }
+            if segments == 1 || segments == 2 || segments > MAX_SEGMENTS {
+                return Err(format!(
+                    "segments {segments}: expected 0 (analytic) or 3 to {MAX_SEGMENTS}"
+                ));
+            }
+            CollisionShape::Cylinder {
+                radius,
+                height,
+                center,
+                segments,
+            }
+        }
+        CollisionFile::Box { size, center } => {
+            if !size.iter().all(|v| *v > 0.0 && v.is_finite()) {
+                return Err(format!("box size {size:?}: expected three sizes > 0"));
+            }
+            CollisionShape::Box { size, center }
+        }
+    };
+    if let CollisionShape::Cylinder { center, .. } | CollisionShape::Box { center, .. } = shape
+        && !center.iter().all(|v| v.is_finite())
+    {
+        return Err("center: expected finite coordinates".into());
+    }
+    Ok(shape)
+}
+
+/// Why the part's mesh cannot be used: the mesh file, or a check on the `mesh` key.
+enum MeshOrKey {
+    Mesh(PartError),
+    Key(String),
+}
+
+/// The part's mesh in metres, its size and closedness checked.
+fn part_mesh(mesh_path: &Path, f: &PartFile) -> Result<TriMeshData, MeshOrKey> {
+    let mut mesh = load_mesh(mesh_path).map_err(|e| MeshOrKey::Mesh(e.into()))?;
+    let to_metres = f.units.metres() * f.scale;
+    for v in &mut mesh.vertices {
+        v.coords *= to_metres;
+    }
+    check_part_size(&mesh, f.units, f.scale).map_err(MeshOrKey::Key)?;
+    // A few defective edges (T-junctions, doubled faces: common in public and CAD meshes)
+    // barely change the volume the mass comes from: a warning. An open shell is an error.
+    let defective = mesh.defective_edge_fraction();
+    if defective > MAX_DEFECTIVE_EDGES {
+        return Err(MeshOrKey::Key(format!(
+            "the mesh is not a closed, outward-facing surface ({:.1} % of its edges are \
+             open, flipped or shared by more than two triangles): the physics needs its \
+             volume and the renderer its outside; repair it (e.g. make it watertight in \
+             the CAD export)",
+            100.0 * defective
+        )));
+    }
+    if defective > 0.0 {
+        tracing::warn!(
+            "{}: {:.2} % of the mesh's edges are open or shared by more than two triangles: \
+             its mass and inertia are approximate",
+            mesh_path.display(),
+            100.0 * defective
+        );
+    }
+    Ok(mesh)
 }

@@ -14,6 +14,15 @@ type ListTypes = Option<(String, String)>;
 /// The most vertices a PLY face may list (polygons are fanned into triangles).
 const MAX_POLYGON: usize = 256;
 
+/// One element of the header: its name, count and properties.
+#[derive(Default)]
+struct Element {
+    name: String,
+    count: usize,
+    /// (name, scalar type, list (count type, item type)).
+    props: Vec<(String, String, ListTypes)>,
+}
+
 /// Parses the vertices and triangles of a PLY (ASCII or binary little-endian). Counts in the
 /// header are checked against the bytes that follow before anything is allocated.
 pub fn parse_ply(bytes: &[u8]) -> Result<TriMeshData, String> {
@@ -22,17 +31,59 @@ pub fn parse_ply(bytes: &[u8]) -> Result<TriMeshData, String> {
         .position(|w| w == b"end_header\n")
         .ok_or_else(|| bad("no `end_header` line: not a PLY file"))?
         + 11;
-    let header = String::from_utf8_lossy(&bytes[..end]);
+    let (ascii, elements) = parse_header(&String::from_utf8_lossy(&bytes[..end]))?;
+    let body = &bytes[end..];
+    // Every element takes at least one byte per property (two in ASCII: a digit and a space),
+    // so a count the body cannot hold is an error before any work or allocation.
+    for el in &elements {
+        let min = el.props.len().max(1) * if ascii { 2 } else { 1 };
+        if el.count.saturating_mul(min) > body.len() + 1 {
+            return Err(bad(format!(
+                "the header declares {} `{}` elements but the body has only {} bytes",
+                el.count,
+                el.name,
+                body.len()
+            )));
+        }
+    }
+    let text = if ascii {
+        String::from_utf8_lossy(body).into_owned()
+    } else {
+        String::new()
+    };
+    let mut reader = Body {
+        ascii,
+        tokens: text.split_whitespace(),
+        bytes: body,
+        off: 0,
+    };
+    let (vertices, triangles) = read_elements(&elements, &mut reader)?;
+    if vertices.is_empty() {
+        return Err(bad("the PLY has no vertices"));
+    }
+    if let Some(t) = triangles
+        .iter()
+        .find(|t| t.iter().any(|&i| i as usize >= vertices.len()))
+    {
+        return Err(bad(format!(
+            "face {t:?} refers to a vertex beyond the {} vertices",
+            vertices.len()
+        )));
+    }
+    if vertices.iter().any(|v| !v.iter().all(|c| c.is_finite())) {
+        return Err(bad("non-finite vertex coordinates"));
+    }
+    Ok(TriMeshData {
+        vertices,
+        triangles,
+    })
+}
+
+/// The header: whether the body is ASCII, and the elements.
+fn parse_header(header: &str) -> Result<(bool, Vec<Element>), String> {
     let mut lines = header.lines();
     if lines.next() != Some("ply") {
         return Err(bad("first line is not `ply`"));
-    }
-    #[derive(Default)]
-    struct Element {
-        name: String,
-        count: usize,
-        /// (name, scalar type, list (count type, item type)).
-        props: Vec<(String, String, ListTypes)>,
     }
     let mut format = String::new();
     let mut elements: Vec<Element> = Vec::new();
@@ -64,95 +115,79 @@ pub fn parse_ply(bytes: &[u8]) -> Result<TriMeshData, String> {
             _ => {}
         }
     }
-    let ascii = match format.as_str() {
-        "ascii" => true,
-        "binary_little_endian" => false,
-        f => {
-            return Err(bad(format!(
-                "PLY format `{f}` is not supported (ascii or binary_little_endian)"
-            )));
-        }
-    };
-    let size = |ty: &str| match ty {
+    match format.as_str() {
+        "ascii" => Ok((true, elements)),
+        "binary_little_endian" => Ok((false, elements)),
+        f => Err(bad(format!(
+            "PLY format `{f}` is not supported (ascii or binary_little_endian)"
+        ))),
+    }
+}
+
+/// The size in bytes of a PLY scalar type.
+fn type_size(ty: &str) -> Option<usize> {
+    match ty {
         "char" | "uchar" | "int8" | "uint8" => Some(1),
         "short" | "ushort" | "int16" | "uint16" => Some(2),
         "int" | "uint" | "float" | "int32" | "uint32" | "float32" => Some(4),
         "double" | "float64" => Some(8),
         _ => None,
-    };
-    let read_bin = |b: &[u8], ty: &str| -> f64 {
-        match ty {
-            "char" | "int8" => b[0] as i8 as f64,
-            "uchar" | "uint8" => b[0] as f64,
-            "short" | "int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
-            "ushort" | "uint16" => u16::from_le_bytes([b[0], b[1]]) as f64,
-            "int" | "int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-            "uint" | "uint32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-            "float" | "float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-            _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
-        }
-    };
-    let body = &bytes[end..];
-    // Every element takes at least one byte per property (two in ASCII: a digit and a space),
-    // so a count the body cannot hold is an error before any work or allocation.
-    for el in &elements {
-        let min = el.props.len().max(1) * if ascii { 2 } else { 1 };
-        if el.count.saturating_mul(min) > body.len() + 1 {
-            return Err(bad(format!(
-                "the header declares {} `{}` elements but the body has only {} bytes",
-                el.count,
-                el.name,
-                body.len()
-            )));
-        }
     }
-    let mut vertices = Vec::new();
-    let mut triangles = Vec::new();
-    let text = if ascii {
-        String::from_utf8_lossy(body).into_owned()
-    } else {
-        String::new()
-    };
-    let mut tokens = text.split_whitespace();
-    let mut off = 0usize;
-    // The next scalar of type `ty` from the body, in either encoding.
-    let mut next = |ty: &str| -> Result<f64, String> {
+}
+
+/// A little-endian binary scalar of type `ty` (its size already checked).
+fn read_binary(b: &[u8], ty: &str) -> f64 {
+    match ty {
+        "char" | "int8" => b[0] as i8 as f64,
+        "uchar" | "uint8" => b[0] as f64,
+        "short" | "int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
+        "ushort" | "uint16" => u16::from_le_bytes([b[0], b[1]]) as f64,
+        "int" | "int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        "uint" | "uint32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        "float" | "float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+    }
+}
+
+/// The body, read one scalar at a time in either encoding.
+struct Body<'a> {
+    ascii: bool,
+    tokens: std::str::SplitWhitespace<'a>,
+    bytes: &'a [u8],
+    off: usize,
+}
+
+impl Body<'_> {
+    /// The next scalar of type `ty`.
+    fn next(&mut self, ty: &str) -> Result<f64, String> {
         let truncated = || bad("the PLY body ends early");
-        if ascii {
-            return tokens
+        if self.ascii {
+            return self
+                .tokens
                 .next()
                 .and_then(|t| t.parse::<f64>().ok())
                 .ok_or_else(truncated);
         }
-        let s = size(ty).ok_or_else(|| bad(format!("unknown PLY type `{ty}`")))?;
-        let v = read_bin(body.get(off..off + s).ok_or_else(truncated)?, ty);
-        off += s;
-        Ok(v)
-    };
-    for el in &elements {
+        let s = type_size(ty).ok_or_else(|| bad(format!("unknown PLY type `{ty}`")))?;
+        let b = self.bytes.get(self.off..self.off + s).ok_or_else(truncated)?;
+        self.off += s;
+        Ok(read_binary(b, ty))
+    }
+}
+
+/// Reads every element: the vertices' x, y, z and the faces fanned into triangles.
+fn read_elements(
+    elements: &[Element],
+    body: &mut Body<'_>,
+) -> Result<(Vec<Point3<f64>>, Vec<[u32; 3]>), String> {
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for el in elements {
         for _ in 0..el.count {
             let mut xyz = [0.0f64; 3];
             for (name, ty, list) in &el.props {
-                if let Some((ct, it)) = list {
-                    let n = next(ct)?;
-                    if !(0.0..=MAX_POLYGON as f64).contains(&n) || n.fract() != 0.0 {
-                        return Err(bad(format!(
-                            "a `{}` list of {n} entries: expected 0 to {MAX_POLYGON}",
-                            el.name
-                        )));
-                    }
-                    let n = n as usize;
-                    let mut idx = Vec::with_capacity(n);
-                    for _ in 0..n {
-                        idx.push(next(it)? as u32);
-                    }
-                    if el.name == "face" {
-                        for k in 1..idx.len().saturating_sub(1) {
-                            triangles.push([idx[0], idx[k], idx[k + 1]]);
-                        }
-                    }
-                } else {
-                    let v = next(ty)?;
+                let Some((ct, it)) = list else {
+                    let v = body.next(ty)?;
                     if el.name == "vertex" {
                         match name.as_str() {
                             "x" => xyz[0] = v,
@@ -161,6 +196,24 @@ pub fn parse_ply(bytes: &[u8]) -> Result<TriMeshData, String> {
                             _ => {}
                         }
                     }
+                    continue;
+                };
+                let n = body.next(ct)?;
+                if !(0.0..=MAX_POLYGON as f64).contains(&n) || n.fract() != 0.0 {
+                    return Err(bad(format!(
+                        "a `{}` list of {n} entries: expected 0 to {MAX_POLYGON}",
+                        el.name
+                    )));
+                }
+                let n = n as usize;
+                let mut idx = Vec::with_capacity(n);
+                for _ in 0..n {
+                    idx.push(body.next(it)? as u32);
+                }
+                if el.name == "face" {
+                    for k in 1..idx.len().saturating_sub(1) {
+                        triangles.push([idx[0], idx[k], idx[k + 1]]);
+                    }
                 }
             }
             if el.name == "vertex" {
@@ -168,23 +221,5 @@ pub fn parse_ply(bytes: &[u8]) -> Result<TriMeshData, String> {
             }
         }
     }
-    if vertices.is_empty() {
-        return Err(bad("the PLY has no vertices"));
-    }
-    if let Some(t) = triangles
-        .iter()
-        .find(|t| t.iter().any(|&i| i as usize >= vertices.len()))
-    {
-        return Err(bad(format!(
-            "face {t:?} refers to a vertex beyond the {} vertices",
-            vertices.len()
-        )));
-    }
-    if vertices.iter().any(|v| !v.iter().all(|c| c.is_finite())) {
-        return Err(bad("non-finite vertex coordinates"));
-    }
-    Ok(TriMeshData {
-        vertices,
-        triangles,
-    })
+    Ok((vertices, triangles))
 }
