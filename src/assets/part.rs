@@ -422,7 +422,10 @@ fn declared_symmetry(s: Option<&SymmetryFile>) -> Result<Option<Symmetry>, KeyEr
         if v.norm() > 1e-9 && v.iter().all(|c| c.is_finite()) {
             Ok(Unit::new_normalize(v))
         } else {
-            Err(key_error("symmetry.axis", "expected a non-zero axis".into()))
+            Err(key_error(
+                "symmetry.axis",
+                "expected a non-zero axis".into(),
+            ))
         }
     };
     Ok(match s {

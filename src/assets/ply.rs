@@ -57,7 +57,8 @@ pub fn parse_ply(bytes: &[u8]) -> Result<TriMeshData, String> {
         bytes: body,
         off: 0,
     };
-    let (vertices, triangles) = read_elements(&elements, &mut reader)?;
+    let mesh = read_elements(&elements, &mut reader)?;
+    let (vertices, triangles) = (mesh.vertices, mesh.triangles);
     if vertices.is_empty() {
         return Err(bad("the PLY has no vertices"));
     }
@@ -169,17 +170,17 @@ impl Body<'_> {
                 .ok_or_else(truncated);
         }
         let s = type_size(ty).ok_or_else(|| bad(format!("unknown PLY type `{ty}`")))?;
-        let b = self.bytes.get(self.off..self.off + s).ok_or_else(truncated)?;
+        let b = self
+            .bytes
+            .get(self.off..self.off + s)
+            .ok_or_else(truncated)?;
         self.off += s;
         Ok(read_binary(b, ty))
     }
 }
 
 /// Reads every element: the vertices' x, y, z and the faces fanned into triangles.
-fn read_elements(
-    elements: &[Element],
-    body: &mut Body<'_>,
-) -> Result<(Vec<Point3<f64>>, Vec<[u32; 3]>), String> {
+fn read_elements(elements: &[Element], body: &mut Body<'_>) -> Result<TriMeshData, String> {
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     for el in elements {
@@ -221,5 +222,8 @@ fn read_elements(
             }
         }
     }
-    Ok((vertices, triangles))
+    Ok(TriMeshData {
+        vertices,
+        triangles,
+    })
 }
