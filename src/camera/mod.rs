@@ -7,7 +7,9 @@
 mod context;
 mod environment;
 mod intrinsics;
+mod objects;
 mod renderer;
+mod resources;
 
 pub use context::{CameraError, GpuContext};
 pub use environment::prefetch as prefetch_environment;

@@ -2,168 +2,22 @@
 
 use super::context::{CameraError, GpuContext};
 use super::intrinsics::Intrinsics;
+pub use super::objects::{Background, Frame, Light, Material, Pattern, RenderObject, SceneSetup};
+use super::resources;
+
+mod readback;
 use crate::assets::TriMeshData;
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Isometry3, Matrix4, Vector3};
 use std::collections::HashMap;
 
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+pub(super) const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+pub(super) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const MAX_OBJECTS: usize = 64;
 const OBJECT_STRIDE: u64 = 256;
 const NEAR: f64 = 0.01;
 const FAR: f64 = 20.0;
-
-/// A procedural albedo pattern (the shader's `pattern` uniform is its index).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Pattern {
-    /// The base colour alone.
-    #[default]
-    Plain,
-    /// A checkerboard.
-    Checker,
-    /// Value noise.
-    Noise,
-    /// Wood grain.
-    Wood,
-}
-
-impl Pattern {
-    /// The patterns in the shader's order.
-    pub const ALL: [Pattern; 4] = [Self::Plain, Self::Checker, Self::Noise, Self::Wood];
-
-    /// The shader's index of the pattern.
-    pub fn index(self) -> u32 {
-        self as u32
-    }
-}
-
-/// A metallic-roughness material.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Material {
-    /// Linear base colour.
-    pub base_color: [f32; 3],
-    /// 0 dielectric, 1 metal.
-    pub metallic: f32,
-    /// Perceptual roughness in [0.04, 1].
-    pub roughness: f32,
-    /// Albedo pattern.
-    pub pattern: Pattern,
-    /// Pattern frequency (per metre).
-    pub pattern_scale: f32,
-}
-
-impl Material {
-    /// Polished brass (CuZn): linear F0 ≈ (0.91, 0.78, 0.42), metallic, roughness 0.3.
-    pub fn brass() -> Self {
-        Self {
-            base_color: [0.91, 0.78, 0.42],
-            metallic: 1.0,
-            roughness: 0.3,
-            pattern: Pattern::Plain,
-            pattern_scale: 1.0,
-        }
-    }
-
-    /// A plain dielectric.
-    pub fn plastic(color: [f32; 3], roughness: f32) -> Self {
-        Self {
-            base_color: color,
-            metallic: 0.0,
-            roughness,
-            pattern: Pattern::Plain,
-            pattern_scale: 1.0,
-        }
-    }
-}
-
-/// A light: direction towards it (world frame) and colour × intensity.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Light {
-    /// Unit direction from the scene towards the light, world frame.
-    pub direction: Vector3<f64>,
-    /// Linear RGB radiance scale.
-    pub color: [f32; 3],
-}
-
-/// What is behind everything.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Background {
-    /// A plain colour (white: the paper's case).
-    Color([f32; 3]),
-}
-
-/// An object to draw.
-#[derive(Debug, Clone, Copy)]
-pub struct RenderObject {
-    /// Mesh index from [`Renderer::add_mesh`].
-    pub mesh: usize,
-    /// `world_from_object`.
-    pub pose: Isometry3<f64>,
-    /// Material.
-    pub material: Material,
-    /// Instance id written to the id target (0 is the background).
-    pub id: u32,
-}
-
-/// Lights, environment and exposure of a frame.
-#[derive(Debug, Clone)]
-pub struct SceneSetup {
-    /// Up to four lights.
-    pub lights: Vec<Light>,
-    /// Environment (reflection) intensity.
-    pub environment: f32,
-    /// Environment rotation about world z (rad).
-    pub environment_yaw: f32,
-    /// Exposure multiplier before tone mapping.
-    pub exposure: f32,
-    /// Background.
-    pub background: Background,
-}
-
-impl Default for SceneSetup {
-    fn default() -> Self {
-        Self {
-            lights: vec![Light {
-                direction: Vector3::new(0.3, -0.4, 1.0).normalize(),
-                color: [2.5, 2.4, 2.3],
-            }],
-            environment: 1.0,
-            environment_yaw: 0.0,
-            exposure: 1.0,
-            background: Background::Color([1.0, 1.0, 1.0]),
-        }
-    }
-}
-
-/// A rendered frame read back from the GPU.
-#[derive(Debug, Clone)]
-pub struct Frame {
-    /// Width.
-    pub width: u32,
-    /// Height.
-    pub height: u32,
-    /// RGB8, row-major, sRGB encoded.
-    pub rgb: Vec<u8>,
-    /// Instance id per pixel (0: background).
-    pub ids: Vec<u32>,
-}
-
-impl Frame {
-    /// A binary mask (255 where the pixel shows instance `id`).
-    pub fn mask(&self, id: u32) -> Vec<u8> {
-        let mut out = Vec::new();
-        self.mask_into(id, &mut out);
-        out
-    }
-
-    /// As [`Frame::mask`], into a reused buffer.
-    pub fn mask_into(&self, id: u32, out: &mut Vec<u8>) {
-        out.clear();
-        out.extend(self.ids.iter().map(|&i| if i == id { 255 } else { 0 }));
-    }
-}
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -345,25 +199,8 @@ fn index_buffer(device: &wgpu::Device, size: u64) -> wgpu::Buffer {
     })
 }
 
-/// Sets `buf` to `count` copies of `pattern`, doubling the filled prefix (memcpy speed).
-fn fill_repeating(buf: &mut Vec<u8>, pattern: &[u8], count: usize) {
-    let len = pattern.len() * count;
-    buf.clear();
-    buf.resize(len, 0);
-    if len == 0 {
-        return;
-    }
-    buf[..pattern.len()].copy_from_slice(pattern);
-    let mut filled = pattern.len();
-    while filled < len {
-        let n = filled.min(len - filled);
-        buf.copy_within(..n, filled);
-        filled += n;
-    }
-}
-
 /// Bytes per row padded to wgpu's 256-byte copy alignment.
-fn padded_row(width: u32, bytes_per_pixel: u32) -> u32 {
+pub(super) fn padded_row(width: u32, bytes_per_pixel: u32) -> u32 {
     let unpadded = width * bytes_per_pixel;
     unpadded.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
 }
@@ -383,164 +220,33 @@ impl Renderer {
             label: Some("pbr"),
             source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
         });
-        let uniform_entry = |dynamic: bool| wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: dynamic,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("frame"),
-            entries: &[
-                uniform_entry(false),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("object"),
-            entries: &[uniform_entry(true)],
-        });
+        let (frame_layout, object_layout) = resources::bind_group_layouts(device);
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: None,
             bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)],
             immediate_size: 0,
         });
         let index_buf = std::cell::RefCell::new(index_buffer(device, 4096));
-        let frame_buf = device.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size: std::mem::size_of::<FrameUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let object_buf = device.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size: OBJECT_STRIDE * MAX_OBJECTS as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        // The pre-filtered environment, uploaded once.
-        let layers = super::environment::ROUGHNESS_LEVELS.len() as u32;
-        let texels: Vec<half::f16> = super::environment::prefiltered_layers()
-            .iter()
-            .flat_map(|p| p.map(half::f16::from_f32))
-            .collect();
-        use wgpu::util::DeviceExt;
-        let env_tex = device.create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("environment"),
-                size: wgpu::Extent3d {
-                    width: super::environment::ENV_W as u32,
-                    height: super::environment::ENV_H as u32,
-                    depth_or_array_layers: layers,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba16Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(&texels),
-        );
-        let env_view = env_tex.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        });
-        let env_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            address_mode_u: wgpu::AddressMode::Repeat,
-            address_mode_v: wgpu::AddressMode::ClampToEdge,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
-        let frame_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout: &frame_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: frame_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&env_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&env_sampler),
-                },
-            ],
-        });
-        let object_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout: &object_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &object_buf,
-                    offset: 0,
-                    size: std::num::NonZeroU64::new(std::mem::size_of::<ObjectUniform>() as u64),
-                }),
-            }],
-        });
-        let size = wgpu::Extent3d {
-            width: intrinsics.width,
-            height: intrinsics.height,
-            depth_or_array_layers: 1,
-        };
-        let target = |format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: None,
-                size,
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let color = target(
-            COLOR_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        );
-        let ids = target(
-            ID_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        );
-        let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT)
-            .create_view(&Default::default());
-        let rb_size = (padded_row(intrinsics.width, 4) * intrinsics.height) as u64;
-        let buffer = || {
+        let uniform = |size: u64| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: None,
-                size: rb_size,
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                size,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             })
         };
-        let readback = [[buffer(), buffer()], [buffer(), buffer()]];
+        let frame_buf = uniform(std::mem::size_of::<FrameUniform>() as u64);
+        let object_buf = uniform(OBJECT_STRIDE * MAX_OBJECTS as u64);
+        let (env_view, env_sampler) = resources::environment(&ctx);
+        let frame_bg =
+            resources::frame_bind_group(device, &frame_layout, &frame_buf, &env_view, &env_sampler);
+        let object_bg = resources::object_bind_group(
+            device,
+            &object_layout,
+            &object_buf,
+            std::mem::size_of::<ObjectUniform>() as u64,
+        );
+        let targets = resources::Targets::new(device, &intrinsics);
         let irradiance_sh = super::environment::irradiance_sh().map(|c| [c[0], c[1], c[2], 0.0]);
         Ok(Self {
             ctx,
@@ -554,10 +260,10 @@ impl Renderer {
             object_buf,
             frame_bg,
             object_bg,
-            color,
-            ids,
-            depth,
-            readback,
+            color: targets.color,
+            ids: targets.ids,
+            depth: targets.depth,
+            readback: targets.readback,
             next_slot: std::cell::Cell::new(0),
             meshes: Vec::new(),
         })
@@ -751,6 +457,50 @@ impl Renderer {
                 objects.len()
             )));
         }
+        if let Some((k, o)) = objects
+            .iter()
+            .enumerate()
+            .find(|(_, o)| o.mesh >= self.meshes.len())
+        {
+            return Err(CameraError::Invalid(format!(
+                "object {k} names mesh {} of {}",
+                o.mesh,
+                self.meshes.len()
+            )));
+        }
+        let camera_from_world = world_from_camera.inverse();
+        self.write_frame_uniform(world_from_camera, setup);
+        self.write_object_uniforms(&camera_from_world, objects);
+        let (indices, ranges) = self.triangle_order(&camera_from_world, objects);
+        let bytes = (indices.len() * 4) as u64;
+        if self.index_buf.borrow().size() < bytes {
+            *self.index_buf.borrow_mut() =
+                index_buffer(&self.ctx.device, bytes.next_power_of_two());
+        }
+        let index_buf = self.index_buf.borrow();
+        if bytes > 0 {
+            self.ctx
+                .queue
+                .write_buffer(&index_buf, 0, bytemuck::cast_slice(&indices));
+        }
+        let Background::Color(bg) = setup.background;
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.draw(&mut enc, bg, objects, &ranges, &index_buf, bytes);
+        let slot = self.next_slot.get();
+        self.next_slot.set(1 - slot);
+        self.copy_region(&mut enc, slot, region);
+        let submission = self.ctx.queue.submit([enc.finish()]);
+        let background = bg.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
+        Ok(PendingFrame {
+            slot,
+            submission,
+            region,
+            background,
+        })
+    }
+
+    /// The frame's uniforms: projection, environment orientation, lights, exposure.
+    fn write_frame_uniform(&self, world_from_camera: &Isometry3<f64>, setup: &SceneSetup) {
         let camera_from_world = world_from_camera.inverse();
         let mut fu = FrameUniform::zeroed();
         fu.proj = cols(&self.intrinsics.projection(NEAR, FAR));
@@ -775,14 +525,11 @@ impl Renderer {
         self.ctx
             .queue
             .write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&fu));
+    }
+
+    /// Every object's uniforms (pose, material, id) at its dynamic offset.
+    fn write_object_uniforms(&self, camera_from_world: &Isometry3<f64>, objects: &[RenderObject]) {
         for (k, o) in objects.iter().enumerate() {
-            if o.mesh >= self.meshes.len() {
-                return Err(CameraError::Invalid(format!(
-                    "object {k} names mesh {} of {}",
-                    o.mesh,
-                    self.meshes.len()
-                )));
-            }
             let m = (camera_from_world * o.pose).to_homogeneous();
             let mut ou = ObjectUniform::zeroed();
             ou.camera_from_object = cols(&m);
@@ -803,86 +550,80 @@ impl Renderer {
                 bytemuck::bytes_of(&ou),
             );
         }
-        let (indices, ranges) = self.triangle_order(&camera_from_world, objects);
-        let bytes = (indices.len() * 4) as u64;
-        if self.index_buf.borrow().size() < bytes {
-            *self.index_buf.borrow_mut() =
-                index_buffer(&self.ctx.device, bytes.next_power_of_two());
-        }
-        let index_buf = self.index_buf.borrow();
-        if bytes > 0 {
-            self.ctx
-                .queue
-                .write_buffer(&index_buf, 0, bytemuck::cast_slice(&indices));
-        }
-        let Background::Color(bg) = setup.background;
-        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        {
-            let color_view = self.color.create_view(&Default::default());
-            let id_view = self.ids.create_view(&Default::default());
-            // The clear colour is written as is into an sRGB target: pass it linear.
-            let lin = |c: f32| {
-                if c <= 0.04045 {
-                    c / 12.92
-                } else {
-                    ((c + 0.055) / 1.055).powf(2.4)
-                }
-            };
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: None,
-                color_attachments: &[
-                    Some(wgpu::RenderPassColorAttachment {
-                        view: &color_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color {
-                                r: lin(bg[0]) as f64,
-                                g: lin(bg[1]) as f64,
-                                b: lin(bg[2]) as f64,
-                                a: 1.0,
-                            }),
-                            store: wgpu::StoreOp::Store,
-                        },
-                    }),
-                    Some(wgpu::RenderPassColorAttachment {
-                        view: &id_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                            store: wgpu::StoreOp::Store,
-                        },
-                    }),
-                ],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
+    }
+
+    /// The render pass: colour and id targets cleared, every object drawn with its pipeline.
+    fn draw(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        bg: [f32; 3],
+        objects: &[RenderObject],
+        ranges: &[std::ops::Range<u32>],
+        index_buf: &wgpu::Buffer,
+        bytes: u64,
+    ) {
+        let color_view = self.color.create_view(&Default::default());
+        let id_view = self.ids.create_view(&Default::default());
+        // The clear colour is written as is into an sRGB target: pass it linear.
+        let lin = |c: f32| {
+            if c <= 0.04045 {
+                c / 12.92
+            } else {
+                ((c + 0.055) / 1.055).powf(2.4)
+            }
+        };
+        let clear = wgpu::Color {
+            r: lin(bg[0]) as f64,
+            g: lin(bg[1]) as f64,
+            b: lin(bg[2]) as f64,
+            a: 1.0,
+        };
+        let target = |view, clear| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear),
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: None,
+            color_attachments: &[
+                target(&color_view, clear),
+                target(&id_view, wgpu::Color::TRANSPARENT),
+            ],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
                 }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, &self.frame_bg, &[]);
-            if bytes > 0 {
-                pass.set_index_buffer(index_buf.slice(..bytes), wgpu::IndexFormat::Uint32);
-            }
-            for (k, (o, range)) in objects.iter().zip(ranges).enumerate() {
-                let mesh = &self.meshes[o.mesh];
-                pass.set_pipeline(&self.pipeline(PipelineKey::new(mesh.closed, &o.material)));
-                pass.set_bind_group(1, &self.object_bg, &[(k as u64 * OBJECT_STRIDE) as u32]);
-                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.draw_indexed(range, 0, 0..1);
-            }
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.frame_bg, &[]);
+        if bytes > 0 {
+            pass.set_index_buffer(index_buf.slice(..bytes), wgpu::IndexFormat::Uint32);
         }
+        for (k, (o, range)) in objects.iter().zip(ranges).enumerate() {
+            let mesh = &self.meshes[o.mesh];
+            pass.set_pipeline(&self.pipeline(PipelineKey::new(mesh.closed, &o.material)));
+            pass.set_bind_group(1, &self.object_bg, &[(k as u64 * OBJECT_STRIDE) as u32]);
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.draw_indexed(range.clone(), 0, 0..1);
+        }
+    }
+
+    /// Copies `region` of the colour and id targets into readback slot `slot`.
+    fn copy_region(&self, enc: &mut wgpu::CommandEncoder, slot: usize, region: [u32; 4]) {
         let [rx, ry, w, h] = region;
         let row = padded_row(w, 4);
-        let slot = self.next_slot.get();
-        self.next_slot.set(1 - slot);
         for (tex, buf) in [
             (&self.color, &self.readback[slot][0]),
             (&self.ids, &self.readback[slot][1]),
@@ -909,113 +650,5 @@ impl Renderer {
                 },
             );
         }
-        let submission = self.ctx.queue.submit([enc.finish()]);
-        let background = bg.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
-        Ok(PendingFrame {
-            slot,
-            submission,
-            region,
-            background,
-        })
-    }
-
-    /// Waits for a submitted frame and reads it back (frames must be finished in submission
-    /// order, and at most two may be pending).
-    pub fn finish(&self, pending: PendingFrame) -> Result<Frame, CameraError> {
-        self.finish_reusing(pending, None)
-    }
-
-    /// As [`Renderer::finish`], writing into the buffers of a frame that is no longer needed
-    /// (a dataset recycles them: no page faults for two fresh megabytes a frame).
-    pub fn finish_reusing(
-        &self,
-        pending: PendingFrame,
-        reuse: Option<Frame>,
-    ) -> Result<Frame, CameraError> {
-        let (fw, fh) = (
-            self.intrinsics.width as usize,
-            self.intrinsics.height as usize,
-        );
-        let [rx, ry, w, h] = pending.region;
-        let row = padded_row(w, 4);
-        let [color_buf, id_buf] = &self.readback[pending.slot];
-        let color_bytes = self.read(color_buf, &pending.submission, row, w * 4, h)?;
-        let id_bytes = self.read(id_buf, &pending.submission, row, w * 4, h)?;
-        let (rx, ry, w, h) = (rx as usize, ry as usize, w as usize, h as usize);
-        let (mut rgb, mut ids) = reuse.map(|f| (f.rgb, f.ids)).unwrap_or_default();
-        fill_repeating(&mut rgb, &pending.background, fw * fh);
-        ids.clear();
-        ids.resize(fw * fh, 0);
-        for y in 0..h {
-            let dst = (ry + y) * fw + rx;
-            let src = &color_bytes[y * w * 4..(y + 1) * w * 4];
-            for (x, p) in src.chunks_exact(4).enumerate() {
-                rgb[(dst + x) * 3..(dst + x) * 3 + 3].copy_from_slice(&p[..3]);
-            }
-            for (x, b) in id_bytes[y * w * 4..(y + 1) * w * 4]
-                .chunks_exact(4)
-                .enumerate()
-            {
-                ids[dst + x] = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-            }
-        }
-        Ok(Frame {
-            width: fw as u32,
-            height: fh as u32,
-            rgb,
-            ids,
-        })
-    }
-
-    fn read(
-        &self,
-        buf: &wgpu::Buffer,
-        submission: &wgpu::SubmissionIndex,
-        padded: u32,
-        row_bytes: u32,
-        rows: u32,
-    ) -> Result<Vec<u8>, CameraError> {
-        let slice = buf.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        // Wait for this frame's submission only: the next one may still be rendering.
-        self.ctx
-            .device
-            .poll(wgpu::PollType::Wait {
-                submission_index: Some(submission.clone()),
-                timeout: None,
-            })
-            .map_err(|e| CameraError::Readback(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| CameraError::Readback(e.to_string()))?
-            .map_err(|e| CameraError::Readback(e.to_string()))?;
-        let mut out = Vec::with_capacity((row_bytes * rows) as usize);
-        {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| CameraError::Readback(e.to_string()))?;
-            for r in 0..rows as usize {
-                let start = r * padded as usize;
-                out.extend_from_slice(&data[start..start + row_bytes as usize]);
-            }
-        }
-        buf.unmap();
-        Ok(out)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn fill_repeating_writes_whole_copies() {
-        let mut buf = vec![9u8; 4];
-        super::fill_repeating(&mut buf, &[1, 2, 3], 5);
-        assert_eq!(buf, [1, 2, 3].repeat(5));
-        super::fill_repeating(&mut buf, &[7, 8, 9], 0);
-        assert!(buf.is_empty());
-        super::fill_repeating(&mut buf, &[4, 5, 6], 1);
-        assert_eq!(buf, [4, 5, 6]);
     }
 }

@@ -1,0 +1,154 @@
+//! What the renderer draws and what it hands back: materials (metallic-roughness with an
+//! optional procedural pattern), lights, objects, the scene setup, and the rendered frame.
+
+use nalgebra::{Isometry3, Vector3};
+
+/// A procedural albedo pattern (the shader's `pattern` uniform is its index).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Pattern {
+    /// The base colour alone.
+    #[default]
+    Plain,
+    /// A checkerboard.
+    Checker,
+    /// Value noise.
+    Noise,
+    /// Wood grain.
+    Wood,
+}
+
+impl Pattern {
+    /// The patterns in the shader's order.
+    pub const ALL: [Pattern; 4] = [Self::Plain, Self::Checker, Self::Noise, Self::Wood];
+
+    /// The shader's index of the pattern.
+    pub fn index(self) -> u32 {
+        self as u32
+    }
+}
+
+/// A metallic-roughness material.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Linear base colour.
+    pub base_color: [f32; 3],
+    /// 0 dielectric, 1 metal.
+    pub metallic: f32,
+    /// Perceptual roughness in [0.04, 1].
+    pub roughness: f32,
+    /// Albedo pattern.
+    pub pattern: Pattern,
+    /// Pattern frequency (per metre).
+    pub pattern_scale: f32,
+}
+
+impl Material {
+    /// Polished brass (CuZn): linear F0 ≈ (0.91, 0.78, 0.42), metallic, roughness 0.3.
+    pub fn brass() -> Self {
+        Self {
+            base_color: [0.91, 0.78, 0.42],
+            metallic: 1.0,
+            roughness: 0.3,
+            pattern: Pattern::Plain,
+            pattern_scale: 1.0,
+        }
+    }
+
+    /// A plain dielectric.
+    pub fn plastic(color: [f32; 3], roughness: f32) -> Self {
+        Self {
+            base_color: color,
+            metallic: 0.0,
+            roughness,
+            pattern: Pattern::Plain,
+            pattern_scale: 1.0,
+        }
+    }
+}
+
+/// A light: direction towards it (world frame) and colour × intensity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    /// Unit direction from the scene towards the light, world frame.
+    pub direction: Vector3<f64>,
+    /// Linear RGB radiance scale.
+    pub color: [f32; 3],
+}
+
+/// What is behind everything.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Background {
+    /// A plain colour (white: the paper's case).
+    Color([f32; 3]),
+}
+
+/// An object to draw.
+#[derive(Debug, Clone, Copy)]
+pub struct RenderObject {
+    /// Mesh index from [`Renderer::add_mesh`].
+    pub mesh: usize,
+    /// `world_from_object`.
+    pub pose: Isometry3<f64>,
+    /// Material.
+    pub material: Material,
+    /// Instance id written to the id target (0 is the background).
+    pub id: u32,
+}
+
+/// Lights, environment and exposure of a frame.
+#[derive(Debug, Clone)]
+pub struct SceneSetup {
+    /// Up to four lights.
+    pub lights: Vec<Light>,
+    /// Environment (reflection) intensity.
+    pub environment: f32,
+    /// Environment rotation about world z (rad).
+    pub environment_yaw: f32,
+    /// Exposure multiplier before tone mapping.
+    pub exposure: f32,
+    /// Background.
+    pub background: Background,
+}
+
+impl Default for SceneSetup {
+    fn default() -> Self {
+        Self {
+            lights: vec![Light {
+                direction: Vector3::new(0.3, -0.4, 1.0).normalize(),
+                color: [2.5, 2.4, 2.3],
+            }],
+            environment: 1.0,
+            environment_yaw: 0.0,
+            exposure: 1.0,
+            background: Background::Color([1.0, 1.0, 1.0]),
+        }
+    }
+}
+
+/// A rendered frame read back from the GPU.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// RGB8, row-major, sRGB encoded.
+    pub rgb: Vec<u8>,
+    /// Instance id per pixel (0: background).
+    pub ids: Vec<u32>,
+}
+
+impl Frame {
+    /// A binary mask (255 where the pixel shows instance `id`).
+    pub fn mask(&self, id: u32) -> Vec<u8> {
+        let mut out = Vec::new();
+        self.mask_into(id, &mut out);
+        out
+    }
+
+    /// As [`Frame::mask`], into a reused buffer.
+    pub fn mask_into(&self, id: u32, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend(self.ids.iter().map(|&i| if i == id { 255 } else { 0 }));
+    }
+}
