@@ -3,107 +3,22 @@
 
 use super::PoseError;
 use super::data::{Crop, Image, normalise};
-use super::net::{NetConfig, PvNet};
+use super::net::PvNet;
 use super::pnp::{Correspondence, solve_pnp};
 use super::voting::{VotingConfig, vote};
 use crate::camera::Intrinsics;
 use crate::dataset::geometry::BitMask;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Point3, Vector2};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
-/// The file name of the weights inside a model folder.
-pub const WEIGHTS: &str = "weights.safetensors";
-/// The file name of the part model kept beside the weights.
-pub const MODEL_PLY: &str = "model.ply";
-/// The file name of the model description.
-pub const MODEL_JSON: &str = "model.json";
-
-/// `model.json`: everything needed to rebuild and use the network.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ModelInfo {
-    /// Format tag.
-    pub format: String,
-    /// Network architecture name.
-    pub architecture: String,
-    /// Architecture parameters.
-    pub net: NetConfig,
-    /// Square crop size fed to the network (px).
-    pub input_size: u32,
-    /// Keypoints in the part frame (m); the last is the centre.
-    pub keypoints: Vec<[f64; 3]>,
-    /// Fraction of the crop the part's bounding box fills at inference.
-    pub crop_fill: f64,
-    /// The training dataset: folder and manifest hash.
-    pub dataset: DatasetRef,
-    /// Sample indices held out for validation / evaluation.
-    pub val_indices: Vec<usize>,
-    /// Epochs trained.
-    pub epochs: usize,
-    /// simrig version.
-    pub simrig: String,
-    /// Hash of the inputs that made this model (dataset manifest + training settings).
-    pub inputs_hash: String,
-}
-
-/// A reference to the dataset a model was trained on.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct DatasetRef {
-    /// Folder.
-    pub dir: PathBuf,
-    /// SHA-256 of its `manifest.json` (empty when it has none).
-    pub manifest_sha256: String,
-}
-
-/// The architecture tag written to and checked in `model.json`.
-pub const ARCHITECTURE: &str = "simrig-pvnet-resunet-v1";
-
-/// Time spent per stage of one estimate (ms).
-#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
-pub struct StageTimes {
-    /// Both network passes, with resampling.
-    pub network_ms: f64,
-    /// Keypoint voting.
-    pub voting_ms: f64,
-    /// PnP.
-    pub pnp_ms: f64,
-}
-
-/// One pose estimate.
-#[derive(Debug, Clone)]
-pub struct Estimate {
-    /// `camera_from_part`.
-    pub pose: Isometry3<f64>,
-    /// Voted keypoints in image pixels (empty for an exact pose).
-    pub keypoints_2d: Vec<Vector2<f64>>,
-    /// The predicted mask at full resolution (empty for an exact pose).
-    pub mask: Vec<bool>,
-    /// Timing.
-    pub times: StageTimes,
-}
-
-impl Estimate {
-    /// A pose known exactly (the trial's oracle, which reads it from the scene).
-    pub fn exact(camera_from_part: Isometry3<f64>) -> Self {
-        Self {
-            pose: camera_from_part,
-            keypoints_2d: Vec::new(),
-            mask: Vec::new(),
-            times: StageTimes::default(),
-        }
-    }
-}
-
-/// Something that estimates the part's pose from a camera image.
-pub trait PoseEstimator {
-    /// A short name (`pvnet`).
-    fn name(&self) -> &str;
-    /// Estimates `camera_from_part` from the image alone.
-    /// `Err(PoseError::NotFound)` when the part is not in the image.
-    fn estimate(&mut self, image: &Image, k: &Intrinsics) -> Result<Estimate, PoseError>;
-}
+pub use super::model::{
+    ARCHITECTURE, DatasetRef, Estimate, MODEL_JSON, MODEL_PLY, ModelInfo, PoseEstimator,
+    StageTimes, WEIGHTS,
+};
+use super::silhouette::{HIDDEN_WEIGHT, SilhouetteModel, fit_silhouette, on_two_cores};
 
 /// The trained network with its description.
 pub struct PvNetEstimator {
@@ -389,7 +304,42 @@ impl PoseEstimator for PvNetEstimator {
             });
         }
         let t0 = Instant::now();
-        // Pass 1: where is the part?
+        let (lo, hi) = self.locate(image)?;
+        let (crop, fg, vecs) = self.segment_crop(image, lo, hi)?;
+        let network_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let size = self.info.input_size as usize;
+        let idx: Vec<usize> = (0..size * size).filter(|&i| fg[i]).collect();
+        if idx.len() < 8 {
+            return Err(PoseError::NotFound(format!(
+                "only {} part pixels in the crop",
+                idx.len()
+            )));
+        }
+        let (corr, keypoints_2d) = self.vote_keypoints(&idx, &vecs, &crop);
+        let voting_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let t2 = Instant::now();
+        let sol =
+            solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
+        let pose = self.refine(sol.pose, k, &crop, &fg, idx.len());
+        let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
+        Ok(Estimate {
+            pose,
+            keypoints_2d,
+            mask: full_mask(image, &crop, &idx, size),
+            times: StageTimes {
+                network_ms,
+                voting_ms,
+                pnp_ms,
+            },
+        })
+    }
+}
+
+impl PvNetEstimator {
+    /// Pass 1: where is the part? Its extent in image pixels, from the segmentation of the
+    /// downscaled full view.
+    fn locate(&self, image: &Image) -> Result<(Vector2<f64>, Vector2<f64>), PoseError> {
         let (dw, dh) = self.detection_size(image.width, image.height);
         let full = Crop::full(image.width, image.height, dw, dh);
         let (fg, _) = self.run(image, &full)?;
@@ -399,49 +349,60 @@ impl PoseEstimator for PvNetEstimator {
                 "the segmentation found no part in the image".into(),
             ));
         }
-        let (lo, hi) = robust_extent(&pts, full.sx.max(full.sy));
-        // Pass 2: a crop around it at the scale the network knows best; once more when the
-        // crop's own segmentation says the part's extent differs by more than 25 %.
+        Ok(robust_extent(&pts, full.sx.max(full.sy)))
+    }
+
+    /// Pass 2: a crop around the part at the scale the network knows best, its segmentation
+    /// and vector field; once more when the crop's own segmentation says the part's extent
+    /// differs by more than 25 %.
+    fn segment_crop(
+        &self,
+        image: &Image,
+        lo: Vector2<f64>,
+        hi: Vector2<f64>,
+    ) -> Result<(Crop, Vec<bool>, Vec<f32>), PoseError> {
         let size = self.info.input_size;
         let (mut lo, mut hi) = (lo, hi);
         let mut pass = 0;
-        let (crop, fg2, vecs) = loop {
+        loop {
             let side = ((hi - lo).max() / self.info.crop_fill).max(16.0);
             let c = (lo + hi) / 2.0;
             let crop = Crop::square(c.x, c.y, side, size);
-            let (fg2, vecs) = self.run(image, &crop)?;
+            let (fg, vecs) = self.run(image, &crop)?;
             pass += 1;
             if pass >= 2 {
-                break (crop, fg2, vecs);
+                return Ok((crop, fg, vecs));
             }
-            let pts = foreground_in_image(&fg2, &crop);
+            let pts = foreground_in_image(&fg, &crop);
             if pts.len() < 8 {
-                break (crop, fg2, vecs);
+                return Ok((crop, fg, vecs));
             }
             let (l2, h2) = robust_extent(&pts, crop.sx);
             let new_side = (h2 - l2).max() / self.info.crop_fill;
             if (new_side / side - 1.0).abs() < 0.25 && ((l2 + h2) / 2.0 - c).norm() < 0.1 * side {
-                break (crop, fg2, vecs);
+                return Ok((crop, fg, vecs));
             }
             (lo, hi) = (l2, h2);
-        };
-        let network_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let t1 = Instant::now();
-        let plane = (size * size) as usize;
-        let idx: Vec<usize> = (0..plane).filter(|&i| fg2[i]).collect();
-        if idx.len() < 8 {
-            return Err(PoseError::NotFound(format!(
-                "only {} part pixels in the crop",
-                idx.len()
-            )));
         }
+    }
+
+    /// RANSAC voting of every keypoint from the vector field at the part's pixels `idx`: the
+    /// PnP correspondences and the voted keypoints in image pixels. Each keypoint draws from
+    /// its own seeded stream: an estimate is a function of its image alone (shards and reruns
+    /// agree), however the keypoints are shared out.
+    fn vote_keypoints(
+        &self,
+        idx: &[usize],
+        vecs: &[f32],
+        crop: &Crop,
+    ) -> (Vec<Correspondence>, Vec<Vector2<f64>>) {
+        let size = self.info.input_size as usize;
+        let plane = size * size;
         let px: Vec<Vector2<f64>> = idx
             .iter()
-            .map(|&i| Vector2::new((i % size as usize) as f64, (i / size as usize) as f64))
+            .map(|&i| Vector2::new((i % size) as f64, (i / size) as f64))
             .collect();
         let kcount = self.info.keypoints.len();
-        // Each keypoint's RANSAC draws from its own seeded stream: an estimate is a function of
-        // its image alone (shards and reruns agree), however the keypoints are shared out.
         let voting = self.voting;
         let vote_one = |kk: usize| {
             let dirs: Vec<Vector2<f64>> = idx
@@ -453,12 +414,8 @@ impl PoseEstimator for PvNetEstimator {
                     )
                 })
                 .collect();
-            vote(
-                &px,
-                &dirs,
-                &voting,
-                &mut crate::math::stage_rng(0, "voting", kk as u64),
-            )
+            let mut rng = crate::math::stage_rng(0, "voting", kk as u64);
+            vote(&px, &dirs, &voting, &mut rng)
         };
         // Half the keypoints on a second core (the network's threads are idle meanwhile).
         let voted = on_two_cores(kcount, vote_one);
@@ -476,65 +433,64 @@ impl PoseEstimator for PvNetEstimator {
                 covariance: Some(cov),
             });
         }
-        let voting_ms = t1.elapsed().as_secs_f64() * 1e3;
-        let t2 = Instant::now();
-        let sol =
-            solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
-        // Silhouette refinement. A monocular keypoint pose is least certain along the viewing
-        // ray (and in tilt), while the segmentation is sharp: first slide the pose along its
-        // ray until the model's silhouette has the segmented area (the area scales as 1/z²),
-        // then a local search of the 6 pose parameters for the best overlap of the model's
-        // silhouette with the segmented part ([`fit_silhouette`]), both in the crop's pixels.
-        let mut pose = sol.pose;
-        if let Some(model) = &self.model {
-            let seg_px = idx.len() as f64;
-            let seg = BitMask::from_bools(&fg2, size as usize, size as usize);
-            let (mut sil, mut crossings) = (BitMask::new(size as usize, size as usize), Vec::new());
-            for _ in 0..4 {
-                model.draw(&pose, k, &crop, &mut sil, &mut crossings);
-                let a = sil.count() as f64;
-                if a < 16.0 || seg_px < 16.0 {
-                    break;
-                }
-                let s = (a / seg_px).sqrt().clamp(0.7, 1.4);
-                pose.translation.vector *= s;
-                if (s - 1.0).abs() < 1e-3 {
-                    break;
-                }
-            }
-            if self.refine_silhouette {
-                pose = fit_silhouette(model, &pose, k, &crop, &seg, HIDDEN_WEIGHT).0;
-            }
-        }
-        let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
-        // The mask at full resolution, from the crop.
-        let mut mask = vec![false; (image.width * image.height) as usize];
-        for &i in &idx {
-            let p = crop.to_image(Vector2::new(
-                (i % size as usize) as f64,
-                (i / size as usize) as f64,
-            ));
-            let r = (crop.sx / 2.0).ceil() as i64;
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    let (x, y) = (p.x.round() as i64 + dx, p.y.round() as i64 + dy);
-                    if x >= 0 && y >= 0 && (x as u32) < image.width && (y as u32) < image.height {
-                        mask[(y as u32 * image.width + x as u32) as usize] = true;
-                    }
-                }
-            }
-        }
-        Ok(Estimate {
-            pose,
-            keypoints_2d: kp2d,
-            mask,
-            times: StageTimes {
-                network_ms,
-                voting_ms,
-                pnp_ms,
-            },
-        })
+        (corr, kp2d)
     }
+
+    /// Silhouette refinement. A monocular keypoint pose is least certain along the viewing
+    /// ray (and in tilt), while the segmentation is sharp: first slide the pose along its ray
+    /// until the model's silhouette has the segmented area (the area scales as 1/z²), then a
+    /// local search of the 6 pose parameters for the best overlap of the model's silhouette
+    /// with the segmented part ([`fit_silhouette`]), both in the crop's pixels.
+    fn refine(
+        &self,
+        mut pose: nalgebra::Isometry3<f64>,
+        k: &Intrinsics,
+        crop: &Crop,
+        fg: &[bool],
+        seg_pixels: usize,
+    ) -> nalgebra::Isometry3<f64> {
+        let Some(model) = &self.model else {
+            return pose;
+        };
+        let size = self.info.input_size as usize;
+        let seg_px = seg_pixels as f64;
+        let seg = BitMask::from_bools(fg, size, size);
+        let (mut sil, mut crossings) = (BitMask::new(size, size), Vec::new());
+        for _ in 0..4 {
+            model.draw(&pose, k, crop, &mut sil, &mut crossings);
+            let a = sil.count() as f64;
+            if a < 16.0 || seg_px < 16.0 {
+                break;
+            }
+            let s = (a / seg_px).sqrt().clamp(0.7, 1.4);
+            pose.translation.vector *= s;
+            if (s - 1.0).abs() < 1e-3 {
+                break;
+            }
+        }
+        if self.refine_silhouette {
+            pose = fit_silhouette(model, &pose, k, crop, &seg, HIDDEN_WEIGHT).0;
+        }
+        pose
+    }
+}
+
+/// The predicted mask at full resolution, from the crop's part pixels `idx`.
+fn full_mask(image: &Image, crop: &Crop, idx: &[usize], size: usize) -> Vec<bool> {
+    let mut mask = vec![false; (image.width * image.height) as usize];
+    for &i in idx {
+        let p = crop.to_image(Vector2::new((i % size) as f64, (i / size) as f64));
+        let r = (crop.sx / 2.0).ceil() as i64;
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let (x, y) = (p.x.round() as i64 + dx, p.y.round() as i64 + dy);
+                if x >= 0 && y >= 0 && (x as u32) < image.width && (y as u32) < image.height {
+                    mask[(y as u32 * image.width + x as u32) as usize] = true;
+                }
+            }
+        }
+    }
+    mask
 }
 
 /// The extent of the detected pixels with isolated false positives ignored: the 2nd and 98th
@@ -551,16 +507,6 @@ fn robust_extent(pts: &[Vector2<f64>], pixel: f64) -> (Vector2<f64>, Vector2<f64
     )
 }
 
-/// The mean of the model's vertices (the point the silhouette search turns the part about).
-fn centroid(mesh: &crate::assets::TriMeshData) -> Point3<f64> {
-    Point3::from(
-        mesh.vertices
-            .iter()
-            .fold(Vector3::zeros(), |a, v| a + v.coords)
-            / mesh.vertices.len().max(1) as f64,
-    )
-}
-
 /// The foreground pixels of a network output over `crop`, in image pixels.
 fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
     let w = crop.width as usize;
@@ -570,352 +516,10 @@ fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
         .collect()
 }
 
-/// The part model whose silhouette refines a pose, prepared once: whether it is closed and
-/// outward-facing (then only front faces count), and its outline model when it is (the fast
-/// fill the search uses).
-struct SilhouetteModel {
-    mesh: crate::assets::TriMeshData,
-    closed: bool,
-    outline: Option<crate::dataset::geometry::OutlineModel>,
-}
-
-impl SilhouetteModel {
-    fn new(mesh: crate::assets::TriMeshData) -> Self {
-        let closed = mesh.is_closed_outward();
-        let outline = if closed {
-            crate::dataset::geometry::OutlineModel::new(&mesh)
-        } else {
-            None
-        };
-        Self {
-            mesh,
-            closed,
-            outline,
-        }
-    }
-
-    /// The model's silhouette in crop pixels (a pixel is set when its centre is inside).
-    /// `crossings` is the outline fill's scratch.
-    fn draw(
-        &self,
-        pose: &Isometry3<f64>,
-        k: &Intrinsics,
-        crop: &Crop,
-        out: &mut BitMask,
-        crossings: &mut Vec<(i64, f64, i32)>,
-    ) {
-        let to_crop = |u, v| {
-            let p = crop.to_crop(Vector2::new(u, v));
-            (p.x, p.y)
-        };
-        if let Some(outline) = &self.outline
-            && outline
-                .rasterize(pose, k, to_crop, out, crossings)
-                .is_some()
-        {
-            return;
-        }
-        crate::dataset::geometry::rasterize_silhouette_bits(
-            &self.mesh,
-            pose,
-            k,
-            to_crop,
-            self.closed,
-            out,
-        );
-    }
-}
-
-/// `f(0)`, …, `f(n − 1)` in that order, the second half on another thread when the machine has
-/// more than one core: the results do not depend on how the work was shared.
-fn on_two_cores<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    if n < 2 || !std::thread::available_parallelism().is_ok_and(|c| c.get() > 1) {
-        return (0..n).map(f).collect();
-    }
-    let split = n / 2;
-    std::thread::scope(|scope| {
-        let second = scope.spawn(|| (split..n).map(&f).collect::<Vec<_>>());
-        let mut first: Vec<T> = (0..split).map(&f).collect();
-        // A panic on the other thread is a bug; it surfaces here.
-        first.extend(
-            second
-                .join()
-                .unwrap_or_else(|e| std::panic::resume_unwind(e)),
-        );
-        first
-    })
-}
-
-/// The silhouette fit: a local search from `start`, and when its score stays below
-/// [`RESTART_BELOW`] — the search may have started in the wrong basin, usually the tilt —
-/// four more from the result tilted ±12° about the camera's x and y axes (two of them on a
-/// second core); the best of all. `hidden_weight` as in [`overlap_score`].
-fn fit_silhouette(
-    model: &SilhouetteModel,
-    start: &Isometry3<f64>,
-    k: &Intrinsics,
-    crop: &Crop,
-    seg: &BitMask,
-    hidden_weight: f64,
-) -> (Isometry3<f64>, f64) {
-    let (pose, score) = search_silhouette(model, start, k, crop, seg, 150, hidden_weight);
-    if score >= RESTART_BELOW {
-        return (pose, score);
-    }
-    let c = pose * centroid(&model.mesh);
-    let restart = |axis: Vector3<f64>| {
-        let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
-        let t = r * (pose.translation.vector - c.coords) + c.coords;
-        let from = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
-        search_silhouette(model, &from, k, crop, seg, 60, hidden_weight)
-    };
-    let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
-    let candidates = on_two_cores(axes.len(), |i| restart(axes[i]));
-    candidates.into_iter().fold(
-        (pose, score),
-        |best, cand| if cand.1 > best.1 { cand } else { best },
-    )
-}
-
-/// How much a model-silhouette pixel outside the segmentation counts against a pose,
-/// relative to a segmented pixel outside the silhouette. Less than one: the part may be partly
-/// hidden (by a box beside it, the tray's wall), and a hidden part's model rightly covers pixels
-/// the network did not segment, while segmented pixels the model misses are errors whatever
-/// hides what. With 1 (plain IoU) the search shrinks an occluded part's silhouette onto its
-/// visible remainder, placing it centimetres too far; 0.5 fixed most of those on a dataset
-/// rendered only for choosing it (BENCHMARKS.md).
-const HIDDEN_WEIGHT: f64 = 0.5;
-
-/// Below this overlap score the silhouette search restarts from tilted poses.
-const RESTART_BELOW: f64 = 0.95;
-
-/// The silhouette search's objective: the overlap `inter` of the model silhouette (`sil`
-/// pixels) with the segmentation (`seg` pixels), over their union with the silhouette's excess
-/// weighted by `hidden_weight` ([`HIDDEN_WEIGHT`]; 1 is plain IoU). 1 for a perfect fit.
-fn overlap_score(inter: f64, sil: f64, seg: f64, hidden_weight: f64) -> f64 {
-    let den = inter + hidden_weight * (sil - inter) + (seg - inter);
-    if den <= 0.0 { 0.0 } else { inter / den }
-}
-
-/// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
-/// translation in the camera frame and small rotations about the camera axes through the part —
-/// for the best [`overlap_score`] of the model's silhouette with the segmentation `seg`, in crop
-/// pixels, from `start`, for at most `max_evals` evaluations; `hidden_weight` as in
-/// [`overlap_score`].
-#[allow(clippy::too_many_arguments)]
-fn search_silhouette(
-    model: &SilhouetteModel,
-    start: &Isometry3<f64>,
-    k: &Intrinsics,
-    crop: &Crop,
-    seg: &BitMask,
-    max_evals: usize,
-    hidden_weight: f64,
-) -> (Isometry3<f64>, f64) {
-    let mut buf = BitMask::new(seg.width, seg.height);
-    let mut crossings = Vec::new();
-    let seg_count = seg.count() as f64;
-    let mesh = &model.mesh;
-    let mut score = |p: &Isometry3<f64>| -> f64 {
-        model.draw(p, k, crop, &mut buf, &mut crossings);
-        let (inter, _) = buf.overlap(seg);
-        overlap_score(inter as f64, buf.count() as f64, seg_count, hidden_weight)
-    };
-    let centre = centroid(mesh).coords;
-    let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
-        let c = p * Point3::from(centre);
-        let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
-        let rot = r * p.rotation;
-        // Rotate about the part's centre, then translate.
-        let t = r * (p.translation.vector - c.coords) + c.coords + Vector3::new(d[0], d[1], d[2]);
-        Isometry3::from_parts(Translation3::from(t), rot)
-    };
-    let z = start.translation.vector.z.max(1e-3);
-    let px = z * crop.sx / k.fx; // one crop pixel at the part's depth, in metres
-    let mut steps = [px, px, 0.01 * z, 0.03, 0.03, 0.03];
-    let mut best = *start;
-    let mut best_score = score(&best);
-    let mut evals = 0;
-    for _round in 0..5 {
-        let mut improved = true;
-        while improved && evals < max_evals {
-            improved = false;
-            for i in 0..6 {
-                for sign in [1.0, -1.0] {
-                    let mut d = [0.0; 6];
-                    d[i] = sign * steps[i];
-                    let cand = apply(&best, &d);
-                    let s = score(&cand);
-                    evals += 1;
-                    if s > best_score + 1e-9 {
-                        best = cand;
-                        best_score = s;
-                        improved = true;
-                        break;
-                    }
-                }
-            }
-        }
-        steps.iter_mut().for_each(|s| *s *= 0.5);
-    }
-    (best, best_score)
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::net::NetConfig;
     use super::*;
-
-    /// A closed box mesh (half extents), the part frame at its bottom centre.
-    fn part_box() -> crate::assets::TriMeshData {
-        let h = [0.011, 0.008, 0.017];
-        let vertices = (0..8)
-            .map(|i| {
-                Point3::new(
-                    if i & 4 != 0 { h[0] } else { -h[0] },
-                    if i & 2 != 0 { h[1] } else { -h[1] },
-                    if i & 1 != 0 { 2.0 * h[2] } else { 0.0 },
-                )
-            })
-            .collect();
-        let triangles = vec![
-            [0, 1, 3],
-            [0, 3, 2],
-            [4, 6, 7],
-            [4, 7, 5],
-            [0, 4, 5],
-            [0, 5, 1],
-            [2, 3, 7],
-            [2, 7, 6],
-            [0, 2, 6],
-            [0, 6, 4],
-            [1, 5, 7],
-            [1, 7, 3],
-        ];
-        crate::assets::TriMeshData {
-            vertices,
-            triangles,
-        }
-    }
-
-    fn start_score(
-        mesh: &crate::assets::TriMeshData,
-        p: &Isometry3<f64>,
-        k: &Intrinsics,
-        crop: &Crop,
-        seg: &BitMask,
-    ) -> f64 {
-        let mut buf = BitMask::new(seg.width, seg.height);
-        SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf, &mut Vec::new());
-        overlap_score(
-            buf.overlap(seg).0 as f64,
-            buf.count() as f64,
-            seg.count() as f64,
-            HIDDEN_WEIGHT,
-        )
-    }
-
-    #[test]
-    fn silhouette_refinement_recovers_depth_from_a_mask_and_improves_tilt() {
-        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
-        let mesh = part_box();
-        assert!(mesh.is_closed_outward());
-        let truth = Isometry3::from_parts(
-            Translation3::new(0.01, -0.005, 0.22),
-            UnitQuaternion::from_euler_angles(2.2, 0.3, 0.4),
-        );
-        let centre = truth * Point3::new(0.0, 0.0, 0.017);
-        let (u, v) = k.project(&centre).expect("in view");
-        let crop = Crop::square(u, v, 160.0, 128);
-        let mut seg = BitMask::new(128, 128);
-        // The target drawn with every triangle; the search fills the outline.
-        let to_crop = |u, v| {
-            let p = crop.to_crop(Vector2::new(u, v));
-            (p.x, p.y)
-        };
-        crate::dataset::geometry::rasterize_silhouette_bits(
-            &mesh, &truth, &k, to_crop, false, &mut seg,
-        );
-        assert!(seg.count() > 1000, "the part covers the crop");
-        // 8 % too far and tilted by 4°.
-        let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(4f64.to_radians(), 0.0, 0.0));
-        let start = Isometry3::from_parts(
-            Translation3::from(truth.translation.vector * 1.08),
-            tilt * truth.rotation,
-        );
-        let model = SilhouetteModel::new(mesh.clone());
-        assert!(model.outline.is_some(), "the search uses the outline fill");
-        let (refined, score) =
-            search_silhouette(&model, &start, &k, &crop, &seg, 300, HIDDEN_WEIGHT);
-        let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
-        assert!(score > 0.97, "final score {score}");
-        assert!(
-            err(&refined) < 0.25 * err(&start),
-            "translation error {} → {}",
-            err(&start),
-            err(&refined)
-        );
-        // The outline constrains depth and position sharply, tilt less so: no worse than the start.
-        assert!(
-            refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation),
-            "rotation error {}°",
-            refined.rotation.angle_to(&truth.rotation).to_degrees()
-        );
-        assert!(score > super::tests::start_score(&mesh, &start, &k, &crop, &seg));
-    }
-
-    #[test]
-    fn a_partly_hidden_part_is_not_pushed_away_to_fit_its_visible_remainder() {
-        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
-        let mesh = part_box();
-        let truth = Isometry3::from_parts(
-            Translation3::new(0.004, 0.002, 0.2),
-            UnitQuaternion::from_euler_angles(2.0, 0.4, 0.6),
-        );
-        let (u, v) = k
-            .project(&(truth * Point3::new(0.0, 0.0, 0.017)))
-            .expect("in view");
-        let crop = Crop::square(u, v, 150.0, 128);
-        let model = SilhouetteModel::new(mesh.clone());
-        let mut full = BitMask::new(128, 128);
-        model.draw(&truth, &k, &crop, &mut full, &mut Vec::new());
-        // A box in front hides the bottom quarter of the part's rows.
-        let rows: Vec<usize> = (0..128)
-            .filter(|&y| (0..128).any(|x| full.get(x, y)))
-            .collect();
-        let cut = rows[0] + (rows.len() as f64 * 0.75) as usize;
-        let mut seen = BitMask::new(128, 128);
-        for y in rows[0]..cut {
-            for x in 0..128 {
-                if full.get(x, y) {
-                    seen.set(x, y);
-                }
-            }
-        }
-        assert!(seen.count() < full.count() * 17 / 20, "a real occlusion");
-        // Started 5 % too far (a PnP depth error), the search comes back towards the truth.
-        let start = Isometry3::from_parts(
-            Translation3::from(truth.translation.vector * 1.05),
-            truth.rotation,
-        );
-        let (found, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, HIDDEN_WEIGHT);
-        let depth_err =
-            |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
-        assert!(
-            depth_err(&found) < 0.5 * depth_err(&start),
-            "depth error {:.1} mm → {:.1} mm",
-            depth_err(&start) * 1e3,
-            depth_err(&found) * 1e3
-        );
-        // The same search on plain IoU, which a smaller outline over the visible remainder
-        // suits, hardly corrects the depth.
-        let (plain, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, 1.0);
-        assert!(
-            depth_err(&plain) > 0.8 * depth_err(&start),
-            "plain IoU: depth error {:.1} mm → {:.1} mm",
-            depth_err(&start) * 1e3,
-            depth_err(&plain) * 1e3
-        );
-    }
 
     #[test]
     fn a_hostile_model_json_is_an_error_not_a_panic() {

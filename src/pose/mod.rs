@@ -6,15 +6,18 @@
 //! - [`train`]: losses, Adam, validation, saving.
 //! - [`voting`]: RANSAC keypoint voting with uncertainty.
 //! - [`pnp`]: EPnP + uncertainty-weighted Levenberg–Marquardt.
-//! - [`infer`]: the [`PoseEstimator`] trait and the network estimator.
+//! - [`model`]: `model.json` and the [`PoseEstimator`] seam.
+//! - [`infer`]: the network estimator (detect, crop, vote, PnP, silhouette refinement).
 //! - [`metrics`]: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU.
 
 pub mod data;
 pub mod infer;
 pub mod keypoints;
 pub mod metrics;
+pub mod model;
 pub mod net;
 pub mod pnp;
+mod silhouette;
 pub mod train;
 pub mod voting;
 

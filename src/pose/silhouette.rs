@@ -1,0 +1,367 @@
+//! Silhouette refinement: a monocular keypoint pose is least certain along the viewing ray
+//! (and in tilt) while the segmentation is sharp, so the pose is slid along its ray to the
+//! segmented area and then searched locally for the best overlap of the model's silhouette
+//! with the segmented part.
+
+use super::data::Crop;
+use crate::camera::Intrinsics;
+use crate::dataset::geometry::BitMask;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+
+/// The mean of the model's vertices (the point the silhouette search turns the part about).
+pub(super) fn centroid(mesh: &crate::assets::TriMeshData) -> Point3<f64> {
+    Point3::from(
+        mesh.vertices
+            .iter()
+            .fold(Vector3::zeros(), |a, v| a + v.coords)
+            / mesh.vertices.len().max(1) as f64,
+    )
+}
+
+/// The part model whose silhouette refines a pose, prepared once: whether it is closed and
+/// outward-facing (then only front faces count), and its outline model when it is (the fast
+/// fill the search uses).
+pub(super) struct SilhouetteModel {
+    pub mesh: crate::assets::TriMeshData,
+    closed: bool,
+    outline: Option<crate::dataset::geometry::OutlineModel>,
+}
+
+impl SilhouetteModel {
+    pub fn new(mesh: crate::assets::TriMeshData) -> Self {
+        let closed = mesh.is_closed_outward();
+        let outline = if closed {
+            crate::dataset::geometry::OutlineModel::new(&mesh)
+        } else {
+            None
+        };
+        Self {
+            mesh,
+            closed,
+            outline,
+        }
+    }
+
+    /// The model's silhouette in crop pixels (a pixel is set when its centre is inside).
+    /// `crossings` is the outline fill's scratch.
+    pub fn draw(
+        &self,
+        pose: &Isometry3<f64>,
+        k: &Intrinsics,
+        crop: &Crop,
+        out: &mut BitMask,
+        crossings: &mut Vec<(i64, f64, i32)>,
+    ) {
+        let to_crop = |u, v| {
+            let p = crop.to_crop(Vector2::new(u, v));
+            (p.x, p.y)
+        };
+        if let Some(outline) = &self.outline
+            && outline
+                .rasterize(pose, k, to_crop, out, crossings)
+                .is_some()
+        {
+            return;
+        }
+        crate::dataset::geometry::rasterize_silhouette_bits(
+            &self.mesh,
+            pose,
+            k,
+            to_crop,
+            self.closed,
+            out,
+        );
+    }
+}
+
+/// `f(0)`, …, `f(n − 1)` in that order, the second half on another thread when the machine has
+/// more than one core: the results do not depend on how the work was shared.
+pub(super) fn on_two_cores<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    if n < 2 || !std::thread::available_parallelism().is_ok_and(|c| c.get() > 1) {
+        return (0..n).map(f).collect();
+    }
+    let split = n / 2;
+    std::thread::scope(|scope| {
+        let second = scope.spawn(|| (split..n).map(&f).collect::<Vec<_>>());
+        let mut first: Vec<T> = (0..split).map(&f).collect();
+        // A panic on the other thread is a bug; it surfaces here.
+        first.extend(
+            second
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e)),
+        );
+        first
+    })
+}
+
+/// The silhouette fit: a local search from `start`, and when its score stays below
+/// [`RESTART_BELOW`] — the search may have started in the wrong basin, usually the tilt —
+/// four more from the result tilted ±12° about the camera's x and y axes (two of them on a
+/// second core); the best of all. `hidden_weight` as in [`overlap_score`].
+pub(super) fn fit_silhouette(
+    model: &SilhouetteModel,
+    start: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+    hidden_weight: f64,
+) -> (Isometry3<f64>, f64) {
+    let (pose, score) = search_silhouette(model, start, k, crop, seg, 150, hidden_weight);
+    if score >= RESTART_BELOW {
+        return (pose, score);
+    }
+    let c = pose * centroid(&model.mesh);
+    let restart = |axis: Vector3<f64>| {
+        let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
+        let t = r * (pose.translation.vector - c.coords) + c.coords;
+        let from = Isometry3::from_parts(Translation3::from(t), r * pose.rotation);
+        search_silhouette(model, &from, k, crop, seg, 60, hidden_weight)
+    };
+    let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
+    let candidates = on_two_cores(axes.len(), |i| restart(axes[i]));
+    candidates.into_iter().fold(
+        (pose, score),
+        |best, cand| if cand.1 > best.1 { cand } else { best },
+    )
+}
+
+/// How much a model-silhouette pixel outside the segmentation counts against a pose,
+/// relative to a segmented pixel outside the silhouette. Less than one: the part may be partly
+/// hidden (by a box beside it, the tray's wall), and a hidden part's model rightly covers pixels
+/// the network did not segment, while segmented pixels the model misses are errors whatever
+/// hides what. With 1 (plain IoU) the search shrinks an occluded part's silhouette onto its
+/// visible remainder, placing it centimetres too far; 0.5 fixed most of those on a dataset
+/// rendered only for choosing it (BENCHMARKS.md).
+pub(super) const HIDDEN_WEIGHT: f64 = 0.5;
+
+/// Below this overlap score the silhouette search restarts from tilted poses.
+const RESTART_BELOW: f64 = 0.95;
+
+/// The silhouette search's objective: the overlap `inter` of the model silhouette (`sil`
+/// pixels) with the segmentation (`seg` pixels), over their union with the silhouette's excess
+/// weighted by `hidden_weight` ([`HIDDEN_WEIGHT`]; 1 is plain IoU). 1 for a perfect fit.
+fn overlap_score(inter: f64, sil: f64, seg: f64, hidden_weight: f64) -> f64 {
+    let den = inter + hidden_weight * (sil - inter) + (seg - inter);
+    if den <= 0.0 { 0.0 } else { inter / den }
+}
+
+/// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
+/// translation in the camera frame and small rotations about the camera axes through the part —
+/// for the best [`overlap_score`] of the model's silhouette with the segmentation `seg`, in crop
+/// pixels, from `start`, for at most `max_evals` evaluations; `hidden_weight` as in
+/// [`overlap_score`].
+#[allow(clippy::too_many_arguments)]
+fn search_silhouette(
+    model: &SilhouetteModel,
+    start: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+    max_evals: usize,
+    hidden_weight: f64,
+) -> (Isometry3<f64>, f64) {
+    let mut buf = BitMask::new(seg.width, seg.height);
+    let mut crossings = Vec::new();
+    let seg_count = seg.count() as f64;
+    let mesh = &model.mesh;
+    let mut score = |p: &Isometry3<f64>| -> f64 {
+        model.draw(p, k, crop, &mut buf, &mut crossings);
+        let (inter, _) = buf.overlap(seg);
+        overlap_score(inter as f64, buf.count() as f64, seg_count, hidden_weight)
+    };
+    let centre = centroid(mesh).coords;
+    let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
+        let c = p * Point3::from(centre);
+        let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
+        let rot = r * p.rotation;
+        // Rotate about the part's centre, then translate.
+        let t = r * (p.translation.vector - c.coords) + c.coords + Vector3::new(d[0], d[1], d[2]);
+        Isometry3::from_parts(Translation3::from(t), rot)
+    };
+    let z = start.translation.vector.z.max(1e-3);
+    let px = z * crop.sx / k.fx; // one crop pixel at the part's depth, in metres
+    let mut steps = [px, px, 0.01 * z, 0.03, 0.03, 0.03];
+    let mut best = *start;
+    let mut best_score = score(&best);
+    let mut evals = 0;
+    for _round in 0..5 {
+        let mut improved = true;
+        while improved && evals < max_evals {
+            improved = false;
+            for i in 0..6 {
+                for sign in [1.0, -1.0] {
+                    let mut d = [0.0; 6];
+                    d[i] = sign * steps[i];
+                    let cand = apply(&best, &d);
+                    let s = score(&cand);
+                    evals += 1;
+                    if s > best_score + 1e-9 {
+                        best = cand;
+                        best_score = s;
+                        improved = true;
+                        break;
+                    }
+                }
+            }
+        }
+        steps.iter_mut().for_each(|s| *s *= 0.5);
+    }
+    (best, best_score)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A closed box mesh (half extents), the part frame at its bottom centre.
+    fn part_box() -> crate::assets::TriMeshData {
+        let h = [0.011, 0.008, 0.017];
+        let vertices = (0..8)
+            .map(|i| {
+                Point3::new(
+                    if i & 4 != 0 { h[0] } else { -h[0] },
+                    if i & 2 != 0 { h[1] } else { -h[1] },
+                    if i & 1 != 0 { 2.0 * h[2] } else { 0.0 },
+                )
+            })
+            .collect();
+        let triangles = vec![
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ];
+        crate::assets::TriMeshData {
+            vertices,
+            triangles,
+        }
+    }
+
+    fn start_score(
+        mesh: &crate::assets::TriMeshData,
+        p: &Isometry3<f64>,
+        k: &Intrinsics,
+        crop: &Crop,
+        seg: &BitMask,
+    ) -> f64 {
+        let mut buf = BitMask::new(seg.width, seg.height);
+        SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf, &mut Vec::new());
+        overlap_score(
+            buf.overlap(seg).0 as f64,
+            buf.count() as f64,
+            seg.count() as f64,
+            HIDDEN_WEIGHT,
+        )
+    }
+
+    #[test]
+    fn silhouette_refinement_recovers_depth_from_a_mask_and_improves_tilt() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = part_box();
+        assert!(mesh.is_closed_outward());
+        let truth = Isometry3::from_parts(
+            Translation3::new(0.01, -0.005, 0.22),
+            UnitQuaternion::from_euler_angles(2.2, 0.3, 0.4),
+        );
+        let centre = truth * Point3::new(0.0, 0.0, 0.017);
+        let (u, v) = k.project(&centre).expect("in view");
+        let crop = Crop::square(u, v, 160.0, 128);
+        let mut seg = BitMask::new(128, 128);
+        // The target drawn with every triangle; the search fills the outline.
+        let to_crop = |u, v| {
+            let p = crop.to_crop(Vector2::new(u, v));
+            (p.x, p.y)
+        };
+        crate::dataset::geometry::rasterize_silhouette_bits(
+            &mesh, &truth, &k, to_crop, false, &mut seg,
+        );
+        assert!(seg.count() > 1000, "the part covers the crop");
+        // 8 % too far and tilted by 4°.
+        let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(4f64.to_radians(), 0.0, 0.0));
+        let start = Isometry3::from_parts(
+            Translation3::from(truth.translation.vector * 1.08),
+            tilt * truth.rotation,
+        );
+        let model = SilhouetteModel::new(mesh.clone());
+        assert!(model.outline.is_some(), "the search uses the outline fill");
+        let (refined, score) =
+            search_silhouette(&model, &start, &k, &crop, &seg, 300, HIDDEN_WEIGHT);
+        let err = |p: &Isometry3<f64>| (p.translation.vector - truth.translation.vector).norm();
+        assert!(score > 0.97, "final score {score}");
+        assert!(
+            err(&refined) < 0.25 * err(&start),
+            "translation error {} → {}",
+            err(&start),
+            err(&refined)
+        );
+        // The outline constrains depth and position sharply, tilt less so: no worse than the start.
+        assert!(
+            refined.rotation.angle_to(&truth.rotation) < start.rotation.angle_to(&truth.rotation),
+            "rotation error {}°",
+            refined.rotation.angle_to(&truth.rotation).to_degrees()
+        );
+        assert!(score > super::tests::start_score(&mesh, &start, &k, &crop, &seg));
+    }
+
+    #[test]
+    fn a_partly_hidden_part_is_not_pushed_away_to_fit_its_visible_remainder() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = part_box();
+        let truth = Isometry3::from_parts(
+            Translation3::new(0.004, 0.002, 0.2),
+            UnitQuaternion::from_euler_angles(2.0, 0.4, 0.6),
+        );
+        let (u, v) = k
+            .project(&(truth * Point3::new(0.0, 0.0, 0.017)))
+            .expect("in view");
+        let crop = Crop::square(u, v, 150.0, 128);
+        let model = SilhouetteModel::new(mesh.clone());
+        let mut full = BitMask::new(128, 128);
+        model.draw(&truth, &k, &crop, &mut full, &mut Vec::new());
+        // A box in front hides the bottom quarter of the part's rows.
+        let rows: Vec<usize> = (0..128)
+            .filter(|&y| (0..128).any(|x| full.get(x, y)))
+            .collect();
+        let cut = rows[0] + (rows.len() as f64 * 0.75) as usize;
+        let mut seen = BitMask::new(128, 128);
+        for y in rows[0]..cut {
+            for x in 0..128 {
+                if full.get(x, y) {
+                    seen.set(x, y);
+                }
+            }
+        }
+        assert!(seen.count() < full.count() * 17 / 20, "a real occlusion");
+        // Started 5 % too far (a PnP depth error), the search comes back towards the truth.
+        let start = Isometry3::from_parts(
+            Translation3::from(truth.translation.vector * 1.05),
+            truth.rotation,
+        );
+        let (found, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, HIDDEN_WEIGHT);
+        let depth_err =
+            |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
+        assert!(
+            depth_err(&found) < 0.5 * depth_err(&start),
+            "depth error {:.1} mm → {:.1} mm",
+            depth_err(&start) * 1e3,
+            depth_err(&found) * 1e3
+        );
+        // The same search on plain IoU, which a smaller outline over the visible remainder
+        // suits, hardly corrects the depth.
+        let (plain, _) = search_silhouette(&model, &start, &k, &crop, &seen, 300, 1.0);
+        assert!(
+            depth_err(&plain) > 0.8 * depth_err(&start),
+            "plain IoU: depth error {:.1} mm → {:.1} mm",
+            depth_err(&start) * 1e3,
+            depth_err(&plain) * 1e3
+        );
+    }
+}
