@@ -132,13 +132,14 @@ impl SceneAnnotations {
         mesh: &TriMeshData,
         symmetry: &Symmetry,
     ) -> std::io::Result<()> {
-        let json = |v: serde_json::Value| serde_json::to_vec_pretty(&v).unwrap_or_default();
+        let json =
+            |v: serde_json::Value| serde_json::to_vec_pretty(&v).map_err(std::io::Error::other);
         let scene = dir.join(SCENE);
-        std::fs::write(scene.join("scene_camera.json"), json(self.camera.into()))?;
-        std::fs::write(scene.join("scene_gt.json"), json(self.gt.into()))?;
-        std::fs::write(scene.join("scene_gt_info.json"), json(self.gt_info.into()))?;
+        std::fs::write(scene.join("scene_camera.json"), json(self.camera.into())?)?;
+        std::fs::write(scene.join("scene_gt.json"), json(self.gt.into())?)?;
+        std::fs::write(scene.join("scene_gt_info.json"), json(self.gt_info.into())?)?;
         let cam = serde_json::json!({"cx": k.cx, "cy": k.cy, "depth_scale": 1.0, "fx": k.fx, "fy": k.fy, "height": k.height, "width": k.width});
-        std::fs::write(dir.join("camera.json"), json(cam))?;
+        std::fs::write(dir.join("camera.json"), json(cam)?)?;
         let mm = scaled(mesh, 1000.0);
         std::fs::write(
             dir.join("models/obj_000001.ply"),
@@ -146,7 +147,7 @@ impl SceneAnnotations {
         )?;
         std::fs::write(
             dir.join("models/models_info.json"),
-            json(serde_json::json!({"1": model_info(&mm, symmetry)})),
+            json(serde_json::json!({"1": model_info(&mm, symmetry)}))?,
         )
     }
 }

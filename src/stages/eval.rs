@@ -137,7 +137,45 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
             message: e.to_string(),
         })
     })?;
-    let symmetry = part.symmetry;
+    let idx = eval_indices(opts, &est, &ds, &mdir, &ds_dir)?;
+    let pts = model_points(&ds.model, 500);
+    let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);
+    let mut items = Vec::new();
+    let mut times = Vec::new();
+    for &i in &idx {
+        let (item, t) = score_image(&mut est, &ds, i, &pts, &part.symmetry)?;
+        items.push(item);
+        times.extend(t);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary = summarise(&items, &times, ds.model.diameter());
+    let json = serde_json::json!({
+        "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match part.symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
+        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
+    });
+    let path = Artefacts::eval_of(&mdir);
+    let io = |cause| StageError::Io {
+        path: path.clone(),
+        cause,
+    };
+    let text = serde_json::to_string_pretty(&json).map_err(|e| io(std::io::Error::other(e)))?;
+    AtomicFile::write_all(&path, text.as_bytes()).map_err(io)?;
+    Ok(EvalOutcome {
+        path,
+        summary,
+        items,
+    })
+}
+
+/// The images to evaluate: the model's held-out split (or every image), at most `limit`.
+fn eval_indices(
+    opts: &EvalOptions,
+    est: &PvNetEstimator,
+    ds: &PoseDataset,
+    mdir: &std::path::Path,
+    ds_dir: &std::path::Path,
+) -> Result<Vec<usize>, StageError> {
     let candidates: Vec<usize> = if opts.all_images {
         (0..ds.samples.len()).collect()
     } else {
@@ -154,41 +192,47 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
             ),
         }));
     }
-    let idx: Vec<usize> = candidates
+    Ok(candidates
         .into_iter()
         .take(opts.limit.unwrap_or(usize::MAX))
-        .collect();
-    let pts = model_points(&ds.model, 500);
-    let diameter = ds.model.diameter();
-    let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);
-    let mut items = Vec::new();
-    let mut times = Vec::new();
-    for &i in &idx {
-        let s = &ds.samples[i];
-        let img = Image {
-            width: ds.k.width,
-            height: ds.k.height,
-            rgb: s.rgb.clone(),
-        };
-        let item = match est.estimate(&img, &ds.k) {
-            Ok(mut e) => {
-                // Compared in the symmetry's canonical frame, as the labels are: a turn about
-                // the axis of a turned part is not an error (ADD-S ignores it anyway).
-                e.pose = crate::dataset::sampling::canonical_label(&e.pose, &symmetry);
-                times.push(e.times);
-                EvalItem {
-                    index: i,
-                    found: true,
-                    add: add(&pts, &e.pose, &s.pose),
-                    add_s: add_s(&pts, &e.pose, &s.pose),
-                    proj_2d: proj_2d(&pts, &e.pose, &s.pose, &ds.k),
-                    translation: (e.pose.translation.vector - s.pose.translation.vector).norm(),
-                    rotation: rotation_error(&e.pose.rotation, &s.pose.rotation, &symmetry),
-                    mask_iou: mask_iou(&e.mask, &s.mask),
-                    depth_error: e.pose.translation.vector.z - s.pose.translation.vector.z,
-                }
-            }
-            Err(crate::pose::PoseError::NotFound(_)) => EvalItem {
+        .collect())
+}
+
+/// The metrics of the estimate on image `i` (a part not found scores the worst), and the
+/// estimate's stage times.
+fn score_image(
+    est: &mut PvNetEstimator,
+    ds: &PoseDataset,
+    i: usize,
+    pts: &[nalgebra::Point3<f64>],
+    symmetry: &Symmetry,
+) -> Result<(EvalItem, Option<crate::pose::StageTimes>), StageError> {
+    let s = &ds.samples[i];
+    let img = Image {
+        width: ds.k.width,
+        height: ds.k.height,
+        rgb: s.rgb.clone(),
+    };
+    match est.estimate(&img, &ds.k) {
+        Ok(mut e) => {
+            // Compared in the symmetry's canonical frame, as the labels are: a turn about the
+            // axis of a turned part is not an error (ADD-S ignores it anyway).
+            e.pose = crate::dataset::sampling::canonical_label(&e.pose, symmetry);
+            let item = EvalItem {
+                index: i,
+                found: true,
+                add: add(pts, &e.pose, &s.pose),
+                add_s: add_s(pts, &e.pose, &s.pose),
+                proj_2d: proj_2d(pts, &e.pose, &s.pose, &ds.k),
+                translation: (e.pose.translation.vector - s.pose.translation.vector).norm(),
+                rotation: rotation_error(&e.pose.rotation, &s.pose.rotation, symmetry),
+                mask_iou: mask_iou(&e.mask, &s.mask),
+                depth_error: e.pose.translation.vector.z - s.pose.translation.vector.z,
+            };
+            Ok((item, Some(e.times)))
+        }
+        Err(crate::pose::PoseError::NotFound(_)) => {
+            let item = EvalItem {
                 index: i,
                 found: false,
                 add: f64::INFINITY,
@@ -198,17 +242,19 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
                 rotation: std::f64::consts::PI,
                 mask_iou: 0.0,
                 depth_error: f64::NAN,
-            },
-            Err(e) => return Err(e.into()),
-        };
-        items.push(item);
-        bar.inc(1);
+            };
+            Ok((item, None))
+        }
+        Err(e) => Err(e.into()),
     }
-    bar.finish_and_clear();
+}
+
+/// The accuracies, medians and mean stage times over the evaluated images.
+fn summarise(items: &[EvalItem], times: &[crate::pose::StageTimes], diameter: f64) -> EvalSummary {
     let n = items.len().max(1) as f64;
     let frac = |f: &dyn Fn(&EvalItem) -> bool| items.iter().filter(|i| f(i)).count() as f64 / n;
     let nt = times.len().max(1) as f64;
-    let summary = EvalSummary {
+    EvalSummary {
         images: items.len(),
         not_found: items.iter().filter(|i| !i.found).count(),
         add_accuracy: frac(&|i| i.add < 0.1 * diameter),
@@ -230,27 +276,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         mean_network_ms: times.iter().map(|t| t.network_ms).sum::<f64>() / nt,
         mean_voting_ms: times.iter().map(|t| t.voting_ms).sum::<f64>() / nt,
         mean_pnp_ms: times.iter().map(|t| t.pnp_ms).sum::<f64>() / nt,
-    };
-    let json = serde_json::json!({
-        "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
-        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
-    });
-    let path = Artefacts::eval_of(&mdir);
-    AtomicFile::write_all(
-        &path,
-        serde_json::to_string_pretty(&json)
-            .unwrap_or_default()
-            .as_bytes(),
-    )
-    .map_err(|e| StageError::Io {
-        path: path.clone(),
-        cause: e,
-    })?;
-    Ok(EvalOutcome {
-        path,
-        summary,
-        items,
-    })
+    }
 }
 
 fn finite(v: f64) -> Option<f64> {

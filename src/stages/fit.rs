@@ -88,6 +88,10 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     let artefacts = Artefacts::new(scenario, &opts.recordings_root);
     let demo_path = artefacts.demo();
     let demo = read_demo(&demo_path)?;
+    let dmp_err = |cause| StageError::Dmp {
+        path: demo_path.clone(),
+        cause,
+    };
     let gripper: Vec<String> = scenario
         .file
         .robot
@@ -107,33 +111,66 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         .iter()
         .map(|(n, t)| (n.clone(), vec![t.clone()]))
         .collect();
-    let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(|source| {
-        StageError::Dmp {
-            path: demo_path.clone(),
-            cause: source,
-        }
-    })?;
+    let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(dmp_err)?;
+    let (reproduction_rms, reproduced) = reproduce(&skill, &segments).map_err(dmp_err)?;
+    let joint_ranges: Vec<f64> = (0..names.len())
+        .map(|j| {
+            let it = demo.samples.iter().map(|s| s.q[joints[j]]);
+            it.clone().fold(f64::NEG_INFINITY, f64::max) - it.fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let file = SkillFile {
+        format: "simrig.skill/1".into(),
+        simrig_version: crate::VERSION.into(),
+        demo_hash: demo.hash.clone(),
+        scenario_hash: scenario.hash.clone(),
+        gripper_after: gripper_after(&demo),
+        skill,
+        reproduction_rms,
+    };
+    let skill_path = artefacts.skill();
+    let io = |cause| StageError::Io {
+        path: skill_path.clone(),
+        cause,
+    };
+    let json = serde_json::to_vec_pretty(&file).map_err(|e| io(std::io::Error::other(e)))?;
+    let skill_path = AtomicFile::write_all(&skill_path, &json).map_err(io)?;
+    let rrd = match opts.write_rrd {
+        true => Some(log_reproduction(&artefacts.fit_rrd(), &names, &reproduced)?),
+        false => None,
+    };
+    Ok(FitOutcome {
+        skill_path,
+        rrd,
+        skill: file,
+        joint_ranges,
+    })
+}
 
-    // Replay from the demonstration's start with its goals, and compare.
+/// One sample of the demonstration beside the skill's reproduction: (time, demo q, DMP q).
+type Reproduced = (f64, Vec<f64>, Vec<f64>);
+
+/// Replays the skill from the demonstration's start with its goals: the RMS error per joint
+/// against the demonstration, and the paired samples.
+fn reproduce(
+    skill: &Skill,
+    segments: &[(String, Trajectory)],
+) -> Result<(Vec<f64>, Vec<Reproduced>), crate::dmp::DmpError> {
+    let n = skill.joint_names.len();
     let dt = 0.01;
     let first = &segments[0].1;
-    let plan = skill
-        .plan(
-            &first.y[0],
-            &vec![0.0; names.len()],
-            &skill.demo_goals(),
-            1.0,
-            dt,
-            1e-4,
-        )
-        .map_err(|source| StageError::Dmp {
-            path: demo_path.clone(),
-            cause: source,
-        })?;
-    let mut sq = vec![0.0; names.len()];
+    let plan = skill.plan(
+        &first.y[0],
+        &vec![0.0; n],
+        &skill.demo_goals(),
+        1.0,
+        dt,
+        1e-4,
+    )?;
+    let mut sq = vec![0.0; n];
     let mut count = 0usize;
     let mut t0 = 0.0;
-    let mut reproduced: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut reproduced = Vec::new();
     for (i, (_, seg)) in segments.iter().enumerate() {
         let idx: Vec<usize> = (0..plan.t.len())
             .filter(|&k| plan.segment[k] == i)
@@ -147,7 +184,7 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
                     .abs()
                     .total_cmp(&(plan.t[b] - target).abs())
             }) {
-                for j in 0..names.len() {
+                for j in 0..n {
                     sq[j] += (plan.y[p][j] - seg.y[k][j]).powi(2);
                 }
                 count += 1;
@@ -156,18 +193,16 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         }
         t0 += seg.duration();
     }
-    let reproduction_rms: Vec<f64> = sq
+    let rms = sq
         .iter()
         .map(|s| (s / count.max(1) as f64).sqrt())
         .collect();
-    let joint_ranges: Vec<f64> = (0..names.len())
-        .map(|j| {
-            let it = demo.samples.iter().map(|s| s.q[joints[j]]);
-            it.clone().fold(f64::NEG_INFINITY, f64::max) - it.fold(f64::INFINITY, f64::min)
-        })
-        .collect();
-    let gripper_after = demo
-        .subtasks
+    Ok((rms, reproduced))
+}
+
+/// The gripper command in force at the end of each sub-task of the demonstration.
+fn gripper_after(demo: &Demo) -> Vec<String> {
+    demo.subtasks
         .iter()
         .map(|span| {
             demo.gripper_events
@@ -177,54 +212,28 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
                 .map(|(_, c)| c.clone())
                 .unwrap_or_else(|| "open".into())
         })
-        .collect();
-    let file = SkillFile {
-        format: "simrig.skill/1".into(),
-        simrig_version: crate::VERSION.into(),
-        demo_hash: demo.hash.clone(),
-        scenario_hash: scenario.hash.clone(),
-        gripper_after,
-        skill,
-        reproduction_rms,
-    };
-    let skill_path = artefacts.skill();
-    let json = serde_json::to_vec_pretty(&file).map_err(|e| StageError::Io {
-        path: skill_path.clone(),
-        cause: std::io::Error::other(e),
-    })?;
-    let skill_path =
-        AtomicFile::write_all(&skill_path, &json).map_err(|source| StageError::Io {
-            path: skill_path.clone(),
-            cause: source,
-        })?;
+        .collect()
+}
 
-    let rrd = if opts.write_rrd {
-        let r = RrdRecorder::create(&artefacts.fit_rrd(), "simrig_fit")?;
-        for (t, demo_q, dmp_q) in &reproduced {
-            r.set_time(*t);
-            for (j, name) in names.iter().enumerate() {
+/// `fit.rrd`: each joint's demonstration and reproduction as two plots.
+fn log_reproduction(
+    path: &std::path::Path,
+    names: &[String],
+    reproduced: &[Reproduced],
+) -> Result<PathBuf, StageError> {
+    let r = RrdRecorder::create(path, "simrig_fit")?;
+    for (t, demo_q, dmp_q) in reproduced {
+        r.set_time(*t);
+        for (j, name) in names.iter().enumerate() {
+            for (which, q) in [("demo", demo_q), ("dmp", dmp_q)] {
                 r.rec()
                     .log(
-                        format!("joints/{name}/demo"),
-                        &rerun::Scalars::new([demo_q[j]]),
-                    )
-                    .map_err(|e| r.err(e))?;
-                r.rec()
-                    .log(
-                        format!("joints/{name}/dmp"),
-                        &rerun::Scalars::new([dmp_q[j]]),
+                        format!("joints/{name}/{which}"),
+                        &rerun::Scalars::new([q[j]]),
                     )
                     .map_err(|e| r.err(e))?;
             }
         }
-        Some(r.finish()?)
-    } else {
-        None
-    };
-    Ok(FitOutcome {
-        skill_path,
-        rrd,
-        skill: file,
-        joint_ranges,
-    })
+    }
+    Ok(r.finish()?)
 }

@@ -99,6 +99,45 @@ impl TrainObserver for Observer {
     }
 }
 
+/// The training settings of the net from the scenario's (`epochs` overrides its count).
+fn train_config(scenario: &Scenario, tc: &TrainingConfig, epochs: Option<usize>) -> TrainConfig {
+    TrainConfig {
+        input_size: tc.input_size,
+        epochs: epochs.unwrap_or(tc.epochs),
+        batch: tc.batch.max(1),
+        lr: tc.learning_rate.get(),
+        val_fraction: tc.val_fraction.get(),
+        base_channels: tc.base_channels.max(1) as i64,
+        keypoints: tc.keypoints.max(3),
+        val_every: tc.val_every,
+        val_images: 50,
+        seed: scenario.file.seed,
+        threads: tc.threads,
+        crop_fill: crate::pose::data::FILL,
+    }
+}
+
+/// The model folder to continue from: `out`, when asked to resume and it holds a model.
+fn resume_from<'a>(opts: &TrainOptions, out: &'a std::path::Path) -> Option<&'a std::path::Path> {
+    let resume = (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out);
+    if let Some(r) = resume {
+        tracing::info!("resuming from {}", r.display());
+    }
+    resume
+}
+
+/// `train_log.json`: the loss and validation of every epoch.
+fn write_log(path: &std::path::Path, log: &[EpochLog]) -> Result<(), StageError> {
+    let io = |cause| StageError::Io {
+        path: path.to_path_buf(),
+        cause,
+    };
+    let json = serde_json::to_string_pretty(log).map_err(|e| io(std::io::Error::other(e)))?;
+    AtomicFile::write_all(path, json.as_bytes())
+        .map(|_| ())
+        .map_err(io)
+}
+
 /// Runs the train stage.
 pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, StageError> {
     let t0 = std::time::Instant::now();
@@ -113,20 +152,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         .clone()
         .unwrap_or_else(|| artefacts.model().to_path_buf());
     let ds = PoseDataset::load(&ds_dir, opts.limit, opts.progress)?;
-    let cfg = TrainConfig {
-        input_size: tc.input_size,
-        epochs: opts.epochs.unwrap_or(tc.epochs),
-        batch: tc.batch.max(1),
-        lr: tc.learning_rate.get(),
-        val_fraction: tc.val_fraction.get(),
-        base_channels: tc.base_channels.max(1) as i64,
-        keypoints: tc.keypoints.max(3),
-        val_every: tc.val_every,
-        val_images: 50,
-        seed: scenario.file.seed,
-        threads: tc.threads,
-        crop_fill: crate::pose::data::FILL,
-    };
+    let cfg = train_config(scenario, &tc, opts.epochs);
     let msha = manifest_sha(&ds_dir);
     let hash = model_inputs_hash(
         &msha,
@@ -138,11 +164,12 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     );
     let steps =
         (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
-    let rrd_path = out.with_file_name("train.rrd");
-    let rrd = if opts.write_rrd {
-        Some(RrdRecorder::create(&rrd_path, "simrig_train")?)
-    } else {
-        None
+    let rrd = match opts.write_rrd {
+        true => Some(RrdRecorder::create(
+            &out.with_file_name("train.rrd"),
+            "simrig_train",
+        )?),
+        false => None,
     };
     let mut obs = Observer {
         bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress),
@@ -158,38 +185,26 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         cfg.epochs,
         device_name(crate::pose::infer::pick_device())
     );
-    let resume =
-        (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out.as_path());
-    if let Some(r) = resume {
-        tracing::info!("resuming from {}", r.display());
-    }
+    let resume = resume_from(opts, &out);
     let checkpoints = crate::pose::train::Checkpoints {
         resume,
         save_to: Some(out.as_path()),
     };
-    let trained = train_net(
-        &ds,
-        &cfg,
-        DatasetRef {
-            dir: ds_dir.clone(),
-            manifest_sha256: msha,
+    let dataset = DatasetRef {
+        dir: ds_dir.clone(),
+        manifest_sha256: msha,
+    };
+    let interrupt = opts.interrupt.clone();
+    let trained = train_net(&ds, &cfg, dataset, hash, checkpoints, &mut obs, interrupt).map_err(
+        |e| match e {
+            crate::pose::PoseError::Interrupted => StageError::Interrupted,
+            e => StageError::Pose(e),
         },
-        hash,
-        checkpoints,
-        &mut obs,
-        opts.interrupt.clone(),
-    )
-    .map_err(|e| match e {
-        crate::pose::PoseError::Interrupted => StageError::Interrupted,
-        e => StageError::Pose(e),
-    })?;
+    )?;
     obs.bar.finish_and_clear();
     let dir = save_model(&trained.estimator, &out)?;
     let log = trained.log.clone();
-    let log_json = serde_json::to_string_pretty(&log).unwrap_or_default();
-    let lp = out.with_file_name("train_log.json");
-    AtomicFile::write_all(&lp, log_json.as_bytes())
-        .map_err(|e| StageError::Io { path: lp, cause: e })?;
+    write_log(&out.with_file_name("train_log.json"), &log)?;
     if let Some(r) = obs.rrd.take() {
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;
