@@ -167,6 +167,125 @@ pub struct Dmp {
 /// Minimum samples for a fit.
 pub const MIN_FIT_SAMPLES: usize = 10;
 
+/// The range a demonstration covers in DoF `j` (at least 1e-9).
+fn demo_range(d: &Trajectory, j: usize) -> f64 {
+    let (lo, hi) =
+        d.y.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                (lo.min(r[j]), hi.max(r[j]))
+            });
+    (hi - lo).max(1e-9)
+}
+
+/// The sums the forcing-term regression needs: LWR Σψξf and Σψξ² per basis; ridge the
+/// normal equations.
+struct Regressors {
+    num: Vec<Vec<f64>>,
+    den: Vec<f64>,
+    ata: nalgebra::DMatrix<f64>,
+    atb: Vec<nalgebra::DVector<f64>>,
+    psi: Vec<f64>,
+}
+
+impl Regressors {
+    fn new(nb: usize, dofs: usize) -> Self {
+        Self {
+            num: vec![vec![0.0; nb]; dofs],
+            den: vec![0.0; nb],
+            ata: nalgebra::DMatrix::<f64>::zeros(nb, nb),
+            atb: vec![nalgebra::DVector::<f64>::zeros(nb); dofs],
+            psi: vec![0.0; nb],
+        }
+    }
+
+    /// Adds one demonstration's forcing-term targets.
+    fn add(&mut self, d: &Trajectory, params: &DmpParams, basis: &Basis, goal_scaled: &[bool]) {
+        let (nb, dofs) = (self.den.len(), goal_scaled.len());
+        let (az, bz) = (params.alpha_z, params.beta_z);
+        let tau = d.duration();
+        let t0 = d.t[0];
+        let (_, yd, ydd) = smooth_derivatives(&d.t, &d.y, params.smoothing_half_window);
+        let y0 = &d.y[0];
+        let g = &d.y[d.y.len() - 1];
+        let s: Vec<f64> = (0..dofs)
+            .map(|j| {
+                if goal_scaled[j] {
+                    nonzero(g[j] - y0[j])
+                } else {
+                    demo_range(d, j)
+                }
+            })
+            .collect();
+        let psi = &mut self.psi;
+        for k in 0..d.t.len() {
+            let x = params.canonical.phase_at(d.t[k] - t0, tau);
+            let sum = basis.eval(x, psi).max(1e-300);
+            if matches!(params.regression, Regression::Ridge { .. }) {
+                for a in 0..nb {
+                    let pa = psi[a] / sum * x;
+                    if pa == 0.0 {
+                        continue;
+                    }
+                    for b in 0..nb {
+                        self.ata[(a, b)] += pa * psi[b] / sum * x;
+                    }
+                }
+            }
+            for j in 0..dofs {
+                let f = tau * tau * ydd[k][j] - az * (bz * (g[j] - d.y[k][j]) - tau * yd[k][j]);
+                let target = f / s[j];
+                match params.regression {
+                    Regression::Lwr => {
+                        let xt = x * target;
+                        for (acc, p) in self.num[j].iter_mut().zip(psi.iter()) {
+                            *acc += p * xt;
+                        }
+                    }
+                    Regression::Ridge { .. } => {
+                        for i in 0..nb {
+                            self.atb[j][i] += psi[i] / sum * x * target;
+                        }
+                    }
+                }
+            }
+            if params.regression == Regression::Lwr {
+                for i in 0..nb {
+                    self.den[i] += psi[i] * x * x;
+                }
+            }
+        }
+    }
+
+    /// The basis weights of every DoF.
+    fn solve(self, regression: Regression) -> Result<Vec<Vec<f64>>, DmpError> {
+        let nb = self.den.len();
+        Ok(match regression {
+            Regression::Lwr => self
+                .num
+                .iter()
+                .map(|n| {
+                    n.iter()
+                        .zip(&self.den)
+                        .map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 })
+                        .collect()
+                })
+                .collect(),
+            Regression::Ridge { lambda } => {
+                let m = self.ata + nalgebra::DMatrix::<f64>::identity(nb, nb) * lambda.max(0.0);
+                let chol = m.cholesky().ok_or_else(|| {
+                    DmpError::Parameter(
+                        "ridge normal equations are singular: increase ridge_lambda".into(),
+                    )
+                })?;
+                self.atb
+                    .iter()
+                    .map(|b| chol.solve(b).iter().copied().collect())
+                    .collect()
+            }
+        })
+    }
+}
+
 impl Dmp {
     /// Fits a DMP to one or more demonstrations of the same motion (same DoFs).
     pub fn fit(demos: &[Trajectory], params: DmpParams) -> Result<Self, DmpError> {
@@ -195,19 +314,10 @@ impl Dmp {
             }
         }
         let basis = Basis::new(params.n_basis, &params.canonical);
-        let nb = basis.len();
         let y0_demo = first.y[0].clone();
         let g_demo = first.y[first.y.len() - 1].clone();
-        let range = |d: &Trajectory, j: usize| {
-            let (lo, hi) =
-                d.y.iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
-                        (lo.min(r[j]), hi.max(r[j]))
-                    });
-            (hi - lo).max(1e-9)
-        };
         let amplitude_demo: Vec<f64> = (0..dofs)
-            .map(|j| demos.iter().map(|d| range(d, j)).sum::<f64>() / demos.len() as f64)
+            .map(|j| demos.iter().map(|d| demo_range(d, j)).sum::<f64>() / demos.len() as f64)
             .collect();
         let goal_scaled: Vec<bool> = (0..dofs)
             .map(|j| match params.scaling {
@@ -217,89 +327,11 @@ impl Dmp {
                 }
             })
             .collect();
-
-        // Accumulators: LWR needs Σψξf and Σψξ² per basis; ridge needs the normal equations.
-        let mut num = vec![vec![0.0; nb]; dofs];
-        let mut den = vec![0.0; nb];
-        let mut ata = nalgebra::DMatrix::<f64>::zeros(nb, nb);
-        let mut atb = vec![nalgebra::DVector::<f64>::zeros(nb); dofs];
-        let mut psi = vec![0.0; nb];
-        let (az, bz) = (params.alpha_z, params.beta_z);
+        let mut acc = Regressors::new(basis.len(), dofs);
         for d in demos {
-            let tau = d.duration();
-            let t0 = d.t[0];
-            let (_, yd, ydd) = smooth_derivatives(&d.t, &d.y, params.smoothing_half_window);
-            let y0 = &d.y[0];
-            let g = &d.y[d.y.len() - 1];
-            let s: Vec<f64> = (0..dofs)
-                .map(|j| {
-                    if goal_scaled[j] {
-                        nonzero(g[j] - y0[j])
-                    } else {
-                        range(d, j)
-                    }
-                })
-                .collect();
-            for k in 0..d.t.len() {
-                let x = params.canonical.phase_at(d.t[k] - t0, tau);
-                let sum = basis.eval(x, &mut psi).max(1e-300);
-                if matches!(params.regression, Regression::Ridge { .. }) {
-                    for a in 0..nb {
-                        let pa = psi[a] / sum * x;
-                        if pa == 0.0 {
-                            continue;
-                        }
-                        for b in 0..nb {
-                            ata[(a, b)] += pa * psi[b] / sum * x;
-                        }
-                    }
-                }
-                for j in 0..dofs {
-                    let f = tau * tau * ydd[k][j] - az * (bz * (g[j] - d.y[k][j]) - tau * yd[k][j]);
-                    let target = f / s[j];
-                    match params.regression {
-                        Regression::Lwr => {
-                            let xt = x * target;
-                            for (acc, p) in num[j].iter_mut().zip(&psi) {
-                                *acc += p * xt;
-                            }
-                        }
-                        Regression::Ridge { .. } => {
-                            for i in 0..nb {
-                                atb[j][i] += psi[i] / sum * x * target;
-                            }
-                        }
-                    }
-                }
-                if params.regression == Regression::Lwr {
-                    for i in 0..nb {
-                        den[i] += psi[i] * x * x;
-                    }
-                }
-            }
+            acc.add(d, &params, &basis, &goal_scaled);
         }
-        let weights = match params.regression {
-            Regression::Lwr => num
-                .iter()
-                .map(|n| {
-                    n.iter()
-                        .zip(&den)
-                        .map(|(a, b)| if *b > 1e-300 { a / b } else { 0.0 })
-                        .collect()
-                })
-                .collect(),
-            Regression::Ridge { lambda } => {
-                let m = ata + nalgebra::DMatrix::<f64>::identity(nb, nb) * lambda.max(0.0);
-                let chol = m.cholesky().ok_or_else(|| {
-                    DmpError::Parameter(
-                        "ridge normal equations are singular: increase ridge_lambda".into(),
-                    )
-                })?;
-                atb.iter()
-                    .map(|b| chol.solve(b).iter().copied().collect())
-                    .collect()
-            }
-        };
+        let weights = acc.solve(params.regression)?;
         Ok(Self {
             params,
             basis,
@@ -453,6 +485,33 @@ struct StepCache {
     transition: [[f64; 4]; 2],
 }
 
+impl StepCache {
+    /// The exact transition of the linear part over a sub-step `h` at time constant `tau`
+    /// (`slowdown` and `h` key the cache), the phase decay and the goal filter's gain.
+    fn new(p: &DmpParams, h: f64, slowdown: f64, tau: f64) -> Self {
+        let it = 1.0 / tau;
+        let alpha_g = p.alpha_z / 2.0;
+        #[rustfmt::skip]
+        let m = nalgebra::Matrix4::new(
+            0.0, it, 0.0, 0.0,
+            -p.alpha_z * p.beta_z * it, -p.alpha_z * it, it, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+            0.0, 0.0, 0.0, 0.0,
+        );
+        let e = (m * h).exp();
+        Self {
+            h,
+            slowdown,
+            phase_factor: (-p.canonical.alpha_x * h / tau).exp(),
+            goal_gain: 1.0 - (-alpha_g * h / tau).exp(),
+            transition: [
+                [e[(0, 0)], e[(0, 1)], e[(0, 2)], e[(0, 3)]],
+                [e[(1, 0)], e[(1, 1)], e[(1, 2)], e[(1, 3)]],
+            ],
+        }
+    }
+}
+
 /// A DMP being executed: integrates the transformation systems exactly for a forcing term that
 /// is linear over each sub-step (sub-steps of at most 2 ms), the phase in closed form, a
 /// first-order goal filter for online goal changes, and phase stopping on tracking error.
@@ -559,40 +618,10 @@ impl DmpRollout<'_> {
         let n_sub = (dt / 0.002).ceil().max(1.0) as usize;
         let h = dt / n_sub as f64;
         let p = self.dmp.params;
-        let alpha_g = p.alpha_z / 2.0;
         let n = self.y.len();
         // Per-step constants, recomputed only when h or the slowdown change.
         if self.step_cache.h != h || self.step_cache.slowdown != slowdown {
-            let it = 1.0 / tau;
-            let m = nalgebra::Matrix4::new(
-                0.0,
-                it,
-                0.0,
-                0.0,
-                -p.alpha_z * p.beta_z * it,
-                -p.alpha_z * it,
-                it,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                1.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            );
-            let e = (m * h).exp();
-            self.step_cache = StepCache {
-                h,
-                slowdown,
-                phase_factor: (-p.canonical.alpha_x * h / tau).exp(),
-                goal_gain: 1.0 - (-alpha_g * h / tau).exp(),
-                transition: [
-                    [e[(0, 0)], e[(0, 1)], e[(0, 2)], e[(0, 3)]],
-                    [e[(1, 0)], e[(1, 1)], e[(1, 2)], e[(1, 3)]],
-                ],
-            };
+            self.step_cache = StepCache::new(&p, h, slowdown, tau);
         }
         let c = self.step_cache;
         let [e0, e1] = c.transition;
