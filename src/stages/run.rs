@@ -84,18 +84,15 @@ pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) 
     }
 }
 
-/// Runs the trials.
-pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
-    let started = now_rfc3339();
-    let invalid = |key: &str, message: &str| {
-        StageError::Scenario(crate::scenario::ScenarioError::Invalid {
-            path: scenario.path.clone(),
-            key: key.into(),
-            message: message.into(),
-        })
-    };
+/// The run's settings: the scenario's trials section with the command line's overrides, and
+/// the scenario with the seed override.
+fn run_settings(
+    scenario: &Scenario,
+    opts: &RunOptions,
+) -> Result<(crate::scenario::TrialsConfig, Scenario), StageError> {
     let mut settings = scenario.file.trials.clone().ok_or_else(|| {
         invalid(
+            scenario,
             "trials",
             "missing: `simrig run` needs a trials section (count, offset_range)",
         )
@@ -106,25 +103,41 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     if let Some(p) = opts.perception {
         settings.perception = p;
     }
-    let perception = settings.perception;
     let mut scenario = scenario.clone();
     if let Some(s) = opts.seed {
         scenario.file.seed = s;
     }
-    let scenario = &scenario;
+    Ok((settings, scenario))
+}
+
+fn invalid(scenario: &Scenario, key: &str, message: &str) -> StageError {
+    StageError::Scenario(crate::scenario::ScenarioError::Invalid {
+        path: scenario.path.clone(),
+        key: key.into(),
+        message: message.into(),
+    })
+}
+
+/// Runs the trials.
+pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageError> {
+    let started = now_rfc3339();
+    let (settings, scenario) = run_settings(scenario, opts)?;
+    let (scenario, perception) = (&scenario, settings.perception);
+    let root = &opts.recordings_root;
     let built = ensure_artefacts(
         scenario,
-        &opts.recordings_root,
+        root,
         perception,
         opts.progress,
         opts.interrupt.clone(),
     )?;
     // The run's own time starts here: building artefacts is not trial time.
     let t0 = std::time::Instant::now();
-    let artefacts_at = Artefacts::new(scenario, &opts.recordings_root);
+    let artefacts_at = Artefacts::new(scenario, root);
     let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
     let part_path = scenario.resolve(&scenario.file.part.model);
-    let part = PartModel::load(&part_path).map_err(|e| invalid("part.model", &e.to_string()))?;
+    let part =
+        PartModel::load(&part_path).map_err(|e| invalid(scenario, "part.model", &e.to_string()))?;
     let k = super::dataset::intrinsics(scenario)?;
     let camera = CellCamera::new(scenario, k, &part)?;
     let device = pick_device();
@@ -134,13 +147,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         "skill_sha256".to_string(),
         crate::math::sha256_hex(skill_text.as_bytes()),
     );
-    let (mut estimator, precision) = load_estimator(
-        scenario,
-        &opts.recordings_root,
-        perception,
-        device,
-        &mut artefacts,
-    )?;
+    let (mut estimator, precision) =
+        load_estimator(scenario, root, perception, device, &mut artefacts)?;
     let id = run_id(scenario.file.seed, perception, opts.shard);
     let out = opts
         .out
@@ -154,33 +162,23 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
             cause: source,
         })?;
     prepare_run_dir(&out)?;
-    let rrd = if opts.write_rrd {
-        let r = RrdRecorder::create(&out.join(RUN_RRD), "simrig_run")?;
-        let world = crate::world::World::from_scenario(scenario)?;
-        r.log_robot_visuals(&world.robot.model)?;
-        Some(r)
-    } else {
-        None
+    let rrd = match opts.write_rrd {
+        true => Some(open_run_rrd(&out, scenario)?),
+        false => None,
     };
     let indices: Vec<usize> = (0..settings.count)
         .filter(|i| opts.shard.is_none_or(|(s, n)| i % n == s))
         .collect();
-    tracing::info!(
-        "{} trials{} with {} perception on {} / {}{}",
-        indices.len(),
-        opts.shard
-            .map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count))
-            .unwrap_or_default(),
-        perception.name(),
-        camera.adapter(),
-        inference_device(device, precision),
-        if built.is_empty() {
-            String::new()
-        } else {
-            format!("; built {}", built.join(", "))
-        }
+    let device_name = inference_device(device, precision);
+    log_start(
+        &indices,
+        opts,
+        &settings,
+        perception,
+        &camera,
+        &device_name,
+        &built,
     );
-    let write_mcap = opts.write_mcap && settings.record_mcap;
     let mut ctx = TrialContext {
         scenario,
         settings: settings.clone(),
@@ -193,7 +191,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
             Some(e) => Estimator::Net(e.as_mut()),
             None => Estimator::Oracle,
         },
-        mcap_dir: write_mcap.then(|| out.clone()),
+        mcap_dir: (opts.write_mcap && settings.record_mcap).then(|| out.clone()),
         rrd: rrd.as_ref(),
         time_offset: 0.0,
     };
@@ -210,7 +208,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let mut timing = Timing {
         wall_s: t0.elapsed().as_secs_f64(),
         adapter: camera.adapter().to_string(),
-        device: inference_device(device, precision),
+        device: device_name,
         started,
         trials: timings,
         ..Default::default()
@@ -223,6 +221,40 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         report,
         built,
     })
+}
+
+/// `run.rrd` with the robot's visuals.
+fn open_run_rrd(out: &Path, scenario: &Scenario) -> Result<RrdRecorder, StageError> {
+    let r = RrdRecorder::create(&out.join(RUN_RRD), "simrig_run")?;
+    let world = crate::world::World::from_scenario(scenario)?;
+    r.log_robot_visuals(&world.robot.model)?;
+    Ok(r)
+}
+
+/// What the run is about to do, in one line.
+fn log_start(
+    indices: &[usize],
+    opts: &RunOptions,
+    settings: &crate::scenario::TrialsConfig,
+    perception: Perception,
+    camera: &CellCamera,
+    device: &str,
+    built: &[String],
+) {
+    tracing::info!(
+        "{} trials{} with {} perception on {} / {device}{}",
+        indices.len(),
+        opts.shard
+            .map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count))
+            .unwrap_or_default(),
+        perception.name(),
+        camera.adapter(),
+        if built.is_empty() {
+            String::new()
+        } else {
+            format!("; built {}", built.join(", "))
+        }
+    );
 }
 
 /// A run's pose estimator and the net's precision (None, None for the oracle).
