@@ -101,82 +101,20 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
         path: path.to_path_buf(),
         message,
     };
-    let mcap_err = |e: mcap::McapError| DemoError::Mcap {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    let stream = mcap::MessageStream::new(bytes).map_err(mcap_err)?;
-    let mut joint_names: Option<Vec<String>> = None;
-    let mut samples = Vec::new();
-    let mut markers = Vec::new();
-    let mut gripper_events: Vec<(f64, String)> = Vec::new();
-    for msg in stream {
-        let msg = msg.map_err(mcap_err)?;
-        let t = msg.log_time as f64 * 1e-9;
-        match msg.channel.topic.as_str() {
-            topics::JOINT_STATES => {
-                let js: JointStateRead = serde_json::from_slice(&msg.data).map_err(|e| {
-                    invalid(format!(
-                        "{} message {}: {e}",
-                        topics::JOINT_STATES,
-                        msg.sequence
-                    ))
-                })?;
-                let names = joint_names.get_or_insert_with(|| js.name.clone());
-                if *names != js.name || js.position.len() != js.name.len() {
-                    return Err(invalid(format!(
-                        "{} message {}: joint names or sizes change within the demonstration",
-                        topics::JOINT_STATES,
-                        msg.sequence
-                    )));
-                }
-                if let Some(bad) = js
-                    .position
-                    .iter()
-                    .position(|v| !v.is_some_and(f64::is_finite))
-                {
-                    return Err(invalid(format!(
-                        "joint {:?} is not finite at t = {t:.3} s (NaN or infinity in the recording)",
-                        js.name[bad]
-                    )));
-                }
-                samples.push(DemoSample {
-                    t,
-                    q: js.position.into_iter().flatten().collect(),
-                });
-            }
-            topics::SUBTASK => {
-                let m: SubtaskMsg = serde_json::from_slice(&msg.data)
-                    .map_err(|e| invalid(format!("{} message: {e}", topics::SUBTASK)))?;
-                markers.push((t, m));
-            }
-            topics::GRIPPER => {
-                let g: GripperMsg = serde_json::from_slice(&msg.data)
-                    .map_err(|e| invalid(format!("{} message: {e}", topics::GRIPPER)))?;
-                if gripper_events
-                    .last()
-                    .map(|(_, c)| c != &g.command)
-                    .unwrap_or(true)
-                {
-                    gripper_events.push((t, g.command));
-                }
-            }
-            _ => {}
-        }
-    }
-    let joint_names = joint_names.ok_or_else(|| {
+    let m = read_messages(path, bytes)?;
+    let joint_names = m.joint_names.ok_or_else(|| {
         invalid(format!(
             "no {} messages: not a demonstration",
             topics::JOINT_STATES
         ))
     })?;
-    if samples.len() < MIN_SAMPLES {
+    if m.samples.len() < MIN_SAMPLES {
         return Err(invalid(format!(
             "only {} joint-state samples: expected at least {MIN_SAMPLES}",
-            samples.len()
+            m.samples.len()
         )));
     }
-    for w in samples.windows(2) {
+    for w in m.samples.windows(2) {
         if !(w[1].t > w[0].t) {
             return Err(invalid(format!(
                 "time is not strictly increasing: {:.6} s follows {:.6} s",
@@ -184,11 +122,120 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
             )));
         }
     }
+    let subtasks = pair_markers(m.markers).map_err(invalid)?;
+    // Metadata records.
+    let mut metadata = BTreeMap::new();
+    if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
+        for idx in &summary.metadata_indexes {
+            if let Ok(m) = mcap::read::metadata(bytes, idx) {
+                metadata.insert(m.name.clone(), m.metadata.clone());
+            }
+        }
+    }
+    Ok(Demo {
+        path: path.to_path_buf(),
+        hash: crate::math::sha256_hex(bytes),
+        joint_names,
+        samples: m.samples,
+        subtasks,
+        gripper_events: m.gripper_events,
+        metadata,
+    })
+}
+
+/// What a demonstration's messages hold, in time order.
+struct Messages {
+    joint_names: Option<Vec<String>>,
+    samples: Vec<DemoSample>,
+    markers: Vec<(f64, SubtaskMsg)>,
+    gripper_events: Vec<(f64, String)>,
+}
+
+/// Reads the joint states, sub-task markers and gripper command changes.
+fn read_messages(path: &Path, bytes: &[u8]) -> Result<Messages, DemoError> {
+    let invalid = |message: String| DemoError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mcap_err = |e: mcap::McapError| DemoError::Mcap {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut m = Messages {
+        joint_names: None,
+        samples: Vec::new(),
+        markers: Vec::new(),
+        gripper_events: Vec::new(),
+    };
+    for msg in mcap::MessageStream::new(bytes).map_err(mcap_err)? {
+        let msg = msg.map_err(mcap_err)?;
+        let t = msg.log_time as f64 * 1e-9;
+        match msg.channel.topic.as_str() {
+            topics::JOINT_STATES => {
+                let sample = joint_sample(&msg.data, msg.sequence, t, &mut m.joint_names);
+                m.samples.push(sample.map_err(invalid)?);
+            }
+            topics::SUBTASK => {
+                let marker: SubtaskMsg = serde_json::from_slice(&msg.data)
+                    .map_err(|e| invalid(format!("{} message: {e}", topics::SUBTASK)))?;
+                m.markers.push((t, marker));
+            }
+            topics::GRIPPER => {
+                let g: GripperMsg = serde_json::from_slice(&msg.data)
+                    .map_err(|e| invalid(format!("{} message: {e}", topics::GRIPPER)))?;
+                if m.gripper_events
+                    .last()
+                    .map(|(_, c)| c != &g.command)
+                    .unwrap_or(true)
+                {
+                    m.gripper_events.push((t, g.command));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(m)
+}
+
+/// One joint-state message as a sample, its names the same as the first message's.
+fn joint_sample(
+    data: &[u8],
+    sequence: u32,
+    t: f64,
+    joint_names: &mut Option<Vec<String>>,
+) -> Result<DemoSample, String> {
+    let js: JointStateRead = serde_json::from_slice(data)
+        .map_err(|e| format!("{} message {sequence}: {e}", topics::JOINT_STATES))?;
+    let names = joint_names.get_or_insert_with(|| js.name.clone());
+    if *names != js.name || js.position.len() != js.name.len() {
+        return Err(format!(
+            "{} message {sequence}: joint names or sizes change within the demonstration",
+            topics::JOINT_STATES
+        ));
+    }
+    if let Some(bad) = js
+        .position
+        .iter()
+        .position(|v| !v.is_some_and(f64::is_finite))
+    {
+        return Err(format!(
+            "joint {:?} is not finite at t = {t:.3} s (NaN or infinity in the recording)",
+            js.name[bad]
+        ));
+    }
+    Ok(DemoSample {
+        t,
+        q: js.position.into_iter().flatten().collect(),
+    })
+}
+
+/// The sub-task spans from their begin and end markers, which must pair up in order.
+fn pair_markers(markers: Vec<(f64, SubtaskMsg)>) -> Result<Vec<SubtaskSpan>, String> {
     if markers.is_empty() {
-        return Err(invalid(format!(
+        return Err(format!(
             "no sub-task markers on {}: cannot segment the demonstration into sub-tasks",
             topics::SUBTASK
-        )));
+        ));
     }
     let mut subtasks = Vec::new();
     let mut open: Option<(String, f64)> = None;
@@ -204,32 +251,15 @@ fn parse_demo(path: &Path, bytes: &[u8]) -> Result<Demo, DemoError> {
                 open = None;
             }
             _ => {
-                return Err(invalid(format!(
+                return Err(format!(
                     "sub-task marker {} {:?} at {t:.3} s does not pair with the previous marker",
                     m.event, m.subtask
-                )));
+                ));
             }
         }
     }
     if let Some((name, _)) = open {
-        return Err(invalid(format!("sub-task {name:?} begins but never ends")));
+        return Err(format!("sub-task {name:?} begins but never ends"));
     }
-    // Metadata records.
-    let mut metadata = BTreeMap::new();
-    if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
-        for idx in &summary.metadata_indexes {
-            if let Ok(m) = mcap::read::metadata(bytes, idx) {
-                metadata.insert(m.name.clone(), m.metadata.clone());
-            }
-        }
-    }
-    Ok(Demo {
-        path: path.to_path_buf(),
-        hash: crate::math::sha256_hex(bytes),
-        joint_names,
-        samples,
-        subtasks,
-        gripper_events,
-        metadata,
-    })
+    Ok(subtasks)
 }

@@ -134,60 +134,28 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     // The run's own time starts here: building artefacts is not trial time.
     let t0 = std::time::Instant::now();
     let artefacts_at = Artefacts::new(scenario, root);
-    let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
-    let part_path = scenario.resolve(&scenario.file.part.model);
-    let part =
-        PartModel::load(&part_path).map_err(|e| invalid(scenario, "part.model", &e.to_string()))?;
-    let k = super::dataset::intrinsics(scenario)?;
-    let camera = CellCamera::new(scenario, k, &part)?;
-    let device = pick_device();
-    let mut artefacts = BTreeMap::new();
-    artefacts.insert("skill_demo_sha256".to_string(), skill.demo_hash.clone());
-    artefacts.insert(
-        "skill_sha256".to_string(),
-        crate::math::sha256_hex(skill_text.as_bytes()),
-    );
-    let (mut estimator, precision) =
-        load_estimator(scenario, root, perception, device, &mut artefacts)?;
+    let mut l = load_inputs(scenario, &artefacts_at, perception)?;
     let id = run_id(scenario.file.seed, perception, opts.shard);
     let out = opts
         .out
         .clone()
         .unwrap_or_else(|| artefacts_at.dir().join(&id));
-    // Two runs on one folder take turns instead of writing over each other's trials.
-    let lock_path = out.with_extension("lock");
-    let _run_lock = crate::record::atomic::DirLock::acquire(&lock_path, "this run folder")
-        .map_err(|source| StageError::Io {
-            path: lock_path.clone(),
-            cause: source,
-        })?;
-    prepare_run_dir(&out)?;
-    let rrd = match opts.write_rrd {
-        true => Some(open_run_rrd(&out, scenario)?),
-        false => None,
-    };
-    let indices: Vec<usize> = (0..settings.count)
-        .filter(|i| opts.shard.is_none_or(|(s, n)| i % n == s))
-        .collect();
-    let device_name = inference_device(device, precision);
-    log_start(
-        &indices,
-        opts,
-        &settings,
-        perception,
-        &camera,
-        &device_name,
-        &built,
-    );
+    let _run_lock = claim_run_dir(&out)?;
+    let rrd = opts
+        .write_rrd
+        .then(|| open_run_rrd(&out, scenario))
+        .transpose()?;
+    let indices = shard_indices(settings.count, opts.shard);
+    log_start(&indices, opts, &settings, &l, &built);
     let mut ctx = TrialContext {
         scenario,
         settings: settings.clone(),
-        part: &part,
-        skill: &skill.skill,
-        gripper_after: &skill.gripper_after,
-        camera: &camera,
-        k,
-        estimator: match estimator.as_mut() {
+        part: &l.part,
+        skill: &l.skill.skill,
+        gripper_after: &l.skill.gripper_after,
+        camera: &l.camera,
+        k: l.k,
+        estimator: match l.estimator.as_mut() {
             Some(e) => Estimator::Net(e.as_mut()),
             None => Estimator::Oracle,
         },
@@ -207,20 +175,93 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     }
     let mut timing = Timing {
         wall_s: t0.elapsed().as_secs_f64(),
-        adapter: camera.adapter().to_string(),
-        device: device_name,
+        adapter: l.camera.adapter().to_string(),
+        device: l.device_name,
         started,
         trials: timings,
         ..Default::default()
     };
     fill_timing(&mut timing, trials.len());
-    let report = make_report(scenario, &settings, opts.shard, artefacts, trials, timing);
+    let report = make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing);
     write_report(&out, &report)?;
     Ok(RunOutcome {
         dir: out,
         report,
         built,
     })
+}
+
+/// What the trials use that was made before them.
+struct Loaded {
+    skill: SkillFile,
+    part: PartModel,
+    k: crate::camera::Intrinsics,
+    camera: CellCamera,
+    /// The trained net (None: the oracle).
+    estimator: Option<Box<dyn PoseEstimator>>,
+    /// Where the net runs, in words ("CPU (2 threads), bf16").
+    device_name: String,
+    /// The hashes of the artefacts used (the report records them).
+    artefacts: BTreeMap<String, String>,
+}
+
+/// The skill, the part, the cell camera and the pose estimator.
+fn load_inputs(
+    scenario: &Scenario,
+    artefacts_at: &Artefacts,
+    perception: Perception,
+) -> Result<Loaded, StageError> {
+    let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
+    let part_path = scenario.resolve(&scenario.file.part.model);
+    let part =
+        PartModel::load(&part_path).map_err(|e| invalid(scenario, "part.model", &e.to_string()))?;
+    let k = super::dataset::intrinsics(scenario)?;
+    let camera = CellCamera::new(scenario, k, &part)?;
+    let mut artefacts = BTreeMap::from([
+        ("skill_demo_sha256".to_string(), skill.demo_hash.clone()),
+        (
+            "skill_sha256".to_string(),
+            crate::math::sha256_hex(skill_text.as_bytes()),
+        ),
+    ]);
+    let device = pick_device();
+    let (estimator, precision) = load_estimator(
+        scenario,
+        artefacts_at.root(),
+        perception,
+        device,
+        &mut artefacts,
+    )?;
+    Ok(Loaded {
+        skill,
+        part,
+        k,
+        camera,
+        estimator,
+        device_name: inference_device(device, precision),
+        artefacts,
+    })
+}
+
+/// Locks the run folder and empties it of a previous run's trials. Two runs on one folder take
+/// turns instead of writing over each other's trials.
+fn claim_run_dir(out: &Path) -> Result<crate::record::atomic::DirLock, StageError> {
+    let lock_path = out.with_extension("lock");
+    let lock = crate::record::atomic::DirLock::acquire(&lock_path, "this run folder").map_err(
+        |source| StageError::Io {
+            path: lock_path.clone(),
+            cause: source,
+        },
+    )?;
+    prepare_run_dir(out)?;
+    Ok(lock)
+}
+
+/// The trials of a shard (index ≡ i mod n), or all of them.
+fn shard_indices(count: usize, shard: Option<(usize, usize)>) -> Vec<usize> {
+    (0..count)
+        .filter(|i| shard.is_none_or(|(s, n)| i % n == s))
+        .collect()
 }
 
 /// `run.rrd` with the robot's visuals.
@@ -236,19 +277,18 @@ fn log_start(
     indices: &[usize],
     opts: &RunOptions,
     settings: &crate::scenario::TrialsConfig,
-    perception: Perception,
-    camera: &CellCamera,
-    device: &str,
+    loaded: &Loaded,
     built: &[String],
 ) {
     tracing::info!(
-        "{} trials{} with {} perception on {} / {device}{}",
+        "{} trials{} with {} perception on {} / {}{}",
         indices.len(),
         opts.shard
             .map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count))
             .unwrap_or_default(),
-        perception.name(),
-        camera.adapter(),
+        settings.perception.name(),
+        loaded.camera.adapter(),
+        loaded.device_name,
         if built.is_empty() {
             String::new()
         } else {
