@@ -162,7 +162,6 @@ fn epnp(
     uv: &[Vector2<f64>],
     c: &[Vector3<f64>; 4],
 ) -> Result<Vec<Isometry3<f64>>, PnpError> {
-    let n = corr.len();
     let cm = Matrix3::from_columns(&[c[1] - c[0], c[2] - c[0], c[3] - c[0]]);
     let cinv = cm.try_inverse().ok_or(PnpError::Collinear)?;
     let alphas: Vec<[f64; 4]> = corr
@@ -172,6 +171,35 @@ fn epnp(
             [1.0 - a.x - a.y - a.z, a.x, a.y, a.z]
         })
         .collect();
+    let v = null_space(&alphas, uv);
+    let pairs = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+    let rho: Vec<f64> = pairs
+        .iter()
+        .map(|&(a, b)| (c[a] - c[b]).norm_squared())
+        .collect();
+    // d[k][p]: difference of control points of pair p in null vector k.
+    let d: Vec<Vec<Vector3<f64>>> = v
+        .iter()
+        .map(|vk| pairs.iter().map(|&(a, b)| vk[a] - vk[b]).collect())
+        .collect();
+    let mut out: Vec<(f64, Isometry3<f64>)> = Vec::new();
+    for mut beta in beta_candidates(&d, &rho) {
+        gauss_newton_betas(&mut beta, &d, &rho);
+        if let Some(scored) = pose_of_betas(corr, uv, &alphas, &v, &beta) {
+            out.push(scored);
+        }
+    }
+    if out.is_empty() {
+        return Err(PnpError::NoSolution);
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(out.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The four null-space vectors of EPnP's 2n × 12 system (the smallest eigenvalues of MᵀM),
+/// each as four control points.
+fn null_space(alphas: &[[f64; 4]], uv: &[Vector2<f64>]) -> Vec<[Vector3<f64>; 4]> {
+    let n = alphas.len();
     let mut m = DMatrix::<f64>::zeros(2 * n, 12);
     for i in 0..n {
         for j in 0..4 {
@@ -186,38 +214,26 @@ fn epnp(
     let eig = SymmetricEigen::new(mtm);
     let mut idx: Vec<usize> = (0..12).collect();
     idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    // v[k]: the k-th null-space vector as 4 control points.
-    let v: Vec<[Vector3<f64>; 4]> = idx[..4]
+    idx[..4]
         .iter()
         .map(|&col| {
             let e = eig.eigenvectors.column(col);
             [0, 1, 2, 3].map(|j| Vector3::new(e[3 * j], e[3 * j + 1], e[3 * j + 2]))
         })
-        .collect();
-    let pairs = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
-    let rho: Vec<f64> = pairs
-        .iter()
-        .map(|&(a, b)| (c[a] - c[b]).norm_squared())
-        .collect();
-    // d[k][p]: difference of control points of pair p in null vector k.
-    let d: Vec<Vec<Vector3<f64>>> = v
-        .iter()
-        .map(|vk| pairs.iter().map(|&(a, b)| vk[a] - vk[b]).collect())
-        .collect();
+        .collect()
+}
 
+/// The betas of the N = 1 approximation, and of N = 2 and 3 linearised in the products βᵢβⱼ.
+fn beta_candidates(d: &[Vec<Vector3<f64>>], rho: &[f64]) -> Vec<[f64; 4]> {
     let mut candidates: Vec<[f64; 4]> = Vec::new();
-    // N = 1.
-    {
-        let (mut num, mut den) = (0.0, 0.0);
-        for p in 0..6 {
-            num += d[0][p].norm() * rho[p].sqrt();
-            den += d[0][p].norm_squared();
-        }
-        if den > 0.0 {
-            candidates.push([num / den, 0.0, 0.0, 0.0]);
-        }
+    let (mut num, mut den) = (0.0, 0.0);
+    for p in 0..6 {
+        num += d[0][p].norm() * rho[p].sqrt();
+        den += d[0][p].norm_squared();
     }
-    // N = 2 and N = 3: linearised in the products β_i β_j.
+    if den > 0.0 {
+        candidates.push([num / den, 0.0, 0.0, 0.0]);
+    }
     for nn in [2usize, 3] {
         let prods: Vec<(usize, usize)> =
             (0..nn).flat_map(|i| (i..nn).map(move |j| (i, j))).collect();
@@ -228,7 +244,7 @@ fn epnp(
                 l[(p, q)] = f * d[i][p].dot(&d[j][p]);
             }
         }
-        let r = nalgebra::DVector::from_column_slice(&rho);
+        let r = nalgebra::DVector::from_column_slice(rho);
         let Ok(b) = l.clone().svd(true, true).solve(&r, 1e-12) else {
             continue;
         };
@@ -241,44 +257,45 @@ fn epnp(
         }
         candidates.push(beta);
     }
-    let mut out: Vec<(f64, Isometry3<f64>)> = Vec::new();
-    for mut beta in candidates {
-        gauss_newton_betas(&mut beta, &d, &rho);
-        let ctrl: [Vector3<f64>; 4] =
-            [0, 1, 2, 3].map(|j| (0..4).fold(Vector3::zeros(), |acc, k| acc + v[k][j] * beta[k]));
-        let mut pc: Vec<Vector3<f64>> = alphas
-            .iter()
-            .map(|a| (0..4).fold(Vector3::zeros(), |acc, j| acc + ctrl[j] * a[j]))
-            .collect();
-        // The null space fixes the solution up to sign: put the points in front of the camera.
-        if pc.iter().map(|p| p.z).sum::<f64>() < 0.0 {
-            pc.iter_mut().for_each(|p| *p = -*p);
-        }
-        let Some(pose) = absolute_orientation(
-            &corr.iter().map(|c| c.model.coords).collect::<Vec<_>>(),
-            &pc,
-        ) else {
-            continue;
-        };
-        let e: f64 = corr
-            .iter()
-            .zip(uv)
-            .map(|(c, q)| {
-                let p = pose * c.model;
-                if p.z <= 0.0 {
-                    f64::INFINITY
-                } else {
-                    (Vector2::new(p.x / p.z, p.y / p.z) - q).norm_squared()
-                }
-            })
-            .sum();
-        out.push((e, pose));
+    candidates
+}
+
+/// The pose the betas give (the camera-frame points aligned to the model's) and its
+/// reprojection error.
+fn pose_of_betas(
+    corr: &[Correspondence],
+    uv: &[Vector2<f64>],
+    alphas: &[[f64; 4]],
+    v: &[[Vector3<f64>; 4]],
+    beta: &[f64; 4],
+) -> Option<(f64, Isometry3<f64>)> {
+    let ctrl: [Vector3<f64>; 4] =
+        [0, 1, 2, 3].map(|j| (0..4).fold(Vector3::zeros(), |acc, k| acc + v[k][j] * beta[k]));
+    let mut pc: Vec<Vector3<f64>> = alphas
+        .iter()
+        .map(|a| (0..4).fold(Vector3::zeros(), |acc, j| acc + ctrl[j] * a[j]))
+        .collect();
+    // The null space fixes the solution up to sign: put the points in front of the camera.
+    if pc.iter().map(|p| p.z).sum::<f64>() < 0.0 {
+        pc.iter_mut().for_each(|p| *p = -*p);
     }
-    if out.is_empty() {
-        return Err(PnpError::NoSolution);
-    }
-    out.sort_by(|a, b| a.0.total_cmp(&b.0));
-    Ok(out.into_iter().map(|(_, p)| p).collect())
+    let pose = absolute_orientation(
+        &corr.iter().map(|c| c.model.coords).collect::<Vec<_>>(),
+        &pc,
+    )?;
+    let e: f64 = corr
+        .iter()
+        .zip(uv)
+        .map(|(c, q)| {
+            let p = pose * c.model;
+            if p.z <= 0.0 {
+                f64::INFINITY
+            } else {
+                (Vector2::new(p.x / p.z, p.y / p.z) - q).norm_squared()
+            }
+        })
+        .sum();
+    Some((e, pose))
 }
 
 fn gauss_newton_betas(beta: &mut [f64; 4], d: &[Vec<Vector3<f64>>], rho: &[f64]) {
@@ -417,6 +434,45 @@ fn whitening(cov: Option<Matrix2<f64>>) -> Matrix2<f64> {
         .unwrap_or_else(Matrix2::identity)
 }
 
+/// JᵀJ and Jᵀr of the whitened reprojection residuals at `pose`, for a left perturbation
+/// (rotation vector, translation).
+fn normal_equations(
+    corr: &[Correspondence],
+    w: &[Matrix2<f64>],
+    k: &Intrinsics,
+    pose: &Isometry3<f64>,
+) -> (Matrix6<f64>, Vector6<f64>) {
+    let mut jtj = Matrix6::<f64>::zeros();
+    let mut jtr = Vector6::<f64>::zeros();
+    for (c, w) in corr.iter().zip(w) {
+        let p = pose * c.model;
+        if p.z <= 1e-9 {
+            continue;
+        }
+        let (x, y, z) = (p.x, p.y, p.z);
+        let u = Vector2::new(k.fx * x / z + k.cx, k.fy * y / z + k.cy);
+        let r = w * (u - c.pixel);
+        let dproj = nalgebra::Matrix2x3::new(
+            k.fx / z,
+            0.0,
+            -k.fx * x / (z * z),
+            0.0,
+            k.fy / z,
+            -k.fy * y / (z * z),
+        );
+        // ∂p/∂ω = −[p]×, ∂p/∂t = I.
+        let skew = Matrix3::new(0.0, -z, y, z, 0.0, -x, -y, x, 0.0);
+        let mut dp = nalgebra::Matrix3x6::<f64>::zeros();
+        dp.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew));
+        dp.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&Matrix3::identity());
+        let j = w * dproj * dp;
+        jtj += j.transpose() * j;
+        jtr += j.transpose() * r;
+    }
+    (jtj, jtr)
+}
+
 /// Levenberg–Marquardt on the covariance-weighted reprojection error, in the 6 parameters of a
 /// left perturbation (rotation vector, translation).
 pub fn refine_lm(
@@ -443,34 +499,7 @@ pub fn refine_lm(
     let mut current = cost(&pose);
     let mut lambda = 1e-3;
     for _ in 0..iterations {
-        let mut jtj = Matrix6::<f64>::zeros();
-        let mut jtr = Vector6::<f64>::zeros();
-        for (c, w) in corr.iter().zip(&w) {
-            let p = pose * c.model;
-            if p.z <= 1e-9 {
-                continue;
-            }
-            let (x, y, z) = (p.x, p.y, p.z);
-            let u = Vector2::new(k.fx * x / z + k.cx, k.fy * y / z + k.cy);
-            let r = w * (u - c.pixel);
-            let dproj = nalgebra::Matrix2x3::new(
-                k.fx / z,
-                0.0,
-                -k.fx * x / (z * z),
-                0.0,
-                k.fy / z,
-                -k.fy * y / (z * z),
-            );
-            // ∂p/∂ω = −[p]×, ∂p/∂t = I.
-            let skew = Matrix3::new(0.0, -z, y, z, 0.0, -x, -y, x, 0.0);
-            let mut dp = nalgebra::Matrix3x6::<f64>::zeros();
-            dp.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew));
-            dp.fixed_view_mut::<3, 3>(0, 3)
-                .copy_from(&Matrix3::identity());
-            let j = w * dproj * dp;
-            jtj += j.transpose() * j;
-            jtr += j.transpose() * r;
-        }
+        let (jtj, jtr) = normal_equations(corr, &w, k, &pose);
         let mut improved = false;
         for _ in 0..10 {
             let mut a = jtj;
