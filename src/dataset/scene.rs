@@ -57,6 +57,51 @@ pub struct ScenePlan<'a> {
 }
 
 impl ScenePlan<'_> {
+    /// The domain randomisation of a frame, around the part's own material: roughness and
+    /// tint, one to three lights, the environment's strength and turn, exposure, sensor noise
+    /// and lens blur (the noise and blur are returned).
+    fn randomise(
+        &self,
+        rng: &mut impl Rng,
+        surface: &mut Material,
+        setup: &mut SceneSetup,
+    ) -> (f64, f64) {
+        let [r0, r1] = self.part.material.roughness_range;
+        surface.roughness = rng.random_range(r0..r1);
+        let tint: f32 = rng.random_range(0.95..1.05);
+        surface.base_color = surface.base_color.map(|c| (c * tint).min(1.0));
+        let lights = rng.random_range(1..=3);
+        setup.lights = (0..lights)
+            .map(|_| {
+                let (az, el) = (
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                    rng.random_range(0.3..1.5_f64),
+                );
+                let warm: f32 = rng.random_range(-0.1..0.1);
+                let intensity: f32 = rng.random_range(1.0..3.5);
+                Light {
+                    direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
+                    color: [
+                        intensity * (1.0 + warm),
+                        intensity,
+                        intensity * (1.0 - warm),
+                    ],
+                }
+            })
+            .collect();
+        setup.environment = rng.random_range(0.6..1.4);
+        setup.environment_yaw = rng.random_range(0.0..std::f32::consts::TAU);
+        setup.exposure = rng.random_range(0.8..1.2);
+        let noise = rng.random_range(0.0..3.0);
+        let (b0, b1) = (self.cfg.blur_px[0].get(), self.cfg.blur_px[1].get());
+        let blur = if b1 > b0 {
+            rng.random_range(b0..b1)
+        } else {
+            b0
+        };
+        (noise, blur)
+    }
+
     /// Frame `i`: `world_from_camera`, the objects, the lights and what the encoder needs.
     pub fn frame(
         &self,
@@ -68,43 +113,11 @@ impl ScenePlan<'_> {
         // The part's own material (brass for the reference bushing), varied about its values.
         let mut surface = self.part.material.render();
         let mut setup = SceneSetup::default();
-        let mut noise = 0.0;
-        let mut blur = 0.0;
-        if self.cfg.randomize {
-            let [r0, r1] = self.part.material.roughness_range;
-            surface.roughness = rng.random_range(r0..r1);
-            let tint: f32 = rng.random_range(0.95..1.05);
-            surface.base_color = surface.base_color.map(|c| (c * tint).min(1.0));
-            let lights = rng.random_range(1..=3);
-            setup.lights = (0..lights)
-                .map(|_| {
-                    let (az, el) = (
-                        rng.random_range(0.0..std::f64::consts::TAU),
-                        rng.random_range(0.3..1.5_f64),
-                    );
-                    let warm: f32 = rng.random_range(-0.1..0.1);
-                    let intensity: f32 = rng.random_range(1.0..3.5);
-                    Light {
-                        direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
-                        color: [
-                            intensity * (1.0 + warm),
-                            intensity,
-                            intensity * (1.0 - warm),
-                        ],
-                    }
-                })
-                .collect();
-            setup.environment = rng.random_range(0.6..1.4);
-            setup.environment_yaw = rng.random_range(0.0..std::f32::consts::TAU);
-            setup.exposure = rng.random_range(0.8..1.2);
-            noise = rng.random_range(0.0..3.0);
-            let (b0, b1) = (self.cfg.blur_px[0].get(), self.cfg.blur_px[1].get());
-            blur = if b1 > b0 {
-                rng.random_range(b0..b1)
-            } else {
-                b0
-            };
-        }
+        let (noise, blur) = if self.cfg.randomize {
+            self.randomise(&mut rng, &mut surface, &mut setup)
+        } else {
+            (0.0, 0.0)
+        };
         let mut objects = vec![RenderObject {
             mesh: meshes.part,
             pose: Isometry3::identity(),
@@ -112,49 +125,7 @@ impl ScenePlan<'_> {
             id: 1,
         }];
         if self.cfg.background == DatasetBackground::Table {
-            let mut table = Material::plastic(
-                [
-                    rng.random_range(0.3..0.9),
-                    rng.random_range(0.3..0.9),
-                    rng.random_range(0.3..0.9),
-                ],
-                rng.random_range(0.4..0.9),
-            );
-            // Drawn as u32, as ever: the same stream gives the same datasets.
-            table.pattern = Pattern::ALL[rng.random_range(0..4u32) as usize];
-            table.pattern_scale = rng.random_range(10.0..60.0);
-            objects.push(RenderObject {
-                mesh: meshes.table,
-                pose: Isometry3::translation(0.0, 0.0, -0.005),
-                material: table,
-                id: 2,
-            });
-            for d in 0..rng.random_range(0..4) {
-                let (r, a) = (
-                    rng.random_range(0.03..0.08),
-                    rng.random_range(0.0..std::f64::consts::TAU),
-                );
-                let pose = Isometry3::from_parts(
-                    Translation3::new(r * a.cos(), r * a.sin(), 0.01),
-                    // Distractor yaw in [0, 3.14): not PI, so that seeded datasets stay the same.
-                    #[allow(clippy::approx_constant)]
-                    UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)),
-                );
-                let m = Material::plastic(
-                    [
-                        rng.random_range(0.1..0.9),
-                        rng.random_range(0.1..0.9),
-                        rng.random_range(0.1..0.9),
-                    ],
-                    rng.random_range(0.3..0.8),
-                );
-                objects.push(RenderObject {
-                    mesh: meshes.distractors[d % 2],
-                    pose,
-                    material: m,
-                    id: 3 + d as u32,
-                });
-            }
+            table_scene(&mut rng, meshes, &mut objects);
         }
         let label = canonical_label(&world_from_camera.inverse(), &self.part.symmetry);
         let background = (!self.backgrounds.is_empty())
@@ -169,5 +140,52 @@ impl ScenePlan<'_> {
             alone: None,
         };
         (world_from_camera, objects, setup, meta)
+    }
+}
+
+/// A textured table under the part and up to three distractor boxes beside it.
+fn table_scene(rng: &mut impl Rng, meshes: &SceneMeshes, objects: &mut Vec<RenderObject>) {
+    let mut table = Material::plastic(
+        [
+            rng.random_range(0.3..0.9),
+            rng.random_range(0.3..0.9),
+            rng.random_range(0.3..0.9),
+        ],
+        rng.random_range(0.4..0.9),
+    );
+    // Drawn as u32, as ever: the same stream gives the same datasets.
+    table.pattern = Pattern::ALL[rng.random_range(0..4u32) as usize];
+    table.pattern_scale = rng.random_range(10.0..60.0);
+    objects.push(RenderObject {
+        mesh: meshes.table,
+        pose: Isometry3::translation(0.0, 0.0, -0.005),
+        material: table,
+        id: 2,
+    });
+    for d in 0..rng.random_range(0..4) {
+        let (r, a) = (
+            rng.random_range(0.03..0.08),
+            rng.random_range(0.0..std::f64::consts::TAU),
+        );
+        let pose = Isometry3::from_parts(
+            Translation3::new(r * a.cos(), r * a.sin(), 0.01),
+            // Distractor yaw in [0, 3.14): not PI, so that seeded datasets stay the same.
+            #[allow(clippy::approx_constant)]
+            UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(0.0..3.14)),
+        );
+        let m = Material::plastic(
+            [
+                rng.random_range(0.1..0.9),
+                rng.random_range(0.1..0.9),
+                rng.random_range(0.1..0.9),
+            ],
+            rng.random_range(0.3..0.8),
+        );
+        objects.push(RenderObject {
+            mesh: meshes.distractors[d % 2],
+            pose,
+            material: m,
+            id: 3 + d as u32,
+        });
     }
 }
