@@ -2,7 +2,8 @@
 #   make demo   the whole pipeline on the default scenario: teach, fit, render the dataset, train the
 #               pose net (~10 min on 2 CPU cores), then 50 closed-loop trials with the learned net
 #   make test   the test suite (release profile: the physics is ~150x slower unoptimised)
-#   make check  rustfmt, clippy (-D warnings) and the build/test feature alignment
+#   make check  rustfmt, function and file sizes (scripts/check-size.py), clippy (-D warnings)
+#               and the build/test feature alignment
 #   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
 
 SCENARIO ?= scenarios/brass_bushing.yaml
@@ -31,6 +32,7 @@ check: deps
 	@$(CARGO) fmt --version >/dev/null 2>&1 && $(CARGO) clippy --version >/dev/null 2>&1 || \
 	  { echo "make check needs rustfmt and clippy: rustup component add rustfmt clippy" >&2; exit 1; }
 	$(CARGO) fmt --check
+	python3 scripts/check-size.py
 	scripts/check-features.sh
 	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) clippy --release --all-targets --locked -- -D warnings
 

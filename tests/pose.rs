@@ -188,7 +188,7 @@ fn small_dataset(dir: &Path, images: usize) -> std::path::PathBuf {
 fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let ds_dir = small_dataset(tmp.path(), 48);
-    let ds = PoseDataset::load(&ds_dir, None, false)?;
+    let ds = PoseDataset::load(&ds_dir, None, &|_, _| {})?;
     let cfg = TrainConfig {
         epochs: 12,
         val_fraction: 0.25,
@@ -358,7 +358,7 @@ fn bad_datasets_are_clear_errors() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let ds_dir = small_dataset(tmp.path(), 3);
     let err = |dir: &Path| {
-        PoseDataset::load(dir, None, false)
+        PoseDataset::load(dir, None, &|_, _| {})
             .expect_err("an error")
             .to_string()
     };

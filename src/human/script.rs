@@ -228,22 +228,11 @@ impl<R: Rng> ScriptedHuman<R> {
                 Phase::Dwelling { until } => {
                     let waiting_for_fingers =
                         self.waypoints[self.index].spec.gripper.is_some() && !gripper_settled;
-                    if t >= until && !waiting_for_fingers {
-                        self.index += 1;
-                        if self.index < self.waypoints.len() {
-                            self.begin_motion(t, tool, &mut markers);
-                            continue;
-                        }
-                        if let Some(s) = self.current_subtask.take() {
-                            markers.push(MarkerEvent {
-                                subtask: s,
-                                begin: false,
-                            });
-                        }
-                        self.index = self.waypoints.len() - 1;
-                        self.phase = Phase::Finished {
-                            until: t + self.cfg.settle_time.get(),
-                        };
+                    if t >= until
+                        && !waiting_for_fingers
+                        && self.next_waypoint(t, tool, &mut markers)
+                    {
+                        continue;
                     }
                     break;
                 }
@@ -252,16 +241,8 @@ impl<R: Rng> ScriptedHuman<R> {
         }
         let done = matches!(self.phase, Phase::Finished { until } if t >= until);
         let (mut hand, hand_vel) = self.hand_target(t);
-        // Band-limited tremor: AR(1) noise with stationary RMS = amplitude per axis.
-        let amp = self.cfg.tremor.amplitude.get();
-        if amp > 0.0 {
-            let a = self.tremor_a;
-            let k = (1.0 - a * a).sqrt() * amp;
-            for i in 0..3 {
-                let n: f64 = self.rng.sample(StandardNormal);
-                self.tremor[i] = a * self.tremor[i] + k * n;
-            }
-            hand.translation.vector += self.tremor;
+        if let Some(tremor) = self.tremor_step() {
+            hand.translation.vector += tremor;
         }
         let wrench = hand_wrench(
             &self.cfg.hand,
@@ -279,6 +260,49 @@ impl<R: Rng> ScriptedHuman<R> {
             waypoint: self.index,
             done,
         }
+    }
+
+    /// Band-limited tremor: AR(1) noise with stationary RMS = amplitude per axis; the offset
+    /// to add to the hand's target this step (None without tremor).
+    fn tremor_step(&mut self) -> Option<Vector3<f64>> {
+        let amp = self.cfg.tremor.amplitude.get();
+        if amp > 0.0 {
+            let a = self.tremor_a;
+            let k = (1.0 - a * a).sqrt() * amp;
+            for i in 0..3 {
+                let n: f64 = self.rng.sample(StandardNormal);
+                self.tremor[i] = a * self.tremor[i] + k * n;
+            }
+            Some(self.tremor)
+        } else {
+            None
+        }
+    }
+
+    /// After a dwell: starts the motion to the next waypoint (true), or ends the last sub-task
+    /// and lets the part settle (false).
+    fn next_waypoint(
+        &mut self,
+        t: f64,
+        tool: &Isometry3<f64>,
+        markers: &mut Vec<MarkerEvent>,
+    ) -> bool {
+        self.index += 1;
+        if self.index < self.waypoints.len() {
+            self.begin_motion(t, tool, markers);
+            return true;
+        }
+        if let Some(s) = self.current_subtask.take() {
+            markers.push(MarkerEvent {
+                subtask: s,
+                begin: false,
+            });
+        }
+        self.index = self.waypoints.len() - 1;
+        self.phase = Phase::Finished {
+            until: t + self.cfg.settle_time.get(),
+        };
+        false
     }
 
     fn begin_motion(&mut self, t: f64, tool: &Isometry3<f64>, markers: &mut Vec<MarkerEvent>) {

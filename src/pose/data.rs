@@ -157,19 +157,24 @@ pub fn mask_bbox(mask: &[bool], width: u32, height: u32) -> Option<[u32; 4]> {
 }
 
 impl PoseDataset {
-    /// Loads the whole dataset (decoding on all cores), or only `limit` samples.
-    pub fn load(dir: &Path, limit: Option<usize>, progress: bool) -> Result<Self, PoseError> {
+    /// Loads the whole dataset (decoding on all cores), or only `limit` samples; `progress` is
+    /// told (samples loaded, samples in all) after each one.
+    pub fn load(
+        dir: &Path,
+        limit: Option<usize>,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<Self, PoseError> {
         let n = sample_count(dir)?.min(limit.unwrap_or(usize::MAX));
         let first = decode_rgb(&sample_paths(dir, 0).0)?;
         let (w, h) = (first.width, first.height);
         let k = read_camera_txt(&dir.join("camera.txt"), w, h)?;
         let model = read_ply(&dir.join("model.ply"))?;
-        let bar = crate::stages::progress_bar(n as u64, "loading dataset", progress);
         let threads = std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(2)
             .min(8);
         let next = std::sync::atomic::AtomicUsize::new(0);
+        let done = std::sync::atomic::AtomicUsize::new(0);
         let results: Vec<(usize, Result<Sample, PoseError>)> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..threads)
                 .map(|_| {
@@ -181,7 +186,10 @@ impl PoseDataset {
                                 break;
                             }
                             out.push((i, load_sample(dir, i, w, h)));
-                            bar.inc(1);
+                            progress(
+                                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                                n,
+                            );
                         }
                         out
                     })
@@ -192,7 +200,6 @@ impl PoseDataset {
                 .flat_map(|h| h.join().unwrap_or_default())
                 .collect()
         });
-        bar.finish_and_clear();
         let mut samples: Vec<Option<Sample>> = vec![None; n];
         let mut first_err: Option<(usize, PoseError)> = None;
         for (i, r) in results {

@@ -210,7 +210,6 @@ impl RrdRecorder {
         Ok(())
     }
 
-    /// Flushes, closes and renames the file into place.
     /// The first write error of the recording so far, if any (a full disk): the caller stops
     /// there instead of computing what it can no longer record.
     pub fn check(&self) -> Result<(), RecordError> {

@@ -96,76 +96,96 @@ pub fn clopper_pearson(k: usize, n: usize, confidence: f64) -> [f64; 2] {
     [lower, upper]
 }
 
+/// The bound compared for `k` successes of `n` under `spec` (the lower one for a minimum), or
+/// None without a confidence: the measured rate itself.
+fn bound_of(spec: &PassCriteria, k: usize, n: usize, lower: bool) -> Option<(String, f64)> {
+    let c = spec.confidence?.get();
+    let [lo, hi] = match spec.bound {
+        BoundMethod::ClopperPearson => clopper_pearson(k, n, c),
+        BoundMethod::Wilson => {
+            // With z the one-sided normal quantile at c, each end of the Wilson interval is a
+            // one-sided bound at c.
+            super::wilson(k, n, super::normal_quantile(c))
+        }
+    };
+    let method = match spec.bound {
+        BoundMethod::ClopperPearson => "clopper_pearson",
+        BoundMethod::Wilson => "wilson",
+    };
+    Some(if lower {
+        (format!("{method}_lower"), lo)
+    } else {
+        (format!("{method}_upper"), hi)
+    })
+}
+
+/// A criterion on a rate of `k` in `n` trials: at least (`minimum`) or at most `threshold`.
+fn rate_criterion(
+    spec: &PassCriteria,
+    metric: &str,
+    k: usize,
+    n: usize,
+    threshold: f64,
+    minimum: bool,
+) -> Criterion {
+    let measured = if n > 0 { k as f64 / n as f64 } else { 0.0 };
+    let (bound, value) = match bound_of(spec, k, n, minimum) {
+        Some((name, v)) => (Some(name), v),
+        None => (None, measured),
+    };
+    let passed = n > 0
+        && if minimum {
+            value >= threshold
+        } else {
+            value <= threshold
+        };
+    Criterion {
+        metric: metric.into(),
+        comparison: if minimum { ">=" } else { "<=" }.into(),
+        threshold,
+        bound,
+        measured,
+        value,
+        passed,
+    }
+}
+
 /// The gate of `summary` under `spec`.
 pub fn gate(summary: &Summary, spec: &PassCriteria) -> Gate {
     let n = summary.trials;
-    let confidence = spec.confidence.map(|c| c.get());
-    // The bound compared for k of n, or None: the measured rate itself.
-    let bound_of = |k: usize, lower: bool| -> Option<(String, f64)> {
-        let c = confidence?;
-        let [lo, hi] = match spec.bound {
-            BoundMethod::ClopperPearson => clopper_pearson(k, n, c),
-            BoundMethod::Wilson => {
-                // With z the one-sided normal quantile at c, each end of the Wilson
-                // interval is a one-sided bound at c.
-                super::wilson(k, n, super::normal_quantile(c))
-            }
-        };
-        let method = match spec.bound {
-            BoundMethod::ClopperPearson => "clopper_pearson",
-            BoundMethod::Wilson => "wilson",
-        };
-        Some(if lower {
-            (format!("{method}_lower"), lo)
-        } else {
-            (format!("{method}_upper"), hi)
-        })
-    };
-    let mut criteria = Vec::new();
-    let mut rate = |metric: &str, k: usize, threshold: Option<f64>, minimum: bool| {
-        if let Some(t) = threshold {
-            let measured = if n > 0 { k as f64 / n as f64 } else { 0.0 };
-            let (bound, value) = match bound_of(k, minimum) {
-                Some((name, v)) => (Some(name), v),
-                None => (None, measured),
-            };
-            let passed = n > 0 && if minimum { value >= t } else { value <= t };
-            criteria.push(Criterion {
-                metric: metric.into(),
-                comparison: if minimum { ">=" } else { "<=" }.into(),
-                threshold: t,
-                bound,
-                measured,
-                value,
-                passed,
-            });
-        }
-    };
     let get = |f: Option<crate::scenario::units::Fraction>| f.map(|v| v.get());
-    rate(
-        "success_rate",
-        summary.successes,
-        get(spec.success_rate),
-        true,
-    );
-    rate(
-        "grasp_success_rate",
-        summary.grasps,
-        get(spec.grasp_success_rate),
-        true,
-    );
-    rate(
-        "place_success_rate",
-        summary.places,
-        get(spec.place_success_rate),
-        true,
-    );
-    rate(
-        "collision_rate",
-        summary.trials_with_collisions,
-        get(spec.max_collision_rate),
-        false,
-    );
+    let rates = [
+        (
+            "success_rate",
+            summary.successes,
+            get(spec.success_rate),
+            true,
+        ),
+        (
+            "grasp_success_rate",
+            summary.grasps,
+            get(spec.grasp_success_rate),
+            true,
+        ),
+        (
+            "place_success_rate",
+            summary.places,
+            get(spec.place_success_rate),
+            true,
+        ),
+        (
+            "collision_rate",
+            summary.trials_with_collisions,
+            get(spec.max_collision_rate),
+            false,
+        ),
+    ];
+    let mut criteria: Vec<Criterion> = rates
+        .into_iter()
+        .filter_map(|(metric, k, threshold, minimum)| {
+            threshold.map(|t| rate_criterion(spec, metric, k, n, t, minimum))
+        })
+        .collect();
     if let Some(t) = spec.max_mean_cycle_time_s {
         // No passing trial has no cycle time: that fails a maximum cycle time too.
         let value = summary.mean_cycle_time_s.unwrap_or(f64::INFINITY);

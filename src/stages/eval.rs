@@ -130,7 +130,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
             artefacts.dataset().to_path_buf()
         }
     });
-    let ds = PoseDataset::load(&ds_dir, None, opts.progress)?;
+    let ds = super::progress::load_dataset(&ds_dir, None, opts.progress)?;
     let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| {
         StageError::Pose(crate::pose::PoseError::BadFile {
             path: scenario.file.part.model.clone(),

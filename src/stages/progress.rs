@@ -23,3 +23,18 @@ pub fn progress_bar(len: u64, message: &str, show: bool) -> ProgressBar {
     pb.set_message(message.to_string());
     pb
 }
+
+/// Loads a pose dataset with a progress bar.
+pub fn load_dataset(
+    dir: &std::path::Path,
+    limit: Option<usize>,
+    show: bool,
+) -> Result<crate::pose::data::PoseDataset, crate::pose::PoseError> {
+    let bar = progress_bar(0, "loading dataset", show);
+    let ds = crate::pose::data::PoseDataset::load(dir, limit, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    ds
+}

@@ -59,6 +59,23 @@ struct Observer {
     bar: indicatif::ProgressBar,
     rrd: Option<RrdRecorder>,
     step: u64,
+    /// The first error writing `train.rrd`: reported once, the recording is given up, and the
+    /// stage fails after the model is saved.
+    rrd_error: Option<crate::record::RecordError>,
+}
+
+impl Observer {
+    /// Logs to `train.rrd` at the current step, unless a write has failed before.
+    fn log(&mut self, f: impl FnOnce(&RrdRecorder) -> Result<(), crate::record::RecordError>) {
+        let Some(r) = &self.rrd else { return };
+        r.rec().set_time_sequence("step", self.step as i64);
+        // The sink writes synchronously; its first I/O error is kept and read back here.
+        if let Err(e) = f(r).and_then(|()| r.check()) {
+            tracing::warn!("{e}: the training goes on without its rerun recording");
+            self.rrd_error = Some(e);
+            self.rrd = None;
+        }
+    }
 }
 
 impl TrainObserver for Observer {
@@ -67,10 +84,11 @@ impl TrainObserver for Observer {
         self.bar.inc(1);
         self.bar
             .set_message(format!("ep {epoch} {step}/{steps} loss {loss:.3}"));
-        if let Some(r) = &self.rrd {
-            r.rec().set_time_sequence("step", self.step as i64);
-            let _ = r.rec().log("train/loss", &rerun::Scalars::single(loss));
-        }
+        self.log(|r| {
+            r.rec()
+                .log("train/loss", &rerun::Scalars::single(loss))
+                .map_err(|e| r.err(e))
+        });
     }
     fn epoch(&mut self, log: &EpochLog) {
         tracing::info!(
@@ -85,17 +103,17 @@ impl TrainObserver for Observer {
                 .unwrap_or_default(),
             log.seconds
         );
-        if let Some(r) = &self.rrd {
-            r.rec().set_time_sequence("step", self.step as i64);
-            let _ = r
-                .rec()
-                .log("train/epoch_loss", &rerun::Scalars::single(log.loss));
+        self.log(|r| {
+            r.rec()
+                .log("train/epoch_loss", &rerun::Scalars::single(log.loss))
+                .map_err(|e| r.err(e))?;
             if let Some(a) = log.val_add_s {
-                let _ = r
-                    .rec()
-                    .log("val/add_s_accuracy", &rerun::Scalars::single(a));
+                r.rec()
+                    .log("val/add_s_accuracy", &rerun::Scalars::single(a))
+                    .map_err(|e| r.err(e))?;
             }
-        }
+            Ok(())
+        });
     }
 }
 
@@ -151,7 +169,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         .out
         .clone()
         .unwrap_or_else(|| artefacts.model().to_path_buf());
-    let ds = PoseDataset::load(&ds_dir, opts.limit, opts.progress)?;
+    let ds = super::progress::load_dataset(&ds_dir, opts.limit, opts.progress)?;
     let cfg = train_config(scenario, &tc, opts.epochs);
     let msha = manifest_sha(&ds_dir);
     let hash = model_inputs_hash(
@@ -175,6 +193,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress),
         rrd,
         step: 0,
+        rrd_error: None,
     };
     tracing::info!(
         "training on {} images of {} ({}×{} crops, {} epochs) on {}",
@@ -205,6 +224,9 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     let dir = save_model(&trained.estimator, &out)?;
     let log = trained.log.clone();
     write_log(&out.with_file_name("train_log.json"), &log)?;
+    if let Some(e) = obs.rrd_error.take() {
+        return Err(e.into());
+    }
     if let Some(r) = obs.rrd.take() {
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;

@@ -35,6 +35,8 @@ pub(super) fn open_trial_mcap(
     Ok(m)
 }
 
+/// The trial's perception: the camera image and calibration, the true and estimated part
+/// poses, the camera's frame, and the plan.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn write_perception(
     m: &mut McapRecorder,
@@ -46,6 +48,38 @@ pub(super) fn write_perception(
     plan: Option<&crate::dmp::SkillPlan>,
     world: &World,
 ) -> Result<(), RecordError> {
+    write_camera(m, frame, &ctx.k)?;
+    let stamp = Time::from_secs(0.0);
+    for (topic, pose) in [(topics::PART_TRUE, truth), (topics::PART_ESTIMATED, est)] {
+        let msg = PoseInFrame {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            pose: PoseMsg::from_iso(pose),
+        };
+        m.write(topic, 0.0, &msg)?;
+    }
+    let c = PoseMsg::from_iso(cam);
+    m.write(
+        topics::TF,
+        0.0,
+        &FrameTransforms {
+            transforms: vec![FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: "world".into(),
+                child_frame_id: "camera".into(),
+                translation: c.position,
+                rotation: c.orientation,
+            }],
+        },
+    )?;
+    if let Some(p) = plan {
+        write_plan(m, ctx, p, world)?;
+    }
+    Ok(())
+}
+
+/// The camera image (JPEG) and its calibration.
+fn write_camera(m: &mut McapRecorder, frame: &Image, k: &Intrinsics) -> Result<(), RecordError> {
     let stamp = Time::from_secs(0.0);
     let mut jpeg = Vec::new();
     let enc = jpeg_encoder::Encoder::new(&mut jpeg, 90);
@@ -69,7 +103,6 @@ pub(super) fn write_perception(
             format: "jpeg".into(),
         },
     )?;
-    let k = &ctx.k;
     m.write(
         topics::CAMERA_INFO,
         0.0,
@@ -86,61 +119,35 @@ pub(super) fn write_perception(
                 k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
             ],
         },
-    )?;
-    m.write(
-        topics::PART_TRUE,
-        0.0,
-        &PoseInFrame {
-            timestamp: stamp,
-            frame_id: "world".into(),
-            pose: PoseMsg::from_iso(truth),
-        },
-    )?;
-    m.write(
-        topics::PART_ESTIMATED,
-        0.0,
-        &PoseInFrame {
-            timestamp: stamp,
-            frame_id: "world".into(),
-            pose: PoseMsg::from_iso(est),
-        },
-    )?;
-    let c = PoseMsg::from_iso(cam);
-    m.write(
-        topics::TF,
-        0.0,
-        &FrameTransforms {
-            transforms: vec![FrameTransform {
-                timestamp: stamp,
-                parent_frame_id: "world".into(),
-                child_frame_id: "camera".into(),
-                translation: c.position,
-                rotation: c.orientation,
-            }],
-        },
-    )?;
-    if let Some(p) = plan {
-        let every = 2;
-        let ee: Vec<Vec3> =
-            p.y.iter()
-                .step_by(every)
-                .map(|q| {
-                    let v = world.robot.model_ee_pose(q).translation.vector;
-                    Vec3 {
-                        x: v.x,
-                        y: v.y,
-                        z: v.z,
-                    }
-                })
-                .collect();
-        let msg = serde_json::json!({
-            "timestamp": stamp, "joint_names": ctx.skill.joint_names, "t": p.t.iter().step_by(every).collect::<Vec<_>>(),
-            "positions": p.y.iter().step_by(every).collect::<Vec<_>>(), "segment": p.segment.iter().step_by(every).collect::<Vec<_>>(),
-            "segment_names": ctx.skill.segments.iter().map(|s| s.name.clone()).collect::<Vec<_>>(), "ee_path": ee,
-        });
-        m.write(topics::PLAN, 0.0, &msg)?;
-    }
-    Ok(())
+    )
+}
+
+/// The offline plan: joint positions and the tool's path, every second sample.
+fn write_plan(
+    m: &mut McapRecorder,
+    ctx: &TrialContext<'_>,
+    p: &crate::dmp::SkillPlan,
+    world: &World,
+) -> Result<(), RecordError> {
+    let every = 2;
+    let ee: Vec<Vec3> =
+        p.y.iter()
+            .step_by(every)
+            .map(|q| {
+                let v = world.robot.model_ee_pose(q).translation.vector;
+                Vec3 {
+                    x: v.x,
+                    y: v.y,
+                    z: v.z,
+                }
+            })
+            .collect();
+    let msg = serde_json::json!({
+        "timestamp": Time::from_secs(0.0), "joint_names": ctx.skill.joint_names, "t": p.t.iter().step_by(every).collect::<Vec<_>>(),
+        "positions": p.y.iter().step_by(every).collect::<Vec<_>>(), "segment": p.segment.iter().step_by(every).collect::<Vec<_>>(),
+        "segment_names": ctx.skill.segments.iter().map(|s| s.name.clone()).collect::<Vec<_>>(), "ee_path": ee,
+    });
+    m.write(topics::PLAN, 0.0, &msg)
 }
 
 pub(super) fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), RecordError> {
@@ -208,8 +215,9 @@ pub(super) fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), Rec
     m.write(topics::TF, t, &FrameTransforms { transforms })
 }
 
-/// One trial in the run's rerun recording: camera image with the true (green) and estimated
-/// (orange) model points, planned vs executed tool paths, the outcome.
+/// One trial in the run's rerun recording: the animated robot and part, the camera image with
+/// the true (green) and estimated (orange) model points, the planned and executed tool paths,
+/// the outcome, and the summary plots.
 pub(super) fn log_trial_rrd(
     r: &RrdRecorder,
     result: &TrialResult,
@@ -228,49 +236,29 @@ pub(super) fn log_trial_rrd(
     }
     rec.set_duration_secs("run_time", offset);
     let base = format!("trials/{}", result.index);
-    if let Some((w, h, rgb)) = &trace.image {
-        rec.log(
-            format!("{base}/camera/image"),
-            &rerun::Image::from_rgb24(rgb.clone(), [*w, *h]),
-        )
-        .map_err(|e| r.err(e))?;
-        rec.log(
-            format!("{base}/camera/image/true"),
-            &rerun::Points2D::new(trace.true_px.clone())
-                .with_colors([rerun::Color::from_rgb(40, 200, 60)])
-                .with_radii([1.5]),
-        )
-        .map_err(|e| r.err(e))?;
-        if !trace.est_px.is_empty() {
-            rec.log(
-                format!("{base}/camera/image/estimated"),
-                &rerun::Points2D::new(trace.est_px.clone())
-                    .with_colors([rerun::Color::from_rgb(255, 140, 0)])
-                    .with_radii([1.5]),
-            )
-            .map_err(|e| r.err(e))?;
+    log_camera(r, &base, trace)?;
+    let passed = result.outcome == Outcome::Pass;
+    let (green, red) = (
+        rerun::Color::from_rgb(40, 200, 60),
+        rerun::Color::from_rgb(230, 50, 50),
+    );
+    for (path, points, colour) in [
+        (
+            "planned_path",
+            &trace.planned_path,
+            rerun::Color::from_rgb(80, 140, 255),
+        ),
+        (
+            "executed_path",
+            &trace.ee_path,
+            if passed { green } else { red },
+        ),
+    ] {
+        if !points.is_empty() {
+            let strip = rerun::LineStrips3D::new([points.clone()]).with_colors([colour]);
+            rec.log(format!("{base}/world/{path}"), &strip)
+                .map_err(|e| r.err(e))?;
         }
-    }
-    if !trace.planned_path.is_empty() {
-        rec.log(
-            format!("{base}/world/planned_path"),
-            &rerun::LineStrips3D::new([trace.planned_path.clone()])
-                .with_colors([rerun::Color::from_rgb(80, 140, 255)]),
-        )
-        .map_err(|e| r.err(e))?;
-    }
-    if !trace.ee_path.is_empty() {
-        rec.log(
-            format!("{base}/world/executed_path"),
-            &rerun::LineStrips3D::new([trace.ee_path.clone()]).with_colors([
-                if result.outcome == Outcome::Pass {
-                    rerun::Color::from_rgb(40, 200, 60)
-                } else {
-                    rerun::Color::from_rgb(230, 50, 50)
-                },
-            ]),
-        )
-        .map_err(|e| r.err(e))?;
     }
     let text = format!(
         "trial {}: {}{}{}",
@@ -286,24 +274,52 @@ pub(super) fn log_trial_rrd(
             .map(|m| format!(": {m}"))
             .unwrap_or_default()
     );
+    let level = match passed {
+        true => rerun::TextLogLevel::INFO,
+        false => rerun::TextLogLevel::WARN,
+    };
     rec.log(
         format!("{base}/outcome"),
-        &rerun::TextLog::new(text).with_level(if result.outcome == Outcome::Pass {
-            rerun::TextLogLevel::INFO
-        } else {
-            rerun::TextLogLevel::WARN
-        }),
+        &rerun::TextLog::new(text).with_level(level),
     )
     .map_err(|e| r.err(e))?;
-    rec.log(
-        "summary/grasp_success",
-        &rerun::Scalars::single(if result.grasp_success { 1.0 } else { 0.0 }),
-    )
-    .map_err(|e| r.err(e))?;
+    let grasped = if result.grasp_success { 1.0 } else { 0.0 };
+    rec.log("summary/grasp_success", &rerun::Scalars::single(grasped))
+        .map_err(|e| r.err(e))?;
     if let Some(pe) = &result.pose_error {
         rec.log(
             "summary/pose_error_mm",
             &rerun::Scalars::single(pe.translation_m * 1e3),
+        )
+        .map_err(|e| r.err(e))?;
+    }
+    Ok(())
+}
+
+/// The camera image with the true and estimated model points projected on it.
+fn log_camera(r: &RrdRecorder, base: &str, trace: &Trace) -> Result<(), RecordError> {
+    let Some((w, h, rgb)) = &trace.image else {
+        return Ok(());
+    };
+    let rec = r.rec();
+    rec.log(
+        format!("{base}/camera/image"),
+        &rerun::Image::from_rgb24(rgb.clone(), [*w, *h]),
+    )
+    .map_err(|e| r.err(e))?;
+    rec.log(
+        format!("{base}/camera/image/true"),
+        &rerun::Points2D::new(trace.true_px.clone())
+            .with_colors([rerun::Color::from_rgb(40, 200, 60)])
+            .with_radii([1.5]),
+    )
+    .map_err(|e| r.err(e))?;
+    if !trace.est_px.is_empty() {
+        rec.log(
+            format!("{base}/camera/image/estimated"),
+            &rerun::Points2D::new(trace.est_px.clone())
+                .with_colors([rerun::Color::from_rgb(255, 140, 0)])
+                .with_radii([1.5]),
         )
         .map_err(|e| r.err(e))?;
     }

@@ -382,6 +382,28 @@ fn record_score(
     }
 }
 
+/// The offline plan from the arm's state through `goals` (for the recording: planned against
+/// executed), with the tool's planned path in the trace.
+fn offline_plan<W: Arm + Kinematics>(
+    ctx: &TrialContext<'_>,
+    world: &W,
+    goals: &[Vec<f64>],
+    trace: &mut Trace,
+) -> Option<crate::dmp::SkillPlan> {
+    let (q0, qd0) = (world.arm_positions(), world.arm_velocities());
+    let time_scale = ctx.settings.time_scale.get();
+    let plan = ctx
+        .skill
+        .plan(&q0, &qd0, goals, time_scale, 0.02, 1e-3)
+        .ok()?;
+    trace.planned_path = plan
+        .y
+        .iter()
+        .map(|q| to3(&world.ee_pose_at(q).translation.vector))
+        .collect();
+    Some(plan)
+}
+
 /// The trial: the steps in order; a step that fails ends it with its result.
 pub(super) fn trial_steps(
     ctx: &mut TrialContext<'_>,
@@ -411,18 +433,7 @@ pub(super) fn trial_steps(
             return Err(Box::new(result));
         }
     };
-    // The offline plan (for the recording: planned vs executed).
-    let (q0, qd0) = (s.world.arm_positions(), s.world.arm_velocities());
-    let plan = ctx
-        .skill
-        .plan(&q0, &qd0, &goals, ctx.settings.time_scale.get(), 0.02, 1e-3)
-        .ok();
-    if let Some(pl) = &plan {
-        trace.planned_path =
-            pl.y.iter()
-                .map(|q| to3(&s.world.robot.model_ee_pose(q).translation.vector))
-                .collect();
-    }
+    let plan = offline_plan(ctx, &s.world, &goals, trace);
     let trec = Instant::now();
     let mut mcap = match record_perception(ctx, index, &s, &p, plan.as_ref(), trace) {
         Ok(m) => m,
