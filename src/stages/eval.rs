@@ -5,7 +5,7 @@
 use super::error::StageError;
 use super::progress::progress_bar;
 use crate::artefact::Artefacts;
-use crate::assets::{PartModel, Symmetry};
+use crate::assets::Symmetry;
 use crate::pose::data::{Image, PoseDataset};
 use crate::pose::metrics::{add, add_s, mask_iou, model_points, proj_2d, rotation_error};
 use crate::pose::{PoseEstimator, PvNetEstimator};
@@ -131,12 +131,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         }
     });
     let ds = super::progress::load_dataset(&ds_dir, None, opts.progress)?;
-    let part = PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| {
-        StageError::Pose(crate::pose::PoseError::BadFile {
-            path: scenario.file.part.model.clone(),
-            message: e.to_string(),
-        })
-    })?;
+    let part = crate::world::scenario_part(scenario)?;
     let idx = eval_indices(opts, &est, &ds, &mdir, &ds_dir)?;
     let pts = model_points(&ds.model, 500);
     let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);

@@ -212,9 +212,7 @@ fn load_inputs(
     perception: Perception,
 ) -> Result<Loaded, StageError> {
     let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
-    let part_path = scenario.resolve(&scenario.file.part.model);
-    let part =
-        PartModel::load(&part_path).map_err(|e| invalid(scenario, "part.model", &e.to_string()))?;
+    let part = crate::world::scenario_part(scenario)?;
     let k = super::dataset::intrinsics(scenario)?;
     let camera = CellCamera::new(scenario, k, &part)?;
     let mut artefacts = BTreeMap::from([

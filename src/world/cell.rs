@@ -106,8 +106,7 @@ impl World {
         };
         let model = RobotModel::load(&scenario.resolve(&f.robot.urdf))
             .map_err(|e| in_scenario("robot.urdf", e.into()))?;
-        let part = PartModel::load(&scenario.resolve(&f.part.model))
-            .map_err(|e| in_scenario("part.model", e.into()))?;
+        let part = scenario_part(scenario)?;
         let mut world = Self::new(scenario, model, Some(part)).map_err(|e| match e {
             WorldError::Config { .. } => WorldError::InScenario {
                 scenario: scenario.path.clone(),
@@ -491,6 +490,15 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// The scenario's part (`part.model`); an error names the scenario and the key.
+pub fn scenario_part(scenario: &Scenario) -> Result<PartModel, WorldError> {
+    PartModel::load(&scenario.resolve(&scenario.file.part.model)).map_err(|e| WorldError::Asset {
+        scenario: scenario.path.clone(),
+        key: "part.model".into(),
+        error: Box::new(e.into()),
+    })
 }
 
 /// The physics pipeline with the cell's gravity, step, solver and contact settings.

@@ -5,6 +5,8 @@ mod cell;
 mod error;
 mod robot;
 
-pub use cell::{CellBodies, World, convex_decomposition, place_frame, table_box, tray_boxes};
+pub use cell::{
+    CellBodies, World, convex_decomposition, place_frame, scenario_part, table_box, tray_boxes,
+};
 pub use error::WorldError;
 pub use robot::{ControlMode, GripperCommand, JointState, Robot};

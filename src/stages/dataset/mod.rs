@@ -206,8 +206,7 @@ impl Inputs {
             ShellMode::PartSphere,
         )
         .map_err(|m| invalid(scenario, "dataset", &m))?;
-        let part = PartModel::load(&scenario.resolve(&f.part.model))
-            .map_err(|e| StageError::World(crate::world::WorldError::Part(e)))?;
+        let part = crate::world::scenario_part(scenario)?;
         let out = match &opts.out {
             Some(o) => o.clone(),
             None => Artefacts::new(scenario, &opts.recordings_root)
