@@ -58,7 +58,7 @@ enum Command {
     /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
     /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
     #[command(
-        after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}"
+        after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig run scenarios/brass_bushing.yaml --jobs 1         # one trial at a time (default: one per core)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}"
     )]
     Run(RunArgs),
     /// Merges shard reports into the report (and gate) of the whole run.
@@ -165,6 +165,10 @@ struct RunArgs {
     /// Do not write trial_<k>.mcap files.
     #[arg(long)]
     no_mcap: bool,
+    /// Trials run at once, each on its own world, camera and estimator (default: one per core);
+    /// the report is the same for any number.
+    #[arg(long, short = 'j', value_parser = count_arg::<1, 256>)]
+    jobs: Option<usize>,
 }
 
 /// The arguments of `simrig merge`.
@@ -379,6 +383,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         perception,
         out,
         no_mcap,
+        jobs,
     } = args;
     let s = Scenario::load(scenario)?;
     let shard = shard
@@ -398,6 +403,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         out: out.clone(),
         progress: true,
         interrupt: Some(interrupt),
+        jobs: *jobs,
     };
     let out = stages::run(&s, &opts)?;
     print!("{}", simrig::report::table(&out.report));

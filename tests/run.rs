@@ -170,7 +170,7 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
 }
 
 #[test]
-fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result<()> {
+fn same_seed_same_report_for_any_job_count_and_shards_merge_into_the_whole_run() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     let s = scenario(tmp.path(), "det", &[]);
@@ -197,12 +197,20 @@ fn same_seed_same_report_and_shards_merge_into_the_whole_run() -> anyhow::Result
         assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
         Ok(read_report(&out.join("report.json"))?)
     };
-    let a = run(&[], "a")?;
-    let b = run(&[], "b")?;
+    let a = run(&["--jobs", "1"], "a")?;
+    let b = run(&["--jobs", "1"], "b")?;
     assert_eq!(
         without_timing(a.clone()),
         without_timing(b),
         "two identical runs differ"
+    );
+    // Three workers taking trials as they come put the results back in index order: the
+    // same report as one worker's.
+    let c = run(&["--jobs", "3"], "c")?;
+    assert_eq!(
+        without_timing(c),
+        without_timing(a.clone()),
+        "--jobs 3 differs from --jobs 1"
     );
     let s0 = run(&["--shard", "0/2"], "s0")?;
     let s1 = run(&["--shard", "1/2"], "s1")?;

@@ -10,6 +10,7 @@ mod progress;
 mod run;
 mod teach;
 mod train;
+mod trials;
 
 pub use dataset::{DatasetOptions, DatasetOutcome, dataset};
 pub use ensure::{artefact_lock, ensure_artefacts};

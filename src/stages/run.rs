@@ -5,7 +5,7 @@
 
 use super::ensure::ensure_artefacts;
 use super::error::StageError;
-use super::progress::progress_bar;
+use super::trials::{Eyes, Plan, Ran, Shared, run_trials};
 use crate::artefact::{Artefacts, JUNIT_XML, REPORT_JSON, RUN_RRD, SkillFile};
 use crate::assets::PartModel;
 use crate::pose::infer::{device_name, pick_device};
@@ -13,12 +13,12 @@ use crate::pose::{PoseEstimator, PvNetEstimator};
 use crate::record::{AtomicFile, RrdRecorder};
 use crate::report::{Report, Timing, fill_timing, gate, junit, summarise};
 use crate::scenario::{Perception, Scenario};
+use crate::trial::TrialResult;
 use crate::trial::scene::CellCamera;
-use crate::trial::{Estimator, TrialContext, TrialResult, TrialTiming, run_trial};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// Options of the run stage.
 #[derive(Debug, Clone, Default)]
@@ -43,6 +43,14 @@ pub struct RunOptions {
     pub progress: bool,
     /// Ctrl-C flag.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Trials run at once, each worker with its own world, camera and estimator (None: one per
+    /// core). The report is the same for any number.
+    pub jobs: Option<usize>,
+}
+
+/// One worker per core.
+fn default_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 /// What a run produced.
@@ -145,25 +153,19 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         .write_rrd
         .then(|| open_run_rrd(&out, scenario))
         .transpose()?;
-    let indices = shard_indices(settings.count, opts.shard);
-    log_start(&indices, opts, &settings, &l, &built);
-    let mut ctx = TrialContext {
+    let Ran {
+        trials,
+        timings,
+        interrupted,
+    } = trials_of(
         scenario,
-        settings: settings.clone(),
-        part: &l.part,
-        skill: &l.skill.skill,
-        gripper_after: &l.skill.gripper_after,
-        camera: &l.camera,
-        k: l.k,
-        estimator: match l.estimator.as_mut() {
-            Some(e) => Estimator::Net(e.as_mut()),
-            None => Estimator::Oracle,
-        },
-        mcap_dir: (opts.write_mcap && settings.record_mcap).then(|| out.clone()),
-        rrd: rrd.as_ref(),
-        time_offset: 0.0,
-    };
-    let (trials, timings, interrupted) = run_trials(&mut ctx, &indices, opts, rrd.as_ref())?;
+        &settings,
+        opts,
+        &mut l,
+        &out,
+        rrd.as_ref(),
+        &built,
+    )?;
     if let Some(r) = rrd {
         r.finish()?;
     }
@@ -175,7 +177,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     }
     let mut timing = Timing {
         wall_s: t0.elapsed().as_secs_f64(),
-        adapter: l.camera.adapter().to_string(),
+        adapter: l.eyes.0.adapter().to_string(),
         device: l.device_name,
         started,
         trials: timings,
@@ -191,14 +193,53 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     })
 }
 
+/// The trials of the run (its shard), on its workers.
+fn trials_of(
+    scenario: &Scenario,
+    settings: &crate::scenario::TrialsConfig,
+    opts: &RunOptions,
+    l: &mut Loaded,
+    out: &Path,
+    rrd: Option<&RrdRecorder>,
+    built: &[String],
+) -> Result<Ran, StageError> {
+    let indices = shard_indices(settings.count, opts.shard);
+    log_start(&indices, opts, settings, l, built);
+    let shared = Shared {
+        scenario,
+        settings: settings.clone(),
+        part: &l.part,
+        skill: &l.skill.skill,
+        gripper_after: &l.skill.gripper_after,
+        k: l.k,
+        mcap_dir: (opts.write_mcap && settings.record_mcap).then(|| out.to_path_buf()),
+        rerun: rrd.is_some(),
+    };
+    let (k, part, root, perception) = (l.k, &l.part, &opts.recordings_root, settings.perception);
+    let make_worker = || -> Result<Eyes, StageError> {
+        let camera = CellCamera::new(scenario, k, part)?;
+        let device = pick_device();
+        let estimator = load_estimator(scenario, root, perception, device, &mut BTreeMap::new())?;
+        Ok((camera, estimator.0))
+    };
+    let plan = Plan {
+        shared,
+        make_worker: &make_worker,
+        indices: &indices,
+        jobs: opts.jobs.unwrap_or_else(default_jobs),
+        interrupt: opts.interrupt.as_deref(),
+        progress: opts.progress,
+    };
+    run_trials(plan, &mut l.eyes, rrd)
+}
+
 /// What the trials use that was made before them.
 struct Loaded {
     skill: SkillFile,
     part: PartModel,
     k: crate::camera::Intrinsics,
-    camera: CellCamera,
-    /// The trained net (None: the oracle).
-    estimator: Option<Box<dyn PoseEstimator>>,
+    /// The cell camera and the trained net (None: the oracle) of the run's first worker.
+    eyes: Eyes,
     /// Where the net runs, in words ("CPU (2 threads), bf16").
     device_name: String,
     /// The hashes of the artefacts used (the report records them).
@@ -234,8 +275,7 @@ fn load_inputs(
         skill,
         part,
         k,
-        camera,
-        estimator,
+        eyes: (camera, estimator),
         device_name: inference_device(device, precision),
         artefacts,
     })
@@ -285,7 +325,7 @@ fn log_start(
             .map(|(i, n)| format!(" (shard {i}/{n} of {})", settings.count))
             .unwrap_or_default(),
         settings.perception.name(),
-        loaded.camera.adapter(),
+        loaded.eyes.0.adapter(),
         loaded.device_name,
         if built.is_empty() {
             String::new()
@@ -337,45 +377,6 @@ fn load_estimator(
             (Some(Box::new(est)), precision)
         }
     })
-}
-
-/// Runs the trials in index order until done or interrupted; stops at the first recording
-/// that can no longer be written. Returns the results, their timings and whether it was
-/// interrupted.
-fn run_trials(
-    ctx: &mut TrialContext<'_>,
-    indices: &[usize],
-    opts: &RunOptions,
-    rrd: Option<&RrdRecorder>,
-) -> Result<(Vec<TrialResult>, Vec<TrialTiming>, bool), StageError> {
-    let bar = progress_bar(indices.len() as u64, "trials", opts.progress);
-    let mut trials = Vec::new();
-    let mut timings = Vec::new();
-    let mut interrupted = false;
-    for &i in indices {
-        if opts
-            .interrupt
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
-        {
-            interrupted = true;
-            break;
-        }
-        let (r, t) = run_trial(ctx, i)?;
-        if let Some(rec) = rrd {
-            // A recording that can no longer be written (a full disk) ends the run now.
-            rec.check()?;
-        }
-        ctx.time_offset += r.cycle_time_s + 1.0;
-        tracing::debug!("trial {i}: {} {:?} {:?}", r.outcome, r.failure, r.message);
-        trials.push(r);
-        timings.push(t);
-        let passed = trials.iter().filter(|t| t.grasp_success).count();
-        bar.set_message(format!("grasp {passed}/{}", trials.len()));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    Ok((trials, timings, interrupted))
 }
 
 /// The run's report: the trials, their summary, the gate, the timing.

@@ -224,9 +224,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     let dir = save_model(&trained.estimator, &out)?;
     let log = trained.log.clone();
     write_log(&out.with_file_name("train_log.json"), &log)?;
-    if let Some(e) = obs.rrd_error.take() {
-        return Err(e.into());
-    }
+    obs.rrd_error.take().map_or(Ok(()), Err)?;
     if let Some(r) = obs.rrd.take() {
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;

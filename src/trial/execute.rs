@@ -89,7 +89,7 @@ pub(super) fn execute<W: Cell>(
         record,
         rest_z: part_rest.translation.vector.z,
         links: exec.world.link_names(),
-        animate: ctx.rrd.is_some(),
+        animate: ctx.rerun,
     };
     let mut released_once = false;
     for (i, goal) in goals.iter().enumerate() {

@@ -188,11 +188,25 @@ pub struct TrialContext<'a> {
     pub estimator: Estimator<'a>,
     /// Where `trial_{k}.mcap` goes (None: not written).
     pub mcap_dir: Option<PathBuf>,
-    /// The run's rerun recording.
-    pub rrd: Option<&'a RrdRecorder>,
-    /// Where this trial starts on the recording's `run_time` timeline (s): trials play one
-    /// after another.
-    pub time_offset: f64,
+    /// Collect what the run's rerun recording shows of the trial (its camera image, the
+    /// animated robot): [`TrialTrace::log_rrd`] writes it.
+    pub rerun: bool,
+}
+
+/// What the rerun recording shows of a finished trial.
+pub struct TrialTrace(Trace);
+
+impl TrialTrace {
+    /// Logs the trial into the run's recording, starting at `time_offset` on its `run_time`
+    /// timeline (trials play one after another).
+    pub fn log_rrd(
+        &self,
+        rrd: &RrdRecorder,
+        result: &TrialResult,
+        time_offset: f64,
+    ) -> Result<(), RecordError> {
+        log_trial_rrd(rrd, result, &self.0, time_offset)
+    }
 }
 
 /// Where the trial's pose estimate comes from.
@@ -269,7 +283,7 @@ fn to3(v: &Vector3<f64>) -> [f32; 3] {
 pub fn run_trial(
     ctx: &mut TrialContext<'_>,
     index: usize,
-) -> Result<(TrialResult, TrialTiming), RecordError> {
+) -> Result<(TrialResult, TrialTiming, TrialTrace), RecordError> {
     let t0 = Instant::now();
     let mut timing = TrialTiming {
         index,
@@ -279,7 +293,7 @@ pub fn run_trial(
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         trial_inner(ctx, index, &mut timing, &mut trace)
     }));
-    let mut result = match r {
+    let result = match r {
         Ok(r) => r,
         Err(p) => {
             let msg = p
@@ -295,19 +309,10 @@ pub fn run_trial(
             )
         }
     };
-    if let Some(rrd) = ctx.rrd {
-        let t = Instant::now();
-        if let Err(e) = log_trial_rrd(rrd, &result, &trace, ctx.time_offset) {
-            result
-                .message
-                .get_or_insert_with(|| format!("rerun logging failed: {e}"));
-        }
-        timing.recording_s += t.elapsed().as_secs_f64();
-    }
     timing.total_s = t0.elapsed().as_secs_f64();
-    match trace.record_error {
+    match trace.record_error.take() {
         Some(e) => Err(e),
-        None => Ok((result, timing)),
+        None => Ok((result, timing, TrialTrace(trace))),
     }
 }
 

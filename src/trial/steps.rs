@@ -124,7 +124,7 @@ pub(super) fn perceive(
             .collect()
     };
     trace.true_px = project(&camera_from_part_true);
-    if ctx.rrd.is_some() {
+    if ctx.rerun {
         trace.image = Some((image.width, image.height, image.rgb.clone()));
     }
     let visible = frame.ids.iter().filter(|&&i| i == PART_ID).count();

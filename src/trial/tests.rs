@@ -79,8 +79,7 @@ fn context<'a>(
         k: Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics"),
         estimator: Estimator::Oracle,
         mcap_dir: None,
-        rrd: None,
-        time_offset: 0.0,
+        rerun: false,
     }
 }
 

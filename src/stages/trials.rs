@@ -1,0 +1,222 @@
+//! Running a run's trials: in index order on one worker, or on several (each with its own
+//! world, camera and estimator) whose results are put back in index order. A trial depends on
+//! its index alone, so the report, the JUnit file and every trial MCAP are the same for any
+//! number of workers; the rerun recording is written in index order as trials complete.
+
+use super::error::StageError;
+use super::progress::progress_bar;
+use crate::assets::PartModel;
+use crate::camera::Intrinsics;
+use crate::dmp::Skill;
+use crate::pose::PoseEstimator;
+use crate::record::RrdRecorder;
+use crate::scenario::{Scenario, TrialsConfig};
+use crate::trial::cell::Camera;
+use crate::trial::scene::CellCamera;
+use crate::trial::{Estimator, TrialContext, TrialResult, TrialTiming, TrialTrace, run_trial};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
+
+/// One finished trial: its result, timing and trace.
+type Finished = (TrialResult, TrialTiming, TrialTrace);
+
+/// What every trial of the run shares (the camera and the estimator are each worker's own).
+pub(super) struct Shared<'a> {
+    pub scenario: &'a Scenario,
+    pub settings: TrialsConfig,
+    pub part: &'a PartModel,
+    pub skill: &'a Skill,
+    pub gripper_after: &'a [String],
+    pub k: Intrinsics,
+    pub mcap_dir: Option<PathBuf>,
+    pub rerun: bool,
+}
+
+impl Shared<'_> {
+    /// A trial context with this camera and estimator.
+    fn context<'b>(&'b self, camera: &'b dyn Camera, estimator: Estimator<'b>) -> TrialContext<'b> {
+        TrialContext {
+            scenario: self.scenario,
+            settings: self.settings.clone(),
+            part: self.part,
+            skill: self.skill,
+            gripper_after: self.gripper_after,
+            camera,
+            k: self.k,
+            estimator,
+            mcap_dir: self.mcap_dir.clone(),
+            rerun: self.rerun,
+        }
+    }
+}
+
+/// A camera and an estimator (None: the oracle).
+pub(super) type Eyes = (CellCamera, Option<Box<dyn PoseEstimator>>);
+
+fn estimator_of(e: &mut Option<Box<dyn PoseEstimator>>) -> Estimator<'_> {
+    match e.as_mut() {
+        Some(e) => Estimator::Net(e.as_mut()),
+        None => Estimator::Oracle,
+    }
+}
+
+/// The run's trials and how to run them.
+pub(super) struct Plan<'a> {
+    pub shared: Shared<'a>,
+    /// Builds a worker's own camera and estimator (used on several workers).
+    pub make_worker: &'a (dyn Fn() -> Result<Eyes, StageError> + Sync),
+    /// The trials to run.
+    pub indices: &'a [usize],
+    /// Workers.
+    pub jobs: usize,
+    /// Ctrl-C.
+    pub interrupt: Option<&'a AtomicBool>,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// The trials run so far, in index order.
+pub(super) struct Ran {
+    pub trials: Vec<TrialResult>,
+    pub timings: Vec<TrialTiming>,
+    /// Stopped by Ctrl-C before every trial ran.
+    pub interrupted: bool,
+}
+
+/// Puts finished trials in index order, logging each to the rerun recording in turn.
+struct Collector<'a> {
+    rrd: Option<&'a RrdRecorder>,
+    /// Where the next trial starts on the recording's `run_time` timeline (s).
+    offset: f64,
+    bar: indicatif::ProgressBar,
+    pending: BTreeMap<usize, Finished>,
+    ran: Ran,
+}
+
+impl Collector<'_> {
+    /// Accepts the trial at position `pos` of the run; logs every trial now in order.
+    fn accept(&mut self, pos: usize, finished: Finished) -> Result<(), StageError> {
+        self.pending.insert(pos, finished);
+        while let Some((r, mut t, trace)) = self.pending.remove(&self.ran.trials.len()) {
+            if let Some(rec) = self.rrd {
+                let t0 = std::time::Instant::now();
+                trace.log_rrd(rec, &r, self.offset)?;
+                // A recording that can no longer be written (a full disk) ends the run now.
+                rec.check()?;
+                t.recording_s += t0.elapsed().as_secs_f64();
+            }
+            self.offset += r.cycle_time_s + 1.0;
+            tracing::debug!(
+                "trial {}: {} {:?} {:?}",
+                r.index,
+                r.outcome,
+                r.failure,
+                r.message
+            );
+            self.ran.trials.push(r);
+            self.ran.timings.push(t);
+            let passed = self.ran.trials.iter().filter(|t| t.grasp_success).count();
+            self.bar
+                .set_message(format!("grasp {passed}/{}", self.ran.trials.len()));
+            self.bar.inc(1);
+        }
+        Ok(())
+    }
+}
+
+/// Runs the plan's trials (on one worker with `own`, the run's camera and estimator); the
+/// results in index order.
+pub(super) fn run_trials(
+    plan: Plan<'_>,
+    own: &mut Eyes,
+    rrd: Option<&RrdRecorder>,
+) -> Result<Ran, StageError> {
+    let mut collector = Collector {
+        rrd,
+        offset: 0.0,
+        bar: progress_bar(plan.indices.len() as u64, "trials", plan.progress),
+        pending: BTreeMap::new(),
+        ran: Ran {
+            trials: Vec::new(),
+            timings: Vec::new(),
+            interrupted: false,
+        },
+    };
+    let interrupted = || plan.interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
+    if plan.jobs <= 1 || plan.indices.len() <= 1 {
+        let mut ctx = plan.shared.context(&own.0, estimator_of(&mut own.1));
+        for (pos, &i) in plan.indices.iter().enumerate() {
+            if interrupted() {
+                break;
+            }
+            collector.accept(pos, run_trial(&mut ctx, i)?)?;
+        }
+    } else {
+        on_workers(&plan, &mut collector)?;
+    }
+    collector.bar.finish_and_clear();
+    let mut ran = collector.ran;
+    ran.interrupted = ran.trials.len() < plan.indices.len() && interrupted();
+    Ok(ran)
+}
+
+/// The trials on `plan.jobs` workers, each taking the next trial when it is free.
+fn on_workers(plan: &Plan<'_>, collector: &mut Collector<'_>) -> Result<(), StageError> {
+    let next = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let (tx, rx) = mpsc::channel::<Result<(usize, Finished), StageError>>();
+    let mut first_error = None;
+    std::thread::scope(|s| {
+        for _ in 0..plan.jobs.min(plan.indices.len()) {
+            let tx = tx.clone();
+            let (next, stop) = (&next, &stop);
+            s.spawn(move || {
+                if let Err(e) = worker(plan, next, stop, &tx) {
+                    stop.store(true, Ordering::Relaxed);
+                    // The receiver lives until every worker has ended.
+                    tx.send(Err(e)).ok();
+                }
+            });
+        }
+        drop(tx);
+        for message in rx {
+            let accepted = message.and_then(|(pos, finished)| collector.accept(pos, finished));
+            if let Err(e) = accepted {
+                stop.store(true, Ordering::Relaxed);
+                first_error.get_or_insert(e);
+            }
+        }
+    });
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// One worker: its own camera and estimator, then trials until none are left (or the run
+/// stops).
+fn worker(
+    plan: &Plan<'_>,
+    next: &AtomicUsize,
+    stop: &AtomicBool,
+    tx: &mpsc::Sender<Result<(usize, Finished), StageError>>,
+) -> Result<(), StageError> {
+    let (camera, mut estimator) = (plan.make_worker)()?;
+    let mut ctx = plan.shared.context(&camera, estimator_of(&mut estimator));
+    loop {
+        let interrupted = plan.interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
+        if stop.load(Ordering::Relaxed) || interrupted {
+            return Ok(());
+        }
+        let pos = next.fetch_add(1, Ordering::Relaxed);
+        let Some(&index) = plan.indices.get(pos) else {
+            return Ok(());
+        };
+        let finished = run_trial(&mut ctx, index)?;
+        if tx.send(Ok((pos, finished))).is_err() {
+            return Ok(());
+        }
+    }
+}
