@@ -58,7 +58,7 @@ enum Command {
     /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
     /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
     #[command(
-        after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig run scenarios/brass_bushing.yaml --jobs 1         # one trial at a time (default: one per core)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}"
+        after_help = "Examples:\n  simrig run scenarios/brass_bushing.yaml\n  simrig run scenarios/brass_bushing.yaml --trials 10 --perception oracle\n  simrig run scenarios/brass_bushing.yaml --shard 0/4      # trials 0, 4, 8, ... (CI matrix / Kubernetes Indexed Job)\n  simrig run scenarios/brass_bushing.yaml --jobs 1         # one trial at a time (default: one per core)\n  simrig run scenarios/brass_bushing.yaml --trial 17       # replay trial 17 alone (its MCAP, rrd and result)\n  simrig merge recordings/brass_bushing/seed7-pvnet-shard*/report.json\n\nOutputs: recordings/<scenario>/seed<S>-<perception>[-shard<i>of<n> or -trial<K>]/{report.json, junit.xml, trial_<k>.mcap, run.rrd}"
     )]
     Run(RunArgs),
     /// Merges shard reports into the report (and gate) of the whole run.
@@ -169,6 +169,10 @@ struct RunArgs {
     /// the report is the same for any number.
     #[arg(long, short = 'j', value_parser = count_arg::<1, 256>)]
     jobs: Option<usize>,
+    /// Rerun only trial K of the run (the same result, MCAP and rrd as in the full run; a failed
+    /// trial's replay command is in the table, report.json and junit.xml).
+    #[arg(long, value_name = "K")]
+    trial: Option<usize>,
 }
 
 /// The arguments of `simrig merge`.
@@ -384,6 +388,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         out,
         no_mcap,
         jobs,
+        trial,
     } = args;
     let s = Scenario::load(scenario)?;
     let shard = shard
@@ -404,6 +409,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         progress: true,
         interrupt: Some(interrupt),
         jobs: *jobs,
+        trial: *trial,
     };
     let out = stages::run(&s, &opts)?;
     print!("{}", simrig::report::table(&out.report));

@@ -170,7 +170,8 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
 }
 
 #[test]
-fn same_seed_same_report_for_any_job_count_and_shards_merge_into_the_whole_run() -> anyhow::Result<()> {
+fn same_seed_same_report_for_any_job_count_and_shards_merge_into_the_whole_run()
+-> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     let s = scenario(tmp.path(), "det", &[]);
@@ -340,7 +341,67 @@ fn an_unreachable_part_fails_that_trial_and_the_run_goes_on() -> anyhow::Result<
                 .is_some_and(|m| m.contains("no IK solution")),
             "{t:?}"
         );
+        // Every failed trial says how to replay it, in the report, the table and JUnit.
+        let replay = t.replay.as_deref().unwrap_or_default();
+        assert!(
+            replay.ends_with(&format!("--seed 7 --perception oracle --trial {}", t.index)),
+            "{replay}"
+        );
+        assert!(out.contains(replay), "{out}");
     }
+    let junit = std::fs::read_to_string(tmp.path().join("far/junit.xml"))?;
+    assert!(junit.contains("replay: simrig run"), "{junit}");
+    Ok(())
+}
+
+#[test]
+fn a_replayed_trial_is_the_same_trial_as_in_the_full_run() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "replay", &[]);
+    let run = |extra: &[&str], out: &str| {
+        let out = tmp.path().join(out).to_string_lossy().to_string();
+        let mut args = vec![
+            "--recordings",
+            &rec,
+            "--no-rrd",
+            "run",
+            s.to_str().unwrap_or_default(),
+            "--trials",
+            "3",
+            "--perception",
+            "oracle",
+            "--out",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        let (code, stdout, err) = simrig(&args);
+        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+    };
+    run(&[], "full");
+    run(&["--trial", "2"], "one");
+    let full = read_report(&tmp.path().join("full/report.json"))?;
+    let one = read_report(&tmp.path().join("one/report.json"))?;
+    assert_eq!(one.trials, vec![full.trials[2].clone()]);
+    let mcap = |dir: &str| std::fs::read(tmp.path().join(dir).join("trial_2.mcap"));
+    assert!(mcap("one")? == mcap("full")?, "the replay's MCAP differs");
+    assert!(!tmp.path().join("one/trial_0.mcap").exists());
+    // A trial the run does not have is one clear line.
+    let (code, _, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "run",
+        s.to_str().unwrap_or_default(),
+        "--trials",
+        "3",
+        "--trial",
+        "3",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("--trial 3: the run has trials 0 to 2"),
+        "{err}"
+    );
     Ok(())
 }
 

@@ -276,7 +276,12 @@ pub fn junit(report: &Report) -> String {
             s.push_str("/>\n");
         } else {
             let reason = t.failure.map(|r| r.as_str()).unwrap_or("fail");
-            s.push_str(&format!(">\n      <failure type=\"{reason}\" message=\"{}\">part start {:?}; pose error {:?}; grasp {}; place {}</failure>\n    </testcase>\n", xml_escape(t.message.as_deref().unwrap_or(reason)), t.part_start, t.pose_error.map(|p| p.translation_m), t.grasp_success, t.place_success));
+            let replay = t
+                .replay
+                .as_deref()
+                .map(|r| format!("; replay: {}", xml_escape(r)))
+                .unwrap_or_default();
+            s.push_str(&format!(">\n      <failure type=\"{reason}\" message=\"{}\">part start {:?}; pose error {:?}; grasp {}; place {}{replay}</failure>\n    </testcase>\n", xml_escape(t.message.as_deref().unwrap_or(reason)), t.part_start, t.pose_error.map(|p| p.translation_m), t.grasp_success, t.place_success));
         }
     }
     for c in report.gate.iter().flat_map(|g| &g.criteria) {
@@ -318,6 +323,11 @@ pub fn table(report: &Report) -> String {
             if t.place_success { "yes" } else { "no" },
             t.cycle_time_s
         ));
+    }
+    for t in &report.trials {
+        if let Some(r) = &t.replay {
+            s.push_str(&format!("replay trial {}: {r}\n", t.index));
+        }
     }
     let m = &report.summary;
     let pct = |v: [f64; 2]| format!("[{:.1}, {:.1}] %", 100.0 * v[0], 100.0 * v[1]);

@@ -18,6 +18,6 @@ pub use error::StageError;
 pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
 pub use fit::{FitOptions, FitOutcome, SkillFile, fit};
 pub use progress::progress_bar;
-pub use run::{RunOptions, RunOutcome, parse_shard, run, run_id, write_report};
+pub use run::{RunOptions, RunOutcome, parse_shard, replay_command, run, run_id, write_report};
 pub use teach::{TeachOptions, TeachOutcome, teach};
 pub use train::{TrainOptions, TrainOutcome, train, training_config};

@@ -46,6 +46,8 @@ pub struct RunOptions {
     /// Trials run at once, each worker with its own world, camera and estimator (None: one per
     /// core). The report is the same for any number.
     pub jobs: Option<usize>,
+    /// Run only this trial (a replay of one trial of a full run: the same result, MCAP and rrd).
+    pub trial: Option<usize>,
 }
 
 /// One worker per core.
@@ -111,6 +113,25 @@ fn run_settings(
     if let Some(p) = opts.perception {
         settings.perception = p;
     }
+    if let Some(k) = opts.trial {
+        if opts.shard.is_some() {
+            return Err(invalid(
+                scenario,
+                "trials",
+                "--trial reruns one trial: it cannot be combined with --shard",
+            ));
+        }
+        if k >= settings.count {
+            return Err(invalid(
+                scenario,
+                "trials.count",
+                &format!(
+                    "--trial {k}: the run has trials 0 to {}",
+                    settings.count - 1
+                ),
+            ));
+        }
+    }
     let mut scenario = scenario.clone();
     if let Some(s) = opts.seed {
         scenario.file.seed = s;
@@ -143,7 +164,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let t0 = std::time::Instant::now();
     let artefacts_at = Artefacts::new(scenario, root);
     let mut l = load_inputs(scenario, &artefacts_at, perception)?;
-    let id = run_id(scenario.file.seed, perception, opts.shard);
+    let id = match opts.trial {
+        Some(k) => format!("seed{}-{}-trial{k}", scenario.file.seed, perception.name()),
+        None => run_id(scenario.file.seed, perception, opts.shard),
+    };
     let out = opts
         .out
         .clone()
@@ -184,6 +208,15 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         ..Default::default()
     };
     fill_timing(&mut timing, trials.len());
+    let trials = trials
+        .into_iter()
+        .map(|mut t| {
+            if t.outcome == crate::trial::Outcome::Fail {
+                t.replay = Some(replay_command(scenario, perception, t.index));
+            }
+            t
+        })
+        .collect();
     let report = make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing);
     write_report(&out, &report)?;
     Ok(RunOutcome {
@@ -203,7 +236,10 @@ fn trials_of(
     rrd: Option<&RrdRecorder>,
     built: &[String],
 ) -> Result<Ran, StageError> {
-    let indices = shard_indices(settings.count, opts.shard);
+    let indices = match opts.trial {
+        Some(k) => vec![k],
+        None => shard_indices(settings.count, opts.shard),
+    };
     log_start(&indices, opts, settings, l, built);
     let shared = Shared {
         scenario,
@@ -300,6 +336,16 @@ fn shard_indices(count: usize, shard: Option<(usize, usize)>) -> Vec<usize> {
     (0..count)
         .filter(|i| shard.is_none_or(|(s, n)| i % n == s))
         .collect()
+}
+
+/// The command that reruns exactly trial `index` of this run (`simrig run --trial`).
+pub fn replay_command(scenario: &Scenario, perception: Perception, index: usize) -> String {
+    format!(
+        "simrig run {} --seed {} --perception {} --trial {index}",
+        scenario.path.display(),
+        scenario.file.seed,
+        perception.name()
+    )
 }
 
 /// `run.rrd` with the robot's visuals.

@@ -147,6 +147,9 @@ pub struct TrialResult {
     pub cycle_time_s: f64,
     /// Largest DMP slow-down factor (phase stopping; 1 = never slowed).
     pub max_slowdown: f64,
+    /// For a failed trial: the command that reruns exactly this trial (set by the run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay: Option<String>,
 }
 
 /// Wall-clock split of one trial (s): reported apart, in the report's `timing` section.
@@ -345,6 +348,7 @@ impl TrialResult {
             peak_contact_force_n: 0.0,
             cycle_time_s: 0.0,
             max_slowdown: 1.0,
+            replay: None,
         }
     }
 }
