@@ -66,6 +66,13 @@ enum Command {
         after_help = "Example:\n  simrig merge shard0/report.json shard1/report.json --out merged/"
     )]
     Merge(MergeArgs),
+    /// Is the new run worse than the base? Paired trial by trial when the seeds agree
+    /// (McNemar's exact test on the success outcomes), unpaired otherwise (Fisher's exact test);
+    /// exit 1 on a significant regression, 2 when the reports are of different scenarios.
+    #[command(
+        after_help = "Examples:\n  simrig compare main/report.json branch/report.json\n  simrig compare base.json new.json --confidence 0.99\n\nIn a pull request: run main and the branch on the same seed, then compare their reports."
+    )]
+    Compare(CompareArgs),
     /// Prints the JSON Schema of scenario files.
     Schema,
 }
@@ -186,6 +193,27 @@ struct MergeArgs {
     out: Option<PathBuf>,
 }
 
+/// The arguments of `simrig compare`.
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// The base run's report.json (e.g. main).
+    base: PathBuf,
+    /// The new run's report.json (e.g. the pull request).
+    new: PathBuf,
+    /// Confidence of the verdict, in (0.5, 1).
+    #[arg(long, default_value_t = 0.95, value_parser = confidence_arg)]
+    confidence: f64,
+}
+
+fn confidence_arg(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.5 && v < 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v}: expected a confidence in (0.5, 1), e.g. 0.95"))
+    }
+}
+
 /// A count argument in `LO..=HI`, as the scenario's counts are bounded.
 fn count_arg<const LO: usize, const HI: usize>(s: &str) -> Result<usize, String> {
     let v: usize = s
@@ -301,6 +329,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         Command::Dataset(args) => cmd_dataset(cli, args, interrupt),
         Command::Run(args) => cmd_run(cli, args, interrupt),
         Command::Merge(args) => cmd_merge(args),
+        Command::Compare(args) => cmd_compare(args),
         Command::Train(args) => cmd_train(cli, args, interrupt),
         Command::Eval(args) => cmd_eval(cli, args),
         Command::Fit(args) => cmd_fit(cli, args),
@@ -430,6 +459,19 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
 }
 
 /// `simrig merge`.
+fn cmd_compare(args: &CompareArgs) -> anyhow::Result<ExitCode> {
+    let base = simrig::report::read_report(&args.base)?;
+    let new = simrig::report::read_report(&args.new)?;
+    let c = simrig::report::compare(&base, &new, args.confidence)
+        .map_err(|m| anyhow::anyhow!("{} and {}: {m}", args.base.display(), args.new.display()))?;
+    print!("{}", c.table());
+    Ok(if c.regression {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
 fn cmd_merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     let MergeArgs { reports, out } = args;
     let mut loaded = Vec::new();

@@ -39,7 +39,7 @@ pub struct Gate {
 }
 
 /// The binomial upper tail P(X ≥ k) for X ~ B(n, p), summed in log space.
-fn upper_tail(k: usize, n: usize, p: f64) -> f64 {
+pub(super) fn upper_tail(k: usize, n: usize, p: f64) -> f64 {
     if k == 0 {
         return 1.0;
     }

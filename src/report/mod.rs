@@ -1,9 +1,11 @@
 //! Run reports: `report.json` (every trial, every metric, seeds, versions, artefact hashes; the
 //! wall-clock figures in one `timing` section), `junit.xml`, the terminal table, the gate, and
-//! merging shard reports into the report a single run gives.
+//! merging shard reports into the report a single run gives, and comparing two runs.
 
+mod compare;
 mod gate;
 
+pub use compare::{Comparison, MetricChange, compare};
 pub use gate::{Criterion, Gate, clopper_pearson, gate};
 
 use crate::trial::{Outcome, TrialResult, TrialTiming};
