@@ -441,6 +441,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         trial: *trial,
     };
     let out = stages::run(&s, &opts)?;
+    append_step_summary(&out.dir)?;
     print!("{}", simrig::report::table(&out.report));
     let t = &out.report.timing;
     tracing::info!(
@@ -459,6 +460,23 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
 }
 
 /// `simrig merge`.
+/// Appends a run folder's `summary.md` to the CI page `$GITHUB_STEP_SUMMARY`, when it is set.
+fn append_step_summary(dir: &std::path::Path) -> anyhow::Result<()> {
+    use std::io::Write;
+    let Some(page) = std::env::var_os("GITHUB_STEP_SUMMARY") else {
+        return Ok(());
+    };
+    let md = dir.join(simrig::artefact::SUMMARY_MD);
+    let text = std::fs::read_to_string(&md).with_context(|| format!("{}", md.display()))?;
+    let page = std::path::PathBuf::from(page);
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(&page)
+        .and_then(|mut f| f.write_all(format!("{text}\n").as_bytes()))
+        .with_context(|| format!("GITHUB_STEP_SUMMARY {}", page.display()))
+}
+
 fn cmd_compare(args: &CompareArgs) -> anyhow::Result<ExitCode> {
     let base = simrig::report::read_report(&args.base)?;
     let new = simrig::report::read_report(&args.new)?;
@@ -495,6 +513,7 @@ fn cmd_merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     });
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     stages::write_report(&dir, &merged)?;
+    append_step_summary(&dir)?;
     print!("{}", simrig::report::table(&merged));
     println!("{}", dir.display());
     if merged.gate.as_ref().is_some_and(|g| !g.passed) {

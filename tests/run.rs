@@ -351,6 +351,13 @@ fn an_unreachable_part_fails_that_trial_and_the_run_goes_on() -> anyhow::Result<
     }
     let junit = std::fs::read_to_string(tmp.path().join("far/junit.xml"))?;
     assert!(junit.contains("replay: simrig run"), "{junit}");
+    // The CI page's summary has the verdict, the failures by reason and their replays.
+    let md = std::fs::read_to_string(tmp.path().join("far/summary.md"))?;
+    assert!(
+        md.contains("**FAIL**") && md.contains("Failures: unreachable 2"),
+        "{md}"
+    );
+    assert!(md.contains("--trial 1`"), "{md}");
     Ok(())
 }
 

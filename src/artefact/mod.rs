@@ -24,6 +24,8 @@ use std::path::{Path, PathBuf};
 pub const REPORT_JSON: &str = "report.json";
 /// The file name of a run's JUnit XML inside its folder.
 pub const JUNIT_XML: &str = "junit.xml";
+/// The file name of a run's summary for CI pages inside its folder.
+pub const SUMMARY_MD: &str = "summary.md";
 /// The file name of a run's rerun recording inside its folder.
 pub const RUN_RRD: &str = "run.rrd";
 /// The file name of a dataset's manifest inside its folder.

@@ -4,9 +4,11 @@
 
 mod compare;
 mod gate;
+mod markdown;
 
 pub use compare::{Comparison, MetricChange, compare};
 pub use gate::{Criterion, Gate, clopper_pearson, gate};
+pub use markdown::summary_markdown;
 
 use crate::trial::{Outcome, TrialResult, TrialTiming};
 use serde::{Deserialize, Serialize};

@@ -6,7 +6,7 @@
 use super::ensure::ensure_artefacts;
 use super::error::StageError;
 use super::trials::{Eyes, Plan, Ran, Shared, run_trials};
-use crate::artefact::{Artefacts, JUNIT_XML, REPORT_JSON, RUN_RRD, SkillFile};
+use crate::artefact::{Artefacts, JUNIT_XML, REPORT_JSON, RUN_RRD, SUMMARY_MD, SkillFile};
 use crate::assets::PartModel;
 use crate::pose::infer::{device_name, pick_device};
 use crate::pose::{PoseEstimator, PvNetEstimator};
@@ -478,7 +478,7 @@ fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
     std::fs::create_dir_all(out).map_err(io)
 }
 
-/// Writes `report.json` and `junit.xml` (each complete or absent).
+/// Writes `report.json`, `summary.md` and `junit.xml` (each complete or absent).
 pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
     let p = dir.join(REPORT_JSON);
     let json = serde_json::to_string_pretty(report).map_err(|e| StageError::Io {
@@ -487,6 +487,12 @@ pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
     })?;
     AtomicFile::write_all(&p, json.as_bytes()).map_err(|e| StageError::Io {
         path: p.clone(),
+        cause: e,
+    })?;
+    let md = dir.join(SUMMARY_MD);
+    let summary = crate::report::summary_markdown(report);
+    AtomicFile::write_all(&md, summary.as_bytes()).map_err(|e| StageError::Io {
+        path: md.clone(),
         cause: e,
     })?;
     let j = dir.join(JUNIT_XML);
