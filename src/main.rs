@@ -180,6 +180,10 @@ struct RunArgs {
     /// trial's replay command is in the table, report.json and junit.xml).
     #[arg(long, value_name = "K")]
     trial: Option<usize>,
+    /// Stop as soon as the gate's verdict is decided at its confidence (a sequential test per
+    /// rate, valid at every trial; as `pass_criteria.sequential: true`).
+    #[arg(long)]
+    until_decided: bool,
 }
 
 /// The arguments of `simrig merge`.
@@ -418,6 +422,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         no_mcap,
         jobs,
         trial,
+        until_decided,
     } = args;
     let s = Scenario::load(scenario)?;
     let shard = shard
@@ -439,6 +444,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         interrupt: Some(interrupt),
         jobs: *jobs,
         trial: *trial,
+        until_decided: *until_decided,
     };
     let out = stages::run(&s, &opts)?;
     append_step_summary(&out.dir)?;

@@ -869,3 +869,70 @@ fn a_task_taught_in_grasp_frames_runs_like_the_one_taught_in_part_frames() -> an
     assert_eq!(r.summary.places, 3, "{:?}", r.summary);
     Ok(())
 }
+
+#[test]
+fn a_sequential_run_stops_when_decided_the_same_for_any_job_count() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(
+        tmp.path(),
+        "seq",
+        &[(
+            "  success_rate: 0.85          # grasped, carried and placed\n  grasp_success_rate: 0.9",
+            "  success_rate: 0.5\n  confidence: 0.95",
+        )],
+    );
+    let run = |jobs: &str, out: &str| -> anyhow::Result<Report> {
+        let o = tmp.path().join(out).to_string_lossy().to_string();
+        let (code, stdout, err) = simrig(&[
+            "--recordings",
+            &rec,
+            "--no-rrd",
+            "run",
+            s.to_str().unwrap_or_default(),
+            "--trials",
+            "20",
+            "--perception",
+            "oracle",
+            "--until-decided",
+            "--jobs",
+            jobs,
+            "--out",
+            &o,
+        ]);
+        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+        assert!(stdout.contains("by the sequential test"), "{stdout}");
+        Ok(read_report(&tmp.path().join(out).join("report.json"))?)
+    };
+    let one = run("1", "one")?;
+    let two = run("2", "two")?;
+    assert_eq!(
+        without_timing(one.clone()),
+        without_timing(two),
+        "--jobs 2 decided otherwise"
+    );
+    let gate = one.gate.as_ref().expect("gate");
+    let stop = gate.sequential.as_ref().expect("decided");
+    assert!(stop.decided_after < 20, "{stop:?}");
+    assert_eq!(one.trials.len(), stop.decided_after);
+    assert_eq!(gate.passed, stop.passed);
+    // Only the decided trials' MCAPs remain, whatever the workers ran past the verdict.
+    for dir in ["one", "two"] {
+        assert_eq!(
+            trial_mcaps_are_complete(&tmp.path().join(dir))?,
+            stop.decided_after
+        );
+    }
+    // Without a confidence level there is nothing to decide at.
+    let bare = scenario(tmp.path(), "bare", &[]);
+    let (code, _, err) = simrig(&[
+        "--recordings",
+        &rec,
+        "run",
+        bare.to_str().unwrap_or_default(),
+        "--until-decided",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("pass_criteria.confidence"), "{err}");
+    Ok(())
+}

@@ -36,6 +36,9 @@ pub struct Gate {
     pub criteria: Vec<Criterion>,
     /// The scenario's criteria (merge recomputes the gate from them).
     pub spec: PassCriteria,
+    /// A sequential run: when its verdict was decided, which is the gate's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sequential: Option<super::SequentialStop>,
 }
 
 /// The binomial upper tail P(X ≥ k) for X ~ B(n, p), summed in log space.
@@ -203,6 +206,7 @@ pub fn gate(summary: &Summary, spec: &PassCriteria) -> Gate {
         passed: n > 0 && !criteria.is_empty() && criteria.iter().all(|c| c.passed),
         criteria,
         spec: spec.clone(),
+        sequential: None,
     }
 }
 

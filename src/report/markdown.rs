@@ -60,6 +60,12 @@ pub fn summary_markdown(report: &Report) -> String {
                 if c.passed { "pass" } else { "**fail**" }
             ));
         }
+        if let Some(q) = &g.sequential {
+            s.push_str(&format!(
+                "\nDecided after {} of {} trials by the sequential test ({}).\n",
+                q.decided_after, report.trial_count, q.reason
+            ));
+        }
         s.push('\n');
     }
     failures_and_extremes(report, &mut s);

@@ -5,10 +5,12 @@
 mod compare;
 mod gate;
 mod markdown;
+mod sequential;
 
 pub use compare::{Comparison, MetricChange, compare};
 pub use gate::{Criterion, Gate, clopper_pearson, gate};
 pub use markdown::summary_markdown;
+pub use sequential::{SequentialGate, SequentialStop};
 
 use crate::trial::{Outcome, TrialResult, TrialTiming};
 use serde::{Deserialize, Serialize};
@@ -355,6 +357,12 @@ pub fn table(report: &Report) -> String {
     if let Some(g) = &report.gate {
         for c in &g.criteria {
             s.push_str(&format!("gate: {}\n", criterion_line(c)));
+        }
+        if let Some(q) = &g.sequential {
+            s.push_str(&format!(
+                "gate: decided after {} of {} trials by the sequential test ({})\n",
+                q.decided_after, report.trial_count, q.reason
+            ));
         }
         s.push_str(if g.passed {
             "gate: PASS\n"

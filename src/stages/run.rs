@@ -48,6 +48,8 @@ pub struct RunOptions {
     pub jobs: Option<usize>,
     /// Run only this trial (a replay of one trial of a full run: the same result, MCAP and rrd).
     pub trial: Option<usize>,
+    /// Stop as soon as the gate is decided (as `pass_criteria.sequential`).
+    pub until_decided: bool,
 }
 
 /// One worker per core.
@@ -152,6 +154,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let started = now_rfc3339();
     let (settings, scenario) = run_settings(scenario, opts)?;
     let (scenario, perception) = (&scenario, settings.perception);
+    // Checked before anything is built: a bad request costs nothing.
+    sequential_gate(scenario, opts)?;
     let root = &opts.recordings_root;
     let built = ensure_artefacts(
         scenario,
@@ -181,6 +185,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         trials,
         timings,
         interrupted,
+        decided,
     } = trials_of(
         scenario,
         &settings,
@@ -208,16 +213,14 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         ..Default::default()
     };
     fill_timing(&mut timing, trials.len());
-    let trials = trials
-        .into_iter()
-        .map(|mut t| {
-            if t.outcome == crate::trial::Outcome::Fail {
-                t.replay = Some(replay_command(scenario, perception, t.index));
-            }
-            t
-        })
-        .collect();
-    let report = make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing);
+    if decided.is_some() {
+        remove_undecided_mcaps(&out, &trials)?;
+    }
+    let mut report = make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing);
+    if let (Some(stop), Some(g)) = (decided, report.gate.as_mut()) {
+        g.passed = stop.passed;
+        g.sequential = Some(stop);
+    }
     write_report(&out, &report)?;
     Ok(RunOutcome {
         dir: out,
@@ -265,6 +268,8 @@ fn trials_of(
         jobs: opts.jobs.unwrap_or_else(default_jobs),
         interrupt: opts.interrupt.as_deref(),
         progress: opts.progress,
+        // Checked at the start of the run.
+        sequential: sequential_gate(scenario, opts)?,
     };
     run_trials(plan, &mut l.eyes, rrd)
 }
@@ -317,6 +322,26 @@ fn load_inputs(
     })
 }
 
+/// Removes the MCAPs of trials a worker ran past the sequential verdict (they are not part of
+/// the run, and one worker would not have run them).
+fn remove_undecided_mcaps(out: &Path, trials: &[TrialResult]) -> Result<(), StageError> {
+    let kept: std::collections::BTreeSet<String> = trials
+        .iter()
+        .map(|t| format!("trial_{}.mcap", t.index))
+        .collect();
+    let io = |cause| StageError::Io {
+        path: out.to_path_buf(),
+        cause,
+    };
+    for entry in std::fs::read_dir(out).map_err(io)?.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if name.starts_with("trial_") && name.ends_with(".mcap") && !kept.contains(&name) {
+            std::fs::remove_file(entry.path()).map_err(io)?;
+        }
+    }
+    Ok(())
+}
+
 /// Locks the run folder and empties it of a previous run's trials. Two runs on one folder take
 /// turns instead of writing over each other's trials.
 fn claim_run_dir(out: &Path) -> Result<crate::record::atomic::DirLock, StageError> {
@@ -329,6 +354,34 @@ fn claim_run_dir(out: &Path) -> Result<crate::record::atomic::DirLock, StageErro
     )?;
     prepare_run_dir(out)?;
     Ok(lock)
+}
+
+/// The sequential gate when the run stops as soon as it is decided.
+fn sequential_gate(
+    scenario: &Scenario,
+    opts: &RunOptions,
+) -> Result<Option<crate::report::SequentialGate>, StageError> {
+    let spec = scenario.file.pass_criteria.as_ref();
+    if !(opts.until_decided || spec.is_some_and(|p| p.sequential)) {
+        return Ok(None);
+    }
+    let spec = spec.ok_or_else(|| {
+        invalid(
+            scenario,
+            "pass_criteria",
+            "missing: stopping when decided needs a gate to decide",
+        )
+    })?;
+    if opts.shard.is_some() || opts.trial.is_some() {
+        return Err(invalid(
+            scenario,
+            "pass_criteria.sequential",
+            "a sequential run takes the trials in index order: not with --shard or --trial",
+        ));
+    }
+    crate::report::SequentialGate::new(spec)
+        .map(Some)
+        .map_err(|m| invalid(scenario, "pass_criteria.confidence", &m))
 }
 
 /// The trials of a shard (index ≡ i mod n), or all of them.
@@ -440,6 +493,17 @@ fn make_report(
         .pass_criteria
         .as_ref()
         .map(|p| gate(&summary, p));
+    // Every failed trial says how to replay it alone.
+    let perception = settings.perception;
+    let trials = trials
+        .into_iter()
+        .map(|mut t| {
+            if t.outcome == crate::trial::Outcome::Fail {
+                t.replay = Some(replay_command(scenario, perception, t.index));
+            }
+            t
+        })
+        .collect();
     Report {
         format: crate::report::REPORT_FORMAT.into(),
         simrig_version: crate::VERSION.into(),

@@ -75,6 +75,8 @@ pub(super) struct Plan<'a> {
     pub interrupt: Option<&'a AtomicBool>,
     /// Show a progress bar.
     pub progress: bool,
+    /// Stop as soon as the gate is decided (trials taken in index order).
+    pub sequential: Option<crate::report::SequentialGate>,
 }
 
 /// The trials run so far, in index order.
@@ -83,6 +85,8 @@ pub(super) struct Ran {
     pub timings: Vec<TrialTiming>,
     /// Stopped by Ctrl-C before every trial ran.
     pub interrupted: bool,
+    /// Stopped because the sequential gate was decided.
+    pub decided: Option<crate::report::SequentialStop>,
 }
 
 /// Puts finished trials in index order, logging each to the rerun recording in turn.
@@ -93,11 +97,16 @@ struct Collector<'a> {
     bar: indicatif::ProgressBar,
     pending: BTreeMap<usize, Finished>,
     ran: Ran,
+    sequential: Option<crate::report::SequentialGate>,
 }
 
 impl Collector<'_> {
     /// Accepts the trial at position `pos` of the run; logs every trial now in order.
     fn accept(&mut self, pos: usize, finished: Finished) -> Result<(), StageError> {
+        if self.ran.decided.is_some() {
+            // Decided: a worker's later trial is not part of the run.
+            return Ok(());
+        }
         self.pending.insert(pos, finished);
         while let Some((r, mut t, trace)) = self.pending.remove(&self.ran.trials.len()) {
             if let Some(rec) = self.rrd {
@@ -121,6 +130,14 @@ impl Collector<'_> {
             self.bar
                 .set_message(format!("grasp {passed}/{}", self.ran.trials.len()));
             self.bar.inc(1);
+            let last = self.ran.trials.last();
+            if let (Some(g), Some(t)) = (self.sequential.as_mut(), last)
+                && let Some(stop) = g.observe(t)
+            {
+                self.ran.decided = Some(stop);
+                self.pending.clear();
+                break;
+            }
         }
         Ok(())
     }
@@ -142,7 +159,9 @@ pub(super) fn run_trials(
             trials: Vec::new(),
             timings: Vec::new(),
             interrupted: false,
+            decided: None,
         },
+        sequential: plan.sequential.clone(),
     };
     let interrupted = || plan.interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
     if plan.jobs <= 1 || plan.indices.len() <= 1 {
@@ -152,13 +171,17 @@ pub(super) fn run_trials(
                 break;
             }
             collector.accept(pos, run_trial(&mut ctx, i)?)?;
+            if collector.ran.decided.is_some() {
+                break;
+            }
         }
     } else {
         on_workers(&plan, &mut collector)?;
     }
     collector.bar.finish_and_clear();
     let mut ran = collector.ran;
-    ran.interrupted = ran.trials.len() < plan.indices.len() && interrupted();
+    ran.interrupted =
+        ran.decided.is_none() && ran.trials.len() < plan.indices.len() && interrupted();
     Ok(ran)
 }
 
@@ -186,6 +209,9 @@ fn on_workers(plan: &Plan<'_>, collector: &mut Collector<'_>) -> Result<(), Stag
             if let Err(e) = accepted {
                 stop.store(true, Ordering::Relaxed);
                 first_error.get_or_insert(e);
+            }
+            if collector.ran.decided.is_some() {
+                stop.store(true, Ordering::Relaxed);
             }
         }
     });

@@ -364,6 +364,10 @@ pub struct PassCriteria {
     /// The bound: `clopper_pearson` (exact, the default) or `wilson`.
     #[serde(default)]
     pub bound: BoundMethod,
+    /// Stop the run as soon as the gate's verdict is decided at `confidence` (a sequential
+    /// probability ratio test per rate, valid at every trial); `simrig run --until-decided` too.
+    #[serde(default)]
+    pub sequential: bool,
 }
 
 /// How a rate's confidence bound is computed.
