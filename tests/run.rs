@@ -445,6 +445,28 @@ fn wait_for(path: &Path) {
     }
 }
 
+/// Waits (at most 4 minutes) until `n` trial MCAPs are complete in `dir`.
+fn wait_for_trials(dir: &Path, n: usize) {
+    let t0 = std::time::Instant::now();
+    let count = || {
+        std::fs::read_dir(dir).map_or(0, |d| {
+            d.flatten()
+                .filter(|e| {
+                    let name = e.file_name().to_string_lossy().to_string();
+                    name.starts_with("trial_") && name.ends_with(".mcap")
+                })
+                .count()
+        })
+    };
+    while count() < n {
+        assert!(
+            t0.elapsed().as_secs() < 240,
+            "{n} trials did not finish in 4 minutes"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
 #[test]
 fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
@@ -452,7 +474,8 @@ fn interrupting_a_run_keeps_finished_trials_and_writes_no_report() -> anyhow::Re
     let s = scenario(tmp.path(), "int", &[]);
     let out = tmp.path().join("int");
     let mut child = start_long_run(&rec, &s, &out)?;
-    wait_for(&out.join("trial_1.mcap"));
+    // Two finished trials (on two workers, trial 1 may finish before trial 0).
+    wait_for_trials(&out, 2);
     // SIGKILL: nothing can be cleaned up, yet finished files are complete.
     child.kill()?;
     child.wait()?;
