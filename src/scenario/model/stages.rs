@@ -366,7 +366,7 @@ pub struct PassCriteria {
     pub bound: BoundMethod,
     /// Stop the run as soon as the gate's verdict is decided at `confidence` (a sequential
     /// probability ratio test per rate, valid at every trial); `simrig run --until-decided` too.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub sequential: bool,
 }
 
