@@ -184,6 +184,10 @@ struct RunArgs {
     /// rate, valid at every trial; as `pass_criteria.sequential: true`).
     #[arg(long)]
     until_decided: bool,
+    /// Rerun every trial R times with the part placed up to 0.5 mm and 0.2° away, and report
+    /// the trials whose outcome flips (flaky trials).
+    #[arg(long, value_name = "R", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=100))]
+    perturb: u32,
 }
 
 /// The arguments of `simrig merge`.
@@ -423,6 +427,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         jobs,
         trial,
         until_decided,
+        perturb,
     } = args;
     let s = Scenario::load(scenario)?;
     let shard = shard
@@ -445,6 +450,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         jobs: *jobs,
         trial: *trial,
         until_decided: *until_decided,
+        perturb: *perturb,
     };
     let out = stages::run(&s, &opts)?;
     append_step_summary(&out.dir)?;

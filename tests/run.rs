@@ -959,3 +959,47 @@ fn a_sequential_run_stops_when_decided_the_same_for_any_job_count() -> anyhow::R
     assert!(err.contains("pass_criteria.confidence"), "{err}");
     Ok(())
 }
+
+#[test]
+fn perturbed_reruns_report_flaky_trials_deterministically_and_record_nothing() -> anyhow::Result<()>
+{
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "flaky", &[]);
+    let run = |out: &str| -> anyhow::Result<Report> {
+        let o = tmp.path().join(out).to_string_lossy().to_string();
+        let (code, stdout, err) = simrig(&[
+            "--recordings",
+            &rec,
+            "--no-rrd",
+            "run",
+            s.to_str().unwrap_or_default(),
+            "--trials",
+            "3",
+            "--perception",
+            "oracle",
+            "--perturb",
+            "2",
+            "--out",
+            &o,
+        ]);
+        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+        assert!(stdout.contains("perturbed reruns each"), "{stdout}");
+        Ok(read_report(&tmp.path().join(out).join("report.json"))?)
+    };
+    let a = run("a")?;
+    let f = a.flakiness.clone().expect("a flakiness check");
+    assert_eq!(f.reruns, 2);
+    assert!(
+        f.flaky.iter().all(|(t, n)| *t < 3 && (1..=2).contains(n)),
+        "{f:?}"
+    );
+    assert_eq!(
+        without_timing(run("b")?),
+        without_timing(a),
+        "reruns are seeded"
+    );
+    // The reruns write no trial MCAPs of their own: the run's three only.
+    assert_eq!(trial_mcaps_are_complete(&tmp.path().join("a"))?, 3);
+    Ok(())
+}

@@ -265,6 +265,7 @@ mod tests {
             summary: crate::report::summarise(&trials),
             trials,
             gate: None,
+            flakiness: None,
             timing: crate::report::Timing::default(),
         }
     }

@@ -69,6 +69,9 @@ pub fn summary_markdown(report: &Report) -> String {
         s.push('\n');
     }
     failures_and_extremes(report, &mut s);
+    if let Some(f) = &report.flakiness {
+        flakiness(f, &mut s);
+    }
     s
 }
 
@@ -141,4 +144,23 @@ fn failures_and_extremes(report: &Report, s: &mut String) {
             )
         ));
     }
+}
+
+/// The trials whose outcome changed in their perturbed reruns.
+fn flakiness(f: &super::Flakiness, s: &mut String) {
+    let list: Vec<String> = f
+        .flaky
+        .iter()
+        .map(|(t, n)| format!("{t} ({n} of {})", f.reruns))
+        .collect();
+    s.push_str(&match list.is_empty() {
+        true => format!(
+            "Flakiness: no trial changed its outcome in {} perturbed reruns each.\n",
+            f.reruns
+        ),
+        false => format!(
+            "Flaky trials (outcome changed in perturbed reruns): {}.\n",
+            list.join(", ")
+        ),
+    });
 }

@@ -79,6 +79,15 @@ pub struct Summary {
     pub trials_with_collisions: usize,
 }
 
+/// The flakiness check of a run: each trial rerun with the part a fraction of a millimetre away.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Flakiness {
+    /// Perturbed reruns per trial.
+    pub reruns: u32,
+    /// Trials whose outcome differed in a rerun: (trial, reruns with the other outcome).
+    pub flaky: Vec<(usize, u32)>,
+}
+
 /// Wall-clock figures: the only part of a report that differs between identical runs.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
@@ -125,6 +134,9 @@ pub struct Report {
     pub summary: Summary,
     /// The gate (None: the scenario has no pass criteria).
     pub gate: Option<Gate>,
+    /// With `--perturb R`: the trials whose outcome changed in one of their R perturbed reruns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flakiness: Option<Flakiness>,
     /// Wall-clock figures (differ between identical runs).
     pub timing: Timing,
 }
@@ -364,6 +376,9 @@ pub fn table(report: &Report) -> String {
                 q.decided_after, report.trial_count, q.reason
             ));
         }
+        if let Some(f) = &report.flakiness {
+            s.push_str(&flaky_line(f, report.trials.len()));
+        }
         s.push_str(if g.passed {
             "gate: PASS\n"
         } else {
@@ -371,6 +386,20 @@ pub fn table(report: &Report) -> String {
         });
     }
     s
+}
+
+/// `flaky: 3 of 50 trials changed their outcome in 2 perturbed reruns each (18, 39, 49)`
+fn flaky_line(f: &Flakiness, trials: usize) -> String {
+    let which: Vec<String> = f.flaky.iter().map(|(t, _)| t.to_string()).collect();
+    let which = match which.is_empty() {
+        true => String::new(),
+        false => format!(" ({})", which.join(", ")),
+    };
+    format!(
+        "flaky: {} of {trials} trials changed their outcome in {} perturbed reruns each{which}\n",
+        f.flaky.len(),
+        f.reruns
+    )
 }
 
 /// `success_rate 0.940 (clopper_pearson_lower 0.853) >= 0.850: pass`
@@ -529,12 +558,25 @@ pub fn merge(reports: &[(PathBuf, Report)]) -> Result<Report, ReportError> {
     fill_timing(&mut timing, trials.len());
     let summary = summarise(&trials);
     let gate = first.gate.as_ref().map(|g| gate(&summary, &g.spec));
+    // The shards' flakiness checks together, when every shard made one with the same reruns.
+    let flakiness = reports
+        .iter()
+        .map(|(_, r)| r.flakiness.clone())
+        .collect::<Option<Vec<_>>>()
+        .filter(|f| f.iter().all(|x| x.reruns == f[0].reruns))
+        .and_then(|f| {
+            let reruns = f.first()?.reruns;
+            let mut flaky: Vec<(usize, u32)> = f.into_iter().flat_map(|x| x.flaky).collect();
+            flaky.sort_unstable();
+            Some(Flakiness { reruns, flaky })
+        });
     Ok(Report {
         shard: None,
         trials,
         summary,
         gate,
         timing,
+        flakiness,
         ..first.clone()
     })
 }

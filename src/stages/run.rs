@@ -50,6 +50,9 @@ pub struct RunOptions {
     pub trial: Option<usize>,
     /// Stop as soon as the gate is decided (as `pass_criteria.sequential`).
     pub until_decided: bool,
+    /// Rerun every trial this many times with the part placed a fraction of a millimetre
+    /// away, and report the trials whose outcome flips (0: no check).
+    pub perturb: u32,
 }
 
 /// One worker per core.
@@ -186,6 +189,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         timings,
         interrupted,
         decided,
+        flakiness,
     } = trials_of(
         scenario,
         &settings,
@@ -217,6 +221,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         remove_undecided_mcaps(&out, &trials)?;
     }
     let mut report = make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing);
+    report.flakiness = flakiness;
     if let (Some(stop), Some(g)) = (decided, report.gate.as_mut()) {
         g.passed = stop.passed;
         g.sequential = Some(stop);
@@ -244,34 +249,66 @@ fn trials_of(
         None => shard_indices(settings.count, opts.shard),
     };
     log_start(&indices, opts, settings, l, built);
-    let shared = Shared {
+    let mcap_dir = (opts.write_mcap && settings.record_mcap).then(|| out.to_path_buf());
+    let (k, part, root, perception) = (l.k, &l.part, &opts.recordings_root, settings.perception);
+    let (skill, gripper_after) = (&l.skill.skill, &l.skill.gripper_after);
+    // The run's own trials record; a perturbed rerun records nothing.
+    let shared = |perturb: Option<u32>| Shared {
         scenario,
         settings: settings.clone(),
-        part: &l.part,
-        skill: &l.skill.skill,
-        gripper_after: &l.skill.gripper_after,
-        k: l.k,
-        mcap_dir: (opts.write_mcap && settings.record_mcap).then(|| out.to_path_buf()),
-        rerun: rrd.is_some(),
+        part,
+        skill,
+        gripper_after,
+        k,
+        mcap_dir: mcap_dir.clone().filter(|_| perturb.is_none()),
+        rerun: rrd.is_some() && perturb.is_none(),
+        perturb,
     };
-    let (k, part, root, perception) = (l.k, &l.part, &opts.recordings_root, settings.perception);
     let make_worker = || -> Result<Eyes, StageError> {
         let camera = CellCamera::new(scenario, k, part)?;
         let device = pick_device();
         let estimator = load_estimator(scenario, root, perception, device, &mut BTreeMap::new())?;
         Ok((camera, estimator.0))
     };
-    let plan = Plan {
+    let jobs = opts.jobs.unwrap_or_else(default_jobs);
+    let plan = |shared, indices, sequential| Plan {
         shared,
         make_worker: &make_worker,
-        indices: &indices,
-        jobs: opts.jobs.unwrap_or_else(default_jobs),
+        indices,
+        jobs,
         interrupt: opts.interrupt.as_deref(),
         progress: opts.progress,
-        // Checked at the start of the run.
-        sequential: sequential_gate(scenario, opts)?,
+        sequential,
     };
-    run_trials(plan, &mut l.eyes, rrd)
+    // The sequential gate was checked at the start of the run.
+    let first = plan(shared(None), &indices[..], sequential_gate(scenario, opts)?);
+    let mut ran = run_trials(first, &mut l.eyes, rrd)?;
+    if opts.perturb > 0 && !ran.interrupted {
+        let ran_indices: Vec<usize> = ran.trials.iter().map(|t| t.index).collect();
+        let mut flips = vec![0u32; ran.trials.len()];
+        for r in 1..=opts.perturb {
+            // A rerun runs every trial the run ran, and records nothing.
+            let rerun = plan(shared(Some(r)), &ran_indices[..], None);
+            let again = run_trials(rerun, &mut l.eyes, None)?;
+            if again.interrupted {
+                ran.interrupted = true;
+                return Ok(ran);
+            }
+            for (f, (a, b)) in flips.iter_mut().zip(ran.trials.iter().zip(&again.trials)) {
+                *f += u32::from(a.outcome != b.outcome);
+            }
+        }
+        let flaky = ran_indices
+            .into_iter()
+            .zip(flips)
+            .filter(|(_, f)| *f > 0)
+            .collect();
+        ran.flakiness = Some(crate::report::Flakiness {
+            reruns: opts.perturb,
+            flaky,
+        });
+    }
+    Ok(ran)
 }
 
 /// What the trials use that was made before them.
@@ -517,6 +554,7 @@ fn make_report(
         trials,
         summary,
         gate,
+        flakiness: None,
         timing,
     }
 }

@@ -32,6 +32,7 @@ pub(super) struct Shared<'a> {
     pub k: Intrinsics,
     pub mcap_dir: Option<PathBuf>,
     pub rerun: bool,
+    pub perturb: Option<u32>,
 }
 
 impl Shared<'_> {
@@ -48,6 +49,7 @@ impl Shared<'_> {
             estimator,
             mcap_dir: self.mcap_dir.clone(),
             rerun: self.rerun,
+            perturb: self.perturb,
         }
     }
 }
@@ -87,6 +89,8 @@ pub(super) struct Ran {
     pub interrupted: bool,
     /// Stopped because the sequential gate was decided.
     pub decided: Option<crate::report::SequentialStop>,
+    /// The flakiness check, when the run made one.
+    pub flakiness: Option<crate::report::Flakiness>,
 }
 
 /// Puts finished trials in index order, logging each to the rerun recording in turn.
@@ -160,6 +164,7 @@ pub(super) fn run_trials(
             timings: Vec::new(),
             interrupted: false,
             decided: None,
+            flakiness: None,
         },
         sequential: plan.sequential.clone(),
     };

@@ -194,6 +194,9 @@ pub struct TrialContext<'a> {
     /// Collect what the run's rerun recording shows of the trial (its camera image, the
     /// animated robot): [`TrialTrace::log_rrd`] writes it.
     pub rerun: bool,
+    /// A perturbed rerun (flakiness check): rerun r ≥ 1 of each trial places the part up to
+    /// 0.5 mm and 0.2° away from the trial's own placement, drawn from (seed, trial, r).
+    pub perturb: Option<u32>,
 }
 
 /// What the rerun recording shows of a finished trial.

@@ -27,6 +27,18 @@ fn draw(ctx: &TrialContext<'_>, index: usize) -> Draw {
             .map(|n| n.sample(&mut rng))
             .unwrap_or(0.0)
     });
+    let (mut ox, mut oy, mut yaw) = (ox, oy, yaw);
+    if let Some(r) = ctx.perturb {
+        // Its own stream: the trial's draws above stay what they are.
+        let mut p = stage_rng(
+            ctx.scenario.file.seed,
+            "perturb",
+            (index as u64) << 16 | r as u64,
+        );
+        ox += p.random_range(-5e-4..=5e-4);
+        oy += p.random_range(-5e-4..=5e-4);
+        yaw += p.random_range(-0.2f64..=0.2).to_radians();
+    }
     Draw {
         offset: [ox, oy],
         yaw,

@@ -80,6 +80,7 @@ fn context<'a>(
         estimator: Estimator::Oracle,
         mcap_dir: None,
         rerun: false,
+        perturb: None,
     }
 }
 
