@@ -40,6 +40,27 @@ fn simrig(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// `simrig --recordings REC --no-rrd run SCENARIO --perception oracle --out OUT EXTRA…`: the
+/// standard output of a run that ended with its gate (exit 0 or 1).
+fn oracle_run(rec: &str, scenario: &Path, out: &Path, extra: &[&str]) -> String {
+    let (s, o) = (scenario.to_string_lossy(), out.to_string_lossy());
+    let mut args = vec![
+        "--recordings",
+        rec,
+        "--no-rrd",
+        "run",
+        &s,
+        "--perception",
+        "oracle",
+        "--out",
+        &o,
+    ];
+    args.extend_from_slice(extra);
+    let (code, stdout, err) = simrig(&args);
+    assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+    stdout
+}
+
 fn without_timing(mut r: Report) -> Report {
     r.timing = Default::default();
     r
@@ -367,23 +388,9 @@ fn a_replayed_trial_is_the_same_trial_as_in_the_full_run() -> anyhow::Result<()>
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     let s = scenario(tmp.path(), "replay", &[]);
     let run = |extra: &[&str], out: &str| {
-        let out = tmp.path().join(out).to_string_lossy().to_string();
-        let mut args = vec![
-            "--recordings",
-            &rec,
-            "--no-rrd",
-            "run",
-            s.to_str().unwrap_or_default(),
-            "--trials",
-            "3",
-            "--perception",
-            "oracle",
-            "--out",
-            &out,
-        ];
+        let mut args = vec!["--trials", "3"];
         args.extend_from_slice(extra);
-        let (code, stdout, err) = simrig(&args);
-        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+        oracle_run(&rec, &s, &tmp.path().join(out), &args);
     };
     run(&[], "full");
     run(&["--trial", "2"], "one");
@@ -906,24 +913,8 @@ fn a_sequential_run_stops_when_decided_the_same_for_any_job_count() -> anyhow::R
         )],
     );
     let run = |jobs: &str, out: &str| -> anyhow::Result<Report> {
-        let o = tmp.path().join(out).to_string_lossy().to_string();
-        let (code, stdout, err) = simrig(&[
-            "--recordings",
-            &rec,
-            "--no-rrd",
-            "run",
-            s.to_str().unwrap_or_default(),
-            "--trials",
-            "20",
-            "--perception",
-            "oracle",
-            "--until-decided",
-            "--jobs",
-            jobs,
-            "--out",
-            &o,
-        ]);
-        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+        let args = ["--trials", "20", "--until-decided", "--jobs", jobs];
+        let stdout = oracle_run(&rec, &s, &tmp.path().join(out), &args);
         assert!(stdout.contains("by the sequential test"), "{stdout}");
         Ok(read_report(&tmp.path().join(out).join("report.json"))?)
     };
@@ -967,23 +958,8 @@ fn perturbed_reruns_report_flaky_trials_deterministically_and_record_nothing() -
     let rec = tmp.path().join("rec").to_string_lossy().to_string();
     let s = scenario(tmp.path(), "flaky", &[]);
     let run = |out: &str| -> anyhow::Result<Report> {
-        let o = tmp.path().join(out).to_string_lossy().to_string();
-        let (code, stdout, err) = simrig(&[
-            "--recordings",
-            &rec,
-            "--no-rrd",
-            "run",
-            s.to_str().unwrap_or_default(),
-            "--trials",
-            "3",
-            "--perception",
-            "oracle",
-            "--perturb",
-            "2",
-            "--out",
-            &o,
-        ]);
-        assert!(code == 0 || code == 1, "stdout {stdout}\nstderr {err}");
+        let args = ["--trials", "3", "--perturb", "2"];
+        let stdout = oracle_run(&rec, &s, &tmp.path().join(out), &args);
         assert!(stdout.contains("perturbed reruns each"), "{stdout}");
         Ok(read_report(&tmp.path().join(out).join("report.json"))?)
     };
