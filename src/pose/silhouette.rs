@@ -216,33 +216,11 @@ mod tests {
     /// A closed box mesh (half extents), the part frame at its bottom centre.
     fn part_box() -> crate::assets::TriMeshData {
         let h = [0.011, 0.008, 0.017];
-        let vertices = (0..8)
-            .map(|i| {
-                Point3::new(
-                    if i & 4 != 0 { h[0] } else { -h[0] },
-                    if i & 2 != 0 { h[1] } else { -h[1] },
-                    if i & 1 != 0 { 2.0 * h[2] } else { 0.0 },
-                )
-            })
-            .collect();
-        let triangles = vec![
-            [0, 1, 3],
-            [0, 3, 2],
-            [4, 6, 7],
-            [4, 7, 5],
-            [0, 4, 5],
-            [0, 5, 1],
-            [2, 3, 7],
-            [2, 7, 6],
-            [0, 2, 6],
-            [0, 6, 4],
-            [1, 5, 7],
-            [1, 7, 3],
-        ];
-        crate::assets::TriMeshData {
-            vertices,
-            triangles,
+        let mut mesh = crate::assets::TriMeshData::cuboid(h);
+        for v in &mut mesh.vertices {
+            v.z += h[2];
         }
+        mesh
     }
 
     fn start_score(
