@@ -6,6 +6,7 @@ pub mod atomic;
 mod demo;
 mod mcap_file;
 mod messages;
+mod robot_state;
 mod rrd;
 
 pub use atomic::AtomicFile;

@@ -417,42 +417,17 @@ fn record_sample(
     ee: &Isometry3<f64>,
     action: &crate::human::HumanAction,
 ) -> Result<(), StageError> {
-    let n_arm = world.robot.arm_dofs();
     let js = world.joint_state();
     let stamp = Time::from_secs(t);
-    mcap.write(
-        topics::JOINT_STATES,
-        t,
-        &JointStateMsg {
-            timestamp: stamp,
-            name: js.names.clone(),
-            position: js.position.clone(),
-            velocity: js.velocity.clone(),
-            effort: js.effort.clone(),
-        },
-    )?;
-    mcap.write(
-        topics::EE_POSE,
-        t,
-        &PoseInFrame {
-            timestamp: stamp,
-            frame_id: "world".into(),
-            pose: PoseMsg::from_iso(ee),
-        },
-    )?;
-    let cmd = match world.robot.gripper_command() {
-        GripperCommand::Open => "open",
-        GripperCommand::Close => "close",
+    let joints = JointStateMsg {
+        timestamp: stamp,
+        name: js.names,
+        position: js.position,
+        velocity: js.velocity,
+        effort: js.effort,
     };
-    mcap.write(
-        topics::GRIPPER,
-        t,
-        &GripperMsg {
-            timestamp: stamp,
-            command: cmd.into(),
-            finger_positions: js.position[n_arm..].to_vec(),
-        },
-    )?;
+    let (n_arm, gripper) = (world.robot.arm_dofs(), world.robot.gripper_command());
+    mcap.write_robot_state(t, joints, n_arm, gripper.as_str(), ee)?;
     let p = ee.translation.vector;
     mcap.write(
         topics::HUMAN_WRENCH,
@@ -471,20 +446,7 @@ fn record_sample(
         },
     )?;
     let links = world.link_poses();
-    let transforms = links
-        .iter()
-        .map(|(name, pose)| {
-            let m = PoseMsg::from_iso(pose);
-            FrameTransform {
-                timestamp: stamp,
-                parent_frame_id: "world".into(),
-                child_frame_id: name.clone(),
-                translation: m.position,
-                rotation: m.orientation,
-            }
-        })
-        .collect();
-    mcap.write(topics::TF, t, &FrameTransforms { transforms })?;
+    mcap.write_frames(t, links.iter().map(|(name, pose)| (name.as_str(), pose)))?;
     Ok(())
 }
 

@@ -152,67 +152,20 @@ fn write_plan(
 
 pub(super) fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), RecordError> {
     let t = world.time;
-    let stamp = Time::from_secs(t);
     let js = world.joint_state();
-    let n_arm = world.robot.arm_dofs();
-    m.write(
-        topics::JOINT_STATES,
-        t,
-        &JointStateMsg {
-            timestamp: stamp,
-            name: js.names.clone(),
-            position: js.position.clone(),
-            velocity: js.velocity.clone(),
-            effort: js.effort.clone(),
-        },
-    )?;
-    m.write(
-        topics::EE_POSE,
-        t,
-        &PoseInFrame {
-            timestamp: stamp,
-            frame_id: "world".into(),
-            pose: PoseMsg::from_iso(&world.ee_pose()),
-        },
-    )?;
-    let cmd = match world.robot.gripper_command() {
-        GripperCommand::Open => "open",
-        GripperCommand::Close => "close",
+    let joints = JointStateMsg {
+        timestamp: Time::from_secs(t),
+        name: js.names,
+        position: js.position,
+        velocity: js.velocity,
+        effort: js.effort,
     };
-    m.write(
-        topics::GRIPPER,
-        t,
-        &GripperMsg {
-            timestamp: stamp,
-            command: cmd.into(),
-            finger_positions: js.position[n_arm.min(js.position.len())..].to_vec(),
-        },
-    )?;
-    let mut transforms: Vec<FrameTransform> = world
-        .link_poses()
-        .iter()
-        .map(|(name, pose)| {
-            let p = PoseMsg::from_iso(pose);
-            FrameTransform {
-                timestamp: stamp,
-                parent_frame_id: "world".into(),
-                child_frame_id: name.clone(),
-                translation: p.position,
-                rotation: p.orientation,
-            }
-        })
-        .collect();
-    if let Some(pp) = world.part_pose() {
-        let p = PoseMsg::from_iso(&pp);
-        transforms.push(FrameTransform {
-            timestamp: stamp,
-            parent_frame_id: "world".into(),
-            child_frame_id: "part".into(),
-            translation: p.position,
-            rotation: p.orientation,
-        });
-    }
-    m.write(topics::TF, t, &FrameTransforms { transforms })
+    let (n_arm, gripper) = (world.robot.arm_dofs(), world.robot.gripper_command());
+    m.write_robot_state(t, joints, n_arm, gripper.as_str(), &world.ee_pose())?;
+    let links = world.link_poses();
+    let part = world.part_pose();
+    let frames = links.iter().map(|(name, pose)| (name.as_str(), pose));
+    m.write_frames(t, frames.chain(part.as_ref().map(|p| ("part", p))))
 }
 
 /// One trial in the run's rerun recording: the animated robot and part, the camera image with

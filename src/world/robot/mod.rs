@@ -38,6 +38,16 @@ pub enum GripperCommand {
     Close,
 }
 
+impl GripperCommand {
+    /// `open` or `close`, as recordings and skills name it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Open => "open",
+            Self::Close => "close",
+        }
+    }
+}
+
 /// One degree of freedom the controller drives.
 #[derive(Debug, Clone)]
 pub(crate) struct Dof {
