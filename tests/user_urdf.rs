@@ -44,33 +44,18 @@ fn dae_cube(h: f64) -> String {
 }
 
 fn stl_cube(h: f32) -> Vec<u8> {
+    let cube = simrig::assets::TriMeshData::cuboid([h as f64; 3]);
     let mut out = vec![0u8; 80];
-    let c = |i: u32| {
-        [
-            if i & 4 != 0 { h } else { -h },
-            if i & 2 != 0 { h } else { -h },
-            if i & 1 != 0 { h } else { -h },
-        ]
-    };
-    let tris = [
-        [0, 1, 3],
-        [0, 3, 2],
-        [4, 6, 7],
-        [4, 7, 5],
-        [0, 4, 5],
-        [0, 5, 1],
-        [2, 3, 7],
-        [2, 7, 6],
-        [0, 2, 6],
-        [0, 6, 4],
-        [1, 5, 7],
-        [1, 7, 3],
-    ];
-    out.extend((tris.len() as u32).to_le_bytes());
-    for t in tris {
+    out.extend((cube.triangles.len() as u32).to_le_bytes());
+    for t in &cube.triangles {
         out.extend([0f32; 3].iter().flat_map(|f| f.to_le_bytes()));
-        for i in t {
-            out.extend(c(i).iter().flat_map(|f| f.to_le_bytes()));
+        for &i in t {
+            let p = cube.vertices[i as usize];
+            out.extend(
+                [p.x, p.y, p.z]
+                    .iter()
+                    .flat_map(|&c| (c as f32).to_le_bytes()),
+            );
         }
         out.extend([0u8; 2]);
     }

@@ -341,29 +341,13 @@ impl TriMeshData {
 mod tests {
     use super::*;
 
+    /// The cube [0, 1]³, faces outward.
     fn unit_cube() -> TriMeshData {
-        let v: Vec<Point3<f64>> = (0..8)
-            .map(|i| Point3::new((i >> 2 & 1) as f64, (i >> 1 & 1) as f64, (i & 1) as f64))
-            .collect();
-        // Faces oriented outward.
-        let f = vec![
-            [0, 1, 3],
-            [0, 3, 2],
-            [4, 6, 7],
-            [4, 7, 5],
-            [0, 4, 5],
-            [0, 5, 1],
-            [2, 3, 7],
-            [2, 7, 6],
-            [0, 2, 6],
-            [0, 6, 4],
-            [1, 5, 7],
-            [1, 7, 3],
-        ];
-        TriMeshData {
-            vertices: v,
-            triangles: f,
+        let mut cube = TriMeshData::cuboid([0.5; 3]);
+        for v in &mut cube.vertices {
+            v.coords.add_scalar_mut(0.5);
         }
+        cube
     }
 
     #[test]
