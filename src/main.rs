@@ -519,6 +519,7 @@ fn cmd_merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
                 stages::run_id(
                     merged.seed,
                     simrig::scenario::Perception::from_name(&merged.perception).unwrap_or_default(),
+                    None,
                     None
                 )
             ))

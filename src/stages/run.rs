@@ -90,12 +90,18 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
-/// The deterministic run id: seed, perception and shard.
-pub fn run_id(seed: u64, perception: Perception, shard: Option<(usize, usize)>) -> String {
+/// The deterministic run id: seed, perception, and the shard or the one trial replayed.
+pub fn run_id(
+    seed: u64,
+    perception: Perception,
+    shard: Option<(usize, usize)>,
+    trial: Option<usize>,
+) -> String {
     let p = perception.name();
-    match shard {
-        Some((i, n)) => format!("seed{seed}-{p}-shard{i}of{n}"),
-        None => format!("seed{seed}-{p}"),
+    match (shard, trial) {
+        (_, Some(k)) => format!("seed{seed}-{p}-trial{k}"),
+        (Some((i, n)), None) => format!("seed{seed}-{p}-shard{i}of{n}"),
+        (None, None) => format!("seed{seed}-{p}"),
     }
 }
 
@@ -158,7 +164,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let (settings, scenario) = run_settings(scenario, opts)?;
     let (scenario, perception) = (&scenario, settings.perception);
     // Checked before anything is built: a bad request costs nothing.
-    sequential_gate(scenario, opts)?;
+    let sequential = sequential_gate(scenario, opts)?;
     let root = &opts.recordings_root;
     let built = ensure_artefacts(
         scenario,
@@ -171,10 +177,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let t0 = std::time::Instant::now();
     let artefacts_at = Artefacts::new(scenario, root);
     let mut l = load_inputs(scenario, &artefacts_at, perception)?;
-    let id = match opts.trial {
-        Some(k) => format!("seed{}-{}-trial{k}", scenario.file.seed, perception.name()),
-        None => run_id(scenario.file.seed, perception, opts.shard),
-    };
+    let id = run_id(scenario.file.seed, perception, opts.shard, opts.trial);
     let out = opts
         .out
         .clone()
@@ -195,9 +198,12 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         &settings,
         opts,
         &mut l,
-        &out,
-        rrd.as_ref(),
+        Outputs {
+            dir: &out,
+            rrd: rrd.as_ref(),
+        },
         &built,
+        sequential,
     )?;
     if let Some(r) = rrd {
         r.finish()?;
@@ -234,16 +240,23 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     })
 }
 
+/// Where a run's trials record: the run folder (their MCAPs) and the rerun recording.
+struct Outputs<'a> {
+    dir: &'a Path,
+    rrd: Option<&'a RrdRecorder>,
+}
+
 /// The trials of the run (its shard), on its workers.
 fn trials_of(
     scenario: &Scenario,
     settings: &crate::scenario::TrialsConfig,
     opts: &RunOptions,
     l: &mut Loaded,
-    out: &Path,
-    rrd: Option<&RrdRecorder>,
+    outputs: Outputs<'_>,
     built: &[String],
+    sequential: Option<crate::report::SequentialGate>,
 ) -> Result<Ran, StageError> {
+    let Outputs { dir: out, rrd } = outputs;
     let indices = match opts.trial {
         Some(k) => vec![k],
         None => shard_indices(settings.count, opts.shard),
@@ -280,8 +293,7 @@ fn trials_of(
         progress: opts.progress,
         sequential,
     };
-    // The sequential gate was checked at the start of the run.
-    let first = plan(shared(None), &indices[..], sequential_gate(scenario, opts)?);
+    let first = plan(shared(None), &indices[..], sequential);
     let mut ran = run_trials(first, &mut l.eyes, rrd)?;
     if opts.perturb > 0 && !ran.interrupted {
         let ran_indices: Vec<usize> = ran.trials.iter().map(|t| t.index).collect();
