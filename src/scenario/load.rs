@@ -108,7 +108,8 @@ impl Scenario {
         root.join(&self.file.name)
     }
 
-    fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
+    /// The error of a bad value at `key` in this scenario.
+    pub fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid {
             path: self.path.clone(),
             key: key.into(),

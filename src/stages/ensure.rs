@@ -5,7 +5,7 @@
 use super::error::StageError;
 use crate::artefact::{Artefacts, Freshness, dataset_inputs_hash, manifest_sha, model_inputs_hash};
 use crate::record::atomic::DirLock;
-use crate::scenario::{DatasetFormat, Perception, Scenario, ScenarioError};
+use crate::scenario::{DatasetFormat, Perception, Scenario};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -88,18 +88,11 @@ fn ensure_dataset(
     progress: bool,
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<bool, StageError> {
-    let invalid = |key: &str, message: &str| {
-        StageError::Scenario(ScenarioError::Invalid {
-            path: scenario.path.clone(),
-            key: key.into(),
-            message: message.into(),
-        })
-    };
     let cfg = scenario.file.dataset.clone().ok_or_else(|| {
-        invalid(
+        StageError::from(scenario.invalid(
             "dataset",
             "missing: the pvnet perception needs a dataset section (or run with --perception oracle)",
-        )
+        ))
     })?;
     let freshness =
         artefacts.dataset_freshness(&dataset_inputs_hash(scenario, cfg.images, cfg.format));
@@ -107,10 +100,10 @@ fn ensure_dataset(
         return Ok(false);
     }
     if cfg.format != DatasetFormat::Pvnet {
-        return Err(invalid(
+        return Err(StageError::from(scenario.invalid(
             "dataset.format",
             "the pose net trains on the pvnet layout: set `format: pvnet`",
-        ));
+        )));
     }
     let ds_dir = artefacts.dataset().to_path_buf();
     tracing::info!(

@@ -112,11 +112,10 @@ fn run_settings(
     opts: &RunOptions,
 ) -> Result<(crate::scenario::TrialsConfig, Scenario), StageError> {
     let mut settings = scenario.file.trials.clone().ok_or_else(|| {
-        invalid(
-            scenario,
+        StageError::from(scenario.invalid(
             "trials",
             "missing: `simrig run` needs a trials section (count, offset_range)",
-        )
+        ))
     })?;
     if let Some(n) = opts.trials {
         settings.count = n;
@@ -126,21 +125,19 @@ fn run_settings(
     }
     if let Some(k) = opts.trial {
         if opts.shard.is_some() {
-            return Err(invalid(
-                scenario,
+            return Err(StageError::from(scenario.invalid(
                 "trials",
                 "--trial reruns one trial: it cannot be combined with --shard",
-            ));
+            )));
         }
         if k >= settings.count {
-            return Err(invalid(
-                scenario,
+            return Err(StageError::from(scenario.invalid(
                 "trials.count",
-                &format!(
+                format!(
                     "--trial {k}: the run has trials 0 to {}",
                     settings.count - 1
                 ),
-            ));
+            )));
         }
     }
     let mut scenario = scenario.clone();
@@ -148,14 +145,6 @@ fn run_settings(
         scenario.file.seed = s;
     }
     Ok((settings, scenario))
-}
-
-fn invalid(scenario: &Scenario, key: &str, message: &str) -> StageError {
-    StageError::Scenario(crate::scenario::ScenarioError::Invalid {
-        path: scenario.path.clone(),
-        key: key.into(),
-        message: message.into(),
-    })
 }
 
 /// Runs the trials.
@@ -415,22 +404,20 @@ fn sequential_gate(
         return Ok(None);
     }
     let spec = spec.ok_or_else(|| {
-        invalid(
-            scenario,
+        StageError::from(scenario.invalid(
             "pass_criteria",
             "missing: stopping when decided needs a gate to decide",
-        )
+        ))
     })?;
     if opts.shard.is_some() || opts.trial.is_some() {
-        return Err(invalid(
-            scenario,
+        return Err(StageError::from(scenario.invalid(
             "pass_criteria.sequential",
             "a sequential run takes the trials in index order: not with --shard or --trial",
-        ));
+        )));
     }
     crate::report::SequentialGate::new(spec)
         .map(Some)
-        .map_err(|m| invalid(scenario, "pass_criteria.confidence", &m))
+        .map_err(|m| StageError::from(scenario.invalid("pass_criteria.confidence", m)))
 }
 
 /// The trials of a shard (index ≡ i mod n), or all of them.

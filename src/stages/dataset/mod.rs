@@ -60,11 +60,10 @@ pub struct DatasetOutcome {
 /// The camera model from the scenario.
 pub fn intrinsics(scenario: &Scenario) -> Result<Intrinsics, StageError> {
     let c = scenario.file.camera.as_ref().ok_or_else(|| {
-        invalid(
-            scenario,
+        StageError::from(scenario.invalid(
             "camera",
             "missing: the dataset needs the camera's intrinsics",
-        )
+        ))
     })?;
     Intrinsics::new(
         c.fx.get(),
@@ -74,15 +73,7 @@ pub fn intrinsics(scenario: &Scenario) -> Result<Intrinsics, StageError> {
         c.width,
         c.height,
     )
-    .map_err(|m| invalid(scenario, "camera", &m))
-}
-
-fn invalid(scenario: &Scenario, key: &str, message: &str) -> StageError {
-    StageError::Scenario(crate::scenario::ScenarioError::Invalid {
-        path: scenario.path.clone(),
-        key: key.into(),
-        message: message.into(),
-    })
+    .map_err(|m| StageError::from(scenario.invalid("camera", m)))
 }
 
 /// Loads every JPEG/PNG of a folder, resized (cover, centre crop) to the frame size.
@@ -191,11 +182,10 @@ impl Inputs {
     fn read(scenario: &Scenario, opts: &DatasetOptions) -> Result<Self, StageError> {
         let f = &scenario.file;
         let cfg: DatasetConfig = f.dataset.clone().ok_or_else(|| {
-            invalid(
-                scenario,
+            StageError::from(scenario.invalid(
                 "dataset",
                 "missing: add a `dataset:` section (images, radius, elevation)",
-            )
+            ))
         })?;
         let k = intrinsics(scenario)?;
         let sampler = ShellSampler::new(
@@ -205,7 +195,7 @@ impl Inputs {
             0.004,
             ShellMode::PartSphere,
         )
-        .map_err(|m| invalid(scenario, "dataset", &m))?;
+        .map_err(|m| StageError::from(scenario.invalid("dataset", m)))?;
         let part = crate::world::scenario_part(scenario)?;
         let out = match &opts.out {
             Some(o) => o.clone(),
