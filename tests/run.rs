@@ -979,3 +979,52 @@ fn perturbed_reruns_report_flaky_trials_deterministically_and_record_nothing() -
     assert_eq!(trial_mcaps_are_complete(&tmp.path().join("a"))?, 3);
     Ok(())
 }
+
+#[test]
+fn bad_options_of_the_ci_verbs_are_one_clear_line() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec").to_string_lossy().to_string();
+    let s = scenario(
+        tmp.path(),
+        "opts",
+        &[(
+            "  success_rate: 0.85          # grasped, carried and placed",
+            "  success_rate: 0.85\n  confidence: 0.95",
+        )],
+    );
+    let s = s.to_str().unwrap_or_default();
+    let fails = |args: &[&str], mention: &str| {
+        let (code, _, err) = simrig(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains(mention) && err.lines().count() == 1,
+            "{args:?}: {err}"
+        );
+    };
+    let run = ["--recordings", &rec, "run", s, "--perception", "oracle"];
+    let with = |extra: &[&'static str]| -> Vec<&str> { [&run[..], extra].concat() };
+    fails(
+        &with(&["--until-decided", "--shard", "0/2"]),
+        "not with --shard or --trial",
+    );
+    fails(&with(&["--jobs", "0"]), "--jobs");
+    fails(&with(&["--perturb", "101"]), "--perturb");
+    // Two reports of different scenarios are not compared.
+    let out = tmp.path().join("base");
+    oracle_run(&rec, Path::new(s), &out, &["--trials", "2"]);
+    let base = out.join("report.json");
+    let mut other = read_report(&base)?;
+    other.scenario_hash = "another version".into();
+    let other_path = tmp.path().join("other.json");
+    std::fs::write(&other_path, serde_json::to_string(&other)?)?;
+    let (b, o) = (base.to_string_lossy(), other_path.to_string_lossy());
+    fails(&["compare", &b, &o], "scenario_hash is");
+    fails(
+        &["compare", &b, &b, "--confidence", "1.5"],
+        "expected a confidence in (0.5, 1)",
+    );
+    let (code, stdout, err) = simrig(&["compare", &b, &b]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("no significant regression"), "{stdout}");
+    Ok(())
+}
