@@ -45,8 +45,8 @@ teaching:
 skill:
   basis_functions: 30
   alpha_z: 25.0
-  scaling: demo_amplitude
-  regression: lwr
+  scaling: travel
+  regression: trajectory
 
 camera:                     # OpenCV pinhole; pose = world_from_camera (x right, y down, z forward)
   width: 640

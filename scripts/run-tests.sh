@@ -7,6 +7,9 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 # The pose net links libtorch from the PyPI torch wheel (installed on first use).
 LIBTORCH="$("$(dirname "$0")/setup-libtorch.sh")" || exit 1
 export LIBTORCH
+# The independent references some tests compare with (numpy/scipy, mcap, movement_primitives).
+SIMRIG_TEST_PYTHON="$("$(dirname "$0")/setup-test-refs.sh")" || exit 1
+export SIMRIG_TEST_PYTHON
 # The output goes to stdout as it comes and to a log the summary is counted from (tee to a
 # file of its own: teeing to /dev/stderr would truncate a log file stderr is redirected to).
 log="$(mktemp "${TMPDIR:-/tmp}/simrig-tests.XXXXXX")"

@@ -652,14 +652,21 @@ fn cmd_fit(cli: &Cli, args: &FitArgs) -> anyhow::Result<ExitCode> {
         },
     )
     .with_context(|| format!("fitting {}", scenario.display()))?;
+    let r = &out.skill.reproduction;
     for (j, name) in out.skill.skill.joint_names.iter().enumerate() {
         let range = out.joint_ranges[j];
         let rms = out.skill.reproduction_rms[j];
+        let at_tau = r
+            .subtasks
+            .iter()
+            .map(|s| s.goal_error[j])
+            .fold(0.0, f64::max);
         tracing::info!(
-            "{name:>22}: reproduction RMS {:.5} rad ({:.2} % of its {:.3} rad range)",
+            "{name:>22}: reproduction RMS {:.5} rad ({:.3} % of its {:.3} rad range), at most {:.4} % from a sub-task's goal at its end",
             rms,
             100.0 * rms / range.max(1e-9),
-            range
+            range,
+            100.0 * at_tau / range.max(1e-9)
         );
     }
     println!("{}", out.skill_path.display());

@@ -40,15 +40,6 @@ fn column(y: &[Vec<f64>], j: usize) -> Vec<f64> {
     y.iter().map(|r| r[j]).collect()
 }
 
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt().max(1e-300)
-}
-
 /// Rollout sampled at the demonstration's times (first `n` samples).
 fn rollout_at_demo_times(dmp: &Dmp, demo: &Trajectory, y0: &[f64], g: &[f64]) -> Trajectory {
     let dt = demo.t[1] - demo.t[0];
@@ -57,35 +48,43 @@ fn rollout_at_demo_times(dmp: &Dmp, demo: &Trajectory, y0: &[f64], g: &[f64]) ->
 }
 
 #[test]
-fn unforced_dmp_matches_the_critically_damped_closed_form() {
+fn unforced_dmp_follows_its_quintic_moving_goal_and_rests_at_the_goal() {
     let demo = smooth_demo(1.0, 200.0);
     let mut dmp = Dmp::fit(&[demo], DmpParams::default()).expect("fit");
     for w in &mut dmp.weights {
         w.fill(0.0);
     }
+    dmp.gd_demo.fill(0.0);
+    dmp.gdd_demo.fill(0.0);
     let (y0, g, tau) = (vec![0.3; 7], vec![-0.7; 7], 1.5);
     let r = dmp
         .rollout(&y0, &[0.0; 7], &g, tau, 0.005, 1e-9)
         .expect("rollout");
-    // α_z = 25, β_z = α_z/4: ω = √(α_z β_z)/τ, y = g + (y0 − g)(1 + ωt)e^{−ωt}.
-    let omega = (25.0f64 * 6.25).sqrt() / tau;
+    // From rest to rest: the minimum-jerk polynomial y0 + (g − y0)(10s³ − 15s⁴ + 6s⁵), s = t/τ,
+    // then the goal.
     for (t, y) in r.t.iter().zip(&r.y) {
-        let expect = g[0] + (y0[0] - g[0]) * (1.0 + omega * t) * (-omega * t).exp();
+        let s = (t / tau).min(1.0);
+        let expect = y0[0] + (g[0] - y0[0]) * s.powi(3) * (10.0 - 15.0 * s + 6.0 * s * s);
         assert!(
-            (y[0] - expect).abs() < 1e-7,
+            (y[0] - expect).abs() < 1e-9,
             "t = {t}: {} vs {expect}",
             y[0]
         );
     }
+    assert!(r.t.last().is_some_and(|t| (t - tau).abs() < 0.006));
 }
 
 #[test]
 fn fitted_dmp_reproduces_a_smooth_demonstration() {
     let demo = smooth_demo(2.0, 500.0);
-    for regression in [Regression::Lwr, Regression::Ridge { lambda: 1e-8 }] {
+    for regression in [
+        Regression::Lwr,
+        Regression::Ridge { lambda: 1e-8 },
+        Regression::Trajectory { lambda: 1e-6 },
+    ] {
         let dmp = Dmp::fit(
             std::slice::from_ref(&demo),
-            params(Scaling::DemoAmplitude, regression),
+            params(Scaling::Travel, regression),
         )
         .expect("fit");
         let y0 = demo.y[0].clone();
@@ -125,7 +124,7 @@ fn generalises_to_100_random_starts_and_goals_keeping_the_shape() {
     let demo = smooth_demo(2.0, 250.0);
     let dmp = Dmp::fit(
         std::slice::from_ref(&demo),
-        params(Scaling::DemoAmplitude, Regression::Lwr),
+        params(Scaling::Travel, Regression::Lwr),
     )
     .expect("fit");
     let (y0d, gd) = (demo.y[0].clone(), demo.y.last().expect("samples").clone());
@@ -138,24 +137,33 @@ fn generalises_to_100_random_starts_and_goals_keeping_the_shape() {
             .collect();
         let r = rollout_at_demo_times(&dmp, &demo, &y0, &g);
         for j in 0..7 {
-            let end = r.y.last().expect("rollout")[j];
+            // At τ (the demonstration's last sample time) the goal is reached.
+            let at_tau = r.y[demo.t.len() - 1][j];
             assert!(
-                (end - g[j]).abs() < 1e-4,
-                "trial {trial} DoF {j} ends at {end}, goal {}",
+                (at_tau - g[j]).abs() < 1e-4,
+                "trial {trial} DoF {j} is at {at_tau} at τ, goal {}",
                 g[j]
             );
-            if (g[j] - y0[j]).abs() < 0.05 {
-                continue; // the shape of a tiny move is dominated by noise-free rounding; checked below
-            }
-            // The demonstration scaled to the new start and goal.
-            let scale = (g[j] - y0[j]) / (gd[j] - y0d[j]);
-            let n = demo.t.len().min(r.t.len());
-            let scaled: Vec<f64> = (0..n)
-                .map(|k| y0[j] + (demo.y[k][j] - y0d[j]) * scale)
-                .collect();
-            let got: Vec<f64> = (0..n).map(|k| r.y[k][j]).collect();
-            let c = correlation(&scaled, &got);
-            assert!(c > 0.95, "trial {trial} DoF {j}: correlation {c}");
+            // The demonstration is minimum-jerk plus a bump of amplitude a: the new motion is
+            // minimum-jerk to the new goal plus the bump scaled by |g − y0| / |g_demo − y0_demo|
+            // up to 1: shrunk for a shorter move, never amplified, never mirrored.
+            let a = 0.15 * (j as f64 - 3.0) / 3.0;
+            let scale = ((g[j] - y0[j]) / (gd[j] - y0d[j])).abs().min(1.0);
+            let n = demo.t.len();
+            let worst = (0..n)
+                .map(|k| {
+                    let s = demo.t[k] / demo.duration();
+                    let mj = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+                    let bump = (std::f64::consts::PI * s).sin().powi(2);
+                    let expect = y0[j] + (g[j] - y0[j]) * mj + a * scale * bump;
+                    (r.y[k][j] - expect).abs()
+                })
+                .fold(0.0, f64::max);
+            let size = (g[j] - y0[j]).abs() + a.abs() * scale;
+            assert!(
+                worst < 0.01 * size + 1e-4,
+                "trial {trial} DoF {j}: {worst} from the shape kept"
+            );
         }
         // Smooth: no velocity jump between samples.
         for k in 1..r.yd.len() {
@@ -189,7 +197,7 @@ fn robust_scaling_does_not_blow_up_or_mirror_when_goal_is_near_start() {
     let trough = |r: &Trajectory| r.y.iter().map(|y| y[0]).fold(f64::INFINITY, f64::min);
     let robust = Dmp::fit(
         std::slice::from_ref(&demo),
-        params(Scaling::DemoAmplitude, Regression::Lwr),
+        params(Scaling::Travel, Regression::Lwr),
     )
     .expect("fit");
     let classic = Dmp::fit(

@@ -199,10 +199,45 @@ pub struct SkillFile {
     pub scenario_hash: String,
     /// The gripper command at the end of each segment (`open` / `close`).
     pub gripper_after: Vec<String>,
+    /// How long the demonstration took, first to last joint state (s).
+    pub demo_duration_s: f64,
     /// The fitted skill.
     pub skill: Skill,
-    /// Reproduction RMS error per joint (rad), fitted skill replayed from the demo's start.
+    /// Reproduction RMS error per joint (rad or m) over the whole demonstration, as
+    /// `reproduction.rms`.
     pub reproduction_rms: Vec<f64>,
+    /// How well the skill replays its demonstration, per sub-task and joint.
+    pub reproduction: Reproduction,
+}
+
+/// The format tag of `skill.json` (2: DMPs with final velocity, sub-tasks sharing their
+/// boundary sample; a file of another format is refitted).
+pub const SKILL_FORMAT: &str = "simrig.skill/2";
+
+/// The fitted skill replayed along the demonstrated goals, sampled at the demonstration's own
+/// times from each sub-task's first sample (the fit's time origin), each sub-task starting
+/// where the replay of the previous one ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reproduction {
+    /// RMS error per joint over the whole demonstration (each sample once).
+    pub rms: Vec<f64>,
+    /// Each joint's range over the whole demonstration.
+    pub joint_ranges: Vec<f64>,
+    /// Per sub-task.
+    pub subtasks: Vec<SubtaskReproduction>,
+}
+
+/// One sub-task's reproduction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubtaskReproduction {
+    /// The sub-task.
+    pub name: String,
+    /// Its demonstrated duration τ (s).
+    pub duration_s: f64,
+    /// RMS error per joint over its samples.
+    pub rms: Vec<f64>,
+    /// Distance to its goal at τ per joint.
+    pub goal_error: Vec<f64>,
 }
 
 /// Why `skill.json` cannot be used.
@@ -224,6 +259,14 @@ pub enum SkillFileError {
         /// The JSON error.
         cause: serde_json::Error,
     },
+    /// It is a skill file of another format (refit it).
+    #[error("{}: format {found:?}, expected {SKILL_FORMAT:?}: run `simrig fit` again", path.display())]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// Its format tag.
+        found: String,
+    },
 }
 
 impl SkillFile {
@@ -236,10 +279,16 @@ impl SkillFile {
                     cause,
                 }
             })?;
-        let skill = serde_json::from_str(&text).map_err(|cause| SkillFileError::Parse {
+        let skill: Self = serde_json::from_str(&text).map_err(|cause| SkillFileError::Parse {
             path: path.to_path_buf(),
             cause,
         })?;
+        if skill.format != SKILL_FORMAT {
+            return Err(SkillFileError::Format {
+                path: path.to_path_buf(),
+                found: skill.format,
+            });
+        }
         Ok((skill, text))
     }
 }

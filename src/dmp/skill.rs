@@ -1,5 +1,7 @@
 //! A taught task as a sequence of sub-task DMPs, replanned from the robot's actual state with a
-//! goal per segment; each segment starts where (and as fast as) the previous one ended.
+//! goal per segment; each segment runs for its demonstrated duration and the next starts where
+//! (and as fast as) it ended, so sub-tasks join without a stop where the demonstration did not
+//! stop.
 
 use super::error::DmpError;
 use super::system::{Dmp, DmpParams, Trajectory};
@@ -37,7 +39,8 @@ pub struct SkillPlan {
 }
 
 impl Skill {
-    /// Fits one DMP per segment (`segments[i]` = (name, demonstrations of that sub-task)).
+    /// Fits one DMP per segment (`segments[i]` = (name, demonstrations of that sub-task)); a
+    /// DoF's travel in a sub-task is judged against its range over all the segments.
     pub fn fit(
         joint_names: Vec<String>,
         segments: &[(String, Vec<Trajectory>)],
@@ -48,12 +51,13 @@ impl Skill {
                 "a skill needs at least one segment".into(),
             ));
         }
+        let ranges = whole_ranges(segments, joint_names.len());
         let segments = segments
             .iter()
             .map(|(name, demos)| {
                 Ok(SkillSegment {
                     name: name.clone(),
-                    dmp: Dmp::fit(demos, params)?,
+                    dmp: Dmp::fit_within(demos, params, &ranges)?,
                 })
             })
             .collect::<Result<Vec<_>, DmpError>>()?;
@@ -78,8 +82,9 @@ impl Skill {
         self.segments.iter().map(|s| s.dmp.g_demo.clone()).collect()
     }
 
-    /// Plans the whole sequence from (q0, q̇0) through one goal per segment, sampled every `dt`,
-    /// each segment running for its demonstrated duration (times `time_scale`) until converged.
+    /// Plans the whole sequence from (q0, q̇0) through one goal per segment, sampled every `dt`:
+    /// each segment runs for its demonstrated duration (times `time_scale`), the last until it
+    /// has converged to within `tol` of its goal.
     pub fn plan(
         &self,
         q0: &[f64],
@@ -89,21 +94,18 @@ impl Skill {
         dt: f64,
         tol: f64,
     ) -> Result<SkillPlan, DmpError> {
-        if goals.len() != self.segments.len() {
-            return Err(DmpError::Dimension(format!(
-                "{} goals for {} segments",
-                goals.len(),
-                self.segments.len()
-            )));
-        }
+        self.check_goals(goals)?;
         let mut out = SkillPlan::default();
-        let mut y = q0.to_vec();
-        let mut yd = qd0.to_vec();
-        let mut t0 = 0.0;
+        let (mut y, mut yd, mut t0) = (q0.to_vec(), qd0.to_vec(), 0.0);
         for (i, (seg, g)) in self.segments.iter().zip(goals).enumerate() {
-            let r = seg
-                .dmp
-                .rollout(&y, &yd, g, seg.dmp.tau_demo * time_scale, dt, tol)?;
+            let tau = seg.dmp.tau_demo * time_scale;
+            let r = if i + 1 == self.segments.len() {
+                seg.dmp.rollout(&y, &yd, g, tau, dt, tol)?
+            } else {
+                let n = (tau / dt).ceil().max(1.0) as usize;
+                let times: Vec<f64> = (0..=n).map(|k| (k as f64 * dt).min(tau)).collect();
+                seg.dmp.rollout_at(&y, &yd, g, tau, &times)?
+            };
             // The first sample repeats the previous segment's last one: skip it after segment 0.
             let skip = usize::from(i > 0);
             for k in skip..r.t.len() {
@@ -118,4 +120,60 @@ impl Skill {
         }
         Ok(out)
     }
+
+    /// Replays the demonstration: each segment's DMP towards its demonstrated goal, sampled at
+    /// the times of `demos[i]` (the demonstration of segment i, whose first sample is the last
+    /// of segment i − 1), the first from the demonstrated start and start velocity, each next
+    /// one from where the previous ended. Compare with `demos` sample by sample.
+    pub fn reproduce(&self, demos: &[Trajectory]) -> Result<Vec<Trajectory>, DmpError> {
+        if demos.len() != self.segments.len() {
+            return Err(DmpError::Dimension(format!(
+                "{} demonstrations for {} segments",
+                demos.len(),
+                self.segments.len()
+            )));
+        }
+        let first = &self.segments[0].dmp;
+        let (mut y, mut yd) = (first.y0_demo.clone(), first.yd0_demo.clone());
+        let mut out = Vec::with_capacity(demos.len());
+        for (seg, demo) in self.segments.iter().zip(demos) {
+            let d = &seg.dmp;
+            let r = d.rollout_at(&y, &yd, &d.g_demo, d.tau_demo, &demo.t)?;
+            y = r.y.last().cloned().unwrap_or(y);
+            yd = r.yd.last().cloned().unwrap_or(yd);
+            out.push(r);
+        }
+        Ok(out)
+    }
+
+    fn check_goals(&self, goals: &[Vec<f64>]) -> Result<(), DmpError> {
+        if goals.len() != self.segments.len() {
+            return Err(DmpError::Dimension(format!(
+                "{} goals for {} segments",
+                goals.len(),
+                self.segments.len()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Each DoF's range over every demonstration of every segment.
+fn whole_ranges(segments: &[(String, Vec<Trajectory>)], dofs: usize) -> Vec<f64> {
+    (0..dofs)
+        .map(|j| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for d in segments.iter().flat_map(|(_, ds)| ds) {
+                for r in d.y.iter().filter(|r| r.len() > j) {
+                    lo = lo.min(r[j]);
+                    hi = hi.max(r[j]);
+                }
+            }
+            if lo.is_finite() {
+                (hi - lo).max(1e-9)
+            } else {
+                1e-9
+            }
+        })
+        .collect()
 }

@@ -4,6 +4,7 @@
 use super::error::StageError;
 use crate::artefact::Artefacts;
 pub use crate::artefact::SkillFile;
+use crate::artefact::{Reproduction, SKILL_FORMAT, SubtaskReproduction};
 use crate::dmp::CanonicalSystem;
 use crate::dmp::{DmpParams, Scaling, Skill, Trajectory};
 use crate::record::{AtomicFile, Demo, RrdRecorder, read_demo};
@@ -50,10 +51,15 @@ pub fn dmp_params(scenario: &Scenario) -> DmpParams {
         beta_z: s.alpha_z.get() / 4.0,
         canonical: CanonicalSystem::reaching(0.01),
         scaling: match s.scaling {
-            AmplitudeScaling::DemoAmplitude => Scaling::DemoAmplitude,
+            AmplitudeScaling::Travel => Scaling::Travel,
             AmplitudeScaling::GoalDistance => Scaling::GoalDistance,
+            AmplitudeScaling::None => Scaling::None,
         },
+        min_travel: s.min_travel.get(),
         regression: match s.regression {
+            Regression::Trajectory => crate::dmp::Regression::Trajectory {
+                lambda: s.ridge_lambda.get(),
+            },
             Regression::Lwr => crate::dmp::Regression::Lwr,
             Regression::Ridge => crate::dmp::Regression::Ridge {
                 lambda: s.ridge_lambda.get(),
@@ -64,20 +70,31 @@ pub fn dmp_params(scenario: &Scenario) -> DmpParams {
     }
 }
 
-/// Splits a demonstration into per-sub-task trajectories of the given joints.
-pub fn segment_demo(demo: &Demo, joints: &[usize]) -> Vec<(String, Trajectory)> {
+/// Splits a demonstration into per-sub-task trajectories of the given joints, each with the
+/// demonstration's smoothed velocities and accelerations (differentiated once over the whole
+/// demonstration, so a boundary has one velocity). Segment i runs from the last sample at or
+/// before its start marker to the last sample at or before its end marker, times from its first
+/// sample (the fit's time origin): consecutive segments share their boundary sample, and the
+/// segments' durations add up to the demonstration's.
+pub fn segment_demo(demo: &Demo, joints: &[usize], half_window: f64) -> Vec<(String, Trajectory)> {
+    let t: Vec<f64> = demo.samples.iter().map(|s| s.t).collect();
+    let y: Vec<Vec<f64>> = demo
+        .samples
+        .iter()
+        .map(|s| joints.iter().map(|&j| s.q[j]).collect())
+        .collect();
+    let (_, yd, ydd) = crate::dmp::smooth_derivatives(&t, &y, half_window);
+    let last_at_or_before = |time: f64| t.partition_point(|&s| s <= time + 1e-9).saturating_sub(1);
     demo.subtasks
         .iter()
         .map(|span| {
-            let mut tr = Trajectory::default();
-            for s in demo
-                .samples
-                .iter()
-                .filter(|s| s.t >= span.start - 1e-9 && s.t <= span.end + 1e-9)
-            {
-                tr.t.push(s.t - span.start);
-                tr.y.push(joints.iter().map(|&j| s.q[j]).collect());
-            }
+            let (a, b) = (last_at_or_before(span.start), last_at_or_before(span.end));
+            let tr = Trajectory {
+                t: t[a..=b].iter().map(|s| s - t[a]).collect(),
+                y: y[a..=b].to_vec(),
+                yd: yd[a..=b].to_vec(),
+                ydd: ydd[a..=b].to_vec(),
+            };
             (span.name.clone(), tr)
         })
         .collect()
@@ -106,27 +123,34 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         .iter()
         .map(|&j| demo.joint_names[j].clone())
         .collect();
-    let segments = segment_demo(&demo, &joints);
+    let params = dmp_params(scenario);
+    let segments = segment_demo(&demo, &joints, params.smoothing_half_window);
     let grouped: Vec<(String, Vec<Trajectory>)> = segments
         .iter()
         .map(|(n, t)| (n.clone(), vec![t.clone()]))
         .collect();
-    let skill = Skill::fit(names.clone(), &grouped, dmp_params(scenario)).map_err(dmp_err)?;
-    let (reproduction_rms, reproduced) = reproduce(&skill, &segments).map_err(dmp_err)?;
+    let skill = Skill::fit(names.clone(), &grouped, params).map_err(dmp_err)?;
     let joint_ranges: Vec<f64> = (0..names.len())
         .map(|j| {
             let it = demo.samples.iter().map(|s| s.q[joints[j]]);
             it.clone().fold(f64::NEG_INFINITY, f64::max) - it.fold(f64::INFINITY, f64::min)
         })
         .collect();
+    let (reproduction, reproduced) =
+        reproduce(&skill, &segments, &joint_ranges).map_err(dmp_err)?;
     let file = SkillFile {
-        format: "simrig.skill/1".into(),
+        format: SKILL_FORMAT.into(),
         simrig_version: crate::VERSION.into(),
         demo_hash: demo.hash.clone(),
         scenario_hash: scenario.hash.clone(),
         gripper_after: gripper_after(&demo),
+        demo_duration_s: match (demo.samples.first(), demo.samples.last()) {
+            (Some(a), Some(b)) => b.t - a.t,
+            _ => 0.0,
+        },
         skill,
-        reproduction_rms,
+        reproduction_rms: reproduction.rms.clone(),
+        reproduction,
     };
     let skill_path = artefacts.skill();
     let io = |cause| StageError::Io {
@@ -150,54 +174,63 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
 /// One sample of the demonstration beside the skill's reproduction: (time, demo q, DMP q).
 type Reproduced = (f64, Vec<f64>, Vec<f64>);
 
-/// Replays the skill from the demonstration's start with its goals: the RMS error per joint
-/// against the demonstration, and the paired samples.
+/// Replays the skill along the demonstrated goals at the demonstration's own sample times
+/// ([`Skill::reproduce`]): the RMS error per joint over the whole demonstration (each sample
+/// once) and per sub-task, the distance to each sub-task's goal at its τ, and the paired samples.
 fn reproduce(
     skill: &Skill,
     segments: &[(String, Trajectory)],
-) -> Result<(Vec<f64>, Vec<Reproduced>), crate::dmp::DmpError> {
+    joint_ranges: &[f64],
+) -> Result<(Reproduction, Vec<Reproduced>), crate::dmp::DmpError> {
     let n = skill.joint_names.len();
-    let dt = 0.01;
-    let first = &segments[0].1;
-    let plan = skill.plan(
-        &first.y[0],
-        &vec![0.0; n],
-        &skill.demo_goals(),
-        1.0,
-        dt,
-        1e-4,
-    )?;
-    let mut sq = vec![0.0; n];
-    let mut count = 0usize;
-    let mut t0 = 0.0;
+    let demos: Vec<Trajectory> = segments.iter().map(|(_, t)| t.clone()).collect();
+    let rolled = skill.reproduce(&demos)?;
+    let (mut sq, mut count, mut t0) = (vec![0.0; n], 0usize, 0.0);
     let mut reproduced = Vec::new();
-    for (i, (_, seg)) in segments.iter().enumerate() {
-        let idx: Vec<usize> = (0..plan.t.len())
-            .filter(|&k| plan.segment[k] == i)
-            .collect();
-        let seg_t0 = idx.first().map(|&k| plan.t[k]).unwrap_or(t0);
-        for (k, &tk) in seg.t.iter().enumerate() {
-            // Nearest planned sample at the same time into the segment.
-            let target = seg_t0 + tk;
-            if let Some(&p) = idx.iter().min_by(|&&a, &&b| {
-                (plan.t[a] - target)
-                    .abs()
-                    .total_cmp(&(plan.t[b] - target).abs())
-            }) {
+    let mut subtasks = Vec::new();
+    for (i, ((name, demo), r)) in segments.iter().zip(&rolled).enumerate() {
+        let mut seg_sq = vec![0.0; n];
+        for k in 0..demo.t.len() {
+            let err: Vec<f64> = (0..n).map(|j| r.y[k][j] - demo.y[k][j]).collect();
+            for j in 0..n {
+                seg_sq[j] += err[j] * err[j];
+            }
+            // The boundary sample belongs to the previous sub-task too: count it once.
+            if i == 0 || k > 0 {
                 for j in 0..n {
-                    sq[j] += (plan.y[p][j] - seg.y[k][j]).powi(2);
+                    sq[j] += err[j] * err[j];
                 }
                 count += 1;
-                reproduced.push((t0 + tk, seg.y[k].clone(), plan.y[p].clone()));
+                reproduced.push((t0 + demo.t[k], demo.y[k].clone(), r.y[k].clone()));
             }
         }
-        t0 += seg.duration();
+        let (end, goal) = (r.y.last(), demo.y.last());
+        subtasks.push(SubtaskReproduction {
+            name: name.clone(),
+            duration_s: demo.duration(),
+            rms: seg_sq
+                .iter()
+                .map(|s| (s / demo.t.len().max(1) as f64).sqrt())
+                .collect(),
+            goal_error: (0..n)
+                .map(|j| match (end, goal) {
+                    (Some(e), Some(g)) => (e[j] - g[j]).abs(),
+                    _ => 0.0,
+                })
+                .collect(),
+        });
+        t0 += demo.duration();
     }
     let rms = sq
         .iter()
         .map(|s| (s / count.max(1) as f64).sqrt())
         .collect();
-    Ok((rms, reproduced))
+    let reproduction = Reproduction {
+        rms,
+        joint_ranges: joint_ranges.to_vec(),
+        subtasks,
+    };
+    Ok((reproduction, reproduced))
 }
 
 /// The gripper command in force at the end of each sub-task of the demonstration.

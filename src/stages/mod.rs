@@ -16,7 +16,7 @@ pub use dataset::{DatasetOptions, DatasetOutcome, dataset};
 pub use ensure::{artefact_lock, ensure_artefacts};
 pub use error::StageError;
 pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
-pub use fit::{FitOptions, FitOutcome, SkillFile, fit};
+pub use fit::{FitOptions, FitOutcome, SkillFile, dmp_params, fit, segment_demo};
 pub use progress::progress_bar;
 pub use run::{RunOptions, RunOutcome, parse_shard, replay_command, run, run_id, write_report};
 pub use teach::{TeachOptions, TeachOutcome, teach};

@@ -45,5 +45,5 @@ teaching:
 skill:
   basis_functions: 30
   alpha_z: 25.0
-  scaling: demo_amplitude
+  scaling: travel
   regression: lwr

@@ -45,7 +45,7 @@ teaching:
 skill:
   basis_functions: 30
   alpha_z: 25.0
-  scaling: demo_amplitude
+  scaling: travel
   regression: lwr
 
 camera:                     # OpenCV pinhole; pose = world_from_camera (x right, y down, z forward)

@@ -32,3 +32,33 @@ pub fn default_text_with(from: &str, to: &str) -> String {
     assert!(text.contains(from), "default scenario has no {from:?}");
     text.replacen(from, to, 1)
 }
+
+/// The Python with the test references (numpy, scipy, mcap, movement_primitives) that
+/// `scripts/setup-test-refs.sh` installs; `make test` sets SIMRIG_TEST_PYTHON.
+pub fn reference_python() -> PathBuf {
+    if let Some(p) = std::env::var_os("SIMRIG_TEST_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = std::env::var_os("SIMRIG_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join(".venv"));
+    venv.join("bin/python")
+}
+
+/// Runs a reference script from `tests/refs` and parses its JSON output; panics with the
+/// script's error and how to install the references when it fails.
+pub fn run_reference(script: &str, args: &[&Path]) -> serde_json::Value {
+    let python = reference_python();
+    let out = std::process::Command::new(&python)
+        .arg(root().join("tests/refs").join(script))
+        .args(args)
+        .current_dir(root().join("tests/refs"))
+        .output()
+        .unwrap_or_else(|e| panic!("{}: {e} (run scripts/setup-test-refs.sh)", python.display()));
+    assert!(
+        out.status.success(),
+        "{script} failed (references installed? scripts/setup-test-refs.sh): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("reference output is JSON")
+}

@@ -3,7 +3,8 @@
 
 use super::{nonneg, pos};
 use crate::scenario::units::{
-    Damping, Distance, Force, Frequency, Gain, Length, NonNegative, Seconds, SecondsOrZero,
+    Damping, Distance, Force, Fraction, Frequency, Gain, Length, NonNegative, Seconds,
+    SecondsOrZero,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -192,23 +193,31 @@ fn default_dwell() -> SecondsOrZero {
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum AmplitudeScaling {
-    /// Robust (default): like `goal_distance` for DoFs whose demonstration moves from start to
-    /// goal, but scaled by the demonstration's amplitude (its range) for DoFs whose demonstrated
-    /// goal is close to its start (an excursion), so g ≈ y0 neither blows up nor mirrors.
+    /// Default: a joint whose sub-task travels at least `min_travel` of the joint's range over
+    /// the whole demonstration shrinks its taught shape by |g − y0| / |g_demo − y0_demo| for a
+    /// shorter move and keeps it for a longer one (never amplified, never mirrored, also when the
+    /// goal crosses the start); every other joint keeps the taught shape unscaled, so a joint
+    /// that only trembles is never amplified.
     #[default]
-    DemoAmplitude,
-    /// Ijspeert 2013: forcing term scaled by (g − y0) / (g_demo − y0_demo).
+    Travel,
+    /// Ijspeert 2013 on every joint: scaled by (g − y0) / (g_demo − y0_demo), signed (mirrors when
+    /// the goal crosses the start, blows up when the demonstrated goal is near the start).
     GoalDistance,
+    /// The taught shape unscaled on every joint.
+    None,
 }
 
 /// Regression used to learn the forcing term.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Regression {
-    /// Locally weighted regression (Ijspeert 2013).
+    /// Default: ridge least squares on the rollout itself (the weights whose replay is closest
+    /// to the demonstration at its samples, with the goal reached at τ).
     #[default]
+    Trajectory,
+    /// Locally weighted regression of the forcing term (Ijspeert 2013).
     Lwr,
-    /// Global ridge regression over the normalised basis.
+    /// Global ridge regression of the forcing term over the normalised basis.
     Ridge,
 }
 
@@ -225,10 +234,14 @@ pub struct SkillConfig {
     /// α_z (default 25; β_z = α_z / 4).
     #[serde(default = "default_alpha_z")]
     pub alpha_z: Gain,
-    /// Amplitude scaling (default demo_amplitude).
+    /// Amplitude scaling (default travel).
     #[serde(default)]
     pub scaling: AmplitudeScaling,
-    /// Regression (default lwr).
+    /// `travel` scaling: the share of a joint's range over the whole demonstration that a
+    /// sub-task must travel for its shape to scale with the goal (default 0.25).
+    #[serde(default = "default_min_travel")]
+    pub min_travel: Fraction,
+    /// Regression (default trajectory).
     #[serde(default)]
     pub regression: Regression,
     /// Ridge regularisation λ (default 1e-6).
@@ -244,11 +257,15 @@ impl Default for SkillConfig {
             basis_functions: default_basis(),
             alpha_z: default_alpha_z(),
             scaling: AmplitudeScaling::default(),
+            min_travel: default_min_travel(),
             regression: Regression::default(),
             ridge_lambda: default_ridge(),
             smoothing_window: default_smooth(),
         }
     }
+}
+fn default_min_travel() -> Fraction {
+    nonneg(0.25)
 }
 fn default_basis() -> usize {
     30
