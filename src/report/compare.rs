@@ -266,6 +266,7 @@ mod tests {
             trials,
             gate: None,
             flakiness: None,
+            demo_duration_s: None,
             timing: crate::report::Timing::default(),
         }
     }

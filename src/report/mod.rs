@@ -137,6 +137,9 @@ pub struct Report {
     /// With `--perturb R`: the trials whose outcome changed in one of their R perturbed reruns.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flakiness: Option<Flakiness>,
+    /// How long the demonstration took (s), beside the trials' mean cycle time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub demo_duration_s: Option<f64>,
     /// Wall-clock figures (differ between identical runs).
     pub timing: Timing,
 }
@@ -366,6 +369,15 @@ pub fn table(report: &Report) -> String {
         100.0 * m.place_success_rate,
         report.perception
     ));
+    if let Some(c) = m.mean_cycle_time_s {
+        let demo = report
+            .demo_duration_s
+            .map(|d| format!(" (the demonstration took {d:.2} s)"))
+            .unwrap_or_default();
+        s.push_str(&format!(
+            "cycle time {c:.2} s mean over passing trials{demo}\n"
+        ));
+    }
     if let Some(g) = &report.gate {
         for c in &g.criteria {
             s.push_str(&format!("gate: {}\n", criterion_line(c)));

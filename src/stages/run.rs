@@ -203,20 +203,15 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
             dir: out,
         });
     }
-    let mut timing = Timing {
-        wall_s: t0.elapsed().as_secs_f64(),
-        adapter: l.eyes.0.adapter().to_string(),
-        device: l.device_name,
-        started,
-        trials: timings,
-        ..Default::default()
-    };
-    fill_timing(&mut timing, trials.len());
+    let timing = run_timing(t0, &l, started, timings);
     if decided.is_some() {
         remove_undecided_mcaps(&out, &trials)?;
     }
-    let mut report = make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing);
-    report.flakiness = flakiness;
+    let mut report = Report {
+        flakiness,
+        demo_duration_s: Some(l.skill.demo_duration_s),
+        ..make_report(scenario, &settings, opts.shard, l.artefacts, trials, timing)
+    };
     if let (Some(stop), Some(g)) = (decided, report.gate.as_mut()) {
         g.passed = stop.passed;
         g.sequential = Some(stop);
@@ -227,6 +222,26 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         report,
         built,
     })
+}
+
+/// The run's wall-clock figures.
+fn run_timing(
+    t0: std::time::Instant,
+    l: &Loaded,
+    started: String,
+    trials: Vec<crate::trial::TrialTiming>,
+) -> Timing {
+    let n = trials.len();
+    let mut timing = Timing {
+        wall_s: t0.elapsed().as_secs_f64(),
+        adapter: l.eyes.0.adapter().to_string(),
+        device: l.device_name.clone(),
+        started,
+        trials,
+        ..Default::default()
+    };
+    fill_timing(&mut timing, n);
+    timing
 }
 
 /// Where a run's trials record: the run folder (their MCAPs) and the rerun recording.
@@ -554,6 +569,7 @@ fn make_report(
         summary,
         gate,
         flakiness: None,
+        demo_duration_s: None,
         timing,
     }
 }

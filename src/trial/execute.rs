@@ -33,6 +33,8 @@ struct Stepper<'r, W> {
     rest_z: f64,
     links: Vec<String>,
     animate: bool,
+    /// Whether the part has been released (the grasp is judged at the first release).
+    released: bool,
 }
 
 impl<W: Cell> Stepper<'_, W> {
@@ -71,7 +73,68 @@ impl<W: Cell> Stepper<'_, W> {
     }
 }
 
-/// Executes the skill segment by segment towards `goals`. Err: why it stopped early.
+/// One sub-task's gripper action: the command the demonstration gave within or at the end of
+/// the sub-task, given after it.
+struct GripperStep {
+    command: GripperCommand,
+    /// World time it was commanded at.
+    commanded_at: Option<f64>,
+    /// How long the fingers have been still since.
+    still_for: f64,
+}
+
+impl GripperStep {
+    /// Sub-task `i`'s action, if it changes the gripper's command.
+    fn of<W: Cell>(ctx: &TrialContext<'_>, i: usize, world: &W) -> Option<Self> {
+        let command = match ctx.gripper_after.get(i).map(String::as_str) {
+            Some("close") => GripperCommand::Close,
+            Some("open") => GripperCommand::Open,
+            _ => return None,
+        };
+        (command != world.gripper_command()).then_some(Self {
+            command,
+            commanded_at: None,
+            still_for: 0.0,
+        })
+    }
+
+    /// Commands the gripper; before the first release, whether the part is held and lifted.
+    fn issue<W: Cell>(
+        &mut self,
+        ctx: &TrialContext<'_>,
+        world: &mut W,
+        released: &mut bool,
+        result: &mut TrialResult,
+    ) {
+        if self.command == GripperCommand::Open && !*released {
+            result.grasp_success =
+                held(world) && result.max_lift_m >= ctx.settings.lift_threshold.get();
+            *released = true;
+        }
+        world.set_gripper(self.command);
+        self.commanded_at = Some(world.time());
+    }
+
+    /// Tracks whether the fingers have come to rest (still for 0.1 s, 50 ms after the command).
+    fn observe<W: Cell>(&mut self, world: &W) {
+        let Some(t_cmd) = self.commanded_at else {
+            return;
+        };
+        if world.gripper_velocities().iter().all(|v| v.abs() < 2e-3) && world.time() - t_cmd > 0.05
+        {
+            self.still_for += world.dt();
+        } else {
+            self.still_for = 0.0;
+        }
+    }
+
+    fn settled<W: Cell>(&self, world: &W) -> bool {
+        self.still_for >= 0.1 || self.commanded_at.is_some_and(|t| world.time() - t >= 1.5)
+    }
+}
+
+/// Executes the skill segment by segment towards `goals`, each sub-task's gripper action after
+/// it, with the arm at rest. Err: why it stopped early.
 pub(super) fn execute<W: Cell>(
     ctx: &TrialContext<'_>,
     goals: &[Vec<f64>],
@@ -90,40 +153,29 @@ pub(super) fn execute<W: Cell>(
         rest_z: part_rest.translation.vector.z,
         links: exec.world.link_names(),
         animate: ctx.rerun,
+        released: false,
     };
-    let mut released_once = false;
     for (i, goal) in goals.iter().enumerate() {
         let tp = Instant::now();
         let rec_before = exec.recording_s;
-        let outcome = run_segment(ctx, i, goal, exec, &mut stepper, trace, result);
-        let spent = |exec: &mut Execution<W>| {
-            exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
+        let mut gripper = GripperStep::of(ctx, i, &exec.world);
+        let seg = Segment {
+            index: i,
+            goal,
+            settle: i + 1 == goals.len() || gripper.is_some(),
         };
-        if let Err(e) = outcome {
-            spent(exec);
-            return Err(e);
-        }
+        let outcome =
+            run_segment(ctx, &seg, exec, &mut stepper, trace, result).and_then(|()| match gripper
+                .as_mut()
+            {
+                Some(g) => finish_gripper(ctx, g, exec, &mut stepper, trace, result),
+                None => Ok(()),
+            });
+        exec.physics_s += tp.elapsed().as_secs_f64() - (exec.recording_s - rec_before);
+        outcome?;
         if tracing::enabled!(tracing::Level::DEBUG) {
             trace_state(&exec.world, result.index, &ctx.skill.segments[i].name);
         }
-        // The gripper action that ended this sub-task in the demonstration.
-        let want = match ctx.gripper_after.get(i).map(String::as_str) {
-            Some("close") => Some(GripperCommand::Close),
-            Some("open") => Some(GripperCommand::Open),
-            _ => None,
-        };
-        if let Some(c) = want
-            && c != exec.world.gripper_command()
-        {
-            if c == GripperCommand::Open && !released_once {
-                // The release: is the part still between the fingers?
-                result.grasp_success =
-                    held(&exec.world) && result.max_lift_m >= ctx.settings.lift_threshold.get();
-                released_once = true;
-            }
-            gripper_action(c, exec, &mut stepper, trace, result)?;
-        }
-        spent(exec);
     }
     // Let the released part settle.
     let tp = Instant::now();
@@ -132,30 +184,37 @@ pub(super) fn execute<W: Cell>(
         .run_for(0.3)
         .map_err(|e| (FailureReason::PhysicsError, e.to_string()))?;
     exec.physics_s += tp.elapsed().as_secs_f64();
-    if !released_once {
+    if !stepper.released {
         result.grasp_success = false;
     }
     Ok(())
 }
 
-/// Runs sub-task `i`'s DMP from the arm's state until it has converged on its goal and the arm
-/// tracks it, or the sub-task times out.
+/// A sub-task to run: its index, goal, and whether the arm must come to rest at its end (before
+/// a gripper action, at the end of the task) or may flow into the next sub-task.
+struct Segment<'g> {
+    index: usize,
+    goal: &'g [f64],
+    settle: bool,
+}
+
+/// Runs sub-task `seg`'s DMP from the arm's state until its phase has reached τ and the arm
+/// tracks its goal (at rest, where it must settle), or the sub-task times out.
 fn run_segment<W: Cell>(
     ctx: &TrialContext<'_>,
-    i: usize,
-    goal: &[f64],
+    seg: &Segment<'_>,
     exec: &mut Execution<W>,
     stepper: &mut Stepper<'_, W>,
     trace: &mut super::Trace,
     result: &mut TrialResult,
 ) -> Result<(), Stopped> {
-    let seg = &ctx.skill.segments[i];
+    let (sub, goal) = (&ctx.skill.segments[seg.index], seg.goal);
     let (q, qd) = (exec.world.arm_positions(), exec.world.arm_velocities());
-    let tau = seg.dmp.tau_demo * ctx.settings.time_scale.get();
-    let mut roll = seg.dmp.start(&q, &qd, goal, tau).map_err(|e| {
+    let tau = sub.dmp.tau_demo * ctx.settings.time_scale.get();
+    let mut roll = sub.dmp.start(&q, &qd, goal, tau).map_err(|e| {
         (
             FailureReason::PhysicsError,
-            format!("segment `{}`: {e}", seg.name),
+            format!("segment `{}`: {e}", sub.name),
         )
     })?;
     let (dt, seg_start, timeout) = (
@@ -171,7 +230,8 @@ fn run_segment<W: Cell>(
             .set_position_targets(&roll.y, Some(&roll.velocity()));
         stepper.step(exec, trace, result, true)?;
         let tracked = actual.iter().zip(goal).all(|(a, g)| (a - g).abs() < 5e-3);
-        if roll.t >= tau && roll.converged(2e-3) && tracked {
+        let at_rest = tracked && roll.converged(2e-3);
+        if roll.t >= tau && tracked && (!seg.settle || at_rest) {
             return Ok(());
         }
         let now = exec.world.time();
@@ -180,7 +240,7 @@ fn run_segment<W: Cell>(
                 FailureReason::Timeout,
                 format!(
                     "sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})",
-                    seg.name,
+                    sub.name,
                     now - seg_start,
                     roll.slowdown()
                 ),
@@ -189,27 +249,21 @@ fn run_segment<W: Cell>(
     }
 }
 
-/// Holds the arm and opens or closes the gripper until the fingers have stopped (0.1 s still,
-/// at most 1.5 s).
-fn gripper_action<W: Cell>(
-    c: GripperCommand,
+/// After the sub-task: holds the arm, gives the gripper command and waits until the fingers
+/// have stopped (0.1 s still, at most 1.5 s after the command).
+fn finish_gripper<W: Cell>(
+    ctx: &TrialContext<'_>,
+    g: &mut GripperStep,
     exec: &mut Execution<W>,
     stepper: &mut Stepper<'_, W>,
     trace: &mut super::Trace,
     result: &mut TrialResult,
 ) -> Result<(), Stopped> {
     exec.world.hold_position();
-    exec.world.set_gripper(c);
-    let (t_cmd, dt) = (exec.world.time(), exec.world.dt());
-    let mut settled_for = 0.0;
-    while exec.world.time() - t_cmd < 1.5 && settled_for < 0.1 {
+    g.issue(ctx, &mut exec.world, &mut stepper.released, result);
+    while !g.settled(&exec.world) {
         stepper.step(exec, trace, result, false)?;
-        let w = &exec.world;
-        if w.gripper_velocities().iter().all(|v| v.abs() < 2e-3) && w.time() - t_cmd > 0.05 {
-            settled_for += dt;
-        } else {
-            settled_for = 0.0;
-        }
+        g.observe(&exec.world);
     }
     Ok(())
 }
