@@ -1,12 +1,14 @@
 //! DMP fit and rollout time, 7 DoF x 1000 samples x 50 basis functions, with the PyPI package
-//! movement_primitives (its DMP class) on the same demonstration in the same run.
+//! movement_primitives (its DMPWithFinalVelocity class, the model simrig fits) on the same
+//! demonstration in the same run. simrig's fit is timed with each regression (the default
+//! trajectory-space ridge, and LWR).
 //!
 //! `cargo bench --bench dmp`.
 
 #[path = "peer.rs"]
 mod peer;
 
-use simrig::dmp::{Dmp, DmpParams, Trajectory};
+use simrig::dmp::{Dmp, DmpParams, Regression, Trajectory};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -30,17 +32,23 @@ fn demo() -> Trajectory {
     d
 }
 
+/// 50 basis functions, the default regression unless told.
+fn params(regression: Option<Regression>) -> DmpParams {
+    let d = DmpParams::default();
+    DmpParams {
+        n_basis: 50,
+        regression: regression.unwrap_or(d.regression),
+        ..d
+    }
+}
+
 fn main() -> anyhow::Result<()> {
     let d = demo();
-    let params = DmpParams {
-        n_basis: 50,
-        ..DmpParams::default()
-    };
     let dt = d.t[1] - d.t[0];
-    let (mut fits, mut rolls) = (Vec::new(), Vec::new());
+    let (mut fits, mut lwr_fits, mut rolls) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..50 {
         let a = Instant::now();
-        let dmp = black_box(Dmp::fit(std::slice::from_ref(&d), params)?);
+        let dmp = black_box(Dmp::fit(std::slice::from_ref(&d), params(None))?);
         let b = Instant::now();
         // Open loop over the demonstration's 1000 samples, as movement_primitives' open_loop().
         let goal = d.y.last().cloned().unwrap_or_default();
@@ -52,9 +60,18 @@ fn main() -> anyhow::Result<()> {
         }
         black_box(&out);
         let c = Instant::now();
+        black_box(Dmp::fit(
+            std::slice::from_ref(&d),
+            params(Some(Regression::Lwr)),
+        )?);
+        lwr_fits.push(c.elapsed().as_secs_f64() * 1e3);
         fits.push((b - a).as_secs_f64() * 1e3);
         rolls.push((c - b).as_secs_f64() * 1e3);
     }
+    println!(
+        "simrig dmp fit with LWR instead: {:.3} ms",
+        peer::median(lwr_fits)
+    );
     let (fit, roll) = (peer::median(fits), peer::median(rolls));
     println!("simrig dmp (7 DoF x 1000 samples x 50 basis): fit {fit:.3} ms, rollout {roll:.3} ms");
     match peer::run_peer("movement_primitives_dmp.py", &["5".to_string()]) {

@@ -1,4 +1,5 @@
-"""Peer for benches/dmp.rs: fit and open-loop rollout of movement_primitives' DMP.
+"""Peer for benches/dmp.rs: fit and open-loop rollout of movement_primitives' DMP with final
+velocity (the model simrig fits: Mülling et al. 2013).
 
 7 DoF x 1000 samples x 50 weights per DoF, the same demonstration shape as the Rust bench.
 Prints `movement_primitives fit_ms=<float> rollout_ms=<float>` (medians over repeats).
@@ -8,7 +9,7 @@ import sys
 import time
 
 import numpy as np
-from movement_primitives.dmp import DMP
+from movement_primitives.dmp import DMPWithFinalVelocity
 
 repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 5
 n, dofs, T = 1000, 7, 2.0
@@ -22,7 +23,7 @@ Y = y0 + np.outer(mj, g - y0) + 0.15 * np.outer(bump, (np.arange(dofs) - 3.0) / 
 dt = t[1] - t[0]
 fits, rolls = [], []
 for _ in range(repeats):
-    dmp = DMP(n_dims=dofs, execution_time=T, dt=dt, n_weights_per_dim=50)
+    dmp = DMPWithFinalVelocity(n_dims=dofs, execution_time=T, dt=dt, n_weights_per_dim=50)
     a = time.perf_counter()
     dmp.imitate(t, Y)
     b = time.perf_counter()

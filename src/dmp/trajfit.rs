@@ -36,35 +36,37 @@ impl TrajectoryFit {
     /// construction), weighted [`END_WEIGHT`].
     pub fn add(&mut self, d: &Differentiated<'_>, params: &DmpParams, basis: &Basis) {
         let demo = d.demo;
-        let tau = demo.duration();
+        let (tau, dofs, nb) = (demo.duration(), demo.dofs(), basis.len());
         let t0 = demo.t[0];
         let times: Vec<f64> = demo.t.iter().map(|t| t - t0).collect();
         let (e, ze_end) = responses(params, basis, &times, tau);
-        let quintics: Vec<_> = (0..demo.dofs()).map(|j| d.quintic(j)).collect();
-        let last = times.len() - 1;
-        let mut add_row = |a: &[f64], w: f64, targets: &dyn Fn(usize) -> f64| {
-            let nb = a.len();
-            for r in 0..nb {
-                for c in 0..nb {
-                    self.ata[(r, c)] += w * w * a[r] * a[c];
-                }
-            }
-            for (j, atb) in self.atb.iter_mut().enumerate() {
-                let t = targets(j);
-                for r in 0..nb {
-                    atb[r] += w * w * a[r] * t;
-                }
-            }
-            self.rows += 1;
-        };
+        let quintics: Vec<_> = (0..dofs).map(|j| d.quintic(j)).collect();
+        let (n, last) = (times.len(), times.len() - 1);
+        // One row per sample plus the end velocity; weighted rows W·a, W·target.
+        let mut a = DMatrix::<f64>::zeros(n + 1, nb);
+        let mut b = DMatrix::<f64>::zeros(n + 1, dofs);
         for (k, row) in e.iter().enumerate() {
-            let s = times[k] / tau;
             let w = if k == last { END_WEIGHT } else { 1.0 };
-            add_row(row, w, &|j| demo.y[k][j] - quintics[j].eval(s).0);
+            let s = times[k] / tau;
+            for (i, v) in row.iter().enumerate() {
+                a[(k, i)] = w * v;
+            }
+            for (j, q) in quintics.iter().enumerate() {
+                b[(k, j)] = w * (demo.y[k][j] - q.eval(s).0);
+            }
         }
-        add_row(&ze_end, END_WEIGHT, &|j| {
-            tau * d.yd[last][j] - quintics[j].vg
-        });
+        for (i, v) in ze_end.iter().enumerate() {
+            a[(n, i)] = END_WEIGHT * v;
+        }
+        for (j, q) in quintics.iter().enumerate() {
+            b[(n, j)] = END_WEIGHT * (tau * d.yd[last][j] - q.vg);
+        }
+        self.ata += a.tr_mul(&a);
+        let atb = a.tr_mul(&b);
+        for (j, col) in self.atb.iter_mut().enumerate() {
+            *col += atb.column(j);
+        }
+        self.rows += n + 1;
     }
 
     /// The weights of every DoF: ridge with λ relative to the mean diagonal of AᵀA.
