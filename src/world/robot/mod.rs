@@ -427,7 +427,10 @@ impl Robot {
     }
 
     /// The finger motors: a velocity motor capped at the grip force to close (it squeezes with
-    /// `max_force` once blocked), a position motor to open.
+    /// `max_force` once blocked); to open, the same at the gripper's speed until the finger is
+    /// within [`OPEN_HOLD_WITHIN`] of its open position, then a position motor holds it there.
+    /// (A position motor all the way slams the fingers open at full force, and the part they
+    /// let go of is kicked sideways: 5 of 50 placements missed by about the part's radius.)
     fn gripper_motors(&mut self, mb: &mut Multibody, g: &GripperConfig, gq: &[f64]) {
         let f = g.max_force.get();
         for (i, d) in self.gripper.iter().enumerate() {
@@ -440,6 +443,10 @@ impl Robot {
                 GripperCommand::Close => {
                     data.set_motor_velocity(d.axis, -(g.speed.get() as Real), 2000.0);
                     self.efforts[self.arm.len() + i] = -f;
+                }
+                GripperCommand::Open if gq[i] < g.open_position.get() - OPEN_HOLD_WITHIN => {
+                    data.set_motor_velocity(d.axis, g.speed.get() as Real, 2000.0);
+                    self.efforts[self.arm.len() + i] = f;
                 }
                 GripperCommand::Open => {
                     data.set_motor(d.axis, g.open_position.get() as Real, 0.0, 4000.0, 80.0);
@@ -534,3 +541,7 @@ fn reroot_empty_root(
 fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
     mb.links().position(|l| l.rigid_body_handle() == body)
 }
+
+/// How close (m) to its open position an opening finger switches from the speed-limited motor
+/// to the position motor that holds it open.
+const OPEN_HOLD_WITHIN: f64 = 1e-3;
