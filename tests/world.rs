@@ -205,6 +205,59 @@ fn gripper_lifts_the_brass_part_from_the_table_by_friction() -> anyhow::Result<(
 }
 
 #[test]
+fn opening_fingers_let_the_part_down_where_it_was_held() -> anyhow::Result<()> {
+    let mut world = World::from_scenario(&common::default_scenario())?;
+    let (x, y) = (0.42, -0.08);
+    world.set_part_pose(&Isometry3::from_parts(
+        Translation3::new(x, y, 0.0),
+        UnitQuaternion::identity(),
+    ));
+    let down = UnitQuaternion::from_euler_angles(0.0, std::f64::consts::PI, 0.0);
+    let tool = |z: f64| Isometry3::from_parts(Translation3::new(x, y, z), down);
+    let mut q = world.robot.solve_ik(&tool(0.022), &world.arm_positions())?;
+    world.set_joint_positions(&q, Some(0.02));
+    world.set_position_targets(&q, None);
+    world.run_for(0.3)?;
+    world.set_gripper(GripperCommand::Close);
+    world.run_for(0.6)?;
+    // Hold it 3 mm above the table, then let go.
+    q = world.robot.solve_ik(&tool(0.025), &q)?;
+    world.set_position_targets(&q, None);
+    world.run_for(0.5)?;
+    let held = world.part_pose().expect("part").translation.vector;
+    world.set_gripper(GripperCommand::Open);
+    let speed = 0.05; // the default scenario's gripper speed (m/s)
+    let mut fastest = 0.0_f64;
+    for _ in 0..600 {
+        world.run_for(0.001)?;
+        fastest = world
+            .gripper_velocities()
+            .iter()
+            .fold(fastest, |m, v| m.max(v.abs()));
+    }
+    let p = world.part_pose().expect("part");
+    let moved = ((p.translation.vector.x - held.x).powi(2)
+        + (p.translation.vector.y - held.y).powi(2))
+    .sqrt();
+    let tilt = (p.rotation * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+    assert!(
+        fastest <= 1.5 * speed,
+        "fingers opened at {fastest:.3} m/s, the gripper's speed is {speed}"
+    );
+    assert!(
+        moved < 2e-3 && tilt < 0.05,
+        "the released part moved {:.1} mm and tilted {:.1}°",
+        moved * 1e3,
+        tilt.to_degrees()
+    );
+    assert!(
+        world.gripper_positions().iter().all(|f| *f > 0.018),
+        "fingers open"
+    );
+    Ok(())
+}
+
+#[test]
 fn ik_reaches_random_reachable_poses() -> anyhow::Result<()> {
     let world = World::from_scenario(&common::default_scenario())?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);

@@ -199,6 +199,9 @@ pub struct SkillFile {
     pub scenario_hash: String,
     /// The gripper command at the end of each segment (`open` / `close`).
     pub gripper_after: Vec<String>,
+    /// When within each segment (s from its first sample) the demonstration gave that command,
+    /// if it changed within the segment: the trial gives it at the same moment of the phase.
+    pub gripper_at_s: Vec<Option<f64>>,
     /// How long the demonstration took, first to last joint state (s).
     pub demo_duration_s: f64,
     /// The fitted skill.

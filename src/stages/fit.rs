@@ -144,6 +144,7 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         demo_hash: demo.hash.clone(),
         scenario_hash: scenario.hash.clone(),
         gripper_after: gripper_after(&demo),
+        gripper_at_s: gripper_at(&demo, &segments),
         demo_duration_s: match (demo.samples.first(), demo.samples.last()) {
             (Some(a), Some(b)) => b.t - a.t,
             _ => 0.0,
@@ -244,6 +245,27 @@ fn gripper_after(demo: &Demo) -> Vec<String> {
                 .find(|(t, _)| *t <= span.end + 1e-6)
                 .map(|(_, c)| c.clone())
                 .unwrap_or_else(|| "open".into())
+        })
+        .collect()
+}
+
+/// When within each sub-task (s from its first sample) the demonstration changed the gripper's
+/// command, if it did after the sub-task's start marker.
+fn gripper_at(demo: &Demo, segments: &[(String, Trajectory)]) -> Vec<Option<f64>> {
+    let times: Vec<f64> = demo.samples.iter().map(|s| s.t).collect();
+    demo.subtasks
+        .iter()
+        .zip(segments)
+        .map(|(span, (_, seg))| {
+            let first = times[times
+                .partition_point(|&t| t <= span.start + 1e-9)
+                .saturating_sub(1)];
+            demo.gripper_events
+                .iter()
+                .rev()
+                .find(|(t, _)| *t <= span.end + 1e-6)
+                .filter(|(t, _)| *t > span.start + 1e-6)
+                .map(|(t, _)| (t - first).clamp(0.0, seg.duration()))
         })
         .collect()
 }

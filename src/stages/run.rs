@@ -269,6 +269,7 @@ fn trials_of(
     let mcap_dir = (opts.write_mcap && settings.record_mcap).then(|| out.to_path_buf());
     let (k, part, root, perception) = (l.k, &l.part, &opts.recordings_root, settings.perception);
     let (skill, gripper_after) = (&l.skill.skill, &l.skill.gripper_after);
+    let gripper_at_s = &l.skill.gripper_at_s;
     // The run's own trials record; a perturbed rerun records nothing.
     let shared = |perturb: Option<u32>| Shared {
         scenario,
@@ -276,6 +277,7 @@ fn trials_of(
         part,
         skill,
         gripper_after,
+        gripper_at_s,
         k,
         mcap_dir: mcap_dir.clone().filter(|_| perturb.is_none()),
         rerun: rrd.is_some() && perturb.is_none(),

@@ -73,10 +73,15 @@ impl<W: Cell> Stepper<'_, W> {
     }
 }
 
+/// How close (rad or m, every arm joint) the arm must be to the sub-task's goal for the gripper
+/// to act within the sub-task: a grasp from a pose still settling holds the part off-centre.
+const GRIPPER_AT_GOAL: f64 = 5e-4;
+
 /// One sub-task's gripper action: the command the demonstration gave within or at the end of
-/// the sub-task, given after it.
+/// the sub-task, and when within it (phase time) if within.
 struct GripperStep {
     command: GripperCommand,
+    at: Option<f64>,
     /// World time it was commanded at.
     commanded_at: Option<f64>,
     /// How long the fingers have been still since.
@@ -93,6 +98,7 @@ impl GripperStep {
         };
         (command != world.gripper_command()).then_some(Self {
             command,
+            at: ctx.gripper_at_s.get(i).copied().flatten(),
             commanded_at: None,
             still_for: 0.0,
         })
@@ -133,8 +139,9 @@ impl GripperStep {
     }
 }
 
-/// Executes the skill segment by segment towards `goals`, each sub-task's gripper action after
-/// it, with the arm at rest. Err: why it stopped early.
+/// Executes the skill segment by segment towards `goals`, each sub-task's gripper action at the
+/// moment of the phase the demonstration gave it (once the arm is at the sub-task's goal), else
+/// after the sub-task with the arm at rest. Err: why it stopped early.
 pub(super) fn execute<W: Cell>(
     ctx: &TrialContext<'_>,
     goals: &[Vec<f64>],
@@ -164,10 +171,8 @@ pub(super) fn execute<W: Cell>(
             goal,
             settle: i + 1 == goals.len() || gripper.is_some(),
         };
-        let outcome =
-            run_segment(ctx, &seg, exec, &mut stepper, trace, result).and_then(|()| match gripper
-                .as_mut()
-            {
+        let outcome = run_segment(ctx, &seg, &mut gripper, exec, &mut stepper, trace, result)
+            .and_then(|()| match gripper.as_mut() {
                 Some(g) => finish_gripper(ctx, g, exec, &mut stepper, trace, result),
                 None => Ok(()),
             });
@@ -199,10 +204,12 @@ struct Segment<'g> {
 }
 
 /// Runs sub-task `seg`'s DMP from the arm's state until its phase has reached τ and the arm
-/// tracks its goal (at rest, where it must settle), or the sub-task times out.
+/// tracks its goal (at rest, where it must settle), or the sub-task times out; gives the
+/// gripper command at its demonstrated moment once the arm is at the goal.
 fn run_segment<W: Cell>(
     ctx: &TrialContext<'_>,
     seg: &Segment<'_>,
+    gripper: &mut Option<GripperStep>,
     exec: &mut Execution<W>,
     stepper: &mut Stepper<'_, W>,
     trace: &mut super::Trace,
@@ -231,6 +238,18 @@ fn run_segment<W: Cell>(
         stepper.step(exec, trace, result, true)?;
         let tracked = actual.iter().zip(goal).all(|(a, g)| (a - g).abs() < 5e-3);
         let at_rest = tracked && roll.converged(2e-3);
+        if let Some(g) = gripper.as_mut() {
+            let there = actual
+                .iter()
+                .zip(goal)
+                .all(|(a, g)| (a - g).abs() < GRIPPER_AT_GOAL);
+            let due =
+                g.at.is_some_and(|at| roll.t >= at * ctx.settings.time_scale.get());
+            if g.commanded_at.is_none() && due && at_rest && there {
+                g.issue(ctx, &mut exec.world, &mut stepper.released, result);
+            }
+            g.observe(&exec.world);
+        }
         if roll.t >= tau && tracked && (!seg.settle || at_rest) {
             return Ok(());
         }
@@ -249,8 +268,8 @@ fn run_segment<W: Cell>(
     }
 }
 
-/// After the sub-task: holds the arm, gives the gripper command and waits until the fingers
-/// have stopped (0.1 s still, at most 1.5 s after the command).
+/// After the sub-task: holds the arm, gives the gripper command if the sub-task did not, and
+/// waits until the fingers have stopped (0.1 s still, at most 1.5 s after the command).
 fn finish_gripper<W: Cell>(
     ctx: &TrialContext<'_>,
     g: &mut GripperStep,
@@ -260,7 +279,9 @@ fn finish_gripper<W: Cell>(
     result: &mut TrialResult,
 ) -> Result<(), Stopped> {
     exec.world.hold_position();
-    g.issue(ctx, &mut exec.world, &mut stepper.released, result);
+    if g.commanded_at.is_none() {
+        g.issue(ctx, &mut exec.world, &mut stepper.released, result);
+    }
     while !g.settled(&exec.world) {
         stepper.step(exec, trace, result, false)?;
         g.observe(&exec.world);

@@ -183,6 +183,9 @@ pub struct TrialContext<'a> {
     pub skill: &'a Skill,
     /// The gripper command after each skill segment.
     pub gripper_after: &'a [String],
+    /// When within each segment (phase time) the demonstration gave that command, if it did
+    /// within the segment; missing entries: after the segment.
+    pub gripper_at_s: &'a [Option<f64>],
     /// The camera.
     pub camera: &'a dyn Camera,
     /// Its intrinsics.

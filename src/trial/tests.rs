@@ -75,6 +75,7 @@ fn context<'a>(
         part: &f.part,
         skill,
         gripper_after,
+        gripper_at_s: &[],
         camera,
         k: Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics"),
         estimator: Estimator::Oracle,
