@@ -114,14 +114,8 @@ fn failures_and_extremes(report: &Report, s: &mut String) {
         .collect();
     slowest.sort_by(|a, b| b.cycle_time_s.total_cmp(&a.cycle_time_s));
     let list = |v: Vec<String>| v.join(", ");
-    if let Some(c) = report.summary.mean_cycle_time_s {
-        let demo = report
-            .demo_duration_s
-            .map(|d| format!(" (the demonstration took {d:.2} s)"))
-            .unwrap_or_default();
-        s.push_str(&format!(
-            "Mean cycle time of passing trials: {c:.2} s{demo}.\n"
-        ));
+    if let Some(c) = super::cycle_time_line(report) {
+        s.push_str(&format!("Cycle time: {c}.\n"));
     }
     if !slowest.is_empty() {
         s.push_str(&format!(

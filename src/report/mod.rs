@@ -258,6 +258,16 @@ fn xml_escape(s: &str) -> String {
         .replace('\'', "&apos;")
 }
 
+/// "13.81 s mean over passing trials (the demonstration took 13.31 s)", when a trial passed.
+pub fn cycle_time_line(report: &Report) -> Option<String> {
+    let c = report.summary.mean_cycle_time_s?;
+    let demo = report
+        .demo_duration_s
+        .map(|d| format!(" (the demonstration took {d:.2} s)"))
+        .unwrap_or_default();
+    Some(format!("{c:.2} s mean over passing trials{demo}"))
+}
+
 /// `junit.xml`: one test case per trial, failures with their reason; the gate as its own case.
 pub fn junit(report: &Report) -> String {
     let failures = report
@@ -369,14 +379,8 @@ pub fn table(report: &Report) -> String {
         100.0 * m.place_success_rate,
         report.perception
     ));
-    if let Some(c) = m.mean_cycle_time_s {
-        let demo = report
-            .demo_duration_s
-            .map(|d| format!(" (the demonstration took {d:.2} s)"))
-            .unwrap_or_default();
-        s.push_str(&format!(
-            "cycle time {c:.2} s mean over passing trials{demo}\n"
-        ));
+    if let Some(c) = cycle_time_line(report) {
+        s.push_str(&format!("cycle time {c}\n"));
     }
     if let Some(g) = &report.gate {
         for c in &g.criteria {
