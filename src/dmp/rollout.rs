@@ -63,14 +63,10 @@ impl Dmp {
     }
 }
 
-/// Every DoF's forcing term at phase `x` before the scale s (Σψᵢwᵢ/Σψᵢ · x, 0 once the phase has
-/// passed τ) into `out`, with the basis evaluated once over its non-zero window (scanned from
-/// `from`); returns the window's first index.
+/// Every DoF's forcing term at phase `x` before the scale s (Σψᵢwᵢ/Σψᵢ · x) into `out`, with the
+/// basis evaluated once over its non-zero window (scanned from `from`); returns the window's
+/// first index. (The rollout switches it off once the phase time has reached τ.)
 fn unscaled_forcing(dmp: &Dmp, x: f64, psi: &mut [f64], from: usize, out: &mut [f64]) -> usize {
-    if x < dmp.params.canonical.phase_at(1.0, 1.0) * (1.0 - 1e-12) {
-        out.fill(0.0);
-        return from;
-    }
     let (sum, a, b) = dmp.basis.eval_window(x, psi, from);
     let sum = sum.max(1e-300);
     let psi = &psi[a..b];

@@ -191,8 +191,6 @@ pub struct Dmp {
     pub gd_demo: Vec<f64>,
     /// Demonstrated final acceleration (mean over the demonstrations).
     pub gdd_demo: Vec<f64>,
-    /// Demonstrated range per DoF within this motion (max − min).
-    pub amplitude_demo: Vec<f64>,
     /// Per DoF: the shape scales with the goal (see [`Scaling`]).
     pub goal_scaled: Vec<bool>,
     /// Demonstrated duration (the default τ).
@@ -203,7 +201,7 @@ pub struct Dmp {
 pub const MIN_FIT_SAMPLES: usize = 10;
 
 /// The range a demonstration covers in DoF `j` (at least 1e-9).
-pub(super) fn demo_range(d: &Trajectory, j: usize) -> f64 {
+fn demo_range(d: &Trajectory, j: usize) -> f64 {
     let (lo, hi) =
         d.y.iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
@@ -255,9 +253,6 @@ impl Dmp {
             .collect();
         let y0_demo = first.y[0].clone();
         let g_demo = first.y[last].clone();
-        let amplitude_demo: Vec<f64> = (0..dofs)
-            .map(|j| demos.iter().map(|d| demo_range(d, j)).sum::<f64>() / demos.len() as f64)
-            .collect();
         let goal_scaled: Vec<bool> = (0..dofs)
             .map(|j| match params.scaling {
                 Scaling::GoalDistance => true,
@@ -292,7 +287,6 @@ impl Dmp {
             g_demo,
             gd_demo,
             gdd_demo,
-            amplitude_demo,
             goal_scaled,
             tau_demo: first.duration(),
         })

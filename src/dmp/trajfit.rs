@@ -19,7 +19,6 @@ const END_WEIGHT: f64 = 30.0;
 pub(super) struct TrajectoryFit {
     ata: DMatrix<f64>,
     atb: Vec<DVector<f64>>,
-    rows: usize,
 }
 
 impl TrajectoryFit {
@@ -27,7 +26,6 @@ impl TrajectoryFit {
         Self {
             ata: DMatrix::zeros(nb, nb),
             atb: vec![DVector::zeros(nb); dofs],
-            rows: 0,
         }
     }
 
@@ -66,7 +64,6 @@ impl TrajectoryFit {
         for (j, col) in self.atb.iter_mut().enumerate() {
             *col += atb.column(j);
         }
-        self.rows += n + 1;
     }
 
     /// The weights of every DoF: ridge with λ relative to the mean diagonal of AᵀA.

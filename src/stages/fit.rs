@@ -84,11 +84,13 @@ pub fn segment_demo(demo: &Demo, joints: &[usize], half_window: f64) -> Vec<(Str
         .map(|s| joints.iter().map(|&j| s.q[j]).collect())
         .collect();
     let (_, yd, ydd) = crate::dmp::smooth_derivatives(&t, &y, half_window);
-    let last_at_or_before = |time: f64| t.partition_point(|&s| s <= time + 1e-9).saturating_sub(1);
     demo.subtasks
         .iter()
         .map(|span| {
-            let (a, b) = (last_at_or_before(span.start), last_at_or_before(span.end));
+            let (a, b) = (
+                last_at_or_before(&t, span.start),
+                last_at_or_before(&t, span.end),
+            );
             let tr = Trajectory {
                 t: t[a..=b].iter().map(|s| s - t[a]).collect(),
                 y: y[a..=b].to_vec(),
@@ -138,13 +140,14 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
         .collect();
     let (reproduction, reproduced) =
         reproduce(&skill, &segments, &joint_ranges).map_err(dmp_err)?;
+    let (gripper_after, gripper_at_s) = gripper_actions(&demo);
     let file = SkillFile {
         format: SKILL_FORMAT.into(),
         simrig_version: crate::VERSION.into(),
         demo_hash: demo.hash.clone(),
         scenario_hash: scenario.hash.clone(),
-        gripper_after: gripper_after(&demo),
-        gripper_at_s: gripper_at(&demo, &segments),
+        gripper_after,
+        gripper_at_s,
         demo_duration_s: match (demo.samples.first(), demo.samples.last()) {
             (Some(a), Some(b)) => b.t - a.t,
             _ => 0.0,
@@ -234,40 +237,37 @@ fn reproduce(
     Ok((reproduction, reproduced))
 }
 
-/// The gripper command in force at the end of each sub-task of the demonstration.
-fn gripper_after(demo: &Demo) -> Vec<String> {
-    demo.subtasks
-        .iter()
-        .map(|span| {
-            demo.gripper_events
-                .iter()
-                .rev()
-                .find(|(t, _)| *t <= span.end + 1e-6)
-                .map(|(_, c)| c.clone())
-                .unwrap_or_else(|| "open".into())
-        })
-        .collect()
+/// The index of the last sample at or before `time` (0 if none is).
+fn last_at_or_before(times: &[f64], time: f64) -> usize {
+    times
+        .partition_point(|&s| s <= time + 1e-9)
+        .saturating_sub(1)
 }
 
-/// When within each sub-task (s from its first sample) the demonstration changed the gripper's
-/// command, if it did after the sub-task's start marker.
-fn gripper_at(demo: &Demo, segments: &[(String, Trajectory)]) -> Vec<Option<f64>> {
+/// Per sub-task of the demonstration: the gripper command in force at its end, and when within
+/// the sub-task (s from its first sample) the demonstration gave that command, if it did after
+/// the sub-task's start marker.
+fn gripper_actions(demo: &Demo) -> (Vec<String>, Vec<Option<f64>>) {
     let times: Vec<f64> = demo.samples.iter().map(|s| s.t).collect();
     demo.subtasks
         .iter()
-        .zip(segments)
-        .map(|(span, (_, seg))| {
-            let first = times[times
-                .partition_point(|&t| t <= span.start + 1e-9)
-                .saturating_sub(1)];
-            demo.gripper_events
+        .map(|span| {
+            let event = demo
+                .gripper_events
                 .iter()
                 .rev()
-                .find(|(t, _)| *t <= span.end + 1e-6)
+                .find(|(t, _)| *t <= span.end + 1e-6);
+            let command = event
+                .map(|(_, c)| c.clone())
+                .unwrap_or_else(|| "open".into());
+            let first = times[last_at_or_before(&times, span.start)];
+            let last = times[last_at_or_before(&times, span.end)];
+            let at = event
                 .filter(|(t, _)| *t > span.start + 1e-6)
-                .map(|(t, _)| (t - first).clamp(0.0, seg.duration()))
+                .map(|(t, _)| (t - first).clamp(0.0, last - first));
+            (command, at)
         })
-        .collect()
+        .unzip()
 }
 
 /// `fit.rrd`: each joint's demonstration and reproduction as two plots.

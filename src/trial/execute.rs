@@ -91,11 +91,7 @@ struct GripperStep {
 impl GripperStep {
     /// Sub-task `i`'s action, if it changes the gripper's command.
     fn of<W: Cell>(ctx: &TrialContext<'_>, i: usize, world: &W) -> Option<Self> {
-        let command = match ctx.gripper_after.get(i).map(String::as_str) {
-            Some("close") => GripperCommand::Close,
-            Some("open") => GripperCommand::Open,
-            _ => return None,
-        };
+        let command = GripperCommand::from_name(ctx.gripper_after.get(i)?)?;
         (command != world.gripper_command()).then_some(Self {
             command,
             at: ctx.gripper_at_s.get(i).copied().flatten(),

@@ -46,6 +46,13 @@ impl GripperCommand {
             Self::Close => "close",
         }
     }
+
+    /// The command [`Self::as_str`] names, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Open, Self::Close]
+            .into_iter()
+            .find(|c| c.as_str() == name)
+    }
 }
 
 /// One degree of freedom the controller drives.
