@@ -94,6 +94,14 @@ fn malformed_scenarios_give_one_clear_line() {
         ("binary_garbage.yaml", &["not UTF-8"]),
         ("missing_robot.yaml", &["missing field `robot`"]),
         ("bad_enum.yaml", &[":26:", "magic", "`exact` or `model`"]),
+        (
+            "old_scaling_name.yaml",
+            &[
+                ":48:12:",
+                "demo_amplitude",
+                "`travel`, `goal_distance`, `none`",
+            ],
+        ),
         ("unclosed_bracket.yaml", &[":9:"]),
         ("bad_indentation.yaml", &[":16:"]),
         (
