@@ -5,7 +5,7 @@
 mod common;
 
 use mcap::MessageStream;
-use simrig::report::{Report, read_report};
+use simrig::report::{Report, plots, read_report};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -124,6 +124,7 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
         assert!(count > 100, "{count} messages");
     }
     assert!(dir.join("run.rrd").metadata()?.len() > 10_000);
+    plots_agree_with_the_report(&dir, &report)?;
     // An impossible threshold: exit 1, and junit.xml names the gate as failed.
     let fail = scenario(
         tmp.path(),
@@ -187,6 +188,74 @@ fn the_gate_passes_and_fails_and_junit_lists_the_failing_trials() -> anyhow::Res
     assert_eq!(by("grasp_success_rate"), Some(true), "{g:?}");
     assert_eq!(by("success_rate"), Some(false), "{g:?}");
     assert!(!g.passed);
+    // Nothing placed: every marker of the outcome plot is a red cross, none a green dot.
+    let png = tmp.path().join("unplaced").join(plots::OUTCOME_PNG);
+    assert!(pixels_near(&png, plots::FAIL_RGB)? > 200);
+    assert_eq!(pixels_near(&png, plots::PASS_RGB)?, 0);
+    Ok(())
+}
+
+/// Pixels of a PNG within 40 per channel of `rgb`.
+fn pixels_near(png: &Path, rgb: [u8; 3]) -> anyhow::Result<usize> {
+    let img = image::open(png)?.to_rgb8();
+    Ok(img
+        .pixels()
+        .filter(|p| (0..3).all(|k| p.0[k].abs_diff(rgb[k]) <= 40))
+        .count())
+}
+
+/// The run's PNG plots are there; `run.rrd`, read back with the rerun SDK, holds the same
+/// plots (one point per trial, coloured by its outcome; the cycle-time bars count every
+/// trial) and passes `rerun rrd verify`.
+fn plots_agree_with_the_report(dir: &Path, report: &Report) -> anyhow::Result<()> {
+    for name in [
+        plots::OUTCOME_PNG,
+        plots::POSE_ERROR_PNG,
+        plots::CYCLE_TIME_PNG,
+    ] {
+        let img = image::open(dir.join(name))?;
+        assert!(img.width() >= 800 && img.height() >= 400, "{name}");
+    }
+    let rrd = dir.join("run.rrd");
+    let tray = Path::new("/plots/outcome_over_tray");
+    let (passed, failed) = (
+        Path::new("/plots/cycle_time/passed"),
+        Path::new("/plots/cycle_time/failed"),
+    );
+    let v = common::run_reference("rrd_contents.py", &[&rrd, tray, passed, failed]);
+    let n = report.trials.len();
+    let colours = &v["data"]["/plots/outcome_over_tray"]["Points2D:colors"][0];
+    let colour = |c: [u8; 3]| u64::from_be_bytes([0, 0, 0, 0, c[0], c[1], c[2], 255]);
+    for (t, c) in report
+        .trials
+        .iter()
+        .zip(colours.as_array().expect("colours"))
+    {
+        let want = match t.outcome {
+            simrig::trial::Outcome::Pass => colour(plots::PASS_RGB),
+            simrig::trial::Outcome::Fail => colour(plots::FAIL_RGB),
+        };
+        assert_eq!(c.as_u64(), Some(want), "trial {}: {c}", t.index);
+    }
+    assert_eq!(colours.as_array().map(Vec::len), Some(n), "{v}");
+    let bars = |e: &str| -> f64 {
+        v["data"][e]["BarChart:values"][0][0]["buffer"]
+            .as_array()
+            .map(|b| b.iter().filter_map(|x| x.as_f64()).sum())
+            .unwrap_or(0.0)
+    };
+    let counted = bars("/plots/cycle_time/passed") + bars("/plots/cycle_time/failed");
+    assert_eq!(counted, n as f64, "{v}");
+    assert_eq!(v["entities"]["/plots/outcome_over_tray"]["static"], true);
+    let verify = Command::new(common::reference_python())
+        .args(["-m", "rerun", "rrd", "verify"])
+        .arg(&rrd)
+        .output()?;
+    assert!(
+        verify.status.success(),
+        "rerun rrd verify: {}",
+        String::from_utf8_lossy(&verify.stderr)
+    );
     Ok(())
 }
 

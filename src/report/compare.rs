@@ -267,6 +267,7 @@ mod tests {
             gate: None,
             flakiness: None,
             demo_duration_s: None,
+            tray_center_xy: None,
             timing: crate::report::Timing::default(),
         }
     }

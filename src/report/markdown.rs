@@ -72,6 +72,14 @@ pub fn summary_markdown(report: &Report) -> String {
     if let Some(f) = &report.flakiness {
         flakiness(f, &mut s);
     }
+    s.push_str(&format!(
+        "\nPlots beside this file: `{}` (outcome over the part's offset and yaw in the tray), \
+         `{}` (pose error against the outcome), `{}` (cycle-time histogram); a run's \
+         `run.rrd` has the same under `plots/`.\n",
+        super::plots::OUTCOME_PNG,
+        super::plots::POSE_ERROR_PNG,
+        super::plots::CYCLE_TIME_PNG
+    ));
     s
 }
 

@@ -5,6 +5,7 @@
 mod compare;
 mod gate;
 mod markdown;
+pub mod plots;
 mod sequential;
 
 pub use compare::{Comparison, MetricChange, compare};
@@ -140,6 +141,9 @@ pub struct Report {
     /// How long the demonstration took (s), beside the trials' mean cycle time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub demo_duration_s: Option<f64>,
+    /// The tray's centre, x and y (m): the trials' part offsets are from it (the plots).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tray_center_xy: Option<[f64; 2]>,
     /// Wall-clock figures (differ between identical runs).
     pub timing: Timing,
 }

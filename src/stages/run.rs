@@ -194,10 +194,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
         &built,
         sequential,
     )?;
-    if let Some(r) = rrd {
-        r.finish()?;
-    }
     if interrupted {
+        if let Some(r) = rrd {
+            r.finish()?;
+        }
         return Err(StageError::RunInterrupted {
             finished: trials.len(),
             dir: out,
@@ -215,6 +215,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     if let (Some(stop), Some(g)) = (decided, report.gate.as_mut()) {
         g.passed = stop.passed;
         g.sequential = Some(stop);
+    }
+    if let Some(r) = rrd {
+        let plots = crate::report::plots::PlotData::of(&report);
+        crate::report::plots::log_to_rrd(r.rec(), &plots).map_err(|e| r.err(e))?;
+        r.finish()?;
     }
     write_report(&out, &report)?;
     Ok(RunOutcome {
@@ -489,7 +494,7 @@ fn log_start(
 
 /// A run's pose estimator and the net's precision (None, None for the oracle).
 type LoadedEstimator = (
-    Option<Box<dyn PoseEstimator>>,
+    Option<Box<dyn PoseEstimator + Send>>,
     Option<crate::pose::infer::Precision>,
 );
 
@@ -572,6 +577,7 @@ fn make_report(
         gate,
         flakiness: None,
         demo_duration_s: None,
+        tray_center_xy: Some(scenario.file.cell.tray.center_xy),
         timing,
     }
 }
@@ -597,7 +603,7 @@ fn prepare_run_dir(out: &Path) -> Result<(), StageError> {
     std::fs::create_dir_all(out).map_err(io)
 }
 
-/// Writes `report.json`, `summary.md` and `junit.xml` (each complete or absent).
+/// Writes `report.json`, `summary.md`, `junit.xml` and the plots (each complete or absent).
 pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
     let p = dir.join(REPORT_JSON);
     let json = serde_json::to_string_pretty(report).map_err(|e| StageError::Io {
@@ -619,6 +625,15 @@ pub fn write_report(dir: &Path, report: &Report) -> Result<(), StageError> {
         path: j.clone(),
         cause: e,
     })?;
+    let plots = crate::report::plots::PlotData::of(report);
+    let pngs = crate::report::plots::render_pngs(&plots).map_err(|e| StageError::Io {
+        path: dir.to_path_buf(),
+        cause: std::io::Error::other(format!("drawing the plots: {e}")),
+    })?;
+    for (name, png) in pngs {
+        let p = dir.join(name);
+        AtomicFile::write_all(&p, &png).map_err(|e| StageError::Io { path: p, cause: e })?;
+    }
     Ok(())
 }
 

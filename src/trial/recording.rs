@@ -236,9 +236,20 @@ pub(super) fn log_trial_rrd(
         &rerun::TextLog::new(text).with_level(level),
     )
     .map_err(|e| r.err(e))?;
+    log_trial_scalars(r, result)
+}
+
+/// The trial's figures on the `trial` timeline: grasped, pose error, cycle time.
+fn log_trial_scalars(r: &RrdRecorder, result: &TrialResult) -> Result<(), RecordError> {
+    let rec = r.rec();
     let grasped = if result.grasp_success { 1.0 } else { 0.0 };
     rec.log("summary/grasp_success", &rerun::Scalars::single(grasped))
         .map_err(|e| r.err(e))?;
+    rec.log(
+        "summary/cycle_time_s",
+        &rerun::Scalars::single(result.cycle_time_s),
+    )
+    .map_err(|e| r.err(e))?;
     if let Some(pe) = &result.pose_error {
         rec.log(
             "summary/pose_error_mm",
