@@ -1,5 +1,6 @@
 //! Running a run's trials: in index order on one worker, or on several (each with its own
-//! world, camera and estimator) whose results are put back in index order. A trial depends on
+//! world, camera and estimator: the first takes the run's own, so it starts at once) whose
+//! results are put back in index order. A trial depends on
 //! its index alone, so the report, the JUnit file and every trial MCAP are the same for any
 //! number of workers; the rerun recording is written in index order as trials complete.
 
@@ -57,9 +58,9 @@ impl Shared<'_> {
 }
 
 /// A camera and an estimator (None: the oracle).
-pub(super) type Eyes = (CellCamera, Option<Box<dyn PoseEstimator>>);
+pub(super) type Eyes = (CellCamera, Option<Box<dyn PoseEstimator + Send>>);
 
-fn estimator_of(e: &mut Option<Box<dyn PoseEstimator>>) -> Estimator<'_> {
+fn estimator_of(e: &mut Option<Box<dyn PoseEstimator + Send>>) -> Estimator<'_> {
     match e.as_mut() {
         Some(e) => Estimator::Net(e.as_mut()),
         None => Estimator::Oracle,
@@ -69,7 +70,8 @@ fn estimator_of(e: &mut Option<Box<dyn PoseEstimator>>) -> Estimator<'_> {
 /// The run's trials and how to run them.
 pub(super) struct Plan<'a> {
     pub shared: Shared<'a>,
-    /// Builds a worker's own camera and estimator (used on several workers).
+    /// Builds a camera and an estimator for each worker beyond the first (which takes the
+    /// run's own).
     pub make_worker: &'a (dyn Fn() -> Result<Eyes, StageError> + Sync),
     /// The trials to run.
     pub indices: &'a [usize],
@@ -183,7 +185,7 @@ pub(super) fn run_trials(
             }
         }
     } else {
-        on_workers(&plan, &mut collector)?;
+        on_workers(&plan, own, &mut collector)?;
     }
     collector.bar.finish_and_clear();
     let mut ran = collector.ran;
@@ -192,18 +194,24 @@ pub(super) fn run_trials(
     Ok(ran)
 }
 
-/// The trials on `plan.jobs` workers, each taking the next trial when it is free.
-fn on_workers(plan: &Plan<'_>, collector: &mut Collector<'_>) -> Result<(), StageError> {
+/// The trials on `plan.jobs` workers, each taking the next trial when it is free; the first
+/// worker uses the run's own camera and estimator and starts at once.
+fn on_workers(
+    plan: &Plan<'_>,
+    own: &mut Eyes,
+    collector: &mut Collector<'_>,
+) -> Result<(), StageError> {
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
     let (tx, rx) = mpsc::channel::<Result<(usize, Finished), StageError>>();
     let mut first_error = None;
     std::thread::scope(|s| {
+        let mut own = Some(own);
         for _ in 0..plan.jobs.min(plan.indices.len()) {
             let tx = tx.clone();
-            let (next, stop) = (&next, &stop);
+            let (next, stop, eyes) = (&next, &stop, own.take());
             s.spawn(move || {
-                if let Err(e) = worker(plan, next, stop, &tx) {
+                if let Err(e) = worker(plan, eyes, next, stop, &tx) {
                     stop.store(true, Ordering::Relaxed);
                     // The receiver lives until every worker has ended.
                     tx.send(Err(e)).ok();
@@ -228,16 +236,24 @@ fn on_workers(plan: &Plan<'_>, collector: &mut Collector<'_>) -> Result<(), Stag
     }
 }
 
-/// One worker: its own camera and estimator, then trials until none are left (or the run
-/// stops).
+/// One worker: the run's camera and estimator (`own`) or its own, then trials until none are
+/// left (or the run stops).
 fn worker(
     plan: &Plan<'_>,
+    own: Option<&mut Eyes>,
     next: &AtomicUsize,
     stop: &AtomicBool,
     tx: &mpsc::Sender<Result<(usize, Finished), StageError>>,
 ) -> Result<(), StageError> {
-    let (camera, mut estimator) = (plan.make_worker)()?;
-    let mut ctx = plan.shared.context(&camera, estimator_of(&mut estimator));
+    let mut made;
+    let eyes = match own {
+        Some(eyes) => eyes,
+        None => {
+            made = (plan.make_worker)()?;
+            &mut made
+        }
+    };
+    let mut ctx = plan.shared.context(&eyes.0, estimator_of(&mut eyes.1));
     loop {
         let interrupted = plan.interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
         if stop.load(Ordering::Relaxed) || interrupted {
