@@ -6,17 +6,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn simrig(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_simrig"))
-        .args(args)
-        .output()
-        .expect("run simrig");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::simrig;
 
 /// Runs `simrig teach` on a scenario and checks the one-line error.
 fn expect_error(scenario: &Path, names: &str, mentions: &[&str]) {

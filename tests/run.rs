@@ -6,39 +6,10 @@ mod common;
 
 use mcap::MessageStream;
 use simrig::report::{Report, plots, read_report};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-/// A copy of the default scenario in `dir` (so relative paths resolve from the repo) with
-/// replacements applied.
-fn scenario(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string(common::root().join("scenarios/brass_bushing.yaml"))
-        .expect("default scenario");
-    for (a, b) in replace {
-        assert!(text.contains(a), "default scenario has no {a:?}");
-        text = text.replacen(a, b, 1);
-    }
-    let text = text.replace("../sim/", &format!("{}/sim/", common::root().display()));
-    let path = dir.join(format!("{name}.yaml"));
-    std::fs::write(&path, text).expect("write scenario");
-    path
-}
-
-fn simrig(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_simrig"))
-        .args(args)
-        .env(
-            "XDG_RUNTIME_DIR",
-            std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()),
-        )
-        .output()
-        .expect("run simrig");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::{scenario, simrig};
 
 /// `simrig --recordings REC --no-rrd run SCENARIO --perception oracle --out OUT EXTRA…`: the
 /// standard output of a run that ended with its gate (exit 0 or 1).

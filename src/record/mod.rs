@@ -3,14 +3,17 @@
 //! under a temporary name and renamed when complete.
 
 pub mod atomic;
+pub mod blueprints;
 mod demo;
 mod mcap_file;
 mod messages;
 mod robot_state;
 mod rrd;
+mod rrd_scene;
 
 pub use atomic::AtomicFile;
 pub use demo::{Demo, DemoError, DemoSample, SubtaskSpan, read_demo};
 pub use mcap_file::{McapRecorder, RecordError};
 pub use messages::*;
 pub use rrd::{RrdRecorder, transform as rerun_transform};
+pub use rrd_scene::CAMERA;

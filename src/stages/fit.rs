@@ -277,6 +277,7 @@ fn log_reproduction(
     reproduced: &[Reproduced],
 ) -> Result<PathBuf, StageError> {
     let r = RrdRecorder::create(path, "simrig_fit")?;
+    r.send_blueprint(crate::record::blueprints::fit(names))?;
     for (t, demo_q, dmp_q) in reproduced {
         r.set_time(*t);
         for (j, name) in names.iter().enumerate() {

@@ -174,7 +174,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let _run_lock = claim_run_dir(&out)?;
     let rrd = opts
         .write_rrd
-        .then(|| open_run_rrd(&out, scenario))
+        .then(|| open_run_rrd(&out, scenario, &l))
         .transpose()?;
     let Ran {
         trials,
@@ -460,10 +460,15 @@ pub fn replay_command(scenario: &Scenario, perception: Perception, index: usize)
 }
 
 /// `run.rrd` with the robot's visuals.
-fn open_run_rrd(out: &Path, scenario: &Scenario) -> Result<RrdRecorder, StageError> {
+/// `run.rrd` with its layout, the robot, the cell, the part's mesh and the cell camera.
+fn open_run_rrd(out: &Path, scenario: &Scenario, l: &Loaded) -> Result<RrdRecorder, StageError> {
     let r = RrdRecorder::create(&out.join(RUN_RRD), "simrig_run")?;
+    r.send_blueprint(crate::record::blueprints::run())?;
     let world = crate::world::World::from_scenario(scenario)?;
     r.log_robot_visuals(&world.robot.model)?;
+    r.log_cell(&scenario.file.cell)?;
+    r.log_part_mesh(&l.part)?;
+    r.log_camera_rig(&l.eyes.0.world_from_camera, &l.k)?;
     Ok(r)
 }
 

@@ -187,8 +187,9 @@ fn open_demo_rrd(
     waypoints: &[ResolvedWaypoint],
 ) -> Result<RrdRecorder, StageError> {
     let r = RrdRecorder::create(path, "simrig_teach")?;
+    r.send_blueprint(crate::record::blueprints::demo())?;
     r.log_robot_visuals(&world.robot.model)?;
-    log_cell(&r, scenario)?;
+    r.log_cell(&scenario.file.cell)?;
     let pts: Vec<[f32; 3]> = waypoints
         .iter()
         .map(|w| to3(&w.pose.translation.vector))
@@ -213,7 +214,7 @@ fn finish_demo_rrd(
         .log_static("world/ee_path", &rerun::LineStrips3D::new([ee_path]))
         .map_err(|e| r.err(e))?;
     if let Some(pm) = &world.part_model {
-        log_part(&r, pm)?;
+        r.log_part_mesh(pm)?;
     }
     Ok(r.finish()?)
 }
@@ -357,45 +358,6 @@ fn log_progress(world: &World, t: f64, ee: &Isometry3<f64>, waypoint: usize) {
 }
 
 /// The table and the tray as boxes (the same cuboids the physics uses).
-fn log_cell(r: &RrdRecorder, scenario: &Scenario) -> Result<(), crate::record::RecordError> {
-    let f32s = |v: [f64; 3]| v.map(|x| x as f32);
-    let (tc, th) = crate::world::table_box(&scenario.file.cell);
-    let table = rerun::Boxes3D::from_centers_and_half_sizes([f32s(tc)], [f32s(th)])
-        .with_colors([rerun::Color::from_rgb(150, 120, 90)])
-        .with_fill_mode(rerun::FillMode::Solid);
-    r.rec()
-        .log_static("world/table", &table)
-        .map_err(|e| r.err(e))?;
-    let boxes = crate::world::tray_boxes(&scenario.file.cell);
-    let tray = rerun::Boxes3D::from_centers_and_half_sizes(
-        boxes.iter().map(|b| f32s(b.0)),
-        boxes.iter().map(|b| f32s(b.1)),
-    )
-    .with_colors([rerun::Color::from_rgb(60, 90, 140)])
-    .with_fill_mode(rerun::FillMode::Solid);
-    r.rec()
-        .log_static("world/tray", &tray)
-        .map_err(|e| r.err(e))
-}
-
-fn log_part(
-    r: &RrdRecorder,
-    part: &crate::assets::PartModel,
-) -> Result<(), crate::record::RecordError> {
-    let pos: Vec<[f32; 3]> = part
-        .mesh
-        .vertices
-        .iter()
-        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
-        .collect();
-    let mesh = rerun::Mesh3D::new(pos)
-        .with_triangle_indices(part.mesh.triangles.clone())
-        .with_albedo_factor(rerun::Rgba32::from_rgb(200, 160, 60));
-    r.rec()
-        .log_static("world/part/mesh", &mesh)
-        .map_err(|e| r.err(e))
-}
-
 fn vec3(v: &Vector3<f64>) -> Vec3 {
     Vec3 {
         x: v.x,

@@ -59,23 +59,9 @@ struct Observer {
     bar: indicatif::ProgressBar,
     rrd: Option<RrdRecorder>,
     step: u64,
-    /// The first error writing `train.rrd`: reported once, the recording is given up, and the
-    /// stage fails after the model is saved.
-    rrd_error: Option<crate::record::RecordError>,
-}
-
-impl Observer {
-    /// Logs to `train.rrd` at the current step, unless a write has failed before.
-    fn log(&mut self, f: impl FnOnce(&RrdRecorder) -> Result<(), crate::record::RecordError>) {
-        let Some(r) = &self.rrd else { return };
-        r.rec().set_time_sequence("step", self.step as i64);
-        // The sink writes synchronously; its first I/O error is kept and read back here.
-        if let Err(e) = f(r).and_then(|()| r.check()) {
-            tracing::warn!("{e}: the training goes on without its rerun recording");
-            self.rrd_error = Some(e);
-            self.rrd = None;
-        }
-    }
+    /// The curves, sent to `train.rrd` as columns when the training ends (a scalar logged per
+    /// step makes a chunk per step, which the viewer streams slowly).
+    curves: Curves,
 }
 
 impl TrainObserver for Observer {
@@ -84,11 +70,7 @@ impl TrainObserver for Observer {
         self.bar.inc(1);
         self.bar
             .set_message(format!("ep {epoch} {step}/{steps} loss {loss:.3}"));
-        self.log(|r| {
-            r.rec()
-                .log("train/loss", &rerun::Scalars::single(loss))
-                .map_err(|e| r.err(e))
-        });
+        self.curves.loss.push((self.step as i64, loss));
     }
     fn epoch(&mut self, log: &EpochLog) {
         tracing::info!(
@@ -103,17 +85,42 @@ impl TrainObserver for Observer {
                 .unwrap_or_default(),
             log.seconds
         );
-        self.log(|r| {
-            r.rec()
-                .log("train/epoch_loss", &rerun::Scalars::single(log.loss))
-                .map_err(|e| r.err(e))?;
-            if let Some(a) = log.val_add_s {
-                r.rec()
-                    .log("val/add_s_accuracy", &rerun::Scalars::single(a))
-                    .map_err(|e| r.err(e))?;
+        let step = self.step as i64;
+        self.curves.epoch_loss.push((step, log.loss));
+        if let Some(a) = log.val_add_s {
+            self.curves.val_add_s.push((step, a));
+        }
+    }
+}
+
+/// The training curves on the `step` timeline.
+#[derive(Default)]
+struct Curves {
+    loss: Vec<(i64, f64)>,
+    epoch_loss: Vec<(i64, f64)>,
+    val_add_s: Vec<(i64, f64)>,
+}
+
+impl Curves {
+    /// Each curve as one chunk.
+    fn send(&self, r: &RrdRecorder) -> Result<(), crate::record::RecordError> {
+        for (path, points) in [
+            ("train/loss", &self.loss),
+            ("train/epoch_loss", &self.epoch_loss),
+            ("val/add_s_accuracy", &self.val_add_s),
+        ] {
+            if points.is_empty() {
+                continue;
             }
-            Ok(())
-        });
+            let steps = rerun::TimeColumn::new_sequence("step", points.iter().map(|p| p.0));
+            let values = rerun::Scalars::new(points.iter().map(|p| p.1))
+                .columns_of_unit_batches()
+                .map_err(|e| r.err(e))?;
+            r.rec()
+                .send_columns(path, [steps], values)
+                .map_err(|e| r.err(e))?;
+        }
+        Ok(())
     }
 }
 
@@ -182,18 +189,15 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     );
     let steps =
         (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
-    let rrd = match opts.write_rrd {
-        true => Some(RrdRecorder::create(
-            &out.with_file_name("train.rrd"),
-            "simrig_train",
-        )?),
-        false => None,
-    };
+    let rrd_path = out.with_file_name("train.rrd");
+    let rrd = (opts.write_rrd)
+        .then(|| RrdRecorder::create(&rrd_path, "simrig_train"))
+        .transpose()?;
     let mut obs = Observer {
         bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress),
         rrd,
         step: 0,
-        rrd_error: None,
+        curves: Curves::default(),
     };
     tracing::info!(
         "training on {} images of {} ({}×{} crops, {} epochs) on {}",
@@ -224,8 +228,10 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     let dir = save_model(&trained.estimator, &out)?;
     let log = trained.log.clone();
     write_log(&out.with_file_name("train_log.json"), &log)?;
-    obs.rrd_error.take().map_or(Ok(()), Err)?;
+    // The recording is written after the model is saved: an error writing it fails the stage
+    // with the model kept.
     if let Some(r) = obs.rrd.take() {
+        obs.curves.send(&r)?;
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;
     }
@@ -251,7 +257,14 @@ fn log_predictions(
         .iter()
         .map(|k| nalgebra::Point3::new(k[0], k[1], k[2]))
         .collect();
-    for (n, &i) in est.info.val_indices.clone().iter().take(6).enumerate() {
+    let shown = est.info.val_indices.len().min(6);
+    r.send_blueprint(crate::record::blueprints::train(shown))?;
+    let legend = "**Validation images**: green dots are the true keypoints, orange the keypoints \
+                  voted by the net, blue the outline of the mask it predicted.";
+    r.rec()
+        .log_static("legend", &rerun::TextDocument::from_markdown(legend))
+        .map_err(|e| r.err(e))?;
+    for (n, &i) in est.info.val_indices.clone().iter().take(shown).enumerate() {
         let s = &ds.samples[i];
         let img = crate::pose::data::Image {
             width: ds.k.width,

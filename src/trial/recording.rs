@@ -188,29 +188,27 @@ pub(super) fn log_trial_rrd(
         }
     }
     rec.set_duration_secs("run_time", offset);
-    let base = format!("trials/{}", result.index);
-    log_camera(r, &base, trace)?;
+    log_camera(r, trace)?;
     let passed = result.outcome == Outcome::Pass;
     let (green, red) = (
         rerun::Color::from_rgb(40, 200, 60),
         rerun::Color::from_rgb(230, 50, 50),
     );
+    // One entity per path, logged at each trial's time: a view shows the current trial's.
     for (path, points, colour) in [
         (
-            "planned_path",
+            "planned",
             &trace.planned_path,
             rerun::Color::from_rgb(80, 140, 255),
         ),
-        (
-            "executed_path",
-            &trace.ee_path,
-            if passed { green } else { red },
-        ),
+        ("executed", &trace.ee_path, if passed { green } else { red }),
     ] {
-        if !points.is_empty() {
+        let path = format!("world/paths/{path}");
+        if points.is_empty() {
+            rec.log(path, &rerun::Clear::flat()).map_err(|e| r.err(e))?;
+        } else {
             let strip = rerun::LineStrips3D::new([points.clone()]).with_colors([colour]);
-            rec.log(format!("{base}/world/{path}"), &strip)
-                .map_err(|e| r.err(e))?;
+            rec.log(path, &strip).map_err(|e| r.err(e))?;
         }
     }
     let text = format!(
@@ -231,11 +229,8 @@ pub(super) fn log_trial_rrd(
         true => rerun::TextLogLevel::INFO,
         false => rerun::TextLogLevel::WARN,
     };
-    rec.log(
-        format!("{base}/outcome"),
-        &rerun::TextLog::new(text).with_level(level),
-    )
-    .map_err(|e| r.err(e))?;
+    rec.log("outcomes", &rerun::TextLog::new(text).with_level(level))
+        .map_err(|e| r.err(e))?;
     log_trial_scalars(r, result)
 }
 
@@ -260,32 +255,36 @@ fn log_trial_scalars(r: &RrdRecorder, result: &TrialResult) -> Result<(), Record
     Ok(())
 }
 
-/// The camera image with the true and estimated model points projected on it.
-fn log_camera(r: &RrdRecorder, base: &str, trace: &Trace) -> Result<(), RecordError> {
+/// The camera image with the true and estimated model points projected on it, under the
+/// cell camera's pinhole.
+fn log_camera(r: &RrdRecorder, trace: &Trace) -> Result<(), RecordError> {
     let Some((w, h, rgb)) = &trace.image else {
         return Ok(());
     };
     let rec = r.rec();
+    let base = crate::record::CAMERA;
     rec.log(
-        format!("{base}/camera/image"),
+        format!("{base}/image"),
         &rerun::Image::from_rgb24(rgb.clone(), [*w, *h]),
     )
     .map_err(|e| r.err(e))?;
     rec.log(
-        format!("{base}/camera/image/true"),
+        format!("{base}/image/true"),
         &rerun::Points2D::new(trace.true_px.clone())
             .with_colors([rerun::Color::from_rgb(40, 200, 60)])
             .with_radii([1.5]),
     )
     .map_err(|e| r.err(e))?;
-    if !trace.est_px.is_empty() {
-        rec.log(
-            format!("{base}/camera/image/estimated"),
+    let estimated = format!("{base}/image/estimated");
+    match trace.est_px.is_empty() {
+        // No estimate this trial: the previous trial's points must not show.
+        true => rec.log(estimated, &rerun::Clear::flat()),
+        false => rec.log(
+            estimated,
             &rerun::Points2D::new(trace.est_px.clone())
                 .with_colors([rerun::Color::from_rgb(255, 140, 0)])
                 .with_radii([1.5]),
-        )
-        .map_err(|e| r.err(e))?;
+        ),
     }
-    Ok(())
+    .map_err(|e| r.err(e))
 }

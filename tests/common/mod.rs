@@ -62,3 +62,35 @@ pub fn run_reference(script: &str, args: &[&Path]) -> serde_json::Value {
     );
     serde_json::from_slice(&out.stdout).expect("reference output is JSON")
 }
+
+/// A copy of the default scenario in `dir` (so relative paths resolve from the repo) with
+/// replacements applied.
+pub fn scenario(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(root().join("scenarios/brass_bushing.yaml"))
+        .expect("default scenario");
+    for (a, b) in replace {
+        assert!(text.contains(a), "default scenario has no {a:?}");
+        text = text.replacen(a, b, 1);
+    }
+    let text = text.replace("../sim/", &format!("{}/sim/", root().display()));
+    let path = dir.join(format!("{name}.yaml"));
+    std::fs::write(&path, text).expect("write scenario");
+    path
+}
+
+/// Runs the simrig binary: exit code, standard output, standard error.
+pub fn simrig(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(args)
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()),
+        )
+        .output()
+        .expect("run simrig");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}

@@ -1,0 +1,131 @@
+//! The rerun recordings, read back with the official rerun SDK (tests/refs/rrd_contents.py):
+//! each carries the layout it opens in, `rerun rrd verify` passes on each, the run shows the
+//! whole cell with its camera as a pinhole, and the training curves come in one chunk each.
+
+mod common;
+
+use common::{run_reference, scenario, simrig};
+use serde_json::Value;
+use std::path::Path;
+
+/// `rerun rrd verify FILE` with the pinned rerun-sdk.
+fn verify(rrd: &Path) {
+    let out = std::process::Command::new(common::reference_python())
+        .args(["-m", "rerun", "rrd", "verify"])
+        .arg(rrd)
+        .output()
+        .expect("run rerun");
+    assert!(
+        out.status.success(),
+        "rerun rrd verify {}: {}",
+        rrd.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The recording's contents, after checking that it verifies and carries a blueprint.
+fn contents(rrd: &Path, entities: &[&str]) -> Value {
+    verify(rrd);
+    let paths: Vec<&Path> = std::iter::once(rrd)
+        .chain(entities.iter().map(Path::new))
+        .collect();
+    let v = run_reference("rrd_contents.py", &paths);
+    assert!(
+        v["blueprints"].as_u64() >= Some(1),
+        "{}: no blueprint",
+        rrd.display()
+    );
+    v
+}
+
+fn has(v: &Value, entity: &str, component: &str) -> bool {
+    v["entities"][entity]["components"]
+        .as_array()
+        .is_some_and(|c| c.iter().any(|x| x.as_str() == Some(component)))
+}
+
+#[test]
+fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let rec = tmp.path().join("rec");
+    let rec_s = rec.to_string_lossy().to_string();
+    let s = scenario(tmp.path(), "small", &[("  images: 500", "  images: 24")]);
+    let s = s.to_string_lossy().to_string();
+    let (code, out, err) = simrig(&[
+        "--recordings",
+        &rec_s,
+        "run",
+        &s,
+        "--trials",
+        "2",
+        "--perception",
+        "oracle",
+    ]);
+    assert!(code == 0 || code == 1, "stdout {out}\nstderr {err}");
+    let (code, out, err) = simrig(&["--recordings", &rec_s, "dataset", &s]);
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    let (code, out, err) = simrig(&["--recordings", &rec_s, "train", &s, "--epochs", "1"]);
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    let cell = rec.join("brass_bushing");
+
+    let demo = contents(&cell.join("demo.rrd"), &[]);
+    for e in [
+        "/world/table",
+        "/world/tray",
+        "/world/part/mesh",
+        "/world/human/force",
+    ] {
+        assert!(demo["entities"].get(e).is_some(), "demo.rrd lacks {e}");
+    }
+
+    let fit = contents(&cell.join("fit.rrd"), &[]);
+    let skill: Value = serde_json::from_slice(&std::fs::read(cell.join("skill.json"))?)?;
+    let joints = skill["skill"]["joint_names"]
+        .as_array()
+        .expect("joint names");
+    assert!(!joints.is_empty());
+    for j in joints {
+        let j = j.as_str().unwrap_or_default();
+        for which in ["demo", "dmp"] {
+            let e = format!("/joints/{j}/{which}");
+            assert!(has(&fit, &e, "Scalars:scalars"), "fit.rrd lacks {e}");
+        }
+    }
+
+    let train = contents(&cell.join("train.rrd"), &[]);
+    let loss = &train["entities"]["/train/loss"];
+    assert_eq!(loss["chunks"], 1, "the step losses in one chunk: {loss}");
+    assert!(loss["rows"].as_u64() > Some(0));
+    assert!(has(&train, "/legend", "TextDocument:text"));
+    assert!(has(&train, "/val/0/image", "Image:buffer"));
+
+    let run = contents(&cell.join("seed7-oracle/run.rrd"), &[]);
+    for (e, c) in [
+        ("/world/table", "Boxes3D:half_sizes"),
+        ("/world/tray", "Boxes3D:half_sizes"),
+        ("/world/part/mesh", "Mesh3D:vertex_positions"),
+        ("/world/part", "Transform3D:translation"),
+        ("/world/camera", "Pinhole:image_from_camera"),
+        ("/world/camera/image", "Image:buffer"),
+        ("/world/paths/executed", "LineStrips3D:strips"),
+    ] {
+        assert!(has(&run, e, c), "run.rrd: {e} has no {c}");
+    }
+    // 2D content only under the camera's pinhole or in the plots' own 2D spaces.
+    for (e, info) in run["entities"].as_object().expect("entities") {
+        let two_d = info["components"].as_array().is_some_and(|c| {
+            c.iter().filter_map(Value::as_str).any(|c| {
+                c.starts_with("Points2D:")
+                    || c.starts_with("Image:")
+                    || c.starts_with("LineStrips2D:")
+            })
+        });
+        if two_d {
+            assert!(
+                e.starts_with("/world/camera/") || e.starts_with("/plots/"),
+                "{e}: 2D outside a pinhole"
+            );
+        }
+    }
+    Ok(())
+}
