@@ -129,3 +129,36 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
     }
     Ok(())
 }
+
+/// The shipped Foxglove layout is what Foxglove's own layout model (foxglove-sdk's
+/// `foxglove.layouts`) builds for the bundled arm, and every topic it shows is one a trial
+/// recording has.
+#[test]
+fn the_foxglove_layout_is_foxglove_sdk_s_for_the_recorded_topics() -> anyhow::Result<()> {
+    let out = std::process::Command::new(common::reference_python())
+        .arg(common::root().join("scripts/foxglove-layout.py"))
+        .output()?;
+    assert!(
+        out.status.success(),
+        "foxglove-layout.py (references installed? scripts/setup-test-refs.sh): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let shipped = std::fs::read(common::root().join("docs/foxglove/simrig-layout.json"))?;
+    assert!(
+        out.stdout == shipped,
+        "docs/foxglove/simrig-layout.json is stale: python scripts/foxglove-layout.py > docs/foxglove/simrig-layout.json"
+    );
+    let layout: Value = serde_json::from_slice(&shipped)?;
+    let text = layout.to_string();
+    for topic in [
+        "/camera/image",
+        "/camera/calibration",
+        "/joint_states",
+        "/score",
+    ] {
+        assert!(text.contains(topic), "the layout does not show {topic}");
+        assert!(simrig::record::topics::TRIAL.contains(&topic), "{topic}");
+    }
+    assert_eq!(layout["content"]["type"], "split");
+    Ok(())
+}
