@@ -44,6 +44,65 @@ fn has(v: &Value, entity: &str, component: &str) -> bool {
         .is_some_and(|c| c.iter().any(|x| x.as_str() == Some(component)))
 }
 
+/// The bundled arm's joints as (name, parent link, child link), read from the URDF's text.
+fn urdf_joints() -> Vec<(String, String, String)> {
+    let urdf =
+        std::fs::read_to_string(common::root().join("sim/robots/simrig_arm/simrig_arm.urdf"))
+            .expect("bundled URDF");
+    let attr = |tag: &str, key: &str| -> String {
+        let at = tag.find(&format!("{key}=\"")).expect("attribute") + key.len() + 2;
+        tag[at..].split('"').next().unwrap_or_default().to_string()
+    };
+    urdf.split("<joint ")
+        .skip(1)
+        .map(|j| {
+            let body = j.split("</joint>").next().unwrap_or_default();
+            let parent = body.split("<parent ").nth(1).expect("parent");
+            let child = body.split("<child ").nth(1).expect("child");
+            (
+                attr(body, "name"),
+                attr(parent, "link"),
+                attr(child, "link"),
+            )
+        })
+        .collect()
+}
+
+/// Every joint is an entity under its parent link, carrying a transform, with its child link
+/// (and that link's visuals) under it; meshes have normals.
+fn robot_is_its_urdf_tree(v: &Value, file: &str) {
+    let entities = v["entities"].as_object().expect("entities");
+    let joints = urdf_joints();
+    assert!(joints.len() >= 8, "{joints:?}");
+    for (joint, parent, child) in &joints {
+        let suffix = format!("/{parent}/{joint}");
+        let found = entities.iter().find(|(e, _)| e.ends_with(&suffix));
+        let (path, info) = found.unwrap_or_else(|| panic!("{file}: no entity for joint {joint}"));
+        let comps = info["components"].to_string();
+        assert!(
+            comps.contains("Transform3D:"),
+            "{file}: {path} has no transform"
+        );
+        let under = format!("{path}/{child}/");
+        if entities
+            .keys()
+            .any(|e| e.contains(&format!("/{child}/visual_")))
+        {
+            assert!(
+                entities.keys().any(|e| e.starts_with(&under)),
+                "{file}: {child}'s visuals are not under {path}"
+            );
+        }
+    }
+    assert!(
+        entities.iter().any(|(e, i)| e.contains("/visual_")
+            && i["components"]
+                .to_string()
+                .contains("Mesh3D:vertex_normals")),
+        "{file}: meshes without normals"
+    );
+}
+
 #[test]
 fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
@@ -111,6 +170,8 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
     ] {
         assert!(has(&run, e, c), "run.rrd: {e} has no {c}");
     }
+    robot_is_its_urdf_tree(&demo, "demo.rrd");
+    robot_is_its_urdf_tree(&run, "run.rrd");
     // 2D content only under the camera's pinhole or in the plots' own 2D spaces.
     for (e, info) in run["entities"].as_object().expect("entities") {
         let two_d = info["components"].as_array().is_some_and(|c| {

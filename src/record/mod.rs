@@ -9,6 +9,7 @@ mod mcap_file;
 mod messages;
 mod robot_state;
 mod rrd;
+mod rrd_robot;
 mod rrd_scene;
 
 pub use atomic::AtomicFile;

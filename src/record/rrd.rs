@@ -1,12 +1,10 @@
 //! rerun `.rrd` recordings (rerun 0.36, file sink), written under a partial name and renamed
-//! when flushed. Includes the robot drawn from its URDF visuals.
+//! when flushed. The robot as its URDF tree is in `rrd_robot.rs`, the cell and the layouts in
+//! `rrd_scene.rs` and `blueprints.rs`.
 
 use super::atomic::AtomicFile;
 use super::mcap_file::RecordError;
-use crate::assets::{RobotModel, load_mesh};
-use crate::math::rot_from_rpy;
 use nalgebra::Isometry3;
-use rapier3d_urdf::urdf_rs;
 use std::path::{Path, PathBuf};
 
 /// A rerun recording written to a file.
@@ -14,6 +12,8 @@ pub struct RrdRecorder {
     rec: Option<rerun::RecordingStream>,
     path: PathBuf,
     sink: Arc<Mutex<SinkState>>,
+    /// The robot's kinematic tree as entity paths, once its visuals are logged.
+    pub(super) robot: std::sync::OnceLock<super::rrd_robot::RobotTree>,
 }
 
 use rerun::external::re_log_encoding::{CrateVersion, Encoder, EncodingOptions};
@@ -110,6 +110,7 @@ impl RrdRecorder {
             rec: Some(rec),
             path: path.to_path_buf(),
             sink,
+            robot: std::sync::OnceLock::new(),
         })
     }
 
@@ -131,83 +132,6 @@ impl RrdRecorder {
     /// Sets the simulation-time timeline.
     pub fn set_time(&self, t: f64) {
         self.rec().set_duration_secs("sim_time", t);
-    }
-
-    /// Logs the robot's visual meshes once, under `world/robot/<link>/visual_<k>`; animate it
-    /// with [`RrdRecorder::log_link_poses`].
-    pub fn log_robot_visuals(&self, model: &RobotModel) -> Result<(), RecordError> {
-        for link in &model.urdf.links {
-            for (k, vis) in link.visual.iter().enumerate() {
-                let entity = format!("world/robot/{}/visual_{k}", link.name);
-                let origin = Isometry3::from_parts(
-                    nalgebra::Translation3::from(nalgebra::Vector3::from(vis.origin.xyz.0)),
-                    rot_from_rpy(vis.origin.rpy.0),
-                );
-                let color = vis
-                    .material
-                    .as_ref()
-                    .and_then(|m| m.color.as_ref())
-                    .map(|c| c.rgba.0)
-                    .unwrap_or([0.7, 0.7, 0.72, 1.0]);
-                let mesh = match &vis.geometry {
-                    urdf_rs::Geometry::Mesh { filename, scale } => {
-                        let m = load_mesh(Path::new(filename)).map_err(|e| self.err(e))?;
-                        let s = scale.map(|s| s.0).unwrap_or([1.0; 3]);
-                        let pos: Vec<[f32; 3]> = m
-                            .vertices
-                            .iter()
-                            .map(|p| {
-                                [
-                                    (p.x * s[0]) as f32,
-                                    (p.y * s[1]) as f32,
-                                    (p.z * s[2]) as f32,
-                                ]
-                            })
-                            .collect();
-                        let tri: Vec<[u32; 3]> = m.triangles.clone();
-                        Some((pos, tri))
-                    }
-                    _ => None,
-                };
-                self.rec()
-                    .log_static(entity.as_str(), &transform(&origin))
-                    .map_err(|e| self.err(e))?;
-                if let Some((pos, tri)) = mesh {
-                    let rgba = rerun::Rgba32::from_unmultiplied_rgba(
-                        (color[0] * 255.0) as u8,
-                        (color[1] * 255.0) as u8,
-                        (color[2] * 255.0) as u8,
-                        (color[3] * 255.0) as u8,
-                    );
-                    let m = rerun::Mesh3D::new(pos)
-                        .with_triangle_indices(tri)
-                        .with_albedo_factor(rgba);
-                    self.rec()
-                        .log_static(entity.as_str(), &m)
-                        .map_err(|e| self.err(e))?;
-                } else if let urdf_rs::Geometry::Box { size } = &vis.geometry {
-                    let b = rerun::Boxes3D::from_half_sizes([[
-                        (size[0] / 2.0) as f32,
-                        (size[1] / 2.0) as f32,
-                        (size[2] / 2.0) as f32,
-                    ]]);
-                    self.rec()
-                        .log_static(entity.as_str(), &b)
-                        .map_err(|e| self.err(e))?;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Logs `world_from_link` for each link at the current time.
-    pub fn log_link_poses(&self, poses: &[(String, Isometry3<f64>)]) -> Result<(), RecordError> {
-        for (name, pose) in poses {
-            self.rec()
-                .log(format!("world/robot/{name}"), &transform(pose))
-                .map_err(|e| self.err(e))?;
-        }
-        Ok(())
     }
 
     /// The first write error of the recording so far, if any (a full disk): the caller stops
