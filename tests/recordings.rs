@@ -157,6 +157,8 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
     assert!(loss["rows"].as_u64() > Some(0));
     assert!(has(&train, "/legend", "TextDocument:text"));
     assert!(has(&train, "/val/0/image", "Image:buffer"));
+    // The trained net's predictions, shown at every step.
+    assert_eq!(train["entities"]["/val/0/image"]["static"], true);
 
     let run = contents(&cell.join("seed7-oracle/run.rrd"), &[]);
     for (e, c) in [

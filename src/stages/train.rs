@@ -244,7 +244,8 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
 }
 
 /// A few held-out images with the predicted (orange) and true (green) keypoints and the
-/// predicted mask's outline, so a person can see what the net learnt.
+/// predicted mask's outline, so a person can see what the net learnt (static: the trained
+/// net's, shown whatever the step).
 fn log_predictions(
     r: &RrdRecorder,
     ds: &PoseDataset,
@@ -273,7 +274,7 @@ fn log_predictions(
         };
         let base = format!("val/{n}");
         r.rec()
-            .log(
+            .log_static(
                 format!("{base}/image"),
                 &rerun::Image::from_rgb24(s.rgb.clone(), [ds.k.width, ds.k.height]),
             )
@@ -283,7 +284,7 @@ fn log_predictions(
             .map(|p| [p.x as f32, p.y as f32])
             .collect();
         r.rec()
-            .log(
+            .log_static(
                 format!("{base}/image/true_keypoints"),
                 &rerun::Points2D::new(truth)
                     .with_colors([rerun::Color::from_rgb(40, 200, 60)])
@@ -297,7 +298,7 @@ fn log_predictions(
                 .map(|p| [p.x as f32, p.y as f32])
                 .collect();
             r.rec()
-                .log(
+                .log_static(
                     format!("{base}/image/voted_keypoints"),
                     &rerun::Points2D::new(voted)
                         .with_colors([rerun::Color::from_rgb(255, 140, 0)])
@@ -313,7 +314,7 @@ fn log_predictions(
                 .map(|j| [(j % w) as f32, (j / w) as f32])
                 .collect();
             r.rec()
-                .log(
+                .log_static(
                     format!("{base}/image/predicted_mask_edge"),
                     &rerun::Points2D::new(edge)
                         .with_colors([rerun::Color::from_rgb(80, 140, 255)])
