@@ -169,6 +169,8 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
         ("/world/camera", "Pinhole:image_from_camera"),
         ("/world/camera/image", "Image:buffer"),
         ("/world/paths/executed", "LineStrips3D:strips"),
+        ("/world/part_estimate", "TransformAxes3D:axis_length"),
+        ("/world/part_estimate", "Transform3D:translation"),
     ] {
         assert!(has(&run, e, c), "run.rrd: {e} has no {c}");
     }

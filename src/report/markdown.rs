@@ -113,7 +113,10 @@ fn failures_and_extremes(report: &Report, s: &mut String) {
                 t.replay.as_deref().unwrap_or("")
             ));
         }
-        s.push('\n');
+        s.push_str(
+            "\nIn `run.rrd` a failed trial is at its index on the `trial` timeline; the \
+             `outcomes` log lists it at WARN.\n\n",
+        );
     }
     let mut slowest: Vec<&TrialResult> = report
         .trials

@@ -468,6 +468,9 @@ fn open_run_rrd(out: &Path, scenario: &Scenario, l: &Loaded) -> Result<RrdRecord
     r.log_robot_visuals(&world.robot.model)?;
     r.log_cell(&scenario.file.cell)?;
     r.log_part_mesh(&l.part)?;
+    r.rec()
+        .log_static("world/part", &rerun::TransformAxes3D::new(0.03))
+        .map_err(|e| r.err(e))?;
     r.log_camera_rig(&l.eyes.0.world_from_camera, &l.k)?;
     Ok(r)
 }

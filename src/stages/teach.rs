@@ -423,7 +423,7 @@ fn log_rrd_step(
     r.set_time(t);
     r.log_link_poses(&world.link_poses())?;
     let p = to3(&ee.translation.vector);
-    let fv = action.wrench.force * 0.005; // 1 cm per 2 N
+    let fv = action.wrench.force * 0.02; // 2 cm per N: the 1–5 N of a guiding hand show
     r.rec()
         .log(
             "world/human/force",

@@ -248,6 +248,8 @@ struct Trace {
     image: Option<(u32, u32, Vec<u8>)>,
     est_px: Vec<[f32; 2]>,
     true_px: Vec<[f32; 2]>,
+    /// `world_from_part` as estimated (None: no estimate).
+    est_pose: Option<Isometry3<f64>>,
     /// (sim time, link poses, part pose) at 25 Hz, for the animated robot.
     frames: Vec<Frame>,
     /// The first error writing the trial's MCAP: an I/O failure of the run (a full disk), not

@@ -211,6 +211,15 @@ pub(super) fn log_trial_rrd(
             rec.log(path, &strip).map_err(|e| r.err(e))?;
         }
     }
+    // The estimated pose as axes beside the part's own (none when nothing was found).
+    let estimate = "world/part_estimate";
+    match &trace.est_pose {
+        Some(p) => rec
+            .log(estimate, &crate::record::rerun_transform(p))
+            .and_then(|()| rec.log(estimate, &rerun::TransformAxes3D::new(0.04))),
+        None => rec.log(estimate, &rerun::Clear::flat()),
+    }
+    .map_err(|e| r.err(e))?;
     let text = format!(
         "trial {}: {}{}{}",
         result.index,

@@ -155,6 +155,7 @@ pub(super) fn perceive(
     };
     trace.est_px = project(&camera_from_part_est);
     let world_from_part_est = cam * camera_from_part_est;
+    trace.est_pose = Some(world_from_part_est);
     let pose_error = PoseErrorMetrics {
         translation_m: (world_from_part_est.translation.vector - part_rest.translation.vector)
             .norm(),
