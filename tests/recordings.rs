@@ -171,6 +171,8 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
         ("/world/paths/executed", "LineStrips3D:strips"),
         ("/world/part_estimate", "TransformAxes3D:axis_length"),
         ("/world/part_estimate", "Transform3D:translation"),
+        ("/summary/success_rate", "Scalars:scalars"),
+        ("/summary/gate_success_rate", "Scalars:scalars"),
     ] {
         assert!(has(&run, e, c), "run.rrd: {e} has no {c}");
     }

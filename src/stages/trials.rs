@@ -106,6 +106,30 @@ struct Collector<'a> {
     pending: BTreeMap<usize, Finished>,
     ran: Ran,
     sequential: Option<crate::report::SequentialGate>,
+    /// The gate's minimum success rate, drawn beside the run's rate so far.
+    gate_minimum: Option<f64>,
+}
+
+/// The run's success rate so far beside the gate's minimum, at the current trial on the
+/// `trial` timeline.
+fn log_running_rate(
+    rec: &RrdRecorder,
+    trials: &[TrialResult],
+    minimum: Option<f64>,
+) -> Result<(), StageError> {
+    let passed = trials
+        .iter()
+        .filter(|t| t.outcome == crate::trial::Outcome::Pass)
+        .count();
+    let rate = passed as f64 / trials.len().max(1) as f64;
+    let s = rec.rec();
+    s.log("summary/success_rate", &rerun::Scalars::single(rate))
+        .map_err(|e| rec.err(e))?;
+    if let Some(m) = minimum {
+        s.log("summary/gate_success_rate", &rerun::Scalars::single(m))
+            .map_err(|e| rec.err(e))?;
+    }
+    Ok(())
 }
 
 impl Collector<'_> {
@@ -134,6 +158,9 @@ impl Collector<'_> {
             );
             self.ran.trials.push(r);
             self.ran.timings.push(t);
+            if let Some(rec) = self.rrd {
+                log_running_rate(rec, &self.ran.trials, self.gate_minimum)?;
+            }
             let passed = self.ran.trials.iter().filter(|t| t.grasp_success).count();
             self.bar
                 .set_message(format!("grasp {passed}/{}", self.ran.trials.len()));
@@ -171,6 +198,9 @@ pub(super) fn run_trials(
             flakiness: None,
         },
         sequential: plan.sequential.clone(),
+        gate_minimum: (plan.shared.scenario.file.pass_criteria.as_ref())
+            .and_then(|c| c.success_rate)
+            .map(|f| f.get()),
     };
     let interrupted = || plan.interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
     if plan.jobs <= 1 || plan.indices.len() <= 1 {
