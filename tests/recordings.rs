@@ -8,24 +8,9 @@ use common::{run_reference, scenario, simrig};
 use serde_json::Value;
 use std::path::Path;
 
-/// `rerun rrd verify FILE` with the pinned rerun-sdk.
-fn verify(rrd: &Path) {
-    let out = std::process::Command::new(common::reference_python())
-        .args(["-m", "rerun", "rrd", "verify"])
-        .arg(rrd)
-        .output()
-        .expect("run rerun");
-    assert!(
-        out.status.success(),
-        "rerun rrd verify {}: {}",
-        rrd.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 /// The recording's contents, after checking that it verifies and carries a blueprint.
 fn contents(rrd: &Path, entities: &[&str]) -> Value {
-    verify(rrd);
+    common::rrd_verify(rrd);
     let paths: Vec<&Path> = std::iter::once(rrd)
         .chain(entities.iter().map(Path::new))
         .collect();

@@ -218,15 +218,7 @@ fn plots_agree_with_the_report(dir: &Path, report: &Report) -> anyhow::Result<()
     let counted = bars("/plots/cycle_time/passed") + bars("/plots/cycle_time/failed");
     assert_eq!(counted, n as f64, "{v}");
     assert_eq!(v["entities"]["/plots/outcome_over_tray"]["static"], true);
-    let verify = Command::new(common::reference_python())
-        .args(["-m", "rerun", "rrd", "verify"])
-        .arg(&rrd)
-        .output()?;
-    assert!(
-        verify.status.success(),
-        "rerun rrd verify: {}",
-        String::from_utf8_lossy(&verify.stderr)
-    );
+    common::rrd_verify(&rrd);
     Ok(())
 }
 

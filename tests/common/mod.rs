@@ -94,3 +94,18 @@ pub fn simrig(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// `rerun rrd verify FILE` with the pinned rerun-sdk.
+pub fn rrd_verify(rrd: &Path) {
+    let out = std::process::Command::new(reference_python())
+        .args(["-m", "rerun", "rrd", "verify"])
+        .arg(rrd)
+        .output()
+        .expect("run rerun");
+    assert!(
+        out.status.success(),
+        "rerun rrd verify {}: {}",
+        rrd.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
