@@ -64,6 +64,8 @@ def main() -> None:
     ap.add_argument("--wait", type=float, default=60.0, help="seconds for the viewer to load")
     ap.add_argument("--size", default="1600,1000")
     a = ap.parse_args()
+    if not os.path.isfile(a.rrd):
+        sys.exit(f"error: {a.rrd}: no such recording")
     viewer = subprocess.Popen(
         [sys.executable, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
          "--web-viewer-port", str(VIEWER), "--port", str(DATA), a.rrd],

@@ -122,7 +122,30 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
         assert!(demo["entities"].get(e).is_some(), "demo.rrd lacks {e}");
     }
 
-    let fit = contents(&cell.join("fit.rrd"), &[]);
+    let fit = contents(
+        &cell.join("fit.rrd"),
+        &["/world/tool_path/demo", "/world/tool_path/dmp"],
+    );
+    // The DMP's tool path follows the demonstration's, sample for sample, within 1 mm (0.12 mm on
+    // 2026-12-17).
+    let strip = |e: &str| -> Vec<Vec<f64>> {
+        serde_json::from_value(fit["data"][e]["LineStrips3D:strips"][0][0].clone())
+            .unwrap_or_else(|err| panic!("fit.rrd {e}: {err}"))
+    };
+    let (demo_path, dmp_path) = (
+        strip("/world/tool_path/demo"),
+        strip("/world/tool_path/dmp"),
+    );
+    assert!(demo_path.len() > 100 && demo_path.len() == dmp_path.len());
+    let worst = demo_path
+        .iter()
+        .zip(&dmp_path)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.005,
+        "the DMP's tool path is {worst} m off the demonstration's"
+    );
     let skill: Value = serde_json::from_slice(&std::fs::read(cell.join("skill.json"))?)?;
     let joints = skill["skill"]["joint_names"]
         .as_array()

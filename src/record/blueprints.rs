@@ -22,7 +22,8 @@ pub fn demo() -> Blueprint {
     .with_time_panel(TimePanel::new().with_timeline("sim_time"))
 }
 
-/// `fit.rrd`: one plot per joint with its demonstration and its DMP overlaid.
+/// `fit.rrd`: one plot per joint with its demonstration and its DMP overlaid, beside the two
+/// tool paths in the cell.
 pub fn fit(joints: &[String]) -> Blueprint {
     let plots: Vec<ContainerLike> = joints
         .iter()
@@ -33,8 +34,16 @@ pub fn fit(joints: &[String]) -> Blueprint {
         })
         .collect();
     let columns = if joints.len() > 4 { 2 } else { 1 };
-    Blueprint::new(Grid::new(plots).with_grid_columns(columns))
-        .with_time_panel(TimePanel::new().with_timeline("sim_time"))
+    let paths = Spatial3DView::new("tool path: demonstration (grey) and DMP (orange)")
+        .with_origin("/world");
+    Blueprint::new(
+        Horizontal::new([
+            Grid::new(plots).with_grid_columns(columns).into(),
+            paths.into(),
+        ])
+        .with_column_shares([2.0, 1.0]),
+    )
+    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
 }
 
 /// `train.rrd`: the loss per step and per epoch, the validation accuracy, and the validation

@@ -9,6 +9,7 @@ use crate::dmp::CanonicalSystem;
 use crate::dmp::{DmpParams, Scaling, Skill, Trajectory};
 use crate::record::{AtomicFile, Demo, RrdRecorder, read_demo};
 use crate::scenario::{AmplitudeScaling, Regression, Scenario};
+use nalgebra::Isometry3;
 use std::path::PathBuf;
 
 /// Options of the fit stage.
@@ -164,7 +165,12 @@ pub fn fit(scenario: &Scenario, opts: &FitOptions) -> Result<FitOutcome, StageEr
     let json = serde_json::to_vec_pretty(&file).map_err(|e| io(std::io::Error::other(e)))?;
     let skill_path = AtomicFile::write_all(&skill_path, &json).map_err(io)?;
     let rrd = match opts.write_rrd {
-        true => Some(log_reproduction(&artefacts.fit_rrd(), &names, &reproduced)?),
+        true => Some(log_reproduction(
+            &artefacts.fit_rrd(),
+            scenario,
+            &names,
+            &reproduced,
+        )?),
         false => None,
     };
     Ok(FitOutcome {
@@ -270,14 +276,37 @@ fn gripper_actions(demo: &Demo) -> (Vec<String>, Vec<Option<f64>>) {
         .unzip()
 }
 
-/// `fit.rrd`: each joint's demonstration and reproduction as two plots.
+/// `fit.rrd`: each joint's demonstration and reproduction as two plots, and the tool paths
+/// of both in the cell (the arm's forward kinematics, when the skill's joints are its arm's).
 fn log_reproduction(
     path: &std::path::Path,
+    scenario: &Scenario,
     names: &[String],
     reproduced: &[Reproduced],
 ) -> Result<PathBuf, StageError> {
     let r = RrdRecorder::create(path, "simrig_fit")?;
     r.send_blueprint(crate::record::blueprints::fit(names))?;
+    let world = crate::world::World::from_scenario(scenario)?;
+    if world.robot.arm_joint_names() == names {
+        r.log_cell(&scenario.file.cell)?;
+        let to3 = |p: Isometry3<f64>| p.translation.vector.map(|x| x as f32).into();
+        let path_of = |dmp: bool| -> Vec<[f32; 3]> {
+            reproduced
+                .iter()
+                .map(|(_, d, m)| to3(world.robot.model_ee_pose(if dmp { m } else { d })))
+                .collect()
+        };
+        for (which, c, path) in [
+            ("demo", [90u8, 90, 90], path_of(false)),
+            ("dmp", [255, 140, 0], path_of(true)),
+        ] {
+            let strip = rerun::LineStrips3D::new([path])
+                .with_colors([rerun::Color::from_rgb(c[0], c[1], c[2])]);
+            r.rec()
+                .log_static(format!("world/tool_path/{which}"), &strip)
+                .map_err(|e| r.err(e))?;
+        }
+    }
     for (t, demo_q, dmp_q) in reproduced {
         r.set_time(*t);
         for (j, name) in names.iter().enumerate() {
