@@ -213,8 +213,11 @@ fn png(draw: impl FnOnce(&Area) -> DrawResult<()>) -> DrawResult<Vec<u8>> {
     Ok(out)
 }
 
-fn title(n: usize, passed: usize) -> String {
-    format!("{passed} of {n} trials passed")
+/// The plot's area under its title: what it shows and how many trials passed.
+fn titled<'a>(area: &Area<'a>, what: &str, d: &PlotData) -> DrawResult<Area<'a>> {
+    let passed = d.points.iter().filter(|p| p.passed).count();
+    let title = format!("{what}: {passed} of {} trials passed", d.points.len());
+    Ok(area.titled(&title, (FONT, 22))?)
 }
 
 type Chart<'a> = ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -230,19 +233,31 @@ fn legend(chart: &mut Chart) -> DrawResult<()> {
     Ok(())
 }
 
-/// The grid, the tick labels with `digits` decimals (x, y) and the axis titles.
-fn axes(chart: &mut Chart, x: &str, y: &str, digits: [usize; 2]) -> DrawResult<()> {
+/// A chart over `x` × `y` on `area` with its grid, the tick labels with `digits` decimals
+/// (x, y) and the axis titles `desc` (x, y).
+fn new_chart<'a>(
+    area: &Area<'a>,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    desc: [&str; 2],
+    digits: [usize; 2],
+) -> DrawResult<Chart<'a>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x, y)?;
     let fx = |v: &f64| format!("{v:.*}", digits[0]);
     let fy = |v: &f64| format!("{v:.*}", digits[1]);
     chart
         .configure_mesh()
-        .x_desc(x)
-        .y_desc(y)
+        .x_desc(desc[0])
+        .y_desc(desc[1])
         .label_style((FONT, 14))
         .x_label_formatter(&fx)
         .y_label_formatter(&fy)
         .draw()?;
-    Ok(())
+    Ok(chart)
 }
 
 fn symmetric_range(values: impl Iterator<Item = f64>, min: f64) -> f64 {
@@ -253,31 +268,15 @@ fn symmetric_range(values: impl Iterator<Item = f64>, min: f64) -> f64 {
 }
 
 fn draw_outcome(area: &Area, d: &PlotData) -> DrawResult<()> {
-    let passed = d.points.iter().filter(|p| p.passed).count();
-    let area = area.titled(
-        &format!(
-            "Outcome over the part's place in the tray: {}",
-            title(d.points.len(), passed)
-        ),
-        (FONT, 22),
-    )?;
+    let area = titled(area, "Outcome over the part's place in the tray", d)?;
     let (left, right) = area.split_horizontally(SIZE.0 / 2);
     let r = symmetric_range(d.points.iter().flat_map(|p| p.offset_mm), 1.0);
     let origin = match d.from_tray_centre {
         true => "the tray centre",
         false => "the trials' mean position",
     };
-    let mut chart = ChartBuilder::on(&left)
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(-r..r, -r..r)?;
-    axes(
-        &mut chart,
-        &format!("x from {origin} (mm)"),
-        "y (mm)",
-        [0, 0],
-    )?;
+    let x = format!("x from {origin} (mm)");
+    let mut chart = new_chart(&left, -r..r, -r..r, [&x, "y (mm)"], [0, 0])?;
     // The yaw as a tick from each marker.
     let tick = 0.08 * r;
     chart.draw_series(d.points.iter().map(|p| {
@@ -291,13 +290,9 @@ fn draw_outcome(area: &Area, d: &PlotData) -> DrawResult<()> {
     legend(&mut chart)?;
     let radial = |p: &PlotPoint| p.offset_mm[0].hypot(p.offset_mm[1]);
     let rmax = symmetric_range(d.points.iter().map(radial), 1.0);
-    let mut chart = ChartBuilder::on(&right)
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(-180.0..180.0, 0.0..rmax)?;
     let y = format!("distance from {origin} (mm)");
-    axes(&mut chart, "yaw (degrees)", &y, [0, 0])?;
+    let desc = ["yaw (degrees)", y.as_str()];
+    let mut chart = new_chart(&right, -180.0..180.0, 0.0..rmax, desc, [0, 0])?;
     series(&mut chart, d.points.iter(), |p| (p.yaw_deg, radial(p)))?;
     Ok(())
 }
@@ -343,14 +338,7 @@ fn series<'p>(
 
 fn draw_pose_error(area: &Area, d: &PlotData) -> DrawResult<()> {
     let with: Vec<&PlotPoint> = d.points.iter().filter(|p| p.pose_error.is_some()).collect();
-    let passed = d.points.iter().filter(|p| p.passed).count();
-    let area = area.titled(
-        &format!(
-            "Pose error against the outcome: {}",
-            title(d.points.len(), passed)
-        ),
-        (FONT, 22),
-    )?;
+    let area = titled(area, "Pose error against the outcome", d)?;
     if with.is_empty() {
         area.draw(&Text::new(
             "no pose estimates in this run (oracle perception: the grasp used the true pose)",
@@ -362,16 +350,11 @@ fn draw_pose_error(area: &Area, d: &PlotData) -> DrawResult<()> {
     let e = |p: &PlotPoint| p.pose_error.unwrap_or([f64::NAN; 2]);
     let xmax = symmetric_range(with.iter().map(|p| e(p)[0]), 1.0);
     let ymax = symmetric_range(with.iter().map(|p| e(p)[1]), 1.0);
-    let mut chart = ChartBuilder::on(&area)
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(0.0..xmax, 0.0..ymax)?;
-    let (x, y) = (
+    let desc = [
         "position error of the estimate (mm)",
         "rotation error, modulo the part's symmetry (degrees)",
-    );
-    axes(&mut chart, x, y, [1, 0])?;
+    ];
+    let mut chart = new_chart(&area, 0.0..xmax, 0.0..ymax, desc, [1, 0])?;
     series(&mut chart, with.into_iter(), |p| (e(p)[0], e(p)[1]))?;
     legend(&mut chart)?;
     Ok(())
@@ -379,11 +362,7 @@ fn draw_pose_error(area: &Area, d: &PlotData) -> DrawResult<()> {
 
 fn draw_cycle_time(area: &Area, d: &PlotData) -> DrawResult<()> {
     let h = &d.histogram;
-    let passed = d.points.iter().filter(|p| p.passed).count();
-    let area = area.titled(
-        &format!("Cycle time: {}", title(d.points.len(), passed)),
-        (FONT, 22),
-    )?;
+    let area = titled(area, "Cycle time", d)?;
     let bins = h.passed.len();
     let top = (0..bins)
         .map(|i| h.passed[i] + h.failed[i])
@@ -399,12 +378,8 @@ fn draw_cycle_time(area: &Area, d: &PlotData) -> DrawResult<()> {
         hi = hi.max(line + h.width_s);
     }
     let ymax = (top as f64 * 1.2).ceil().max(1.0);
-    let mut chart = ChartBuilder::on(&area)
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(lo..hi, 0.0..ymax)?;
-    axes(&mut chart, "simulated cycle time (s)", "trials", [1, 0])?;
+    let desc = ["simulated cycle time (s)", "trials"];
+    let mut chart = new_chart(&area, lo..hi, 0.0..ymax, desc, [1, 0])?;
     let edge = |i: usize| h.start_s + i as f64 * h.width_s;
     for (counts, below, c, label) in [
         (&h.passed, None, PASS_RGB, "passed"),

@@ -459,7 +459,6 @@ pub fn replay_command(scenario: &Scenario, perception: Perception, index: usize)
     )
 }
 
-/// `run.rrd` with the robot's visuals.
 /// `run.rrd` with its layout, the robot, the cell, the part's mesh and the cell camera.
 fn open_run_rrd(out: &Path, scenario: &Scenario, l: &Loaded) -> Result<RrdRecorder, StageError> {
     let r = RrdRecorder::create(&out.join(RUN_RRD), "simrig_run")?;

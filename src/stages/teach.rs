@@ -357,7 +357,6 @@ fn log_progress(world: &World, t: f64, ee: &Isometry3<f64>, waypoint: usize) {
     tracing::trace!("contacts {:?}", world.contacts());
 }
 
-/// The table and the tray as boxes (the same cuboids the physics uses).
 fn vec3(v: &Vector3<f64>) -> Vec3 {
     Vec3 {
         x: v.x,

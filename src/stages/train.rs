@@ -57,7 +57,6 @@ pub fn training_config(scenario: &Scenario) -> TrainingConfig {
 
 struct Observer {
     bar: indicatif::ProgressBar,
-    rrd: Option<RrdRecorder>,
     step: u64,
     /// The curves, sent to `train.rrd` as columns when the training ends (a scalar logged per
     /// step makes a chunk per step, which the viewer streams slowly).
@@ -195,7 +194,6 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         .transpose()?;
     let mut obs = Observer {
         bar: progress_bar(steps * cfg.epochs as u64, "training", opts.progress),
-        rrd,
         step: 0,
         curves: Curves::default(),
     };
@@ -230,7 +228,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     write_log(&out.with_file_name("train_log.json"), &log)?;
     // The recording is written after the model is saved: an error writing it fails the stage
     // with the model kept.
-    if let Some(r) = obs.rrd.take() {
+    if let Some(r) = rrd {
         obs.curves.send(&r)?;
         log_predictions(&r, &ds, trained.estimator)?;
         r.finish()?;
