@@ -250,7 +250,19 @@ fn ctrl_c_and_sigterm_stop_teaching_and_keep_no_partial_recording() -> anyhow::R
             ])
             .stderr(std::process::Stdio::piped())
             .spawn()?;
-        std::thread::sleep(std::time::Duration::from_millis(500));
+        // Signal once teaching is under way: the stage has taken the scenario's lock (the
+        // process start alone, loading libtorch, can take most of a second on a slow host).
+        let started = std::time::Instant::now();
+        let locked = || {
+            std::fs::read_dir(rec.join("brass_bushing")).is_ok_and(|d| {
+                d.flatten()
+                    .any(|e| e.file_name().to_string_lossy().ends_with(".lock"))
+            })
+        };
+        while !locked() && started.elapsed().as_secs() < 120 {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
         std::process::Command::new("kill")
             .args([signal, &child.id().to_string()])
             .status()?;
