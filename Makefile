@@ -5,6 +5,7 @@
 #   make check  rustfmt, function and file sizes (scripts/check-size.py), clippy (-D warnings)
 #               and the build/test feature alignment
 #   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
+#   make robots the public robot descriptions the robot scenarios name (example-robot-data, PyPI)
 
 SCENARIO ?= scenarios/brass_bushing.yaml
 CARGO ?= cargo
@@ -12,7 +13,7 @@ export SIMRIG_VENV ?= $(CURDIR)/.venv
 export CARGO_TARGET_DIR ?= $(CURDIR)/target
 BIN := $(CARGO_TARGET_DIR)/release/simrig
 
-.PHONY: demo test check bench build deps assets
+.PHONY: demo test check bench build deps assets robots
 
 deps:
 	@scripts/ensure-build-deps.sh
@@ -21,7 +22,10 @@ deps:
 build: deps
 	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) build --release --locked
 
+# A scenario that names its robot by package:// finds the installed descriptions on AMENT_PREFIX_PATH.
 demo: build
+	if grep -q 'package://example-robot-data' $(SCENARIO); then \
+	  P=$$(scripts/setup-robots.sh) && export AMENT_PREFIX_PATH=$$P$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}; fi; \
 	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN) run $(SCENARIO)
 	@echo "view: rerun recordings/brass_bushing/seed7-pvnet/run.rrd  (pip install rerun-sdk==0.36.3)"
 
@@ -42,3 +46,6 @@ bench: build
 
 assets:
 	python3 scripts/gen_assets.py
+
+robots:
+	@P=$$(scripts/setup-robots.sh) && echo "export AMENT_PREFIX_PATH=$$P$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}"

@@ -35,6 +35,7 @@ impl RobotModel {
         for (&j, &v) in joints.iter().zip(q) {
             q_by_joint[j] = v;
         }
+        self.apply_mimics(&mut q_by_joint);
         let mut pose = Isometry3::identity();
         for j in self.chain_to(link) {
             pose *= self.joint_transform(j, q_by_joint[j]);
@@ -45,6 +46,8 @@ impl RobotModel {
     /// Solves for arm joint positions that put `link` at `target` (root frame), starting from
     /// `q0`, by damped least squares with a numerical Jacobian, clamped to the joint limits.
     /// Restarts from deterministic perturbations of `q0` when a run ends in a local minimum.
+    /// A redundant arm (more than 6 joints) also moves in the task's null space towards `q0`,
+    /// so the solution is the one nearest `q0` (the elbow stays where the seed had it).
     pub fn inverse_kinematics(
         &self,
         link: usize,
@@ -57,7 +60,7 @@ impl RobotModel {
         let mut seed = q0.to_vec();
         let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
         for attempt in 0..12 {
-            match self.ik_from(link, joints, target, &seed, tol) {
+            match self.ik_from(link, joints, target, &seed, q0, tol) {
                 Ok(q) => return Ok(q),
                 Err(e) => {
                     let IkError::Unreachable {
@@ -96,9 +99,11 @@ impl RobotModel {
         joints: &[usize],
         target: &Isometry3<f64>,
         q0: &[f64],
+        reference: &[f64],
         tol: f64,
     ) -> Result<Vec<f64>, IkError> {
         let n = joints.len();
+        let mut settled = 0;
         let limits: Vec<[f64; 2]> = joints.iter().map(|&j| self.joints[j].limits).collect();
         let mut q: Vec<f64> = q0
             .iter()
@@ -111,7 +116,8 @@ impl RobotModel {
             let current = self.link_pose(link, joints, &q);
             let e = pose_error(target, &current);
             let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-            if ep < tol && er < tol * 10.0 {
+            let converged = ep < tol && er < tol * 10.0;
+            if converged && n <= 6 {
                 return Ok(q);
             }
             let mut jac = DMatrix::<f64>::zeros(6, n);
@@ -127,7 +133,20 @@ impl RobotModel {
             let damping = lambda * lambda * (e.norm() / 0.01).min(1.0) + 1e-9;
             let a = &jac * &jt + DMatrix::<f64>::identity(6, 6) * damping;
             let Some(chol) = a.cholesky() else { break };
-            let dq: DVector<f64> = &jt * chol.solve(&DVector::from_column_slice(e.as_slice()));
+            let mut dq: DVector<f64> = &jt * chol.solve(&DVector::from_column_slice(e.as_slice()));
+            if n > 6 {
+                // Null-space step (I − J⁺J)·k·(q_ref − q), J⁺ the damped pseudo-inverse.
+                let projector = DMatrix::<f64>::identity(n, n) - &jt * chol.solve(&jac);
+                let pull = DVector::from_iterator(n, (0..n).map(|k| 0.5 * (reference[k] - q[k])));
+                let null = projector * pull;
+                if converged {
+                    settled += 1;
+                    if null.amax() < 1e-5 || settled >= 100 {
+                        return Ok(q);
+                    }
+                }
+                dq += null;
+            }
             let step = dq.amax().max(1e-12);
             let scale = if step > 0.3 { 0.3 / step } else { 1.0 };
             for k in 0..n {

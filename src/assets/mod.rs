@@ -4,6 +4,7 @@
 mod kinematics;
 pub mod material;
 mod mesh;
+pub mod packages;
 mod part;
 pub mod ply;
 mod robot;
@@ -15,4 +16,4 @@ pub use mesh::{MeshError, TriMeshData, load_mesh, weld_key};
 pub use part::{
     CollisionShape, GraspFrame, MAX_DEFECTIVE_EDGES, MeshUnits, PartError, PartModel, Symmetry,
 };
-pub use robot::{JointKind, RobotJoint, RobotModel, UrdfError};
+pub use robot::{JointKind, Mimic, RobotJoint, RobotModel, UrdfError};

@@ -3,6 +3,7 @@
 //! and that model-based gravity compensation uses.
 
 use super::mesh::{MeshError, load_mesh};
+use super::packages::PackagePath;
 use crate::math::rot_from_rpy;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use rapier3d_urdf::urdf_rs;
@@ -93,6 +94,19 @@ pub struct RobotJoint {
     pub velocity: f64,
     /// Viscous damping from `<dynamics damping>` (0 if absent).
     pub damping: f64,
+    /// `<mimic>`: this joint follows another one.
+    pub mimic: Option<Mimic>,
+}
+
+/// A `<mimic>` coupling: `q = multiplier · q_leader + offset`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mimic {
+    /// The joint followed (index into the model's joints; never itself a follower).
+    pub leader: usize,
+    /// Multiplier (URDF default 1).
+    pub multiplier: f64,
+    /// Offset in rad or m (URDF default 0).
+    pub offset: f64,
 }
 
 /// Inertial data of one link.
@@ -237,6 +251,7 @@ impl RobotModel {
             joints.push(joint);
         }
         let root = tree_root(&urdf, &joints, &parent_joint).map_err(|(el, m)| invalid(el, m))?;
+        resolve_mimics(&urdf, &mut joints).map_err(|(el, m)| invalid(el, m))?;
         // Resolve and load every mesh now: rapier3d-urdf skips meshes it cannot load silently.
         resolve_meshes(path, &mut urdf)?;
         Ok(Self {
@@ -289,9 +304,24 @@ impl RobotModel {
         joint.origin * motion
     }
 
+    /// Sets every `<mimic>` joint's entry from its leader's (`q_by_joint` by joint index).
+    pub fn apply_mimics(&self, q_by_joint: &mut [f64]) {
+        for (j, joint) in self.joints.iter().enumerate() {
+            if let Some(m) = joint.mimic
+                && let Some(&lead) = q_by_joint.get(m.leader)
+                && j < q_by_joint.len()
+            {
+                q_by_joint[j] = m.multiplier * lead + m.offset;
+            }
+        }
+    }
+
     /// Forward kinematics: `root_from_link` for every link, with joint positions by joint index
-    /// (entries of fixed joints are ignored).
+    /// (entries of fixed joints are ignored; `<mimic>` joints follow their leader's entry).
     pub fn forward_kinematics(&self, q_by_joint: &[f64]) -> Vec<Isometry3<f64>> {
+        let mut q_by_joint = q_by_joint.to_vec();
+        q_by_joint.resize(self.joints.len(), 0.0);
+        self.apply_mimics(&mut q_by_joint);
         let mut poses: Vec<Option<Isometry3<f64>>> = vec![None; self.links.len()];
         poses[self.root] = Some(Isometry3::identity());
         // Links are visited parent-first by walking each one's chain.
@@ -433,7 +463,66 @@ fn robot_joint(j: &urdf_rs::Joint, index: &HashMap<String, usize>) -> Result<Rob
         effort: j.limit.effort,
         velocity: j.limit.velocity,
         damping: j.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
+        mimic: None,
     })
+}
+
+/// Links each `<mimic>` to its leader; Err (element, message) for an unknown or fixed leader, or
+/// a chain of mimics (the leader must be an actuated joint).
+fn resolve_mimics(
+    urdf: &urdf_rs::Robot,
+    joints: &mut [RobotJoint],
+) -> Result<(), (String, String)> {
+    let index: HashMap<&str, usize> = joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (j.name.as_str(), i))
+        .collect();
+    let mut mimics = Vec::new();
+    for (i, j) in urdf.joints.iter().enumerate() {
+        let Some(m) = &j.mimic else { continue };
+        let el = format!("joint {:?}", j.name);
+        let leader = *index.get(m.joint.as_str()).ok_or_else(|| {
+            (
+                el.clone(),
+                format!("mimic joint {:?} does not exist", m.joint),
+            )
+        })?;
+        let (multiplier, offset) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+        if !(multiplier.is_finite() && offset.is_finite()) {
+            return Err((el, "mimic: expected finite multiplier and offset".into()));
+        }
+        if leader == i || !joints[leader].kind.is_movable() || !joints[i].kind.is_movable() {
+            return Err((
+                el,
+                format!(
+                    "mimic joint {:?}: expected a movable joint other than itself, mimicked by a movable joint",
+                    m.joint
+                ),
+            ));
+        }
+        mimics.push((
+            i,
+            Mimic {
+                leader,
+                multiplier,
+                offset,
+            },
+        ));
+    }
+    for &(i, m) in &mimics {
+        if mimics.iter().any(|&(f, _)| f == m.leader) {
+            return Err((
+                format!("joint {:?}", joints[i].name),
+                format!(
+                    "mimics {:?}, which mimics another joint: expected the actuated joint",
+                    joints[m.leader].name
+                ),
+            ));
+        }
+        joints[i].mimic = Some(m);
+    }
+    Ok(())
 }
 
 /// The one root link of the tree; Err: (element, message) for a cycle or a forest.
@@ -485,6 +574,7 @@ fn tree_root(
 /// missing or broken mesh is an error here and not a link without a shape later.
 fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfError> {
     let dir = path.parent().unwrap_or(Path::new("."));
+    let packages = super::packages::PackagePath::from_env();
     for link in &mut urdf.links {
         let el = format!("link {:?}", link.name);
         let geoms = link
@@ -494,7 +584,7 @@ fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfErro
             .chain(link.collision.iter_mut().map(|c| &mut c.geometry));
         for g in geoms {
             if let urdf_rs::Geometry::Mesh { filename, .. } = g {
-                let resolved = resolve_mesh_path(dir, filename);
+                let resolved = resolve_mesh_path(&packages, dir, filename);
                 load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
                     path: path.to_path_buf(),
                     element: el.clone(),
@@ -507,10 +597,10 @@ fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfErro
     Ok(())
 }
 
-/// Resolves a URDF mesh reference: `package://pkg/rest` looks for a folder named `pkg` among the
-/// URDF's ancestors (the ROS layout) and falls back to `rest` relative to the URDF; `file://` is
-/// stripped; anything else is relative to the URDF's folder.
-fn resolve_mesh_path(urdf_dir: &Path, filename: &str) -> PathBuf {
+/// Resolves a URDF mesh reference: `package://pkg/rest` in a folder named `pkg` among the URDF's
+/// ancestors (the URDF's own package), else through the package search path, else `rest`
+/// relative to the URDF; `file://` is stripped; anything else is relative to the URDF's folder.
+fn resolve_mesh_path(packages: &PackagePath, urdf_dir: &Path, filename: &str) -> PathBuf {
     if let Some(rest) = filename.strip_prefix("package://") {
         let (pkg, tail) = rest.split_once('/').unwrap_or((rest, ""));
         let mut dir = Some(urdf_dir);
@@ -523,6 +613,9 @@ fn resolve_mesh_path(urdf_dir: &Path, filename: &str) -> PathBuf {
                 return candidate;
             }
             dir = d.parent();
+        }
+        if let Some(found) = packages.find(pkg) {
+            return found.join(tail);
         }
         return urdf_dir.join(tail);
     }

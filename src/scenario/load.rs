@@ -103,6 +103,13 @@ impl Scenario {
         }
     }
 
+    /// Resolves an asset path from the scenario: a `package://` URI through the package search
+    /// path (`SIMRIG_PACKAGE_PATH`, `ROS_PACKAGE_PATH`, `AMENT_PREFIX_PATH`), anything else as
+    /// [`Scenario::resolve`]. Err says what was searched.
+    pub fn resolve_asset(&self, p: &Path) -> Result<PathBuf, String> {
+        crate::assets::packages::resolve_asset_path(self.path.parent().unwrap_or(Path::new(".")), p)
+    }
+
     /// `recordings/<name>/` under the given root.
     pub fn recordings_dir(&self, root: &Path) -> PathBuf {
         root.join(&self.file.name)

@@ -6,7 +6,7 @@
 use super::scene::CellCamera;
 use crate::assets::IkError;
 use crate::camera::{CameraError, Frame};
-use crate::world::{GripperCommand, World, WorldError};
+use crate::world::{GripperCommand, PredictedContact, World, WorldError};
 use nalgebra::Isometry3;
 
 /// Simulated time.
@@ -69,6 +69,16 @@ pub trait Kinematics {
     fn ee_pose_at(&self, q: &[f64]) -> Isometry3<f64>;
     /// Joint positions that put the tool at `world_from_ee`, searched from `seed`.
     fn solve_ik(&self, world_from_ee: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, IkError>;
+    /// The first contact of a planned joint path with the cell (the part, at
+    /// `world_from_part`, counts for the samples before `part_until`; at the samples in
+    /// `actions` the gripper opens or closes).
+    fn predict_contact(
+        &self,
+        path: &[Vec<f64>],
+        part_until: usize,
+        actions: &[usize],
+        world_from_part: &Isometry3<f64>,
+    ) -> Option<PredictedContact>;
 }
 
 /// Everything the execution of a plan touches.
@@ -155,6 +165,15 @@ impl Kinematics for World {
     }
     fn solve_ik(&self, world_from_ee: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, IkError> {
         self.robot.solve_ik(world_from_ee, seed)
+    }
+    fn predict_contact(
+        &self,
+        path: &[Vec<f64>],
+        part_until: usize,
+        actions: &[usize],
+        world_from_part: &Isometry3<f64>,
+    ) -> Option<PredictedContact> {
+        self.sweep_path(path, part_until, actions, world_from_part)
     }
 }
 

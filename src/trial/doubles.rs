@@ -7,7 +7,7 @@ use super::cell::{Arm, Camera, Clock, Contacts, Hand, Kinematics, PartTracker};
 use super::scene::PART_ID;
 use crate::assets::IkError;
 use crate::camera::{CameraError, Frame};
-use crate::world::{GripperCommand, WorldError};
+use crate::world::{GripperCommand, PredictedContact, WorldError};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 /// A three-axis gantry with a parallel gripper over a floor.
@@ -153,6 +153,23 @@ impl Kinematics for Gantry {
     }
     fn solve_ik(&self, world_from_ee: &Isometry3<f64>, _seed: &[f64]) -> Result<Vec<f64>, IkError> {
         Ok(world_from_ee.translation.vector.iter().copied().collect())
+    }
+    /// The gantry's tool is a point: it collides when a sample goes below the floor (z < 0).
+    fn predict_contact(
+        &self,
+        path: &[Vec<f64>],
+        _part_until: usize,
+        _actions: &[usize],
+        _world_from_part: &Isometry3<f64>,
+    ) -> Option<PredictedContact> {
+        path.iter()
+            .position(|q| q[2] < 0.0)
+            .map(|sample| PredictedContact {
+                sample,
+                link: "tool".into(),
+                obstacle: "table".into(),
+                clearance_m: 0.0,
+            })
     }
 }
 

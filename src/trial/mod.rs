@@ -82,6 +82,8 @@ pub enum FailureReason {
     Timeout,
     /// The physics blew up, or the trial panicked.
     PhysicsError,
+    /// Every equivalent plan would run a link into the cell (found before executing it).
+    CollisionPredicted,
 }
 
 impl FailureReason {
@@ -95,6 +97,7 @@ impl FailureReason {
             Self::Misplaced => "misplaced",
             Self::Timeout => "timeout",
             Self::PhysicsError => "physics_error",
+            Self::CollisionPredicted => "collision_predicted",
         }
     }
 }
@@ -150,6 +153,10 @@ pub struct TrialResult {
     /// For a failed trial: the command that reruns exactly this trial (set by the run).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub replay: Option<String>,
+    /// How far (rad) the grasp was turned from the demonstrated yaw, among the part's
+    /// equivalent grasps, because the plan at the demonstrated one would have collided.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_turned_rad: Option<f64>,
 }
 
 /// Wall-clock split of one trial (s): reported apart, in the report's `timing` section.
@@ -265,22 +272,36 @@ impl Trace {
     }
 }
 
-/// The yaw of the part frame used to resolve `part` waypoints: for a turned part the yaw that
-/// was demonstrated (any is equivalent), for an n-fold part the equivalent yaw nearest to it,
-/// else the estimate's own.
-fn grasp_yaw(estimated_yaw: f64, demo_yaw: f64, symmetry: &Symmetry) -> f64 {
-    let wrap = |a: f64| {
-        (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-    };
+/// The yaws of the part frame to resolve `part` waypoints with, best first: for a turned part
+/// the demonstrated yaw, then others every 15° either side of it (all are equivalent); for an
+/// n-fold part its n equivalent yaws, the one nearest the demonstration first; else the
+/// estimate's own. The trial takes the first whose plan does not collide.
+fn grasp_yaws(estimated_yaw: f64, demo_yaw: f64, symmetry: &Symmetry) -> Vec<f64> {
+    use std::f64::consts::{PI, TAU};
+    let wrap = |a: f64| (a + PI).rem_euclid(TAU) - PI;
     match symmetry {
-        Symmetry::Continuous { .. } => demo_yaw,
-        Symmetry::Discrete { order, .. } => {
-            let step = std::f64::consts::TAU / *order as f64;
-            let d = wrap(estimated_yaw - demo_yaw);
-            let k = (d / step).round();
-            demo_yaw + wrap(d - k * step)
+        Symmetry::Continuous { .. } => {
+            let step = PI / 12.0;
+            let mut out = vec![demo_yaw];
+            for k in 1..=12 {
+                out.push(demo_yaw + k as f64 * step);
+                if k < 12 {
+                    out.push(demo_yaw - k as f64 * step);
+                }
+            }
+            out
         }
-        Symmetry::None => estimated_yaw,
+        Symmetry::Discrete { order, .. } => {
+            let step = TAU / *order as f64;
+            let d = wrap(estimated_yaw - demo_yaw);
+            let nearest = demo_yaw + wrap(d - (d / step).round() * step);
+            let mut out: Vec<f64> = (0..*order).map(|m| nearest + m as f64 * step).collect();
+            out.iter_mut()
+                .for_each(|y| *y = demo_yaw + wrap(*y - demo_yaw));
+            out.sort_by(|a, b| (a - demo_yaw).abs().total_cmp(&(b - demo_yaw).abs()));
+            out
+        }
+        Symmetry::None => vec![estimated_yaw],
     }
 }
 
@@ -357,6 +378,7 @@ impl TrialResult {
             cycle_time_s: 0.0,
             max_slowdown: 1.0,
             replay: None,
+            grasp_turned_rad: None,
         }
     }
 }

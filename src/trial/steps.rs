@@ -4,6 +4,7 @@
 
 use super::cell::{Arm, Kinematics};
 use super::*;
+use crate::scenario::GripperAction;
 
 /// How a step ends the trial early: with the trial's (failed) result.
 pub(super) type Stop = Box<TrialResult>;
@@ -211,20 +212,15 @@ fn on_support_plane(camera: &Vector3<f64>, estimate: &Vector3<f64>, floor_z: f64
     *estimate
 }
 
-/// The joint goals of every sub-task: the taught waypoints in the estimated part frame, by IK
-/// from the previous goal.
-pub(super) fn solve_goals<W: Arm + Kinematics>(
+/// The joint goals of every sub-task: the taught waypoints in the estimated part frame (turned
+/// to grasp yaw `gy`), by IK from the demonstrated configuration at each waypoint.
+fn solve_goals<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
-    world_from_part_est: &Isometry3<f64>,
+    gy: f64,
     grasp_position: &Vector3<f64>,
 ) -> Result<Vec<Vec<f64>>, (FailureReason, String)> {
     let f = &ctx.scenario.file;
-    let gy = grasp_yaw(
-        world_from_part_est.rotation.euler_angles().2,
-        f.part.teach_placement.yaw,
-        &ctx.part.symmetry,
-    );
     let part_frame = Isometry3::from_parts(
         Translation3::from(*grasp_position),
         UnitQuaternion::from_euler_angles(0.0, 0.0, gy),
@@ -248,8 +244,16 @@ pub(super) fn solve_goals<W: Arm + Kinematics>(
     }
     let mut goals = Vec::with_capacity(waypoints.len());
     let mut q_prev = world.arm_positions();
-    for w in &waypoints {
-        let q = world.solve_ik(&w.pose, &q_prev).map_err(|e| {
+    for (w, segment) in waypoints.iter().zip(&ctx.skill.segments) {
+        // Seeded at the demonstrated configuration of this waypoint: the solution nearest it
+        // (a redundant arm keeps the taught elbow), so the DMP keeps the taught shape.
+        let demo = &segment.dmp.g_demo;
+        let seed = if demo.len() == q_prev.len() {
+            demo
+        } else {
+            &q_prev
+        };
+        let q = world.solve_ik(&w.pose, seed).map_err(|e| {
             let p = w.pose.translation.vector;
             (
                 FailureReason::Unreachable,
@@ -401,20 +405,122 @@ fn offline_plan<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
     goals: &[Vec<f64>],
-    trace: &mut Trace,
 ) -> Option<crate::dmp::SkillPlan> {
     let (q0, qd0) = (world.arm_positions(), world.arm_velocities());
     let time_scale = ctx.settings.time_scale.get();
-    let plan = ctx
-        .skill
+    ctx.skill
         .plan(&q0, &qd0, goals, time_scale, 0.02, 1e-3)
-        .ok()?;
-    trace.planned_path = plan
-        .y
-        .iter()
-        .map(|q| to3(&world.ee_pose_at(q).translation.vector))
+        .ok()
+}
+
+/// The joint goals of the sub-tasks and the offline plan through them (None: not planned).
+type CheckedPlan = (Vec<Vec<f64>>, Option<crate::dmp::SkillPlan>);
+
+/// Goals and plan checked before execution: among the part's equivalent grasp yaws (nearest
+/// the demonstration first) the first whose planned path keeps every link clear of the cell.
+/// Err: no yaw has an IK solution (`unreachable`) or every plan collides
+/// (`collision_predicted`, naming the link and the obstacle of the demonstrated yaw's plan).
+pub(super) fn checked_plan<W: Arm + Kinematics>(
+    ctx: &TrialContext<'_>,
+    world: &W,
+    world_from_part_est: &Isometry3<f64>,
+    grasp_position: &Vector3<f64>,
+    result: &mut TrialResult,
+) -> Result<CheckedPlan, (FailureReason, String)> {
+    let demo_yaw = ctx.scenario.file.part.teach_placement.yaw;
+    let yaws = grasp_yaws(
+        world_from_part_est.rotation.euler_angles().2,
+        demo_yaw,
+        &ctx.part.symmetry,
+    );
+    let waypoints = &ctx.scenario.file.teaching.waypoints;
+    let close = (waypoints.iter()).position(|w| w.gripper == Some(GripperAction::Close));
+    let part_at = Isometry3::from_parts(
+        Translation3::from(*grasp_position),
+        world_from_part_est.rotation,
+    );
+    let mut first_failure = None;
+    for &yaw in &yaws {
+        let goals = match solve_goals(ctx, world, yaw, grasp_position) {
+            Ok(g) => g,
+            Err(e) => {
+                tracing::debug!("grasp yaw {yaw:.3}: {}", e.1);
+                first_failure.get_or_insert(e);
+                continue;
+            }
+        };
+        let Some(plan) = offline_plan(ctx, world, &goals) else {
+            tracing::warn!("no offline plan: the motion is not checked before it runs");
+            return Ok((goals, None));
+        };
+        match predicted_collision(ctx, world, &plan, close, &part_at) {
+            None => {
+                if yaw != demo_yaw {
+                    result.grasp_turned_rad = Some(yaw - demo_yaw);
+                }
+                return Ok((goals, Some(plan)));
+            }
+            Some(failure) => {
+                tracing::debug!("grasp yaw {yaw:.3}: {}", failure.1);
+                first_failure.get_or_insert(failure);
+            }
+        }
+    }
+    let (reason, message) =
+        first_failure.unwrap_or((FailureReason::Unreachable, "no grasp yaw".into()));
+    let message = if yaws.len() > 1 {
+        format!(
+            "{message}; so do the {} other equivalent grasps",
+            yaws.len() - 1
+        )
+    } else {
+        message
+    };
+    Err((reason, message))
+}
+
+/// The plan's first predicted contact with the cell as the trial's failure: the part (at
+/// `part_at`) counts until the segment after `close` (the waypoint whose gripper closes), and
+/// the fingers sweep their stroke where the gripper acts (the end of its waypoint's segment).
+fn predicted_collision<W: Kinematics>(
+    ctx: &TrialContext<'_>,
+    world: &W,
+    plan: &crate::dmp::SkillPlan,
+    close: Option<usize>,
+    part_at: &Isometry3<f64>,
+) -> Option<(FailureReason, String)> {
+    let waypoints = &ctx.scenario.file.teaching.waypoints;
+    let n = plan.y.len();
+    let part_until = close.map_or(n, |c| plan.segment.iter().position(|&s| s > c).unwrap_or(n));
+    let actions: Vec<usize> = (0..n)
+        .filter(|&k| {
+            let seg = plan.segment[k];
+            waypoints[seg].gripper.is_some() && plan.segment.get(k + 1) != Some(&seg)
+        })
         .collect();
-    Some(plan)
+    let c = world.predict_contact(&plan.y, part_until, &actions, part_at)?;
+    let segment = &ctx.skill.segments[plan.segment[c.sample].min(ctx.skill.segments.len() - 1)];
+    Some((
+        FailureReason::CollisionPredicted,
+        format!(
+            "the plan runs {} into the {} during `{}` (t = {:.2} s, {:.1} mm clear)",
+            c.link,
+            c.obstacle,
+            segment.name,
+            plan.t[c.sample],
+            c.clearance_m * 1e3
+        ),
+    ))
+}
+
+/// The tool's path along a plan (empty without one).
+fn planned_path<W: Kinematics>(world: &W, plan: Option<&crate::dmp::SkillPlan>) -> Vec<[f32; 3]> {
+    plan.map(|p| {
+        p.y.iter()
+            .map(|q| to3(&world.ee_pose_at(q).translation.vector))
+            .collect()
+    })
+    .unwrap_or_default()
 }
 
 /// The trial: the steps in order; a step that fails ends it with its result.
@@ -438,7 +544,14 @@ pub(super) fn trial_steps(
         raw_pos
     };
     result.grasp_pose_error_m = Some((grasp_position - s.part_rest.translation.vector).norm());
-    let goals = match solve_goals(ctx, &s.world, &p.world_from_part_est, &grasp_position) {
+    let checked = checked_plan(
+        ctx,
+        &s.world,
+        &p.world_from_part_est,
+        &grasp_position,
+        &mut result,
+    );
+    let (goals, plan) = match checked {
         Ok(g) => g,
         Err((reason, message)) => {
             result.failure = Some(reason);
@@ -446,7 +559,7 @@ pub(super) fn trial_steps(
             return Err(Box::new(result));
         }
     };
-    let plan = offline_plan(ctx, &s.world, &goals, trace);
+    trace.planned_path = planned_path(&s.world, plan.as_ref());
     let trec = Instant::now();
     let mut mcap = match record_perception(ctx, index, &s, &p, plan.as_ref(), trace) {
         Ok(m) => m,

@@ -3,7 +3,7 @@
 
 use super::doubles::{Gantry, StillCamera};
 use super::execute::{Execution, execute, observe};
-use super::steps::{perceive, score, solve_goals};
+use super::steps::{checked_plan, perceive, score};
 use super::*;
 use crate::dmp::{DmpParams, Trajectory};
 
@@ -98,7 +98,51 @@ fn goals_for(f: &Fixture, part: &Isometry3<f64>) -> Vec<Vec<f64>> {
     let (after, cam) = (gripper_after(), camera());
     let ctx = context(f, &placeholder, &after, &cam);
     let gantry = Gantry::new(f.home, f.part_rest);
-    solve_goals(&ctx, &gantry, part, &part.translation.vector).expect("goals")
+    let mut result = TrialResult::new(0, [0.0; 4]);
+    let (goals, _) =
+        checked_plan(&ctx, &gantry, part, &part.translation.vector, &mut result).expect("goals");
+    goals
+}
+
+#[test]
+fn a_plan_that_would_collide_at_every_equivalent_yaw_is_refused_before_it_runs() {
+    let f = fixture();
+    let placeholder = skill_through(&f, &vec![f.home.to_vec(); 6]);
+    let (after, cam) = (gripper_after(), camera());
+    let ctx = context(&f, &placeholder, &after, &cam);
+    let gantry = Gantry::new(f.home, f.part_rest);
+    // A part 5 cm under the floor: the gantry's tool would go below z = 0 at any yaw.
+    let sunk = Isometry3::translation(0.45, 0.15, -0.05);
+    let mut result = TrialResult::new(0, [0.0; 4]);
+    let (reason, message) =
+        checked_plan(&ctx, &gantry, &sunk, &sunk.translation.vector, &mut result).unwrap_err();
+    assert_eq!(reason, FailureReason::CollisionPredicted);
+    assert!(message.contains("tool into the table"), "{message}");
+    assert!(
+        message.contains("so do the 23 other equivalent grasps"),
+        "{message}"
+    );
+}
+
+#[test]
+fn equivalent_grasp_yaws_come_nearest_the_demonstration_first() {
+    use std::f64::consts::PI;
+    let axis = Unit::new_normalize(Vector3::z());
+    let turned = grasp_yaws(1.0, 0.2, &Symmetry::Continuous { axis });
+    assert_eq!(turned.len(), 24);
+    assert_eq!(turned[0], 0.2);
+    assert!(
+        turned
+            .windows(2)
+            .all(|w| (w[0] - 0.2).abs() <= (w[1] - 0.2).abs() + 1e-12)
+    );
+    let hex = grasp_yaws(1.0, 0.0, &Symmetry::Discrete { axis, order: 6 });
+    assert_eq!(hex.len(), 6);
+    // The estimate's yaw 1.0 less one 60° step lies nearest the demonstration; the estimate's
+    // own comes next.
+    assert!((hex[0] - (1.0 - PI / 3.0)).abs() < 1e-9, "{hex:?}");
+    assert!((hex[1] - 1.0).abs() < 1e-9, "{hex:?}");
+    assert_eq!(grasp_yaws(1.0, 0.0, &Symmetry::None), vec![1.0]);
 }
 
 fn gripper_after() -> Vec<String> {

@@ -104,8 +104,16 @@ impl World {
             key: key.into(),
             error: Box::new(e),
         };
-        let model = RobotModel::load(&scenario.resolve(&f.robot.urdf))
-            .map_err(|e| in_scenario("robot.urdf", e.into()))?;
+        let urdf = scenario.resolve_asset(&f.robot.urdf).map_err(|message| {
+            in_scenario(
+                "robot.urdf",
+                WorldError::Config {
+                    key: "robot.urdf".into(),
+                    message,
+                },
+            )
+        })?;
+        let model = RobotModel::load(&urdf).map_err(|e| in_scenario("robot.urdf", e.into()))?;
         let part = scenario_part(scenario)?;
         let mut world = Self::new(scenario, model, Some(part)).map_err(|e| match e {
             WorldError::Config { .. } => WorldError::InScenario {

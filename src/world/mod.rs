@@ -4,9 +4,11 @@
 mod cell;
 mod error;
 mod robot;
+mod sweep;
 
 pub use cell::{
     CellBodies, World, convex_decomposition, place_frame, scenario_part, table_box, tray_boxes,
 };
 pub use error::WorldError;
 pub use robot::{ControlMode, GripperCommand, JointState, Robot};
+pub use sweep::{PredictedContact, SWEEP_MARGIN_M, SWEEP_PART_MARGIN_M};

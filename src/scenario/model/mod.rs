@@ -1,8 +1,7 @@
 //! The typed scenario model. Every struct denies unknown fields; every default is documented.
 
 use super::units::{
-    Damping, Distance, Finite, FocalLength, Force, Frequency, Gain, Length, NonNegative, Positive,
-    TimeStep,
+    Damping, Finite, FocalLength, Force, Frequency, Gain, Length, NonNegative, Positive, TimeStep,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -272,7 +271,9 @@ fn default_place_xy() -> [f64; 2] {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
-    /// URDF file, relative to the scenario file. Meshes resolve relative to the URDF.
+    /// URDF file, relative to the scenario file, or `package://<package>/<path>` through the
+    /// package search path (SIMRIG_PACKAGE_PATH, ROS_PACKAGE_PATH, AMENT_PREFIX_PATH). Meshes
+    /// resolve relative to the URDF or, for `package://` meshes, through the same search path.
     pub urdf: PathBuf,
     /// Pose of the URDF root in the world (default: identity, on the table top).
     #[serde(default)]
@@ -298,21 +299,28 @@ fn default_ee_link() -> String {
     "tcp".into()
 }
 
-/// A two-finger parallel gripper driven by force-limited velocity motors.
+/// The gripper as the URDF ships it, driven by force-limited velocity motors: prismatic jaws
+/// (two joints, or one and a `<mimic>`), a revolute jaw against a fixed finger, or a linkage
+/// whose other joints `<mimic>` the actuated one.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GripperConfig {
-    /// The finger joints (prismatic), e.g. [finger_left_joint, finger_right_joint].
+    /// The finger joints (prismatic or revolute), e.g. [finger_left_joint, finger_right_joint];
+    /// a `<mimic>` joint may be listed after its leader or left out (it follows anyway).
     pub joints: Vec<String>,
-    /// Grip force limit per finger in N (default 10).
+    /// Grip force limit per finger in N, or torque in N·m for a revolute jaw (default 10).
     #[serde(default = "default_grip_force")]
     pub max_force: Force,
-    /// Finger speed in m/s when opening or closing (default 0.05).
+    /// Finger speed in m/s (rad/s for a revolute jaw) when opening or closing (default 0.05).
     #[serde(default = "default_grip_speed")]
     pub speed: Positive,
-    /// Finger position when open, in m (default 0.02).
+    /// Joint position when open, in m or rad (default 0.02), within the joint's limits.
     #[serde(default = "default_open")]
-    pub open_position: Distance,
+    pub open_position: Finite,
+    /// Joint position when fully closed (default: the joint limit nearer zero, where robot
+    /// descriptions put a closed gripper); closing moves from the open position towards it.
+    #[serde(default)]
+    pub closed_position: Option<Finite>,
     /// Friction coefficient of the finger pads (default 1.0).
     #[serde(default = "default_pad_friction")]
     pub pad_friction: NonNegative,
@@ -323,8 +331,8 @@ fn default_grip_force() -> Force {
 fn default_grip_speed() -> Positive {
     pos(0.05)
 }
-fn default_open() -> Distance {
-    nonneg(0.02)
+fn default_open() -> Finite {
+    pos(0.02)
 }
 fn default_pad_friction() -> NonNegative {
     nonneg(1.0)

@@ -32,12 +32,7 @@ pub(super) fn joint_roles(
                 format!("{g:?} is not a joint of the URDF"),
             )
         })?;
-        if model.joints[j].kind != JointKind::Prismatic {
-            return Err(cfg_err(
-                "robot.gripper.joints",
-                format!("{g:?} is not prismatic: expected prismatic finger joints"),
-            ));
-        }
+        let _ = j; // kinds, limits and mimics are checked by `gripper::finger_axes`
     }
     let arm_names: Vec<String> = match arm_joints {
         Some(names) => names.to_vec(),

@@ -10,7 +10,9 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 mod build;
+mod gripper;
 use build::{build_multibody, cfg_err, dof_offsets, ee_carrier, joint_roles, make_dof};
+use gripper::{FingerAxis, MimicDof};
 
 /// Centring stiffness between the two fingers (N/m): 1 mm off-centre gives 2 N.
 const FINGER_CENTRING_STIFFNESS: f64 = 2000.0;
@@ -92,6 +94,10 @@ pub struct Robot {
     pub(crate) link_bodies: Vec<Option<RigidBodyHandle>>,
     pub(crate) arm: Vec<Dof>,
     pub(crate) gripper: Vec<Dof>,
+    /// Open position and closing direction of each gripper joint.
+    pub(crate) finger_axes: Vec<FingerAxis>,
+    /// Every `<mimic>` joint, held to its leader.
+    pub(crate) mimics: Vec<MimicDof>,
     pub(crate) modes: Vec<ControlMode>,
     pub(crate) gripper_cfg: Option<GripperConfig>,
     pub(crate) gripper_cmd: GripperCommand,
@@ -132,10 +138,18 @@ impl Robot {
         };
         let mut arm = dofs(&arm_names, "robot.arm_joints")?;
         let mut gripper = dofs(&gripper_names, "robot.gripper.joints")?;
+        let finger_axes = match &gripper_cfg {
+            Some(g) => gripper::finger_axes(&model, &gripper_names, g)?,
+            None => Vec::new(),
+        };
+        let mut mimics = gripper::mimic_dofs(&model, &dof_of_joint, &mut multibody)?;
         let multibody =
             multibody.ok_or_else(|| cfg_err("robot.arm_joints", "no multibody joint".into()))?;
         let offsets = dof_offsets(multibodies, multibody, bodies)?;
-        for d in arm.iter_mut().chain(gripper.iter_mut()) {
+        let mimic_dofs = mimics
+            .iter_mut()
+            .flat_map(|m| [&mut m.follower, &mut m.leader]);
+        for d in arm.iter_mut().chain(gripper.iter_mut()).chain(mimic_dofs) {
             d.dof = offsets[d.link];
         }
         let (ee_body, body_from_ee) = ee_carrier(&model, &link_bodies, ee)?;
@@ -146,6 +160,8 @@ impl Robot {
             link_bodies,
             arm,
             gripper,
+            finger_axes,
+            mimics,
             modes: Vec::new(),
             gripper_cfg,
             gripper_cmd: GripperCommand::Open,
@@ -300,8 +316,21 @@ impl Robot {
         }
         if let Some(g) = gripper_q {
             for (i, d) in self.gripper.iter().enumerate() {
-                disp[d.dof] = (g - current_grip[i]) as Real;
+                if !self.finger_axes[i].mimic {
+                    disp[d.dof] = (g - current_grip[i]) as Real;
+                }
             }
+        }
+        mb.apply_displacements(&disp);
+        // Then every mimic joint where its leader now is.
+        disp.fill(0.0);
+        for m in &self.mimics {
+            let coord = |d: &Dof| {
+                mb.link(d.link)
+                    .map_or(0.0, |l| l.joint.coords()[d.axis as usize] as f64)
+            };
+            disp[m.follower.dof] =
+                (m.multiplier * coord(&m.leader) + m.offset - coord(&m.follower)) as Real;
         }
         mb.apply_displacements(&disp);
         mb.generalized_velocity_mut().fill(0.0);
@@ -328,12 +357,20 @@ impl Robot {
             _ => vec![0.0; mb.ndofs()],
         };
         self.arm_motors(mb, &q, &qd, &tau_g);
+        self.mimic_motors(mb);
         if let Some(g) = self.gripper_cfg.clone() {
             self.gripper_motors(mb, &g, &gq);
             // Independent fingers let a held part slide sideways with both of them. A real
-            // parallel gripper couples its jaws (rack and pinion); here a centring force
-            // K·(mean − qᵢ) on each finger does it while closed.
-            if self.gripper_cmd == GripperCommand::Close && gq.len() >= 2 {
+            // parallel gripper couples its jaws (rack and pinion, or a `<mimic>`, which the
+            // mimic motors hold); for two independent prismatic fingers a centring force
+            // K·(mean − qᵢ) on each does it while closed.
+            let independent = gq.len() >= 2
+                && self.finger_axes.iter().all(|a| !a.mimic)
+                && self
+                    .gripper
+                    .iter()
+                    .all(|d| self.model.joints[d.model_joint].kind == JointKind::Prismatic);
+            if self.gripper_cmd == GripperCommand::Close && independent {
                 let mean = gq.iter().sum::<f64>() / gq.len() as f64;
                 for (i, d) in self.gripper.iter().enumerate() {
                     let force = FINGER_CENTRING_STIFFNESS * (mean - gq[i]);
@@ -433,38 +470,6 @@ impl Robot {
         }
     }
 
-    /// The finger motors: a velocity motor capped at the grip force to close (it squeezes with
-    /// `max_force` once blocked); to open, the same at the gripper's speed until the finger is
-    /// within [`OPEN_HOLD_WITHIN`] of its open position, then a position motor holds it there.
-    /// (A position motor all the way slams the fingers open at full force, and the part they
-    /// let go of is kicked sideways: 5 of 50 placements missed by about the part's radius.)
-    fn gripper_motors(&mut self, mb: &mut Multibody, g: &GripperConfig, gq: &[f64]) {
-        let f = g.max_force.get();
-        for (i, d) in self.gripper.iter().enumerate() {
-            let Some(link) = mb.link_mut(d.link) else {
-                continue;
-            };
-            let data = &mut link.joint.data;
-            data.set_motor_model(d.axis, MotorModel::ForceBased);
-            match self.gripper_cmd {
-                GripperCommand::Close => {
-                    data.set_motor_velocity(d.axis, -(g.speed.get() as Real), 2000.0);
-                    self.efforts[self.arm.len() + i] = -f;
-                }
-                GripperCommand::Open if gq[i] < g.open_position.get() - OPEN_HOLD_WITHIN => {
-                    data.set_motor_velocity(d.axis, g.speed.get() as Real, 2000.0);
-                    self.efforts[self.arm.len() + i] = f;
-                }
-                GripperCommand::Open => {
-                    data.set_motor(d.axis, g.open_position.get() as Real, 0.0, 4000.0, 80.0);
-                    self.efforts[self.arm.len() + i] =
-                        (4000.0 * (g.open_position.get() - gq[i])).clamp(-f, f);
-                }
-            }
-            data.set_motor_max_force(d.axis, f as Real);
-        }
-    }
-
     /// Applies a generalised force on a prismatic DoF: equal and opposite forces along the joint
     /// axis, at the same point, on the child and the parent link.
     fn apply_prismatic_force(&self, d: &Dof, force: f64, bodies: &mut RigidBodySet) {
@@ -548,7 +553,3 @@ fn reroot_empty_root(
 fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
     mb.links().position(|l| l.rigid_body_handle() == body)
 }
-
-/// How close (m) to its open position an opening finger switches from the speed-limited motor
-/// to the position motor that holds it open.
-const OPEN_HOLD_WITHIN: f64 = 1e-3;

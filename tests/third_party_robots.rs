@@ -1,0 +1,145 @@
+//! Robot descriptions simrig did not write, installed as packages (example-robot-data from PyPI,
+//! `scripts/setup-robots.sh`; `scripts/run-tests.sh` puts it on AMENT_PREFIX_PATH): they resolve
+//! through the package search path, their `<mimic>` fingers move together in physics and in
+//! forward kinematics, and a redundant arm's IK stays by the configuration it was seeded with.
+
+mod common;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use simrig::scenario::Scenario;
+use simrig::world::World;
+
+fn panda() -> Scenario {
+    Scenario::load(common::root().join("scenarios/panda_bushing.yaml")).expect("panda scenario")
+}
+
+#[test]
+fn a_package_robot_resolves_through_the_search_path_and_a_missing_one_says_how_to_get_it() {
+    let world = World::from_scenario(&panda()).expect("the Panda loads from its package");
+    let path = world.robot.model.path.to_string_lossy().into_owned();
+    assert!(
+        path.ends_with("share/example-robot-data/robots/panda_description/urdf/panda.urdf"),
+        "{path}"
+    );
+    assert_eq!(world.robot.arm_dofs(), 7);
+    // Without the search path the scenario is one line naming the package and the fix.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_simrig"))
+        .args(["teach", "scenarios/panda_bushing.yaml", "--recordings"])
+        .arg(tempfile::tempdir().unwrap().path())
+        .current_dir(common::root())
+        .env_remove("AMENT_PREFIX_PATH")
+        .env_remove("ROS_PACKAGE_PATH")
+        .env_remove("SIMRIG_PACKAGE_PATH")
+        .output()
+        .expect("run simrig");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let line = stderr.trim();
+    assert_eq!(line.lines().count(), 1, "{line}");
+    for needle in [
+        "panda_bushing.yaml",
+        "robot.urdf",
+        "\"example-robot-data\" not found",
+        "AMENT_PREFIX_PATH (unset)",
+        "make robots",
+    ] {
+        assert!(line.contains(needle), "{needle:?} missing from: {line}");
+    }
+}
+
+#[test]
+fn mimic_fingers_move_together_in_physics_and_in_forward_kinematics() {
+    let mut world = World::from_scenario(&panda()).expect("panda");
+    let model = world.robot.model.clone();
+    let (j1, j2) = (
+        model.joint_index("panda_finger_joint1").unwrap(),
+        model.joint_index("panda_finger_joint2").unwrap(),
+    );
+    assert_eq!(model.joints[j2].mimic.map(|m| m.leader), Some(j1));
+    // FK: setting the leader alone opens both fingers symmetrically about the hand.
+    let mut q = vec![0.0; model.joints.len()];
+    q[j1] = 0.03;
+    let fk = model.forward_kinematics(&q);
+    let (hand, left, right) = (
+        model.link_index("panda_hand").unwrap(),
+        model.link_index("panda_leftfinger").unwrap(),
+        model.link_index("panda_rightfinger").unwrap(),
+    );
+    let l = (fk[hand].inverse() * fk[left]).translation.vector;
+    let r = (fk[hand].inverse() * fk[right]).translation.vector;
+    assert!(
+        (l.y - 0.03).abs() < 1e-12 && (r.y + 0.03).abs() < 1e-12,
+        "{l:?} {r:?}"
+    );
+    // Physics: the fingers start at the open position together, close on nothing at the same
+    // rate and stop at the closed limit together, and open again together.
+    let gap = |w: &World| {
+        let g = w.gripper_positions();
+        (g[0], g[1])
+    };
+    let (a, b) = gap(&world);
+    assert!(
+        (a - 0.02).abs() < 1e-4 && (b - 0.02).abs() < 1e-4,
+        "{a} {b}"
+    );
+    world.hold_position();
+    world.set_gripper(simrig::world::GripperCommand::Close);
+    let mut worst: f64 = 0.0;
+    for _ in 0..800 {
+        world.step().expect("step");
+        let (a, b) = gap(&world);
+        worst = worst.max((a - b).abs());
+    }
+    let (a, b) = gap(&world);
+    assert!(a < 1e-3 && b < 1e-3, "closed at {a} {b}");
+    world.set_gripper(simrig::world::GripperCommand::Open);
+    for _ in 0..800 {
+        world.step().expect("step");
+        let (a, b) = gap(&world);
+        worst = worst.max((a - b).abs());
+    }
+    let (a, b) = gap(&world);
+    assert!(
+        (a - 0.02).abs() < 1.5e-3 && (b - 0.02).abs() < 1.5e-3,
+        "open at {a} {b}"
+    );
+    assert!(
+        worst < 2e-4,
+        "the mimic finger lagged its leader by {worst} m"
+    );
+}
+
+#[test]
+fn a_redundant_arm_solves_ik_next_to_the_configuration_it_is_seeded_with() {
+    let world = World::from_scenario(&panda()).expect("panda");
+    let robot = &world.robot;
+    let home = panda().file.robot.home.clone();
+    // Seeds around home with the elbow turned (joint 3) one way or the other; the same target
+    // 4 cm away: each solution stays by its own seed instead of jumping to one answer.
+    let target = Isometry3::from_parts(
+        Translation3::from(
+            robot.model_ee_pose(&home).translation.vector + Vector3::new(0.04, -0.03, -0.08),
+        ),
+        robot.model_ee_pose(&home).rotation * UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
+    );
+    for elbow in [-0.4, 0.0, 0.4] {
+        let mut seed = home.clone();
+        seed[2] += elbow;
+        seed[0] -= elbow * 0.8; // keep the tool roughly where it was
+        let q = robot.solve_ik(&target, &seed).expect("reachable");
+        let reached = robot.model_ee_pose(&q);
+        assert!((reached.translation.vector - target.translation.vector).norm() < 1e-4);
+        let dist = q
+            .iter()
+            .zip(&seed)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        // The pose moves by a few centimetres: a nearby solution moves the joints by a few
+        // tenths of a radian; a solution from another branch moves them by far more.
+        assert!(
+            dist < 0.6 && (q[2] - seed[2]).abs() < 0.2,
+            "seed elbow {elbow}: solution {q:?} is {dist:.3} rad from its seed"
+        );
+    }
+}
