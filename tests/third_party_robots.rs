@@ -143,3 +143,44 @@ fn a_redundant_arm_solves_ik_next_to_the_configuration_it_is_seeded_with() {
         );
     }
 }
+
+#[test]
+fn a_tcp_offset_on_a_link_is_the_same_tool_as_a_link_at_that_offset() {
+    // The Panda's hand link with the hand-to-TCP transform as `tcp_offset` is the same tool as
+    // its `panda_hand_tcp` link: in forward kinematics, IK and physics.
+    let text =
+        std::fs::read_to_string(common::root().join("scenarios/panda_bushing.yaml")).unwrap();
+    let text = text.replace(
+        "  ee_link: panda_hand_tcp\n",
+        "  ee_link: panda_hand\n  tcp_offset: {position: [0.0, 0.0, 0.1034]}\n",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("offset.yaml");
+    std::fs::write(
+        &path,
+        text.replace("../sim/", &format!("{}/sim/", common::root().display())),
+    )
+    .unwrap();
+    let (by_link, by_offset) = (
+        World::from_scenario(&panda()).expect("panda"),
+        World::from_scenario(&Scenario::load(&path).expect("scenario")).expect("offset panda"),
+    );
+    let home = panda().file.robot.home.clone();
+    let (a, b) = (
+        by_link.robot.model_ee_pose(&home),
+        by_offset.robot.model_ee_pose(&home),
+    );
+    assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
+    assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+    assert!(
+        (by_link.ee_pose().translation.vector - by_offset.ee_pose().translation.vector).norm()
+            < 1e-5
+    );
+    let target = Isometry3::from_parts(
+        Translation3::from(a.translation.vector + Vector3::new(0.02, 0.0, -0.05)),
+        a.rotation,
+    );
+    let q = by_offset.robot.solve_ik(&target, &home).expect("reachable");
+    let reached = by_link.robot.model_ee_pose(&q);
+    assert!((reached.translation.vector - target.translation.vector).norm() < 1e-4);
+}

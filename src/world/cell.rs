@@ -140,10 +140,15 @@ impl World {
             Translation3::from(Vector3::from(base.position)),
             rot_from_rpy(base.rpy),
         );
+        let tcp = &f.robot.tcp_offset;
+        let link_from_tcp = Isometry3::from_parts(
+            Translation3::from(Vector3::from(tcp.position)),
+            rot_from_rpy(tcp.rpy),
+        );
         let robot = Robot::insert(
             model,
             world_from_base,
-            &f.robot.ee_link,
+            (&f.robot.ee_link, link_from_tcp),
             f.robot.arm_joints.as_deref(),
             f.robot.gripper.clone(),
             f.robot.control.clone(),

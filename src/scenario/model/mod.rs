@@ -281,6 +281,11 @@ pub struct RobotConfig {
     /// Link whose frame is the end effector / tool centre point (default `tcp`).
     #[serde(default = "default_ee_link")]
     pub ee_link: String,
+    /// The tool centre point in `ee_link`'s frame (default: the link's own origin), for a
+    /// description without a link at its fingers' grasp point; the tool's z points along the
+    /// fingers (down when it grasps from above).
+    #[serde(default)]
+    pub tcp_offset: PoseConfig,
     /// Arm joints in chain order. Default: every revolute/prismatic joint from the root to
     /// `ee_link` that is not a gripper joint.
     #[serde(default)]

@@ -108,6 +108,8 @@ pub struct Robot {
     pub ee_link: usize,
     pub(crate) ee_body: RigidBodyHandle,
     pub(crate) body_from_ee: Isometry3<f64>,
+    /// The tool centre point in the end-effector link's frame (`robot.tcp_offset`).
+    pub link_from_tcp: Isometry3<f64>,
     pub(crate) efforts: Vec<f64>,
 }
 
@@ -117,7 +119,7 @@ impl Robot {
     pub(crate) fn insert(
         model: RobotModel,
         world_from_base: Isometry3<f64>,
-        ee_link: &str,
+        (ee_link, link_from_tcp): (&str, Isometry3<f64>),
         arm_joints: Option<&[String]>,
         gripper_cfg: Option<GripperConfig>,
         control: ControlConfig,
@@ -152,7 +154,8 @@ impl Robot {
         for d in arm.iter_mut().chain(gripper.iter_mut()).chain(mimic_dofs) {
             d.dof = offsets[d.link];
         }
-        let (ee_body, body_from_ee) = ee_carrier(&model, &link_bodies, ee)?;
+        let (ee_body, body_from_link) = ee_carrier(&model, &link_bodies, ee)?;
+        let body_from_ee = body_from_link * link_from_tcp;
         let n = arm.len() + gripper.len();
         let mut robot = Self {
             model,
@@ -170,6 +173,7 @@ impl Robot {
             ee_link: ee,
             ee_body,
             body_from_ee,
+            link_from_tcp,
             efforts: vec![0.0; n],
         };
         robot.modes = vec![ControlMode::Compliant; robot.arm.len()];
@@ -241,7 +245,7 @@ impl Robot {
         world_from_ee: &Isometry3<f64>,
         q0: &[f64],
     ) -> Result<Vec<f64>, crate::assets::IkError> {
-        let target = self.world_from_base.inverse() * world_from_ee;
+        let target = self.world_from_base.inverse() * world_from_ee * self.link_from_tcp.inverse();
         self.model
             .inverse_kinematics(self.ee_link, &self.arm_model_joints(), &target, q0, 1e-5)
     }
@@ -252,6 +256,7 @@ impl Robot {
             * self
                 .model
                 .link_pose(self.ee_link, &self.arm_model_joints(), q)
+            * self.link_from_tcp
     }
 
     /// Number of arm joints.
