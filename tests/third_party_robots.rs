@@ -184,3 +184,57 @@ fn a_tcp_offset_on_a_link_is_the_same_tool_as_a_link_at_that_offset() {
     let reached = by_link.robot.model_ee_pose(&q);
     assert!((reached.translation.vector - target.translation.vector).norm() < 1e-4);
 }
+
+#[test]
+fn bad_gripper_positions_and_mimics_are_one_line_naming_the_key_or_joint() {
+    let dir = tempfile::tempdir().unwrap();
+    // A gripper position outside the finger joint's limits (the bundled fingers: [0, 0.045] m).
+    for (from, to, needle) in [
+        (
+            "    open_position: 0.02 ",
+            "    open_position: 0.05 ",
+            "robot.gripper.open_position: 0.05 is outside joint \"finger_left_joint\"'s limits [0, 0.045]",
+        ),
+        (
+            "    open_position: 0.02 ",
+            "    open_position: 0.02\n    closed_position: 0.02 ",
+            "robot.gripper.closed_position: joint \"finger_left_joint\" closes at its open position 0.02",
+        ),
+    ] {
+        let path = common::scenario(dir.path(), "bad_gripper", &[(from, to)]);
+        let e = World::from_scenario(&Scenario::load(&path).unwrap())
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains(needle) && e.lines().count() == 1, "{e}");
+    }
+    // A <mimic> of a joint the URDF does not have, and a mimic of itself, in the Panda's URDF.
+    let urdf = World::from_scenario(&panda())
+        .unwrap()
+        .robot
+        .model
+        .path
+        .clone();
+    let text = std::fs::read_to_string(&urdf).unwrap();
+    for (to, needle) in [
+        (
+            "<mimic joint=\"panda_finger_joint9\"/>",
+            "joint \"panda_finger_joint2\": mimic joint \"panda_finger_joint9\" does not exist",
+        ),
+        (
+            "<mimic joint=\"panda_finger_joint2\"/>",
+            "joint \"panda_finger_joint2\": mimic joint \"panda_finger_joint2\": expected a movable joint other than itself",
+        ),
+    ] {
+        let bad = dir.path().join("bad_mimic.urdf");
+        std::fs::write(
+            &bad,
+            text.replace("<mimic joint=\"panda_finger_joint1\"/>", to),
+        )
+        .unwrap();
+        let e = simrig::assets::RobotModel::load(&bad)
+            .expect_err("refused")
+            .to_string();
+        assert!(e.contains(needle) && e.contains("bad_mimic.urdf"), "{e}");
+    }
+}

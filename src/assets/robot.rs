@@ -574,7 +574,7 @@ fn tree_root(
 /// missing or broken mesh is an error here and not a link without a shape later.
 fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfError> {
     let dir = path.parent().unwrap_or(Path::new("."));
-    let packages = super::packages::PackagePath::from_env();
+    let packages = PackagePath::from_env();
     for link in &mut urdf.links {
         let el = format!("link {:?}", link.name);
         let geoms = link

@@ -5,9 +5,8 @@ use crate::assets::{PartModel, TriMeshData};
 use crate::camera::{
     CameraError, Frame, GpuContext, Intrinsics, Material, RenderObject, Renderer, SceneSetup,
 };
-use crate::math::rot_from_rpy;
 use crate::scenario::Scenario;
-use nalgebra::{Isometry3, Translation3};
+use nalgebra::Isometry3;
 
 /// Instance id of the part in the id target.
 pub const PART_ID: u32 = 1;
@@ -31,10 +30,7 @@ impl CellCamera {
                 "the scenario has no `camera` section: `simrig run` needs the cell camera".into(),
             )
         })?;
-        let world_from_camera = Isometry3::from_parts(
-            Translation3::from(nalgebra::Vector3::from(cam.pose.position)),
-            rot_from_rpy(cam.pose.rpy),
-        );
+        let world_from_camera = cam.pose.isometry();
         crate::camera::prefetch_environment();
         let mut renderer = Renderer::new(GpuContext::new()?, k)?;
         let part_mesh = renderer.add_mesh(&part.mesh);

@@ -3,7 +3,7 @@
 use super::error::WorldError;
 use super::robot::{ControlMode, GripperCommand, JointState, Robot};
 use crate::assets::{CollisionShape, PartModel, RobotModel};
-use crate::math::{iso_from_pose, pose_from_iso, rot_from_rpy, v32, v64};
+use crate::math::{iso_from_pose, pose_from_iso, v32, v64};
 use crate::scenario::{CellConfig, Scenario};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -135,16 +135,8 @@ impl World {
     ) -> Result<Self, WorldError> {
         let f = &scenario.file;
         let mut physics = physics_world(&f.cell);
-        let base = &f.robot.base_pose;
-        let world_from_base = Isometry3::from_parts(
-            Translation3::from(Vector3::from(base.position)),
-            rot_from_rpy(base.rpy),
-        );
-        let tcp = &f.robot.tcp_offset;
-        let link_from_tcp = Isometry3::from_parts(
-            Translation3::from(Vector3::from(tcp.position)),
-            rot_from_rpy(tcp.rpy),
-        );
+        let world_from_base = f.robot.base_pose.isometry();
+        let link_from_tcp = f.robot.tcp_offset.isometry();
         let robot = Robot::insert(
             model,
             world_from_base,

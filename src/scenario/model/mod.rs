@@ -62,6 +62,16 @@ pub struct PoseConfig {
     pub rpy: [f64; 3],
 }
 
+impl PoseConfig {
+    /// The pose as an isometry (`Rz(yaw) * Ry(pitch) * Rx(roll)` after the position).
+    pub fn isometry(&self) -> nalgebra::Isometry3<f64> {
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(nalgebra::Vector3::from(self.position)),
+            crate::math::rot_from_rpy(self.rpy),
+        )
+    }
+}
+
 impl Default for PoseConfig {
     fn default() -> Self {
         Self {

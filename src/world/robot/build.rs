@@ -25,14 +25,15 @@ pub(super) fn joint_roles(
         )
     })?;
     let gripper_names: Vec<String> = gripper_cfg.map(|g| g.joints.clone()).unwrap_or_default();
-    for g in &gripper_names {
-        let j = model.joint_index(g).ok_or_else(|| {
-            cfg_err(
-                "robot.gripper.joints",
-                format!("{g:?} is not a joint of the URDF"),
-            )
-        })?;
-        let _ = j; // kinds, limits and mimics are checked by `gripper::finger_axes`
+    // Kinds, limits and mimics are checked by `gripper::finger_axes`.
+    if let Some(g) = gripper_names
+        .iter()
+        .find(|g| model.joint_index(g).is_none())
+    {
+        return Err(cfg_err(
+            "robot.gripper.joints",
+            format!("{g:?} is not a joint of the URDF"),
+        ));
     }
     let arm_names: Vec<String> = match arm_joints {
         Some(names) => names.to_vec(),

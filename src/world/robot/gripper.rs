@@ -61,10 +61,15 @@ pub(crate) struct FingerAxis {
     pub open: f64,
     /// The fully closed position (rad or m).
     pub closed: f64,
-    /// +1 when closing increases the joint position, −1 when it decreases it.
-    pub closing: f64,
     /// Driven by its `<mimic>` motor, not by the gripper's own.
     pub mimic: bool,
+}
+
+impl FingerAxis {
+    /// +1 when closing increases the joint position, −1 when it decreases it.
+    pub fn closing(&self) -> f64 {
+        if self.closed >= self.open { 1.0 } else { -1.0 }
+    }
 }
 
 /// Checks the gripper's joints and positions against the URDF: each listed joint is prismatic
@@ -115,7 +120,6 @@ pub(super) fn finger_axes(
         out.push(FingerAxis {
             open,
             closed,
-            closing: if closed >= open { 1.0 } else { -1.0 },
             mimic: joint.mimic.is_some(),
         });
     }
@@ -187,16 +191,16 @@ impl Robot {
             };
             let data = &mut link.joint.data;
             data.set_motor_model(d.axis, MotorModel::ForceBased);
-            let to_open = (axis.open - gq[i]) * -axis.closing;
+            let to_open = (axis.open - gq[i]) * -axis.closing();
             let effort = &mut self.efforts[self.arm.len() + i];
             match self.gripper_cmd {
                 GripperCommand::Close => {
-                    data.set_motor_velocity(d.axis, (axis.closing * speed) as Real, 2000.0);
-                    *effort = axis.closing * f;
+                    data.set_motor_velocity(d.axis, (axis.closing() * speed) as Real, 2000.0);
+                    *effort = axis.closing() * f;
                 }
                 GripperCommand::Open if to_open > OPEN_HOLD_WITHIN => {
-                    data.set_motor_velocity(d.axis, (-axis.closing * speed) as Real, 2000.0);
-                    *effort = -axis.closing * f;
+                    data.set_motor_velocity(d.axis, (-axis.closing() * speed) as Real, 2000.0);
+                    *effort = -axis.closing() * f;
                 }
                 GripperCommand::Open => {
                     data.set_motor(d.axis, axis.open as Real, 0.0, 4000.0, 80.0);
