@@ -194,7 +194,155 @@ def gen_part():
     write_stl(os.path.join(PART, "bushing.stl"), revolve(profile, 48), "brass_bushing")
 
 
+NUT = os.path.join(ROOT, "sim", "parts", "steel_hex_nut")
+BRACKET = os.path.join(ROOT, "sim", "parts", "aluminium_l_bracket")
+
+
+def ring_angles(segments, corners=()):
+    """Angles of a ring of `segments` points, with the `corners` angles added (sorted, unique)."""
+    a = {round(2 * math.pi * k / segments, 12) for k in range(segments)}
+    a |= {round(c % (2 * math.pi), 12) for c in corners}
+    return sorted(a)
+
+
+def annulus_prism(r_in, r_out, z0, z1, angles):
+    """A prism between an inner circle of radius r_in and an outer outline r_out(angle), both
+    sampled at `angles` (so the rings pair up), from z0 to z1: top, bottom, outer and bore walls,
+    faces outward."""
+    n = len(angles)
+    inner = [(r_in * math.cos(a), r_in * math.sin(a)) for a in angles]
+    outer = [(r_out(a) * math.cos(a), r_out(a) * math.sin(a)) for a in angles]
+    tris = []
+    for k in range(n):
+        i0, i1 = inner[k], inner[(k + 1) % n]
+        o0, o1 = outer[k], outer[(k + 1) % n]
+        top = lambda p: (p[0], p[1], z1)
+        bot = lambda p: (p[0], p[1], z0)
+        tris += [(top(i0), top(o0), top(o1)), (top(i0), top(o1), top(i1))]      # top, +z
+        tris += [(bot(i0), bot(o1), bot(o0)), (bot(i0), bot(i1), bot(o1))]      # bottom, -z
+        tris += [(bot(o0), bot(o1), top(o1)), (bot(o0), top(o1), top(o0))]      # outer wall
+        tris += [(bot(i0), top(i1), bot(i1)), (bot(i0), top(i0), top(i1))]      # bore wall
+    return tris
+
+
+def mm(tris):
+    """Metres to millimetres, as a CAD tool exports."""
+    return [tuple(tuple(round(c * 1000.0, 5) for c in p) for p in t) for t in tris]
+
+
+def gen_nut():
+    """An ISO 4032 M12 hexagon nut: 18 mm across flats, 10.8 mm thick, a 10.4 mm bore (the
+    thread's mean diameter), exported in millimetres (binary STL). Corners at 0°, 60°, ..."""
+    os.makedirs(NUT, exist_ok=True)
+    apothem, thickness, r_bore = 0.009, 0.0108, 0.0052
+
+    def r_hex(a):
+        # Flats face 30°, 90°, ...: the distance to the flat nearest the angle.
+        flat = math.pi / 6 + math.pi / 3 * math.floor(a / (math.pi / 3))
+        return apothem / math.cos(a - flat)
+
+    angles = ring_angles(48, [k * math.pi / 3 for k in range(6)])
+    write_stl(os.path.join(NUT, "hex_nut_mm.stl"), mm(annulus_prism(r_bore, r_hex, 0.0, thickness, angles)), "steel_hex_nut")
+
+
+def square_cell(cx, cy, half, hole, z0, z1, segments=32, skip_sides=()):
+    """A square cell (centre cx, cy, half side `half`) of a plate from z0 to z1, with a round hole
+    of radius `hole` at its centre (0: none). Its outline is sampled at the ring's angles, so two
+    cells side by side share their edge's points. Side walls are left out on `skip_sides` (any of
+    "+x", "-x", "+y", "-y"), where the plate continues. Faces outward."""
+    angles = ring_angles(segments, [math.pi / 4 + k * math.pi / 2 for k in range(4)])
+
+    def r_square(a):
+        return half / max(abs(math.cos(a)), abs(math.sin(a)))
+
+    def side(a):
+        c, s_ = math.cos(a), math.sin(a)
+        return ("+x" if c > 0 else "-x") if abs(c) >= abs(s_) else ("+y" if s_ > 0 else "-y")
+
+    n = len(angles)
+    out = [(cx + r_square(a) * math.cos(a), cy + r_square(a) * math.sin(a)) for a in angles]
+    tris = []
+    top = lambda p: (p[0], p[1], z1)
+    bot = lambda p: (p[0], p[1], z0)
+    for k in range(n):
+        o0, o1 = out[k], out[(k + 1) % n]
+        mid = (angles[k] + (angles[(k + 1) % n] if k + 1 < n else 2 * math.pi)) / 2
+        if hole > 0:
+            i0 = (cx + hole * math.cos(angles[k]), cy + hole * math.sin(angles[k]))
+            i1 = (cx + hole * math.cos(angles[(k + 1) % n]), cy + hole * math.sin(angles[(k + 1) % n]))
+            tris += [(top(i0), top(o0), top(o1)), (top(i0), top(o1), top(i1))]
+            tris += [(bot(i0), bot(o1), bot(o0)), (bot(i0), bot(i1), bot(o1))]
+            tris += [(bot(i0), top(i1), bot(i1)), (bot(i0), top(i0), top(i1))]
+        else:
+            c = (cx, cy)
+            tris += [(top(c), top(o0), top(o1)), (bot(c), bot(o1), bot(o0))]
+        if side(mid) not in skip_sides:
+            tris += [(bot(o0), bot(o1), top(o1)), (bot(o0), top(o1), top(o0))]
+    return tris, [p for p in out]
+
+
+def gen_bracket():
+    """An aluminium angle bracket: a 40 x 20 x 3 mm base with two 5.5 mm holes (M5 clearance)
+    and a 3 mm upright 25 mm tall along its back edge; no symmetry, concave. Exported in
+    millimetres as binary PLY (the BOP model format), origin at the centre of its footprint."""
+    os.makedirs(BRACKET, exist_ok=True)
+    t, length, depth, height, r_hole = 0.003, 0.040, 0.020, 0.025, 0.00275
+    y0 = -(depth + t) / 2            # the footprint's front edge, so it is centred on y
+    yb = y0 + depth                  # where the base meets the upright
+    half = depth / 2
+    tris, outlines = [], []
+    for cx in (-length / 4, length / 4):
+        skip = ["+y", "+x" if cx < 0 else "-x"]
+        cell, outline = square_cell(cx, y0 + half, half, r_hole, 0.0, t, skip_sides=skip)
+        tris += cell
+        outlines += outline
+    # The points along the seam between base and upright (y = yb), left to right.
+    xs = sorted({round(p[0], 12) for p in outlines if abs(p[1] - yb) < 1e-12})
+    yt = yb + t
+    # Upright: bottom (z = 0) and front (y = yb, above the base) carry the seam's points.
+    for a, b in zip(xs, xs[1:]):
+        apex = -length / 2 if b <= 0 else length / 2
+        tris.append(((a, yb, 0.0), (apex, yt, 0.0), (b, yb, 0.0)))                    # bottom, -z
+        tris.append(((a, yb, t), (b, yb, t), (apex, yb, height)))                       # front, -y
+    tris.append(((-length / 2, yt, 0.0), (length / 2, yt, 0.0), (0.0, yb, 0.0)))
+    tris.append(((-length / 2, yb, height), (0.0, yb, t), (length / 2, yb, height)))
+    X0, X1 = -length / 2, length / 2
+    tris += [((X0, yt, 0), (X1, yt, height), (X1, yt, 0)), ((X0, yt, 0), (X0, yt, height), (X1, yt, height))]  # back
+    tris += [((X0, yb, height), (X1, yb, height), (X1, yt, height)), ((X0, yb, height), (X1, yt, height), (X0, yt, height))]  # top
+    for x, sgn in ((X0, -1), (X1, 1)):
+        # End faces of the upright: the seam's corner (yb, t) is a vertex of the base's end wall.
+        fan = [((x, yt, 0.0), (x, yt, height), (x, yb, height)), ((x, yt, 0.0), (x, yb, height), (x, yb, t)),
+               ((x, yt, 0.0), (x, yb, t), (x, yb, 0.0))]
+        for tri in fan:
+            tris.append(tri if sgn > 0 else (tri[0], tri[2], tri[1]))
+    write_ply(os.path.join(BRACKET, "l_bracket_mm.ply"), mm(tris))
+
+
+def write_ply(path, tris):
+    """Binary little-endian PLY with welded vertices and triangle faces."""
+    index, verts, faces = {}, [], []
+    for t in tris:
+        f = []
+        for p in t:
+            if p not in index:
+                index[p] = len(verts)
+                verts.append(p)
+            f.append(index[p])
+        faces.append(f)
+    header = ("ply\nformat binary_little_endian 1.0\ncomment simrig scripts/gen_assets.py (mm)\n"
+              f"element vertex {len(verts)}\nproperty float x\nproperty float y\nproperty float z\n"
+              f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    with open(path, "wb") as fh:
+        fh.write(header.encode())
+        for v in verts:
+            fh.write(struct.pack("<3f", *v))
+        for f in faces:
+            fh.write(struct.pack("<B3i", 3, *f))
+
+
 if __name__ == "__main__":
     gen_arm()
     gen_part()
-    print("wrote", ARM, "and", PART)
+    gen_nut()
+    gen_bracket()
+    print("wrote", ARM, PART, NUT, "and", BRACKET)

@@ -118,9 +118,12 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
         "/world/tray",
         "/world/part/mesh",
         "/world/human/force",
+        "/world/human/target",
     ] {
         assert!(demo["entities"].get(e).is_some(), "demo.rrd lacks {e}");
     }
+    assert!(has(&demo, "/world/human/hand", "Ellipsoids3D:half_sizes"));
+    assert!(has(&demo, "/world/waypoints/points", "Points3D:labels"));
 
     let fit = contents(
         &cell.join("fit.rrd"),
@@ -179,8 +182,12 @@ fn every_recording_opens_in_its_layout_and_the_run_shows_the_whole_cell() -> any
         ("/world/paths/executed", "LineStrips3D:strips"),
         ("/world/part_estimate", "TransformAxes3D:axis_length"),
         ("/world/part_estimate", "Transform3D:translation"),
-        ("/summary/success_rate", "Scalars:scalars"),
-        ("/summary/gate_success_rate", "Scalars:scalars"),
+        ("/summary/success/rate", "Scalars:scalars"),
+        ("/summary/success/gate_minimum", "Scalars:scalars"),
+        ("/summary/pose_error/limit_mm", "Scalars:scalars"),
+        ("/summary/cycle_time/seconds", "Scalars:scalars"),
+        ("/summary/cycle_time/seconds", "SeriesPoints:names"),
+        ("/summary/success/gate_minimum", "SeriesLines:names"),
     ] {
         assert!(has(&run, e, c), "run.rrd: {e} has no {c}");
     }

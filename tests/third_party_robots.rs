@@ -183,6 +183,11 @@ fn a_tcp_offset_on_a_link_is_the_same_tool_as_a_link_at_that_offset() {
     let q = by_offset.robot.solve_ik(&target, &home).expect("reachable");
     let reached = by_link.robot.model_ee_pose(&q);
     assert!((reached.translation.vector - target.translation.vector).norm() < 1e-4);
+    // The guiding hand (demo.rrd) is drawn on the hand link, 10 cm above the tool point, either
+    // way the tool is declared.
+    let (h1, h2) = (by_link.hand_hold_point(), by_offset.hand_hold_point());
+    assert!((h1 - h2).norm() < 1e-5);
+    assert!(((h1 - by_link.ee_pose().translation.vector).norm() - 0.1034).abs() < 1e-4);
 }
 
 #[test]
@@ -237,4 +242,30 @@ fn bad_gripper_positions_and_mimics_are_one_line_naming_the_key_or_joint() {
             .to_string();
         assert!(e.contains(needle) && e.contains("bad_mimic.urdf"), "{e}");
     }
+}
+
+#[test]
+fn the_panda_hands_geometry_is_measured_from_its_own_finger_meshes() {
+    // Measured from Franka's own collision meshes (example-robot-data), with the scenario's
+    // open_position of 0.02 m per finger (mimicked): the pads 40 mm apart, closing to touch;
+    // the finger tips about 1 cm below panda_hand_tcp (between the pads), the hand's underside
+    // about 37 mm above it.
+    let scenario = panda();
+    let open = scenario
+        .file
+        .robot
+        .gripper
+        .as_ref()
+        .unwrap()
+        .open_position
+        .get();
+    let world = World::from_scenario(&scenario).expect("panda");
+    let g = world.gripper_geometry().expect("a parallel-jaw hand");
+    assert!(
+        g.opening_m[0] < 0.001 && (g.opening_m[1] - 2.0 * open).abs() < 0.001,
+        "{g:?}"
+    );
+    assert!((0.005..0.015).contains(&g.pad_z_m[1]), "{g:?}");
+    assert!((-0.045..-0.030).contains(&g.palm_z_m), "{g:?}");
+    assert!(g.pad_x_m[1] - g.pad_x_m[0] > 0.01, "{g:?}");
 }

@@ -60,6 +60,19 @@ fn bundled_urdf_fk_matches_independent_fk() -> anyhow::Result<()> {
 }
 
 #[test]
+fn the_guiding_hand_holds_the_arm_above_the_tool_and_outside_the_part() -> anyhow::Result<()> {
+    // demo.rrd draws the human's hand where a person holds the arm: behind the fingers, above
+    // the tool point that sits inside a grasped part.
+    let world = World::from_scenario(&common::default_scenario())?;
+    let (hand, ee) = (world.hand_hold_point(), world.ee_pose());
+    let up = -(ee.rotation * Vector3::z());
+    let above = (hand - ee.translation.vector).dot(&up);
+    let radius = 0.5 * world.part_model.as_ref().expect("part").mesh.diameter();
+    assert!(above > radius, "the hand is {above} m above the tool point");
+    Ok(())
+}
+
+#[test]
 fn part_rests_in_the_tray() -> anyhow::Result<()> {
     let scenario = common::default_scenario();
     let mut world = World::from_scenario(&scenario)?;

@@ -5,6 +5,7 @@
 //! | artefact | file | current when |
 //! |---|---|---|
 //! | demonstration | `<recordings>/<name>/demo.mcap` | its `simrig.scenario_hash` metadata is the scenario's |
+//! | grasps | `<recordings>/<name>/grasps.json` | (written by `simrig teach` for the record, never read back) |
 //! | skill | `<recordings>/<name>/skill.json` ([`SkillFile`]) | fitted to that demonstration and scenario |
 //! | dataset | `<recordings>/<name>/dataset/` ([`DatasetManifest`]) | its `inputs_hash` is [`dataset_inputs_hash`] |
 //! | model | `<recordings>/<name>/model/` ([`ModelInfo`]) | its `inputs_hash` is [`model_inputs_hash`] and it trained every epoch |
@@ -88,6 +89,10 @@ impl Artefacts {
     /// The demonstration's rerun recording.
     pub fn demo_rrd(&self) -> PathBuf {
         self.dir.join("demo.rrd")
+    }
+    /// The part's grasps as the cell uses them (`grasps.json`, written by teach).
+    pub fn grasps(&self) -> PathBuf {
+        self.dir.join("grasps.json")
     }
     /// The fitted skill.
     pub fn skill(&self) -> PathBuf {

@@ -1,6 +1,7 @@
 //! Robot and part models shared by the world (and later the camera): URDF checking and an
 //! independent kinematic model, mesh loading with mass properties, and the part description.
 
+pub mod grasps;
 mod kinematics;
 pub mod material;
 mod mesh;

@@ -64,6 +64,8 @@ struct PartFile {
     /// Default: found from the mesh (about the part frame's z, then x, then y axis).
     #[serde(default)]
     symmetry: Option<SymmetryFile>,
+    /// Default: synthesised from the mesh for the scenario's gripper.
+    #[serde(default)]
     grasp_frames: Vec<GraspFile>,
     #[serde(default)]
     collision: Vec<CollisionFile>,
@@ -166,6 +168,8 @@ pub struct GraspFrame {
     pub name: String,
     /// `part_from_tcp`.
     pub part_from_tcp: Isometry3<f64>,
+    /// How good it is, for a grasp synthesised from the mesh (None: declared in `part.yaml`).
+    pub quality: Option<super::grasps::GraspQuality>,
 }
 
 /// A collision primitive in the part frame (axis-aligned, cylinders along z).
@@ -210,7 +214,8 @@ pub struct PartModel {
     pub mass: f64,
     /// Symmetry.
     pub symmetry: Symmetry,
-    /// Grasp frames.
+    /// Grasp frames: those `part.yaml` declares, else (once the world knows its gripper)
+    /// those synthesised from the mesh, best first.
     pub grasps: Vec<GraspFrame>,
     /// Collision primitives; empty means the convex hull of the mesh. rapier's polyhedral
     /// contacts make a small turned part rock and creep on a flat floor, so round parts declare
@@ -314,8 +319,8 @@ fn check_part_size(mesh: &TriMeshData, units: MeshUnits, scale: f64) -> Result<(
 }
 
 impl PartModel {
-    /// The grasp that `frame: grasp` waypoints are relative to: the first of `grasp_frames`
-    /// (a loaded part has at least one).
+    /// The grasp that `frame: grasp` waypoints are relative to: the first of `grasps` (a part
+    /// in a world has at least one).
     pub fn part_from_grasp(&self) -> Isometry3<f64> {
         self.grasps
             .first()
@@ -449,14 +454,9 @@ fn declared_symmetry(s: Option<&SymmetryFile>) -> Result<Option<Symmetry>, KeyEr
     })
 }
 
-/// The grasp frames, checked: at least one, finite, every tool z axis pointing down.
+/// The declared grasp frames, checked: finite, every tool z axis pointing down (none: the world
+/// synthesises them for its gripper).
 fn grasp_frames(frames: &[GraspFile]) -> Result<Vec<GraspFrame>, KeyError> {
-    if frames.is_empty() {
-        return Err(key_error(
-            "grasp_frames",
-            "empty: expected at least one grasp frame".into(),
-        ));
-    }
     let mut grasps = Vec::with_capacity(frames.len());
     for (i, g) in frames.iter().enumerate() {
         if g.position
@@ -482,6 +482,7 @@ fn grasp_frames(frames: &[GraspFile]) -> Result<Vec<GraspFrame>, KeyError> {
                 Translation3::new(g.position[0], g.position[1], g.position[2]),
                 rot_from_rpy(g.rpy),
             ),
+            quality: None,
         });
     }
     Ok(grasps)

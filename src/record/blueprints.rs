@@ -77,7 +77,8 @@ pub fn train(validation_images: usize) -> Blueprint {
 }
 
 /// `run.rrd`: the cell in 3D with the current trial's camera image, the run's plots (outcome
-/// over the tray, pose error, cycle time, per-trial figures) and the outcomes, on the `trial`
+/// over the tray, pose error, cycle time; per trial, the success rate, the pose error and the
+/// cycle time each beside the line it is judged against) and the outcomes, on the `trial`
 /// timeline.
 pub fn run() -> Blueprint {
     let plots = Tabs::new([
@@ -93,8 +94,14 @@ pub fn run() -> Blueprint {
         BarChartView::new("cycle time (s): passed, failed")
             .with_origin("/plots/cycle_time")
             .into(),
-        TimeSeriesView::new("per trial")
-            .with_origin("/summary")
+        TimeSeriesView::new("success rate so far, beside the gate's minimum")
+            .with_origin("/summary/success")
+            .into(),
+        TimeSeriesView::new("pose error (mm), beside 10 % of the part's diameter")
+            .with_origin("/summary/pose_error")
+            .into(),
+        TimeSeriesView::new("cycle time (s), beside the gate's maximum mean")
+            .with_origin("/summary/cycle_time")
             .into(),
     ]);
     let right = Vertical::new([

@@ -42,11 +42,52 @@ impl RrdRecorder {
             .iter()
             .map(|p| [p.x as f32, p.y as f32, p.z as f32])
             .collect();
+        // The material's base colour, linear to sRGB.
+        let srgb = |c: f32| (255.0 * c.clamp(0.0, 1.0).powf(1.0 / 2.2)).round() as u8;
+        let [r, g, b] = part.material.base_color.map(srgb);
         let mesh = rerun::Mesh3D::new(pos)
             .with_triangle_indices(part.mesh.triangles.clone())
-            .with_albedo_factor(rerun::Rgba32::from_rgb(200, 160, 60));
+            .with_albedo_factor(rerun::Rgba32::from_rgb(r, g, b));
         self.rec()
             .log_static("world/part/mesh", &mesh)
+            .map_err(|e| self.err(e))?;
+        self.log_part_grasps(part)
+    }
+
+    /// The part's grasps in its frame, each as the line between its two finger contacts (a
+    /// declared grasp: its closing axis, 20 mm), the best green and labelled with its score.
+    fn log_part_grasps(&self, part: &PartModel) -> Result<(), RecordError> {
+        let (mut strips, mut colours, mut labels) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, g) in part.grasps.iter().enumerate() {
+            let ends = match &g.quality {
+                Some(q) => q.contacts.map(|c| c.map(|v| v as f32)),
+                None => [0.01, -0.01].map(|y| {
+                    let p = g.part_from_tcp * nalgebra::Point3::new(0.0, y, 0.0);
+                    [p.x as f32, p.y as f32, p.z as f32]
+                }),
+            };
+            strips.push(ends.to_vec());
+            colours.push(match i {
+                0 => rerun::Color::from_rgb(40, 200, 60),
+                _ => rerun::Color::from_rgb(150, 150, 150),
+            });
+            labels.push(match (i, &g.quality) {
+                (0, Some(q)) => format!(
+                    "{}: score {:.2}, {:.1} mm",
+                    g.name,
+                    q.score,
+                    q.width_m * 1e3
+                ),
+                (0, None) => g.name.clone(),
+                _ => String::new(),
+            });
+        }
+        let lines = rerun::LineStrips3D::new(strips)
+            .with_colors(colours)
+            .with_labels(labels)
+            .with_radii([0.0005]);
+        self.rec()
+            .log_static("world/part/grasps", &lines)
             .map_err(|e| self.err(e))
     }
 

@@ -354,7 +354,10 @@ fn load_inputs(
     perception: Perception,
 ) -> Result<Loaded, StageError> {
     let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
-    let part = crate::world::scenario_part(scenario)?;
+    // The part as the cell holds it: with the grasps synthesised for the robot's gripper
+    // when part.yaml declares none.
+    let part = (crate::world::World::from_scenario(scenario)?.part_model)
+        .map_or_else(|| crate::world::scenario_part(scenario), Ok)?;
     let k = super::dataset::intrinsics(scenario)?;
     let camera = CellCamera::new(scenario, k, &part)?;
     let mut artefacts = BTreeMap::from([
@@ -471,6 +474,7 @@ fn open_run_rrd(out: &Path, scenario: &Scenario, l: &Loaded) -> Result<RrdRecord
         .log_static("world/part", &rerun::TransformAxes3D::new(0.03))
         .map_err(|e| r.err(e))?;
     r.log_camera_rig(&l.eyes.0.world_from_camera, &l.k)?;
+    crate::trial::log_series_styles(&r)?;
     Ok(r)
 }
 

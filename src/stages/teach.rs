@@ -105,6 +105,8 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         Some(r) => Some(finish_demo_rrd(r, ee_path, &world)?),
         None => None,
     };
+    // Written with the demonstration, so an interrupted one leaves none.
+    write_grasps(&artefacts.grasps(), &world)?;
     Ok(TeachOutcome {
         demo,
         rrd,
@@ -115,6 +117,20 @@ pub fn teach(scenario: &Scenario, opts: &TeachOptions) -> Result<TeachOutcome, S
         part_peak_lift,
         part_final: world.part_pose(),
     })
+}
+
+/// `grasps.json`: the part's grasps as the cell uses them.
+fn write_grasps(path: &std::path::Path, world: &World) -> Result<(), StageError> {
+    let Some(part) = &world.part_model else {
+        return Ok(());
+    };
+    let doc = crate::world::grasps_document(part, world.gripper_geometry().ok().as_ref());
+    let text = serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n";
+    AtomicFile::write_all(path, text.as_bytes()).map_err(|cause| StageError::Io {
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    Ok(())
 }
 
 /// The cell with the part settled in the tray and the arm compliant with the gripper open,
@@ -194,14 +210,54 @@ fn open_demo_rrd(
         .iter()
         .map(|w| to3(&w.pose.translation.vector))
         .collect();
-    let labels: Vec<String> = waypoints.iter().map(|w| w.spec.subtask.clone()).collect();
-    let points = rerun::Points3D::new(pts)
+    let names: Vec<&str> = waypoints.iter().map(|w| w.spec.subtask.as_str()).collect();
+    let labels = waypoint_labels(&pts, &names);
+    let points = rerun::Points3D::new(pts.clone())
         .with_labels(labels)
         .with_radii([0.006]);
     r.rec()
-        .log_static("world/waypoints", &points)
+        .log_static("world/waypoints/order", &rerun::LineStrips3D::new([pts]))
+        .map_err(|e| r.err(e))?;
+    r.rec()
+        .log_static("world/waypoints/points", &points)
         .map_err(|e| r.err(e))?;
     Ok(r)
+}
+
+/// Waypoints closer than this share one label (m): approach and lift above a part are 2 cm apart,
+/// and their labels would be drawn over each other.
+const LABEL_MERGE_M: f32 = 0.03;
+
+/// One label per place: waypoints within [`LABEL_MERGE_M`] of one another are labelled once, at
+/// the highest of them, with each one's number and sub-task in teaching order
+/// ("1 approach · 3 lift"); the others get an empty label.
+fn waypoint_labels(points: &[[f32; 3]], names: &[&str]) -> Vec<String> {
+    let near = |a: &[f32; 3], b: &[f32; 3]| {
+        let d: f32 = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum();
+        d.sqrt() < LABEL_MERGE_M
+    };
+    // The place each waypoint belongs to: that of the first earlier waypoint near it.
+    let mut place: Vec<usize> = Vec::with_capacity(points.len());
+    for (i, p) in points.iter().enumerate() {
+        let first = (0..i).find(|&j| near(&points[j], p)).map(|j| place[j]);
+        place.push(first.unwrap_or(i));
+    }
+    let mut labels = vec![String::new(); points.len()];
+    for c in 0..points.len() {
+        let members: Vec<usize> = (0..points.len()).filter(|&i| place[i] == c).collect();
+        // The highest; of equally high ones, the first.
+        let higher =
+            |&&a: &&usize, &&b: &&usize| points[a][2].total_cmp(&points[b][2]).then(b.cmp(&a));
+        let Some(&top) = members.iter().max_by(higher) else {
+            continue;
+        };
+        let text: Vec<String> = members
+            .iter()
+            .map(|&i| format!("{} {}", i + 1, names[i]))
+            .collect();
+        labels[top] = text.join(" · ");
+    }
+    labels
 }
 
 /// The tool's path and the part, then the recording is closed.
@@ -331,7 +387,7 @@ fn record_step(
     if let Some(r) = rec.rrd
         && draw
     {
-        log_rrd_step(r, world, t, ee, action)?;
+        log_rrd_step(r, world, t, action)?;
         rec.ee_path.push(to3(&ee.translation.vector));
     }
     Ok(())
@@ -411,29 +467,42 @@ fn record_sample(
     Ok(())
 }
 
-/// The demonstration's rerun frame: the arm, the human's force and hand, the part.
+/// The demonstration's rerun frame: the arm, the human's hand, force and target, the part.
 fn log_rrd_step(
     r: &RrdRecorder,
     world: &World,
     t: f64,
-    ee: &Isometry3<f64>,
     action: &crate::human::HumanAction,
 ) -> Result<(), StageError> {
     r.set_time(t);
     r.log_link_poses(&world.link_poses())?;
-    let p = to3(&ee.translation.vector);
+    // The hand where a person holds the arm (not at the tool point, which is inside a grasped
+    // part), its push as an arrow from it, and the point it is taking the tool to.
+    let hand = to3(&world.hand_hold_point());
     let fv = action.wrench.force * 0.02; // 2 cm per N: the 1–5 N of a guiding hand show
+    let skin = rerun::Color::from_rgb(230, 180, 140);
     r.rec()
         .log(
             "world/human/force",
             &rerun::Arrows3D::from_vectors([[fv.x as f32, fv.y as f32, fv.z as f32]])
-                .with_origins([p]),
+                .with_origins([hand])
+                .with_colors([rerun::Color::from_rgb(255, 90, 40)]),
         )
         .map_err(|e| r.err(e))?;
     r.rec()
         .log(
             "world/human/hand",
-            &rerun::Points3D::new([to3(&action.hand.translation.vector)]).with_radii([0.008]),
+            &rerun::Ellipsoids3D::from_centers_and_half_sizes([hand], [[0.02, 0.02, 0.03]])
+                .with_colors([skin])
+                .with_fill_mode(rerun::FillMode::Solid),
+        )
+        .map_err(|e| r.err(e))?;
+    r.rec()
+        .log(
+            "world/human/target",
+            &rerun::Points3D::new([to3(&action.hand.translation.vector)])
+                .with_radii([0.003])
+                .with_colors([skin]),
         )
         .map_err(|e| r.err(e))?;
     if let Some(pp) = world.part_pose() {
@@ -448,4 +517,44 @@ fn log_rrd_step(
         )
         .map_err(|e| r.err(e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::waypoint_labels;
+
+    #[test]
+    fn waypoints_at_one_place_share_a_label() {
+        // The default task: approach and lift 2 cm apart above the part, transfer and retreat at
+        // the same point above the place.
+        let pts = [
+            [0.5, 0.0, 0.10],
+            [0.5, 0.0, 0.024],
+            [0.5, 0.0, 0.12],
+            [0.3, 0.2, 0.12],
+            [0.3, 0.2, 0.0255],
+            [0.3, 0.2, 0.12],
+        ];
+        let names = ["approach", "grasp", "lift", "transfer", "place", "retreat"];
+        let labels = waypoint_labels(&pts, &names);
+        assert_eq!(
+            labels,
+            [
+                "",
+                "2 grasp",
+                "1 approach · 3 lift",
+                "4 transfer · 6 retreat",
+                "5 place",
+                ""
+            ]
+        );
+        // No two labels are drawn within the merging distance of each other.
+        for i in 0..pts.len() {
+            for j in 0..i {
+                let d: f32 = (0..3).map(|k| (pts[i][k] - pts[j][k]).powi(2)).sum();
+                let both = !labels[i].is_empty() && !labels[j].is_empty();
+                assert!(!both || d.sqrt() >= super::LABEL_MERGE_M);
+            }
+        }
+    }
 }

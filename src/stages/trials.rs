@@ -106,27 +106,49 @@ struct Collector<'a> {
     pending: BTreeMap<usize, Finished>,
     ran: Ran,
     sequential: Option<crate::report::SequentialGate>,
-    /// The gate's minimum success rate, drawn beside the run's rate so far.
-    gate_minimum: Option<f64>,
+    /// The lines the per-trial plots draw beside the trials' figures.
+    limits: Limits,
 }
 
-/// The run's success rate so far beside the gate's minimum, at the current trial on the
-/// `trial` timeline.
-fn log_running_rate(
+/// The lines each trial's figures are judged against.
+#[derive(Debug, Clone, Copy)]
+struct Limits {
+    /// The gate's minimum success rate.
+    success_rate: Option<f64>,
+    /// The gate's maximum mean cycle time (s).
+    mean_cycle_time_s: Option<f64>,
+    /// 10 % of the part's diameter (mm).
+    pose_error_mm: f64,
+}
+
+/// The run's success rate and mean cycle time so far beside the gate's limits, and the pose
+/// error's limit, at the current trial on the `trial` timeline.
+fn log_running_figures(
     rec: &RrdRecorder,
     trials: &[TrialResult],
-    minimum: Option<f64>,
+    limits: &Limits,
 ) -> Result<(), StageError> {
+    use crate::trial::series;
     let passed = trials
         .iter()
         .filter(|t| t.outcome == crate::trial::Outcome::Pass)
         .count();
-    let rate = passed as f64 / trials.len().max(1) as f64;
-    let s = rec.rec();
-    s.log("summary/success_rate", &rerun::Scalars::single(rate))
-        .map_err(|e| rec.err(e))?;
-    if let Some(m) = minimum {
-        s.log("summary/gate_success_rate", &rerun::Scalars::single(m))
+    let n = trials.len().max(1) as f64;
+    let mean_cycle = trials.iter().map(|t| t.cycle_time_s).sum::<f64>() / n;
+    let mut lines = vec![
+        (series::SUCCESS_RATE, passed as f64 / n),
+        (series::MEAN_CYCLE_TIME, mean_cycle),
+        (series::POSE_ERROR_LIMIT, limits.pose_error_mm),
+    ];
+    lines.extend(limits.success_rate.map(|m| (series::GATE_SUCCESS_RATE, m)));
+    lines.extend(
+        limits
+            .mean_cycle_time_s
+            .map(|m| (series::GATE_CYCLE_TIME, m)),
+    );
+    for (path, value) in lines {
+        rec.rec()
+            .log(path, &rerun::Scalars::single(value))
             .map_err(|e| rec.err(e))?;
     }
     Ok(())
@@ -159,7 +181,7 @@ impl Collector<'_> {
             self.ran.trials.push(r);
             self.ran.timings.push(t);
             if let Some(rec) = self.rrd {
-                log_running_rate(rec, &self.ran.trials, self.gate_minimum)?;
+                log_running_figures(rec, &self.ran.trials, &self.limits)?;
             }
             let passed = self.ran.trials.iter().filter(|t| t.grasp_success).count();
             self.bar
@@ -198,9 +220,16 @@ pub(super) fn run_trials(
             flakiness: None,
         },
         sequential: plan.sequential.clone(),
-        gate_minimum: (plan.shared.scenario.file.pass_criteria.as_ref())
-            .and_then(|c| c.success_rate)
-            .map(|f| f.get()),
+        limits: {
+            let criteria = plan.shared.scenario.file.pass_criteria.as_ref();
+            Limits {
+                success_rate: criteria.and_then(|c| c.success_rate).map(|f| f.get()),
+                mean_cycle_time_s: criteria
+                    .and_then(|c| c.max_mean_cycle_time_s)
+                    .map(|s| s.get()),
+                pose_error_mm: 0.1 * plan.shared.part.mesh.diameter() * 1e3,
+            }
+        },
     };
     let interrupted = || plan.interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
     if plan.jobs <= 1 || plan.indices.len() <= 1 {

@@ -31,6 +31,7 @@ use execute::{Execution, execute};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
+pub use recording::{log_series_styles, series};
 use recording::{log_trial_rrd, open_trial_mcap, write_perception, write_state};
 use scene::PART_ID;
 use serde::{Deserialize, Serialize};

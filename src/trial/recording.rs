@@ -243,23 +243,92 @@ pub(super) fn log_trial_rrd(
     log_trial_scalars(r, result)
 }
 
-/// The trial's figures on the `trial` timeline: grasped, pose error, cycle time.
+/// The trial's figures on the `trial` timeline, each in the plot of its kind: grasped (beside
+/// the success rate), the pose error (beside its limit), the cycle time (beside the mean).
 fn log_trial_scalars(r: &RrdRecorder, result: &TrialResult) -> Result<(), RecordError> {
     let rec = r.rec();
     let grasped = if result.grasp_success { 1.0 } else { 0.0 };
-    rec.log("summary/grasp_success", &rerun::Scalars::single(grasped))
+    rec.log(series::GRASPED, &rerun::Scalars::single(grasped))
         .map_err(|e| r.err(e))?;
     rec.log(
-        "summary/cycle_time_s",
+        series::CYCLE_TIME,
         &rerun::Scalars::single(result.cycle_time_s),
     )
     .map_err(|e| r.err(e))?;
     if let Some(pe) = &result.pose_error {
         rec.log(
-            "summary/pose_error_mm",
+            series::POSE_ERROR,
             &rerun::Scalars::single(pe.translation_m * 1e3),
         )
         .map_err(|e| r.err(e))?;
+    }
+    Ok(())
+}
+
+/// The per-trial series of `run.rrd`, by plot: `summary/success`, `summary/pose_error` and
+/// `summary/cycle_time`, each with the line it is judged against.
+pub mod series {
+    /// 1 when the trial grasped the part, 0 when not.
+    pub const GRASPED: &str = "summary/success/grasped";
+    /// The success rate of the trials so far.
+    pub const SUCCESS_RATE: &str = "summary/success/rate";
+    /// The gate's minimum success rate.
+    pub const GATE_SUCCESS_RATE: &str = "summary/success/gate_minimum";
+    /// The estimated pose's position error (mm).
+    pub const POSE_ERROR: &str = "summary/pose_error/position_mm";
+    /// 10 % of the part's diameter (mm): the ADD(-S) criterion of `simrig eval`.
+    pub const POSE_ERROR_LIMIT: &str = "summary/pose_error/limit_mm";
+    /// The trial's cycle time (s).
+    pub const CYCLE_TIME: &str = "summary/cycle_time/seconds";
+    /// The mean cycle time of the trials so far (s).
+    pub const MEAN_CYCLE_TIME: &str = "summary/cycle_time/mean";
+    /// The gate's maximum mean cycle time (s).
+    pub const GATE_CYCLE_TIME: &str = "summary/cycle_time/gate_maximum_mean";
+
+    /// Each series' name and colour, and whether it is drawn as points (one value per trial)
+    /// rather than a line.
+    pub const STYLES: [(&str, &str, [u8; 3], bool); 8] = [
+        (GRASPED, "grasped (1) or not (0)", [120, 120, 120], true),
+        (SUCCESS_RATE, "success rate so far", [40, 200, 60], false),
+        (GATE_SUCCESS_RATE, "gate: minimum", [230, 50, 50], false),
+        (POSE_ERROR, "position error (mm)", [255, 140, 0], true),
+        (
+            POSE_ERROR_LIMIT,
+            "10 % of the part's diameter",
+            [230, 50, 50],
+            false,
+        ),
+        (CYCLE_TIME, "cycle time (s)", [80, 140, 255], true),
+        (MEAN_CYCLE_TIME, "mean so far (s)", [40, 200, 60], false),
+        (
+            GATE_CYCLE_TIME,
+            "gate: maximum mean (s)",
+            [230, 50, 50],
+            false,
+        ),
+    ];
+}
+
+/// Names and colours of the per-trial series (static, logged once when `run.rrd` opens).
+pub fn log_series_styles(r: &RrdRecorder) -> Result<(), RecordError> {
+    for (path, name, [red, green, blue], as_points) in series::STYLES {
+        let colour = rerun::Color::from_rgb(red, green, blue);
+        let logged = match as_points {
+            true => r.rec().log_static(
+                path,
+                &rerun::SeriesPoints::new()
+                    .with_names([name])
+                    .with_colors([colour])
+                    .with_marker_sizes([3.0]),
+            ),
+            false => r.rec().log_static(
+                path,
+                &rerun::SeriesLines::new()
+                    .with_names([name])
+                    .with_colors([colour]),
+            ),
+        };
+        logged.map_err(|e| r.err(e))?;
     }
     Ok(())
 }

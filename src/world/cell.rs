@@ -12,6 +12,9 @@ use std::path::Path;
 /// Speculative contact margin in metres.
 const PREDICTION_DISTANCE_M: Real = 0.002;
 
+/// How far up the tool's axis a guiding hand holds a tool whose body starts at its tip (m).
+pub const HOLD_ABOVE_TOOL_M: f64 = 0.08;
+
 /// The table as (centre, half extents) in the world.
 pub fn table_box(cell: &CellConfig) -> ([f64; 3], [f64; 3]) {
     let t = &cell.table;
@@ -180,7 +183,8 @@ impl World {
         Ok(world)
     }
 
-    fn insert_part(&mut self, part: PartModel) -> Result<(), WorldError> {
+    fn insert_part(&mut self, mut part: PartModel) -> Result<(), WorldError> {
+        self.resolve_grasps(&mut part)?;
         let props = part
             .mesh
             .mass_properties(part.density)
@@ -352,6 +356,21 @@ impl World {
     /// `world_from_ee`.
     pub fn ee_pose(&self) -> Isometry3<f64> {
         self.robot.ee_pose(&self.physics.bodies)
+    }
+
+    /// Where a person guiding the arm by hand holds it: the origin of the body that carries the
+    /// tool (the hand or the wrist behind the fingers), or [`HOLD_ABOVE_TOOL_M`] up the tool's
+    /// approach axis when that body's origin is the tool point itself (for drawing the human).
+    pub fn hand_hold_point(&self) -> Vector3<f64> {
+        let ee = self.ee_pose();
+        let body = (self.physics.bodies.get(self.robot.ee_body))
+            .map(|rb| iso_from_pose(rb.position()).translation.vector)
+            .unwrap_or(ee.translation.vector);
+        if (body - ee.translation.vector).norm() > 0.5 * HOLD_ABOVE_TOOL_M {
+            body
+        } else {
+            ee.translation.vector - ee.rotation * Vector3::z() * HOLD_ABOVE_TOOL_M
+        }
     }
 
     /// End-effector linear and angular velocity.

@@ -3,6 +3,7 @@
 
 mod cell;
 mod error;
+mod hand;
 mod robot;
 mod sweep;
 
@@ -10,5 +11,6 @@ pub use cell::{
     CellBodies, World, convex_decomposition, place_frame, scenario_part, table_box, tray_boxes,
 };
 pub use error::WorldError;
+pub use hand::grasps_document;
 pub use robot::{ControlMode, GripperCommand, JointState, Robot};
-pub use sweep::{PredictedContact, SWEEP_MARGIN_M, SWEEP_PART_MARGIN_M};
+pub use sweep::{PredictedContact, SWEEP_FLOOR_MARGIN_M, SWEEP_MARGIN_M, SWEEP_PART_MARGIN_M};

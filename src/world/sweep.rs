@@ -20,6 +20,11 @@ pub const SWEEP_MARGIN_M: f64 = 0.005;
 /// leaves 5 mm between the palm and its top).
 pub const SWEEP_PART_MARGIN_M: f64 = 0.001;
 
+/// The same for what the part rests on, the tray floor and the table top (m): fingers reach
+/// down beside a small part, and a plan's height is held to a few tenths of a millimetre, where
+/// a wall is passed sideways with the controllers' larger lateral error.
+pub const SWEEP_FLOOR_MARGIN_M: f64 = 0.002;
+
 /// The first predicted contact of a swept path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PredictedContact {
@@ -39,6 +44,8 @@ type LinkShapes = Vec<(usize, Vec<(SharedShape, Isometry3<f64>)>)>;
 /// One shape placed in the world, with its bounding box.
 struct Placed {
     label: &'static str,
+    /// The clearance below which a link counts as touching it.
+    margin: Real,
     shape: SharedShape,
     pose: Pose,
     aabb: Aabb,
@@ -48,7 +55,8 @@ impl World {
     /// Sweeps the arm along `path` (arm joint positions per sample). The part, at
     /// `world_from_part`, is an obstacle for the samples before `part_until` (afterwards the
     /// hand holds it). Returns the first sample where a moving link comes within
-    /// [`SWEEP_MARGIN_M`] of the furniture or [`SWEEP_PART_MARGIN_M`] of the part.
+    /// [`SWEEP_MARGIN_M`] of the tray's walls, [`SWEEP_FLOOR_MARGIN_M`] of the tray floor or
+    /// the table, or [`SWEEP_PART_MARGIN_M`] of the part.
     /// At the samples in `actions` (where the gripper opens or closes) the fingers are also
     /// swept through their whole stroke against the furniture: a finger that straddles a wall
     /// open would close through it.
@@ -106,7 +114,7 @@ impl World {
                 continue;
             };
             let body_pose = at.unwrap_or(*rb.position());
-            for &c in rb.colliders() {
+            for (i, &c) in rb.colliders().iter().enumerate() {
                 let Some(col) = self.physics.colliders.get(c) else {
                     continue;
                 };
@@ -114,8 +122,16 @@ impl World {
                 let pose = body_pose * local;
                 let shape = col.shared_shape().clone();
                 let aabb = shape.compute_aabb(&pose);
+                // The tray's first box is its floor (`tray_boxes`).
+                let (label, margin) = match (label, i) {
+                    ("table", _) => ("table", SWEEP_FLOOR_MARGIN_M),
+                    ("tray", 0) => ("tray floor", SWEEP_FLOOR_MARGIN_M),
+                    ("part", _) => ("part", SWEEP_PART_MARGIN_M),
+                    _ => (label, SWEEP_MARGIN_M),
+                };
                 out.push(Placed {
                     label,
+                    margin: margin as Real,
                     shape,
                     pose,
                     aabb,
@@ -178,27 +194,31 @@ fn first_contact(
     obstacles: &[Placed],
     with_part: bool,
 ) -> Option<PredictedContact> {
-    let (margin, part_margin) = (SWEEP_MARGIN_M as Real, SWEEP_PART_MARGIN_M as Real);
     for (link, shapes) in links {
         let world_from_link = world.robot.world_from_base * fk[*link];
         for (shape, link_from_shape) in shapes {
             let pose = pose_from_iso(&(world_from_link * link_from_shape));
-            let aabb = shape.compute_aabb(&pose).loosened(margin);
+            let aabb = shape.compute_aabb(&pose).loosened(SWEEP_MARGIN_M as Real);
             for o in obstacles {
                 let is_part = o.label == "part";
                 if (is_part && !with_part) || !aabb.intersects(&o.aabb) {
                     continue;
                 }
-                let Ok(d) = query::distance(&pose, shape.as_ref(), &o.pose, o.shape.as_ref())
+                // parry's `distance` (GJK) reports 0 for some pairs of a box and a VHACD piece
+                // 10 mm apart, where its contact query gives the true gap: ask that one, for
+                // contacts within the margin.
+                let m = o.margin;
+                let Ok(Some(c)) =
+                    query::contact(&pose, shape.as_ref(), &o.pose, o.shape.as_ref(), m)
                 else {
                     continue;
                 };
-                if d.distance < if is_part { part_margin } else { margin } {
+                if c.dist < m {
                     return Some(PredictedContact {
                         sample: 0,
                         link: model.links[*link].clone(),
                         obstacle: o.label.into(),
-                        clearance_m: d.distance as f64,
+                        clearance_m: c.dist.max(0.0) as f64,
                     });
                 }
             }
