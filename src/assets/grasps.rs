@@ -117,7 +117,7 @@ struct Part {
     surface: TriMesh,
     com: Point3<f64>,
     z_range: [f64; 2],
-    /// Half its size: how far out the rays start.
+    /// How far out along the closing axis the rays start: beyond the part and the open jaws.
     reach: f64,
     /// The friction cone's half angle.
     cone: f64,

@@ -287,25 +287,16 @@ pub mod series {
 
     /// Each series' name and colour, and whether it is drawn as points (one value per trial)
     /// rather than a line.
+    #[rustfmt::skip]
     pub const STYLES: [(&str, &str, [u8; 3], bool); 8] = [
-        (GRASPED, "grasped (1) or not (0)", [120, 120, 120], true),
-        (SUCCESS_RATE, "success rate so far", [40, 200, 60], false),
-        (GATE_SUCCESS_RATE, "gate: minimum", [230, 50, 50], false),
-        (POSE_ERROR, "position error (mm)", [255, 140, 0], true),
-        (
-            POSE_ERROR_LIMIT,
-            "10 % of the part's diameter",
-            [230, 50, 50],
-            false,
-        ),
-        (CYCLE_TIME, "cycle time (s)", [80, 140, 255], true),
-        (MEAN_CYCLE_TIME, "mean so far (s)", [40, 200, 60], false),
-        (
-            GATE_CYCLE_TIME,
-            "gate: maximum mean (s)",
-            [230, 50, 50],
-            false,
-        ),
+        (GRASPED,           "grasped (1) or not (0)",      [120, 120, 120], true),
+        (SUCCESS_RATE,      "success rate so far",         [40, 200, 60],   false),
+        (GATE_SUCCESS_RATE, "gate: minimum",               [230, 50, 50],   false),
+        (POSE_ERROR,        "position error (mm)",         [255, 140, 0],   true),
+        (POSE_ERROR_LIMIT,  "10 % of the part's diameter", [230, 50, 50],   false),
+        (CYCLE_TIME,        "cycle time (s)",              [80, 140, 255],  true),
+        (MEAN_CYCLE_TIME,   "mean so far (s)",             [40, 200, 60],   false),
+        (GATE_CYCLE_TIME,   "gate: maximum mean (s)",      [230, 50, 50],   false),
     ];
 }
 

@@ -159,10 +159,23 @@ pub fn grasps_document(part: &PartModel, gripper: Option<&GripperGeometry>) -> s
         "mesh_sha256": part.mesh.content_hash(),
         "source": if synthesised { "synthesised" } else { "declared" },
         "friction": part.friction,
-        "symmetry": format!("{:?}", part.symmetry),
+        "symmetry": symmetry_json(&part.symmetry),
         "gripper": gripper,
         "grasps": grasps,
     })
+}
+
+/// The symmetry as part.yaml writes it.
+fn symmetry_json(s: &crate::assets::Symmetry) -> serde_json::Value {
+    use crate::assets::Symmetry;
+    let v = |a: &nalgebra::Unit<nalgebra::Vector3<f64>>| [a.x, a.y, a.z];
+    match s {
+        Symmetry::None => serde_json::json!({"kind": "none"}),
+        Symmetry::Continuous { axis } => serde_json::json!({"kind": "continuous", "axis": v(axis)}),
+        Symmetry::Discrete { axis, order } => {
+            serde_json::json!({"kind": "discrete", "axis": v(axis), "order": order})
+        }
+    }
 }
 
 /// The fingers on the +y and the −y side of the tool point, each as one box; an error when a
