@@ -158,6 +158,10 @@ pub struct TrialResult {
     /// equivalent grasps, because the plan at the demonstrated one would have collided.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grasp_turned_rad: Option<f64>,
+    /// The part's grasp the trial used, when not its first (best) one: the plans at the ones
+    /// before it would have collided.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_used: Option<String>,
 }
 
 /// Wall-clock split of one trial (s): reported apart, in the report's `timing` section.
@@ -380,6 +384,7 @@ impl TrialResult {
             max_slowdown: 1.0,
             replay: None,
             grasp_turned_rad: None,
+            grasp_used: None,
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use super::cell::{Arm, Kinematics};
 use super::*;
-use crate::scenario::GripperAction;
+use crate::scenario::{GripperAction, WaypointFrame};
 
 /// How a step ends the trial early: with the trial's (failed) result.
 pub(super) type Stop = Box<TrialResult>;
@@ -217,7 +217,7 @@ fn on_support_plane(camera: &Vector3<f64>, estimate: &Vector3<f64>, floor_z: f64
 fn solve_goals<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
-    gy: f64,
+    (gy, part_from_grasp): (f64, &Isometry3<f64>),
     grasp_position: &Vector3<f64>,
 ) -> Result<Vec<Vec<f64>>, (FailureReason, String)> {
     let f = &ctx.scenario.file;
@@ -230,7 +230,7 @@ fn solve_goals<W: Arm + Kinematics>(
         &f.teaching.waypoints,
         &part_frame,
         &place_frame,
-        &ctx.part.part_from_grasp(),
+        part_from_grasp,
     );
     if waypoints.len() != ctx.skill.segments.len() {
         return Err((
@@ -420,6 +420,10 @@ type CheckedPlan = (Vec<Vec<f64>>, Option<crate::dmp::SkillPlan>);
 /// the demonstration first) the first whose planned path keeps every link clear of the cell.
 /// Err: no yaw has an IK solution (`unreachable`) or every plan collides
 /// (`collision_predicted`, naming the link and the obstacle of the demonstrated yaw's plan).
+/// At most this many of the part's grasps are planned for before a trial gives up (each with
+/// every equivalent yaw).
+const MAX_GRASPS_TRIED: usize = 4;
+
 pub(super) fn checked_plan<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
@@ -439,9 +443,25 @@ pub(super) fn checked_plan<W: Arm + Kinematics>(
         Translation3::from(*grasp_position),
         world_from_part_est.rotation,
     );
+    // A task taught at the grasp can use any of the part's grasps, best first; one taught in
+    // the part's frame has only its own.
+    let at_grasp = waypoints
+        .iter()
+        .any(|w| matches!(w.frame, WaypointFrame::Grasp | WaypointFrame::PlaceGrasp));
+    let grasps: Vec<(Option<&str>, Isometry3<f64>)> = match at_grasp {
+        true => (ctx.part.grasps.iter().take(MAX_GRASPS_TRIED).enumerate())
+            .map(|(i, g)| ((i > 0).then_some(g.name.as_str()), g.part_from_tcp))
+            .collect(),
+        false => vec![(None, ctx.part.part_from_grasp())],
+    };
+    let candidates = grasps
+        .iter()
+        .flat_map(|g| yaws.iter().map(move |&y| (g, y)));
     let mut first_failure = None;
-    for &yaw in &yaws {
-        let goals = match solve_goals(ctx, world, yaw, grasp_position) {
+    let mut tried = 0;
+    for ((name, part_from_grasp), yaw) in candidates {
+        tried += 1;
+        let goals = match solve_goals(ctx, world, (yaw, part_from_grasp), grasp_position) {
             Ok(g) => g,
             Err(e) => {
                 tracing::debug!("grasp yaw {yaw:.3}: {}", e.1);
@@ -458,6 +478,7 @@ pub(super) fn checked_plan<W: Arm + Kinematics>(
                 if yaw != demo_yaw {
                     result.grasp_turned_rad = Some(yaw - demo_yaw);
                 }
+                result.grasp_used = name.map(str::to_string);
                 return Ok((goals, Some(plan)));
             }
             Some(failure) => {
@@ -468,11 +489,8 @@ pub(super) fn checked_plan<W: Arm + Kinematics>(
     }
     let (reason, message) =
         first_failure.unwrap_or((FailureReason::Unreachable, "no grasp yaw".into()));
-    let message = if yaws.len() > 1 {
-        format!(
-            "{message}; so do the {} other equivalent grasps",
-            yaws.len() - 1
-        )
+    let message = if tried > 1 {
+        format!("{message}; so do the {} other equivalent grasps", tried - 1)
     } else {
         message
     };

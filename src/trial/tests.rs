@@ -307,3 +307,42 @@ fn the_oracle_reads_the_scene_and_an_estimator_that_finds_nothing_fails_percepti
         "{m}"
     );
 }
+
+#[test]
+fn a_task_taught_at_the_grasp_falls_back_to_the_parts_next_grasp_when_the_first_would_collide() {
+    use crate::scenario::WaypointFrame;
+    let mut f = fixture();
+    // The default task re-taught at the grasp, and a first grasp 10 cm under the part's base:
+    // the gantry's tool would go below the table there at every yaw.
+    let declared = f.part.grasps[0].clone();
+    for w in &mut f.scenario.file.teaching.waypoints {
+        w.frame = match w.frame {
+            WaypointFrame::Part => WaypointFrame::Grasp,
+            WaypointFrame::Place => WaypointFrame::PlaceGrasp,
+            other => other,
+        };
+        w.position[2] -= declared.part_from_tcp.translation.vector.z;
+    }
+    let mut sunk = declared.clone();
+    sunk.name = "under_the_part".into();
+    sunk.part_from_tcp.translation.vector.z = -0.1;
+    f.part.grasps = vec![sunk, declared.clone()];
+    let placeholder = skill_through(&f, &vec![f.home.to_vec(); 6]);
+    let (after, cam) = (gripper_after(), camera());
+    let ctx = context(&f, &placeholder, &after, &cam);
+    let gantry = Gantry::new(f.home, f.part_rest);
+    let mut result = TrialResult::new(0, [0.0; 4]);
+    let part = f.part_rest;
+    checked_plan(&ctx, &gantry, &part, &part.translation.vector, &mut result).expect("a plan");
+    assert_eq!(result.grasp_used.as_deref(), Some(declared.name.as_str()));
+    // The part's first grasp alone: refused, naming every grasp and yaw it tried.
+    f.part.grasps.truncate(1);
+    let ctx = context(&f, &placeholder, &after, &cam);
+    let (reason, message) =
+        checked_plan(&ctx, &gantry, &part, &part.translation.vector, &mut result).unwrap_err();
+    assert_eq!(reason, FailureReason::CollisionPredicted);
+    assert!(
+        message.contains("so do the 23 other equivalent grasps"),
+        "{message}"
+    );
+}
