@@ -5,6 +5,9 @@ use crate::assets::Symmetry;
 use crate::camera::Intrinsics;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 
+/// A pose is correct when its ADD (or ADD-S) is below this fraction of the model's diameter.
+pub const ADD_THRESHOLD: f64 = 0.1;
+
 /// Mean distance between model points under the two poses (ADD).
 pub fn add(points: &[Point3<f64>], est: &Isometry3<f64>, gt: &Isometry3<f64>) -> f64 {
     points

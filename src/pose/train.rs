@@ -8,7 +8,7 @@ use super::infer::{
     ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS,
 };
 use super::keypoints::pvnet_keypoints;
-use super::metrics::{add_s, model_points};
+use super::metrics::{ADD_THRESHOLD, add_s, model_points};
 use super::net::{NetConfig, PvNet};
 use nalgebra::Point3;
 use rand::seq::SliceRandom;
@@ -425,7 +425,7 @@ pub fn validate(ds: &PoseDataset, est: &mut dyn PoseEstimator, idx: &[usize]) ->
             Ok(e) => add_s(&pts, &e.pose, &s.pose),
             Err(_) => f64::INFINITY,
         };
-        if e < 0.1 * diameter {
+        if e < ADD_THRESHOLD * diameter {
             ok += 1;
         }
         sum += e.min(diameter);

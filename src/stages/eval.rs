@@ -7,7 +7,9 @@ use super::progress::progress_bar;
 use crate::artefact::Artefacts;
 use crate::assets::Symmetry;
 use crate::pose::data::{Image, PoseDataset};
-use crate::pose::metrics::{add, add_s, mask_iou, model_points, proj_2d, rotation_error};
+use crate::pose::metrics::{
+    ADD_THRESHOLD, add, add_s, mask_iou, model_points, proj_2d, rotation_error,
+};
 use crate::pose::{PoseEstimator, PvNetEstimator};
 use crate::record::AtomicFile;
 use crate::scenario::Scenario;
@@ -252,8 +254,8 @@ fn summarise(items: &[EvalItem], times: &[crate::pose::StageTimes], diameter: f6
     EvalSummary {
         images: items.len(),
         not_found: items.iter().filter(|i| !i.found).count(),
-        add_accuracy: frac(&|i| i.add < 0.1 * diameter),
-        add_s_accuracy: frac(&|i| i.add_s < 0.1 * diameter),
+        add_accuracy: frac(&|i| i.add < ADD_THRESHOLD * diameter),
+        add_s_accuracy: frac(&|i| i.add_s < ADD_THRESHOLD * diameter),
         proj_2d_accuracy: frac(&|i| i.proj_2d < 5.0),
         cm5_deg5_accuracy: frac(&|i| i.translation < 0.05 && i.rotation < 5f64.to_radians()),
         mean_mask_iou: items.iter().map(|i| i.mask_iou).sum::<f64>() / n,

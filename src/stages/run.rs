@@ -337,7 +337,11 @@ fn trials_of(
 /// What the trials use that was made before them.
 struct Loaded {
     skill: SkillFile,
+    /// The part as the cell holds it: with the grasps synthesised for the robot's gripper when
+    /// part.yaml declares none.
     part: PartModel,
+    /// The robot, for the recording.
+    robot: crate::assets::RobotModel,
     k: crate::camera::Intrinsics,
     /// The cell camera and the trained net (None: the oracle) of the run's first worker.
     eyes: Eyes,
@@ -347,17 +351,19 @@ struct Loaded {
     artefacts: BTreeMap<String, String>,
 }
 
-/// The skill, the part, the cell camera and the pose estimator.
+/// The skill, the part and the robot (from the cell), the cell camera and the pose estimator.
 fn load_inputs(
     scenario: &Scenario,
     artefacts_at: &Artefacts,
     perception: Perception,
 ) -> Result<Loaded, StageError> {
     let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
-    // The part as the cell holds it: with the grasps synthesised for the robot's gripper
-    // when part.yaml declares none.
-    let part = (crate::world::World::from_scenario(scenario)?.part_model)
-        .map_or_else(|| crate::world::scenario_part(scenario), Ok)?;
+    let cell = crate::world::World::from_scenario(scenario)?;
+    let robot = cell.robot.model.clone();
+    let part = match cell.part_model {
+        Some(part) => part,
+        None => crate::world::scenario_part(scenario)?,
+    };
     let k = super::dataset::intrinsics(scenario)?;
     let camera = CellCamera::new(scenario, k, &part)?;
     let mut artefacts = BTreeMap::from([
@@ -378,6 +384,7 @@ fn load_inputs(
     Ok(Loaded {
         skill,
         part,
+        robot,
         k,
         eyes: (camera, estimator),
         device_name: inference_device(device, precision),
@@ -466,8 +473,7 @@ pub fn replay_command(scenario: &Scenario, perception: Perception, index: usize)
 fn open_run_rrd(out: &Path, scenario: &Scenario, l: &Loaded) -> Result<RrdRecorder, StageError> {
     let r = RrdRecorder::create(&out.join(RUN_RRD), "simrig_run")?;
     r.send_blueprint(crate::record::blueprints::run())?;
-    let world = crate::world::World::from_scenario(scenario)?;
-    r.log_robot_visuals(&world.robot.model)?;
+    r.log_robot_visuals(&l.robot)?;
     r.log_cell(&scenario.file.cell)?;
     r.log_part_mesh(&l.part)?;
     r.rec()

@@ -227,7 +227,9 @@ pub(super) fn run_trials(
                 mean_cycle_time_s: criteria
                     .and_then(|c| c.max_mean_cycle_time_s)
                     .map(|s| s.get()),
-                pose_error_mm: 0.1 * plan.shared.part.mesh.diameter() * 1e3,
+                pose_error_mm: crate::pose::metrics::ADD_THRESHOLD
+                    * plan.shared.part.mesh.diameter()
+                    * 1e3,
             }
         },
     };

@@ -416,14 +416,15 @@ fn offline_plan<W: Arm + Kinematics>(
 /// The joint goals of the sub-tasks and the offline plan through them (None: not planned).
 type CheckedPlan = (Vec<Vec<f64>>, Option<crate::dmp::SkillPlan>);
 
-/// Goals and plan checked before execution: among the part's equivalent grasp yaws (nearest
-/// the demonstration first) the first whose planned path keeps every link clear of the cell.
-/// Err: no yaw has an IK solution (`unreachable`) or every plan collides
-/// (`collision_predicted`, naming the link and the obstacle of the demonstrated yaw's plan).
 /// At most this many of the part's grasps are planned for before a trial gives up (each with
 /// every equivalent yaw).
 const MAX_GRASPS_TRIED: usize = 4;
 
+/// Goals and plan checked before execution: among the part's equivalent grasp yaws (nearest
+/// the demonstration first), and for a task taught at the grasp among its first
+/// [`MAX_GRASPS_TRIED`] grasps, the first whose planned path keeps every link clear of the cell.
+/// Err: no yaw has an IK solution (`unreachable`) or every plan collides
+/// (`collision_predicted`, naming the link and the obstacle of the demonstrated yaw's plan).
 pub(super) fn checked_plan<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,

@@ -207,13 +207,12 @@ fn first_contact(
                 // parry's `distance` (GJK) reports 0 for some pairs of a box and a VHACD piece
                 // 10 mm apart, where its contact query gives the true gap: ask that one, for
                 // contacts within the margin.
-                let m = o.margin;
                 let Ok(Some(c)) =
-                    query::contact(&pose, shape.as_ref(), &o.pose, o.shape.as_ref(), m)
+                    query::contact(&pose, shape.as_ref(), &o.pose, o.shape.as_ref(), o.margin)
                 else {
                     continue;
                 };
-                if c.dist < m {
+                if c.dist < o.margin {
                     return Some(PredictedContact {
                         sample: 0,
                         link: model.links[*link].clone(),
