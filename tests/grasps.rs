@@ -3,7 +3,8 @@
 
 mod common;
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use simrig::assets::Symmetry;
 use simrig::scenario::Scenario;
 use simrig::world::{GripperCommand, World};
 
@@ -81,12 +82,35 @@ fn the_bushings_synthesised_grasp_is_beside_the_one_its_engineer_declared() {
     assert!(part.grasps.len() <= simrig::assets::grasps::MAX_GRASPS);
 }
 
-/// Every grasp of the part closes on it and lifts it 5 cm without letting it slip.
+/// The grasp and its turns by the part's discrete symmetry (the ones a trial may choose).
+fn equivalent_grasps(part: &simrig::assets::PartModel) -> Vec<(String, Isometry3<f64>)> {
+    let (axis, order) = match part.symmetry {
+        Symmetry::Discrete { axis, order } => (axis, order as usize),
+        _ => (Vector3::z_axis(), 1),
+    };
+    let mut out = Vec::new();
+    for g in &part.grasps {
+        for k in 0..order {
+            let turn = std::f64::consts::TAU * k as f64 / order as f64;
+            let about = UnitQuaternion::from_axis_angle(&axis, turn);
+            let name = format!("{} turned {:.0}°", g.name, turn.to_degrees());
+            out.push((
+                name,
+                Isometry3::from_parts(Translation3::identity(), about) * g.part_from_tcp,
+            ));
+        }
+    }
+    out
+}
+
+/// Every grasp of the part, at every turn its symmetry allows, closes on it and lifts it 5 cm
+/// without letting it slip. (Each turn meets different convex pieces of the part: before
+/// `world::ScaledContacts`, the nut's grasp held at one turn and was squeezed out at another.)
 fn every_grasp_lifts(s: &Scenario) {
     let world = World::from_scenario(s).unwrap();
-    let grasps = world.part_model.as_ref().unwrap().grasps.clone();
+    let grasps = equivalent_grasps(world.part_model.as_ref().unwrap());
     assert!(!grasps.is_empty());
-    for g in &grasps {
+    for (name, part_from_tcp) in &grasps {
         let mut world = World::from_scenario(s).unwrap();
         let yaw = 0.3;
         let world_from_part = Isometry3::from_parts(
@@ -96,11 +120,11 @@ fn every_grasp_lifts(s: &Scenario) {
         world.set_part_pose(&world_from_part);
         world.run_for(0.2).unwrap();
         let rest = world.part_pose().unwrap();
-        let tool = |dz: f64| Translation3::new(0.0, 0.0, dz) * rest * g.part_from_tcp;
+        let tool = |dz: f64| Translation3::new(0.0, 0.0, dz) * rest * part_from_tcp;
         let mut q = world
             .robot
             .solve_ik(&tool(0.0), &world.arm_positions())
-            .unwrap_or_else(|e| panic!("{}: {e}", g.name));
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
         let open = s.file.robot.gripper.as_ref().unwrap().open_position.get();
         world.set_joint_positions(&q, Some(open));
         world.set_position_targets(&q, None);
@@ -125,7 +149,7 @@ fn every_grasp_lifts(s: &Scenario) {
             lift > 0.045 && slip < 3e-3,
             "{} {}: lifted {:.1} mm, slipped {:.1} mm",
             s.file.name,
-            g.name,
+            name,
             lift * 1e3,
             slip * 1e3
         );

@@ -528,6 +528,7 @@ pub fn scenario_part(scenario: &Scenario) -> Result<PartModel, WorldError> {
 /// The physics pipeline with the cell's gravity, step, solver and contact settings.
 fn physics_world(cell: &CellConfig) -> PhysicsWorld {
     let mut physics = PhysicsWorld::new();
+    physics.narrow_phase = super::contact::narrow_phase();
     physics.gravity = v32(&Vector3::from(cell.gravity));
     let p = &mut physics.integration_parameters;
     p.dt = cell.dt.get() as Real;

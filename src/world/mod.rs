@@ -2,6 +2,7 @@
 //! tray and the part; per-joint control modes; fixed-step stepping with blow-up detection.
 
 mod cell;
+mod contact;
 mod error;
 mod hand;
 mod robot;
@@ -10,6 +11,7 @@ mod sweep;
 pub use cell::{
     CellBodies, World, convex_decomposition, place_frame, scenario_part, table_box, tray_boxes,
 };
+pub use contact::{CONTACT_SCALE, ScaledContacts};
 pub use error::WorldError;
 pub use hand::grasps_document;
 pub use robot::{ControlMode, GripperCommand, JointState, Robot};
