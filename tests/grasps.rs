@@ -110,7 +110,12 @@ fn every_grasp_lifts(s: &Scenario) {
     let world = World::from_scenario(s).unwrap();
     let grasps = equivalent_grasps(world.part_model.as_ref().unwrap());
     assert!(!grasps.is_empty());
-    for (name, part_from_tcp) in &grasps {
+    lifts(s, &grasps);
+}
+
+/// Each named tool pose in the part frame closes on the part and lifts it 5 cm without slip.
+fn lifts(s: &Scenario, grasps: &[(String, Isometry3<f64>)]) {
+    for (name, part_from_tcp) in grasps {
         let mut world = World::from_scenario(s).unwrap();
         let yaw = 0.3;
         let world_from_part = Isometry3::from_parts(
@@ -154,6 +159,20 @@ fn every_grasp_lifts(s: &Scenario) {
             slip * 1e3
         );
     }
+}
+
+#[test]
+fn a_grasp_of_the_brackets_3_mm_upright_a_few_degrees_off_square_still_holds_it() {
+    // Fingers meet the plate at one edge first; before `cell::CONTACT_RECYCLE_M` they kept that
+    // first, still-separated contact and closed through the plate.
+    let s = scenario("aluminium_l_bracket");
+    let world = World::from_scenario(&s).unwrap();
+    let best = world.part_model.as_ref().unwrap().grasps[0].clone();
+    let off = Isometry3::rotation(Vector3::z() * 2f64.to_radians());
+    lifts(
+        &s,
+        &[(format!("{} turned 2°", best.name), best.part_from_tcp * off)],
+    );
 }
 
 #[test]

@@ -12,6 +12,16 @@ use std::path::Path;
 /// Speculative contact margin in metres.
 const PREDICTION_DISTANCE_M: Real = 0.002;
 
+/// How far a contact pair's relative pose may drift before rapier recomputes its contacts (m).
+/// rapier keeps a pair's manifold while the pair moves less than this ("contact recycling");
+/// its default, 5 % of the length unit, is 5 cm in a metre-unit world: a finger that reached
+/// a 3 mm plate's speculative margin kept its stale, still-separated contacts and closed
+/// straight through the plate (the L-bracket, 11 of 50 trials). Below half the thinnest wall
+/// a gripper pinches, and not much less: a grasp held still keeps its contacts and their
+/// friction from step to step (at 0.1 mm the nut slid in the jaws in 10 of 50 trials; at
+/// 1 mm, 1).
+const CONTACT_RECYCLE_M: Real = 1.0e-3;
+
 /// How far up the tool's axis a guiding hand holds a tool whose body starts at its tip (m).
 pub const HOLD_ABOVE_TOOL_M: f64 = 0.08;
 
@@ -539,6 +549,7 @@ fn physics_world(cell: &CellConfig) -> PhysicsWorld {
     // moves ~1 mm per step, and a 2 cm margin lets soft speculative contacts stop the
     // fingers on a 22 mm part before they touch it.
     p.normalized_prediction_distance = PREDICTION_DISTANCE_M / cell.length_unit.get() as Real;
+    p.normalized_contact_recycle_distance = CONTACT_RECYCLE_M / cell.length_unit.get() as Real;
     physics
 }
 
