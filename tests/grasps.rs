@@ -176,6 +176,50 @@ fn a_grasp_of_the_brackets_3_mm_upright_a_few_degrees_off_square_still_holds_it(
 }
 
 #[test]
+fn the_nut_squeezed_in_the_tray_stays_on_its_floor_square() {
+    // Its eight convex pieces each stand on the floor; when rapier clustered their contacts
+    // into four points the squeeze tilted the nut and sank it into the floor.
+    let s = scenario("steel_hex_nut");
+    let mut world = World::from_scenario(&s).unwrap();
+    world.place_part([-0.0388, 0.0038], 0.85);
+    world.run_for(0.3).unwrap();
+    let rest = world.part_pose().unwrap();
+    let floor = world.cell_floor_z();
+    let g = world.part_model.as_ref().unwrap().grasps[0].clone();
+    let tool = |dz: f64| Translation3::new(0.0, 0.0, dz) * rest * g.part_from_tcp;
+    let open = s.file.robot.gripper.as_ref().unwrap().open_position.get();
+    let mut q = world
+        .robot
+        .solve_ik(&tool(0.03), &world.arm_positions())
+        .unwrap();
+    world.set_joint_positions(&q, Some(open));
+    for k in 1..=100 {
+        q = world
+            .robot
+            .solve_ik(&tool(0.03 * (1.0 - k as f64 / 100.0)), &q)
+            .unwrap();
+        world.set_position_targets(&q, None);
+        world.run_for(0.01).unwrap();
+    }
+    world.run_for(0.2).unwrap();
+    world.set_gripper(GripperCommand::Close);
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for _ in 0..60 {
+        world.run_for(0.01).unwrap();
+        let p = world.part_pose().unwrap();
+        let sink = floor - p.translation.vector.z;
+        let tilt = (p.rotation * Vector3::z()).angle(&Vector3::z());
+        worst = (worst.0.max(sink), worst.1.max(tilt));
+    }
+    assert!(
+        worst.0 < 1e-4 && worst.1 < 1f64.to_radians(),
+        "squeezed, the nut sank {:.2} mm into the floor and tilted {:.1}°",
+        worst.0 * 1e3,
+        worst.1.to_degrees()
+    );
+}
+
+#[test]
 fn every_synthesised_grasp_of_the_hex_nut_closes_on_it_and_lifts_it() {
     every_grasp_lifts(&scenario("steel_hex_nut"));
 }

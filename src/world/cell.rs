@@ -15,12 +15,10 @@ const PREDICTION_DISTANCE_M: Real = 0.002;
 /// How far a contact pair's relative pose may drift before rapier recomputes its contacts (m).
 /// rapier keeps a pair's manifold while the pair moves less than this ("contact recycling");
 /// its default, 5 % of the length unit, is 5 cm in a metre-unit world: a finger that reached
-/// a 3 mm plate's speculative margin kept its stale, still-separated contacts and closed
-/// straight through the plate (the L-bracket, 11 of 50 trials). Below half the thinnest wall
-/// a gripper pinches, and not much less: a grasp held still keeps its contacts and their
-/// friction from step to step (at 0.1 mm the nut slid in the jaws in 10 of 50 trials; at
-/// 1 mm, 1).
-const CONTACT_RECYCLE_M: Real = 1.0e-3;
+/// a 3 mm plate's speculative margin kept its first, still-separated contacts and closed
+/// straight through the plate (the L-bracket, 11 of 50 trials). A tenth of a millimetre still
+/// recycles a part at rest.
+const CONTACT_RECYCLE_M: Real = 1.0e-4;
 
 /// How far up the tool's axis a guiding hand holds a tool whose body starts at its tip (m).
 pub const HOLD_ABOVE_TOOL_M: f64 = 0.08;
@@ -550,6 +548,11 @@ fn physics_world(cell: &CellConfig) -> PhysicsWorld {
     // fingers on a 22 mm part before they touch it.
     p.normalized_prediction_distance = PREDICTION_DISTANCE_M / cell.length_unit.get() as Real;
     p.normalized_contact_recycle_distance = CONTACT_RECYCLE_M / cell.length_unit.get() as Real;
+    // rapier merges the manifolds a pair shares a normal with into one "cluster" of at most four
+    // points. A part decomposed into convex pieces (the nut: eight) then stands on four of its
+    // forty floor contacts: squeezed by the fingers it tilted and sank 0.2-2 mm into the tray
+    // floor, and slid in the jaws (10 of 50 nut trials misplaced). Every piece keeps its own.
+    p.contact_clustering = false;
     physics
 }
 
