@@ -640,3 +640,45 @@ fn temporal_scaling_replays_the_same_path_slower() {
         }
     }
 }
+
+#[test]
+fn a_skill_plans_through_a_segment_whose_duration_is_not_a_whole_number_of_samples() {
+    // τ / dt = 2.3000000000000003 / 0.02 rounds up to 116 samples: the last one used to
+    // repeat τ, a zero step that turned the plan into NaN from there on.
+    let demo = smooth_demo(1.0, 100.0);
+    let dmp = Dmp::fit(&[demo.clone()], DmpParams::default()).expect("fit");
+    let times = [0.0, 0.5, 0.5, 1.0];
+    let r = dmp
+        .rollout_at(&demo.y[0], &[0.0; 7], demo.y.last().unwrap(), 1.0, &times)
+        .expect("rollout");
+    assert_eq!(r.y.len(), times.len());
+    assert!(r.y.iter().flatten().all(|v| v.is_finite()), "{:?}", r.y);
+    assert_eq!(r.y[1], r.y[2], "a repeated time is the same state");
+    let back = Trajectory {
+        t: demo.t.clone(),
+        y: demo.y.iter().rev().cloned().collect(),
+        ..Trajectory::default()
+    };
+    let names = (0..7).map(|j| format!("j{j}")).collect();
+    let segments = [
+        ("there".to_string(), vec![demo.clone()]),
+        ("back".to_string(), vec![back]),
+    ];
+    let skill = Skill::fit(names, &segments, DmpParams::default()).expect("skill");
+    let goals = vec![demo.y.last().unwrap().clone(), demo.y[0].clone()];
+    let plan = skill
+        .plan(
+            &demo.y[0],
+            &[0.0; 7],
+            &goals,
+            2.3000000000000003,
+            0.02,
+            1e-3,
+        )
+        .expect("plan");
+    assert!(plan.y.iter().flatten().all(|v| v.is_finite()));
+    assert!(
+        plan.t.windows(2).all(|w| w[1] > w[0]),
+        "times strictly increase"
+    );
+}

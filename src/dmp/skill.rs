@@ -102,8 +102,13 @@ impl Skill {
             let r = if i + 1 == self.segments.len() {
                 seg.dmp.rollout(&y, &yd, g, tau, dt, tol)?
             } else {
-                let n = (tau / dt).ceil().max(1.0) as usize;
-                let times: Vec<f64> = (0..=n).map(|k| (k as f64 * dt).min(tau)).collect();
+                // Every `dt` up to τ, then τ itself: `ceil(τ / dt)` steps would repeat τ when
+                // τ / dt rounds up past a whole number (2.3000000000000003 s at 0.02 s).
+                let mut times: Vec<f64> = (0..)
+                    .map(|k| k as f64 * dt)
+                    .take_while(|&t| t < tau * (1.0 - 1e-9))
+                    .collect();
+                times.push(tau);
                 seg.dmp.rollout_at(&y, &yd, g, tau, &times)?
             };
             // The first sample repeats the previous segment's last one: skip it after segment 0.

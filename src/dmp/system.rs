@@ -355,7 +355,10 @@ impl Dmp {
         let t0 = times.first().copied().unwrap_or(0.0);
         push_state(&mut out, &r);
         for w in times.windows(2) {
-            r.step(w[1] - w[0], None);
+            // A repeated time is the same state again (a zero step would divide by zero).
+            if w[1] > w[0] {
+                r.step(w[1] - w[0], None);
+            }
             push_state(&mut out, &r);
         }
         out.t.iter_mut().zip(times).for_each(|(o, t)| *o = t - t0);

@@ -405,12 +405,10 @@ fn offline_plan<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
     goals: &[Vec<f64>],
-) -> Option<crate::dmp::SkillPlan> {
+) -> Result<crate::dmp::SkillPlan, crate::dmp::DmpError> {
     let (q0, qd0) = (world.arm_positions(), world.arm_velocities());
     let time_scale = ctx.settings.time_scale.get();
-    ctx.skill
-        .plan(&q0, &qd0, goals, time_scale, 0.02, 1e-3)
-        .ok()
+    ctx.skill.plan(&q0, &qd0, goals, time_scale, 0.02, 1e-3)
 }
 
 /// The joint goals of the sub-tasks and the offline plan through them (None: not planned).
@@ -470,9 +468,12 @@ pub(super) fn checked_plan<W: Arm + Kinematics>(
                 continue;
             }
         };
-        let Some(plan) = offline_plan(ctx, world, &goals) else {
-            tracing::warn!("no offline plan: the motion is not checked before it runs");
-            return Ok((goals, None));
+        let plan = match offline_plan(ctx, world, &goals) {
+            Ok(plan) => plan,
+            Err(e) => {
+                tracing::warn!("no offline plan ({e}): the motion is not checked before it runs");
+                return Ok((goals, None));
+            }
         };
         match predicted_collision(ctx, world, &plan, close, &part_at) {
             None => {
