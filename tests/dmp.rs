@@ -646,7 +646,7 @@ fn a_skill_plans_through_a_segment_whose_duration_is_not_a_whole_number_of_sampl
     // τ / dt = 2.3000000000000003 / 0.02 rounds up to 116 samples: the last one used to
     // repeat τ, a zero step that turned the plan into NaN from there on.
     let demo = smooth_demo(1.0, 100.0);
-    let dmp = Dmp::fit(&[demo.clone()], DmpParams::default()).expect("fit");
+    let dmp = Dmp::fit(std::slice::from_ref(&demo), DmpParams::default()).expect("fit");
     let times = [0.0, 0.5, 0.5, 1.0];
     let r = dmp
         .rollout_at(&demo.y[0], &[0.0; 7], demo.y.last().unwrap(), 1.0, &times)

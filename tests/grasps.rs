@@ -58,6 +58,23 @@ fn the_bundled_grippers_geometry_is_measured_from_its_finger_shapes() {
 }
 
 #[test]
+fn the_gripper_opens_only_as_wide_as_it_is_told_measured_on_its_own_finger_shapes() {
+    let mut world = World::from_scenario(&scenario("brass_bushing")).unwrap();
+    let set = world.limit_opening(0.013);
+    assert!((0.013..0.0131).contains(&set), "opening set to {set} m");
+    world.set_gripper(GripperCommand::Open);
+    world.run_for(0.5).unwrap();
+    for q in world.gripper_positions() {
+        assert!((q - 0.0065).abs() < 2e-4, "a finger at {q} m, not 6.5 mm");
+    }
+    // The measured geometry (what grasps are synthesised for) is still the whole stroke, and
+    // a width beyond it opens all the way.
+    let g = world.gripper_geometry().unwrap();
+    assert!((g.opening_m[1] - 0.04).abs() < 1e-6, "{g:?}");
+    assert!((world.limit_opening(0.1) - 0.04).abs() < 1e-6);
+}
+
+#[test]
 fn the_bushings_synthesised_grasp_is_beside_the_one_its_engineer_declared() {
     // The bushing without its grasp_frames: the best synthesised grasp is on its axis, across
     // the 16 mm shank, as high as the declared one within 3 mm (that one leaves the palm 5 mm

@@ -69,3 +69,53 @@ fn a_grasp_into_the_tray_wall_is_turned_to_an_equivalent_one_and_a_cornered_part
         assert!(t["collisions"].as_array().unwrap().is_empty(), "{t}");
     }
 }
+
+#[test]
+fn a_thin_part_by_the_tray_wall_is_picked_with_the_gripper_opened_only_as_wide_as_it_needs() {
+    // The L-bracket 42 mm from the tray centre with its 3 mm upright along the +y wall (28 mm
+    // from it): the 40 mm opening would put the outer finger 4 mm into the wall at every one of
+    // its grasps; opened to the upright and 5 mm either side, it passes 9.5 mm clear.
+    let tmp = tempfile::tempdir().unwrap();
+    let root = common::root();
+    let mut text =
+        std::fs::read_to_string(root.join("scenarios/aluminium_l_bracket.yaml")).unwrap();
+    for (a, b) in [
+        (
+            "  offset_range: [0.04, 0.04]",
+            "  offset_range: [0.002, 0.002]\n  part_offset: [0.0, 0.042]",
+        ),
+        ("  yaw_range: 3.141592653589793", "  yaw_range: 0.02"),
+    ] {
+        assert!(text.contains(a), "{a:?}");
+        text = text.replacen(a, b, 1);
+    }
+    let text = text.replace("../sim/", &format!("{}/sim/", root.display()));
+    let s = tmp.path().join("bracket_by_the_wall.yaml");
+    std::fs::write(&s, text).unwrap();
+    let out = tmp.path().join("out");
+    let rec = tmp.path().join("rec");
+    let (code, stdout, stderr) = simrig(&[
+        "--recordings",
+        &rec.to_string_lossy(),
+        "--no-rrd",
+        "run",
+        s.to_str().unwrap_or_default(),
+        "--trials",
+        "3",
+        "--perception",
+        "oracle",
+        "--no-mcap",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    assert!(code == 0, "exit {code}\n{stdout}\n{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    for t in r["trials"].as_array().unwrap() {
+        assert_eq!(t["outcome"], "pass", "{t}");
+        assert!(
+            t["collisions"].as_array().unwrap().is_empty(),
+            "touched the cell: {t}"
+        );
+    }
+}

@@ -9,6 +9,7 @@ pub mod cell;
 #[cfg(test)]
 mod doubles;
 mod execute;
+mod grasp_choice;
 mod recording;
 pub mod scene;
 mod steps;

@@ -3,8 +3,8 @@
 //! Each step returns plain data, or the trial's failed result.
 
 use super::cell::{Arm, Kinematics};
+use super::grasp_choice::{checked_plan, pregrasp_opening};
 use super::*;
-use crate::scenario::{GripperAction, WaypointFrame};
 
 /// How a step ends the trial early: with the trial's (failed) result.
 pub(super) type Stop = Box<TrialResult>;
@@ -74,6 +74,9 @@ fn settle(
     let mut world = World::from_scenario(ctx.scenario).map_err(|e| fail(&e))?;
     world.place_part(d.offset, d.yaw);
     world.hold_position();
+    if let Some(width) = pregrasp_opening(ctx) {
+        world.limit_opening(width);
+    }
     world.set_gripper(GripperCommand::Open);
     world.run_for(0.3).map_err(|e| fail(&e))?;
     world.time = 0.0;
@@ -214,7 +217,7 @@ fn on_support_plane(camera: &Vector3<f64>, estimate: &Vector3<f64>, floor_z: f64
 
 /// The joint goals of every sub-task: the taught waypoints in the estimated part frame (turned
 /// to grasp yaw `gy`), by IK from the demonstrated configuration at each waypoint.
-fn solve_goals<W: Arm + Kinematics>(
+pub(super) fn solve_goals<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
     (gy, part_from_grasp): (f64, &Isometry3<f64>),
@@ -401,7 +404,7 @@ fn record_score(
 
 /// The offline plan from the arm's state through `goals` (for the recording: planned against
 /// executed), with the tool's planned path in the trace.
-fn offline_plan<W: Arm + Kinematics>(
+pub(super) fn offline_plan<W: Arm + Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
     goals: &[Vec<f64>],
@@ -411,98 +414,10 @@ fn offline_plan<W: Arm + Kinematics>(
     ctx.skill.plan(&q0, &qd0, goals, time_scale, 0.02, 1e-3)
 }
 
-/// The joint goals of the sub-tasks and the offline plan through them (None: not planned).
-type CheckedPlan = (Vec<Vec<f64>>, Option<crate::dmp::SkillPlan>);
-
-/// At most this many of the part's grasps are planned for before a trial gives up (each with
-/// every equivalent yaw).
-const MAX_GRASPS_TRIED: usize = 4;
-
-/// Goals and plan checked before execution: among the part's equivalent grasp yaws (nearest
-/// the demonstration first), and for a task taught at the grasp among its first
-/// [`MAX_GRASPS_TRIED`] grasps, the first whose planned path keeps every link clear of the cell.
-/// Err: no yaw has an IK solution (`unreachable`) or every plan collides
-/// (`collision_predicted`, naming the link and the obstacle of the demonstrated yaw's plan).
-pub(super) fn checked_plan<W: Arm + Kinematics>(
-    ctx: &TrialContext<'_>,
-    world: &W,
-    world_from_part_est: &Isometry3<f64>,
-    grasp_position: &Vector3<f64>,
-    result: &mut TrialResult,
-) -> Result<CheckedPlan, (FailureReason, String)> {
-    let demo_yaw = ctx.scenario.file.part.teach_placement.yaw;
-    let yaws = grasp_yaws(
-        world_from_part_est.rotation.euler_angles().2,
-        demo_yaw,
-        &ctx.part.symmetry,
-    );
-    let waypoints = &ctx.scenario.file.teaching.waypoints;
-    let close = (waypoints.iter()).position(|w| w.gripper == Some(GripperAction::Close));
-    let part_at = Isometry3::from_parts(
-        Translation3::from(*grasp_position),
-        world_from_part_est.rotation,
-    );
-    // A task taught at the grasp can use any of the part's grasps, best first; one taught in
-    // the part's frame has only its own.
-    let at_grasp = waypoints
-        .iter()
-        .any(|w| matches!(w.frame, WaypointFrame::Grasp | WaypointFrame::PlaceGrasp));
-    let grasps: Vec<(Option<&str>, Isometry3<f64>)> = match at_grasp {
-        true => (ctx.part.grasps.iter().take(MAX_GRASPS_TRIED).enumerate())
-            .map(|(i, g)| ((i > 0).then_some(g.name.as_str()), g.part_from_tcp))
-            .collect(),
-        false => vec![(None, ctx.part.part_from_grasp())],
-    };
-    let candidates = grasps
-        .iter()
-        .flat_map(|g| yaws.iter().map(move |&y| (g, y)));
-    let mut first_failure = None;
-    let mut tried = 0;
-    for ((name, part_from_grasp), yaw) in candidates {
-        tried += 1;
-        let goals = match solve_goals(ctx, world, (yaw, part_from_grasp), grasp_position) {
-            Ok(g) => g,
-            Err(e) => {
-                tracing::debug!("grasp yaw {yaw:.3}: {}", e.1);
-                first_failure.get_or_insert(e);
-                continue;
-            }
-        };
-        let plan = match offline_plan(ctx, world, &goals) {
-            Ok(plan) => plan,
-            Err(e) => {
-                tracing::warn!("no offline plan ({e}): the motion is not checked before it runs");
-                return Ok((goals, None));
-            }
-        };
-        match predicted_collision(ctx, world, &plan, close, &part_at) {
-            None => {
-                if yaw != demo_yaw {
-                    result.grasp_turned_rad = Some(yaw - demo_yaw);
-                }
-                result.grasp_used = name.map(str::to_string);
-                return Ok((goals, Some(plan)));
-            }
-            Some(failure) => {
-                tracing::debug!("grasp yaw {yaw:.3}: {}", failure.1);
-                first_failure.get_or_insert(failure);
-            }
-        }
-    }
-    let (reason, message) =
-        first_failure.unwrap_or((FailureReason::Unreachable, "no grasp yaw".into()));
-    let message = if tried > 1 {
-        format!("{message}; so do the {} other equivalent grasps", tried - 1)
-    } else {
-        message
-    };
-    Err((reason, message))
-}
-
 /// The plan's first predicted contact with the cell as the trial's failure: the part (at
 /// `part_at`) counts until the segment after `close` (the waypoint whose gripper closes), and
 /// the fingers sweep their stroke where the gripper acts (the end of its waypoint's segment).
-fn predicted_collision<W: Kinematics>(
+pub(super) fn predicted_collision<W: Kinematics>(
     ctx: &TrialContext<'_>,
     world: &W,
     plan: &crate::dmp::SkillPlan,

@@ -3,7 +3,8 @@
 
 use super::doubles::{Gantry, StillCamera};
 use super::execute::{Execution, execute, observe};
-use super::steps::{checked_plan, perceive, score};
+use super::grasp_choice::checked_plan;
+use super::steps::{perceive, score};
 use super::*;
 use crate::dmp::{DmpParams, Trajectory};
 

@@ -18,7 +18,7 @@ impl World {
         if self.robot.gripper.is_empty() {
             return Err("the robot has no gripper (robot.gripper)".into());
         }
-        let open = self.finger_boxes(&axes.iter().map(|a| a.open).collect::<Vec<_>>());
+        let open = self.finger_boxes(&axes.iter().map(|a| a.full_open).collect::<Vec<_>>());
         let closed = self.finger_boxes(&axes.iter().map(|a| a.closed).collect::<Vec<_>>());
         let (plus_open, minus_open) = sides(&open)?;
         let (plus_closed, minus_closed) = sides(&closed)?;
@@ -54,6 +54,40 @@ impl World {
             ));
         }
         Ok(g)
+    }
+
+    /// Opens the gripper from now on only as wide as `width_m` between the pads (at least;
+    /// never wider than the scenario's `open_position`, never narrower than closed), so that a
+    /// thin part's fingers stay clear of what is beside it. Found on the fingers' own collision
+    /// shapes, so a linkage's non-linear stroke is honoured. Returns the opening set (m).
+    pub fn limit_opening(&mut self, width_m: f64) -> f64 {
+        let gap_at = |w: &World, t: f64| {
+            let q: Vec<f64> = (w.robot.finger_axes.iter())
+                .map(|a| a.closed + t * (a.full_open - a.closed))
+                .collect();
+            let boxes = w.finger_boxes(&q);
+            sides(&boxes).map_or(f64::NAN, |(p, m)| (p.mins.y - m.maxs.y) as f64)
+        };
+        let full = gap_at(self, 1.0);
+        let t = if !(width_m < full) {
+            1.0
+        } else {
+            // The pads' gap grows with the stroke: the least stroke that leaves `width_m`.
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..30 {
+                let mid = 0.5 * (lo + hi);
+                if gap_at(self, mid) >= width_m {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
+            }
+            hi
+        };
+        for a in &mut self.robot.finger_axes {
+            a.open = a.closed + t * (a.full_open - a.closed);
+        }
+        gap_at(self, t)
     }
 
     /// Each finger link's collision shapes' bounding box in the tool frame, with the gripper

@@ -57,8 +57,11 @@ pub(super) fn mimic_dofs(
 /// The gripper's geometry per listed joint: where it is open and which way it closes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct FingerAxis {
-    /// The open position (rad or m).
+    /// The open position (rad or m): where `Open` drives the finger (see
+    /// `World::limit_opening`).
     pub open: f64,
+    /// The scenario's open position (rad or m), the widest `open` may be.
+    pub full_open: f64,
     /// The fully closed position (rad or m).
     pub closed: f64,
     /// Driven by its `<mimic>` motor, not by the gripper's own.
@@ -119,6 +122,7 @@ pub(super) fn finger_axes(
         };
         out.push(FingerAxis {
             open,
+            full_open: open,
             closed,
             mimic: joint.mimic.is_some(),
         });
