@@ -27,6 +27,8 @@ pub(super) struct Gantry {
     held: Option<Vector3<f64>>,
     /// The part's rest height on the floor.
     pub floor_z: f64,
+    /// The part pose the last motion check was asked about.
+    pub checked_part: std::cell::Cell<Option<Isometry3<f64>>>,
     /// Reported every step.
     pub contacts: Vec<(String, String, f64)>,
 }
@@ -45,6 +47,7 @@ impl Gantry {
             part,
             held: None,
             floor_z: part.translation.vector.z,
+            checked_part: std::cell::Cell::new(None),
             contacts: Vec::new(),
         }
     }
@@ -160,8 +163,9 @@ impl Kinematics for Gantry {
         path: &[Vec<f64>],
         _part_until: usize,
         _actions: &[usize],
-        _world_from_part: &Isometry3<f64>,
+        world_from_part: &Isometry3<f64>,
     ) -> Option<PredictedContact> {
+        self.checked_part.set(Some(*world_from_part));
         path.iter()
             .position(|q| q[2] < 0.0)
             .map(|sample| PredictedContact {

@@ -54,10 +54,15 @@ pub(super) fn checked_plan<W: Arm + Kinematics>(
     );
     let waypoints = &ctx.scenario.file.teaching.waypoints;
     let close = (waypoints.iter()).position(|w| w.gripper == Some(GripperAction::Close));
-    let part_at = Isometry3::from_parts(
-        Translation3::from(*grasp_position),
-        world_from_part_est.rotation,
-    );
+    // The part as the plan grasps it: with the support-plane prior, upright at the estimate's
+    // yaw (the estimate's tilt, up to 40° from the net, is not the part's: checked tilted, a
+    // nut's corners met the fingers that its plan, upright, passes).
+    let est_yaw = world_from_part_est.rotation.euler_angles().2;
+    let rotation = match ctx.settings.rest_on_plane {
+        true => UnitQuaternion::from_euler_angles(0.0, 0.0, est_yaw),
+        false => world_from_part_est.rotation,
+    };
+    let part_at = Isometry3::from_parts(Translation3::from(*grasp_position), rotation);
     // A task taught at the grasp can use any of the part's grasps, best first; one taught in
     // the part's frame has only its own.
     let at_grasp = waypoints

@@ -126,6 +126,38 @@ fn a_plan_that_would_collide_at_every_equivalent_yaw_is_refused_before_it_runs()
 }
 
 #[test]
+fn the_motion_check_meets_the_part_upright_where_the_support_plane_puts_it() {
+    // A net's estimate tilted 30°: the plan grasps the part upright at the estimate's yaw, and
+    // the motion check must check that part, not the tilted one (whose corners met the fingers).
+    let f = fixture();
+    let placeholder = skill_through(&f, &vec![f.home.to_vec(); 6]);
+    let (after, cam) = (gripper_after(), camera());
+    let ctx = context(&f, &placeholder, &after, &cam);
+    let gantry = Gantry::new(f.home, f.part_rest);
+    let tilted = Isometry3::from_parts(
+        Translation3::new(0.45, 0.15, 0.01),
+        UnitQuaternion::from_euler_angles(0.5, 0.0, 0.7),
+    );
+    let mut result = TrialResult::new(0, [0.0; 4]);
+    checked_plan(
+        &ctx,
+        &gantry,
+        &tilted,
+        &tilted.translation.vector,
+        &mut result,
+    )
+    .expect("plan");
+    let checked = gantry.checked_part.get().expect("a motion check");
+    let up = checked.rotation * Vector3::z();
+    assert!(up.z > 1.0 - 1e-9, "checked tilted: {up:?}");
+    let yaw = checked.rotation.euler_angles().2;
+    assert!(
+        (yaw - tilted.rotation.euler_angles().2).abs() < 1e-9,
+        "yaw {yaw}"
+    );
+}
+
+#[test]
 fn equivalent_grasp_yaws_come_nearest_the_demonstration_first() {
     use std::f64::consts::PI;
     let axis = Unit::new_normalize(Vector3::z());
