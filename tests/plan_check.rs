@@ -10,7 +10,6 @@ mod common;
 use common::{scenario, simrig};
 
 fn run(dir: &std::path::Path, name: &str, part_offset: &str) -> serde_json::Value {
-    let rec = dir.join("rec").to_string_lossy().into_owned();
     let s = scenario(
         dir,
         name,
@@ -22,6 +21,12 @@ fn run(dir: &std::path::Path, name: &str, part_offset: &str) -> serde_json::Valu
             ),
         ],
     );
+    run_trials(dir, &s, name)
+}
+
+/// Three oracle trials of the scenario at `s`: the report.
+fn run_trials(dir: &std::path::Path, s: &std::path::Path, name: &str) -> serde_json::Value {
+    let rec = dir.join("rec").to_string_lossy().into_owned();
     let out = dir.join(name);
     let (code, stdout, stderr) = simrig(&[
         "--recordings",
@@ -92,25 +97,7 @@ fn a_thin_part_by_the_tray_wall_is_picked_with_the_gripper_opened_only_as_wide_a
     let text = text.replace("../sim/", &format!("{}/sim/", root.display()));
     let s = tmp.path().join("bracket_by_the_wall.yaml");
     std::fs::write(&s, text).unwrap();
-    let out = tmp.path().join("out");
-    let rec = tmp.path().join("rec");
-    let (code, stdout, stderr) = simrig(&[
-        "--recordings",
-        &rec.to_string_lossy(),
-        "--no-rrd",
-        "run",
-        s.to_str().unwrap_or_default(),
-        "--trials",
-        "3",
-        "--perception",
-        "oracle",
-        "--no-mcap",
-        "--out",
-        &out.to_string_lossy(),
-    ]);
-    assert!(code == 0, "exit {code}\n{stdout}\n{stderr}");
-    let r: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = run_trials(tmp.path(), &s, "bracket_by_the_wall");
     for t in r["trials"].as_array().unwrap() {
         assert_eq!(t["outcome"], "pass", "{t}");
         assert!(
