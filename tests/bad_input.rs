@@ -196,6 +196,11 @@ fn malformed_urdfs_meshes_and_parts_give_one_clear_line() {
         ("part", "parts/zero_scale.yaml", &["scale", "(0, 1e6]"]),
         (
             "part",
+            "parts/unknown_origin.yaml",
+            &["origin", "\"centre\"", "bottom_center"],
+        ),
+        (
+            "part",
             "parts/huge_segments.yaml",
             &["collision[0]", "segments 4000000000", "3 to 256"],
         ),

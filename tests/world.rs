@@ -354,6 +354,68 @@ fn part_variant(
 }
 
 #[test]
+fn a_cad_export_with_its_origin_elsewhere_gets_its_part_frame_from_origin() -> anyhow::Result<()> {
+    // The bushing as a CAD tool might export it: lying along y, 10 cm off its origin. `origin`
+    // names where the part frame is in the mesh, and the part comes back as the original.
+    let dir = tempfile::tempdir()?;
+    let m =
+        simrig::assets::PartModel::load(&common::root().join("sim/parts/brass_bushing/part.yaml"))?;
+    let mesh_from_part = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.1, -0.2, 0.05),
+        nalgebra::UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+    );
+    let mut moved = m.mesh.clone();
+    moved
+        .vertices
+        .iter_mut()
+        .for_each(|v| *v = mesh_from_part * *v);
+    let ply = simrig::dataset::pvnet::model_ply(&moved);
+    let posed = part_variant(
+        dir.path(),
+        &[(
+            "mesh: bushing.stl",
+            "mesh: moved.ply\norigin: {position: [0.1, -0.2, 0.05], rpy: [1.5707963267948966, 0.0, 0.0]}",
+        )],
+        ("moved.ply", ply.as_bytes()),
+    )?;
+    // Only translated: `bottom_center` finds the frame (the bushing's is its bottom centre).
+    let mut shifted = m.mesh.clone();
+    shifted
+        .vertices
+        .iter_mut()
+        .for_each(|v| v.coords += nalgebra::Vector3::new(0.1, -0.2, 0.05));
+    let ply = simrig::dataset::pvnet::model_ply(&shifted);
+    let found = part_variant(
+        dir.path(),
+        &[(
+            "mesh: bushing.stl",
+            "mesh: shifted.ply\norigin: bottom_center",
+        )],
+        ("shifted.ply", ply.as_bytes()),
+    )?;
+    for (name, other) in [("pose", &posed), ("bottom_center", &found)] {
+        // Every vertex on one of the original's (the PLY round trip may reorder them).
+        let nearest = |a: &nalgebra::Point3<f64>| {
+            (m.mesh.vertices.iter())
+                .map(|b| (a - b).norm())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let worst = other.mesh.vertices.iter().map(nearest).fold(0.0, f64::max);
+        assert!(
+            worst < 1e-6,
+            "{name}: a vertex {worst} m from the original's"
+        );
+        assert!((other.mass - m.mass).abs() < 1e-6 * m.mass, "{name}: mass");
+        let com = |p: &simrig::assets::PartModel| p.mesh.mass_properties(p.density).unwrap().com;
+        assert!(
+            (com(other) - com(&m)).norm() < 1e-6,
+            "{name}: centre of mass"
+        );
+    }
+    Ok(())
+}
+
+#[test]
 fn a_mesh_in_millimetres_or_as_ply_gives_the_same_part_as_in_metres() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
     let m =

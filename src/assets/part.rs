@@ -56,6 +56,9 @@ struct PartFile {
     /// A uniform scale applied after the unit (default 1).
     #[serde(default = "one")]
     scale: f64,
+    /// Where the part frame is in the mesh (default: the mesh's own origin).
+    #[serde(default)]
+    origin: Option<OriginFile>,
     material: MaterialFile,
     density: f64,
     /// Default: the material's.
@@ -69,6 +72,65 @@ struct PartFile {
     grasp_frames: Vec<GraspFile>,
     #[serde(default)]
     collision: Vec<CollisionFile>,
+}
+
+/// The part frame in the mesh: `bottom_center` (the centre of the mesh's bounding box in x and
+/// y, its lowest z: the point that rests on the tray floor, z up), or the frame's pose in the
+/// mesh's coordinates (position in the mesh file's units, as the CAD tool shows it).
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum OriginFile {
+    /// `origin: bottom_center`
+    Named(String),
+    /// `origin: {position: [x, y, z], rpy: [r, p, y]}`
+    Pose {
+        position: [f64; 3],
+        #[serde(default)]
+        rpy: [f64; 3],
+    },
+}
+
+/// The one named origin.
+const BOTTOM_CENTER: &str = "bottom_center";
+
+impl OriginFile {
+    /// What is wrong with it, for the `origin` key.
+    fn check(&self) -> Result<(), (String, String)> {
+        match self {
+            Self::Named(n) if n != BOTTOM_CENTER => Err((
+                "origin".into(),
+                format!(
+                    "unknown origin {n:?}: expected {BOTTOM_CENTER} or {{position: [x, y, z], \
+                     rpy: [roll, pitch, yaw]}} (the part frame in the mesh, in its units)"
+                ),
+            )),
+            Self::Pose { position, rpy } if position.iter().chain(rpy).any(|v| !v.is_finite()) => {
+                Err(("origin".into(), "position and rpy must be finite".into()))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The part frame's pose in the mesh frame (metres), for a mesh already in metres.
+    fn mesh_from_part(&self, mesh: &TriMeshData, to_metres: f64) -> nalgebra::Isometry3<f64> {
+        match self {
+            Self::Named(_) => {
+                let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+                for v in &mesh.vertices {
+                    for k in 0..3 {
+                        lo[k] = lo[k].min(v[k]);
+                        hi[k] = hi[k].max(v[k]);
+                    }
+                }
+                let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]];
+                nalgebra::Isometry3::translation(c[0], c[1], c[2])
+            }
+            Self::Pose { position: p, rpy } => nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(p[0] * to_metres, p[1] * to_metres, p[2] * to_metres),
+                nalgebra::UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+            ),
+        }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -354,6 +416,10 @@ impl PartModel {
         };
         let (material, friction) = physical(&f).map_err(invalid)?;
         let declared = declared_symmetry(f.symmetry.as_ref()).map_err(invalid)?;
+        f.origin
+            .as_ref()
+            .map_or(Ok(()), OriginFile::check)
+            .map_err(invalid)?;
         let grasps = grasp_frames(&f.grasp_frames).map_err(invalid)?;
         let collision = f
             .collision
@@ -542,6 +608,12 @@ fn part_mesh(mesh_path: &Path, f: &PartFile) -> Result<TriMeshData, MeshOrKey> {
     for v in &mut mesh.vertices {
         v.coords *= to_metres;
     }
+    if let Some(origin) = &f.origin {
+        let part_from_mesh = origin.mesh_from_part(&mesh, to_metres).inverse();
+        for v in &mut mesh.vertices {
+            *v = part_from_mesh * *v;
+        }
+    }
     check_part_size(&mesh, f.units, f.scale).map_err(MeshOrKey::Key)?;
     // A few defective edges (T-junctions, doubled faces: common in public and CAD meshes)
     // barely change the volume the mass comes from: a warning. An open shell is an error.
@@ -555,7 +627,7 @@ fn part_mesh(mesh_path: &Path, f: &PartFile) -> Result<TriMeshData, MeshOrKey> {
             100.0 * defective
         )));
     }
-    if defective > 0.0 {
+    if defective > 0.0 && first_time(&mesh) {
         tracing::warn!(
             "{}: {:.2} % of the mesh's edges are open or shared by more than two triangles: \
              its mass and inertia are approximate",
@@ -564,4 +636,16 @@ fn part_mesh(mesh_path: &Path, f: &PartFile) -> Result<TriMeshData, MeshOrKey> {
         );
     }
     Ok(mesh)
+}
+
+/// Whether this mesh (as loaded) is seen for the first time in this process: its warnings are
+/// given once, not once per trial.
+fn first_time(mesh: &TriMeshData) -> bool {
+    use std::collections::HashSet;
+    use std::sync::{Mutex, OnceLock};
+    static SEEN: OnceLock<Mutex<HashSet<String>>> = OnceLock::new();
+    let seen = SEEN.get_or_init(|| Mutex::new(HashSet::new()));
+    seen.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .insert(mesh.content_hash())
 }
