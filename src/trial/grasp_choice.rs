@@ -12,10 +12,12 @@ use crate::scenario::{GripperAction, WaypointFrame};
 /// check's 1 mm to the part.
 pub const PREGRASP_CLEARANCE_M: f64 = 0.005;
 
-/// How wide a trial opens the gripper: for a task taught at the grasp whose candidate grasps
-/// (the first [`MAX_GRASPS_TRIED`]) all know the part's width between the pads, the widest of
-/// them and [`PREGRASP_CLEARANCE_M`] either side (a 3 mm plate's fingers then pass a tray wall
-/// its 40 mm opening would touch); otherwise the scenario's `open_position` (None).
+/// How wide a trial opens the gripper when every plan at the scenario's `open_position` is
+/// refused: for a task taught at the grasp whose candidate grasps (the first
+/// [`MAX_GRASPS_TRIED`]) all know the part's width between the pads, the widest of them and
+/// [`PREGRASP_CLEARANCE_M`] either side (a 3 mm plate's fingers then pass a tray wall its 40 mm
+/// opening would touch); otherwise None. Only then: the Panda's fingers, opened to a nut's
+/// width, came within the part's 1 mm margin in 15 of 50 plans that its full opening passes.
 pub(super) fn pregrasp_opening(ctx: &TrialContext<'_>) -> Option<f64> {
     let waypoints = &ctx.scenario.file.teaching.waypoints;
     let at_grasp = (waypoints.iter())
@@ -28,7 +30,7 @@ pub(super) fn pregrasp_opening(ctx: &TrialContext<'_>) -> Option<f64> {
 }
 
 /// The joint goals of the sub-tasks and the offline plan through them (None: not planned).
-type CheckedPlan = (Vec<Vec<f64>>, Option<crate::dmp::SkillPlan>);
+pub(super) type CheckedPlan = (Vec<Vec<f64>>, Option<crate::dmp::SkillPlan>);
 
 /// At most this many of the part's grasps are planned for before a trial gives up (each with
 /// every equivalent yaw).

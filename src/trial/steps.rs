@@ -74,9 +74,6 @@ fn settle(
     let mut world = World::from_scenario(ctx.scenario).map_err(|e| fail(&e))?;
     world.place_part(d.offset, d.yaw);
     world.hold_position();
-    if let Some(width) = pregrasp_opening(ctx) {
-        world.limit_opening(width);
-    }
     world.set_gripper(GripperCommand::Open);
     world.run_for(0.3).map_err(|e| fail(&e))?;
     world.time = 0.0;
@@ -459,6 +456,28 @@ fn planned_path<W: Kinematics>(world: &W, plan: Option<&crate::dmp::SkillPlan>) 
 }
 
 /// The trial: the steps in order; a step that fails ends it with its result.
+/// [`checked_plan`]; when every plan at the scenario's opening is refused, again with the
+/// fingers opened only as wide as the grasps need (they close to it as the arm moves).
+fn plan_with_fallback_opening(
+    ctx: &TrialContext<'_>,
+    world: &mut World,
+    p: &Perceived,
+    grasp_position: &Vector3<f64>,
+    result: &mut TrialResult,
+) -> Result<super::grasp_choice::CheckedPlan, (FailureReason, String)> {
+    let est = &p.world_from_part_est;
+    let checked = checked_plan(ctx, world, est, grasp_position, result);
+    match (&checked, pregrasp_opening(ctx)) {
+        (Err((FailureReason::CollisionPredicted, _)), Some(width))
+            if width < world.gripper_opening() =>
+        {
+            world.limit_opening(width);
+            checked_plan(ctx, world, est, grasp_position, result)
+        }
+        _ => checked,
+    }
+}
+
 pub(super) fn trial_steps(
     ctx: &mut TrialContext<'_>,
     index: usize,
@@ -466,7 +485,7 @@ pub(super) fn trial_steps(
     trace: &mut Trace,
 ) -> Result<TrialResult, Stop> {
     let d = draw(ctx, index);
-    let s = settle(ctx, index, &d, timing)?;
+    let mut s = settle(ctx, index, &d, timing)?;
     let p = perceive(ctx, index, &s.part_rest, s.start, &d.noise, timing, trace)?;
     let raw_pos = p.world_from_part_est.translation.vector;
     let mut result = TrialResult::new(index, s.start);
@@ -479,13 +498,7 @@ pub(super) fn trial_steps(
         raw_pos
     };
     result.grasp_pose_error_m = Some((grasp_position - s.part_rest.translation.vector).norm());
-    let checked = checked_plan(
-        ctx,
-        &s.world,
-        &p.world_from_part_est,
-        &grasp_position,
-        &mut result,
-    );
+    let checked = plan_with_fallback_opening(ctx, &mut s.world, &p, &grasp_position, &mut result);
     let (goals, plan) = match checked {
         Ok(g) => g,
         Err((reason, message)) => {

@@ -56,6 +56,12 @@ impl World {
         Ok(g)
     }
 
+    /// The gap between the pads the gripper opens to now (m).
+    pub fn gripper_opening(&self) -> f64 {
+        let q: Vec<f64> = self.robot.finger_axes.iter().map(|a| a.open).collect();
+        sides(&self.finger_boxes(&q)).map_or(f64::NAN, |(p, m)| (p.mins.y - m.maxs.y) as f64)
+    }
+
     /// Opens the gripper from now on only as wide as `width_m` between the pads (at least;
     /// never wider than the scenario's `open_position`, never narrower than closed), so that a
     /// thin part's fingers stay clear of what is beside it. Found on the fingers' own collision
