@@ -325,6 +325,18 @@ impl TriMeshData {
         edges
     }
 
+    /// The axis-aligned bounds of the vertices: (min, max) per axis.
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for v in &self.vertices {
+            for k in 0..3 {
+                lo[k] = lo[k].min(v[k]);
+                hi[k] = hi[k].max(v[k]);
+            }
+        }
+        (lo, hi)
+    }
+
     /// Largest distance between two vertices (the object diameter used by ADD metrics).
     pub fn diameter(&self) -> f64 {
         let mut d: f64 = 0.0;

@@ -115,15 +115,12 @@ impl OriginFile {
     fn mesh_from_part(&self, mesh: &TriMeshData, to_metres: f64) -> nalgebra::Isometry3<f64> {
         match self {
             Self::Named(_) => {
-                let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-                for v in &mesh.vertices {
-                    for k in 0..3 {
-                        lo[k] = lo[k].min(v[k]);
-                        hi[k] = hi[k].max(v[k]);
-                    }
-                }
-                let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]];
-                nalgebra::Isometry3::translation(c[0], c[1], c[2])
+                let (lo, hi) = mesh.bounds();
+                nalgebra::Isometry3::translation(
+                    0.5 * (lo[0] + hi[0]),
+                    0.5 * (lo[1] + hi[1]),
+                    lo[2],
+                )
             }
             Self::Pose { position: p, rpy } => nalgebra::Isometry3::from_parts(
                 nalgebra::Translation3::new(p[0] * to_metres, p[1] * to_metres, p[2] * to_metres),
@@ -355,14 +352,7 @@ pub const MAX_SEGMENTS: u32 = 256;
 
 /// A part for a robot cell is between 1 mm and 2 m across; outside that the units are wrong.
 fn check_part_size(mesh: &TriMeshData, units: MeshUnits, scale: f64) -> Result<(), String> {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for v in &mesh.vertices {
-        for k in 0..3 {
-            lo[k] = lo[k].min(v[k]);
-            hi[k] = hi[k].max(v[k]);
-        }
-    }
+    let (lo, hi) = mesh.bounds();
     let size = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
     if size.is_finite() && (1e-3..=2.0).contains(&size) {
         return Ok(());

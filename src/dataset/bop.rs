@@ -154,15 +154,7 @@ impl SceneAnnotations {
 
 /// The `models_info.json` entry of a model in millimetres.
 fn model_info(mm: &TriMeshData, symmetry: &Symmetry) -> serde_json::Value {
-    let (lo, hi) = mm.vertices.iter().fold(
-        ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
-        |(lo, hi), p| {
-            (
-                [lo[0].min(p.x), lo[1].min(p.y), lo[2].min(p.z)],
-                [hi[0].max(p.x), hi[1].max(p.y), hi[2].max(p.z)],
-            )
-        },
-    );
+    let (lo, hi) = mm.bounds();
     let mut info = serde_json::json!({"diameter": mm.diameter(), "min_x": lo[0], "min_y": lo[1], "min_z": lo[2], "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1], "size_z": hi[2] - lo[2]});
     if let Symmetry::Continuous { axis } = symmetry {
         info["symmetries_continuous"] =

@@ -19,14 +19,19 @@ pub const PREGRASP_CLEARANCE_M: f64 = 0.005;
 /// opening would touch); otherwise None. Only then: the Panda's fingers, opened to a nut's
 /// width, came within the part's 1 mm margin in 15 of 50 plans that its full opening passes.
 pub(super) fn pregrasp_opening(ctx: &TrialContext<'_>) -> Option<f64> {
-    let waypoints = &ctx.scenario.file.teaching.waypoints;
-    let at_grasp = (waypoints.iter())
-        .any(|w| matches!(w.frame, WaypointFrame::Grasp | WaypointFrame::PlaceGrasp));
     let widths: Option<Vec<f64>> = (ctx.part.grasps.iter().take(MAX_GRASPS_TRIED))
         .map(|g| g.quality.as_ref().map(|q| q.width_m))
         .collect();
     let widest = widths?.into_iter().reduce(f64::max)?;
-    at_grasp.then_some(widest + 2.0 * PREGRASP_CLEARANCE_M)
+    taught_at_grasp(ctx).then_some(widest + 2.0 * PREGRASP_CLEARANCE_M)
+}
+
+/// Whether the task was taught at the grasp (any waypoint in `grasp` or `place_grasp`
+/// frames): then it can use any of the part's grasps; one taught in the part's frame has only
+/// its own.
+fn taught_at_grasp(ctx: &TrialContext<'_>) -> bool {
+    (ctx.scenario.file.teaching.waypoints.iter())
+        .any(|w| matches!(w.frame, WaypointFrame::Grasp | WaypointFrame::PlaceGrasp))
 }
 
 /// The joint goals of the sub-tasks and the offline plan through them (None: not planned).
@@ -49,28 +54,20 @@ pub(super) fn checked_plan<W: Arm + Kinematics>(
     result: &mut TrialResult,
 ) -> Result<CheckedPlan, (FailureReason, String)> {
     let demo_yaw = ctx.scenario.file.part.teach_placement.yaw;
-    let yaws = grasp_yaws(
-        world_from_part_est.rotation.euler_angles().2,
-        demo_yaw,
-        &ctx.part.symmetry,
-    );
+    let est_yaw = world_from_part_est.rotation.euler_angles().2;
+    let yaws = grasp_yaws(est_yaw, demo_yaw, &ctx.part.symmetry);
     let waypoints = &ctx.scenario.file.teaching.waypoints;
     let close = (waypoints.iter()).position(|w| w.gripper == Some(GripperAction::Close));
     // The part as the plan grasps it: with the support-plane prior, upright at the estimate's
     // yaw (the estimate's tilt, up to 40° from the net, is not the part's: checked tilted, a
     // nut's corners met the fingers that its plan, upright, passes).
-    let est_yaw = world_from_part_est.rotation.euler_angles().2;
     let rotation = match ctx.settings.rest_on_plane {
         true => UnitQuaternion::from_euler_angles(0.0, 0.0, est_yaw),
         false => world_from_part_est.rotation,
     };
     let part_at = Isometry3::from_parts(Translation3::from(*grasp_position), rotation);
-    // A task taught at the grasp can use any of the part's grasps, best first; one taught in
-    // the part's frame has only its own.
-    let at_grasp = waypoints
-        .iter()
-        .any(|w| matches!(w.frame, WaypointFrame::Grasp | WaypointFrame::PlaceGrasp));
-    let grasps: Vec<(Option<&str>, Isometry3<f64>)> = match at_grasp {
+    // Best first.
+    let grasps: Vec<(Option<&str>, Isometry3<f64>)> = match taught_at_grasp(ctx) {
         true => (ctx.part.grasps.iter().take(MAX_GRASPS_TRIED).enumerate())
             .map(|(i, g)| ((i > 0).then_some(g.name.as_str()), g.part_from_tcp))
             .collect(),

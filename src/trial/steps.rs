@@ -455,7 +455,6 @@ fn planned_path<W: Kinematics>(world: &W, plan: Option<&crate::dmp::SkillPlan>) 
     .unwrap_or_default()
 }
 
-/// The trial: the steps in order; a step that fails ends it with its result.
 /// [`checked_plan`]; when every plan at the scenario's opening is refused, again with the
 /// fingers opened only as wide as the grasps need (they close to it as the arm moves).
 fn plan_with_fallback_opening(
@@ -478,6 +477,7 @@ fn plan_with_fallback_opening(
     }
 }
 
+/// The trial: the steps in order; a step that fails ends it with its result.
 pub(super) fn trial_steps(
     ctx: &mut TrialContext<'_>,
     index: usize,

@@ -59,7 +59,13 @@ impl World {
     /// The gap between the pads the gripper opens to now (m).
     pub fn gripper_opening(&self) -> f64 {
         let q: Vec<f64> = self.robot.finger_axes.iter().map(|a| a.open).collect();
-        sides(&self.finger_boxes(&q)).map_or(f64::NAN, |(p, m)| (p.mins.y - m.maxs.y) as f64)
+        self.pad_gap(&q)
+    }
+
+    /// The gap between the pads with the gripper joints at `positions` (m; NaN when the
+    /// fingers are not on both sides of the tool).
+    fn pad_gap(&self, positions: &[f64]) -> f64 {
+        sides(&self.finger_boxes(positions)).map_or(f64::NAN, |(p, m)| (p.mins.y - m.maxs.y) as f64)
     }
 
     /// Opens the gripper from now on only as wide as `width_m` between the pads (at least;
@@ -71,8 +77,7 @@ impl World {
             let q: Vec<f64> = (w.robot.finger_axes.iter())
                 .map(|a| a.closed + t * (a.full_open - a.closed))
                 .collect();
-            let boxes = w.finger_boxes(&q);
-            sides(&boxes).map_or(f64::NAN, |(p, m)| (p.mins.y - m.maxs.y) as f64)
+            w.pad_gap(&q)
         };
         let full = gap_at(self, 1.0);
         let t = if !(width_m < full) {
