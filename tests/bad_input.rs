@@ -201,6 +201,11 @@ fn malformed_urdfs_meshes_and_parts_give_one_clear_line() {
         ),
         (
             "part",
+            "parts/nan_origin.yaml",
+            &["origin", "position and rpy must be finite"],
+        ),
+        (
+            "part",
             "parts/huge_segments.yaml",
             &["collision[0]", "segments 4000000000", "3 to 256"],
         ),
