@@ -202,7 +202,7 @@ fn malformed_urdfs_meshes_and_parts_give_one_clear_line() {
         (
             "part",
             "parts/nan_origin.yaml",
-            &["origin", "position and rpy must be finite"],
+            &["nan_origin.yaml:3", "non-finite"],
         ),
         (
             "part",
