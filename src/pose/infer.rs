@@ -18,7 +18,7 @@ pub use super::model::{
     ARCHITECTURE, DatasetRef, Estimate, MODEL_JSON, MODEL_PLY, ModelInfo, PoseEstimator,
     StageTimes, WEIGHTS,
 };
-use super::silhouette::{HIDDEN_WEIGHT, SilhouetteModel, fit_silhouette, on_two_cores};
+use super::silhouette::{SilhouetteModel, occlusion_aware_fit, on_two_cores};
 
 /// The trained network with its description.
 pub struct PvNetEstimator {
@@ -440,7 +440,8 @@ impl PvNetEstimator {
     /// ray (and in tilt), while the segmentation is sharp: first slide the pose along its ray
     /// until the model's silhouette has the segmented area (the area scales as 1/z²), then a
     /// local search of the 6 pose parameters for the best overlap of the model's silhouette
-    /// with the segmented part ([`fit_silhouette`]), both in the crop's pixels.
+    /// with the segmented part (on plain IoU, or occlusion-aware when that fits poorly:
+    /// [`occlusion_aware_fit`]), both in the crop's pixels.
     fn refine(
         &self,
         mut pose: nalgebra::Isometry3<f64>,
@@ -469,7 +470,7 @@ impl PvNetEstimator {
             }
         }
         if self.refine_silhouette {
-            pose = fit_silhouette(model, &pose, k, crop, &seg, HIDDEN_WEIGHT).0;
+            pose = occlusion_aware_fit(model, &pose, k, crop, &seg);
         }
         pose
     }

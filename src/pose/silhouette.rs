@@ -125,6 +125,30 @@ pub(super) fn fit_silhouette(
     )
 }
 
+/// The silhouette fit of a pose: on plain IoU, which is unbiased for a part in full view, and
+/// when that fit's IoU stays below [`PLAIN_FIT_ACCEPT`] — the part is likely partly hidden,
+/// and plain IoU shrinks its outline onto the visible remainder — the occlusion-aware fit
+/// ([`HIDDEN_WEIGHT`]) from the same start instead.
+pub(super) fn occlusion_aware_fit(
+    model: &SilhouetteModel,
+    start: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+) -> Isometry3<f64> {
+    let (plain, iou) = fit_silhouette(model, start, k, crop, seg, 1.0);
+    if iou >= PLAIN_FIT_ACCEPT {
+        return plain;
+    }
+    fit_silhouette(model, start, k, crop, seg, HIDDEN_WEIGHT).0
+}
+
+/// The IoU above which the plain fit is kept (see [`occlusion_aware_fit`]). On the three
+/// reference parts' held-out splits (BENCHMARKS.md) plain-then-weighted placed 95 / 78 / 66 %
+/// within ADD-S where the weighted fit alone placed 92 / 65 / 53 % (bushing, bracket, nut);
+/// 0.85 and 0.9 gave the same.
+const PLAIN_FIT_ACCEPT: f64 = 0.9;
+
 /// How much a model-silhouette pixel outside the segmentation counts against a pose,
 /// relative to a segmented pixel outside the silhouette. Less than one: the part may be partly
 /// hidden (by a box beside it, the tray's wall), and a hidden part's model rightly covers pixels
@@ -340,6 +364,63 @@ mod tests {
             "plain IoU: depth error {:.1} mm → {:.1} mm",
             depth_err(&start) * 1e3,
             depth_err(&plain) * 1e3
+        );
+        // The fit the estimator uses sees the poor plain fit (IoU 0.85) and falls back to the
+        // weighted one, which brings the part back.
+        let used = occlusion_aware_fit(&model, &start, &k, &crop, &seen);
+        let weighted = fit_silhouette(&model, &start, &k, &crop, &seen, HIDDEN_WEIGHT).0;
+        assert_eq!(used, weighted);
+        assert!(
+            depth_err(&used) < 0.75 * depth_err(&start),
+            "occlusion-aware fit: depth error {:.1} mm → {:.1} mm",
+            depth_err(&start) * 1e3,
+            depth_err(&used) * 1e3
+        );
+    }
+
+    #[test]
+    fn a_part_in_full_view_is_fitted_without_the_occlusion_weights_bias_towards_the_camera() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = part_box();
+        let model = SilhouetteModel::new(mesh.clone());
+        let (mut used_err, mut weighted_err) = (0.0, 0.0);
+        for i in 0..6 {
+            let truth = Isometry3::from_parts(
+                Translation3::new(0.004, 0.002, 0.2),
+                UnitQuaternion::from_euler_angles(2.0 + 0.1 * i as f64, 0.4, 0.6 * i as f64),
+            );
+            let (u, v) = k
+                .project(&(truth * Point3::new(0.0, 0.0, 0.017)))
+                .expect("in view");
+            let crop = Crop::square(u, v, 150.0, 128);
+            let mut seg = BitMask::new(128, 128);
+            model.draw(&truth, &k, &crop, &mut seg, &mut Vec::new());
+            // A segmentation one pixel fat all round, as a network's runs at the part's edges.
+            let mut fat = seg.clone();
+            for y in 1..127 {
+                for x in 1..127 {
+                    if [(0, 1), (2, 1), (1, 0), (1, 2)]
+                        .iter()
+                        .any(|&(dx, dy)| seg.get(x + dx - 1, y + dy - 1))
+                    {
+                        fat.set(x, y);
+                    }
+                }
+            }
+            let start = Isometry3::from_parts(
+                Translation3::from(truth.translation.vector * 1.03),
+                truth.rotation,
+            );
+            let dz =
+                |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
+            used_err += dz(&occlusion_aware_fit(&model, &start, &k, &crop, &fat));
+            weighted_err += dz(&fit_silhouette(&model, &start, &k, &crop, &fat, HIDDEN_WEIGHT).0);
+        }
+        assert!(
+            used_err < 0.9 * weighted_err,
+            "mean depth error {:.2} mm, weighted fit alone {:.2} mm",
+            used_err / 6.0 * 1e3,
+            weighted_err / 6.0 * 1e3
         );
     }
 }
