@@ -404,9 +404,15 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
     sha256_hex(v.to_string().as_bytes())
 }
 
-/// The hash of what a model is made from: the dataset manifest and the training settings.
+/// How training labels the keypoints; a model labelled otherwise is stale. `turned-n-fold`: an
+/// n-fold symmetric part's keypoints labelled as a turned part's
+/// ([`crate::pose::model::TurnedLabels`]; the models before it used the dataset's poses).
+const KEYPOINT_LABELS: &str = "turned-n-fold";
+
+/// The hash of what a model is made from: the dataset manifest, the training settings and how
+/// the keypoints are labelled.
 pub fn model_inputs_hash(dataset_manifest_sha: &str, cfg: &TrainingConfig, seed: u64) -> String {
-    let settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
+    let settings = serde_json::json!({ "dataset": dataset_manifest_sha, "labels": KEYPOINT_LABELS, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
     sha256_hex(settings.to_string().as_bytes())
 }
 

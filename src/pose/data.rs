@@ -362,10 +362,13 @@ pub struct Example {
     pub vectors: Vec<f32>,
 }
 
-/// A randomly cropped, colour-jittered training example of `sample`.
+/// A randomly cropped, colour-jittered training example of `sample`, its keypoints placed by
+/// `label` (`camera_from_part`: the sample's pose, or that pose turned for an n-fold part's
+/// labels, [`super::model::TurnedLabels`]).
 pub fn training_example<R: Rng>(
     ds: &PoseDataset,
     sample: &Sample,
+    label: &Isometry3<f64>,
     keypoints: &[Point3<f64>],
     size: u32,
     augment: bool,
@@ -399,13 +402,14 @@ pub fn training_example<R: Rng>(
         }
         None => Crop::square(w as f64 / 2.0, h as f64 / 2.0, h as f64, size),
     };
-    example_from_crop(ds, sample, keypoints, &crop, augment, rng)
+    example_from_crop(ds, sample, label, keypoints, &crop, augment, rng)
 }
 
-/// The example for a given crop.
+/// The example for a given crop (`label` as in [`training_example`]).
 pub fn example_from_crop<R: Rng>(
     ds: &PoseDataset,
     sample: &Sample,
+    label: &Isometry3<f64>,
     keypoints: &[Point3<f64>],
     crop: &Crop,
     augment: bool,
@@ -437,7 +441,7 @@ pub fn example_from_crop<R: Rng>(
     normalise(&mut input);
     let mut m = vec![false; plane];
     crop.sample_mask(&sample.mask, w, h, &mut m);
-    let kp: Vec<Vector2<f64>> = project(&ds.k, &sample.pose, keypoints)
+    let kp: Vec<Vector2<f64>> = project(&ds.k, label, keypoints)
         .into_iter()
         .map(|p| crop.to_crop(p))
         .collect();

@@ -18,7 +18,7 @@ pub use super::model::{
     ARCHITECTURE, DatasetRef, Estimate, MODEL_JSON, MODEL_PLY, ModelInfo, PoseEstimator,
     StageTimes, WEIGHTS,
 };
-use super::silhouette::{SilhouetteModel, occlusion_aware_fit, on_two_cores};
+use super::silhouette::{SilhouetteModel, best_turn, occlusion_aware_fit, on_two_cores};
 
 /// The trained network with its description.
 pub struct PvNetEstimator {
@@ -127,46 +127,7 @@ impl PvNetEstimator {
                 ),
             });
         }
-        // The same ranges the scenario's training settings allow: a hand-edited or hostile
-        // model.json must be an error here, not a panic inside libtorch or a huge allocation.
-        let bad = |message: String| PoseError::BadFile {
-            path: mj.clone(),
-            message,
-        };
-        if !(4..=256).contains(&info.net.base_channels) {
-            return Err(bad(format!(
-                "net.base_channels {}: expected 4 to 256",
-                info.net.base_channels
-            )));
-        }
-        if !(4..=64).contains(&info.net.keypoints) {
-            return Err(bad(format!(
-                "net.keypoints {}: expected 4 to 64",
-                info.net.keypoints
-            )));
-        }
-        if info.keypoints.len() as i64 != info.net.keypoints {
-            return Err(bad(format!(
-                "{} keypoints listed for a net with {}",
-                info.keypoints.len(),
-                info.net.keypoints
-            )));
-        }
-        if info.keypoints.iter().flatten().any(|c| !c.is_finite()) {
-            return Err(bad("keypoints: expected finite coordinates".into()));
-        }
-        if !(info.crop_fill > 0.05 && info.crop_fill <= 1.0) {
-            return Err(bad(format!(
-                "crop_fill {}: expected a fraction in (0.05, 1]",
-                info.crop_fill
-            )));
-        }
-        if !info.input_size.is_multiple_of(8) || !(32..=1024).contains(&info.input_size) {
-            return Err(bad(format!(
-                "input_size {}: expected a multiple of 8 from 32 to 1024",
-                info.input_size
-            )));
-        }
+        check_info(&info, &mj)?;
         let mut vs = nn::VarStore::new(device);
         let net = PvNet::new(&vs.root(), info.net);
         let wp = dir.join(WEIGHTS);
@@ -469,11 +430,79 @@ impl PvNetEstimator {
                 break;
             }
         }
+        if let Some(axis) = self
+            .info
+            .turned_labels
+            .and_then(|t| Some((t.unit_axis()?, t.order)))
+        {
+            pose = best_turn(model, &pose, k, crop, &seg, axis);
+        }
         if self.refine_silhouette {
             pose = occlusion_aware_fit(model, &pose, k, crop, &seg);
         }
         pose
     }
+}
+
+/// The ranges the scenario's training settings allow, checked on a loaded `model.json` (`mj`):
+/// a hand-edited or hostile one must be an error here, not a panic inside libtorch or a huge
+/// allocation.
+fn check_info(info: &ModelInfo, mj: &Path) -> Result<(), PoseError> {
+    // The same ranges the scenario's training settings allow: a hand-edited or hostile
+    // model.json must be an error here, not a panic inside libtorch or a huge allocation.
+    let bad = |message: String| PoseError::BadFile {
+        path: mj.to_path_buf(),
+        message,
+    };
+    if !(4..=256).contains(&info.net.base_channels) {
+        return Err(bad(format!(
+            "net.base_channels {}: expected 4 to 256",
+            info.net.base_channels
+        )));
+    }
+    if !(4..=64).contains(&info.net.keypoints) {
+        return Err(bad(format!(
+            "net.keypoints {}: expected 4 to 64",
+            info.net.keypoints
+        )));
+    }
+    if info.keypoints.len() as i64 != info.net.keypoints {
+        return Err(bad(format!(
+            "{} keypoints listed for a net with {}",
+            info.keypoints.len(),
+            info.net.keypoints
+        )));
+    }
+    if info.keypoints.iter().flatten().any(|c| !c.is_finite()) {
+        return Err(bad("keypoints: expected finite coordinates".into()));
+    }
+    if !(info.crop_fill > 0.05 && info.crop_fill <= 1.0) {
+        return Err(bad(format!(
+            "crop_fill {}: expected a fraction in (0.05, 1]",
+            info.crop_fill
+        )));
+    }
+    if !info.input_size.is_multiple_of(8) || !(32..=1024).contains(&info.input_size) {
+        return Err(bad(format!(
+            "input_size {}: expected a multiple of 8 from 32 to 1024",
+            info.input_size
+        )));
+    }
+    if let Some(t) = info.turned_labels {
+        if t.unit_axis().is_none() {
+            return Err(bad(format!(
+                "turned_labels.axis {:?}: expected a finite, non-zero direction",
+                t.axis
+            )));
+        }
+        if !(2..=64).contains(&t.order) {
+            return Err(bad(format!(
+                "turned_labels.order {}: expected 2 to 64",
+                t.order
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The predicted mask at full resolution, from the crop's part pixels `idx`.
@@ -543,12 +572,19 @@ mod tests {
             epochs: 1,
             simrig: crate::VERSION.into(),
             inputs_hash: String::new(),
+            turned_labels: None,
+        };
+        let turned = |axis: [f64; 3], order: u32| ModelInfo {
+            turned_labels: Some(super::super::model::TurnedLabels { axis, order }),
+            ..info(16, 128, 0.7)
         };
         for (info, mention) in [
             (info(-1, 128, 0.7), "base_channels -1"),
             (info(100_000, 128, 0.7), "base_channels 100000"),
             (info(16, 65_536, 0.7), "input_size 65536"),
             (info(16, 128, -5.0), "crop_fill -5"),
+            (turned([0.0, 0.0, 0.0], 6), "turned_labels.axis"),
+            (turned([0.0, 0.0, 1.0], 1), "turned_labels.order 1"),
         ] {
             std::fs::write(
                 dir.path().join(MODEL_JSON),

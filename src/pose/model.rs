@@ -41,6 +41,56 @@ pub struct ModelInfo {
     pub simrig: String,
     /// Hash of the inputs that made this model (dataset manifest + training settings).
     pub inputs_hash: String,
+    /// For a part with an n-fold symmetry: the keypoints were labelled as if the part were
+    /// turned (see [`TurnedLabels`]). Absent: labelled with the dataset's own poses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turned_labels: Option<TurnedLabels>,
+}
+
+/// Keypoint labels of an n-fold symmetric part posed as a turned part's: each training pose is
+/// turned about the axis so that the camera lies at the axis's azimuth 0
+/// ([`crate::dataset::sampling::canonical_label`] with a continuous symmetry). The keypoints then
+/// depend only on where the camera is relative to the axis, not on which way the part's n
+/// faces point, which a network learns as well as it does for a turned part; with the dataset's
+/// n-fold labels (the camera within ±π/n) views either side of a sector's edge look alike but
+/// are labelled 2π/n apart. The turn within a sector is then found from the silhouette.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct TurnedLabels {
+    /// The symmetry axis in the part frame (through its origin).
+    pub axis: [f64; 3],
+    /// The symmetry's order n.
+    pub order: u32,
+}
+
+impl TurnedLabels {
+    /// For a part with `symmetry`: Some for an n-fold one.
+    pub fn for_symmetry(symmetry: &crate::assets::Symmetry) -> Option<Self> {
+        match symmetry {
+            crate::assets::Symmetry::Discrete { axis, order } if *order >= 2 => Some(Self {
+                axis: [axis.x, axis.y, axis.z],
+                order: *order,
+            }),
+            _ => None,
+        }
+    }
+
+    /// The axis as a unit vector (None when model.json's is not a usable direction).
+    pub fn unit_axis(&self) -> Option<nalgebra::Unit<nalgebra::Vector3<f64>>> {
+        let v = nalgebra::Vector3::from(self.axis);
+        (v.iter().all(|c| c.is_finite()) && v.norm() > 1e-6)
+            .then(|| nalgebra::Unit::new_normalize(v))
+    }
+
+    /// A training pose as the keypoints are labelled: turned about the axis.
+    pub fn label(&self, camera_from_part: &Isometry3<f64>) -> Isometry3<f64> {
+        match self.unit_axis() {
+            Some(axis) => crate::dataset::sampling::canonical_label(
+                camera_from_part,
+                &crate::assets::Symmetry::Continuous { axis },
+            ),
+            None => *camera_from_part,
+        }
+    }
 }
 
 /// A reference to the dataset a model was trained on.
@@ -98,4 +148,36 @@ pub trait PoseEstimator {
     /// Estimates `camera_from_part` from the image alone.
     /// `Err(PoseError::NotFound)` when the part is not in the image.
     fn estimate(&mut self, image: &Image, k: &Intrinsics) -> Result<Estimate, PoseError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assets::Symmetry;
+    use nalgebra::{Point3, Unit, Vector3};
+
+    #[test]
+    fn turned_labels_of_views_either_side_of_a_sector_edge_agree_where_the_datasets_do_not() {
+        let axis = Unit::new_normalize(Vector3::z());
+        let six = Symmetry::Discrete { axis, order: 6 };
+        let turned = TurnedLabels::for_symmetry(&six).expect("6-fold");
+        assert!(TurnedLabels::for_symmetry(&Symmetry::Continuous { axis }).is_none());
+        assert!(TurnedLabels::for_symmetry(&Symmetry::None).is_none());
+        // The camera 0.25 m away, 40° above the part, at azimuths 0.2° either side of 30°.
+        let view = |az_deg: f64| {
+            let (az, el) = (az_deg.to_radians(), 40f64.to_radians());
+            let eye = Point3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * 0.25;
+            Isometry3::look_at_rh(&eye, &Point3::origin(), &Vector3::z())
+        };
+        let (a, b) = (view(29.8), view(30.2));
+        let corner = Point3::new(0.0104, 0.0, 0.005);
+        let apart = |p: &Isometry3<f64>, q: &Isometry3<f64>| (p * corner - q * corner).norm();
+        let dataset = |p: &Isometry3<f64>| crate::dataset::sampling::canonical_label(p, &six);
+        assert!(apart(&dataset(&a), &dataset(&b)) > 0.008, "the dataset's labels jump");
+        assert!(
+            apart(&turned.label(&a), &turned.label(&b)) < 2e-4,
+            "turned labels move with the view: {} m",
+            apart(&turned.label(&a), &turned.label(&b))
+        );
+    }
 }

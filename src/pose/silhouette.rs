@@ -143,6 +143,39 @@ pub(super) fn occlusion_aware_fit(
     fit_silhouette(model, start, k, crop, seg, HIDDEN_WEIGHT).0
 }
 
+/// The turn about the axis of an n-fold symmetric part, within one sector of 2π/n, whose
+/// silhouette overlaps the segmentation best (plain IoU), for a pose from keypoints labelled
+/// as a turned part's ([`super::model::TurnedLabels`]): `pose` turned by it. [`TURN_STEPS`]
+/// turns, spaced evenly; the local search that follows refines between them.
+pub(super) fn best_turn(
+    model: &SilhouetteModel,
+    pose: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+    (axis, order): (nalgebra::Unit<Vector3<f64>>, u32),
+) -> Isometry3<f64> {
+    let sector = std::f64::consts::TAU / order.max(1) as f64;
+    let mut buf = BitMask::new(seg.width, seg.height);
+    let mut crossings = Vec::new();
+    let seg_count = seg.count() as f64;
+    let (mut best, mut best_score) = (*pose, f64::NEG_INFINITY);
+    for j in 0..TURN_STEPS {
+        let turn = sector * (j as f64 / TURN_STEPS as f64 - 0.5);
+        let cand = pose * UnitQuaternion::from_axis_angle(&axis, turn);
+        model.draw(&cand, k, crop, &mut buf, &mut crossings);
+        let (inter, _) = buf.overlap(seg);
+        let s = overlap_score(inter as f64, buf.count() as f64, seg_count, 1.0);
+        if s > best_score {
+            (best, best_score) = (cand, s);
+        }
+    }
+    best
+}
+
+/// Turns tried across one sector by [`best_turn`] (2.5° apart for a 6-fold part).
+const TURN_STEPS: usize = 24;
+
 /// The IoU above which the plain fit is kept (see [`occlusion_aware_fit`]). On the three
 /// reference parts' held-out splits (BENCHMARKS.md) plain-then-weighted placed 95 / 78 / 66 %
 /// within ADD-S where the weighted fit alone placed 92 / 65 / 53 % (bushing, bracket, nut);
@@ -376,6 +409,73 @@ mod tests {
             depth_err(&start) * 1e3,
             depth_err(&used) * 1e3
         );
+    }
+
+    /// A hexagonal prism (an M12 nut without its bore): 10.4 mm to the corners, 10.8 mm high.
+    fn hex_prism() -> crate::assets::TriMeshData {
+        let (r, h) = (0.0104, 0.0108);
+        let mut vertices = Vec::new();
+        for z in [0.0, h] {
+            for i in 0..6 {
+                let a = std::f64::consts::TAU * i as f64 / 6.0;
+                vertices.push(Point3::new(r * a.cos(), r * a.sin(), z));
+            }
+        }
+        vertices.push(Point3::new(0.0, 0.0, 0.0));
+        vertices.push(Point3::new(0.0, 0.0, h));
+        let mut triangles = Vec::new();
+        for i in 0..6u32 {
+            let j = (i + 1) % 6;
+            triangles.extend([
+                [13, 6 + i, 6 + j],
+                [12, j, i],
+                [i, j, 6 + j],
+                [i, 6 + j, 6 + i],
+            ]);
+        }
+        crate::assets::TriMeshData {
+            vertices,
+            triangles,
+        }
+    }
+
+    #[test]
+    fn the_turn_of_a_hex_prism_is_found_from_its_silhouette_within_a_step() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let mesh = hex_prism();
+        assert!(mesh.is_closed_outward());
+        let model = SilhouetteModel::new(mesh);
+        let axis = nalgebra::Unit::new_normalize(Vector3::z());
+        let sym = crate::assets::Symmetry::Discrete { axis, order: 6 };
+        // Seen from 30° to 70° above the part, a keypoint pose that has the turn wrong by up to
+        // ±28° (it knows the part only as turned about its axis).
+        for (i, (elev, off)) in [(0.55, 17.0), (0.8, -25.0), (1.2, 8.0), (0.7, 28.0)]
+            .into_iter()
+            .enumerate()
+        {
+            let truth = Isometry3::from_parts(
+                Translation3::new(0.003, -0.002, 0.22),
+                UnitQuaternion::from_euler_angles(
+                    -std::f64::consts::FRAC_PI_2 - elev,
+                    0.0,
+                    0.3 * i as f64,
+                ),
+            );
+            let (u, v) = k
+                .project(&(truth * Point3::new(0.0, 0.0, 0.005)))
+                .expect("in view");
+            let crop = Crop::square(u, v, 140.0, 128);
+            let mut seg = BitMask::new(128, 128);
+            model.draw(&truth, &k, &crop, &mut seg, &mut Vec::new());
+            let start = truth * UnitQuaternion::from_axis_angle(&axis, f64::to_radians(off));
+            let found = best_turn(&model, &start, &k, &crop, &seg, (axis, 6));
+            let err = crate::pose::metrics::rotation_error(&found.rotation, &truth.rotation, &sym);
+            assert!(
+                err.to_degrees() <= 1.3,
+                "elevation {elev} rad, off {off}°: {:.1}°",
+                err.to_degrees()
+            );
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ use super::infer::{
 };
 use super::keypoints::pvnet_keypoints;
 use super::metrics::{ADD_THRESHOLD, add_s, model_points};
+use super::model::TurnedLabels;
 use super::net::{NetConfig, PvNet};
 use nalgebra::Point3;
 use rand::seq::SliceRandom;
@@ -44,6 +45,9 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Fraction of the crop the part fills at inference.
     pub crop_fill: f64,
+    /// Label the keypoints as a turned part's (a part with an n-fold symmetry; see
+    /// [`TurnedLabels`]).
+    pub turned_labels: Option<TurnedLabels>,
 }
 
 impl Default for TrainConfig {
@@ -61,6 +65,7 @@ impl Default for TrainConfig {
             seed: 0,
             threads: 0,
             crop_fill: super::data::FILL,
+            turned_labels: None,
         }
     }
 }
@@ -250,7 +255,9 @@ fn make_batches(
                 n: chunk.len(),
             };
             for &i in chunk {
-                let ex = training_example(ds, &ds.samples[i], kps, cfg.input_size, true, &mut rng);
+                let s = &ds.samples[i];
+                let label = cfg.turned_labels.map_or(s.pose, |t| t.label(&s.pose));
+                let ex = training_example(ds, s, &label, kps, cfg.input_size, true, &mut rng);
                 b.input.extend_from_slice(&ex.input);
                 b.mask.extend_from_slice(&ex.mask);
                 b.vectors.extend_from_slice(&ex.vectors);
@@ -406,6 +413,7 @@ fn model_info(
         epochs: 0,
         simrig: crate::VERSION.into(),
         inputs_hash: inputs_hash.into(),
+        turned_labels: cfg.turned_labels,
     }
 }
 

@@ -124,8 +124,13 @@ impl Curves {
 }
 
 /// The training settings of the net from the scenario's (`epochs` overrides its count).
-fn train_config(scenario: &Scenario, tc: &TrainingConfig, epochs: Option<usize>) -> TrainConfig {
-    TrainConfig {
+fn train_config(
+    scenario: &Scenario,
+    tc: &TrainingConfig,
+    epochs: Option<usize>,
+) -> Result<TrainConfig, StageError> {
+    let symmetry = crate::world::scenario_part(scenario)?.symmetry;
+    Ok(TrainConfig {
         input_size: tc.input_size,
         epochs: epochs.unwrap_or(tc.epochs),
         batch: tc.batch.max(1),
@@ -138,7 +143,8 @@ fn train_config(scenario: &Scenario, tc: &TrainingConfig, epochs: Option<usize>)
         seed: scenario.file.seed,
         threads: tc.threads,
         crop_fill: crate::pose::data::FILL,
-    }
+        turned_labels: crate::pose::model::TurnedLabels::for_symmetry(&symmetry),
+    })
 }
 
 /// The model folder to continue from: `out`, when asked to resume and it holds a model.
@@ -176,7 +182,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         .clone()
         .unwrap_or_else(|| artefacts.model().to_path_buf());
     let ds = super::progress::load_dataset(&ds_dir, opts.limit, opts.progress)?;
-    let cfg = train_config(scenario, &tc, opts.epochs);
+    let cfg = train_config(scenario, &tc, opts.epochs)?;
     let msha = manifest_sha(&ds_dir);
     let hash = model_inputs_hash(
         &msha,
