@@ -173,7 +173,10 @@ mod tests {
         let corner = Point3::new(0.0104, 0.0, 0.005);
         let apart = |p: &Isometry3<f64>, q: &Isometry3<f64>| (p * corner - q * corner).norm();
         let dataset = |p: &Isometry3<f64>| crate::dataset::sampling::canonical_label(p, &six);
-        assert!(apart(&dataset(&a), &dataset(&b)) > 0.008, "the dataset's labels jump");
+        assert!(
+            apart(&dataset(&a), &dataset(&b)) > 0.008,
+            "the dataset's labels jump"
+        );
         assert!(
             apart(&turned.label(&a), &turned.label(&b)) < 2e-4,
             "turned labels move with the view: {} m",
