@@ -404,15 +404,20 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
     sha256_hex(v.to_string().as_bytes())
 }
 
-/// How training labels the keypoints; a model labelled otherwise is stale. `turned-n-fold`: an
-/// n-fold symmetric part's keypoints labelled as a turned part's
-/// ([`crate::pose::model::TurnedLabels`]; the models before it used the dataset's poses).
-const KEYPOINT_LABELS: &str = "turned-n-fold";
-
-/// The hash of what a model is made from: the dataset manifest, the training settings and how
-/// the keypoints are labelled.
-pub fn model_inputs_hash(dataset_manifest_sha: &str, cfg: &TrainingConfig, seed: u64) -> String {
-    let settings = serde_json::json!({ "dataset": dataset_manifest_sha, "labels": KEYPOINT_LABELS, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
+/// The hash of what a model is made from: the dataset manifest, the training settings and, for
+/// an n-fold symmetric part, that its keypoints are labelled as a turned part's
+/// ([`crate::pose::model::TurnedLabels`]; its models from before, labelled with the dataset's
+/// poses, are stale; other parts' hashes are unchanged).
+pub fn model_inputs_hash(
+    dataset_manifest_sha: &str,
+    cfg: &TrainingConfig,
+    seed: u64,
+    turned: Option<crate::pose::model::TurnedLabels>,
+) -> String {
+    let mut settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
+    if let Some(t) = turned {
+        settings["labels"] = serde_json::json!({ "turned_about": t.axis, "order": t.order });
+    }
     sha256_hex(settings.to_string().as_bytes())
 }
 
@@ -504,8 +509,16 @@ mod tests {
         assert_eq!(a.dataset_freshness(&other), Freshness::Stale);
         // The model hash follows the manifest's bytes.
         let tc = TrainingConfig::default();
-        let h = model_inputs_hash(&manifest_sha(a.dataset()), &tc, 7);
-        assert_ne!(h, model_inputs_hash("", &tc, 7));
+        let h = model_inputs_hash(&manifest_sha(a.dataset()), &tc, 7, None);
+        assert_ne!(h, model_inputs_hash("", &tc, 7, None));
+        let six = crate::pose::model::TurnedLabels {
+            axis: [0.0, 0.0, 1.0],
+            order: 6,
+        };
+        assert_ne!(
+            h,
+            model_inputs_hash(&manifest_sha(a.dataset()), &tc, 7, Some(six))
+        );
         assert_eq!(a.model_freshness(&h, tc.epochs), Freshness::Missing);
     }
 }

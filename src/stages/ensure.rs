@@ -131,7 +131,15 @@ fn ensure_model(
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<bool, StageError> {
     let tc = super::training_config(scenario);
-    let want = model_inputs_hash(&manifest_sha(artefacts.dataset()), &tc, scenario.file.seed);
+    let turned = crate::pose::model::TurnedLabels::for_symmetry(
+        &crate::world::scenario_part(scenario)?.symmetry,
+    );
+    let want = model_inputs_hash(
+        &manifest_sha(artefacts.dataset()),
+        &tc,
+        scenario.file.seed,
+        turned,
+    );
     let freshness = artefacts.model_freshness(&want, tc.epochs);
     if freshness == Freshness::Current {
         return Ok(false);

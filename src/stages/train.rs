@@ -191,6 +191,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
             ..tc.clone()
         },
         scenario.file.seed,
+        cfg.turned_labels,
     );
     let steps =
         (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
