@@ -430,12 +430,8 @@ impl PvNetEstimator {
                 break;
             }
         }
-        if let Some(axis) = self
-            .info
-            .turned_labels
-            .and_then(|t| Some((t.unit_axis()?, t.order)))
-        {
-            pose = best_turn(model, &pose, k, crop, &seg, axis);
+        if let Some(turned) = &self.info.turned_labels {
+            pose = best_turn(model, &pose, k, crop, &seg, turned);
         }
         if self.refine_silhouette {
             pose = occlusion_aware_fit(model, &pose, k, crop, &seg);
@@ -448,8 +444,6 @@ impl PvNetEstimator {
 /// a hand-edited or hostile one must be an error here, not a panic inside libtorch or a huge
 /// allocation.
 fn check_info(info: &ModelInfo, mj: &Path) -> Result<(), PoseError> {
-    // The same ranges the scenario's training settings allow: a hand-edited or hostile
-    // model.json must be an error here, not a panic inside libtorch or a huge allocation.
     let bad = |message: String| PoseError::BadFile {
         path: mj.to_path_buf(),
         message,

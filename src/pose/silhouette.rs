@@ -145,27 +145,27 @@ pub(super) fn occlusion_aware_fit(
 
 /// The turn about the axis of an n-fold symmetric part, within one sector of 2π/n, whose
 /// silhouette overlaps the segmentation best (plain IoU), for a pose from keypoints labelled
-/// as a turned part's ([`super::model::TurnedLabels`]): `pose` turned by it. [`TURN_STEPS`]
-/// turns, spaced evenly; the local search that follows refines between them.
+/// as a turned part's (`turned`): `pose` turned by it. [`TURN_STEPS`] turns, spaced evenly;
+/// the local search that follows refines between them. `pose` itself when `turned`'s axis is
+/// not a direction (model.json is checked for that when loaded).
 pub(super) fn best_turn(
     model: &SilhouetteModel,
     pose: &Isometry3<f64>,
     k: &Intrinsics,
     crop: &Crop,
     seg: &BitMask,
-    (axis, order): (nalgebra::Unit<Vector3<f64>>, u32),
+    turned: &super::model::TurnedLabels,
 ) -> Isometry3<f64> {
-    let sector = std::f64::consts::TAU / order.max(1) as f64;
-    let mut buf = BitMask::new(seg.width, seg.height);
-    let mut crossings = Vec::new();
-    let seg_count = seg.count() as f64;
+    let Some(axis) = turned.unit_axis() else {
+        return *pose;
+    };
+    let sector = std::f64::consts::TAU / turned.order.max(1) as f64;
+    let mut scorer = Scorer::new(model, k, crop, seg);
     let (mut best, mut best_score) = (*pose, f64::NEG_INFINITY);
     for j in 0..TURN_STEPS {
         let turn = sector * (j as f64 / TURN_STEPS as f64 - 0.5);
         let cand = pose * UnitQuaternion::from_axis_angle(&axis, turn);
-        model.draw(&cand, k, crop, &mut buf, &mut crossings);
-        let (inter, _) = buf.overlap(seg);
-        let s = overlap_score(inter as f64, buf.count() as f64, seg_count, 1.0);
+        let s = scorer.score(&cand, 1.0);
         if s > best_score {
             (best, best_score) = (cand, s);
         }
@@ -179,7 +179,7 @@ const TURN_STEPS: usize = 24;
 /// The IoU above which the plain fit is kept (see [`occlusion_aware_fit`]). On the three
 /// reference parts' held-out splits (BENCHMARKS.md) plain-then-weighted placed 95 / 78 / 66 %
 /// within ADD-S where the weighted fit alone placed 92 / 65 / 53 % (bushing, bracket, nut);
-/// 0.85 and 0.9 gave the same.
+/// 0.85 and 0.95 placed within three images of 0.9.
 const PLAIN_FIT_ACCEPT: f64 = 0.9;
 
 /// How much a model-silhouette pixel outside the segmentation counts against a pose,
@@ -202,6 +202,50 @@ fn overlap_score(inter: f64, sil: f64, seg: f64, hidden_weight: f64) -> f64 {
     if den <= 0.0 { 0.0 } else { inter / den }
 }
 
+/// The [`overlap_score`] of the model's silhouette at any pose with one segmentation, in crop
+/// pixels, with the buffers the drawing reuses.
+struct Scorer<'a> {
+    model: &'a SilhouetteModel,
+    k: &'a Intrinsics,
+    crop: &'a Crop,
+    seg: &'a BitMask,
+    seg_count: f64,
+    buf: BitMask,
+    crossings: Vec<(i64, f64, i32)>,
+}
+
+impl<'a> Scorer<'a> {
+    fn new(
+        model: &'a SilhouetteModel,
+        k: &'a Intrinsics,
+        crop: &'a Crop,
+        seg: &'a BitMask,
+    ) -> Self {
+        Self {
+            model,
+            k,
+            crop,
+            seg,
+            seg_count: seg.count() as f64,
+            buf: BitMask::new(seg.width, seg.height),
+            crossings: Vec::new(),
+        }
+    }
+
+    /// The score of the silhouette at `pose`; `hidden_weight` as in [`overlap_score`].
+    fn score(&mut self, pose: &Isometry3<f64>, hidden_weight: f64) -> f64 {
+        self.model
+            .draw(pose, self.k, self.crop, &mut self.buf, &mut self.crossings);
+        let (inter, _) = self.buf.overlap(self.seg);
+        overlap_score(
+            inter as f64,
+            self.buf.count() as f64,
+            self.seg_count,
+            hidden_weight,
+        )
+    }
+}
+
 /// Local search (coordinate descent with shrinking steps) of the pose's 6 parameters — the
 /// translation in the camera frame and small rotations about the camera axes through the part —
 /// for the best [`overlap_score`] of the model's silhouette with the segmentation `seg`, in crop
@@ -217,16 +261,9 @@ fn search_silhouette(
     max_evals: usize,
     hidden_weight: f64,
 ) -> (Isometry3<f64>, f64) {
-    let mut buf = BitMask::new(seg.width, seg.height);
-    let mut crossings = Vec::new();
-    let seg_count = seg.count() as f64;
-    let mesh = &model.mesh;
-    let mut score = |p: &Isometry3<f64>| -> f64 {
-        model.draw(p, k, crop, &mut buf, &mut crossings);
-        let (inter, _) = buf.overlap(seg);
-        overlap_score(inter as f64, buf.count() as f64, seg_count, hidden_weight)
-    };
-    let centre = centroid(mesh).coords;
+    let mut scorer = Scorer::new(model, k, crop, seg);
+    let mut score = |p: &Isometry3<f64>| scorer.score(p, hidden_weight);
+    let centre = centroid(&model.mesh).coords;
     let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
         let c = p * Point3::from(centre);
         let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
@@ -287,14 +324,7 @@ mod tests {
         crop: &Crop,
         seg: &BitMask,
     ) -> f64 {
-        let mut buf = BitMask::new(seg.width, seg.height);
-        SilhouetteModel::new(mesh.clone()).draw(p, k, crop, &mut buf, &mut Vec::new());
-        overlap_score(
-            buf.overlap(seg).0 as f64,
-            buf.count() as f64,
-            seg.count() as f64,
-            HIDDEN_WEIGHT,
-        )
+        Scorer::new(&SilhouetteModel::new(mesh.clone()), k, crop, seg).score(p, HIDDEN_WEIGHT)
     }
 
     #[test]
@@ -468,7 +498,11 @@ mod tests {
             let mut seg = BitMask::new(128, 128);
             model.draw(&truth, &k, &crop, &mut seg, &mut Vec::new());
             let start = truth * UnitQuaternion::from_axis_angle(&axis, f64::to_radians(off));
-            let found = best_turn(&model, &start, &k, &crop, &seg, (axis, 6));
+            let six = crate::pose::model::TurnedLabels {
+                axis: [0.0, 0.0, 1.0],
+                order: 6,
+            };
+            let found = best_turn(&model, &start, &k, &crop, &seg, &six);
             let err = crate::pose::metrics::rotation_error(&found.rotation, &truth.rotation, &sym);
             assert!(
                 err.to_degrees() <= 1.3,
