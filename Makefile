@@ -5,7 +5,8 @@
 #   make check  rustfmt, function and file sizes (scripts/check-size.py), clippy (-D warnings)
 #               and the build/test feature alignment
 #   make bench  benchmarks against PyBullet and movement_primitives (creates .venv)
-#   make robots the public robot descriptions the robot scenarios name (example-robot-data, PyPI)
+#   make robots the public robot descriptions the robot scenarios name (example-robot-data and
+#               airo-models, PyPI); prints the exports: eval "$$(make -s robots)"
 
 SCENARIO ?= scenarios/brass_bushing.yaml
 CARGO ?= cargo
@@ -22,10 +23,9 @@ deps:
 build: deps
 	LT=$$(scripts/setup-libtorch.sh) && LIBTORCH=$$LT $(CARGO) build --release --locked
 
-# A scenario that names its robot by package:// finds the installed descriptions on AMENT_PREFIX_PATH.
+# A scenario that names its robot by package:// finds the installed descriptions on the search path.
 demo: build
-	if grep -q 'package://example-robot-data' $(SCENARIO); then \
-	  P=$$(scripts/setup-robots.sh) && export AMENT_PREFIX_PATH=$$P$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}; fi; \
+	if grep -q 'package://' $(SCENARIO); then R=$$(scripts/setup-robots.sh) && eval "$$R"; fi; \
 	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN) run $(SCENARIO)
 	@echo "view: rerun recordings/brass_bushing/seed7-pvnet/run.rrd  (pip install rerun-sdk==0.36.3)"
 
@@ -48,4 +48,4 @@ assets:
 	python3 scripts/gen_assets.py
 
 robots:
-	@P=$$(scripts/setup-robots.sh) && echo "export AMENT_PREFIX_PATH=$$P$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}"
+	@scripts/setup-robots.sh

@@ -10,10 +10,10 @@ export LIBTORCH
 # The independent references some tests compare with (numpy/scipy, mcap, movement_primitives).
 SIMRIG_TEST_PYTHON="$("$(dirname "$0")/setup-test-refs.sh")" || exit 1
 export SIMRIG_TEST_PYTHON
-# The public robot descriptions (example-robot-data) the third-party robot tests name by
-# package:// URI, found through AMENT_PREFIX_PATH.
-ROBOTS_PREFIX="$("$(dirname "$0")/setup-robots.sh")" || exit 1
-export AMENT_PREFIX_PATH="$ROBOTS_PREFIX${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+# The public robot descriptions (example-robot-data, airo-models) the third-party robot tests
+# name by package:// URI, found through AMENT_PREFIX_PATH and SIMRIG_PACKAGE_PATH.
+ROBOTS_ENV="$("$(dirname "$0")/setup-robots.sh")" || exit 1
+eval "$ROBOTS_ENV"
 # The output goes to stdout as it comes and to a log the summary is counted from (tee to a
 # file of its own: teeing to /dev/stderr would truncate a log file stderr is redirected to).
 log="$(mktemp "${TMPDIR:-/tmp}/simrig-tests.XXXXXX")"

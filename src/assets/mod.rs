@@ -10,6 +10,8 @@ mod part;
 pub mod ply;
 mod robot;
 pub mod symmetry;
+mod tool;
+mod urdf_text;
 
 pub use kinematics::IkError;
 pub use material::PartMaterial;
@@ -18,3 +20,4 @@ pub use part::{
     CollisionShape, GraspFrame, MAX_DEFECTIVE_EDGES, MeshUnits, PartError, PartModel, Symmetry,
 };
 pub use robot::{JointKind, Mimic, RobotJoint, RobotModel, UrdfError};
+pub use tool::ToolMount;

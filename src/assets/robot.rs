@@ -4,6 +4,8 @@
 
 use super::mesh::{MeshError, load_mesh};
 use super::packages::PackagePath;
+use super::tool::{ToolMount, mount_tool};
+use super::urdf_text::read_urdf;
 use crate::math::rot_from_rpy;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use rapier3d_urdf::urdf_rs;
@@ -49,6 +51,18 @@ pub enum UrdfError {
         /// The mesh error.
         cause: MeshError,
     },
+}
+
+impl UrdfError {
+    /// The file the error is in.
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::Read { path, .. }
+            | Self::Parse { path, .. }
+            | Self::Invalid { path, .. }
+            | Self::Mesh { path, .. } => path,
+        }
+    }
 }
 
 /// The kind of a URDF joint simrig supports.
@@ -123,7 +137,9 @@ pub struct LinkInertial {
 pub struct RobotModel {
     /// The URDF path.
     pub path: PathBuf,
-    /// The parsed URDF, with mesh file names resolved to absolute paths.
+    /// The mounted tool's URDF path, if a tool description was mounted on the arm's.
+    pub tool_path: Option<PathBuf>,
+    /// The parsed URDF (with the tool's links and joints, if one is mounted), with mesh file names resolved to absolute paths.
     pub urdf: urdf_rs::Robot,
     /// Link names, in URDF order.
     pub links: Vec<String>,
@@ -137,131 +153,44 @@ pub struct RobotModel {
     pub parent_joint: Vec<Option<usize>>,
 }
 
-/// Deepest element nesting accepted in a URDF (real ones nest 4-6 deep); the XML parsers
-/// underneath recurse per level, so an adversarial file must be refused before they run.
-pub const MAX_XML_DEPTH: usize = 64;
-
-/// Checks that no element of an XML text nests deeper than `max`, in one linear scan that
-/// skips comments, CDATA, processing instructions and quoted attribute values.
-/// The error names the line of the first element too deep.
-pub fn check_xml_depth(text: &str, max: usize) -> Result<(), String> {
-    let b = text.as_bytes();
-    let mut depth = 0usize;
-    let mut i = 0usize;
-    let skip_to = |from: usize, end: &[u8]| -> usize {
-        b[from..]
-            .windows(end.len())
-            .position(|w| w == end)
-            .map_or(b.len(), |p| from + p + end.len())
-    };
-    while i < b.len() {
-        if b[i] != b'<' {
-            i += 1;
-            continue;
-        }
-        let rest = &b[i..];
-        if rest.starts_with(b"<!--") {
-            i = skip_to(i + 4, b"-->");
-        } else if rest.starts_with(b"<![CDATA[") {
-            i = skip_to(i + 9, b"]]>");
-        } else if rest.starts_with(b"<?") {
-            i = skip_to(i + 2, b"?>");
-        } else if rest.starts_with(b"<!") {
-            i = skip_to(i + 2, b">");
-        } else if rest.starts_with(b"</") {
-            depth = depth.saturating_sub(1);
-            i = skip_to(i + 2, b">");
-        } else {
-            // An opening tag: find its end outside quoted values.
-            let start = i;
-            let mut quote = None;
-            i += 1;
-            while i < b.len() {
-                match (quote, b[i]) {
-                    (None, b'"' | b'\'') => quote = Some(b[i]),
-                    (Some(q), c) if c == q => quote = None,
-                    (None, b'>') => break,
-                    _ => {}
-                }
-                i += 1;
-            }
-            let self_closing = i > 0 && i < b.len() && b[i - 1] == b'/';
-            if !self_closing {
-                depth += 1;
-                if depth > max {
-                    let line = 1 + b[..start].iter().filter(|&&c| c == b'\n').count();
-                    return Err(format!(
-                        "line {line}: elements nest more than {max} deep: expected a URDF \
-                         (<robot> with <link> and <joint> elements a few levels deep)"
-                    ));
-                }
-            }
-            i += 1;
-        }
-    }
-    Ok(())
-}
-
 impl RobotModel {
     /// Reads and checks a URDF: every joint names existing links, the links form one tree,
     /// masses and inertias are physical, limits are ordered, and every mesh loads.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
+        Self::load_with_tool(path, None)
+    }
+
+    /// [`RobotModel::load`] of an arm with a tool description mounted on one of its links
+    /// (both files as their packages ship them); the tool is checked on its own first, so its
+    /// errors name its file.
+    pub fn load_with_tool(path: &Path, tool: Option<&ToolMount>) -> Result<Self, UrdfError> {
         let mut urdf = read_urdf(path)?;
-        let invalid = |element: String, message: String| UrdfError::Invalid {
-            path: path.to_path_buf(),
-            element,
-            message,
-        };
-        if urdf.links.is_empty() {
-            return Err(invalid("robot".into(), "no <link> elements".into()));
+        if let Some(tool) = tool {
+            let mut tool_urdf = read_urdf(&tool.urdf)?;
+            let tool_root = check_structure(&tool.urdf, &tool_urdf)?.root;
+            let dir = tool.urdf.parent().unwrap_or(Path::new("."));
+            let packages = PackagePath::from_env();
+            for_each_mesh(&mut tool_urdf, |_, filename| {
+                *filename = resolve_mesh_path(&packages, dir, filename)
+                    .to_string_lossy()
+                    .into_owned();
+                Ok(())
+            })?;
+            let root_name = tool_urdf.links[tool_root].name.clone();
+            mount_tool(path, &mut urdf, tool_urdf, &root_name, tool)?;
         }
-        let mut index = HashMap::new();
-        for (i, l) in urdf.links.iter().enumerate() {
-            if index.insert(l.name.clone(), i).is_some() {
-                return Err(invalid(
-                    format!("link {:?}", l.name),
-                    "defined twice".into(),
-                ));
-            }
-        }
-        let inertials = urdf
-            .links
-            .iter()
-            .map(|l| link_inertial(l).map_err(|m| invalid(format!("link {:?}", l.name), m)))
-            .collect::<Result<Vec<_>, _>>()?;
-        let mut joints = Vec::with_capacity(urdf.joints.len());
-        let mut parent_joint: Vec<Option<usize>> = vec![None; urdf.links.len()];
-        let mut joint_names = HashSet::new();
-        for (ji, j) in urdf.joints.iter().enumerate() {
-            let el = format!("joint {:?}", j.name);
-            if !joint_names.insert(j.name.clone()) {
-                return Err(invalid(el, "defined twice".into()));
-            }
-            let joint = robot_joint(j, &index).map_err(|m| invalid(el.clone(), m))?;
-            if let Some(other) = parent_joint[joint.child] {
-                return Err(invalid(
-                    el,
-                    format!(
-                        "link {:?} already has parent joint {:?}: a URDF must be a tree",
-                        j.child.link, urdf.joints[other].name
-                    ),
-                ));
-            }
-            parent_joint[joint.child] = Some(ji);
-            joints.push(joint);
-        }
-        let root = tree_root(&urdf, &joints, &parent_joint).map_err(|(el, m)| invalid(el, m))?;
-        resolve_mimics(&urdf, &mut joints).map_err(|(el, m)| invalid(el, m))?;
+        let s = check_structure(path, &urdf)?;
         // Resolve and load every mesh now: rapier3d-urdf skips meshes it cannot load silently.
         resolve_meshes(path, &mut urdf)?;
         Ok(Self {
             path: path.to_path_buf(),
+            tool_path: tool.map(|t| t.urdf.clone()),
             links: urdf.links.iter().map(|l| l.name.clone()).collect(),
             urdf,
-            inertials,
-            joints,
-            root,
-            parent_joint,
+            inertials: s.inertials,
+            joints: s.joints,
+            root: s.root,
+            parent_joint: s.parent_joint,
         })
     }
 
@@ -343,27 +272,68 @@ impl RobotModel {
     }
 }
 
-/// Reads and parses a URDF file (bounded, UTF-8, nesting depth checked first).
-fn read_urdf(path: &Path) -> Result<urdf_rs::Robot, UrdfError> {
-    let parse = |message: String| UrdfError::Parse {
+/// What [`check_structure`] derives from a URDF.
+struct Structure {
+    inertials: Vec<LinkInertial>,
+    joints: Vec<RobotJoint>,
+    root: usize,
+    parent_joint: Vec<Option<usize>>,
+}
+
+/// Checks a URDF's structure (meshes aside): unique names, joints between existing links, one
+/// tree, physical inertias, ordered limits, mimics of actuated joints.
+fn check_structure(path: &Path, urdf: &urdf_rs::Robot) -> Result<Structure, UrdfError> {
+    let invalid = |element: String, message: String| UrdfError::Invalid {
         path: path.to_path_buf(),
+        element,
         message,
     };
-    let text = crate::input::read_bounded(path, crate::input::cap::URDF).map_err(|source| {
-        UrdfError::Read {
-            path: path.to_path_buf(),
-            cause: source,
-        }
-    })?;
-    let text = String::from_utf8(text)
-        .map_err(|_| parse("the file is not UTF-8 text (is it a binary file?)".into()))?;
-    if text.trim().is_empty() {
-        return Err(parse(
-            "the file is empty: expected a <robot> element".into(),
-        ));
+    if urdf.links.is_empty() {
+        return Err(invalid("robot".into(), "no <link> elements".into()));
     }
-    check_xml_depth(&text, MAX_XML_DEPTH).map_err(parse)?;
-    urdf_rs::read_from_string(&text).map_err(|e| parse(one_line(&e.to_string())))
+    let mut index = HashMap::new();
+    for (i, l) in urdf.links.iter().enumerate() {
+        if index.insert(l.name.clone(), i).is_some() {
+            return Err(invalid(
+                format!("link {:?}", l.name),
+                "defined twice".into(),
+            ));
+        }
+    }
+    let inertials = urdf
+        .links
+        .iter()
+        .map(|l| link_inertial(l).map_err(|m| invalid(format!("link {:?}", l.name), m)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut joints = Vec::with_capacity(urdf.joints.len());
+    let mut parent_joint: Vec<Option<usize>> = vec![None; urdf.links.len()];
+    let mut joint_names = HashSet::new();
+    for (ji, j) in urdf.joints.iter().enumerate() {
+        let el = format!("joint {:?}", j.name);
+        if !joint_names.insert(j.name.clone()) {
+            return Err(invalid(el, "defined twice".into()));
+        }
+        let joint = robot_joint(j, &index).map_err(|m| invalid(el.clone(), m))?;
+        if let Some(other) = parent_joint[joint.child] {
+            return Err(invalid(
+                el,
+                format!(
+                    "link {:?} already has parent joint {:?}: a URDF must be a tree",
+                    j.child.link, urdf.joints[other].name
+                ),
+            ));
+        }
+        parent_joint[joint.child] = Some(ji);
+        joints.push(joint);
+    }
+    let root = tree_root(urdf, &joints, &parent_joint).map_err(|(el, m)| invalid(el, m))?;
+    resolve_mimics(urdf, &mut joints).map_err(|(el, m)| invalid(el, m))?;
+    Ok(Structure {
+        inertials,
+        joints,
+        root,
+        parent_joint,
+    })
 }
 
 /// A link's mass and centre of mass, after checking that its inertia is a physical body's.
@@ -575,8 +545,24 @@ fn tree_root(
 fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let packages = PackagePath::from_env();
+    for_each_mesh(urdf, |link, filename| {
+        let resolved = resolve_mesh_path(&packages, dir, filename);
+        load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
+            path: path.to_path_buf(),
+            element: format!("link {link:?}"),
+            cause: source,
+        })?;
+        *filename = resolved.to_string_lossy().into_owned();
+        Ok(())
+    })
+}
+
+/// Calls `f(link name, mesh file name)` for every visual and collision mesh.
+fn for_each_mesh(
+    urdf: &mut urdf_rs::Robot,
+    mut f: impl FnMut(&str, &mut String) -> Result<(), UrdfError>,
+) -> Result<(), UrdfError> {
     for link in &mut urdf.links {
-        let el = format!("link {:?}", link.name);
         let geoms = link
             .visual
             .iter_mut()
@@ -584,13 +570,7 @@ fn resolve_meshes(path: &Path, urdf: &mut urdf_rs::Robot) -> Result<(), UrdfErro
             .chain(link.collision.iter_mut().map(|c| &mut c.geometry));
         for g in geoms {
             if let urdf_rs::Geometry::Mesh { filename, .. } = g {
-                let resolved = resolve_mesh_path(&packages, dir, filename);
-                load_mesh(&resolved).map_err(|source| UrdfError::Mesh {
-                    path: path.to_path_buf(),
-                    element: el.clone(),
-                    cause: source,
-                })?;
-                *filename = resolved.to_string_lossy().into_owned();
+                f(&link.name, filename)?;
             }
         }
     }
@@ -621,8 +601,4 @@ fn resolve_mesh_path(packages: &PackagePath, urdf_dir: &Path, filename: &str) ->
     }
     let f = filename.strip_prefix("file://").unwrap_or(filename);
     urdf_dir.join(f)
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }

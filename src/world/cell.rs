@@ -2,7 +2,7 @@
 
 use super::error::WorldError;
 use super::robot::{ControlMode, GripperCommand, JointState, Robot};
-use crate::assets::{CollisionShape, PartModel, RobotModel};
+use crate::assets::{CollisionShape, PartModel, RobotModel, ToolMount};
 use crate::math::{iso_from_pose, pose_from_iso, v32, v64};
 use crate::scenario::{CellConfig, Scenario};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -124,7 +124,37 @@ impl World {
                 },
             )
         })?;
-        let model = RobotModel::load(&urdf).map_err(|e| in_scenario("robot.urdf", e.into()))?;
+        let tool = f
+            .robot
+            .tool
+            .as_ref()
+            .map(|t| {
+                let urdf = scenario.resolve_asset(&t.urdf).map_err(|message| {
+                    in_scenario(
+                        "robot.tool.urdf",
+                        WorldError::Config {
+                            key: "robot.tool.urdf".into(),
+                            message,
+                        },
+                    )
+                })?;
+                Ok::<_, WorldError>(ToolMount {
+                    urdf,
+                    parent_link: t.parent_link.clone(),
+                    xyz: t.origin.position,
+                    rpy: t.origin.rpy,
+                    prefix: t.prefix.clone(),
+                })
+            })
+            .transpose()?;
+        let model = RobotModel::load_with_tool(&urdf, tool.as_ref()).map_err(|e| {
+            let key = if e.path() == urdf {
+                "robot.urdf"
+            } else {
+                "robot.tool.urdf"
+            };
+            in_scenario(key, e.into())
+        })?;
         let part = scenario_part(scenario)?;
         let mut world = Self::new(scenario, model, Some(part)).map_err(|e| match e {
             WorldError::Config { .. } => WorldError::InScenario {

@@ -302,12 +302,34 @@ pub struct RobotConfig {
     pub arm_joints: Option<Vec<String>>,
     /// Joint positions at the start of teaching and of every trial (rad / m), one per arm joint.
     pub home: Vec<f64>,
+    /// A tool description from its own package mounted on the arm (e.g. a Robotiq 2F-85 on a
+    /// UR flange); its links and joints join the robot, so `ee_link` and `gripper` may name them.
+    #[serde(default)]
+    pub tool: Option<ToolConfig>,
     /// The parallel-jaw gripper (omit for an arm without one).
     #[serde(default)]
     pub gripper: Option<GripperConfig>,
     /// Controller gains for the two joint control modes.
     #[serde(default)]
     pub control: ControlConfig,
+}
+
+/// A tool URDF bolted onto a link of the arm's URDF, both as their packages ship them.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ToolConfig {
+    /// The tool's URDF, relative to the scenario file or `package://<package>/<path>`; its
+    /// meshes resolve relative to it.
+    pub urdf: PathBuf,
+    /// The arm link the tool is mounted on (e.g. `tool0`, `flange`).
+    pub parent_link: String,
+    /// The tool's root link in `parent_link`'s frame (default: coincident).
+    #[serde(default)]
+    pub origin: PoseConfig,
+    /// Prepended to the tool's link and joint names (default none); needed when the two
+    /// descriptions share a name such as `base_link`.
+    #[serde(default)]
+    pub prefix: String,
 }
 
 fn default_ee_link() -> String {

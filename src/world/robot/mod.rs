@@ -530,9 +530,11 @@ pub(crate) fn add_force_at_point(rb: &mut RigidBody, force: Vector3<f64>, point:
 }
 
 /// ROS descriptions often start with an empty `base_link` fixed to the first real link with a
-/// rotated origin (the UR `base_link -> base_link_inertia` joint turns by π). rapier3d-urdf 0.36
-/// anchors such a child to the world *without* that origin, so the whole arm comes out rotated.
-/// Drop the empty root here and fold its joint's origin into the loader's shift instead.
+/// rotated origin (the UR `base_link -> base_link_inertia` joint turns by π), often beside other
+/// empty frames (the UR's `base`). rapier3d-urdf 0.36 anchors an empty root's fixed children to
+/// the world *without* their joint's origin, so the whole arm comes out rotated. Drop the empty
+/// root here: one fixed child (the one that carries the arm) becomes the root, its origin folds
+/// into the loader's shift, and the root's other joints move onto it with composed origins.
 fn reroot_empty_root(
     model: &RobotModel,
     world_from_base: Isometry3<f64>,
@@ -542,17 +544,34 @@ fn reroot_empty_root(
     let children: Vec<usize> = (0..model.joints.len())
         .filter(|&j| model.joints[j].parent == model.root)
         .collect();
-    if !(root.visual.is_empty() && root.collision.is_empty() && inertial_empty)
-        || children.len() != 1
-        || model.joints[children[0]].kind != JointKind::Fixed
-    {
+    let has_children = |link: usize| model.joints.iter().any(|j| j.parent == link);
+    let carrier = children
+        .iter()
+        .copied()
+        .filter(|&j| model.joints[j].kind == JointKind::Fixed)
+        .max_by_key(|&j| has_children(model.joints[j].child));
+    let (true, Some(j)) = (
+        root.visual.is_empty() && root.collision.is_empty() && inertial_empty,
+        carrier,
+    ) else {
         return (model.urdf.clone(), world_from_base);
-    }
-    let j = children[0];
+    };
+    let root_from_carrier = model.joints[j].origin;
+    let carrier_name = model.links[model.joints[j].child].clone();
     let mut urdf = model.urdf.clone();
+    for &other in children.iter().filter(|&&o| o != j) {
+        let joint = &mut urdf.joints[other];
+        let origin = root_from_carrier.inverse() * model.joints[other].origin;
+        let (r, p, y) = origin.rotation.euler_angles();
+        joint.parent.link = carrier_name.clone();
+        joint.origin = rapier3d_urdf::urdf_rs::Pose {
+            xyz: rapier3d_urdf::urdf_rs::Vec3(origin.translation.vector.into()),
+            rpy: rapier3d_urdf::urdf_rs::Vec3([r, p, y]),
+        };
+    }
     urdf.joints.remove(j);
     urdf.links.remove(model.root);
-    (urdf, world_from_base * model.joints[j].origin)
+    (urdf, world_from_base * root_from_carrier)
 }
 
 fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
