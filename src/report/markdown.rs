@@ -69,6 +69,7 @@ pub fn summary_markdown(report: &Report) -> String {
         s.push('\n');
     }
     failures_and_extremes(report, &mut s);
+    tracking_table(&report.summary.tracking, &mut s);
     if let Some(f) = &report.flakiness {
         flakiness(f, &mut s);
     }
@@ -81,6 +82,28 @@ pub fn summary_markdown(report: &Report) -> String {
         super::plots::CYCLE_TIME_PNG
     ));
     s
+}
+
+/// How closely the arm followed the plan, per sub-task (joint errors in mrad, or mm for a
+/// prismatic joint).
+fn tracking_table(tracking: &[super::TrackingSummary], s: &mut String) {
+    if tracking.is_empty() {
+        return;
+    }
+    s.push_str(
+        "\n| sub-task | trials | tracking error, median of each trial's largest | largest (joint, trial) |\n|---|---|---|---|\n",
+    );
+    for t in tracking {
+        s.push_str(&format!(
+            "| {} | {} | {:.1} mrad | {:.1} mrad ({}, trial {}) |\n",
+            t.subtask,
+            t.trials,
+            1e3 * t.median_max_error,
+            1e3 * t.worst_max_error,
+            t.worst_joint,
+            t.worst_trial
+        ));
+    }
 }
 
 /// The failures by reason with their replay commands, the slowest passing trials and the

@@ -7,11 +7,13 @@ mod gate;
 mod markdown;
 pub mod plots;
 mod sequential;
+mod tracking;
 
 pub use compare::{Comparison, MetricChange, compare};
 pub use gate::{Criterion, Gate, clopper_pearson, gate};
 pub use markdown::summary_markdown;
 pub use sequential::{SequentialGate, SequentialStop};
+pub use tracking::TrackingSummary;
 
 use crate::trial::{Outcome, TrialResult, TrialTiming};
 use serde::{Deserialize, Serialize};
@@ -78,6 +80,9 @@ pub struct Summary {
     pub mean_cycle_time_s: Option<f64>,
     /// Trials in which the arm touched the table or tray.
     pub trials_with_collisions: usize,
+    /// Per sub-task, in execution order: how closely the arm followed its plan over the trials.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tracking: Vec<TrackingSummary>,
 }
 
 /// The flakiness check of a run: each trial rerun with the part a fraction of a millimetre away.
@@ -251,6 +256,7 @@ pub fn summarise(trials: &[TrialResult]) -> Summary {
         mean_cycle_time_s: (!passing.is_empty())
             .then(|| passing.iter().sum::<f64>() / passing.len() as f64),
         trials_with_collisions: trials.iter().filter(|t| !t.collisions.is_empty()).count(),
+        tracking: tracking::tracking_summary(trials),
     }
 }
 

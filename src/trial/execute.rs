@@ -225,13 +225,20 @@ fn run_segment<W: Cell>(
         exec.world.time(),
         ctx.settings.timeout.get(),
     );
+    let mut tracking = TrackingSum::default();
     loop {
         let actual = exec.world.arm_positions();
+        tracking.add(&roll.y, &actual);
         roll.step(dt, Some(&actual));
         result.max_slowdown = result.max_slowdown.max(roll.slowdown());
         exec.world
             .set_position_targets(&roll.y, Some(&roll.velocity()));
-        stepper.step(exec, trace, result, true)?;
+        if let Err(stopped) = stepper.step(exec, trace, result, true) {
+            result
+                .tracking
+                .push(tracking.finish(sub, &ctx.skill.joint_names));
+            return Err(stopped);
+        }
         let tracked = actual.iter().zip(goal).all(|(a, g)| (a - g).abs() < 5e-3);
         let at_rest = tracked && roll.converged(2e-3);
         if let Some(g) = gripper.as_mut() {
@@ -247,10 +254,16 @@ fn run_segment<W: Cell>(
             g.observe(&exec.world);
         }
         if roll.t >= tau && tracked && (!seg.settle || at_rest) {
+            result
+                .tracking
+                .push(tracking.finish(sub, &ctx.skill.joint_names));
             return Ok(());
         }
         let now = exec.world.time();
         if now - seg_start > 3.0 * tau + 2.0 || now > timeout {
+            result
+                .tracking
+                .push(tracking.finish(sub, &ctx.skill.joint_names));
             return Err((
                 FailureReason::Timeout,
                 format!(
@@ -260,6 +273,38 @@ fn run_segment<W: Cell>(
                     roll.slowdown()
                 ),
             ));
+        }
+    }
+}
+
+/// The running sums of a sub-task's tracking error: the target the arm was last commanded to
+/// (the DMP's state before it steps) against where the step took it.
+#[derive(Default)]
+struct TrackingSum {
+    max: f64,
+    worst: usize,
+    sum_sq: f64,
+    n: usize,
+}
+
+impl TrackingSum {
+    fn add(&mut self, commanded: &[f64], actual: &[f64]) {
+        for (j, (c, a)) in commanded.iter().zip(actual).enumerate() {
+            let e = (c - a).abs();
+            if e > self.max {
+                (self.max, self.worst) = (e, j);
+            }
+            self.sum_sq += e * e;
+            self.n += 1;
+        }
+    }
+
+    fn finish(&self, sub: &crate::dmp::SkillSegment, joints: &[String]) -> super::Tracking {
+        super::Tracking {
+            subtask: sub.name.clone(),
+            max_error: self.max,
+            worst_joint: joints.get(self.worst).cloned().unwrap_or_default(),
+            rms_error: (self.sum_sq / self.n.max(1) as f64).sqrt(),
         }
     }
 }

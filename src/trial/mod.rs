@@ -163,6 +163,23 @@ pub struct TrialResult {
     /// before it would have collided.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grasp_used: Option<String>,
+    /// How closely the arm followed the plan, per sub-task executed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tracking: Vec<Tracking>,
+}
+
+/// How closely the arm's joints followed the commanded plan through one sub-task: the
+/// position-controlled joint's error, commanded target minus measured position after the step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Tracking {
+    /// The sub-task.
+    pub subtask: String,
+    /// The largest error of any arm joint (rad, or m for a prismatic one).
+    pub max_error: f64,
+    /// The arm joint it was on (its name).
+    pub worst_joint: String,
+    /// Root mean square over the sub-task's steps and arm joints.
+    pub rms_error: f64,
 }
 
 /// Wall-clock split of one trial (s): reported apart, in the report's `timing` section.
@@ -386,6 +403,7 @@ impl TrialResult {
             replay: None,
             grasp_turned_rad: None,
             grasp_used: None,
+            tracking: Vec::new(),
         }
     }
 }

@@ -387,16 +387,17 @@ pub struct ControlConfig {
     pub compliant: CompliantConfig,
 }
 
-/// PD gains of the position mode (force-based: N·m/rad and N·m·s/rad).
+/// Position-mode PD gains: one value for every arm joint, or a list with one per arm joint in
+/// chain order (a real arm's wrist joints are tuned softer than its shoulder).
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PositionGains {
-    /// Stiffness in N·m/rad (default 3000).
+    /// Stiffness in N·m/rad (N/m for a prismatic joint), default 3000.
     #[serde(default = "default_kp")]
-    pub stiffness: Gain,
-    /// Damping in N·m·s/rad (default 150).
+    pub stiffness: PerJoint<Gain>,
+    /// Damping in N·m·s/rad, default 150.
     #[serde(default = "default_kd")]
-    pub damping: Damping,
+    pub damping: PerJoint<Damping>,
 }
 impl Default for PositionGains {
     fn default() -> Self {
@@ -406,11 +407,35 @@ impl Default for PositionGains {
         }
     }
 }
-fn default_kp() -> Gain {
-    pos(3000.0)
+fn default_kp() -> PerJoint<Gain> {
+    PerJoint::All(pos(3000.0))
 }
-fn default_kd() -> Damping {
-    nonneg(150.0)
+fn default_kd() -> PerJoint<Damping> {
+    PerJoint::All(nonneg(150.0))
+}
+
+/// One value for every arm joint, or one per arm joint in chain order.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(untagged)]
+pub enum PerJoint<T> {
+    /// The same for every joint.
+    All(T),
+    /// One per arm joint.
+    Each(Vec<T>),
+}
+
+impl<T: Copy> PerJoint<T> {
+    /// The value of each of `n` arm joints; Err says how many the list has against `n`.
+    pub fn per_joint(&self, n: usize) -> Result<Vec<T>, String> {
+        match self {
+            Self::All(v) => Ok(vec![*v; n]),
+            Self::Each(v) if v.len() == n => Ok(v.clone()),
+            Self::Each(v) => Err(format!(
+                "{} values for {n} arm joints: expected one value, or one per arm joint",
+                v.len()
+            )),
+        }
+    }
 }
 
 /// How gravity is compensated in compliant mode.

@@ -102,6 +102,8 @@ pub struct Robot {
     pub(crate) gripper_cfg: Option<GripperConfig>,
     pub(crate) gripper_cmd: GripperCommand,
     pub(crate) control: ControlConfig,
+    /// Position-mode stiffness and damping of each arm joint.
+    pub(crate) gains: Vec<(f64, f64)>,
     /// `world_from_base` of the URDF root.
     pub world_from_base: Isometry3<f64>,
     /// End-effector link (URDF index) and the body carrying it, with `body_from_ee`.
@@ -157,6 +159,16 @@ impl Robot {
         let (ee_body, body_from_link) = ee_carrier(&model, &link_bodies, ee)?;
         let body_from_ee = body_from_link * link_from_tcp;
         let n = arm.len() + gripper.len();
+        let key = "robot.control.position";
+        let kp = (control.position.stiffness.per_joint(arm.len()))
+            .map_err(|m| cfg_err(&format!("{key}.stiffness"), m))?;
+        let kd = (control.position.damping.per_joint(arm.len()))
+            .map_err(|m| cfg_err(&format!("{key}.damping"), m))?;
+        let gains = kp
+            .iter()
+            .zip(&kd)
+            .map(|(p, d)| (p.get(), d.get()))
+            .collect();
         let mut robot = Self {
             model,
             multibody,
@@ -169,6 +181,7 @@ impl Robot {
             gripper_cfg,
             gripper_cmd: GripperCommand::Open,
             control,
+            gains,
             world_from_base,
             ee_link: ee,
             ee_body,
@@ -431,9 +444,8 @@ impl Robot {
 
     /// The arm joints' motors (position mode) or none (compliant, damped), and the efforts.
     fn arm_motors(&mut self, mb: &mut Multibody, q: &[f64], qd: &[f64], tau_g: &[f64]) {
-        let kp = self.control.position.stiffness.get();
-        let kd = self.control.position.damping.get();
         for (i, d) in self.arm.iter().enumerate() {
+            let (kp, kd) = self.gains[i];
             let joint = &self.model.joints[d.model_joint];
             let effort = if joint.effort > 0.0 {
                 joint.effort

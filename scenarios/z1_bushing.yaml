@@ -1,0 +1,84 @@
+# The reference cell with a Unitree Z1 and its gripper, as the example-robot-data package ships
+# them (untouched; `make robots` installs it): a 6-DoF arm whose gripper is one revolute jaw
+# closing on a fixed one. Besides `robot:` (which also mounts this shorter arm 15 cm nearer the
+# tray), one setting differs from brass_bushing.yaml: the solver makes three passes a step.
+# Units: metres, radians, seconds, kg, N.
+name: z1_bushing
+seed: 7
+
+cell:
+  dt: 0.001                 # physics step (s)
+  gravity: [0.0, 0.0, -9.81]
+  solver_iterations: 3       # the jaw contacts need more than one pass (with one, 1 trial in 10 drops the part)
+  contact_frequency_hz: 100  # soft-contact stiffness (rapier's default 30 Hz is too soft for a 50 g part)
+  table: {size: [1.2, 1.0, 0.05], center_xy: [0.3, 0.0], top_z: 0.0, friction: 0.6}
+  tray: {center_xy: [0.45, 0.15], inner_size: [0.16, 0.16], wall_height: 0.025, thickness: 0.008}
+  place_target: {xy: [0.45, -0.15], yaw: 0.0}
+
+robot:
+  urdf: package://example-robot-data/robots/z1_description/urdf/z1.urdf
+  base_pose: {position: [0.15, 0.0, 0.0]}   # a shorter arm, mounted 15 cm nearer the tray
+  ee_link: gripperStator
+  # Between the jaws, 2 mm off the fixed jaw's face; the tool's z along the jaws (the link's x).
+  tcp_offset: {position: [0.14, 0.0, 0.001], rpy: [0.0, 1.5707963267948966, 0.0]}
+  # Tool pointing down 0.12 m above the tray (0.22 m is beyond the Z1's reach with the tool down).
+  home: [0.461, 1.8894, -1.644, 1.3253, 0.0, -1.1098]
+  gripper:
+    joints: [jointGripper]  # one revolute jaw against the fixed one
+    max_force: 0.5          # N·m
+    speed: 0.5              # rad/s
+    open_position: -0.35    # rad (0 is closed, -1.57 wide open)
+
+part:
+  model: ../sim/parts/brass_bushing/part.yaml
+  teach_placement: {offset_xy: [0.0, 0.0], yaw: 0.0}
+
+teaching:
+  record_rate_hz: 100
+  settle_time: 0.3
+  hand: {stiffness: 800.0, damping: 60.0, max_force: 40.0, max_torque: 4.0}
+  tremor: {amplitude: 0.0005, frequency_hz: 8.0}
+  waypoints:
+    - {subtask: approach, frame: part,  position: [0.0, 0.0, 0.10],   duration: 2.0}
+    - {subtask: grasp,    frame: part,  position: [0.0, 0.0, 0.024],  duration: 1.5, gripper: close, dwell: 0.5}
+    - {subtask: lift,     frame: part,  position: [0.0, 0.0, 0.12],   duration: 1.5}
+    - {subtask: transfer, frame: place, position: [0.0, 0.0, 0.12],   duration: 2.5}
+    - {subtask: place,    frame: place, position: [0.0, 0.0, 0.0255], duration: 1.5, gripper: open, dwell: 0.5}
+    - {subtask: retreat,  frame: place, position: [0.0, 0.0, 0.12],   duration: 1.5}
+
+skill:
+  basis_functions: 30
+  alpha_z: 25.0
+  scaling: travel
+  regression: trajectory
+
+camera:                     # OpenCV pinhole; pose = world_from_camera (x right, y down, z forward)
+  width: 640
+  height: 480
+  fx: 900.0
+  fy: 900.0
+  cx: 319.5
+  cy: 239.5
+  # Oblique, from beyond the tray (the arm's home is above it): 0.27 m from the part, 52° down.
+  pose: {position: [0.62, 0.15, 0.22], rpy: [-2.4725496553992192, 0.0, 1.5707963267948966]}
+
+dataset:
+  images: 500
+  radius: [0.12, 0.30]      # m from the part
+  elevation: [0.2, 1.4]     # rad above the horizontal
+  max_roll: 0.5
+  background: table         # textured table + distractors (the cell's camera sees the tray); `white` is the paper's case
+  randomize: true
+
+training:
+  input_size: 128
+  epochs: 40
+
+trials:
+  count: 50
+  offset_range: [0.04, 0.04]   # m, uniform about the tray centre
+  yaw_range: 3.141592653589793
+
+pass_criteria:                # every criterion must hold; a run that places nothing fails
+  success_rate: 0.85          # grasped, carried and placed
+  grasp_success_rate: 0.9
