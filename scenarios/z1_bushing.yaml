@@ -19,8 +19,9 @@ robot:
   urdf: package://example-robot-data/robots/z1_description/urdf/z1.urdf
   base_pose: {position: [0.15, 0.0, 0.0]}   # a shorter arm, mounted 15 cm nearer the tray
   ee_link: gripperStator
-  # Between the jaws, 2 mm off the fixed jaw's face; the tool's z along the jaws (the link's x).
-  tcp_offset: {position: [0.14, 0.0, 0.001], rpy: [0.0, 1.5707963267948966, 0.0]}
+  # Between the jaws, 4 mm off the fixed jaw's face (the plan check keeps 1 mm from the part);
+  # the tool's z along the jaws (the link's x).
+  tcp_offset: {position: [0.14, 0.0, 0.003], rpy: [0.0, 1.5707963267948966, 0.0]}
   # Tool pointing down 0.12 m above the tray (0.22 m is beyond the Z1's reach with the tool down).
   home: [0.461, 1.8894, -1.644, 1.3253, 0.0, -1.1098]
   gripper:

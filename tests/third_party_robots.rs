@@ -269,3 +269,35 @@ fn the_panda_hands_geometry_is_measured_from_its_own_finger_meshes() {
     assert!((-0.045..-0.030).contains(&g.palm_z_m), "{g:?}");
     assert!(g.pad_x_m[1] - g.pad_x_m[0] > 0.01, "{g:?}");
 }
+
+#[test]
+fn every_scenario_in_the_repository_builds_its_cell() {
+    // The robot scenarios name their descriptions by package:// URI: each resolves, loads and
+    // builds its cell with the arm at home, the tool where the model's kinematics puts it.
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(common::root().join("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "yaml") {
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let world =
+                World::from_scenario(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let home = s.file.robot.home.clone();
+            let (physics, model) = (world.ee_pose(), world.robot.model_ee_pose(&home));
+            assert!(
+                (physics.translation.vector - model.translation.vector).norm() < 1e-4,
+                "{}: the tool is at {:?} in physics, {:?} by the model",
+                path.display(),
+                physics.translation.vector,
+                model.translation.vector
+            );
+            names.push(s.file.name.clone());
+        }
+    }
+    names.sort();
+    for robot in ["panda_bushing", "ur5e_robotiq_bushing", "z1_bushing"] {
+        assert!(
+            names.iter().any(|n| n == robot),
+            "{robot} missing from {names:?}"
+        );
+    }
+}

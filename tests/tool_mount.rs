@@ -127,16 +127,7 @@ fn a_mount_that_clashes_or_names_no_link_is_one_line_saying_what_to_set() {
         let path = dir.path().join("bad_mount.yaml");
         assert!(text.contains(from));
         std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
-        let recordings = dir.path().join("rec");
-        let (code, _, stderr) = common::simrig(&[
-            "--recordings",
-            recordings.to_str().unwrap(),
-            "teach",
-            path.to_str().unwrap(),
-        ]);
-        let line = stderr.trim();
-        assert_eq!(code, 2, "{line}");
-        assert_eq!(line.lines().count(), 1, "{line}");
+        let line = common::teach_refused(&dir.path().join("rec"), &path);
         for needle in needles {
             assert!(line.contains(needle), "{needle:?} missing from: {line}");
         }

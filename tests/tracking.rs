@@ -95,16 +95,7 @@ fn a_gain_list_of_the_wrong_length_is_one_line_naming_the_key() {
             "    position: {stiffness: [3000.0, 3000.0], damping: 150.0}",
         )],
     );
-    let rec = dir.path().join("rec");
-    let (code, _, stderr) = simrig(&[
-        "--recordings",
-        rec.to_str().unwrap(),
-        "teach",
-        path.to_str().unwrap(),
-    ]);
-    let line = stderr.trim();
-    assert_eq!(code, 2, "{line}");
-    assert_eq!(line.lines().count(), 1, "{line}");
+    let line = common::teach_refused(&dir.path().join("rec"), &path);
     assert!(
         line.contains("robot.control.position.stiffness")
             && line.contains("2 values for 6 arm joints"),

@@ -95,6 +95,21 @@ pub fn simrig(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// `simrig --recordings REC teach SCENARIO` on a scenario it must refuse: its one line of
+/// standard error (exit 2 and a single line asserted).
+pub fn teach_refused(recordings: &Path, scenario: &Path) -> String {
+    let (code, _, stderr) = simrig(&[
+        "--recordings",
+        recordings.to_str().unwrap(),
+        "teach",
+        scenario.to_str().unwrap(),
+    ]);
+    let line = stderr.trim().to_string();
+    assert_eq!(code, 2, "{line}");
+    assert_eq!(line.lines().count(), 1, "{line}");
+    line
+}
+
 /// `rerun rrd verify FILE` with the pinned rerun-sdk.
 pub fn rrd_verify(rrd: &Path) {
     let out = std::process::Command::new(reference_python())
