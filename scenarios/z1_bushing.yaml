@@ -24,6 +24,7 @@ robot:
   tcp_offset: {position: [0.14, 0.0, 0.003], rpy: [0.0, 1.5707963267948966, 0.0]}
   # Tool pointing down 0.12 m above the tray (0.22 m is beyond the Z1's reach with the tool down).
   home: [0.461, 1.8894, -1.644, 1.3253, 0.0, -1.1098]
+  collision_meshes: convex_parts   # its gripper ships 66 000 collision triangles: see BENCHMARKS.md
   gripper:
     joints: [jointGripper]  # one revolute jaw against the fixed one
     max_force: 0.5          # N·m

@@ -301,3 +301,72 @@ fn every_scenario_in_the_repository_builds_its_cell() {
         );
     }
 }
+
+#[test]
+fn convex_parts_replace_every_collision_mesh_and_cover_it() {
+    // The Z1's gripper ships 43 000- and 23 000-triangle collision meshes; `collision_meshes:
+    // convex_parts` hands the physics their convex decompositions instead.
+    let path = common::root().join("scenarios/z1_bushing.yaml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let line = "  collision_meshes: convex_parts";
+    assert!(text.lines().any(|l| l.starts_with(line)), "{text}");
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = dir.path().join("z1_shipped.yaml");
+    let text: Vec<&str> = text.lines().filter(|l| !l.starts_with(line)).collect();
+    std::fs::write(
+        &shipped,
+        text.join("\n")
+            .replace("../sim/", &format!("{}/sim/", common::root().display())),
+    )
+    .unwrap();
+    let count = |s: &Scenario| {
+        let w = World::from_scenario(s).expect("z1");
+        let shapes: Vec<_> = w
+            .physics
+            .colliders
+            .iter()
+            .map(|(_, c)| c.shape().shape_type())
+            .collect();
+        let n = |t| shapes.iter().filter(|&&s| s == t).count();
+        (
+            n(rapier3d::geometry::ShapeType::TriMesh),
+            n(rapier3d::geometry::ShapeType::Compound),
+        )
+    };
+    let (tri, _) = count(&Scenario::load(&shipped).unwrap());
+    assert!(
+        tri >= 2,
+        "as shipped, the gripper's meshes are triangle meshes ({tri})"
+    );
+    let (tri, compounds) = count(&Scenario::load(&path).unwrap());
+    assert_eq!(tri, 0, "no triangle mesh left");
+    assert!(compounds >= 2, "{compounds} convex decompositions");
+    // The pieces cover the shipped mesh: 99 % of its vertices within 2 mm of one of them (VHACD
+    // rounds off corners: the jaw face's outer corners, 3 cm off the part's plane, by up to 2 cm).
+    let urdf = World::from_scenario(&Scenario::load(&path).unwrap())
+        .unwrap()
+        .robot
+        .model
+        .path;
+    let stl = urdf
+        .parent()
+        .unwrap()
+        .join("../meshes/collision/z1_GripperStator.STL");
+    let mesh = simrig::assets::load_mesh(&stl).expect("the stator's mesh");
+    let parts = simrig::world::convex_decomposition(&mesh);
+    let distances: Vec<f32> = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            let p = simrig::math::v32(&v.coords);
+            rapier3d::parry::query::PointQuery::distance_to_local_point(parts.as_ref(), p, true)
+        })
+        .collect();
+    let far = distances.iter().filter(|&&d| d > 0.002).count();
+    let worst = distances.iter().copied().fold(0.0f32, f32::max);
+    assert!(
+        far * 100 < distances.len() && worst < 0.02,
+        "{far} of {} vertices more than 2 mm from the convex parts, the worst {worst} m",
+        distances.len()
+    );
+}

@@ -184,7 +184,7 @@ impl World {
             (&f.robot.ee_link, link_from_tcp),
             f.robot.arm_joints.as_deref(),
             f.robot.gripper.clone(),
-            f.robot.control.clone(),
+            (f.robot.control.clone(), f.robot.collision_meshes),
             &mut physics.bodies,
             &mut physics.colliders,
             &mut physics.multibody_joints,

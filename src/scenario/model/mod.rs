@@ -312,6 +312,22 @@ pub struct RobotConfig {
     /// Controller gains for the two joint control modes.
     #[serde(default)]
     pub control: ControlConfig,
+    /// How the physics uses the links' collision meshes (default `as_shipped`).
+    #[serde(default)]
+    pub collision_meshes: CollisionMeshes,
+}
+
+/// How the physics uses a robot description's collision meshes.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionMeshes {
+    /// The triangle meshes as the description ships them.
+    #[default]
+    AsShipped,
+    /// Each mesh replaced by its convex decomposition (VHACD, computed once per mesh in a
+    /// process): contacts against a few convex pieces instead of thousands of triangles, for a
+    /// description whose collision meshes are dense scans or CAD exports.
+    ConvexParts,
 }
 
 /// A tool URDF bolted onto a link of the arm's URDF, both as their packages ship them.

@@ -64,6 +64,7 @@ pub(super) type JointDofs = Vec<Option<(RigidBodyHandle, usize, MultibodyIndex)>
 pub(super) fn build_multibody(
     model: &RobotModel,
     world_from_base: Isometry3<f64>,
+    collision_meshes: CollisionMeshes,
     bodies: &mut RigidBodySet,
     colliders: &mut ColliderSet,
     multibodies: &mut MultibodyJointSet,
@@ -78,7 +79,19 @@ pub(super) fn build_multibody(
         ..Default::default()
     };
     let dir = model.path.parent().unwrap_or(std::path::Path::new("."));
-    let urdf_robot = UrdfRobot::from_robot(&loader_urdf, options, dir);
+    let mut urdf_robot = UrdfRobot::from_robot(&loader_urdf, options, dir);
+    if collision_meshes == CollisionMeshes::ConvexParts {
+        for c in urdf_robot
+            .links
+            .iter_mut()
+            .flat_map(|l| l.colliders.iter_mut())
+        {
+            if let Some(mesh) = c.collider.shape().as_trimesh() {
+                let parts = convex_parts(mesh);
+                c.collider.set_shape(parts);
+            }
+        }
+    }
     // The loader's indices refer to `loader_urdf`; map them to the model by name.
     let link_index: Vec<Option<usize>> = urdf_robot
         .links
@@ -201,4 +214,18 @@ pub(super) fn ee_carrier(
     })?;
     let fk = model.forward_kinematics(&vec![0.0; model.joints.len()]);
     Ok((ee_body, fk[carrier].inverse() * fk[ee]))
+}
+
+/// The convex decomposition of a link's collision mesh, computed once per mesh in a process
+/// (every trial builds a new world with the same robot).
+fn convex_parts(mesh: &rapier3d::parry::shape::TriMesh) -> SharedShape {
+    let data = crate::assets::TriMeshData {
+        vertices: mesh
+            .vertices()
+            .iter()
+            .map(|v| nalgebra::Point3::from(crate::math::v64(*v)))
+            .collect(),
+        triangles: mesh.indices().to_vec(),
+    };
+    crate::world::convex_decomposition(&data)
 }

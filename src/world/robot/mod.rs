@@ -4,7 +4,7 @@
 use super::error::WorldError;
 use crate::assets::{JointKind, RobotModel};
 use crate::math::{iso_from_pose, v32, v64};
-use crate::scenario::{ControlConfig, GravityCompensation, GripperConfig};
+use crate::scenario::{CollisionMeshes, ControlConfig, GravityCompensation, GripperConfig};
 use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
@@ -124,15 +124,21 @@ impl Robot {
         (ee_link, link_from_tcp): (&str, Isometry3<f64>),
         arm_joints: Option<&[String]>,
         gripper_cfg: Option<GripperConfig>,
-        control: ControlConfig,
+        (control, collision_meshes): (ControlConfig, CollisionMeshes),
         bodies: &mut RigidBodySet,
         colliders: &mut ColliderSet,
         multibodies: &mut MultibodyJointSet,
     ) -> Result<Self, WorldError> {
         let (ee, arm_names, gripper_names) =
             joint_roles(&model, ee_link, arm_joints, gripper_cfg.as_ref())?;
-        let (link_bodies, dof_of_joint) =
-            build_multibody(&model, world_from_base, bodies, colliders, multibodies);
+        let (link_bodies, dof_of_joint) = build_multibody(
+            &model,
+            world_from_base,
+            collision_meshes,
+            bodies,
+            colliders,
+            multibodies,
+        );
         let mut multibody = None;
         let mut dofs = |names: &[String], key: &str| -> Result<Vec<Dof>, WorldError> {
             names
@@ -159,16 +165,7 @@ impl Robot {
         let (ee_body, body_from_link) = ee_carrier(&model, &link_bodies, ee)?;
         let body_from_ee = body_from_link * link_from_tcp;
         let n = arm.len() + gripper.len();
-        let key = "robot.control.position";
-        let kp = (control.position.stiffness.per_joint(arm.len()))
-            .map_err(|m| cfg_err(&format!("{key}.stiffness"), m))?;
-        let kd = (control.position.damping.per_joint(arm.len()))
-            .map_err(|m| cfg_err(&format!("{key}.damping"), m))?;
-        let gains = kp
-            .iter()
-            .zip(&kd)
-            .map(|(p, d)| (p.get(), d.get()))
-            .collect();
+        let gains = position_gains(&control, arm.len())?;
         let mut robot = Self {
             model,
             multibody,
@@ -584,6 +581,20 @@ fn reroot_empty_root(
     urdf.joints.remove(j);
     urdf.links.remove(model.root);
     (urdf, world_from_base * root_from_carrier)
+}
+
+/// Each arm joint's position-mode (stiffness, damping), checked against the arm's joint count.
+fn position_gains(control: &ControlConfig, n: usize) -> Result<Vec<(f64, f64)>, WorldError> {
+    let key = "robot.control.position";
+    let kp = (control.position.stiffness.per_joint(n))
+        .map_err(|m| cfg_err(&format!("{key}.stiffness"), m))?;
+    let kd = (control.position.damping.per_joint(n))
+        .map_err(|m| cfg_err(&format!("{key}.damping"), m))?;
+    Ok(kp
+        .iter()
+        .zip(&kd)
+        .map(|(p, d)| (p.get(), d.get()))
+        .collect())
 }
 
 fn multibodies_link(mb: &Multibody, body: RigidBodyHandle) -> Option<usize> {
