@@ -1,7 +1,10 @@
 //! The `simrig` command line: parse arguments, call the library, map errors to exit codes
 //! (0 success, 1 gate failed, 2 bad input or error, 130 interrupted).
 
+mod bag_cmd;
+
 use anyhow::Context;
+use bag_cmd::{BagArgs, cmd_bag};
 use clap::{Parser, Subcommand};
 use simrig::scenario::{DatasetFormat, Perception, Scenario, json_schema};
 use simrig::stages::{self, FitOptions, StageError, TeachOptions};
@@ -35,7 +38,9 @@ struct Cli {
 enum Command {
     /// Kinesthetic teaching: the scripted human pushes the compliant arm through the task;
     /// writes recordings/<scenario>/demo.mcap and demo.rrd.
-    #[command(after_help = "Example:\n  simrig teach scenarios/brass_bushing.yaml")]
+    #[command(
+        after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml\n  simrig teach scenarios/brass_bushing.yaml --ros2   # also demo_ros2/, a rosbag2 bag"
+    )]
     Teach(TeachArgs),
     /// Learns the taught task: one DMP per sub-task of demo.mcap; writes skill.json and fit.rrd.
     #[command(after_help = "Example:\n  simrig fit scenarios/brass_bushing.yaml")]
@@ -73,6 +78,13 @@ enum Command {
         after_help = "Examples:\n  simrig compare main/report.json branch/report.json\n  simrig compare base.json new.json --confidence 0.99\n\nIn a pull request: run main and the branch on the same seed, then compare their reports."
     )]
     Compare(CompareArgs),
+    /// Writes a recording (demo.mcap, trial_<k>.mcap) as a rosbag2 bag ROS 2 tools read: a
+    /// folder with metadata.yaml and an MCAP of CDR messages (JointState, TFMessage,
+    /// PoseStamped, WrenchStamped, CompressedImage, CameraInfo, String sub-task markers).
+    #[command(
+        after_help = "Examples:\n  simrig bag recordings/brass_bushing/demo.mcap          # -> recordings/brass_bushing/demo_ros2/\n  simrig bag recordings/brass_bushing/seed7-pvnet/trial_3.mcap --out /tmp/trial3\n\nThen: ros2 bag info recordings/brass_bushing/demo_ros2   (or ros2 bag play it)"
+    )]
+    Bag(BagArgs),
     /// Prints the JSON Schema of scenario files.
     Schema,
 }
@@ -82,6 +94,9 @@ enum Command {
 struct TeachArgs {
     /// Scenario YAML file.
     scenario: PathBuf,
+    /// Also write the demonstration as a rosbag2 bag (recordings/<scenario>/demo_ros2/).
+    #[arg(long)]
+    ros2: bool,
 }
 
 /// The arguments of `simrig fit`.
@@ -341,12 +356,13 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         Command::Train(args) => cmd_train(cli, args, interrupt),
         Command::Eval(args) => cmd_eval(cli, args),
         Command::Fit(args) => cmd_fit(cli, args),
+        Command::Bag(args) => cmd_bag(args),
     }
 }
 
 /// `simrig teach`.
 fn cmd_teach(cli: &Cli, args: &TeachArgs, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
-    let TeachArgs { scenario } = args;
+    let TeachArgs { scenario, ros2 } = args;
     let s = Scenario::load(scenario)?;
     let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
     let opts = TeachOptions {
@@ -373,6 +389,9 @@ fn cmd_teach(cli: &Cli, args: &TeachArgs, interrupt: Arc<AtomicBool>) -> anyhow:
     println!("{}", out.demo.display());
     if let Some(r) = out.rrd {
         println!("{}", r.display());
+    }
+    if *ros2 {
+        println!("{}", bag_cmd::replace_bag(&out.demo)?.display());
     }
     Ok(ExitCode::SUCCESS)
 }
