@@ -1,11 +1,11 @@
 //! The `simrig` command line: parse arguments, call the library, map errors to exit codes
 //! (0 success, 1 gate failed, 2 bad input or error, 130 interrupted).
 
-mod bag_cmd;
+mod outputs;
 
 use anyhow::Context;
-use bag_cmd::{BagArgs, cmd_bag};
 use clap::{Parser, Subcommand};
+use outputs::{BagArgs, append_step_summary, cmd_bag};
 use simrig::scenario::{DatasetFormat, Perception, Scenario, json_schema};
 use simrig::stages::{self, FitOptions, StageError, TeachOptions};
 use std::path::PathBuf;
@@ -203,6 +203,9 @@ struct RunArgs {
     /// the trials whose outcome flips (flaky trials).
     #[arg(long, value_name = "R", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=100))]
     perturb: u32,
+    /// Also write each trial's recording as a rosbag2 bag (trial_<k>_ros2/ beside trial_<k>.mcap).
+    #[arg(long, conflicts_with = "no_mcap")]
+    ros2: bool,
 }
 
 /// The arguments of `simrig merge`.
@@ -391,7 +394,7 @@ fn cmd_teach(cli: &Cli, args: &TeachArgs, interrupt: Arc<AtomicBool>) -> anyhow:
         println!("{}", r.display());
     }
     if *ros2 {
-        println!("{}", bag_cmd::replace_bag(&out.demo)?.display());
+        println!("{}", outputs::replace_bag(&out.demo)?.display());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -447,6 +450,7 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         trial,
         until_decided,
         perturb,
+        ros2,
     } = args;
     let s = Scenario::load(scenario)?;
     let shard = shard
@@ -473,6 +477,9 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
     };
     let out = stages::run(&s, &opts)?;
     append_step_summary(&out.dir)?;
+    if *ros2 {
+        outputs::trial_bags(&out.dir)?;
+    }
     print!("{}", simrig::report::table(&out.report));
     let t = &out.report.timing;
     tracing::info!(
@@ -488,24 +495,6 @@ fn cmd_run(cli: &Cli, args: &RunArgs, interrupt: Arc<AtomicBool>) -> anyhow::Res
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// `simrig merge`.
-/// Appends a run folder's `summary.md` to the CI page `$GITHUB_STEP_SUMMARY`, when it is set.
-fn append_step_summary(dir: &std::path::Path) -> anyhow::Result<()> {
-    use std::io::Write;
-    let Some(page) = std::env::var_os("GITHUB_STEP_SUMMARY") else {
-        return Ok(());
-    };
-    let md = dir.join(simrig::artefact::SUMMARY_MD);
-    let text = std::fs::read_to_string(&md).with_context(|| format!("{}", md.display()))?;
-    let page = std::path::PathBuf::from(page);
-    std::fs::OpenOptions::new()
-        .append(true)
-        .create(true)
-        .open(&page)
-        .and_then(|mut f| f.write_all(format!("{text}\n").as_bytes()))
-        .with_context(|| format!("GITHUB_STEP_SUMMARY {}", page.display()))
 }
 
 fn cmd_compare(args: &CompareArgs) -> anyhow::Result<ExitCode> {

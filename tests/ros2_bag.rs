@@ -179,3 +179,48 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
         .collect();
     assert!(leftovers.is_empty());
 }
+
+#[test]
+fn run_ros2_writes_a_bag_beside_each_trial_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let out = dir.path().join("run");
+    let scenario = common::root().join("scenarios/brass_bushing.yaml");
+    let (code, stdout, err) = simrig(&[
+        "--recordings",
+        rec.to_str().unwrap(),
+        "--no-rrd",
+        "run",
+        scenario.to_str().unwrap(),
+        "--perception",
+        "oracle",
+        "--trials",
+        "2",
+        "--ros2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{err}");
+    for k in 0..2 {
+        let bag = out.join(format!("trial_{k}_ros2"));
+        let r = common::run_reference("rosbag2_read.py", &[&bag]);
+        for (topic, ty) in [
+            ("/camera/image", "sensor_msgs/msg/CompressedImage"),
+            ("/camera/calibration", "sensor_msgs/msg/CameraInfo"),
+            ("/part/estimated_pose", "geometry_msgs/msg/PoseStamped"),
+            ("/joint_states", "sensor_msgs/msg/JointState"),
+        ] {
+            assert_eq!(r["topics"][topic]["type"], ty, "{k} {topic}: {r}");
+            assert_eq!(r["topics"][topic]["monotone"], true);
+        }
+        // The image is the trial's JPEG, byte for byte the start of one.
+        assert_eq!(r["image_magic"].as_str().map(|m| &m[..4]), Some("ffd8"));
+    }
+    // --ros2 needs the trial recordings it converts.
+    let (code, _, err) = simrig(&["run", scenario.to_str().unwrap(), "--ros2", "--no-mcap"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--no-mcap") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+}
