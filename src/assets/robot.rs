@@ -139,7 +139,8 @@ pub struct RobotModel {
     pub path: PathBuf,
     /// The mounted tool's URDF path, if a tool description was mounted on the arm's.
     pub tool_path: Option<PathBuf>,
-    /// The parsed URDF (with the tool's links and joints, if one is mounted), with mesh file names resolved to absolute paths.
+    /// The parsed URDF (with the tool's links and joints, if one is mounted), with mesh file
+    /// names resolved to absolute paths.
     pub urdf: urdf_rs::Robot,
     /// Link names, in URDF order.
     pub links: Vec<String>,
