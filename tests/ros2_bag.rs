@@ -7,20 +7,28 @@ mod common;
 
 use common::simrig;
 use simrig::record::{FrameTransforms, read_demo};
+use std::path::Path;
+
+/// `simrig --recordings REC --no-rrd COMMAND scenarios/brass_bushing.yaml EXTRA…`.
+fn on_default(rec: &Path, command: &str, extra: &[&str]) -> (i32, String, String) {
+    let scenario = common::root().join("scenarios/brass_bushing.yaml");
+    let mut args = vec![
+        "--recordings",
+        rec.to_str().unwrap(),
+        "--no-rrd",
+        command,
+        scenario.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    simrig(&args)
+}
 
 #[test]
 fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
     let scenario = common::root().join("scenarios/brass_bushing.yaml");
-    let (code, _, err) = simrig(&[
-        "--recordings",
-        rec.to_str().unwrap(),
-        "--no-rrd",
-        "teach",
-        scenario.to_str().unwrap(),
-        "--ros2",
-    ]);
+    let (code, _, err) = on_default(&rec, "teach", &["--ros2"]);
     assert_eq!(code, 0, "{err}");
     let demo = rec.join("brass_bushing/demo.mcap");
     let bag = rec.join("brass_bushing/demo_ros2");
@@ -186,20 +194,20 @@ fn run_ros2_writes_a_bag_beside_each_trial_recording() {
     let rec = dir.path().join("rec");
     let out = dir.path().join("run");
     let scenario = common::root().join("scenarios/brass_bushing.yaml");
-    let (code, stdout, err) = simrig(&[
-        "--recordings",
-        rec.to_str().unwrap(),
-        "--no-rrd",
+    let out_s = out.to_str().unwrap();
+    let (code, stdout, err) = on_default(
+        &rec,
         "run",
-        scenario.to_str().unwrap(),
-        "--perception",
-        "oracle",
-        "--trials",
-        "2",
-        "--ros2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &[
+            "--perception",
+            "oracle",
+            "--trials",
+            "2",
+            "--ros2",
+            "--out",
+            out_s,
+        ],
+    );
     assert_eq!(code, 0, "{stdout}\n{err}");
     for k in 0..2 {
         let bag = out.join(format!("trial_{k}_ros2"));
