@@ -317,6 +317,24 @@ mod tests {
         mesh
     }
 
+    /// The model's own silhouette at `truth` in a 128 px crop `side` px wide around the
+    /// projection of the part-frame point (0, 0, `centre_z`): the crop and the mask.
+    fn true_view(
+        model: &SilhouetteModel,
+        truth: &Isometry3<f64>,
+        k: &Intrinsics,
+        centre_z: f64,
+        side: f64,
+    ) -> (Crop, BitMask) {
+        let (u, v) = k
+            .project(&(truth * Point3::new(0.0, 0.0, centre_z)))
+            .expect("in view");
+        let crop = Crop::square(u, v, side, 128);
+        let mut seg = BitMask::new(128, 128);
+        model.draw(truth, k, &crop, &mut seg, &mut Vec::new());
+        (crop, seg)
+    }
+
     fn start_score(
         mesh: &crate::assets::TriMeshData,
         p: &Isometry3<f64>,
@@ -384,13 +402,8 @@ mod tests {
             Translation3::new(0.004, 0.002, 0.2),
             UnitQuaternion::from_euler_angles(2.0, 0.4, 0.6),
         );
-        let (u, v) = k
-            .project(&(truth * Point3::new(0.0, 0.0, 0.017)))
-            .expect("in view");
-        let crop = Crop::square(u, v, 150.0, 128);
         let model = SilhouetteModel::new(mesh.clone());
-        let mut full = BitMask::new(128, 128);
-        model.draw(&truth, &k, &crop, &mut full, &mut Vec::new());
+        let (crop, full) = true_view(&model, &truth, &k, 0.017, 150.0);
         // A box in front hides the bottom quarter of the part's rows.
         let rows: Vec<usize> = (0..128)
             .filter(|&y| (0..128).any(|x| full.get(x, y)))
@@ -491,12 +504,7 @@ mod tests {
                     0.3 * i as f64,
                 ),
             );
-            let (u, v) = k
-                .project(&(truth * Point3::new(0.0, 0.0, 0.005)))
-                .expect("in view");
-            let crop = Crop::square(u, v, 140.0, 128);
-            let mut seg = BitMask::new(128, 128);
-            model.draw(&truth, &k, &crop, &mut seg, &mut Vec::new());
+            let (crop, seg) = true_view(&model, &truth, &k, 0.005, 140.0);
             let start = truth * UnitQuaternion::from_axis_angle(&axis, f64::to_radians(off));
             let six = crate::pose::model::TurnedLabels {
                 axis: [0.0, 0.0, 1.0],
@@ -523,12 +531,7 @@ mod tests {
                 Translation3::new(0.004, 0.002, 0.2),
                 UnitQuaternion::from_euler_angles(2.0 + 0.1 * i as f64, 0.4, 0.6 * i as f64),
             );
-            let (u, v) = k
-                .project(&(truth * Point3::new(0.0, 0.0, 0.017)))
-                .expect("in view");
-            let crop = Crop::square(u, v, 150.0, 128);
-            let mut seg = BitMask::new(128, 128);
-            model.draw(&truth, &k, &crop, &mut seg, &mut Vec::new());
+            let (crop, seg) = true_view(&model, &truth, &k, 0.017, 150.0);
             // A segmentation one pixel fat all round, as a network's runs at the part's edges.
             let mut fat = seg.clone();
             for y in 1..127 {

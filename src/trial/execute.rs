@@ -226,7 +226,7 @@ fn run_segment<W: Cell>(
         ctx.settings.timeout.get(),
     );
     let mut tracking = TrackingSum::default();
-    loop {
+    let outcome = loop {
         let actual = exec.world.arm_positions();
         tracking.add(&roll.y, &actual);
         roll.step(dt, Some(&actual));
@@ -234,10 +234,7 @@ fn run_segment<W: Cell>(
         exec.world
             .set_position_targets(&roll.y, Some(&roll.velocity()));
         if let Err(stopped) = stepper.step(exec, trace, result, true) {
-            result
-                .tracking
-                .push(tracking.finish(sub, &ctx.skill.joint_names));
-            return Err(stopped);
+            break Err(stopped);
         }
         let tracked = actual.iter().zip(goal).all(|(a, g)| (a - g).abs() < 5e-3);
         let at_rest = tracked && roll.converged(2e-3);
@@ -254,17 +251,11 @@ fn run_segment<W: Cell>(
             g.observe(&exec.world);
         }
         if roll.t >= tau && tracked && (!seg.settle || at_rest) {
-            result
-                .tracking
-                .push(tracking.finish(sub, &ctx.skill.joint_names));
-            return Ok(());
+            break Ok(());
         }
         let now = exec.world.time();
         if now - seg_start > 3.0 * tau + 2.0 || now > timeout {
-            result
-                .tracking
-                .push(tracking.finish(sub, &ctx.skill.joint_names));
-            return Err((
+            break Err((
                 FailureReason::Timeout,
                 format!(
                     "sub-task `{}` did not reach its goal in {:.1} s (slow-down ×{:.1})",
@@ -274,7 +265,11 @@ fn run_segment<W: Cell>(
                 ),
             ));
         }
-    }
+    };
+    result
+        .tracking
+        .push(tracking.finish(sub, &ctx.skill.joint_names));
+    outcome
 }
 
 /// The running sums of a sub-task's tracking error: the target the arm was last commanded to

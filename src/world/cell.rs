@@ -115,31 +115,20 @@ impl World {
             key: key.into(),
             error: Box::new(e),
         };
-        let urdf = scenario.resolve_asset(&f.robot.urdf).map_err(|message| {
-            in_scenario(
-                "robot.urdf",
-                WorldError::Config {
-                    key: "robot.urdf".into(),
+        let resolve = |key: &str, path: &Path| {
+            scenario.resolve_asset(path).map_err(|message| {
+                let config = WorldError::Config {
+                    key: key.into(),
                     message,
-                },
-            )
-        })?;
-        let tool = f
-            .robot
-            .tool
-            .as_ref()
+                };
+                in_scenario(key, config)
+            })
+        };
+        let urdf = resolve("robot.urdf", &f.robot.urdf)?;
+        let tool = (f.robot.tool.as_ref())
             .map(|t| {
-                let urdf = scenario.resolve_asset(&t.urdf).map_err(|message| {
-                    in_scenario(
-                        "robot.tool.urdf",
-                        WorldError::Config {
-                            key: "robot.tool.urdf".into(),
-                            message,
-                        },
-                    )
-                })?;
                 Ok::<_, WorldError>(ToolMount {
-                    urdf,
+                    urdf: resolve("robot.tool.urdf", &t.urdf)?,
                     parent_link: t.parent_link.clone(),
                     xyz: t.origin.position,
                     rpy: t.origin.rpy,
