@@ -102,7 +102,7 @@ fn a_mounted_gripper_moves_with_its_arm_in_physics_as_in_forward_kinematics() {
 }
 
 #[test]
-fn a_mount_that_clashes_or_names_no_link_is_one_line_saying_what_to_set() {
+fn a_mount_that_clashes_names_no_link_or_no_file_is_one_line_saying_what_to_set() {
     let text = std::fs::read_to_string(common::root().join("scenarios/ur5e_robotiq_bushing.yaml"))
         .unwrap()
         .replace("../sim/", &format!("{}/sim/", common::root().display()));
@@ -122,6 +122,11 @@ fn a_mount_that_clashes_or_names_no_link_is_one_line_saying_what_to_set() {
             "    parent_link: tool0",
             "    parent_link: tool9",
             &["robot.urdf", "ur5e.urdf", "link \"tool9\"", "\"flange\""][..],
+        ),
+        (
+            "grippers/robotiq_2f_85/urdf/robotiq_2f_85.urdf",
+            "grippers/robotiq_2f_86/urdf/robotiq_2f_86.urdf",
+            &["robot.tool.urdf", "robotiq_2f_86.urdf", "cannot read URDF"][..],
         ),
     ] {
         let path = dir.path().join("bad_mount.yaml");
