@@ -13,7 +13,8 @@
 //! - [`world`]: the rapier cell: robot multibody, gripper, table/tray/part, control modes, stepping.
 //! - [`human`]: the scripted human operator (virtual hand, minimum-jerk timing, tremor, buttons).
 //! - [`dmp`]: pure maths: canonical system, discrete DMPs, fitting, skills, Cartesian DMPs.
-//! - [`record`]: MCAP and rerun writers, and reading demonstrations back.
+//! - [`record`]: MCAP and rerun writers, and reading demonstrations back (simrig's own and rosbag2 bags).
+//! - [`import`]: a robot's rosbag2 demonstration as simrig's: renamed, resampled, cut into sub-tasks.
 //! - [`pose`]: the PVNet-style pose net on tch: training, RANSAC voting, PnP, metrics.
 //! - [`trial`]: closed-loop pick-and-place trials and their scoring.
 //! - [`report`]: run reports, JUnit XML, the gate, merging shards.
@@ -43,6 +44,7 @@ pub mod camera;
 pub mod dataset;
 pub mod dmp;
 pub mod human;
+pub mod import;
 pub mod input;
 pub mod math;
 pub mod pose;

@@ -1,13 +1,15 @@
 //! The `simrig` command line: parse arguments, call the library, map errors to exit codes
 //! (0 success, 1 gate failed, 2 bad input or error, 130 interrupted).
 
+mod demos;
 mod outputs;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use demos::{FitArgs, cmd_fit};
 use outputs::{BagArgs, append_step_summary, cmd_bag};
 use simrig::scenario::{DatasetFormat, Perception, Scenario, json_schema};
-use simrig::stages::{self, FitOptions, StageError, TeachOptions};
+use simrig::stages::{self, StageError, TeachOptions};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -39,11 +41,14 @@ enum Command {
     /// Kinesthetic teaching: the scripted human pushes the compliant arm through the task;
     /// writes recordings/<scenario>/demo.mcap and demo.rrd.
     #[command(
-        after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml\n  simrig teach scenarios/brass_bushing.yaml --ros2   # also demo_ros2/, a rosbag2 bag"
+        after_help = "Examples:\n  simrig teach scenarios/brass_bushing.yaml\n  simrig teach scenarios/brass_bushing.yaml --ros2   # also demo_ros2/, a rosbag2 bag\n  simrig teach scenarios/brass_bushing.yaml --replay ~/bags/pick_2026_12_18   # a robot's demonstration, replayed in the cell"
     )]
     Teach(TeachArgs),
-    /// Learns the taught task: one DMP per sub-task of demo.mcap; writes skill.json and fit.rrd.
-    #[command(after_help = "Example:\n  simrig fit scenarios/brass_bushing.yaml")]
+    /// Learns the taught task: one DMP per sub-task of demo.mcap (or of a robot's rosbag2 bag,
+    /// --demo); writes skill.json and fit.rrd.
+    #[command(
+        after_help = "Examples:\n  simrig fit scenarios/brass_bushing.yaml\n  simrig fit scenarios/brass_bushing.yaml --demo ~/bags/pick_2026_12_18   # a rosbag2 bag of /joint_states from the robot\n\nThe bag is recorded on the robot with:  ros2 bag record -s mcap /joint_states"
+    )]
     Fit(FitArgs),
     /// Renders the synthetic pose dataset (clean-pvnet layout) of the scenario's part.
     #[command(
@@ -97,13 +102,10 @@ struct TeachArgs {
     /// Also write the demonstration as a rosbag2 bag (recordings/<scenario>/demo_ros2/).
     #[arg(long)]
     ros2: bool,
-}
-
-/// The arguments of `simrig fit`.
-#[derive(clap::Args)]
-struct FitArgs {
-    /// Scenario YAML file.
-    scenario: PathBuf,
+    /// Instead of the scripted human, replay a demonstration recorded on a robot (a rosbag2
+    /// bag folder or .mcap of sensor_msgs/JointState) in the cell, in position mode.
+    #[arg(long, value_name = "BAG")]
+    replay: Option<PathBuf>,
 }
 
 /// The arguments of `simrig dataset`.
@@ -365,9 +367,16 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
 
 /// `simrig teach`.
 fn cmd_teach(cli: &Cli, args: &TeachArgs, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
-    let TeachArgs { scenario, ros2 } = args;
+    let TeachArgs {
+        scenario,
+        ros2,
+        replay,
+    } = args;
     let s = Scenario::load(scenario)?;
     let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
+    if let Some(bag) = replay {
+        return demos::cmd_replay(cli, &s, bag, *ros2, interrupt);
+    }
     let opts = TeachOptions {
         recordings_root: cli.recordings.clone(),
         write_rrd: !cli.no_rrd,
@@ -644,42 +653,5 @@ fn cmd_eval(cli: &Cli, args: &EvalArgs) -> anyhow::Result<ExitCode> {
         )
     );
     println!("{}", out.path.display());
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `simrig fit`.
-fn cmd_fit(cli: &Cli, args: &FitArgs) -> anyhow::Result<ExitCode> {
-    let FitArgs { scenario } = args;
-    let s = Scenario::load(scenario)?;
-    let _lock = stages::artefact_lock(&simrig::artefact::Artefacts::new(&s, &cli.recordings))?;
-    let out = stages::fit(
-        &s,
-        &FitOptions {
-            recordings_root: cli.recordings.clone(),
-            write_rrd: !cli.no_rrd,
-        },
-    )
-    .with_context(|| format!("fitting {}", scenario.display()))?;
-    let r = &out.skill.reproduction;
-    for (j, name) in out.skill.skill.joint_names.iter().enumerate() {
-        let range = out.joint_ranges[j];
-        let rms = out.skill.reproduction_rms[j];
-        let at_tau = r
-            .subtasks
-            .iter()
-            .map(|s| s.goal_error[j])
-            .fold(0.0, f64::max);
-        tracing::info!(
-            "{name:>22}: reproduction RMS {:.5} rad ({:.3} % of its {:.3} rad range), at most {:.4} % from a sub-task's goal at its end",
-            rms,
-            100.0 * rms / range.max(1e-9),
-            range,
-            100.0 * at_tau / range.max(1e-9)
-        );
-    }
-    println!("{}", out.skill_path.display());
-    if let Some(r) = out.rrd {
-        println!("{}", r.display());
-    }
     Ok(ExitCode::SUCCESS)
 }

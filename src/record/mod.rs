@@ -3,6 +3,7 @@
 //! under a temporary name and renamed when complete.
 
 pub mod atomic;
+mod bag_read;
 pub mod blueprints;
 mod demo;
 mod mcap_file;
@@ -15,7 +16,10 @@ mod rrd_robot;
 mod rrd_scene;
 
 pub use atomic::AtomicFile;
-pub use demo::{Demo, DemoError, DemoSample, SubtaskSpan, read_demo};
+pub use bag_read::{BagDemo, BagJointState, read_bag};
+pub use demo::{
+    Demo, DemoError, DemoSample, MIN_SAMPLES as MIN_DEMO_SAMPLES, SubtaskSpan, read_demo,
+};
 pub use mcap_file::{McapRecorder, RecordError};
 pub use messages::*;
 pub use ros2::{ExportError, Ros2Export, default_bag_dir, export_ros2};

@@ -3,10 +3,10 @@
 //! message's own fields, then each message it uses after a `MSG:` separator, as rosbag2 writes
 //! them.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// `builtin_interfaces/msg/Time`.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq, Deserialize)]
 pub struct RosTime {
     /// Seconds.
     pub sec: i32,
@@ -15,7 +15,7 @@ pub struct RosTime {
 }
 
 /// `std_msgs/msg/Header`.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct Header {
     /// Stamp.
     pub stamp: RosTime,
@@ -48,7 +48,7 @@ pub struct Quaternion {
 }
 
 /// `sensor_msgs/msg/JointState`.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct JointState {
     /// Header.
     pub header: Header,
@@ -179,7 +179,7 @@ pub struct CameraInfo {
 }
 
 /// `std_msgs/msg/String`.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct StringMsg {
     /// The text.
     pub data: String,
@@ -192,6 +192,27 @@ pub fn cdr<T: Serialize>(msg: &T) -> Result<Vec<u8>, String> {
     out.extend_from_slice(&[0, 1, 0, 0]);
     out.extend_from_slice(&body);
     Ok(out)
+}
+
+/// A message from CDR with its encapsulation header: plain CDR, little- or big-endian (the
+/// only encodings ROS 2 writes by default).
+pub fn from_cdr<T: serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, String> {
+    let Some(body) = data.get(4..) else {
+        return Err(format!(
+            "{} bytes: shorter than the 4-byte CDR header",
+            data.len()
+        ));
+    };
+    let decoded = match (data[0], data[1]) {
+        (0, 1) => re_cdr::from_bytes::<T, re_cdr::LittleEndian>(body),
+        (0, 0) => re_cdr::from_bytes::<T, re_cdr::BigEndian>(body),
+        (a, b) => {
+            return Err(format!(
+                "CDR encapsulation {a:#04x}{b:02x}: expected plain CDR (0x0001 little-endian or 0x0000 big-endian)"
+            ));
+        }
+    };
+    decoded.map(|(m, _)| m).map_err(|e| e.to_string())
 }
 
 const TIME: &str = "int32 sec\nuint32 nanosec\n";
@@ -318,5 +339,14 @@ mod tests {
                 .contains("MSG: std_msgs/Header")
         );
         assert!(schema("nav_msgs/msg/Odometry").is_none());
+        // And back, from either byte order; a truncated message is an error, not a panic.
+        assert_eq!(from_cdr::<JointState>(&b).unwrap(), msg);
+        let be = re_cdr::to_vec::<_, re_cdr::BigEndian>(&msg).unwrap();
+        assert_eq!(
+            from_cdr::<JointState>(&[&[0u8, 0, 0, 0][..], &be].concat()).unwrap(),
+            msg
+        );
+        assert!(from_cdr::<JointState>(&b[..b.len() - 3]).is_err());
+        assert!(from_cdr::<JointState>(&b[..2]).is_err());
     }
 }

@@ -45,6 +45,11 @@ fn ensure_skill(
     let root = artefacts.root();
     let demo_hash = match artefacts.current_demo() {
         Some(h) => h,
+        None if super::replay::imported_from(&artefacts.demo()).is_some() => {
+            reimport(scenario, artefacts, interrupt)?;
+            built.push("demo".into());
+            artefacts.current_demo().unwrap_or_default()
+        }
         None => {
             let demo = artefacts.demo();
             tracing::info!(
@@ -79,6 +84,39 @@ fn ensure_skill(
         built.push("skill".into());
     }
     Ok(built)
+}
+
+/// A demonstration imported from a bag, made for another version of the scenario: the same
+/// bag imported again the same way (a scripted demonstration would replace the user's).
+fn reimport(
+    scenario: &Scenario,
+    artefacts: &Artefacts,
+    interrupt: Option<Arc<AtomicBool>>,
+) -> Result<(), StageError> {
+    let demo = artefacts.demo();
+    let Some((bag, replay)) = super::replay::imported_from(&demo) else {
+        return Ok(());
+    };
+    if !bag.exists() {
+        return Err(StageError::Teaching(format!(
+            "{} was imported from {}, which is gone, for another version of the scenario: import a bag again (simrig fit --demo BAG or simrig teach --replay BAG), or delete demo.mcap to teach with the scripted human",
+            demo.display(),
+            bag.display()
+        )));
+    }
+    tracing::info!(
+        "{}: importing {} again (the scenario changed)",
+        demo.display(),
+        bag.display()
+    );
+    let opts = super::ImportOptions {
+        recordings_root: artefacts.root().to_path_buf(),
+        bag,
+        replay,
+        interrupt,
+    };
+    super::import_demo(scenario, &opts)?;
+    Ok(())
 }
 
 /// Renders the dataset when it is missing or was made from other inputs; true when it did.

@@ -7,6 +7,7 @@ mod error;
 mod eval;
 mod fit;
 mod progress;
+mod replay;
 mod run;
 mod teach;
 mod train;
@@ -18,6 +19,9 @@ pub use error::StageError;
 pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
 pub use fit::{FitOptions, FitOutcome, SkillFile, dmp_params, fit, segment_demo};
 pub use progress::progress_bar;
+pub use replay::{
+    IMPORT_METADATA, ImportOptions, ImportOutcome, ReplayReport, import_demo, imported_from,
+};
 pub use run::{RunOptions, RunOutcome, parse_shard, replay_command, run, run_id, write_report};
 pub use teach::{TeachOptions, TeachOutcome, teach};
 pub use train::{TrainOptions, TrainOutcome, train, training_config};

@@ -167,7 +167,7 @@ fn start(
 }
 
 /// `demo.mcap` with its channels and the scenario's metadata.
-fn open_demo_mcap(
+pub(super) fn open_demo_mcap(
     path: &std::path::Path,
     scenario: &Scenario,
     world: &World,
@@ -425,8 +425,8 @@ fn to3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
-/// One recorded sample of the demonstration: joint states, tool pose, gripper, the human's
-/// wrench and the tf tree.
+/// One recorded sample of the demonstration: the robot ([`record_robot`]) and the human's
+/// wrench.
 fn record_sample(
     mcap: &mut McapRecorder,
     world: &World,
@@ -434,23 +434,13 @@ fn record_sample(
     ee: &Isometry3<f64>,
     action: &crate::human::HumanAction,
 ) -> Result<(), StageError> {
-    let js = world.joint_state();
-    let stamp = Time::from_secs(t);
-    let joints = JointStateMsg {
-        timestamp: stamp,
-        name: js.names,
-        position: js.position,
-        velocity: js.velocity,
-        effort: js.effort,
-    };
-    let (n_arm, gripper) = (world.robot.arm_dofs(), world.robot.gripper_command());
-    mcap.write_robot_state(t, joints, n_arm, gripper.as_str(), ee)?;
+    record_robot(mcap, world, t, ee)?;
     let p = ee.translation.vector;
     mcap.write(
         topics::HUMAN_WRENCH,
         t,
         &WrenchMsg {
-            timestamp: stamp,
+            timestamp: Time::from_secs(t),
             frame_id: "world".into(),
             point: Vec3 {
                 x: p.x,
@@ -462,6 +452,26 @@ fn record_sample(
             hand: PoseMsg::from_iso(&action.hand),
         },
     )?;
+    Ok(())
+}
+
+/// The robot in a demonstration's sample: joint states, tool pose, gripper and the tf tree.
+pub(super) fn record_robot(
+    mcap: &mut McapRecorder,
+    world: &World,
+    t: f64,
+    ee: &Isometry3<f64>,
+) -> Result<(), StageError> {
+    let js = world.joint_state();
+    let joints = JointStateMsg {
+        timestamp: Time::from_secs(t),
+        name: js.names,
+        position: js.position,
+        velocity: js.velocity,
+        effort: js.effort,
+    };
+    let (n_arm, gripper) = (world.robot.arm_dofs(), world.robot.gripper_command());
+    mcap.write_robot_state(t, joints, n_arm, gripper.as_str(), ee)?;
     let links = world.link_poses();
     mcap.write_frames(t, links.iter().map(|(name, pose)| (name.as_str(), pose)))?;
     Ok(())

@@ -27,6 +27,63 @@ pub struct TeachingConfig {
     pub tremor: TremorConfig,
     /// Waypoints of the task, in order.
     pub waypoints: Vec<Waypoint>,
+    /// How a demonstration recorded on a real robot (a rosbag2 bag of `/joint_states`) is read:
+    /// `simrig fit --demo BAG`, `simrig teach --replay BAG`.
+    #[serde(default)]
+    pub import: ImportConfig,
+}
+
+/// Reading a rosbag2 demonstration: its topics, the joint names, and how it is cut into the
+/// task's sub-tasks when it has no markers (at the gripper's events and at the tool's pauses).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ImportConfig {
+    /// The `sensor_msgs/msg/JointState` topic (default `/joint_states`); the arm's and the
+    /// fingers' joints may come in separate messages on it.
+    #[serde(default = "default_import_topic")]
+    pub topic: String,
+    /// Joint renames, the bag's name to the URDF's (`{arm/joint_1: shoulder_pan_joint}`);
+    /// names not listed are taken as they are.
+    #[serde(default)]
+    pub joint_map: std::collections::BTreeMap<String, String>,
+    /// A `std_msgs/msg/String` topic of sub-task markers (default none): each message names
+    /// the sub-task that starts then (`approach`), or is `end` to end the current one.
+    #[serde(default)]
+    pub marker_topic: Option<String>,
+    /// The tool is pausing below this speed (m/s, default 0.01).
+    #[serde(default = "default_pause_speed")]
+    pub pause_speed: Length,
+    /// For at least this long (s, default 0.1).
+    #[serde(default = "default_pause_time")]
+    pub pause_time: Seconds,
+    /// The longest interval between two samples of a joint that is interpolated (s, default
+    /// 0.25); a longer gap is an error naming the joint and when.
+    #[serde(default = "default_max_gap")]
+    pub max_gap: Seconds,
+}
+impl Default for ImportConfig {
+    fn default() -> Self {
+        Self {
+            topic: default_import_topic(),
+            joint_map: Default::default(),
+            marker_topic: None,
+            pause_speed: default_pause_speed(),
+            pause_time: default_pause_time(),
+            max_gap: default_max_gap(),
+        }
+    }
+}
+fn default_import_topic() -> String {
+    "/joint_states".into()
+}
+fn default_pause_speed() -> Length {
+    pos(0.01)
+}
+fn default_pause_time() -> Seconds {
+    pos(0.1)
+}
+fn default_max_gap() -> Seconds {
+    pos(0.25)
 }
 fn default_rate() -> Frequency {
     pos(100.0)

@@ -269,6 +269,42 @@ impl Robot {
             * self.link_from_tcp
     }
 
+    /// Each gripper joint the gripper drives itself (not a `<mimic>` follower): its name and
+    /// its open and fully closed positions (rad or m).
+    pub fn finger_strokes(&self) -> Vec<(String, f64, f64)> {
+        (self.gripper.iter().zip(&self.finger_axes))
+            .filter(|(_, a)| !a.mimic)
+            .map(|(d, a)| {
+                (
+                    self.model.joints[d.model_joint].name.clone(),
+                    a.full_open,
+                    a.closed,
+                )
+            })
+            .collect()
+    }
+
+    /// `world_from_link` of every URDF link for arm positions `arm_q` and gripper joint
+    /// positions `gripper_q` (in `gripper_joint_names` order; mimics follow), from the model.
+    pub fn model_link_poses(
+        &self,
+        arm_q: &[f64],
+        gripper_q: &[f64],
+    ) -> Vec<(String, Isometry3<f64>)> {
+        let mut q = vec![0.0; self.model.joints.len()];
+        for (d, v) in self
+            .arm
+            .iter()
+            .zip(arm_q)
+            .chain(self.gripper.iter().zip(gripper_q))
+        {
+            q[d.model_joint] = *v;
+        }
+        (self.model.forward_kinematics(&q).into_iter().enumerate())
+            .map(|(l, pose)| (self.model.links[l].clone(), self.world_from_base * pose))
+            .collect()
+    }
+
     /// Number of arm joints.
     pub fn arm_dofs(&self) -> usize {
         self.arm.len()
