@@ -197,3 +197,48 @@ fn a_bag_that_cannot_be_used_is_one_line_and_keeps_the_demonstration() {
     let e = refused(&scenario, dir.path());
     assert!(e.contains("not a rosbag2 bag"), "{e}");
 }
+
+#[test]
+fn the_operators_subtask_markers_cut_the_demonstration_where_they_were_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let (taught, _) = taught_and_robot_bag(dir.path(), "mcap");
+    let bag = dir.path().join("with_markers");
+    let source = dir.path().join("taught/brass_bushing/demo_ros2");
+    common::run_reference(
+        "rosbag2_write.py",
+        &[
+            &source,
+            &bag,
+            Path::new("robot1/"),
+            Path::new("mcap"),
+            Path::new("/operator/subtask"),
+        ],
+    );
+    let with_markers = format!("{JOINT_MAP}    marker_topic: /operator/subtask\n");
+    let scenario = common::scenario(dir.path(), "robot", &[("teaching:\n", &with_markers)]);
+    let rec = dir.path().join("fitted");
+    let (code, _, err) = on(&rec, "fit", &scenario, &["--demo", bag.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("cut by markers"), "{err}");
+    let imported = read_demo(&rec.join("brass_bushing/demo.mcap")).unwrap();
+    let (ours, theirs) = (ends(&imported), ends(&taught));
+    assert!(
+        (ours.iter().zip(&theirs)).all(|(a, b)| (a - b).abs() < 0.015),
+        "{ours:?} vs {theirs:?}"
+    );
+    // Markers that name other sub-tasks than the task's: one line naming both.
+    let renamed = common::scenario(
+        dir.path(),
+        "renamed",
+        &[
+            ("teaching:\n", &with_markers),
+            ("subtask: lift", "subtask: raise"),
+        ],
+    );
+    let (code, _, err) = on(&rec, "fit", &renamed, &["--demo", bag.to_str().unwrap()]);
+    assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
+    assert!(
+        err.contains("\"lift\"") && err.contains("\"raise\""),
+        "{err}"
+    );
+}

@@ -349,4 +349,37 @@ mod tests {
         assert!(from_cdr::<JointState>(&b[..b.len() - 3]).is_err());
         assert!(from_cdr::<JointState>(&b[..2]).is_err());
     }
+
+    #[test]
+    fn mangled_cdr_is_an_error_never_a_panic_or_a_huge_allocation() {
+        use rand::{Rng, SeedableRng};
+        let msg = JointState {
+            header: Header {
+                stamp: RosTime { sec: 5, nanosec: 7 },
+                frame_id: "base".into(),
+            },
+            name: vec!["shoulder".into(), "elbow".into()],
+            position: vec![0.1, -0.2],
+            velocity: vec![],
+            effort: vec![],
+        };
+        let good = cdr(&msg).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..5000 {
+            let mut b = good.clone();
+            for _ in 0..rng.random_range(1..4) {
+                let i = rng.random_range(4..b.len());
+                b[i] = rng.random();
+            }
+            b.truncate(rng.random_range(4..=b.len()));
+            let _ = from_cdr::<JointState>(&b);
+        }
+        // Sequence and string lengths of 4 G: refused for want of bytes.
+        for at in [12, 24] {
+            // 12: frame_id's length; 24: the number of names (after "base\0" and padding).
+            let mut huge = good.clone();
+            huge[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+            assert!(from_cdr::<JointState>(&huge).is_err());
+        }
+    }
 }

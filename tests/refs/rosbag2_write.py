@@ -4,8 +4,10 @@ markers, the arm and the fingers published by separate nodes (the arm at the sou
 fingers at half of it), the arm's joints under the robot's own names (`PREFIX` + URDF name),
 stamps on the wall clock with the log time 2 ms after each stamp, two messages delivered out of
 order and one twice. The joint states come from SOURCE, a bag (read with the same library).
+With MARKER_TOPIC, the source's sub-task markers are written there too as an operator's
+button would give them: std_msgs/msg/String naming the sub-task that starts, `end` at the end.
 
-usage: rosbag2_write.py SOURCE_BAG OUT_BAG PREFIX STORAGE(mcap|sqlite3)
+usage: rosbag2_write.py SOURCE_BAG OUT_BAG PREFIX STORAGE(mcap|sqlite3) [MARKER_TOPIC]
 prints, as JSON, the messages written and the joint names used
 """
 import json
@@ -23,9 +25,12 @@ Header = store.types["std_msgs/msg/Header"]
 Time = store.types["builtin_interfaces/msg/Time"]
 EPOCH_NS = 1_766_200_000_123_456_789  # 2025-12-20, an arbitrary wall-clock start
 
-samples = []
+samples, markers = [], []
 with Reader(source) as reader:
-    for conn, _, raw in reader.messages():
+    for conn, t, raw in reader.messages():
+        if conn.topic == "/subtask":
+            event, name = store.deserialize_cdr(raw, conn.msgtype).data.split(" ", 1)
+            markers.append((t, event, name))
         if conn.topic == "/joint_states":
             m = store.deserialize_cdr(raw, conn.msgtype)
             stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
@@ -60,5 +65,14 @@ with Writer(out, version=9, storage_plugin=plugin) as writer:
     for stamp, msg in messages:
         log = max(log + 1, stamp + 2_000_000)
         writer.write(conn, log, store.serialize_cdr(msg, JointState.__msgtype__))
+    if len(sys.argv) > 5:
+        String = store.types["std_msgs/msg/String"]
+        button = writer.add_connection(sys.argv[5], String.__msgtype__, typestore=store)
+        for k, (t, event, name) in enumerate(markers):
+            last = k + 1 == len(markers)
+            if event == "begin" or last:
+                data = name if event == "begin" else "end"
+                msg = store.serialize_cdr(String(data=data), String.__msgtype__)
+                writer.write(button, EPOCH_NS + t + 2_000_000, msg)
 names = sorted({n for _, m in messages for n in m.name})
 print(json.dumps({"messages": len(messages), "names": names}))
