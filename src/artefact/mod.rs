@@ -397,8 +397,14 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
         .ok()
         .and_then(|p| std::fs::read(&p.mesh_path).ok())
         .unwrap_or_default();
+    // The dataset is rendered by the pinhole camera: the lens's distortion is taken out of the
+    // cell camera's image before the net, so it does not make the dataset stale.
+    let camera = f.camera.clone().map(|mut c| {
+        c.distortion = None;
+        c
+    });
     let v = serde_json::json!({
-        "dataset": f.dataset, "camera": f.camera, "seed": f.seed, "images": images, "format": format!("{format:?}"), "version": crate::VERSION,
+        "dataset": f.dataset, "camera": camera, "seed": f.seed, "images": images, "format": format!("{format:?}"), "version": crate::VERSION,
         "part_yaml": sha256_hex(&part_bytes), "part_mesh": sha256_hex(&mesh_bytes),
     });
     sha256_hex(v.to_string().as_bytes())

@@ -327,7 +327,7 @@ pub struct CameraCalibrationMsg {
     pub height: u32,
     /// `plumb_bob`.
     pub distortion_model: String,
-    /// Distortion (zeros).
+    /// Distortion, plumb-bob `[k1, k2, p1, p2, k3]`.
     pub D: Vec<f64>,
     /// K, row-major 3×3.
     pub K: Vec<f64>,

@@ -288,8 +288,9 @@ fn trials_of(
         rerun: rrd.is_some() && perturb.is_none(),
         perturb,
     };
+    let lens = super::dataset::distortion(scenario)?;
     let make_worker = || -> Result<Eyes, StageError> {
-        let camera = CellCamera::new(scenario, k, part)?;
+        let camera = CellCamera::new(scenario, k, lens, part)?;
         let device = pick_device();
         let estimator = load_estimator(scenario, root, perception, device, &mut BTreeMap::new())?;
         Ok((camera, estimator.0))
@@ -365,7 +366,7 @@ fn load_inputs(
         None => crate::world::scenario_part(scenario)?,
     };
     let k = super::dataset::intrinsics(scenario)?;
-    let camera = CellCamera::new(scenario, k, &part)?;
+    let camera = CellCamera::new(scenario, k, super::dataset::distortion(scenario)?, &part)?;
     let mut artefacts = BTreeMap::from([
         ("skill_demo_sha256".to_string(), skill.demo_hash.clone()),
         (

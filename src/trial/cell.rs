@@ -91,6 +91,14 @@ pub trait Camera {
     fn capture(&self, world_from_part: &Isometry3<f64>) -> Result<Frame, CameraError>;
     /// `world_from_camera`.
     fn world_from_camera(&self) -> Isometry3<f64>;
+    /// The lens's distortion (default none: a pinhole camera).
+    fn distortion(&self) -> crate::camera::Distortion {
+        Default::default()
+    }
+    /// The camera's RGB image rectified to the pinhole K (default: as it is).
+    fn rectify(&self, rgb: Vec<u8>) -> Vec<u8> {
+        rgb
+    }
 }
 
 impl Clock for World {
@@ -183,5 +191,11 @@ impl Camera for CellCamera {
     }
     fn world_from_camera(&self) -> Isometry3<f64> {
         self.world_from_camera
+    }
+    fn distortion(&self) -> crate::camera::Distortion {
+        CellCamera::distortion(self)
+    }
+    fn rectify(&self, rgb: Vec<u8>) -> Vec<u8> {
+        CellCamera::rectify(self, rgb)
     }
 }

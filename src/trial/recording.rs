@@ -48,7 +48,7 @@ pub(super) fn write_perception(
     plan: Option<&crate::dmp::SkillPlan>,
     world: &World,
 ) -> Result<(), RecordError> {
-    write_camera(m, frame, &ctx.k)?;
+    write_camera(m, frame, &ctx.k, &ctx.camera.distortion())?;
     let stamp = Time::from_secs(0.0);
     for (topic, pose) in [(topics::PART_TRUE, truth), (topics::PART_ESTIMATED, est)] {
         let msg = PoseInFrame {
@@ -78,8 +78,13 @@ pub(super) fn write_perception(
     Ok(())
 }
 
-/// The camera image (JPEG) and its calibration.
-fn write_camera(m: &mut McapRecorder, frame: &Image, k: &Intrinsics) -> Result<(), RecordError> {
+/// The camera image (JPEG) as the camera gave it, and its calibration with the lens's `D`.
+fn write_camera(
+    m: &mut McapRecorder,
+    frame: &Image,
+    k: &Intrinsics,
+    d: &crate::camera::Distortion,
+) -> Result<(), RecordError> {
     let stamp = Time::from_secs(0.0);
     let mut jpeg = Vec::new();
     let enc = jpeg_encoder::Encoder::new(&mut jpeg, 90);
@@ -112,7 +117,7 @@ fn write_camera(m: &mut McapRecorder, frame: &Image, k: &Intrinsics) -> Result<(
             width: k.width,
             height: k.height,
             distortion_model: "plumb_bob".into(),
-            D: vec![0.0; 5],
+            D: d.coefficients().to_vec(),
             K: vec![k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
             R: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             P: vec![

@@ -3,7 +3,8 @@
 
 use crate::assets::{PartModel, TriMeshData};
 use crate::camera::{
-    CameraError, Frame, GpuContext, Intrinsics, Material, RenderObject, Renderer, SceneSetup,
+    CameraError, Distortion, Frame, GpuContext, Intrinsics, Material, PixelMap, RenderObject,
+    Renderer, SceneSetup,
 };
 use crate::scenario::Scenario;
 use nalgebra::Isometry3;
@@ -20,11 +21,21 @@ pub struct CellCamera {
     boxes: Vec<(usize, Isometry3<f64>, Material)>,
     /// `world_from_camera`.
     pub world_from_camera: Isometry3<f64>,
+    /// The lens: its distortion, the map from the covering pinhole render to the camera's
+    /// image, and the map that rectifies the camera's image back to K.
+    lens: Option<(Distortion, PixelMap, PixelMap)>,
 }
 
 impl CellCamera {
-    /// Sets up the renderer for the scenario's camera, table, tray and part.
-    pub fn new(scenario: &Scenario, k: Intrinsics, part: &PartModel) -> Result<Self, CameraError> {
+    /// Sets up the renderer for the scenario's camera (intrinsics `k`, lens `distortion`),
+    /// table, tray and part. With a distortion the scene is rendered by a pinhole camera of the
+    /// same focal lengths that covers the lens's field of view, then distorted onto `k`'s image.
+    pub fn new(
+        scenario: &Scenario,
+        k: Intrinsics,
+        distortion: Option<Distortion>,
+        part: &PartModel,
+    ) -> Result<Self, CameraError> {
         let cam = scenario.file.camera.as_ref().ok_or_else(|| {
             CameraError::Invalid(
                 "the scenario has no `camera` section: `simrig run` needs the cell camera".into(),
@@ -32,7 +43,16 @@ impl CellCamera {
         })?;
         let world_from_camera = cam.pose.isometry();
         crate::camera::prefetch_environment();
-        let mut renderer = Renderer::new(GpuContext::new()?, k)?;
+        let lens = distortion.map(|d| {
+            let pinhole = d.covering_pinhole(&k);
+            let to_camera = PixelMap::distorting(&d, &k, &pinhole);
+            (d, to_camera, PixelMap::rectifying(&d, &k))
+        });
+        let render_k = match &lens {
+            Some((d, _, _)) => d.covering_pinhole(&k),
+            None => k,
+        };
+        let mut renderer = Renderer::new(GpuContext::new()?, render_k)?;
         let part_mesh = renderer.add_mesh(&part.mesh);
         let mut boxes = Vec::new();
         let (tc, th) = crate::world::table_box(&scenario.file.cell);
@@ -52,7 +72,21 @@ impl CellCamera {
             part_material: part.material.render(),
             boxes,
             world_from_camera,
+            lens,
         })
+    }
+
+    /// The lens distortion (none: a pinhole camera).
+    pub fn distortion(&self) -> Distortion {
+        self.lens.as_ref().map(|l| l.0).unwrap_or_default()
+    }
+
+    /// The camera's RGB image rectified to the pinhole K (as it is without a distortion).
+    pub fn rectify(&self, rgb: Vec<u8>) -> Vec<u8> {
+        match &self.lens {
+            Some((_, _, rectify)) => rectify.rgb(&rgb),
+            None => rgb,
+        }
     }
 
     /// The adapter that renders.
@@ -79,7 +113,16 @@ impl CellCamera {
             material: self.part_material,
             id: PART_ID,
         });
-        self.renderer
-            .render(&self.world_from_camera, &objects, &SceneSetup::default())
+        let frame =
+            (self.renderer).render(&self.world_from_camera, &objects, &SceneSetup::default())?;
+        Ok(match &self.lens {
+            Some((_, to_camera, _)) => Frame {
+                width: to_camera.width,
+                height: to_camera.height,
+                rgb: to_camera.rgb(&frame.rgb),
+                ids: to_camera.labels(&frame.ids),
+            },
+            None => frame,
+        })
     }
 }

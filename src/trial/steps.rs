@@ -95,6 +95,25 @@ pub(super) struct Perceived {
     pub pose_error: PoseErrorMetrics,
 }
 
+/// The estimate of the part's pose from the camera's image, which the net sees rectified to the
+/// pinhole K (the camera's own when it has no distortion); the rectified image.
+fn estimate(
+    ctx: &mut TrialContext<'_>,
+    image: &Image,
+    camera_from_part_true: &Isometry3<f64>,
+) -> (Result<crate::pose::Estimate, PoseError>, Image) {
+    let rectified = Image {
+        rgb: ctx.camera.rectify(image.rgb.clone()),
+        ..*image
+    };
+    let estimate = match &mut ctx.estimator {
+        // The oracle reads the truth from the scene it was rendered from.
+        Estimator::Oracle => Ok(crate::pose::Estimate::exact(*camera_from_part_true)),
+        Estimator::Net(e) => e.estimate(&rectified, &ctx.k),
+    };
+    (estimate, rectified)
+}
+
 pub(super) fn perceive(
     ctx: &mut TrialContext<'_>,
     index: usize,
@@ -122,11 +141,7 @@ pub(super) fn perceive(
         rgb: frame.rgb,
     };
     let ti = Instant::now();
-    let estimate = match &mut ctx.estimator {
-        // The oracle reads the truth from the scene it was rendered from.
-        Estimator::Oracle => Ok(crate::pose::Estimate::exact(camera_from_part_true)),
-        Estimator::Net(e) => e.estimate(&image, &ctx.k),
-    };
+    let (estimate, rectified) = estimate(ctx, &image, &camera_from_part_true);
     timing.inference_s = ti.elapsed().as_secs_f64();
     let pts = crate::pose::metrics::model_points(&ctx.part.mesh, 300);
     let project = |pose: &Isometry3<f64>| -> Vec<[f32; 2]> {
@@ -138,7 +153,7 @@ pub(super) fn perceive(
     };
     trace.true_px = project(&camera_from_part_true);
     if ctx.rerun {
-        trace.image = Some((image.width, image.height, image.rgb.clone()));
+        trace.image = Some((rectified.width, rectified.height, rectified.rgb));
     }
     let visible = frame.ids.iter().filter(|&&i| i == PART_ID).count();
     let est = estimate.map_err(|e| {

@@ -541,4 +541,9 @@ pub struct CameraConfig {
     pub cy: Finite,
     /// `world_from_camera` (camera frame: x right, y down, z forward).
     pub pose: PoseConfig,
+    /// Lens distortion, OpenCV plumb-bob `[k1, k2, p1, p2, k3]` as a calibration gives it (ROS
+    /// `CameraInfo.D`; default none). The cell camera's image is distorted by it, and rectified
+    /// to the pinhole K before the pose net, as `image_proc` does.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion: Option<[Finite; 5]>,
 }

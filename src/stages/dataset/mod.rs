@@ -76,6 +76,21 @@ pub fn intrinsics(scenario: &Scenario) -> Result<Intrinsics, StageError> {
     .map_err(|m| StageError::from(scenario.invalid("camera", m)))
 }
 
+/// The cell camera's lens distortion from the scenario (none when absent or all zero), checked
+/// to be invertible over the image.
+pub fn distortion(scenario: &Scenario) -> Result<Option<crate::camera::Distortion>, StageError> {
+    let Some(d) = scenario.file.camera.as_ref().and_then(|c| c.distortion) else {
+        return Ok(None);
+    };
+    let d = crate::camera::Distortion::from_coefficients(d.map(|c| c.get()));
+    if d.is_none() {
+        return Ok(None);
+    }
+    d.check(&intrinsics(scenario)?)
+        .map_err(|m| StageError::from(scenario.invalid("camera.distortion", m)))?;
+    Ok(Some(d))
+}
+
 /// Loads every JPEG/PNG of a folder, resized (cover, centre crop) to the frame size.
 fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<Arc<Vec<u8>>>, StageError> {
     let io = |source| StageError::Io {
