@@ -34,7 +34,8 @@
 //!   not constraint impulses read from the solver.
 //! - The cell camera does not draw the arm (it is outside the view when the image is taken).
 //! - Adam's moments are not saved: `simrig train --resume` continues from the weights and epoch.
-//! - The camera has no lens distortion yet.
+//! - A lens's distortion is the plumb-bob model (`camera.distortion`); the dataset is rendered
+//!   pinhole and the cell camera's image rectified before the net.
 
 #![warn(missing_docs)]
 
