@@ -2,11 +2,13 @@
 //! (0 success, 1 gate failed, 2 bad input or error, 130 interrupted).
 
 mod demos;
+mod gap_cmd;
 mod outputs;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use demos::{FitArgs, cmd_fit};
+use gap_cmd::{GapArgs, cmd_gap};
 use outputs::{BagArgs, append_step_summary, cmd_bag};
 use simrig::scenario::{DatasetFormat, Perception, Scenario, json_schema};
 use simrig::stages::{self, StageError, TeachOptions};
@@ -65,6 +67,13 @@ enum Command {
         after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20\n  simrig eval scenarios/brass_bushing.yaml --dataset /tmp/unseen --all-images   # a dataset the net never saw"
     )]
     Eval(EvalArgs),
+    /// The synthetic-to-real gap: the pose net on other datasets (another renderer's, a path
+    /// tracer's, real photos labelled elsewhere) beside its own held-out split, per camera
+    /// elevation; writes recordings/<scenario>/gap/{gap.json, gap.md, gap.png}.
+    #[command(
+        after_help = "Examples:\n  simrig gap scenarios/brass_bushing.yaml --dataset /data/cycles_white --dataset /data/cycles_table\n  simrig gap scenarios/brass_bushing.yaml --dataset /data/cell_photos --limit 50\n\nA path-traced reference set of the default part: scripts/pathtrace-reference.sh (Blender Cycles)"
+    )]
+    Gap(GapArgs),
     /// Runs the closed-loop pick-and-place trials (building missing artefacts first), scores them
     /// and applies the scenario's gate: exit 0 pass, 1 fail, 2 bad input or error.
     #[command(
@@ -360,6 +369,7 @@ fn run(cli: &Cli, interrupt: Arc<AtomicBool>) -> anyhow::Result<ExitCode> {
         Command::Compare(args) => cmd_compare(args),
         Command::Train(args) => cmd_train(cli, args, interrupt),
         Command::Eval(args) => cmd_eval(cli, args),
+        Command::Gap(args) => cmd_gap(cli, args),
         Command::Fit(args) => cmd_fit(cli, args),
         Command::Bag(args) => cmd_bag(args),
     }

@@ -425,6 +425,65 @@ fn draw_cycle_time(area: &Area, d: &PlotData) -> DrawResult<()> {
     Ok(())
 }
 
+/// Bars per group, one series per colour (a missing value draws no bar), as a PNG: the gap
+/// check's accuracy per camera elevation for each dataset.
+pub fn grouped_bars_png(
+    title: &str,
+    groups: &[String],
+    series: &[(String, Vec<Option<f64>>)],
+    y_desc: &str,
+) -> DrawResult<Vec<u8>> {
+    register_font();
+    const COLOURS: [[u8; 3]; 5] = [
+        [40, 90, 220],
+        [230, 120, 30],
+        [30, 160, 60],
+        [200, 40, 120],
+        [110, 110, 110],
+    ];
+    png(|area| {
+        let area = area.titled(title, (FONT, 22))?;
+        let n = groups.len() as f64;
+        let mut chart = ChartBuilder::on(&area)
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..n, 0.0..105.0)?;
+        let label = |v: &f64| groups.get(v.floor() as usize).cloned().unwrap_or_default();
+        chart
+            .configure_mesh()
+            .x_labels(groups.len() * 2 + 1)
+            .x_label_formatter(&|v| {
+                if (v.fract() - 0.5).abs() < 0.01 {
+                    label(v)
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(y_desc)
+            .label_style((FONT, 14))
+            .disable_x_mesh()
+            .draw()?;
+        let width = 0.8 / series.len().max(1) as f64;
+        for (k, (name, values)) in series.iter().enumerate() {
+            let c = rgb(COLOURS[k % COLOURS.len()]);
+            let x0 = |g: usize| g as f64 + 0.1 + k as f64 * width;
+            chart
+                .draw_series((values.iter().enumerate()).filter_map(|(g, v)| {
+                    v.map(|v| {
+                        Rectangle::new(
+                            [(x0(g), 0.0), (x0(g) + width * 0.9, v)],
+                            c.mix(0.85).filled(),
+                        )
+                    })
+                }))?
+                .label(name.clone())
+                .legend(move |(x, y)| Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], c.filled()));
+        }
+        legend(&mut chart)
+    })
+}
+
 /// The same plots in a rerun recording, static: `plots/outcome_over_tray` and
 /// `plots/outcome_over_yaw` (2D points, y up as in the PNG: logged negated, rerun's 2D y is
 /// down), `plots/pose_error` (position mm against rotation degrees) and `plots/cycle_time`

@@ -98,7 +98,7 @@ fn reimport(
         return Ok(());
     };
     if !bag.exists() {
-        return Err(StageError::Teaching(format!(
+        return Err(StageError::Input(format!(
             "{} was imported from {}, which is gone, for another version of the scenario: import a bag again (simrig fit --demo BAG or simrig teach --replay BAG), or delete demo.mcap to teach with the scripted human",
             demo.display(),
             bag.display()

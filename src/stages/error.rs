@@ -43,6 +43,9 @@ pub enum StageError {
     /// The demonstration did not go as scripted.
     #[error("teaching failed: {0}")]
     Teaching(String),
+    /// A command's input that cannot be used (the message says which and why).
+    #[error("{0}")]
+    Input(String),
     /// `skill.json` cannot be read.
     #[error(transparent)]
     Skill(#[from] crate::artefact::SkillFileError),

@@ -90,6 +90,16 @@ pub struct EvalItem {
     pub mask_iou: f64,
     /// Signed error along the camera's optical axis (m; positive: estimated too far).
     pub depth_error: f64,
+    /// The camera's elevation above the part's base plane, from the label (degrees; 90: looking
+    /// down the part's axis).
+    pub elevation_deg: f64,
+}
+
+/// The camera's elevation above the part's xy plane for the true pose `camera_from_part`
+/// (degrees).
+pub fn elevation_deg(camera_from_part: &nalgebra::Isometry3<f64>) -> f64 {
+    let eye = camera_from_part.inverse().translation.vector;
+    eye.z.atan2(eye.x.hypot(eye.y)).to_degrees()
 }
 
 /// What evaluation produced.
@@ -149,7 +159,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     let summary = summarise(&items, &times, ds.model.diameter());
     let json = serde_json::json!({
         "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match part.symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
-        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error)})).collect::<Vec<_>>(),
+        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg})).collect::<Vec<_>>(),
     });
     let path = Artefacts::eval_of(&mdir);
     let io = |cause| StageError::Io {
@@ -197,7 +207,7 @@ fn eval_indices(
 
 /// The metrics of the estimate on image `i` (a part not found scores the worst), and the
 /// estimate's stage times.
-fn score_image(
+pub(super) fn score_image(
     est: &mut PvNetEstimator,
     ds: &PoseDataset,
     i: usize,
@@ -225,6 +235,7 @@ fn score_image(
                 rotation: rotation_error(&e.pose.rotation, &s.pose.rotation, symmetry),
                 mask_iou: mask_iou(&e.mask, &s.mask),
                 depth_error: e.pose.translation.vector.z - s.pose.translation.vector.z,
+                elevation_deg: elevation_deg(&s.pose),
             };
             Ok((item, Some(e.times)))
         }
@@ -239,6 +250,7 @@ fn score_image(
                 rotation: std::f64::consts::PI,
                 mask_iou: 0.0,
                 depth_error: f64::NAN,
+                elevation_deg: elevation_deg(&s.pose),
             };
             Ok((item, None))
         }
@@ -247,7 +259,11 @@ fn score_image(
 }
 
 /// The accuracies, medians and mean stage times over the evaluated images.
-fn summarise(items: &[EvalItem], times: &[crate::pose::StageTimes], diameter: f64) -> EvalSummary {
+pub(super) fn summarise(
+    items: &[EvalItem],
+    times: &[crate::pose::StageTimes],
+    diameter: f64,
+) -> EvalSummary {
     let n = items.len().max(1) as f64;
     let frac = |f: &dyn Fn(&EvalItem) -> bool| items.iter().filter(|i| f(i)).count() as f64 / n;
     let nt = times.len().max(1) as f64;

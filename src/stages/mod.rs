@@ -6,6 +6,7 @@ mod ensure;
 mod error;
 mod eval;
 mod fit;
+mod gap;
 mod progress;
 mod replay;
 mod run;
@@ -18,6 +19,7 @@ pub use ensure::{artefact_lock, ensure_artefacts};
 pub use error::StageError;
 pub use eval::{EvalItem, EvalOptions, EvalOutcome, EvalSummary, eval};
 pub use fit::{FitOptions, FitOutcome, SkillFile, dmp_params, fit, segment_demo};
+pub use gap::{ELEVATION_BINS, GapOptions, GapOutcome, GapRow, gap, markdown as gap_markdown};
 pub use progress::progress_bar;
 pub use replay::{
     IMPORT_METADATA, ImportOptions, ImportOutcome, ReplayReport, import_demo, imported_from,

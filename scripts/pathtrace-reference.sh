@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# A path-traced reference set of the default part for the gap check: Blender Cycles (the PyPI
+# `bpy` wheel, pinned, in its own virtualenv: it is 1 GB, and nothing else needs it), the part on
+# a white floor and on a wood-grain table with boxes, in the clean-pvnet layout.
+#     scripts/pathtrace-reference.sh OUT_DIR [IMAGES=50] [SEED=101] [SAMPLES=32]
+# then:  simrig gap scenarios/brass_bushing.yaml --dataset OUT_DIR/cycles_white --dataset OUT_DIR/cycles_table
+# About 10 s an image at 32 samples on 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT="${1:?usage: scripts/pathtrace-reference.sh OUT_DIR [IMAGES] [SEED] [SAMPLES]}"
+IMAGES="${2:-50}"; SEED="${3:-101}"; SAMPLES="${4:-32}"
+VENV="${SIMRIG_BPY_VENV:-$HOME/.cache/simrig-bpy}"
+if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import bpy" 2>/dev/null; then
+  echo "installing bpy 5.0.1 (Blender as a Python module, ~1 GB) into $VENV" >&2
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install -q --disable-pip-version-check "bpy==5.0.1" >&2
+fi
+# The default scenario's camera (scenarios/brass_bushing.yaml) and part.
+K="--fx 900 --fy 900 --cx 319.5 --cy 239.5 --width 640 --height 480 --samples $SAMPLES"
+seed=$SEED
+for scene in white table; do
+  "$VENV/bin/python" scripts/pathtrace_reference.py sim/parts/brass_bushing/bushing.stl \
+    "$OUT/cycles_$scene" "$scene" "$IMAGES" "$seed" $K 2>&1 \
+    | grep --line-buffered -E "^[0-9]+/|^image|images in" >&2
+  echo "$OUT/cycles_$scene"
+  seed=$((seed + 1))
+done

@@ -1,0 +1,133 @@
+//! `simrig gap`: the net on other datasets beside its own held-out split, per camera elevation,
+//! each figure's gap to the held-out one; a dataset whose labels are 5 cm off scores nothing
+//! and its gap is the whole held-out figure.
+
+mod common;
+
+use simrig::dataset::pvnet::{npy_f64, read_pose_npy};
+use simrig::pose::data::PoseDataset;
+use simrig::pose::infer::DatasetRef;
+use simrig::pose::train::{TrainConfig, save_model, train};
+use std::path::Path;
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        match e.file_type().unwrap().is_dir() {
+            true => copy_dir(&e.path(), &target),
+            false => drop(std::fs::copy(e.path(), target).unwrap()),
+        }
+    }
+}
+
+#[test]
+fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = common::default_scenario();
+    let ds_dir = tmp.path().join("ds");
+    let opts = simrig::stages::DatasetOptions {
+        images: Some(24),
+        out: Some(ds_dir.clone()),
+        format: None,
+        recordings_root: tmp.path().to_path_buf(),
+        progress: false,
+        interrupt: None,
+    };
+    simrig::stages::dataset(&s, &opts).unwrap();
+    let ds = PoseDataset::load(&ds_dir, None, &|_, _| {}).unwrap();
+    let cfg = TrainConfig {
+        epochs: 2,
+        val_fraction: 0.25,
+        val_every: 0,
+        val_images: 6,
+        seed: 3,
+        ..TrainConfig::default()
+    };
+    let reference = DatasetRef {
+        dir: ds_dir.clone(),
+        manifest_sha256: String::new(),
+    };
+    let trained = train(
+        &ds,
+        &cfg,
+        reference,
+        "h".into(),
+        Default::default(),
+        &mut (),
+        None,
+    )
+    .unwrap();
+    let model = tmp.path().join("model");
+    save_model(&trained.estimator, &model).unwrap();
+    // The same images with every label moved 5 cm: nothing is within 10 % of the diameter.
+    let off = tmp.path().join("labels_off");
+    copy_dir(&ds_dir, &off);
+    for i in 0..24 {
+        let p = off.join(format!("pose/pose{i}.npy"));
+        let pose = read_pose_npy(&p).unwrap();
+        let (r, t) = (pose.rotation.to_rotation_matrix(), pose.translation.vector);
+        let m: Vec<f64> = (0..3)
+            .flat_map(|row| (0..4).map(move |c| (row, c)))
+            .map(|(row, c)| if c < 3 { r[(row, c)] } else { t[row] + 0.05 })
+            .collect();
+        std::fs::write(&p, npy_f64(&[3, 4], &m)).unwrap();
+    }
+    let rec = tmp.path().join("rec");
+    let scenario = common::root().join("scenarios/brass_bushing.yaml");
+    let (code, stdout, err) = common::simrig(&[
+        "--recordings",
+        rec.to_str().unwrap(),
+        "gap",
+        scenario.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--dataset",
+        off.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("| held out | all | 6 |"), "{stdout}");
+    let dir = rec.join("brass_bushing/gap");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("gap.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    let row = |ds: &str, group: &str| {
+        rows.iter()
+            .find(|r| r["dataset"] == ds && r["group"] == group)
+            .unwrap_or_else(|| panic!("no row {ds} {group}: {json}"))
+    };
+    let (held, moved) = (row("held out", "all"), row("labels_off", "all"));
+    assert_eq!(moved["summary"]["images"], 24);
+    assert_eq!(moved["summary"]["add_s_accuracy"], 0.0);
+    let want = -100.0 * held["summary"]["add_s_accuracy"].as_f64().unwrap();
+    assert!((moved["add_s_gap_pp"].as_f64().unwrap() - want).abs() < 1e-9);
+    assert!(held["add_s_gap_pp"].is_null());
+    // The elevation bins split the images: their counts add up to all of them.
+    let binned: u64 = (rows.iter())
+        .filter(|r| r["dataset"] == "labels_off" && r["group"] != "all")
+        .map(|r| r["summary"]["images"].as_u64().unwrap())
+        .sum();
+    assert_eq!(binned, 24);
+    assert!(image::open(dir.join("gap.png")).is_ok());
+    assert!(
+        std::fs::read_to_string(dir.join("gap.md"))
+            .unwrap()
+            .contains("| labels_off | all | 24 |")
+    );
+    // Without a dataset: clap's one line; a folder that is not a dataset: one line naming it.
+    let (code, _, err) = common::simrig(&["gap", scenario.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = common::simrig(&[
+        "--recordings",
+        rec.to_str().unwrap(),
+        "gap",
+        scenario.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--dataset",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
+    assert!(err.contains(rec.to_str().unwrap()), "{err}");
+}
