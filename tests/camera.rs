@@ -288,3 +288,98 @@ fn a_red_plastic_part_renders_red_and_the_brass_part_renders_brass() -> anyhow::
     assert!(g1 > 0.6 * r1, "brass is not red: {r1:.0} {g1:.0} {b1:.0}");
     Ok(())
 }
+
+#[test]
+fn the_key_light_casts_the_parts_shadow_on_the_floor() -> anyhow::Result<()> {
+    let k = Intrinsics::new(700.0, 700.0, 319.5, 239.5, 640, 480).map_err(anyhow::Error::msg)?;
+    let (mut r, mesh, _) = brass_renderer(k)?;
+    let floor = r.add_mesh(&simrig::assets::TriMeshData::cuboid([0.2, 0.2, 0.005]));
+    let centre = Point3::new(0.0, 0.0, 0.017);
+    let eye = centre + Vector3::new(-0.05, -0.16, 0.14);
+    let wfc = look_at(&eye, &centre, &Vector3::z(), 0.0);
+    // The key light 45° up from +x: the part's shadow falls towards −x.
+    let light = Vector3::new(1.0, 0.0, 1.0).normalize();
+    let objects = [
+        RenderObject {
+            mesh,
+            pose: nalgebra::Isometry3::identity(),
+            material: Material::brass(),
+            id: 1,
+        },
+        RenderObject {
+            mesh: floor,
+            pose: nalgebra::Isometry3::translation(0.0, 0.0, -0.005),
+            material: Material::plastic([0.3, 0.3, 0.3], 0.8),
+            id: 2,
+        },
+    ];
+    // A cell lit mostly by one lamp (the environment at a third of the default).
+    let render = |shadow: bool| -> anyhow::Result<simrig::camera::Frame> {
+        let mut setup = SceneSetup::default();
+        setup.lights[0].direction = light;
+        setup.environment = 0.3;
+        if shadow {
+            setup.shadow = Some(simrig::camera::ShadowFocus {
+                centre,
+                radius: 0.12,
+            });
+            setup.occluder = Some(simrig::camera::Occluder {
+                centre,
+                radius: 0.02,
+                id: 1,
+            });
+        }
+        Ok(r.render(&wfc, &objects, &setup)?)
+    };
+    // The floor's mean brightness over 5×5 px at (x, y) on it.
+    let floor_at = |f: &simrig::camera::Frame, x: f64, y: f64| {
+        let (u, v) = k
+            .project(&(wfc.inverse() * Point3::new(x, y, 0.0)))
+            .expect("in front");
+        let (mut sum, mut n) = (0.0, 0.0);
+        for dv in -2..=2 {
+            for du in -2..=2 {
+                let i = (v.round() as i64 + dv) as usize * 640 + (u.round() as i64 + du) as usize;
+                assert_eq!(f.ids[i], 2, "the floor at ({x}, {y})");
+                sum += f.rgb[3 * i..3 * i + 3]
+                    .iter()
+                    .map(|&c| c as f64)
+                    .sum::<f64>()
+                    / 3.0;
+                n += 1.0;
+            }
+        }
+        sum / n
+    };
+    let (with, without) = (render(true)?, render(false)?);
+    // The key light's shadow: 2 cm from the axis, away from the light against towards it.
+    let (shade, lit) = (floor_at(&with, -0.02, 0.0), floor_at(&with, 0.02, 0.0));
+    assert!(
+        shade < 0.8 * lit,
+        "with the shadow: {shade:.0} beside the part against {lit:.0} on the lit side"
+    );
+    let (a, b) = (
+        floor_at(&without, -0.02, 0.0),
+        floor_at(&without, 0.02, 0.0),
+    );
+    assert!(
+        (a - b).abs() < 0.1 * b,
+        "without it the two sides match: {a:.0}, {b:.0}"
+    );
+    // The contact shadow: the floor just beside the part (across the light, out of its shadow)
+    // darker than 6 cm away; without the occluder, the same.
+    let (near, far) = (floor_at(&with, 0.0, -0.014), floor_at(&with, 0.0, 0.06));
+    assert!(
+        near < 0.95 * far,
+        "contact shadow: {near:.0} beside the part against {far:.0} away"
+    );
+    let (near, far) = (
+        floor_at(&without, 0.0, -0.014),
+        floor_at(&without, 0.0, 0.06),
+    );
+    assert!(
+        (near - far).abs() < 0.05 * far,
+        "without: {near:.0} and {far:.0}"
+    );
+    Ok(())
+}

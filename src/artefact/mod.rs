@@ -387,6 +387,10 @@ pub fn manifest_sha(dir: &Path) -> String {
         .unwrap_or_default()
 }
 
+/// The renderer's revision, in the dataset's hash: a dataset drawn by an older renderer is
+/// stale (2: the key light's shadow and the part's contact shadow).
+pub const RENDERER_REVISION: u32 = 2;
+
 /// The hash of what a dataset is made from: the dataset and camera sections, the part files,
 /// the seed and the simrig version (`simrig run` re-renders when it changes).
 pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFormat) -> String {
@@ -404,7 +408,7 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
         c
     });
     let v = serde_json::json!({
-        "dataset": f.dataset, "camera": camera, "seed": f.seed, "images": images, "format": format!("{format:?}"), "version": crate::VERSION,
+        "dataset": f.dataset, "camera": camera, "renderer": RENDERER_REVISION, "seed": f.seed, "images": images, "format": format!("{format:?}"), "version": crate::VERSION,
         "part_yaml": sha256_hex(&part_bytes), "part_mesh": sha256_hex(&mesh_bytes),
     });
     sha256_hex(v.to_string().as_bytes())

@@ -18,5 +18,6 @@ pub use distortion::{Distortion, PixelMap};
 pub use environment::prefetch as prefetch_environment;
 pub use intrinsics::Intrinsics;
 pub use renderer::{
-    Background, Frame, Light, Material, Pattern, PendingFrame, RenderObject, Renderer, SceneSetup,
+    Background, Frame, Light, Material, Occluder, Pattern, PendingFrame, RenderObject, Renderer,
+    SceneSetup, ShadowFocus,
 };

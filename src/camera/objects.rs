@@ -108,6 +108,23 @@ pub struct SceneSetup {
     pub exposure: f32,
     /// Background.
     pub background: Background,
+    /// Where the key light (the first) casts shadows: none draws no shadow.
+    pub shadow: Option<ShadowFocus>,
+    /// The part as a sphere (world centre, radius in m) that shades what is near it from the
+    /// environment's light — the contact shadow on the floor beneath and beside it — as a
+    /// sphere's analytic ambient occlusion; the object with this id is the part itself, which
+    /// it does not shade (none: no such term).
+    pub occluder: Option<Occluder>,
+}
+
+/// The region the key light's shadow map covers: a sphere in the world frame around what
+/// casts and receives the shadows that matter (the part and the floor beside it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadowFocus {
+    /// Centre (world, m).
+    pub centre: nalgebra::Point3<f64>,
+    /// Radius (m): the map's texels are 2·radius / 1024 wide.
+    pub radius: f64,
 }
 
 impl Default for SceneSetup {
@@ -121,7 +138,47 @@ impl Default for SceneSetup {
             environment_yaw: 0.0,
             exposure: 1.0,
             background: Background::Color([1.0, 1.0, 1.0]),
+            shadow: None,
+            occluder: None,
         }
+    }
+}
+
+/// A sphere standing for a part, for the contact shadow it casts on what is near it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Occluder {
+    /// Centre (world, m).
+    pub centre: nalgebra::Point3<f64>,
+    /// Radius (m).
+    pub radius: f64,
+    /// The part's object id (it does not shade itself).
+    pub id: u32,
+}
+
+/// How far the key light's shadow map reaches around the part (m): the floor and the
+/// distractors beside it.
+pub const SHADOW_REACH: f64 = 0.12;
+
+impl SceneSetup {
+    /// Shadows around the part (object `id`) with `mesh` at `world_from_part`: the key light's
+    /// shadow map over [`SHADOW_REACH`] around it, and its bounding sphere as the environment's
+    /// occluder.
+    pub fn shadows_around(
+        &mut self,
+        world_from_part: &Isometry3<f64>,
+        mesh: &crate::assets::TriMeshData,
+        id: u32,
+    ) {
+        let (lo, hi) = mesh.bounds();
+        let mid =
+            nalgebra::Point3::from(std::array::from_fn::<f64, 3, _>(|k| 0.5 * (lo[k] + hi[k])));
+        let radius = 0.5 * (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+        let centre = world_from_part * mid;
+        self.shadow = Some(ShadowFocus {
+            centre,
+            radius: SHADOW_REACH,
+        });
+        self.occluder = Some(Occluder { centre, radius, id });
     }
 }
 

@@ -2,14 +2,18 @@
 
 use super::context::{CameraError, GpuContext};
 use super::intrinsics::Intrinsics;
-pub use super::objects::{Background, Frame, Light, Material, Pattern, RenderObject, SceneSetup};
+pub use super::objects::{
+    Background, Frame, Light, Material, Occluder, Pattern, RenderObject, SceneSetup, ShadowFocus,
+};
 use super::resources;
 
+mod normals;
 mod readback;
+mod shadow;
 use crate::assets::TriMeshData;
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Isometry3, Matrix4, Vector3};
-use std::collections::HashMap;
+pub use normals::smooth_normals;
 
 pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 pub(super) const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
@@ -28,6 +32,8 @@ struct FrameUniform {
     light_col: [[f32; 4]; 4],
     params: [f32; 4],
     sh: [[f32; 4]; 9],
+    shadow_from_camera: [[f32; 4]; 4],
+    occluder: [f32; 4],
 }
 
 #[repr(C)]
@@ -67,56 +73,6 @@ fn cols(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
         }
     }
     out
-}
-
-/// Per-corner normals of a triangle mesh: face normals averaged over the faces that share a
-/// position and lie within 40° (smooth turned surfaces, sharp edges kept).
-pub fn smooth_normals(mesh: &TriMeshData) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
-    let key = |p: &nalgebra::Point3<f64>| {
-        (
-            (p.x * 1e6).round() as i64,
-            (p.y * 1e6).round() as i64,
-            (p.z * 1e6).round() as i64,
-        )
-    };
-    let face_normals: Vec<Vector3<f64>> = mesh
-        .triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|i| mesh.vertices[i as usize]);
-            (b - a)
-                .cross(&(c - a))
-                .try_normalize(1e-18)
-                .unwrap_or_else(Vector3::z)
-        })
-        .collect();
-    let mut by_pos: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
-    for (f, t) in mesh.triangles.iter().enumerate() {
-        for &i in t {
-            by_pos
-                .entry(key(&mesh.vertices[i as usize]))
-                .or_default()
-                .push(f);
-        }
-    }
-    let cos_limit = 40f64.to_radians().cos();
-    let mut pos = Vec::with_capacity(mesh.triangles.len() * 3);
-    let mut nrm = Vec::with_capacity(mesh.triangles.len() * 3);
-    for (f, t) in mesh.triangles.iter().enumerate() {
-        for &i in t {
-            let p = mesh.vertices[i as usize];
-            let mut n = Vector3::zeros();
-            for &g in &by_pos[&key(&p)] {
-                if face_normals[g].dot(&face_normals[f]) >= cos_limit {
-                    n += face_normals[g];
-                }
-            }
-            let n = n.try_normalize(1e-18).unwrap_or(face_normals[f]);
-            pos.push([p.x as f32, p.y as f32, p.z as f32]);
-            nrm.push([n.x as f32, n.y as f32, n.z as f32]);
-        }
-    }
-    (pos, nrm)
 }
 
 /// A frame submitted to the GPU and not yet read back.
@@ -174,6 +130,7 @@ pub struct Renderer {
     readback: [[wgpu::Buffer; 2]; 2],
     next_slot: std::cell::Cell<usize>,
     meshes: Vec<GpuMesh>,
+    shadow: shadow::ShadowMap,
 }
 
 /// The two pre-filtered specular layers that bracket a roughness, and the blend between them.
@@ -238,8 +195,14 @@ impl Renderer {
         let frame_buf = uniform(std::mem::size_of::<FrameUniform>() as u64);
         let object_buf = uniform(OBJECT_STRIDE * MAX_OBJECTS as u64);
         let (env_view, env_sampler) = resources::environment(&ctx);
-        let frame_bg =
-            resources::frame_bind_group(device, &frame_layout, &frame_buf, &env_view, &env_sampler);
+        let shadow = shadow::ShadowMap::new(device, &object_layout);
+        let frame_bg = resources::frame_bind_group(
+            device,
+            &frame_layout,
+            &frame_buf,
+            (&env_view, &env_sampler),
+            (&shadow.view, &shadow.sampler),
+        );
         let object_bg = resources::object_bind_group(
             device,
             &object_layout,
@@ -266,6 +229,7 @@ impl Renderer {
             readback: targets.readback,
             next_slot: std::cell::Cell::new(0),
             meshes: Vec::new(),
+            shadow,
         })
     }
 
@@ -469,8 +433,9 @@ impl Renderer {
             )));
         }
         let camera_from_world = world_from_camera.inverse();
-        self.write_frame_uniform(world_from_camera, setup);
-        self.write_object_uniforms(&camera_from_world, objects);
+        let light_clip = self.write_frame_uniform(world_from_camera, setup);
+        let occluder = setup.occluder.map(|o| o.id);
+        self.write_object_uniforms(&camera_from_world, objects, occluder);
         let (indices, ranges) = self.triangle_order(&camera_from_world, objects);
         let bytes = (indices.len() * 4) as u64;
         if self.index_buf.borrow().size() < bytes {
@@ -485,6 +450,19 @@ impl Renderer {
         }
         let Background::Color(bg) = setup.background;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        if let Some(lc) = light_clip {
+            let meshes: Vec<_> = (self.meshes.iter())
+                .map(|m| (&m.vertices, 3 * m.centroids.len() as u32))
+                .collect();
+            (self.shadow).draw(
+                &self.ctx.queue,
+                &mut enc,
+                &lc,
+                objects,
+                &meshes,
+                &self.object_bg,
+            );
+        }
         self.draw(&mut enc, bg, objects, &ranges, &index_buf, bytes);
         let slot = self.next_slot.get();
         self.next_slot.set(1 - slot);
@@ -499,8 +477,14 @@ impl Renderer {
         })
     }
 
-    /// The frame's uniforms: projection, environment orientation, lights, exposure.
-    fn write_frame_uniform(&self, world_from_camera: &Isometry3<f64>, setup: &SceneSetup) {
+    /// The frame's uniforms: projection, environment orientation, lights, exposure, and the
+    /// key light's shadow projection, which it returns (`light_clip_from_camera`) when the
+    /// scene has a shadow focus.
+    fn write_frame_uniform(
+        &self,
+        world_from_camera: &Isometry3<f64>,
+        setup: &SceneSetup,
+    ) -> Option<Matrix4<f64>> {
         let camera_from_world = world_from_camera.inverse();
         let mut fu = FrameUniform::zeroed();
         fu.proj = cols(&self.intrinsics.projection(NEAR, FAR));
@@ -516,19 +500,38 @@ impl Renderer {
             fu.light_dir[i] = [d.x as f32, d.y as f32, d.z as f32, 0.0];
             fu.light_col[i] = [l.color[0], l.color[1], l.color[2], 0.0];
         }
+        let light_clip = match (setup.shadow, setup.lights.first()) {
+            (Some(f), Some(key)) => Some(
+                shadow::light_clip_from_world(&key.direction, &f.centre, f.radius)
+                    * world_from_camera.to_homogeneous(),
+            ),
+            _ => None,
+        };
+        fu.shadow_from_camera = cols(&light_clip.unwrap_or_else(Matrix4::identity));
+        if let Some(o) = setup.occluder {
+            let c = camera_from_world * o.centre;
+            fu.occluder = [c.x as f32, c.y as f32, c.z as f32, o.radius as f32];
+        }
         fu.params = [
             setup.lights.len().min(4) as f32,
             setup.environment,
             setup.exposure,
-            0.0,
+            if light_clip.is_some() { 1.0 } else { 0.0 },
         ];
         self.ctx
             .queue
             .write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&fu));
+        light_clip
     }
 
-    /// Every object's uniforms (pose, material, id) at its dynamic offset.
-    fn write_object_uniforms(&self, camera_from_world: &Isometry3<f64>, objects: &[RenderObject]) {
+    /// Every object's uniforms (pose, material, id, whether it is the occluder) at its dynamic
+    /// offset.
+    fn write_object_uniforms(
+        &self,
+        camera_from_world: &Isometry3<f64>,
+        objects: &[RenderObject],
+        occluder: Option<u32>,
+    ) {
         for (k, o) in objects.iter().enumerate() {
             let m = (camera_from_world * o.pose).to_homogeneous();
             let mut ou = ObjectUniform::zeroed();
@@ -542,7 +545,7 @@ impl Renderer {
                 o.material.pattern.index() as f32,
                 o.material.pattern_scale,
             ];
-            ou.id = [o.id, 0, 0, 0];
+            ou.id = [o.id, u32::from(occluder == Some(o.id)), 0, 0];
             ou.env = specular_layers(o.material.roughness);
             self.ctx.queue.write_buffer(
                 &self.object_buf,

@@ -40,6 +40,22 @@ pub(super) fn bind_group_layouts(
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
             },
+            wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 4,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                count: None,
+            },
         ],
     });
     let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -91,13 +107,14 @@ pub(super) fn environment(ctx: &GpuContext) -> (wgpu::TextureView, wgpu::Sampler
     (view, sampler)
 }
 
-/// The frame's bind group: its uniforms, the environment and its sampler.
+/// The frame's bind group: its uniforms, the environment and its sampler, the key light's
+/// shadow map and its comparison sampler.
 pub(super) fn frame_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     uniforms: &wgpu::Buffer,
-    env_view: &wgpu::TextureView,
-    env_sampler: &wgpu::Sampler,
+    (env_view, env_sampler): (&wgpu::TextureView, &wgpu::Sampler),
+    (shadow_view, shadow_sampler): (&wgpu::TextureView, &wgpu::Sampler),
 ) -> wgpu::BindGroup {
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
@@ -114,6 +131,14 @@ pub(super) fn frame_bind_group(
             wgpu::BindGroupEntry {
                 binding: 2,
                 resource: wgpu::BindingResource::Sampler(env_sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(shadow_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::Sampler(shadow_sampler),
             },
         ],
     })

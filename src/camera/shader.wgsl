@@ -14,8 +14,10 @@ struct FrameU {
     env_from_camera: mat4x4<f32>,     // the environment map's frame (world turned by its yaw)
     light_dir: array<vec4<f32>, 4>,   // towards the light, camera frame
     light_col: array<vec4<f32>, 4>,   // colour * intensity
-    params: vec4<f32>,                // light count, environment intensity, exposure, -
+    params: vec4<f32>,                // light count, environment intensity, exposure, key light's shadow on
     sh: array<vec4<f32>, 9>,          // irradiance / π in real spherical harmonics to l = 2
+    shadow_from_camera: mat4x4<f32>,  // the key light's shadow-map clip space
+    occluder: vec4<f32>,              // the part's sphere (camera frame, radius; 0: none)
 };
 
 struct ObjectU {
@@ -23,7 +25,7 @@ struct ObjectU {
     normal_mat: mat4x4<f32>,
     base_color: vec4<f32>,
     mat: vec4<f32>,                   // metallic, roughness, pattern, pattern scale
-    id: vec4<u32>,
+    id: vec4<u32>,                    // instance id, is the occluder (1)
     env: vec4<f32>,                   // the two specular layers bracketing the roughness, blend
 };
 
@@ -52,6 +54,45 @@ fn vs_main(@location(0) pos: vec3<f32>, @location(1) nrm: vec3<f32>) -> VsOut {
 // roughness level (the irradiance is in `frame.sh`).
 @group(0) @binding(1) var env_tex: texture_2d_array<f32>;
 @group(0) @binding(2) var env_smp: sampler;
+// The key light's shadow map (renderer/shadow.rs), compared with a 3×3 percentage-closer filter.
+@group(0) @binding(3) var shadow_tex: texture_depth_2d;
+@group(0) @binding(4) var shadow_smp: sampler_comparison;
+
+// How much of the environment's light reaches `p` with normal `n` past the part's sphere:
+// 1 − cos θ · (r / d)², the analytic ambient occlusion of a sphere seen from outside it (a
+// point inside it, under the part, as on its surface); 1 on the part itself and without one.
+fn environment_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
+    let r = frame.occluder.w;
+    if (r <= 0.0 || obj.id.y == 1u) {
+        return 1.0;
+    }
+    let to = frame.occluder.xyz - p;
+    let d = max(length(to), r);
+    let cos_t = clamp(dot(n, to / max(length(to), 1e-6)), 0.0, 1.0);
+    return 1.0 - cos_t * (r * r) / (d * d);
+}
+
+// How much of the key light reaches the point `p` (camera frame) with normal `n`: 1 lit, 0 in
+// shadow; 1 without a shadow map or outside it.
+fn key_light_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
+    if (frame.params.w < 0.5) {
+        return 1.0;
+    }
+    let s = frame.shadow_from_camera * vec4<f32>(p + n * 0.0003, 1.0);
+    let uv = vec2<f32>(s.x * 0.5 + 0.5, 0.5 - s.y * 0.5);
+    if (uv.x < 0.0 || uv.y < 0.0 || uv.x > 1.0 || uv.y > 1.0 || s.z > 1.0) {
+        return 1.0;
+    }
+    let texel = 1.0 / f32(textureDimensions(shadow_tex).x);
+    var lit = 0.0;
+    for (var dy = -1; dy <= 1; dy = dy + 1) {
+        for (var dx = -1; dx <= 1; dx = dx + 1) {
+            let at = uv + vec2<f32>(f32(dx), f32(dy)) * texel;
+            lit = lit + textureSampleCompareLevel(shadow_tex, shadow_smp, at, s.z);
+        }
+    }
+    return lit / 9.0;
+}
 
 // `d` is a unit direction (a rotated reflection or normal).
 fn env_uv(d: vec3<f32>) -> vec2<f32> {
@@ -150,27 +191,30 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
     let nv = max(dot(n, v), 1e-3);
     var color = vec3<f32>(0.0);
     let count = u32(frame.params.x);
+    let key = key_light_visibility(in.p_cam, n);
     for (var i = 0u; i < count; i = i + 1u) {
         let l = frame.light_dir[i].xyz; // unit, from the CPU
+        let visible = select(1.0, key, i == 0u);
         let h = normalize(l + v);
         let nl = max(dot(n, l), 0.0);
         let nh = max(dot(n, h), 0.0);
         let f = fresnel(max(dot(h, v), 0.0), f0);
         let spec = d_ggx(nh, roughness * roughness) * g_smith(nv, nl, roughness) * f / max(4.0 * nv * nl, 1e-3);
         if (METAL) {
-            color += spec * frame.light_col[i].rgb * nl;
+            color += spec * frame.light_col[i].rgb * (nl * visible);
         } else {
             let kd = (vec3<f32>(1.0) - f) * (1.0 - metallic);
-            color += (kd * albedo / PI + spec) * frame.light_col[i].rgb * nl;
+            color += (kd * albedo / PI + spec) * frame.light_col[i].rgb * (nl * visible);
         }
     }
     // Image-based lighting in the environment's frame.
     let rot = mat3x3<f32>(frame.env_from_camera[0].xyz, frame.env_from_camera[1].xyz, frame.env_from_camera[2].xyz);
     let spec_ibl = env_specular(rot * reflect(-v, n)) * env_brdf(f0, roughness, nv);
+    let ambient = environment_visibility(in.p_cam, n);
     if (METAL) {
-        color += spec_ibl;
+        color += spec_ibl * ambient;
     } else {
-        color += spec_ibl + env_diffuse(rot * n) * albedo * (1.0 - metallic);
+        color += (spec_ibl + env_diffuse(rot * n) * albedo * (1.0 - metallic)) * ambient;
     }
     // Exposure and a filmic (ACES) tone curve; the target applies the sRGB transfer.
     let x = color * frame.params.z;

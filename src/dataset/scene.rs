@@ -118,6 +118,7 @@ impl ScenePlan<'_> {
         } else {
             (0.0, 0.0)
         };
+        setup.shadows_around(&Isometry3::identity(), &self.part.mesh, 1);
         let mut objects = vec![RenderObject {
             mesh: meshes.part,
             pose: Isometry3::identity(),

@@ -16,6 +16,8 @@ pub const PART_ID: u32 = 1;
 pub struct CellCamera {
     renderer: Renderer,
     part_mesh: usize,
+    /// The part's mesh, for its shadows.
+    part_model: TriMeshData,
     /// The part's material, as in the dataset.
     part_material: Material,
     boxes: Vec<(usize, Isometry3<f64>, Material)>,
@@ -69,6 +71,7 @@ impl CellCamera {
         Ok(Self {
             renderer,
             part_mesh,
+            part_model: part.mesh.clone(),
             part_material: part.material.render(),
             boxes,
             world_from_camera,
@@ -113,8 +116,9 @@ impl CellCamera {
             material: self.part_material,
             id: PART_ID,
         });
-        let frame =
-            (self.renderer).render(&self.world_from_camera, &objects, &SceneSetup::default())?;
+        let mut setup = SceneSetup::default();
+        setup.shadows_around(world_from_part, &self.part_model, PART_ID);
+        let frame = (self.renderer).render(&self.world_from_camera, &objects, &setup)?;
         Ok(match &self.lens {
             Some((_, to_camera, _)) => Frame {
                 width: to_camera.width,
