@@ -203,7 +203,7 @@ def main():
         render(sc, out / "rgb" / f"{i}.jpg", part, others, args.samples, mask=False)
         render(sc, out / "mask" / f"{i}.png", part, others, args.samples, mask=True)
         pose = np.hstack([R.T, (-R.T @ eye).reshape(3, 1)])
-        np.save(out / "pose" / f"pose{i}.npy", pose)
+        np.save(out / "pose" / f"pose{i}.npy", np.ascontiguousarray(pose))  # C order, as clean-pvnet writes
         check_label(out / "mask" / f"{i}.png", pose, K, verts, i)
         print(f"{i + 1}/{args.images} {time.time() - start:.1f} s", flush=True)
     np.savetxt(out / "camera.txt", K)

@@ -12,15 +12,7 @@ use std::path::Path;
 /// `simrig --recordings REC --no-rrd COMMAND scenarios/brass_bushing.yaml EXTRA…`.
 fn on_default(rec: &Path, command: &str, extra: &[&str]) -> (i32, String, String) {
     let scenario = common::root().join("scenarios/brass_bushing.yaml");
-    let mut args = vec![
-        "--recordings",
-        rec.to_str().unwrap(),
-        "--no-rrd",
-        command,
-        scenario.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    simrig(&args)
+    common::simrig_on(rec, command, &scenario, extra)
 }
 
 #[test]

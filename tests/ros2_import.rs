@@ -7,7 +7,6 @@
 
 mod common;
 
-use common::simrig;
 use simrig::artefact::SkillFile;
 use simrig::record::{Demo, read_demo};
 use std::path::{Path, PathBuf};
@@ -15,17 +14,7 @@ use std::path::{Path, PathBuf};
 /// The robot's names for the arm's joints: `robot1/` + the URDF's.
 const JOINT_MAP: &str = "teaching:\n  import:\n    joint_map:\n      robot1/shoulder_pan_joint: shoulder_pan_joint\n      robot1/shoulder_lift_joint: shoulder_lift_joint\n      robot1/elbow_joint: elbow_joint\n      robot1/forearm_roll_joint: forearm_roll_joint\n      robot1/wrist_pitch_joint: wrist_pitch_joint\n      robot1/flange_roll_joint: flange_roll_joint\n";
 
-fn on(rec: &Path, command: &str, scenario: &Path, extra: &[&str]) -> (i32, String, String) {
-    let mut args = vec![
-        "--recordings",
-        rec.to_str().unwrap(),
-        "--no-rrd",
-        command,
-        scenario.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    simrig(&args)
-}
+use common::simrig_on as on;
 
 /// The scripted human's demonstration (`demo.mcap`, and its bag) and the robot's bag written
 /// from its joint states by rosbags in `storage` (mcap or sqlite3).

@@ -462,19 +462,9 @@ pub(super) fn record_robot(
     t: f64,
     ee: &Isometry3<f64>,
 ) -> Result<(), StageError> {
-    let js = world.joint_state();
-    let joints = JointStateMsg {
-        timestamp: Time::from_secs(t),
-        name: js.names,
-        position: js.position,
-        velocity: js.velocity,
-        effort: js.effort,
-    };
-    let (n_arm, gripper) = (world.robot.arm_dofs(), world.robot.gripper_command());
-    mcap.write_robot_state(t, joints, n_arm, gripper.as_str(), ee)?;
-    let links = world.link_poses();
-    mcap.write_frames(t, links.iter().map(|(name, pose)| (name.as_str(), pose)))?;
-    Ok(())
+    Ok(crate::trial::recording::write_robot(
+        mcap, world, t, ee, false,
+    )?)
 }
 
 /// The demonstration's rerun frame: the arm, the human's hand, force and target, the part.

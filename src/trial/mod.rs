@@ -10,7 +10,7 @@ pub mod cell;
 mod doubles;
 mod execute;
 mod grasp_choice;
-mod recording;
+pub(crate) mod recording;
 pub mod scene;
 mod steps;
 #[cfg(test)]

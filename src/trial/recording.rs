@@ -156,7 +156,18 @@ fn write_plan(
 }
 
 pub(super) fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), RecordError> {
-    let t = world.time;
+    write_robot(m, world, world.time, &world.ee_pose(), true)
+}
+
+/// The robot at simulation time `t` with its tool at `ee`: joint states, tool pose, gripper and
+/// every link's frame on `/tf` (and the part's, `with_part`). Teaching records the same.
+pub(crate) fn write_robot(
+    m: &mut McapRecorder,
+    world: &World,
+    t: f64,
+    ee: &nalgebra::Isometry3<f64>,
+    with_part: bool,
+) -> Result<(), RecordError> {
     let js = world.joint_state();
     let joints = JointStateMsg {
         timestamp: Time::from_secs(t),
@@ -166,9 +177,9 @@ pub(super) fn write_state(m: &mut McapRecorder, world: &World) -> Result<(), Rec
         effort: js.effort,
     };
     let (n_arm, gripper) = (world.robot.arm_dofs(), world.robot.gripper_command());
-    m.write_robot_state(t, joints, n_arm, gripper.as_str(), &world.ee_pose())?;
+    m.write_robot_state(t, joints, n_arm, gripper.as_str(), ee)?;
     let links = world.link_poses();
-    let part = world.part_pose();
+    let part = world.part_pose().filter(|_| with_part);
     let frames = links.iter().map(|(name, pose)| (name.as_str(), pose));
     m.write_frames(t, frames.chain(part.as_ref().map(|p| ("part", p))))
 }

@@ -95,6 +95,24 @@ pub fn simrig(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// `simrig --recordings REC --no-rrd COMMAND SCENARIO EXTRA…`.
+pub fn simrig_on(
+    rec: &Path,
+    command: &str,
+    scenario: &Path,
+    extra: &[&str],
+) -> (i32, String, String) {
+    let mut args = vec![
+        "--recordings",
+        rec.to_str().unwrap(),
+        "--no-rrd",
+        command,
+        scenario.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    simrig(&args)
+}
+
 /// `simrig --recordings REC teach SCENARIO` on a scenario it must refuse: its one line of
 /// standard error (exit 2 and a single line asserted).
 pub fn teach_refused(recordings: &Path, scenario: &Path) -> String {
