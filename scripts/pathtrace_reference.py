@@ -12,6 +12,7 @@ the part white and everything else held out, so what occludes the part is cut fr
 
 usage: python pathtrace_reference.py MESH.stl OUT_DIR {white|table} IMAGES SEED
            [--fx 900 --fy 900 --cx 319.5 --cy 239.5 --width 640 --height 480 --samples 32]
+           [--view AgX|Standard]
 Run it with scripts/pathtrace-reference.sh, which makes the venv with the pinned bpy.
 """
 import argparse
@@ -39,6 +40,8 @@ def parse():
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--samples", type=int, default=32)
+    p.add_argument("--view", choices=["AgX", "Standard"], default="AgX",
+                   help="Blender's view transform: AgX (a film-like curve, pale highlights) or Standard (plain sRGB)")
     return p.parse_args()
 
 
@@ -96,6 +99,7 @@ def build_scene(args, rng, tris):
     sc.render.resolution_x, sc.render.resolution_y = args.width, args.height
     sc.render.resolution_percentage = 100
     sc.render.threads_mode = "AUTO"
+    sc.view_settings.view_transform = args.view
     mesh = bpy.data.meshes.new("part")
     verts = tris.reshape(-1, 3)
     mesh.from_pydata(verts.tolist(), [], [(3 * i, 3 * i + 1, 3 * i + 2) for i in range(len(tris))])
@@ -200,8 +204,8 @@ def main():
         cam.location = tuple(eye)
         cam.rotation_euler = look_rotation(f, roll)
         bpy.context.view_layer.update()
-        render(sc, out / "rgb" / f"{i}.jpg", part, others, args.samples, mask=False)
-        render(sc, out / "mask" / f"{i}.png", part, others, args.samples, mask=True)
+        render(sc, out / "rgb" / f"{i}.jpg", part, others, args, mask=False)
+        render(sc, out / "mask" / f"{i}.png", part, others, args, mask=True)
         pose = np.hstack([R.T, (-R.T @ eye).reshape(3, 1)])
         np.save(out / "pose" / f"pose{i}.npy", np.ascontiguousarray(pose))  # C order, as clean-pvnet writes
         check_label(out / "mask" / f"{i}.png", pose, K, verts, i)
@@ -213,7 +217,7 @@ def main():
     print(f"{args.images} images in {time.time() - start:.1f} s ({args.samples} samples)")
 
 
-def render(sc, path, part, others, samples, mask):
+def render(sc, path, part, others, args, mask):
     """The image, or the part's mask: white where it is seen, everything else held out."""
     if mask:
         white = bpy.data.materials.get("mask_white") or emission_white()
@@ -237,9 +241,9 @@ def render(sc, path, part, others, samples, mask):
         part.data.materials[0] = bpy.data.materials["brass"]
         for o in others:
             o.is_holdout = False
-        sc.cycles.samples, sc.cycles.filter_width, sc.cycles.use_denoising = samples, 1.5, True
+        sc.cycles.samples, sc.cycles.filter_width, sc.cycles.use_denoising = args.samples, 1.5, True
         sc.render.film_transparent = False
-        sc.view_settings.view_transform = "AgX"
+        sc.view_settings.view_transform = args.view
         sc.world.node_tree.nodes["Background"].inputs["Strength"].default_value = saved
 
 
