@@ -102,8 +102,18 @@ fn a_robots_bag_is_fitted_replayed_in_the_cell_and_passes_the_gate() {
     }
     // teach --replay: the simulated arm follows the robot's motion and picks and places.
     let rec = dir.path().join("replayed");
+    std::fs::create_dir_all(rec.join("brass_bushing")).unwrap();
+    std::fs::write(
+        rec.join("brass_bushing/demo.rrd"),
+        b"an earlier demonstration",
+    )
+    .unwrap();
     let (code, _, err) = on(&rec, "teach", &scenario, &["--replay", bag_arg]);
     assert_eq!(code, 0, "{err}");
+    assert!(
+        !rec.join("brass_bushing/demo.rrd").exists(),
+        "a stale demo.rrd stays beside the import"
+    );
     assert!(
         err.contains("(picked)") && err.contains("(placed)"),
         "{err}"

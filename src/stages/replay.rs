@@ -89,6 +89,11 @@ pub fn import_demo(
         }
     };
     let demo = mcap.finish()?;
+    // A demo.rrd of an earlier scripted demonstration no longer shows this one.
+    let stale = artefacts.demo_rrd();
+    if stale.exists() {
+        std::fs::remove_file(&stale).map_err(|cause| StageError::Io { path: stale, cause })?;
+    }
     Ok(ImportOutcome {
         demo,
         subtasks: (imported.demo.subtasks.iter())
