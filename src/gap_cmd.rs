@@ -18,7 +18,7 @@ pub struct GapArgs {
     /// Model folder (default: recordings/<scenario>/model).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// At most this many images of each dataset.
+    /// At most this many images of each dataset (the held-out split is scored in full).
     #[arg(long)]
     limit: Option<usize>,
 }

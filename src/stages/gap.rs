@@ -24,7 +24,7 @@ pub struct GapOptions {
     pub model: Option<PathBuf>,
     /// The datasets to score the net on (clean-pvnet layout), each in full.
     pub datasets: Vec<PathBuf>,
-    /// At most this many images of each.
+    /// At most this many images of each (the held-out split is always scored in full).
     pub limit: Option<usize>,
     /// Progress bars.
     pub progress: bool,
@@ -88,6 +88,7 @@ fn score(
     scenario: &Scenario,
     dir: &Path,
     idx: Option<Vec<usize>>,
+    limit: Option<usize>,
     opts: &GapOptions,
 ) -> Result<(Vec<EvalItem>, f64), StageError> {
     let ds = super::progress::load_dataset(dir, None, opts.progress)?;
@@ -100,10 +101,7 @@ fn score(
             ds.samples.len()
         )));
     }
-    let idx: Vec<usize> = idx
-        .into_iter()
-        .take(opts.limit.unwrap_or(usize::MAX))
-        .collect();
+    let idx: Vec<usize> = idx.into_iter().take(limit.unwrap_or(usize::MAX)).collect();
     let pts = model_points(&ds.model, 500);
     let bar = progress_bar(idx.len() as u64, "scoring", opts.progress);
     let mut items = Vec::with_capacity(idx.len());
@@ -134,11 +132,12 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
         false => artefacts.dataset().to_path_buf(),
     };
     let held_out = est.info.val_indices.clone();
-    let (items, diameter) = score(&mut est, scenario, &own, Some(held_out), opts)?;
+    // The held-out split in full: the reference every gap is measured against.
+    let (items, diameter) = score(&mut est, scenario, &own, Some(held_out), None, opts)?;
     let mut rows = rows_of("held out", &items, diameter);
     let reference = rows.clone();
     for dir in &opts.datasets {
-        let (items, diameter) = score(&mut est, scenario, dir, None, opts)?;
+        let (items, diameter) = score(&mut est, scenario, dir, None, opts.limit, opts)?;
         let name = dir.file_name().map_or_else(
             || dir.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
