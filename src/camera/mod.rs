@@ -19,5 +19,5 @@ pub use environment::prefetch as prefetch_environment;
 pub use intrinsics::Intrinsics;
 pub use renderer::{
     Background, Frame, Light, Material, Occluder, Pattern, PendingFrame, RenderObject, Renderer,
-    SceneSetup, ShadowFocus,
+    SceneSetup, ShadowFocus, bounding_sphere,
 };

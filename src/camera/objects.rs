@@ -160,19 +160,15 @@ pub struct Occluder {
 pub const SHADOW_REACH: f64 = 0.12;
 
 impl SceneSetup {
-    /// Shadows around the part (object `id`) with `mesh` at `world_from_part`: the key light's
-    /// shadow map over [`SHADOW_REACH`] around it, and its bounding sphere as the environment's
-    /// occluder.
+    /// Shadows around the part (object `id`) at `world_from_part` with its bounding `sphere`
+    /// (part frame, [`bounding_sphere`]): the key light's shadow map over [`SHADOW_REACH`]
+    /// around it, and the sphere as the environment's occluder.
     pub fn shadows_around(
         &mut self,
         world_from_part: &Isometry3<f64>,
-        mesh: &crate::assets::TriMeshData,
+        (mid, radius): (nalgebra::Point3<f64>, f64),
         id: u32,
     ) {
-        let (lo, hi) = mesh.bounds();
-        let mid =
-            nalgebra::Point3::from(std::array::from_fn::<f64, 3, _>(|k| 0.5 * (lo[k] + hi[k])));
-        let radius = 0.5 * (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
         let centre = world_from_part * mid;
         self.shadow = Some(ShadowFocus {
             centre,
@@ -180,6 +176,15 @@ impl SceneSetup {
         });
         self.occluder = Some(Occluder { centre, radius, id });
     }
+}
+
+/// The sphere about a mesh's axis-aligned bounds (centre in the mesh frame, radius), the
+/// part's occluder in [`SceneSetup::shadows_around`]: computed once per part, not per frame.
+pub fn bounding_sphere(mesh: &crate::assets::TriMeshData) -> (nalgebra::Point3<f64>, f64) {
+    let (lo, hi) = mesh.bounds();
+    let mid = nalgebra::Point3::from(std::array::from_fn::<f64, 3, _>(|k| 0.5 * (lo[k] + hi[k])));
+    let radius = 0.5 * (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+    (mid, radius)
 }
 
 /// A rendered frame read back from the GPU.

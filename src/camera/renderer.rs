@@ -4,6 +4,7 @@ use super::context::{CameraError, GpuContext};
 use super::intrinsics::Intrinsics;
 pub use super::objects::{
     Background, Frame, Light, Material, Occluder, Pattern, RenderObject, SceneSetup, ShadowFocus,
+    bounding_sphere,
 };
 use super::resources;
 

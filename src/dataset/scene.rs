@@ -50,6 +50,8 @@ pub struct ScenePlan<'a> {
     pub centre: Point3<f64>,
     /// The part.
     pub part: &'a PartModel,
+    /// Its bounding sphere (part frame), for its shadows.
+    pub part_sphere: (Point3<f64>, f64),
     /// The dataset settings.
     pub cfg: &'a DatasetConfig,
     /// Background images (may be empty).
@@ -118,7 +120,7 @@ impl ScenePlan<'_> {
         } else {
             (0.0, 0.0)
         };
-        setup.shadows_around(&Isometry3::identity(), &self.part.mesh, 1);
+        setup.shadows_around(&Isometry3::identity(), self.part_sphere, 1);
         let mut objects = vec![RenderObject {
             mesh: meshes.part,
             pose: Isometry3::identity(),

@@ -45,24 +45,24 @@ fn ensure_skill(
     let root = artefacts.root();
     let demo_hash = match artefacts.current_demo() {
         Some(h) => h,
-        None if super::replay::imported_from(&artefacts.demo()).is_some() => {
-            reimport(scenario, artefacts, interrupt)?;
-            built.push("demo".into());
-            artefacts.current_demo().unwrap_or_default()
-        }
         None => {
             let demo = artefacts.demo();
-            tracing::info!(
-                "{}: teaching (demonstration missing or made from another scenario version)",
-                demo.display()
-            );
-            let opts = super::TeachOptions {
-                recordings_root: root.to_path_buf(),
-                write_rrd: true,
-                progress,
-                interrupt,
-            };
-            super::teach(scenario, &opts)?;
+            match super::replay::imported_from(&demo) {
+                Some(source) => reimport(scenario, artefacts, source, interrupt)?,
+                None => {
+                    tracing::info!(
+                        "{}: teaching (demonstration missing or made from another scenario version)",
+                        demo.display()
+                    );
+                    let opts = super::TeachOptions {
+                        recordings_root: root.to_path_buf(),
+                        write_rrd: true,
+                        progress,
+                        interrupt,
+                    };
+                    super::teach(scenario, &opts)?;
+                }
+            }
             built.push("demo".into());
             let bytes = std::fs::read(&demo).map_err(|cause| StageError::Io {
                 path: demo.clone(),
@@ -91,12 +91,10 @@ fn ensure_skill(
 fn reimport(
     scenario: &Scenario,
     artefacts: &Artefacts,
+    (bag, replay): (std::path::PathBuf, bool),
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<(), StageError> {
     let demo = artefacts.demo();
-    let Some((bag, replay)) = super::replay::imported_from(&demo) else {
-        return Ok(());
-    };
     if !bag.exists() {
         return Err(StageError::Input(format!(
             "{} was imported from {}, which is gone, for another version of the scenario: import a bag again (simrig fit --demo BAG or simrig teach --replay BAG), or delete demo.mcap to teach with the scripted human",

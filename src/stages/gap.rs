@@ -82,17 +82,17 @@ fn rows_of(name: &str, items: &[EvalItem], diameter: f64) -> Vec<GapRow> {
     .collect()
 }
 
-/// Scores the net on images `idx` of the dataset at `dir`.
+/// Scores the net on images `idx` of the dataset at `dir` (the part's `symmetry` from the
+/// scenario).
 fn score(
     est: &mut PvNetEstimator,
-    scenario: &Scenario,
+    symmetry: &crate::assets::Symmetry,
     dir: &Path,
     idx: Option<Vec<usize>>,
     limit: Option<usize>,
     opts: &GapOptions,
 ) -> Result<(Vec<EvalItem>, f64), StageError> {
     let ds = super::progress::load_dataset(dir, None, opts.progress)?;
-    let part = crate::world::scenario_part(scenario)?;
     let idx: Vec<usize> = idx.unwrap_or_else(|| (0..ds.samples.len()).collect());
     if let Some(&bad) = idx.iter().find(|&&i| i >= ds.samples.len()) {
         return Err(StageError::Input(format!(
@@ -106,7 +106,7 @@ fn score(
     let bar = progress_bar(idx.len() as u64, "scoring", opts.progress);
     let mut items = Vec::with_capacity(idx.len());
     for &i in &idx {
-        items.push(score_image(est, &ds, i, &pts, &part.symmetry)?.0);
+        items.push(score_image(est, &ds, i, &pts, symmetry)?.0);
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -133,11 +133,12 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
     };
     let held_out = est.info.val_indices.clone();
     // The held-out split in full: the reference every gap is measured against.
-    let (items, diameter) = score(&mut est, scenario, &own, Some(held_out), None, opts)?;
+    let symmetry = crate::world::scenario_part(scenario)?.symmetry;
+    let (items, diameter) = score(&mut est, &symmetry, &own, Some(held_out), None, opts)?;
     let mut rows = rows_of("held out", &items, diameter);
     let reference = rows.clone();
     for dir in &opts.datasets {
-        let (items, diameter) = score(&mut est, scenario, dir, None, opts.limit, opts)?;
+        let (items, diameter) = score(&mut est, &symmetry, dir, None, opts.limit, opts)?;
         let name = dir.file_name().map_or_else(
             || dir.display().to_string(),
             |n| n.to_string_lossy().into_owned(),

@@ -24,6 +24,12 @@ pub fn progress_bar(len: u64, message: &str, show: bool) -> ProgressBar {
     pb
 }
 
+/// Whether a Ctrl-C handler has set the stage's interrupt flag.
+pub fn interrupted(flag: &Option<std::sync::Arc<std::sync::atomic::AtomicBool>>) -> bool {
+    flag.as_ref()
+        .is_some_and(|i| i.load(std::sync::atomic::Ordering::Relaxed))
+}
+
 /// Loads a pose dataset with a progress bar.
 pub fn load_dataset(
     dir: &std::path::Path,

@@ -14,7 +14,7 @@ use nalgebra::Isometry3;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// The metadata record of an imported demonstration.
 pub const IMPORT_METADATA: &str = "simrig.import";
@@ -143,18 +143,16 @@ fn write_as_recorded(
     let robot = &world.robot;
     let n_arm = robot.arm_dofs();
     let names = &imported.demo.joint_names;
+    let strokes = robot.finger_strokes();
     let fingers: Vec<(Option<usize>, f64)> = (robot.gripper_joint_names().iter())
         .map(|g| {
-            let open = (robot.finger_strokes().iter())
-                .find(|s| s.0 == *g)
-                .map_or(0.0, |s| s.1);
+            let open = (strokes.iter()).find(|s| s.0 == *g).map_or(0.0, |s| s.1);
             (names.iter().position(|n| n == g), open)
         })
         .collect();
     let mut previous = f64::NEG_INFINITY;
-    for (k, s) in imported.demo.samples.iter().enumerate() {
-        let after = if k == 0 { f64::NEG_INFINITY } else { previous };
-        for (t, m) in markers_between(imported, after, s.t) {
+    for s in &imported.demo.samples {
+        for (t, m) in markers_between(imported, previous, s.t) {
             mcap.write(topics::SUBTASK, t, &m)?;
         }
         previous = s.t;
@@ -221,11 +219,7 @@ fn replay(
     let mut watch = Watch::new(imported, world);
     let (mut step, mut previous) = (0u64, f64::NEG_INFINITY);
     while world.time <= end + settle {
-        if opts
-            .interrupt
-            .as_ref()
-            .is_some_and(|i| i.load(Ordering::Relaxed))
-        {
+        if super::progress::interrupted(&opts.interrupt) {
             return Err(StageError::Interrupted);
         }
         let t = world.time;

@@ -12,7 +12,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// Options of the teach stage.
 #[derive(Debug, Clone)]
@@ -310,11 +310,7 @@ fn demonstrate(
     let pb = progress_bar((scripted / world.dt) as u64, "teaching", opts.progress);
     let (mut step, mut peak_force, mut part_peak_lift) = (0u64, 0.0f64, 0.0f64);
     loop {
-        if opts
-            .interrupt
-            .as_ref()
-            .is_some_and(|i| i.load(Ordering::Relaxed))
-        {
+        if super::progress::interrupted(&opts.interrupt) {
             return Err(StageError::Interrupted);
         }
         let t = world.time;

@@ -16,8 +16,8 @@ pub const PART_ID: u32 = 1;
 pub struct CellCamera {
     renderer: Renderer,
     part_mesh: usize,
-    /// The part's mesh, for its shadows.
-    part_model: TriMeshData,
+    /// The part's bounding sphere (part frame), for its shadows.
+    part_sphere: (nalgebra::Point3<f64>, f64),
     /// The part's material, as in the dataset.
     part_material: Material,
     boxes: Vec<(usize, Isometry3<f64>, Material)>,
@@ -45,14 +45,13 @@ impl CellCamera {
         })?;
         let world_from_camera = cam.pose.isometry();
         crate::camera::prefetch_environment();
-        let lens = distortion.map(|d| {
-            let pinhole = d.covering_pinhole(&k);
-            let to_camera = PixelMap::distorting(&d, &k, &pinhole);
-            (d, to_camera, PixelMap::rectifying(&d, &k))
-        });
-        let render_k = match &lens {
-            Some((d, _, _)) => d.covering_pinhole(&k),
-            None => k,
+        let (render_k, lens) = match distortion {
+            Some(d) => {
+                let pinhole = d.covering_pinhole(&k);
+                let to_camera = PixelMap::distorting(&d, &k, &pinhole);
+                (pinhole, Some((d, to_camera, PixelMap::rectifying(&d, &k))))
+            }
+            None => (k, None),
         };
         let mut renderer = Renderer::new(GpuContext::new()?, render_k)?;
         let part_mesh = renderer.add_mesh(&part.mesh);
@@ -71,7 +70,7 @@ impl CellCamera {
         Ok(Self {
             renderer,
             part_mesh,
-            part_model: part.mesh.clone(),
+            part_sphere: crate::camera::bounding_sphere(&part.mesh),
             part_material: part.material.render(),
             boxes,
             world_from_camera,
@@ -117,7 +116,7 @@ impl CellCamera {
             id: PART_ID,
         });
         let mut setup = SceneSetup::default();
-        setup.shadows_around(world_from_part, &self.part_model, PART_ID);
+        setup.shadows_around(world_from_part, self.part_sphere, PART_ID);
         let frame = (self.renderer).render(&self.world_from_camera, &objects, &setup)?;
         Ok(match &self.lens {
             Some((_, to_camera, _)) => Frame {

@@ -337,6 +337,7 @@ fn render(
         sampler: &inputs.sampler,
         centre: Point3::new(0.0, 0.0, 0.017),
         part: &inputs.part,
+        part_sphere: crate::camera::bounding_sphere(&inputs.part.mesh),
         cfg: &inputs.cfg,
         backgrounds: &inputs.backgrounds,
     };
