@@ -76,16 +76,19 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
     }
     let rec = tmp.path().join("rec");
     let scenario = common::root().join("scenarios/brass_bushing.yaml");
-    let (code, stdout, err) = common::simrig(&[
-        "--recordings",
-        rec.to_str().unwrap(),
-        "gap",
-        scenario.to_str().unwrap(),
-        "--model",
-        model.to_str().unwrap(),
-        "--dataset",
-        off.to_str().unwrap(),
-    ]);
+    let gap_on = |dataset: &Path| {
+        common::simrig(&[
+            "--recordings",
+            rec.to_str().unwrap(),
+            "gap",
+            scenario.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--dataset",
+            dataset.to_str().unwrap(),
+        ])
+    };
+    let (code, stdout, err) = gap_on(&off);
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("| held out | all | 6 |"), "{stdout}");
     let dir = rec.join("brass_bushing/gap");
@@ -118,16 +121,7 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
     // Without a dataset: clap's one line; a folder that is not a dataset: one line naming it.
     let (code, _, err) = common::simrig(&["gap", scenario.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");
-    let (code, _, err) = common::simrig(&[
-        "--recordings",
-        rec.to_str().unwrap(),
-        "gap",
-        scenario.to_str().unwrap(),
-        "--model",
-        model.to_str().unwrap(),
-        "--dataset",
-        rec.to_str().unwrap(),
-    ]);
+    let (code, _, err) = gap_on(&rec);
     assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
     assert!(err.contains(rec.to_str().unwrap()), "{err}");
 }

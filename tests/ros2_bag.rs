@@ -15,6 +15,16 @@ fn on_default(rec: &Path, command: &str, extra: &[&str]) -> (i32, String, String
     common::simrig_on(rec, command, &scenario, extra)
 }
 
+/// `simrig bag RECORDING --out BAG`.
+fn bag_to(recording: &Path, bag: &Path) -> (i32, String, String) {
+    simrig(&[
+        "bag",
+        recording.to_str().unwrap(),
+        "--out",
+        bag.to_str().unwrap(),
+    ])
+}
+
 #[test]
 fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     let dir = tempfile::tempdir().unwrap();
@@ -27,12 +37,7 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     assert!(bag.join("metadata.yaml").is_file() && bag.join("demo_ros2_0.mcap").is_file());
     // `simrig bag` writes the same messages from the recording, into a bag of its own name.
     let again = dir.path().join("again");
-    let (code, stdout, err) = simrig(&[
-        "bag",
-        demo.to_str().unwrap(),
-        "--out",
-        again.to_str().unwrap(),
-    ]);
+    let (code, stdout, err) = bag_to(&demo, &again);
     assert_eq!(code, 0, "{err}");
     assert!(
         stdout.contains("sensor_msgs/msg/JointState") && stdout.contains("/gripper"),
@@ -160,12 +165,7 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"not an mcap").unwrap();
     let out = dir.path().join("junk_bag");
-    let (code, _, err) = simrig(&[
-        "bag",
-        junk.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (code, _, err) = bag_to(&junk, &out);
     assert_eq!(code, 2, "{err}");
     assert!(
         err.trim().lines().count() == 1 && err.contains("junk.mcap"),

@@ -146,6 +146,16 @@ fn a_robots_bag_is_fitted_replayed_in_the_cell_and_passes_the_gate() {
     assert!(err.contains("again (the scenario changed)"), "{err}");
     let again = read_demo(&rec.join("brass_bushing/demo.mcap")).unwrap();
     assert!(again.metadata.contains_key(simrig::stages::IMPORT_METADATA));
+    // Changed again with the bag gone: one line, and the scripted human does not take over.
+    std::fs::remove_dir_all(&bag).unwrap();
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    std::fs::write(&scenario, text.replace("count: 2", "count: 3")).unwrap();
+    let (code, _, err) = on(&rec, "run", &scenario, &["--perception", "oracle"]);
+    assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
+    assert!(
+        err.contains("which is gone") && err.contains("--demo BAG"),
+        "{err}"
+    );
 }
 
 #[test]
