@@ -370,3 +370,29 @@ fn convex_parts_replace_every_collision_mesh_and_cover_it() {
         distances.len()
     );
 }
+
+#[test]
+fn each_robots_own_bag_replays_to_a_pick_and_place() {
+    // The Panda's mimic finger follows with slack, so a part held off-centre slides the pair
+    // sideways: the gripper's events are read from both fingers' opening, not the driven one.
+    for name in ["panda_bushing", "ur5e_robotiq_bushing", "z1_bushing"] {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario = common::root().join(format!("scenarios/{name}.yaml"));
+        let taught = dir.path().join("taught");
+        let (code, _, err) = common::simrig_on(&taught, "teach", &scenario, &["--ros2"]);
+        assert_eq!(code, 0, "{name}: {err}");
+        let bag = taught.join(format!("{name}/demo_ros2"));
+        let replayed = dir.path().join("replayed");
+        let (code, _, err) = common::simrig_on(
+            &replayed,
+            "teach",
+            &scenario,
+            &["--replay", bag.to_str().unwrap()],
+        );
+        assert_eq!(code, 0, "{name}: {err}");
+        assert!(
+            err.contains("(picked)") && err.contains("(placed)"),
+            "{name}: {err}"
+        );
+    }
+}

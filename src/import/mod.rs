@@ -135,8 +135,10 @@ fn event_name(e: &GripperEvent) -> (f64, String) {
     (e.start, name.to_string())
 }
 
-/// How far closed the gripper is at each sample, 0 open to 1 closed: the mean over the finger
-/// joints the bag has (0 throughout without any).
+/// How far closed the gripper is at each sample, 0 open to 1 closed: the mean over the listed
+/// finger joints the bag has (0 throughout without any). The mean of both fingers, not the
+/// driven one alone: a part held off-centre slides the pair sideways (the Panda's mimic
+/// finger follows with slack), which moves each finger but not the opening.
 fn closedness(world: &World, s: &series::Series) -> Vec<f64> {
     let strokes: Vec<(usize, f64, f64)> = (world.robot.finger_strokes().into_iter())
         .filter_map(|(name, open, closed)| {

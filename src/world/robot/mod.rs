@@ -269,11 +269,10 @@ impl Robot {
             * self.link_from_tcp
     }
 
-    /// Each gripper joint the gripper drives itself (not a `<mimic>` follower): its name and
-    /// its open and fully closed positions (rad or m).
+    /// Each listed gripper joint (a `<mimic>` follower too, through its mimic): its name and its
+    /// open and fully closed positions (rad or m).
     pub fn finger_strokes(&self) -> Vec<(String, f64, f64)> {
         (self.gripper.iter().zip(&self.finger_axes))
-            .filter(|(_, a)| !a.mimic)
             .map(|(d, a)| {
                 (
                     self.model.joints[d.model_joint].name.clone(),
