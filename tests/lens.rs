@@ -158,3 +158,28 @@ fn the_cell_cameras_image_is_distorted_and_rectifies_back_to_the_pinhole_one() {
         "mean |Δ| per channel: rectified {rect_diff}, raw {raw_diff}"
     );
 }
+
+#[test]
+fn a_lens_that_folds_the_image_is_one_line_naming_camera_distortion() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = common::scenario(
+        dir.path(),
+        "folding",
+        &[(
+            "  cy: 239.5\n",
+            "  cy: 239.5\n  distortion: [-3.0, 0.0, 0.0, 0.0, 0.0]\n",
+        )],
+    );
+    let rec = dir.path().join("rec");
+    let (code, _, err) = common::simrig_on(
+        &rec,
+        "run",
+        &scenario,
+        &["--trials", "1", "--perception", "oracle"],
+    );
+    assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
+    assert!(
+        err.contains("camera.distortion") && err.contains("fold"),
+        "{err}"
+    );
+}

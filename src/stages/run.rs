@@ -3,6 +3,7 @@
 //! `report.json`, `junit.xml`, `trial_{k}.mcap` and `run.rrd` into
 //! `recordings/<scenario>/<run-id>/`, and decides the gate.
 
+use super::dataset;
 use super::ensure::ensure_artefacts;
 use super::error::StageError;
 use super::trials::{Eyes, Plan, Ran, Shared, run_trials};
@@ -154,6 +155,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     let (scenario, perception) = (&scenario, settings.perception);
     // Checked before anything is built: a bad request costs nothing.
     let sequential = sequential_gate(scenario, opts)?;
+    let lens = dataset::distortion(scenario)?;
     let root = &opts.recordings_root;
     let built = ensure_artefacts(
         scenario,
@@ -165,12 +167,9 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<RunOutcome, StageEr
     // The run's own time starts here: building artefacts is not trial time.
     let t0 = std::time::Instant::now();
     let artefacts_at = Artefacts::new(scenario, root);
-    let mut l = load_inputs(scenario, &artefacts_at, perception)?;
+    let mut l = load_inputs(scenario, &artefacts_at, perception, lens)?;
     let id = run_id(scenario.file.seed, perception, opts.shard, opts.trial);
-    let out = opts
-        .out
-        .clone()
-        .unwrap_or_else(|| artefacts_at.dir().join(&id));
+    let out = (opts.out.clone()).unwrap_or_else(|| artefacts_at.dir().join(&id));
     let _run_lock = claim_run_dir(&out)?;
     let rrd = opts
         .write_rrd
@@ -288,7 +287,7 @@ fn trials_of(
         rerun: rrd.is_some() && perturb.is_none(),
         perturb,
     };
-    let lens = super::dataset::distortion(scenario)?;
+    let lens = l.lens;
     let make_worker = || -> Result<Eyes, StageError> {
         let camera = CellCamera::new(scenario, k, lens, part)?;
         let device = pick_device();
@@ -344,6 +343,8 @@ struct Loaded {
     /// The robot, for the recording.
     robot: crate::assets::RobotModel,
     k: crate::camera::Intrinsics,
+    /// The cell camera's lens distortion (none: a pinhole camera).
+    lens: Option<crate::camera::Distortion>,
     /// The cell camera and the trained net (None: the oracle) of the run's first worker.
     eyes: Eyes,
     /// Where the net runs, in words ("CPU (2 threads), bf16").
@@ -352,11 +353,13 @@ struct Loaded {
     artefacts: BTreeMap<String, String>,
 }
 
-/// The skill, the part and the robot (from the cell), the cell camera and the pose estimator.
+/// The skill, the part and the robot (from the cell), the cell camera (with its `lens`) and the
+/// pose estimator.
 fn load_inputs(
     scenario: &Scenario,
     artefacts_at: &Artefacts,
     perception: Perception,
+    lens: Option<crate::camera::Distortion>,
 ) -> Result<Loaded, StageError> {
     let (skill, skill_text) = SkillFile::read(&artefacts_at.skill())?;
     let cell = crate::world::World::from_scenario(scenario)?;
@@ -366,7 +369,7 @@ fn load_inputs(
         None => crate::world::scenario_part(scenario)?,
     };
     let k = super::dataset::intrinsics(scenario)?;
-    let camera = CellCamera::new(scenario, k, super::dataset::distortion(scenario)?, &part)?;
+    let camera = CellCamera::new(scenario, k, lens, &part)?;
     let mut artefacts = BTreeMap::from([
         ("skill_demo_sha256".to_string(), skill.demo_hash.clone()),
         (
@@ -387,6 +390,7 @@ fn load_inputs(
         part,
         robot,
         k,
+        lens,
         eyes: (camera, estimator),
         device_name: inference_device(device, precision),
         artefacts,
