@@ -15,6 +15,24 @@ fn on_default(rec: &Path, command: &str, extra: &[&str]) -> (i32, String, String
     common::simrig_on(rec, command, &scenario, extra)
 }
 
+/// A JSON array of numbers.
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// A JSON array of strings.
+fn strs(v: &serde_json::Value) -> Vec<&str> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect()
+}
+
 /// `simrig bag RECORDING --out BAG`.
 fn bag_to(recording: &Path, bag: &Path) -> (i32, String, String) {
     simrig(&[
@@ -71,19 +89,9 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     let states = r["joint_states"].as_array().unwrap();
     assert_eq!(states.len(), own.samples.len());
     for (s, o) in states.iter().zip(&own.samples) {
-        let names: Vec<&str> = s["name"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|n| n.as_str().unwrap())
-            .collect();
+        let names: Vec<&str> = strs(&s["name"]);
         assert_eq!(&names[..own.joint_names.len()], own.joint_names.as_slice());
-        let q: Vec<f64> = s["position"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
+        let q: Vec<f64> = floats(&s["position"]);
         assert!(q.iter().zip(&o.q).all(|(a, b)| a == b), "{q:?} {:?}", o.q);
         assert_eq!(s["t"].as_u64(), Some((o.t * 1e9).round() as u64));
     }
@@ -100,12 +108,7 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     for (a, b) in tf.iter().zip(&first.transforms) {
         assert_eq!(a["parent"], b.parent_frame_id.as_str());
         assert_eq!(a["child"], b.child_frame_id.as_str());
-        let t: Vec<f64> = a["translation"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
+        let t: Vec<f64> = floats(&a["translation"]);
         assert_eq!(t, [b.translation.x, b.translation.y, b.translation.z]);
     }
     // And it is the robot's forward kinematics at the first joint state (every link but the
@@ -116,15 +119,8 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
     let model = &world.robot.model;
     let mut q = vec![0.0; model.joints.len()];
     let s0 = &states[0];
-    for (n, v) in s0["name"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .zip(s0["position"].as_array().unwrap())
-    {
-        q[model
-            .joint_index(n.as_str().unwrap())
-            .expect("a joint of the URDF")] = v.as_f64().unwrap();
+    for (n, v) in strs(&s0["name"]).into_iter().zip(floats(&s0["position"])) {
+        q[model.joint_index(n).expect("a joint of the URDF")] = v;
     }
     model.apply_mimics(&mut q);
     let fk = model.forward_kinematics(&q);
@@ -134,12 +130,7 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
             continue;
         };
         let p = (world.robot.world_from_base * fk[li]).translation.vector;
-        let t: Vec<f64> = a["translation"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
+        let t: Vec<f64> = floats(&a["translation"]);
         assert!(
             (p - nalgebra::Vector3::new(t[0], t[1], t[2])).norm() < 1e-4,
             "{a}: FK {p:?}"
@@ -147,12 +138,7 @@ fn a_demonstration_exported_as_a_bag_reads_back_with_an_independent_reader() {
         links += 1;
     }
     assert!(links >= 6, "{links} links in the first /tf");
-    let markers: Vec<&str> = r["subtask"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
+    let markers: Vec<&str> = strs(&r["subtask"]);
     assert_eq!(markers.first(), Some(&"begin approach"), "{markers:?}");
     assert_eq!(markers.len(), 2 * own.subtasks.len());
     // Exporting onto an existing bag, or a file that is not an MCAP: one line, nothing written.
