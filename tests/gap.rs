@@ -124,4 +124,26 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
     let (code, _, err) = gap_on(&rec);
     assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
     assert!(err.contains(rec.to_str().unwrap()), "{err}");
+    // A model whose own dataset lost images its held-out split names: one line saying so.
+    let small = tmp.path().join("small");
+    copy_dir(&ds_dir, &small);
+    for i in 1..24 {
+        for f in [
+            format!("rgb/{i}.jpg"),
+            format!("mask/{i}.png"),
+            format!("pose/pose{i}.npy"),
+        ] {
+            std::fs::remove_file(small.join(f)).unwrap();
+        }
+    }
+    let json = std::fs::read_to_string(model.join("model.json")).unwrap();
+    let moved = json.replace(ds_dir.to_str().unwrap(), small.to_str().unwrap());
+    assert_ne!(json, moved, "model.json names its dataset");
+    std::fs::write(model.join("model.json"), moved).unwrap();
+    let (code, _, err) = gap_on(&off);
+    assert_eq!((code, err.trim().lines().count()), (2, 1), "{err}");
+    assert!(
+        err.contains("is this the dataset it was trained on"),
+        "{err}"
+    );
 }
