@@ -322,6 +322,7 @@ fn the_key_light_casts_the_parts_shadow_on_the_floor() -> anyhow::Result<()> {
             setup.shadow = Some(simrig::camera::ShadowFocus {
                 centre,
                 radius: 0.12,
+                softness: simrig::camera::SHADOW_SOFTNESS,
             });
             setup.occluder = Some(simrig::camera::Occluder {
                 centre,

@@ -1,6 +1,12 @@
 //! The studio environment for image-based lighting: a procedural HDR equirectangular map
 //! (z up), pre-filtered once on the CPU into one layer per roughness (a GGX-lobe average, the
 //! split-sum approximation's first factor), and its irradiance as order-2 spherical harmonics.
+//!
+//! What lies below the horizon is the floor the part stands on, whose colour changes with the
+//! scene (a white floor, a wood table): each layer's RGB holds the studio above the horizon
+//! only, its alpha how much of the lobe sees the floor ([`ground_share`]), so that the shader
+//! adds the frame's floor radiance, and a uniform sky, to the pre-filtered studio — the metal
+//! mirrors the floor it stands on. The harmonics carry the floor's share the same way.
 
 use nalgebra::Vector3;
 
@@ -47,6 +53,29 @@ pub fn studio(d: &Vector3<f64>) -> [f64; 3] {
     c
 }
 
+/// The studio's own floor (linear radiance): what is below the horizon when a frame names no
+/// floor of its own.
+pub const STUDIO_FLOOR: [f32; 3] = [0.22, 0.20, 0.18];
+
+/// How much of direction `d` sees the floor rather than the room: 1 below the horizon, 0 above,
+/// blended over ±2.3° (the part's height against the floor's extent).
+pub fn ground_share(d: &Vector3<f64>) -> f64 {
+    1.0 - smoothstep(-0.04, 0.04, d.normalize().z)
+}
+
+/// The studio above the horizon (black below it): the layers' RGB.
+pub fn studio_sky(d: &Vector3<f64>) -> [f64; 3] {
+    let g = ground_share(d);
+    studio(d).map(|c| c * (1.0 - g))
+}
+
+/// The four pre-filtered quantities of a direction: the studio above the horizon (RGB) and the
+/// floor's share (alpha).
+fn env_terms(d: &Vector3<f64>) -> [f64; 4] {
+    let [r, g, b] = studio_sky(d);
+    [r, g, b, ground_share(d)]
+}
+
 fn direction(u: f64, v: f64) -> Vector3<f64> {
     let az = (u - 0.5) * std::f64::consts::TAU;
     let el = (0.5 - v) * std::f64::consts::PI;
@@ -73,7 +102,7 @@ fn lobe(n: &Vector3<f64>, spread: f64, count: usize) -> Vec<(Vector3<f64>, f64)>
         .collect()
 }
 
-/// One specular layer: the GGX-lobe average of the studio for `rough`, RGBA f32 texels.
+/// One specular layer: the GGX-lobe average of [`env_terms`] for `rough`, RGBA f32 texels.
 fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
     let (w, h) = (ENV_W, ENV_H);
     let a = (rough * rough) as f64;
@@ -82,28 +111,36 @@ fn specular_layer(rough: f32) -> Vec<[f32; 4]> {
     for y in 0..h {
         for x in 0..w {
             let n = direction((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
-            let (mut acc, mut wsum) = ([0.0; 3], 0.0);
+            let (mut acc, mut wsum) = ([0.0; 4], 0.0);
             let lobe = if samples == 1 {
                 vec![(n, 1.0)]
             } else {
                 lobe(&n, a.max(0.02), samples)
             };
             for (d, w) in lobe {
-                let c = studio(&d);
-                for k in 0..3 {
+                let c = env_terms(&d);
+                for k in 0..4 {
                     acc[k] += c[k] * w;
                 }
                 wsum += w;
             }
-            out.push([
-                (acc[0] / wsum) as f32,
-                (acc[1] / wsum) as f32,
-                (acc[2] / wsum) as f32,
-                1.0,
-            ]);
+            out.push(acc.map(|a| (a / wsum) as f32));
         }
     }
     out
+}
+
+/// The two pre-filtered specular layers that bracket a roughness, and the blend between them.
+pub fn specular_layers(roughness: f32) -> [f32; 4] {
+    let levels = ROUGHNESS_LEVELS;
+    let r = roughness.clamp(levels[0], 1.0);
+    let lo = (0..levels.len() - 1)
+        .rev()
+        .find(|&i| r >= levels[i])
+        .unwrap_or(0);
+    let hi = (lo + 1).min(levels.len() - 1);
+    let t = ((r - levels[lo]) / (levels[hi] - levels[lo]).max(1e-4)).clamp(0.0, 1.0);
+    [lo as f32, hi as f32, t, 0.0]
 }
 
 /// The pre-filtered specular layers as RGBA f32 texels, layer-major in [`ROUGHNESS_LEVELS`]
@@ -164,19 +201,19 @@ const SH_NORM: [f64; 9] = [
     0.546_274,
 ];
 
-/// Irradiance over π (what a Lambertian albedo multiplies) as coefficients of [`sh_terms`]:
-/// the studio's radiance projected on the order-2 harmonics by quadrature over a 256 × 128
+/// Irradiance over π (what a Lambertian albedo multiplies) as coefficients of [`sh_terms`], of
+/// the four [`env_terms`] (the studio above the horizon, the floor's share): their radiance projected on the order-2 harmonics by quadrature over a 256 × 128
 /// latitude–longitude grid, convolved with the clamped cosine (Â0 = π, Â1 = 2π/3, Â2 = π/4;
 /// Ramamoorthi & Hanrahan 2001), normalisation constants folded in. The cosine lobe leaves
 /// under 1 % of the irradiance beyond l = 2. Computed once per process.
-pub fn irradiance_sh() -> &'static [[f32; 3]; 9] {
-    static SH: std::sync::OnceLock<[[f32; 3]; 9]> = std::sync::OnceLock::new();
+pub fn irradiance_sh() -> &'static [[f32; 4]; 9] {
+    static SH: std::sync::OnceLock<[[f32; 4]; 9]> = std::sync::OnceLock::new();
     SH.get_or_init(project_irradiance)
 }
 
-fn project_irradiance() -> [[f32; 3]; 9] {
+fn project_irradiance() -> [[f32; 4]; 9] {
     let (w, h) = (256, 128);
-    let mut radiance = [[0.0f64; 3]; 9];
+    let mut radiance = [[0.0f64; 4]; 9];
     for y in 0..h {
         let v = (y as f64 + 0.5) / h as f64;
         let el = (0.5 - v) * std::f64::consts::PI;
@@ -184,9 +221,9 @@ fn project_irradiance() -> [[f32; 3]; 9] {
             (std::f64::consts::TAU / w as f64) * (std::f64::consts::PI / h as f64) * el.cos();
         for x in 0..w {
             let d = direction((x as f64 + 0.5) / w as f64, v);
-            let c = studio(&d);
+            let c = env_terms(&d);
             for (k, t) in sh_terms(&d).iter().enumerate() {
-                for ch in 0..3 {
+                for ch in 0..4 {
                     radiance[k][ch] += c[ch] * t * SH_NORM[k] * d_omega;
                 }
             }
@@ -213,14 +250,17 @@ mod tests {
     use super::*;
 
     /// Evaluates [`irradiance_sh`] coefficients at a unit direction (the shader's sum).
-    fn eval_sh(sh: &[[f32; 3]; 9], d: &Vector3<f64>) -> [f64; 3] {
+    /// With the studio's own floor, as the shader combines them.
+    fn eval_sh(sh: &[[f32; 4]; 9], d: &Vector3<f64>) -> [f64; 3] {
         let t = sh_terms(d);
-        std::array::from_fn(|ch| {
-            (0..9)
-                .map(|k| sh[k][ch] as f64 * t[k])
-                .sum::<f64>()
-                .max(0.0)
-        })
+        let e = |ch: usize| (0..9).map(|k| sh[k][ch] as f64 * t[k]).sum::<f64>();
+        std::array::from_fn(|ch| (e(ch) + e(3) * STUDIO_FLOOR[ch] as f64).max(0.0))
+    }
+
+    /// The studio above the horizon and its own floor below.
+    fn radiance(d: &Vector3<f64>) -> [f64; 3] {
+        let t = env_terms(d);
+        std::array::from_fn(|ch| t[ch] + t[3] * STUDIO_FLOOR[ch] as f64)
     }
 
     /// Irradiance / π by brute force: the cosine-weighted average of the hemisphere about `n`.
@@ -238,7 +278,8 @@ mod tests {
             let f = i as f64;
             let r = ((f + 0.5) / count as f64).sqrt();
             let phi = f * 2.399_963;
-            let c = studio(&(t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - r * r).sqrt()));
+            let c =
+                radiance(&(t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - r * r).sqrt()));
             for k in 0..3 {
                 acc[k] += c[k] / count as f64;
             }

@@ -10,6 +10,7 @@ mod distortion;
 mod environment;
 mod intrinsics;
 mod objects;
+pub mod reference;
 mod renderer;
 mod resources;
 
@@ -19,5 +20,5 @@ pub use environment::prefetch as prefetch_environment;
 pub use intrinsics::Intrinsics;
 pub use renderer::{
     Background, Frame, Light, Material, Occluder, Pattern, PendingFrame, RenderObject, Renderer,
-    SceneSetup, ShadowFocus, bounding_sphere,
+    SHADOW_SOFTNESS, SceneSetup, ShadowFocus, ToneCurve, bounding_sphere,
 };

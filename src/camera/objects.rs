@@ -95,13 +95,43 @@ pub struct RenderObject {
     pub id: u32,
 }
 
+/// The camera's tone curve: how scene radiance × exposure becomes a display value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ToneCurve {
+    /// ACES filmic (Narkowicz's fit): contrasty, saturated highlights.
+    #[default]
+    Aces,
+    /// AgX (Sobotka's, as Blender's default view; Wrensch's polynomial fit): gentle, highlights
+    /// desaturate towards white as a film's or a phone's do.
+    Agx,
+    /// Plain sRGB, clipped at 1: a machine-vision camera without a curve.
+    Clip,
+}
+
+impl ToneCurve {
+    /// The curves, in the shader's order.
+    pub const ALL: [ToneCurve; 3] = [Self::Aces, Self::Agx, Self::Clip];
+
+    /// The shader's index of the curve (`frame.sky.w`).
+    pub fn index(self) -> f32 {
+        self as u32 as f32
+    }
+}
+
 /// Lights, environment and exposure of a frame.
 #[derive(Debug, Clone)]
 pub struct SceneSetup {
     /// Up to four lights.
     pub lights: Vec<Light>,
-    /// Environment (reflection) intensity.
+    /// The studio environment's intensity (above the horizon).
     pub environment: f32,
+    /// A uniform sky added above the horizon (linear radiance; zero: the studio alone).
+    pub sky: [f32; 3],
+    /// What the floor sends from below the horizon (linear radiance): the floor as lit, seen in
+    /// the metal and lighting what faces down; none: the studio's own floor × `environment`.
+    pub ground: Option<[f32; 3]>,
+    /// The camera's tone curve.
+    pub tone: ToneCurve,
     /// Environment rotation about world z (rad).
     pub environment_yaw: f32,
     /// Exposure multiplier before tone mapping.
@@ -125,7 +155,13 @@ pub struct ShadowFocus {
     pub centre: nalgebra::Point3<f64>,
     /// Radius (m): the map's texels are 2·radius / 1024 wide.
     pub radius: f64,
+    /// The penumbra's half-width (m): a light's size × the occluder's height over its
+    /// distance; at least the map's filter (one texel).
+    pub softness: f64,
 }
+
+/// The default penumbra half-width (m): a soft box a few metres off.
+pub const SHADOW_SOFTNESS: f64 = 0.001;
 
 impl Default for SceneSetup {
     fn default() -> Self {
@@ -135,6 +171,9 @@ impl Default for SceneSetup {
                 color: [2.5, 2.4, 2.3],
             }],
             environment: 1.0,
+            sky: [0.0; 3],
+            ground: None,
+            tone: ToneCurve::Aces,
             environment_yaw: 0.0,
             exposure: 1.0,
             background: Background::Color([1.0, 1.0, 1.0]),
@@ -173,6 +212,7 @@ impl SceneSetup {
         self.shadow = Some(ShadowFocus {
             centre,
             radius: SHADOW_REACH,
+            softness: SHADOW_SOFTNESS,
         });
         self.occluder = Some(Occluder { centre, radius, id });
     }

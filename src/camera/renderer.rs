@@ -3,12 +3,13 @@
 use super::context::{CameraError, GpuContext};
 use super::intrinsics::Intrinsics;
 pub use super::objects::{
-    Background, Frame, Light, Material, Occluder, Pattern, RenderObject, SceneSetup, ShadowFocus,
-    bounding_sphere,
+    Background, Frame, Light, Material, Occluder, Pattern, RenderObject, SHADOW_SOFTNESS,
+    SceneSetup, ShadowFocus, ToneCurve, bounding_sphere,
 };
 use super::resources;
 
 mod normals;
+mod occlusion;
 mod readback;
 mod shadow;
 use crate::assets::TriMeshData;
@@ -35,6 +36,10 @@ struct FrameUniform {
     sh: [[f32; 4]; 9],
     shadow_from_camera: [[f32; 4]; 4],
     occluder: [f32; 4],
+    sky: [f32; 4],
+    ground: [f32; 4],
+    ao_origin: [f32; 4],
+    ao_inv_extent: [f32; 4],
 }
 
 #[repr(C)]
@@ -132,19 +137,8 @@ pub struct Renderer {
     next_slot: std::cell::Cell<usize>,
     meshes: Vec<GpuMesh>,
     shadow: shadow::ShadowMap,
-}
-
-/// The two pre-filtered specular layers that bracket a roughness, and the blend between them.
-fn specular_layers(roughness: f32) -> [f32; 4] {
-    let levels = super::environment::ROUGHNESS_LEVELS;
-    let r = roughness.clamp(levels[0], 1.0);
-    let lo = (0..levels.len() - 1)
-        .rev()
-        .find(|&i| r >= levels[i])
-        .unwrap_or(0);
-    let hi = (lo + 1).min(levels.len() - 1);
-    let t = ((r - levels[lo]) / (levels[hi] - levels[lo]).max(1e-4)).clamp(0.0, 1.0);
-    [lo as f32, hi as f32, t, 0.0]
+    /// The part's ambient-occlusion volume ([`Renderer::add_part_mesh`]).
+    occlusion: occlusion::Occlusion,
 }
 
 /// The buffer that holds a frame's triangle order.
@@ -197,12 +191,16 @@ impl Renderer {
         let object_buf = uniform(OBJECT_STRIDE * MAX_OBJECTS as u64);
         let (env_view, env_sampler) = resources::environment(&ctx);
         let shadow = shadow::ShadowMap::new(device, &object_layout);
+        let occlusion = occlusion::Occlusion::new(device, &ctx.queue);
         let frame_bg = resources::frame_bind_group(
             device,
             &frame_layout,
             &frame_buf,
-            (&env_view, &env_sampler),
-            (&shadow.view, &shadow.sampler),
+            [
+                (&env_view, &env_sampler),
+                (&shadow.view, &shadow.sampler),
+                (&occlusion.view, &occlusion.sampler),
+            ],
         );
         let object_bg = resources::object_bind_group(
             device,
@@ -211,7 +209,7 @@ impl Renderer {
             std::mem::size_of::<ObjectUniform>() as u64,
         );
         let targets = resources::Targets::new(device, &intrinsics);
-        let irradiance_sh = super::environment::irradiance_sh().map(|c| [c[0], c[1], c[2], 0.0]);
+        let irradiance_sh = *super::environment::irradiance_sh();
         Ok(Self {
             ctx,
             intrinsics,
@@ -231,6 +229,7 @@ impl Renderer {
             next_slot: std::cell::Cell::new(0),
             meshes: Vec::new(),
             shadow,
+            occlusion,
         })
     }
 
@@ -306,6 +305,15 @@ impl Renderer {
                 multiview_mask: None,
                 cache: None,
             })
+    }
+
+    /// Uploads the part's mesh as [`Renderer::add_mesh`] does, and bakes its ambient occlusion
+    /// (its bore, the corner under its flange) into the volume its pixels read: one part per
+    /// renderer, the last one added (a mesh that is not a closed solid is drawn unoccluded).
+    pub fn add_part_mesh(&mut self, mesh: &TriMeshData) -> usize {
+        let index = self.add_mesh(mesh);
+        self.occlusion.set(&self.ctx.queue, index, mesh);
+        index
     }
 
     /// Uploads a mesh (smooth normals); returns its index. A closed, outward-facing mesh
@@ -513,6 +521,18 @@ impl Renderer {
             let c = camera_from_world * o.centre;
             fu.occluder = [c.x as f32, c.y as f32, c.z as f32, o.radius as f32];
         }
+        let [r, g, b] = setup.sky;
+        fu.sky = [r, g, b, setup.tone.index()];
+        let [r, g, b] = setup
+            .ground
+            .unwrap_or(super::environment::STUDIO_FLOOR.map(|c| c * setup.environment));
+        // The penumbra in shadow-map texels.
+        let soft = setup.shadow.map_or(1.0, |f| {
+            (f.softness * shadow::SIZE as f64 / (2.0 * f.radius)).max(1.0)
+        });
+        fu.ground = [r, g, b, soft as f32];
+        fu.ao_origin = self.occlusion.origin;
+        fu.ao_inv_extent = self.occlusion.inv_extent;
         fu.params = [
             setup.lights.len().min(4) as f32,
             setup.environment,
@@ -546,8 +566,14 @@ impl Renderer {
                 o.material.pattern.index() as f32,
                 o.material.pattern_scale,
             ];
-            ou.id = [o.id, u32::from(occluder == Some(o.id)), 0, 0];
-            ou.env = specular_layers(o.material.roughness);
+            let occluded = self.occlusion.mesh == Some(o.mesh);
+            ou.id = [
+                o.id,
+                u32::from(occluder == Some(o.id)),
+                u32::from(occluded),
+                0,
+            ];
+            ou.env = super::environment::specular_layers(o.material.roughness);
             self.ctx.queue.write_buffer(
                 &self.object_buf,
                 k as u64 * OBJECT_STRIDE,

@@ -56,6 +56,22 @@ pub(super) fn bind_group_layouts(
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
                 count: None,
             },
+            wgpu::BindGroupLayoutEntry {
+                binding: 5,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D3,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 6,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
         ],
     });
     let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -107,14 +123,20 @@ pub(super) fn environment(ctx: &GpuContext) -> (wgpu::TextureView, wgpu::Sampler
     (view, sampler)
 }
 
+/// A texture view and its sampler.
+pub(super) type Sampled<'a> = (&'a wgpu::TextureView, &'a wgpu::Sampler);
+
 /// The frame's bind group: its uniforms, the environment and its sampler, the key light's
-/// shadow map and its comparison sampler.
+/// shadow map and its comparison sampler, the part's occlusion volume and its sampler.
 pub(super) fn frame_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     uniforms: &wgpu::Buffer,
-    (env_view, env_sampler): (&wgpu::TextureView, &wgpu::Sampler),
-    (shadow_view, shadow_sampler): (&wgpu::TextureView, &wgpu::Sampler),
+    [
+        (env_view, env_sampler),
+        (shadow_view, shadow_sampler),
+        (ao_view, ao_sampler),
+    ]: [Sampled; 3],
 ) -> wgpu::BindGroup {
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
@@ -139,6 +161,14 @@ pub(super) fn frame_bind_group(
             wgpu::BindGroupEntry {
                 binding: 4,
                 resource: wgpu::BindingResource::Sampler(shadow_sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 5,
+                resource: wgpu::BindingResource::TextureView(ao_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 6,
+                resource: wgpu::BindingResource::Sampler(ao_sampler),
             },
         ],
     })

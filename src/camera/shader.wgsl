@@ -15,9 +15,14 @@ struct FrameU {
     light_dir: array<vec4<f32>, 4>,   // towards the light, camera frame
     light_col: array<vec4<f32>, 4>,   // colour * intensity
     params: vec4<f32>,                // light count, environment intensity, exposure, key light's shadow on
-    sh: array<vec4<f32>, 9>,          // irradiance / π in real spherical harmonics to l = 2
+    sh: array<vec4<f32>, 9>,          // irradiance / π in real spherical harmonics to l = 2:
+                                      // the studio above the horizon (rgb), the floor's share (w)
     shadow_from_camera: mat4x4<f32>,  // the key light's shadow-map clip space
     occluder: vec4<f32>,              // the part's sphere (camera frame, radius; 0: none)
+    sky: vec4<f32>,                   // uniform radiance above the horizon; tone curve (w)
+    ground: vec4<f32>,                // the floor's radiance below the horizon; penumbra (w, texels)
+    ao_origin: vec4<f32>,             // the part's occlusion volume: corner (object frame), read offset (w)
+    ao_inv_extent: vec4<f32>,         // 1 / its size
 };
 
 struct ObjectU {
@@ -25,7 +30,7 @@ struct ObjectU {
     normal_mat: mat4x4<f32>,
     base_color: vec4<f32>,
     mat: vec4<f32>,                   // metallic, roughness, pattern, pattern scale
-    id: vec4<u32>,                    // instance id, is the occluder (1)
+    id: vec4<u32>,                    // instance id, is the occluder (1), reads the occlusion volume (1)
     env: vec4<f32>,                   // the two specular layers bracketing the roughness, blend
 };
 
@@ -37,6 +42,7 @@ struct VsOut {
     @location(0) p_cam: vec3<f32>,
     @location(1) n_cam: vec3<f32>,
     @location(2) p_obj: vec3<f32>,
+    @location(3) n_obj: vec3<f32>,
 };
 
 @vertex
@@ -47,16 +53,67 @@ fn vs_main(@location(0) pos: vec3<f32>, @location(1) nrm: vec3<f32>) -> VsOut {
     out.p_cam = pc.xyz;
     out.n_cam = (obj.normal_mat * vec4<f32>(nrm, 0.0)).xyz;
     out.p_obj = pos;
+    out.n_obj = nrm;
     return out;
 }
 
 // Pre-filtered studio environment (see environment.rs): equirectangular layers, one per
-// roughness level (the irradiance is in `frame.sh`).
+// roughness level, the studio above the horizon in rgb and the floor's share of the lobe in a
+// (the irradiance is in `frame.sh`).
 @group(0) @binding(1) var env_tex: texture_2d_array<f32>;
 @group(0) @binding(2) var env_smp: sampler;
-// The key light's shadow map (renderer/shadow.rs), compared with a 3×3 percentage-closer filter.
+// The key light's shadow map (renderer/shadow.rs), compared with a percentage-closer filter.
 @group(0) @binding(3) var shadow_tex: texture_depth_2d;
 @group(0) @binding(4) var shadow_smp: sampler_comparison;
+// The part's ambient occlusion (renderer/occlusion.rs): the share of directions that escape it.
+@group(0) @binding(5) var ao_tex: texture_3d<f32>;
+@group(0) @binding(6) var ao_smp: sampler;
+
+// The part's own occlusion at `p` (object frame) with normal `n`, read a cell out along the
+// normal; 1 for everything else.
+fn part_occlusion(p: vec3<f32>, n: vec3<f32>) -> f32 {
+    if (obj.id.z == 0u) {
+        return 1.0;
+    }
+    let q = p + normalize(n) * frame.ao_origin.w;
+    let uvw = (q - frame.ao_origin.xyz) * frame.ao_inv_extent.xyz;
+    return textureSampleLevel(ao_tex, ao_smp, uvw, 0.0).r;
+}
+
+// Whether the reflection from `p` (object frame, normal `n`) along `r` (object frame) leaves
+// the part: marched a cell at a time through the volume for a dozen cells, 0 where it enters
+// the solid (a bore wall mirrors the wall across from it, not the room).
+fn reflection_visibility(p: vec3<f32>, n: vec3<f32>, r: vec3<f32>) -> f32 {
+    if (obj.id.z == 0u) {
+        return 1.0;
+    }
+    let cell = frame.ao_origin.w;
+    var vis = 1.0;
+    for (var i = 1; i <= 12; i = i + 1) {
+        let q = p + normalize(n) * cell + r * (f32(i) * cell);
+        let uvw = (q - frame.ao_origin.xyz) * frame.ao_inv_extent.xyz;
+        if (any(uvw < vec3<f32>(0.0)) || any(uvw > vec3<f32>(1.0))) {
+            break;
+        }
+        vis = min(vis, smoothstep(0.05, 0.35, textureSampleLevel(ao_tex, ao_smp, uvw, 0.0).r));
+    }
+    return vis;
+}
+
+// Light that bounces inside a cavity before it leaves: occlusion brightened by the surface's
+// colour (Jimenez et al. 2016, "Practical real-time strategies for accurate indirect occlusion").
+fn multi_bounce(ao: f32, albedo: vec3<f32>) -> vec3<f32> {
+    let a = 2.0404 * albedo - 0.3324;
+    let b = -4.7951 * albedo + 0.6417;
+    let c = 2.7552 * albedo + 0.6903;
+    return max(vec3<f32>(ao), ((ao * a + b) * ao + c) * ao);
+}
+
+// How much of the environment's reflection a partly occluded point still sees (Lagarde &
+// de Rousiers 2014): the glossier the surface, the more the occlusion bites near grazing.
+fn specular_occlusion(nv: f32, ao: f32, roughness: f32) -> f32 {
+    return clamp(pow(nv + ao, exp2(-16.0 * roughness - 1.0)) - 1.0 + ao, 0.0, 1.0);
+}
 
 // How much of the environment's light reaches `p` with normal `n` past the part's sphere:
 // 1 − cos θ · (r / d)², the analytic ambient occlusion of a sphere seen from outside it (a
@@ -72,26 +129,49 @@ fn environment_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
     return 1.0 - cos_t * (r * r) / (d * d);
 }
 
-// How much of the key light reaches the point `p` (camera frame) with normal `n`: 1 lit, 0 in
-// shadow; 1 without a shadow map or outside it.
-fn key_light_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
+// How much of the key light reaches the point at shadow-clip position `s` (its receiver plane's
+// depth slope `slope`): 1 lit, 0 in shadow; 1 without a shadow map or outside it. Sixteen taps on a golden-angle spiral over the
+// penumbra (`frame.ground.w` texels), turned per pixel by interleaved gradient noise (Jimenez
+// 2014) so that a wide penumbra is a smooth ramp, not stacked copies of the edge.
+fn key_light_visibility(s: vec4<f32>, slope: vec2<f32>, pixel: vec2<f32>) -> f32 {
     if (frame.params.w < 0.5) {
         return 1.0;
     }
-    let s = frame.shadow_from_camera * vec4<f32>(p + n * 0.0003, 1.0);
     let uv = vec2<f32>(s.x * 0.5 + 0.5, 0.5 - s.y * 0.5);
     if (uv.x < 0.0 || uv.y < 0.0 || uv.x > 1.0 || uv.y > 1.0 || s.z > 1.0) {
         return 1.0;
     }
     let texel = 1.0 / f32(textureDimensions(shadow_tex).x);
+    // The penumbra widens with the distance to what casts it: on the part, its own (one texel).
+    let spread = select(max(frame.ground.w, 1.0), 1.0, obj.id.y == 1u) * texel;
+    let turn = 6.2831853 * fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
     var lit = 0.0;
-    for (var dy = -1; dy <= 1; dy = dy + 1) {
-        for (var dx = -1; dx <= 1; dx = dx + 1) {
-            let at = uv + vec2<f32>(f32(dx), f32(dy)) * texel;
-            lit = lit + textureSampleCompareLevel(shadow_tex, shadow_smp, at, s.z);
-        }
+    for (var i = 0; i < 16; i = i + 1) {
+        let r = sqrt((f32(i) + 0.5) / 16.0) * spread;
+        let a = f32(i) * 2.3999632 + turn;
+        let d = vec2<f32>(cos(a), sin(a)) * r;
+        // Each tap compared at the receiver's own depth there (its plane), less a texel's worth.
+        let z = s.z + dot(slope, d) - abs(slope.x + slope.y) * texel;
+        lit = lit + textureSampleCompareLevel(shadow_tex, shadow_smp, uv + d, z);
     }
-    return lit / 9.0;
+    return lit / 16.0;
+}
+
+// The receiver plane's depth slope in shadow-map texture coordinates (dz/du, dz/dv), from the
+// screen derivatives of its shadow-clip position `s` (Isidoro 2006); bounded at silhouettes.
+fn receiver_slope(s: vec4<f32>) -> vec2<f32> {
+    let dx = dpdx(s.xyz);
+    let dy = dpdy(s.xyz);
+    // d(uv)/d(screen): u = x/2 + 1/2, v = 1/2 − y/2.
+    let j = mat2x2<f32>(vec2<f32>(dx.x * 0.5, -dx.y * 0.5), vec2<f32>(dy.x * 0.5, -dy.y * 0.5));
+    let det = determinant(j);
+    if (abs(det) < 1e-12) {
+        return vec2<f32>(0.0);
+    }
+    // [dz/dx, dz/dy] = [dz/du, dz/dv] · J, with J's columns the screen axes.
+    let inv = mat2x2<f32>(vec2<f32>(j[1].y, -j[0].y), vec2<f32>(-j[1].x, j[0].x)) * (1.0 / det);
+    let g = vec2<f32>(dx.z, dy.z) * inv;
+    return clamp(g, vec2<f32>(-4.0), vec2<f32>(4.0));
 }
 
 // `d` is a unit direction (a rotated reflection or normal).
@@ -100,20 +180,23 @@ fn env_uv(d: vec3<f32>) -> vec2<f32> {
 }
 
 // The object's roughness lies between layers `obj.env.x` and `obj.env.y` (chosen on the CPU).
+// The studio × its intensity, the sky above the horizon and the floor below it.
 fn env_specular(r: vec3<f32>) -> vec3<f32> {
     let uv = env_uv(r);
-    let a = textureSampleLevel(env_tex, env_smp, uv, i32(obj.env.x), 0.0).rgb;
-    let b = textureSampleLevel(env_tex, env_smp, uv, i32(obj.env.y), 0.0).rgb;
-    return mix(a, b, obj.env.z) * frame.params.y;
+    let a = textureSampleLevel(env_tex, env_smp, uv, i32(obj.env.x), 0.0);
+    let b = textureSampleLevel(env_tex, env_smp, uv, i32(obj.env.y), 0.0);
+    let e = mix(a, b, obj.env.z);
+    return e.rgb * frame.params.y + mix(frame.sky.rgb, frame.ground.rgb, e.a);
 }
 
 // Irradiance from its order-2 spherical-harmonic expansion (Ramamoorthi & Hanrahan 2001).
 fn env_diffuse(n: vec3<f32>) -> vec3<f32> {
-    let e = frame.sh[0].rgb
-        + frame.sh[1].rgb * n.y + frame.sh[2].rgb * n.z + frame.sh[3].rgb * n.x
-        + frame.sh[4].rgb * (n.x * n.y) + frame.sh[5].rgb * (n.y * n.z) + frame.sh[6].rgb * (3.0 * n.z * n.z - 1.0)
-        + frame.sh[7].rgb * (n.x * n.z) + frame.sh[8].rgb * (n.x * n.x - n.y * n.y);
-    return max(e, vec3<f32>(0.0)) * frame.params.y;
+    let e = frame.sh[0]
+        + frame.sh[1] * n.y + frame.sh[2] * n.z + frame.sh[3] * n.x
+        + frame.sh[4] * (n.x * n.y) + frame.sh[5] * (n.y * n.z) + frame.sh[6] * (3.0 * n.z * n.z - 1.0)
+        + frame.sh[7] * (n.x * n.z) + frame.sh[8] * (n.x * n.x - n.y * n.y);
+    let g = clamp(e.a, 0.0, 1.0);
+    return max(e.rgb * frame.params.y + mix(frame.sky.rgb, frame.ground.rgb, g), vec3<f32>(0.0));
 }
 
 fn d_ggx(nh: f32, a: f32) -> f32 {
@@ -169,6 +252,42 @@ fn pattern(p: vec3<f32>, kind: f32, scale: f32) -> f32 {
     return 0.6 + 0.4 * smoothstep(0.0, 0.6, rings) * smoothstep(1.0, 0.6, rings);
 }
 
+// AgX's base look, Wrensch's fit ("Minimal AgX", 2023) of Sobotka's curve: the inset matrix,
+// log2 encoding over [−12.47, 4.03] EV, a sixth-order sigmoid and the outset; display-encoded.
+fn agx(x: vec3<f32>) -> vec3<f32> {
+    let inset = mat3x3<f32>(
+        0.842479062253094, 0.0423282422610123, 0.0423756549057051,
+        0.0784335999999992, 0.878468636469772, 0.0784336,
+        0.0792237451477643, 0.0791661274605434, 0.879142973793104);
+    let outset = mat3x3<f32>(
+        1.19687900512017, -0.0528968517574562, -0.0529716355144438,
+        -0.0980208811401368, 1.15190312990417, -0.0980434501171241,
+        -0.0990297440797205, -0.0989611768448433, 1.15107367264116);
+    let lo = -12.47393;
+    let hi = 4.026069;
+    let v = (clamp(log2(max(inset * x, vec3<f32>(1e-10))), vec3<f32>(lo), vec3<f32>(hi)) - lo) / (hi - lo);
+    let v2 = v * v;
+    let v4 = v2 * v2;
+    let s = 15.5 * v4 * v2 - 40.14 * v4 * v + 31.96 * v4 - 6.868 * v2 * v + 0.4298 * v2 + 0.1191 * v - 0.00232;
+    return outset * s;
+}
+
+// Exposed linear radiance to linear display values (the target applies the sRGB transfer):
+// frame.sky.w picks ACES (0), AgX (1) or a plain clip (2).
+fn tone_map(x: vec3<f32>) -> vec3<f32> {
+    let curve = frame.sky.w;
+    var y: vec3<f32>;
+    if (curve < 0.5) {
+        y = (x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14);
+    } else if (curve < 1.5) {
+        // AgX's output is display-encoded with a 2.2 power: back to linear for the target.
+        y = pow(clamp(agx(x), vec3<f32>(0.0), vec3<f32>(1.0)), vec3<f32>(2.2));
+    } else {
+        y = x;
+    }
+    return clamp(y, vec3<f32>(0.0), vec3<f32>(1.0));
+}
+
 struct FsOut {
     @location(0) color: vec4<f32>,
     @location(1) id: u32,
@@ -191,7 +310,8 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
     let nv = max(dot(n, v), 1e-3);
     var color = vec3<f32>(0.0);
     let count = u32(frame.params.x);
-    let key = key_light_visibility(in.p_cam, n);
+    let s_key = frame.shadow_from_camera * vec4<f32>(in.p_cam + n * 0.0003, 1.0);
+    let key = key_light_visibility(s_key, receiver_slope(s_key), in.clip.xy);
     for (var i = 0u; i < count; i = i + 1u) {
         let l = frame.light_dir[i].xyz; // unit, from the CPU
         let visible = select(1.0, key, i == 0u);
@@ -211,16 +331,20 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> FsOut {
     let rot = mat3x3<f32>(frame.env_from_camera[0].xyz, frame.env_from_camera[1].xyz, frame.env_from_camera[2].xyz);
     let spec_ibl = env_specular(rot * reflect(-v, n)) * env_brdf(f0, roughness, nv);
     let ambient = environment_visibility(in.p_cam, n);
+    let ao = part_occlusion(in.p_obj, in.n_obj);
+    // The reflection in the object's frame (normal_mat is its rotation into the camera's).
+    let to_obj = transpose(mat3x3<f32>(obj.normal_mat[0].xyz, obj.normal_mat[1].xyz, obj.normal_mat[2].xyz));
+    let seen = reflection_visibility(in.p_obj, in.n_obj, to_obj * reflect(-v, n));
+    // What a blocked reflection sees instead: the part's own surface, dimmed by its colour.
+    let spec_ao = multi_bounce(specular_occlusion(nv, ao, roughness), f0) * (seen + (1.0 - seen) * 0.3 * f0);
     if (METAL) {
-        color += spec_ibl * ambient;
+        color += spec_ibl * spec_ao * ambient;
     } else {
-        color += (spec_ibl + env_diffuse(rot * n) * albedo * (1.0 - metallic)) * ambient;
+        let diffuse = env_diffuse(rot * n) * albedo * (1.0 - metallic) * multi_bounce(ao, albedo);
+        color += (spec_ibl * spec_ao + diffuse) * ambient;
     }
-    // Exposure and a filmic (ACES) tone curve; the target applies the sRGB transfer.
-    let x = color * frame.params.z;
-    let mapped = clamp((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), vec3<f32>(0.0), vec3<f32>(1.0));
     var out: FsOut;
-    out.color = vec4<f32>(mapped, 1.0);
+    out.color = vec4<f32>(tone_map(color * frame.params.z), 1.0);
     out.id = obj.id.x;
     return out;
 }

@@ -54,7 +54,7 @@ impl CellCamera {
             None => (k, None),
         };
         let mut renderer = Renderer::new(GpuContext::new()?, render_k)?;
-        let part_mesh = renderer.add_mesh(&part.mesh);
+        let part_mesh = renderer.add_part_mesh(&part.mesh);
         let mut boxes = Vec::new();
         let (tc, th) = crate::world::table_box(&scenario.file.cell);
         let mut table = Material::plastic([0.55, 0.5, 0.45], 0.7);

@@ -18,7 +18,7 @@ pub(super) type Worker = (Renderer, SceneMeshes);
 pub(super) fn new_renderer(k: Intrinsics, part: &PartModel) -> Result<Worker, StageError> {
     let mut r = Renderer::new(GpuContext::new()?, k)?;
     let meshes = SceneMeshes {
-        part: r.add_mesh(&part.mesh),
+        part: r.add_part_mesh(&part.mesh),
         table: r.add_mesh(&TriMeshData::cuboid([0.5, 0.5, 0.005])),
         distractors: [
             r.add_mesh(&TriMeshData::cuboid([0.012, 0.02, 0.008])),
