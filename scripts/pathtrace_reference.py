@@ -1,7 +1,9 @@
 """A path-traced reference dataset of a part, rendered by Blender Cycles (the PyPI `bpy` wheel),
 in the clean-pvnet layout simrig reads (`simrig gap`, `simrig eval --dataset DIR --all-images`):
 rgb/{i}.jpg, mask/{i}.png, pose/pose{i}.npy (3x4 float64 camera_from_part, OpenCV camera frame),
-camera.txt, model.ply, diameter.txt.
+camera.txt, model.ply, diameter.txt; and scene/{i}.json, what the frame shows (the lights, the
+world, the floor, the boxes, the part's roughness, the view transform), from which simrig draws
+the same scene with its own renderer (`simrig gap`'s side-by-side images, tests/calibration.rs).
 
 The part stands upright on a floor at the world origin, brass as a Principled BSDF (metallic 1,
 roughness 0.15-0.35, base colour the linear F0 of brass), lit by a uniform environment and two
@@ -16,6 +18,7 @@ usage: python pathtrace_reference.py MESH.stl OUT_DIR {white|table} IMAGES SEED
 Run it with scripts/pathtrace-reference.sh, which makes the venv with the pinned bpy.
 """
 import argparse
+import json
 import math
 import shutil
 import struct
@@ -67,18 +70,23 @@ def material(name, color, metallic, roughness):
 
 
 def wood(rng):
+    """A wood-grain floor material and what describes it (its two colours, linear)."""
     m = material("wood", (0.35, 0.2, 0.1), 0.0, 0.55)
     nodes, links = m.node_tree.nodes, m.node_tree.links
     wave = nodes.new("ShaderNodeTexWave")
-    wave.inputs["Scale"].default_value = float(rng.uniform(8, 20))
-    wave.inputs["Distortion"].default_value = float(rng.uniform(3, 8))
+    scale, distortion = float(rng.uniform(8, 20)), float(rng.uniform(3, 8))
+    wave.inputs["Scale"].default_value = scale
+    wave.inputs["Distortion"].default_value = distortion
     ramp = nodes.new("ShaderNodeValToRGB")
     dark, light = rng.uniform(0.08, 0.2), rng.uniform(0.3, 0.55)
-    ramp.color_ramp.elements[0].color = (dark * 1.6, dark, dark * 0.5, 1.0)
-    ramp.color_ramp.elements[1].color = (light * 1.4, light, light * 0.55, 1.0)
+    dark_c, light_c = (dark * 1.6, dark, dark * 0.5), (light * 1.4, light, light * 0.55)
+    ramp.color_ramp.elements[0].color = (*dark_c, 1.0)
+    ramp.color_ramp.elements[1].color = (*light_c, 1.0)
     links.new(wave.outputs["Fac"], ramp.inputs["Fac"])
     links.new(ramp.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
-    return m
+    desc = {"kind": "wood", "dark": [float(c) for c in dark_c], "light": [float(c) for c in light_c],
+            "roughness": 0.55, "scale": scale, "distortion": distortion}
+    return m, desc
 
 
 def box(name, size, at, mat):
@@ -117,15 +125,24 @@ def build_scene(args, rng, tris):
     world = bpy.data.worlds.new("world")
     sc.world = world
     world.use_nodes = True
-    floor_mat = material("floor", (0.8, 0.8, 0.8), 0.0, 0.6) if args.scene == "white" else wood(rng)
+    if args.scene == "white":
+        floor_mat = material("floor", (0.8, 0.8, 0.8), 0.0, 0.6)
+        floor = {"kind": "plain", "color": [0.8, 0.8, 0.8], "roughness": 0.6}
+    else:
+        floor_mat, floor = wood(rng)
     others = [box("floor", (2.0, 2.0, 0.01), (0.0, 0.0, -0.005), floor_mat)]
+    boxes = []
     if args.scene == "table":
         for k in range(3):
             r, a = rng.uniform(0.07, 0.15), rng.uniform(0, 2 * math.pi)
             s = rng.uniform(0.03, 0.06, 3)
             col = tuple(float(c) for c in rng.uniform(0.05, 0.8, 3))
-            m = material(f"box{k}", col, 0.0, float(rng.uniform(0.3, 0.8)))
-            others.append(box(f"box{k}", tuple(s), (r * math.cos(a), r * math.sin(a), s[2] / 2), m))
+            rough = float(rng.uniform(0.3, 0.8))
+            m = material(f"box{k}", col, 0.0, rough)
+            at = (r * math.cos(a), r * math.sin(a), s[2] / 2)
+            others.append(box(f"box{k}", tuple(s), at, m))
+            boxes.append({"size": [float(v) for v in s], "centre": [float(v) for v in at],
+                          "color": list(col), "roughness": rough})
     lights = []
     for k in range(2):
         data = bpy.data.lights.new(f"area{k}", "AREA")
@@ -145,21 +162,29 @@ def build_scene(args, rng, tris):
     c.shift_x = ((args.width - 1) / 2 - args.cx) / big
     c.shift_y = (args.cy - (args.height - 1) / 2) / big
     c.clip_start, c.clip_end = 0.005, 10.0
-    return sc, part, others, lights, cam
+    return sc, part, others, lights, cam, {"floor": floor, "boxes": boxes}
 
 
 def randomise(args, rng, sc, part, lights):
-    part.active_material.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = float(rng.uniform(0.15, 0.35))
+    """Draws the frame's roughness, world and lights; returns what it drew."""
+    rough = float(rng.uniform(0.15, 0.35))
+    part.active_material.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = rough
     bg = sc.world.node_tree.nodes["Background"]
     tint = (1.0, 1.0, 1.0) if args.scene == "white" else (1.0, 0.93, 0.82)
     bg.inputs["Color"].default_value = (*tint, 1.0)
-    bg.inputs["Strength"].default_value = float(rng.uniform(0.15, 0.45))
+    strength = float(rng.uniform(0.15, 0.45))
+    bg.inputs["Strength"].default_value = strength
+    drawn = []
     for light in lights:
         az, el, d = rng.uniform(0, 2 * math.pi), rng.uniform(0.6, 1.4), rng.uniform(0.5, 1.0)
         light.location = (d * math.cos(el) * math.cos(az), d * math.cos(el) * math.sin(az), d * math.sin(el))
         direction = -np.array(light.location)
         light.rotation_euler = look_rotation(direction / np.linalg.norm(direction), 0.0)
         light.data.energy = float(rng.uniform(4, 16))
+        drawn.append({"kind": "area", "location": [float(v) for v in light.location],
+                      "energy": light.data.energy, "size": light.data.size})
+    return {"part": {"base_color": list(BRASS), "metallic": 1.0, "roughness": rough},
+            "world": {"color": list(tint), "strength": strength}, "lights": drawn}
 
 
 def look_rotation(forward, roll):
@@ -191,15 +216,15 @@ def main():
     out = args.out
     if out.exists():
         shutil.rmtree(out)
-    for sub in ["rgb", "mask", "pose"]:
+    for sub in ["rgb", "mask", "pose", "scene"]:
         (out / sub).mkdir(parents=True)
-    sc, part, others, lights, cam = build_scene(args, rng, tris)
+    sc, part, others, lights, cam, fixed = build_scene(args, rng, tris)
     verts = np.unique(tris.reshape(-1, 3), axis=0)
     centre = np.array([0.0, 0.0, (verts[:, 2].min() + verts[:, 2].max()) / 2])
     K = np.array([[args.fx, 0, args.cx], [0, args.fy, args.cy], [0, 0, 1.0]])
     start = time.time()
     for i in range(args.images):
-        randomise(args, rng, sc, part, lights)
+        drawn = randomise(args, rng, sc, part, lights)
         R, eye, f, roll = camera_pose(rng, centre)
         cam.location = tuple(eye)
         cam.rotation_euler = look_rotation(f, roll)
@@ -209,6 +234,9 @@ def main():
         pose = np.hstack([R.T, (-R.T @ eye).reshape(3, 1)])
         np.save(out / "pose" / f"pose{i}.npy", np.ascontiguousarray(pose))  # C order, as clean-pvnet writes
         check_label(out / "mask" / f"{i}.png", pose, K, verts, i)
+        scene = {"renderer": f"Blender Cycles {bpy.app.version_string}", "samples": args.samples,
+                 "view": args.view, "exposure": 0.0, **drawn, **fixed}
+        (out / "scene" / f"{i}.json").write_text(json.dumps(scene, indent=1) + "\n")
         print(f"{i + 1}/{args.images} {time.time() - start:.1f} s", flush=True)
     np.savetxt(out / "camera.txt", K)
     d = max(np.linalg.norm(a - b) for a in verts[:: max(1, len(verts) // 400)] for b in verts)
