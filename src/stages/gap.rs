@@ -2,7 +2,8 @@
 //! every image of other datasets in the clean-pvnet layout — another renderer's, a path
 //! tracer's, or real photos labelled elsewhere — beside its own held-out split, overall and per
 //! camera elevation above the part (where a renderer's shading differs most), and each figure's
-//! gap to the held-out one. `gap.json`, `gap.md` and `gap.png` in the scenario's recordings.
+//! gap to the held-out one. `gap.json`, `gap.md` and `gap.png` in the scenario's recordings,
+//! and for a path tracer's dataset that carries its scenes, `side_by_side_<name>.png`.
 
 use super::error::StageError;
 use super::eval::{EvalItem, EvalSummary, score_image, summarise};
@@ -53,7 +54,7 @@ pub struct GapRow {
 pub struct GapOutcome {
     /// The rows: the held-out split's, then each dataset's.
     pub rows: Vec<GapRow>,
-    /// `gap.json`, `gap.md`, `gap.png`.
+    /// `gap.json`, `gap.md`, `gap.png`, and the side-by-side pictures.
     pub files: Vec<PathBuf>,
 }
 
@@ -133,7 +134,8 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
     };
     let held_out = est.info.val_indices.clone();
     // The held-out split in full: the reference every gap is measured against.
-    let symmetry = crate::world::scenario_part(scenario)?.symmetry;
+    let part = crate::world::scenario_part(scenario)?;
+    let symmetry = part.symmetry;
     let (items, diameter) = score(&mut est, &symmetry, &own, Some(held_out), None, opts)?;
     let mut rows = rows_of("held out", &items, diameter);
     let reference = rows.clone();
@@ -150,7 +152,15 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
             rows.push(row);
         }
     }
-    let files = write(&artefacts.dir().join("gap"), &mdir, &rows)?;
+    let out = artefacts.dir().join("gap");
+    let mut files = write(&out, &mdir, &rows)?;
+    for dir in &opts.datasets {
+        let name = dir
+            .file_name()
+            .map_or("dataset".into(), |n| n.to_string_lossy());
+        let png = out.join(format!("side_by_side_{name}.png"));
+        files.extend(super::gap_side::side_by_side(&part, dir, &png)?);
+    }
     Ok(GapOutcome { rows, files })
 }
 

@@ -7,6 +7,7 @@ mod error;
 mod eval;
 mod fit;
 mod gap;
+mod gap_side;
 mod progress;
 mod replay;
 mod run;
