@@ -4,7 +4,7 @@
 //! same whichever renderer draws it and however many there are.
 
 use crate::assets::PartModel;
-use crate::camera::{Frame, Light, Material, Pattern, RenderObject, SceneSetup};
+use crate::camera::{Frame, Light, Material, Pattern, RenderObject, SceneSetup, ToneCurve};
 use crate::dataset::sampling::{ShellSampler, canonical_label};
 use crate::math::stage_rng;
 use crate::scenario::{DatasetBackground, DatasetConfig};
@@ -59,9 +59,11 @@ pub struct ScenePlan<'a> {
 }
 
 impl ScenePlan<'_> {
-    /// The domain randomisation of a frame, around the part's own material: roughness and
-    /// tint, one to three lights, the environment's strength and turn, exposure, sensor noise
-    /// and lens blur (the noise and blur are returned).
+    /// The domain randomisation of a frame, around the part's own material: roughness, tint
+    /// and brightness; one to three lights over a wide range of irradiance and softness; the
+    /// studio's strength (none: a plain room) and turn, a uniform sky; the camera's tone curve
+    /// and exposure; sensor noise and lens blur (the noise and blur are returned). Calibrated
+    /// against Blender Cycles (tests/calibration.rs): its frames lie inside these ranges.
     fn randomise(
         &self,
         rng: &mut impl Rng,
@@ -69,10 +71,15 @@ impl ScenePlan<'_> {
         setup: &mut SceneSetup,
     ) -> (f64, f64) {
         let [r0, r1] = self.part.material.roughness_range;
-        surface.roughness = rng.random_range(r0..r1);
-        let tint: f32 = rng.random_range(0.95..1.05);
-        surface.base_color = surface.base_color.map(|c| (c * tint).min(1.0));
+        surface.roughness = rng.random_range((r0 - 0.1).max(0.05)..r1 + 0.05);
+        let bright: f32 = rng.random_range(0.85..1.08);
+        let tint: [f32; 3] = std::array::from_fn(|_| rng.random_range(0.94..1.06));
+        surface.base_color =
+            std::array::from_fn(|k| (surface.base_color[k] * tint[k] * bright).min(1.0));
         let lights = rng.random_range(1..=3);
+        let log_uniform = |rng: &mut dyn rand::RngCore, lo: f32, hi: f32| {
+            (rng.random_range(lo.ln()..hi.ln())).exp()
+        };
         setup.lights = (0..lights)
             .map(|_| {
                 let (az, el) = (
@@ -80,7 +87,7 @@ impl ScenePlan<'_> {
                     rng.random_range(0.3..1.5_f64),
                 );
                 let warm: f32 = rng.random_range(-0.1..0.1);
-                let intensity: f32 = rng.random_range(1.0..3.5);
+                let intensity = log_uniform(rng, 1.0, 16.0);
                 Light {
                     direction: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
                     color: [
@@ -91,9 +98,29 @@ impl ScenePlan<'_> {
                 }
             })
             .collect();
-        setup.environment = rng.random_range(0.6..1.4);
+        setup.environment = if rng.random_bool(0.4) {
+            0.0
+        } else {
+            rng.random_range(0.4..1.4)
+        };
+        let sky = rng.random_range(0.05..0.6);
+        let sky_warm: f32 = rng.random_range(-0.08..0.08);
+        setup.sky = [sky * (1.0 + sky_warm), sky, sky * (1.0 - sky_warm)];
         setup.environment_yaw = rng.random_range(0.0..std::f32::consts::TAU);
-        setup.exposure = rng.random_range(0.8..1.2);
+        setup.tone = ToneCurve::ALL[rng.random_range(0..ToneCurve::ALL.len())];
+        // An auto-exposing camera: what a white sheet on the floor would send (the lights,
+        // the sky and the studio) brought to a level the curve keeps detail in — AgX's
+        // shoulder holds a few times more than ACES's, and a plain clip less.
+        let white = floor_radiance(setup, [1.0; 3])[1].max(1e-3);
+        let (lo, hi) = match setup.tone {
+            ToneCurve::Agx => (0.6, 4.0),
+            ToneCurve::Aces => (0.5, 2.0),
+            ToneCurve::Clip => (0.4, 1.0),
+        };
+        setup.exposure = log_uniform(rng, lo, hi) / white;
+        if let Some(shadow) = setup.shadow.as_mut() {
+            shadow.softness = rng.random_range(0.0005..0.009);
+        }
         let noise = rng.random_range(0.0..3.0);
         let (b0, b1) = (self.cfg.blur_px[0].get(), self.cfg.blur_px[1].get());
         let blur = if b1 > b0 {
@@ -115,12 +142,12 @@ impl ScenePlan<'_> {
         // The part's own material (brass for the reference bushing), varied about its values.
         let mut surface = self.part.material.render();
         let mut setup = SceneSetup::default();
+        setup.shadows_around(&Isometry3::identity(), self.part_sphere, 1);
         let (noise, blur) = if self.cfg.randomize {
             self.randomise(&mut rng, &mut surface, &mut setup)
         } else {
             (0.0, 0.0)
         };
-        setup.shadows_around(&Isometry3::identity(), self.part_sphere, 1);
         let mut objects = vec![RenderObject {
             mesh: meshes.part,
             pose: Isometry3::identity(),
@@ -128,7 +155,8 @@ impl ScenePlan<'_> {
             id: 1,
         }];
         if self.cfg.background == DatasetBackground::Table {
-            table_scene(&mut rng, meshes, &mut objects);
+            let albedo = table_scene(&mut rng, meshes, &mut objects);
+            setup.ground = Some(floor_radiance(&setup, albedo));
         }
         let label = canonical_label(&world_from_camera.inverse(), &self.part.symmetry);
         let background = (!self.backgrounds.is_empty())
@@ -146,19 +174,72 @@ impl ScenePlan<'_> {
     }
 }
 
-/// A textured table under the part and up to three distractor boxes beside it.
-fn table_scene(rng: &mut impl Rng, meshes: &SceneMeshes, objects: &mut Vec<RenderObject>) {
-    let mut table = Material::plastic(
-        [
-            rng.random_range(0.3..0.9),
-            rng.random_range(0.3..0.9),
-            rng.random_range(0.3..0.9),
-        ],
-        rng.random_range(0.4..0.9),
-    );
-    // Drawn as u32, as ever: the same stream gives the same datasets.
-    table.pattern = Pattern::ALL[rng.random_range(0..4u32) as usize];
-    table.pattern_scale = rng.random_range(10.0..60.0);
+/// What a lit floor of mean `albedo` sends up (linear radiance): a Lambertian surface under the
+/// frame's lights, sky and studio — what the metal mirrors below the horizon.
+fn floor_radiance(setup: &SceneSetup, albedo: [f32; 3]) -> [f32; 3] {
+    std::array::from_fn(|k| {
+        let direct: f32 = setup
+            .lights
+            .iter()
+            .map(|l| l.color[k] * l.direction.normalize().z.max(0.0) as f32)
+            .sum();
+        // The studio's irradiance on an upward face, over π: about its mean brightness.
+        let studio = 0.9 * setup.environment;
+        albedo[k] * (setup.sky[k] + studio + direct / std::f32::consts::PI)
+    })
+}
+
+/// The table's material: a neutral plain surface (a white or grey bench), wood, or a painted
+/// colour with a pattern — about a third each.
+fn table_material(rng: &mut impl Rng) -> Material {
+    let kind = rng.random_range(0..3u32);
+    match kind {
+        0 => {
+            let grey = rng.random_range(0.45..0.92);
+            let c: [f32; 3] = std::array::from_fn(|_| grey * rng.random_range(0.97..1.03));
+            Material::plastic(c, rng.random_range(0.4..0.9))
+        }
+        1 => {
+            // Wood: an orange-brown, light to dark (Cycles' reference draws the same family).
+            let light: f32 = rng.random_range(0.22..0.6);
+            let c = [light * 1.4, light, light * rng.random_range(0.4..0.65)].map(|v| v.min(0.95));
+            Material {
+                pattern: Pattern::Wood,
+                pattern_scale: rng.random_range(8.0..40.0),
+                ..Material::plastic(c, rng.random_range(0.4..0.8))
+            }
+        }
+        _ => {
+            let mut m = Material::plastic(
+                std::array::from_fn(|_| rng.random_range(0.3..0.9)),
+                rng.random_range(0.4..0.9),
+            );
+            m.pattern = Pattern::ALL[rng.random_range(0..4u32) as usize];
+            m.pattern_scale = rng.random_range(10.0..60.0);
+            m
+        }
+    }
+}
+
+/// The mean of a pattern over its base colour.
+fn pattern_mean(p: Pattern) -> f32 {
+    match p {
+        Pattern::Plain => 1.0,
+        Pattern::Checker => 0.775,
+        Pattern::Noise => 0.75,
+        Pattern::Wood => 0.72,
+    }
+}
+
+/// A textured table under the part and up to three distractor boxes beside it; returns the
+/// table's mean albedo.
+fn table_scene(
+    rng: &mut impl Rng,
+    meshes: &SceneMeshes,
+    objects: &mut Vec<RenderObject>,
+) -> [f32; 3] {
+    let table = table_material(rng);
+    let albedo = table.base_color.map(|c| c * pattern_mean(table.pattern));
     objects.push(RenderObject {
         mesh: meshes.table,
         pose: Isometry3::translation(0.0, 0.0, -0.005),
@@ -191,4 +272,5 @@ fn table_scene(rng: &mut impl Rng, meshes: &SceneMeshes, objects: &mut Vec<Rende
             id: 3 + d as u32,
         });
     }
+    albedo
 }
