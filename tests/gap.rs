@@ -1,6 +1,7 @@
 //! `simrig gap`: the net on other datasets beside its own held-out split, per camera elevation,
 //! each figure's gap to the held-out one; a dataset whose labels are 5 cm off scores nothing
-//! and its gap is the whole held-out figure.
+//! and its gap is the whole held-out figure; labels turned about the part's axis score the same;
+//! a path tracer's dataset gets its side-by-side picture.
 
 mod common;
 
@@ -74,24 +75,69 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
             .collect();
         std::fs::write(&p, npy_f64(&[3, 4], &m)).unwrap();
     }
+    // The same images with every label turned about the part's axis (another tool's labels
+    // need not be canonical about a turned part's symmetry): the same figures, ADD and 2D too.
+    let turned = tmp.path().join("labels_turned");
+    copy_dir(&ds_dir, &turned);
+    for i in 0..24 {
+        let p = turned.join(format!("pose/pose{i}.npy"));
+        let turn =
+            nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.7 * i as f64);
+        let pose =
+            read_pose_npy(&p).unwrap() * nalgebra::Isometry3::from_parts(Default::default(), turn);
+        std::fs::write(
+            &p,
+            npy_f64(&[3, 4], &simrig::dataset::pvnet::pose_3x4(&pose)),
+        )
+        .unwrap();
+    }
     let rec = tmp.path().join("rec");
     let scenario = common::root().join("scenarios/brass_bushing.yaml");
-    let gap_on = |dataset: &Path| {
-        common::simrig(&[
-            "--recordings",
-            rec.to_str().unwrap(),
-            "gap",
-            scenario.to_str().unwrap(),
-            "--model",
-            model.to_str().unwrap(),
-            "--dataset",
-            dataset.to_str().unwrap(),
-        ])
+    let gap_of = |datasets: &[&Path]| {
+        let mut args: Vec<String> = ["--recordings", rec.to_str().unwrap(), "gap"]
+            .map(String::from)
+            .to_vec();
+        args.extend(
+            [
+                scenario.to_str().unwrap(),
+                "--model",
+                model.to_str().unwrap(),
+            ]
+            .map(String::from),
+        );
+        for d in datasets {
+            args.extend(["--dataset".to_string(), d.to_str().unwrap().to_string()]);
+        }
+        common::simrig(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
+    let gap_on = |dataset: &Path| gap_of(&[dataset]);
+    let (code, _, err) = gap_of(&[&ds_dir, &turned]);
+    assert_eq!(code, 0, "{err}");
+    let dir = rec.join("brass_bushing/gap");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("gap.json")).unwrap()).unwrap();
+    let all = |ds: &str| {
+        let rows = json["rows"].as_array().unwrap();
+        rows.iter()
+            .find(|r| r["dataset"] == ds && r["group"] == "all")
+            .unwrap()["summary"]
+            .clone()
+    };
+    for metric in [
+        "add_accuracy",
+        "add_s_accuracy",
+        "proj_2d_accuracy",
+        "median_proj_2d_px",
+    ] {
+        assert_eq!(
+            all("ds")[metric],
+            all("labels_turned")[metric],
+            "{metric}: {json}"
+        );
+    }
     let (code, stdout, err) = gap_on(&off);
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("| held out | all | 6 |"), "{stdout}");
-    let dir = rec.join("brass_bushing/gap");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("gap.json")).unwrap()).unwrap();
     let rows = json["rows"].as_array().unwrap();
@@ -118,6 +164,21 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
             .unwrap()
             .contains("| labels_off | all | 24 |")
     );
+    // A path tracer's frames that carry their scenes: simrig's drawing of each beside it.
+    let cycles = common::root().join("tests/golden/cycles_white");
+    let (code, stdout, err) = gap_on(&cycles);
+    assert_eq!(code, 0, "{err}");
+    let side = dir.join("side_by_side_cycles_white.png");
+    assert!(stdout.contains(side.to_str().unwrap()), "{stdout}");
+    let sheet = image::open(&side).unwrap().to_rgb8();
+    assert_eq!(sheet.dimensions(), (640, 480), "two pairs at half size");
+    // Its right half is simrig's picture, not a copy of the path tracer's.
+    let half = |x0: u32| (0..240).flat_map(move |y| (0..320).map(move |x| (x0 + x, y)));
+    let differ = half(0)
+        .zip(half(320))
+        .filter(|(a, b)| sheet.get_pixel(a.0, a.1) != sheet.get_pixel(b.0, b.1))
+        .count();
+    assert!(differ > 1000, "{differ} pixels differ");
     // Without a dataset: clap's one line; a folder that is not a dataset: one line naming it.
     let (code, _, err) = common::simrig(&["gap", scenario.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");

@@ -222,20 +222,26 @@ pub(super) fn score_image(
     };
     match est.estimate(&img, &ds.k) {
         Ok(mut e) => {
-            // Compared in the symmetry's canonical frame, as the labels are: a turn about the
-            // axis of a turned part is not an error (ADD-S ignores it anyway).
-            e.pose = crate::dataset::sampling::canonical_label(&e.pose, symmetry);
+            // Compared in the symmetry's canonical frame, the estimate's and the label's: a
+            // turn about the axis of a turned part is not an error (ADD-S ignores it anyway).
+            // simrig's labels are canonical already; another tool's (a path tracer's, a
+            // labelling tool's) need not be.
+            let canonical = |p: &nalgebra::Isometry3<f64>| {
+                crate::dataset::sampling::canonical_label(p, symmetry)
+            };
+            e.pose = canonical(&e.pose);
+            let gt = canonical(&s.pose);
             let item = EvalItem {
                 index: i,
                 found: true,
-                add: add(pts, &e.pose, &s.pose),
-                add_s: add_s(pts, &e.pose, &s.pose),
-                proj_2d: proj_2d(pts, &e.pose, &s.pose, &ds.k),
-                translation: (e.pose.translation.vector - s.pose.translation.vector).norm(),
-                rotation: rotation_error(&e.pose.rotation, &s.pose.rotation, symmetry),
+                add: add(pts, &e.pose, &gt),
+                add_s: add_s(pts, &e.pose, &gt),
+                proj_2d: proj_2d(pts, &e.pose, &gt, &ds.k),
+                translation: (e.pose.translation.vector - gt.translation.vector).norm(),
+                rotation: rotation_error(&e.pose.rotation, &gt.rotation, symmetry),
                 mask_iou: mask_iou(&e.mask, &s.mask),
-                depth_error: e.pose.translation.vector.z - s.pose.translation.vector.z,
-                elevation_deg: elevation_deg(&s.pose),
+                depth_error: e.pose.translation.vector.z - gt.translation.vector.z,
+                elevation_deg: elevation_deg(&gt),
             };
             Ok((item, Some(e.times)))
         }
