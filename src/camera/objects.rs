@@ -13,17 +13,36 @@ pub enum Pattern {
     Checker,
     /// Value noise.
     Noise,
-    /// Wood grain.
+    /// Wood: a veneer's growth rings.
     Wood,
+    /// Wood: a plank's grain, meandering bands.
+    Grain,
 }
 
 impl Pattern {
     /// The patterns in the shader's order.
-    pub const ALL: [Pattern; 4] = [Self::Plain, Self::Checker, Self::Noise, Self::Wood];
+    pub const ALL: [Pattern; 5] = [
+        Self::Plain,
+        Self::Checker,
+        Self::Noise,
+        Self::Wood,
+        Self::Grain,
+    ];
 
     /// The shader's index of the pattern.
     pub fn index(self) -> u32 {
         self as u32
+    }
+
+    /// The pattern's mean over its base colour.
+    pub fn mean(self) -> f32 {
+        match self {
+            Self::Plain => 1.0,
+            Self::Checker => 0.775,
+            Self::Noise => 0.75,
+            Self::Wood => 0.72,
+            Self::Grain => 0.7,
+        }
     }
 }
 
@@ -199,6 +218,19 @@ pub struct Occluder {
 pub const SHADOW_REACH: f64 = 0.12;
 
 impl SceneSetup {
+    /// What a lit floor of mean `albedo` sends up (linear radiance): a Lambertian surface under
+    /// the lights, the sky and the studio (its irradiance on an upward face over π is about
+    /// 0.9 × its intensity) — what a metal standing on it mirrors below the horizon
+    /// ([`SceneSetup::ground`]).
+    pub fn floor_radiance(&self, albedo: [f32; 3]) -> [f32; 3] {
+        std::array::from_fn(|k| {
+            let direct: f32 = (self.lights.iter())
+                .map(|l| l.color[k] * l.direction.normalize().z.max(0.0) as f32)
+                .sum();
+            albedo[k] * (self.sky[k] + 0.9 * self.environment + direct / std::f32::consts::PI)
+        })
+    }
+
     /// Shadows around the part (object `id`) at `world_from_part` with its bounding `sphere`
     /// (part frame, [`bounding_sphere`]): the key light's shadow map over [`SHADOW_REACH`]
     /// around it, and the sphere as the environment's occluder.

@@ -101,16 +101,21 @@ pub enum Floor {
 }
 
 impl Floor {
-    /// The floor as simrig draws it: a plain colour, or the wood pattern over the light wood
-    /// (simrig's grain darkens it to 0.6 ×, about the dark grain's share).
+    /// The floor as simrig draws it: a plain colour, or its plank grain over the light wood
+    /// (darkened to 0.4 × in the grain, about the dark wood's share), with as many bands a
+    /// metre as Blender's wave texture draws on the 2 m floor (20 × scale / 2π per unit of its
+    /// generated coordinates).
     pub fn material(&self) -> Material {
         match *self {
             Floor::Plain { color, roughness } => Material::plastic(color, roughness),
             Floor::Wood {
-                light, roughness, ..
+                light,
+                roughness,
+                scale,
+                ..
             } => Material {
-                pattern: Pattern::Wood,
-                pattern_scale: 20.0,
+                pattern: Pattern::Grain,
+                pattern_scale: 20.0 * scale / std::f32::consts::TAU / 2.0,
                 ..Material::plastic(light, roughness)
             },
         }

@@ -238,7 +238,8 @@ fn value_noise(p: vec2<f32>) -> f32 {
     return mix(mix(hash(i), hash(i + vec2<f32>(1.0, 0.0)), u.x), mix(hash(i + vec2<f32>(0.0, 1.0)), hash(i + vec2<f32>(1.0, 1.0)), u.x), u.y);
 }
 
-// Procedural albedo patterns for backgrounds: 0 plain, 1 checker, 2 noise, 3 wood.
+// Procedural albedo patterns for backgrounds: 0 plain, 1 checker, 2 noise, 3 wood rings (a
+// veneer's growth rings), 4 wood grain (a plank's bands, meandering).
 fn pattern(p: vec3<f32>, kind: f32, scale: f32) -> f32 {
     let q = p.xy * scale;
     if (kind < 0.5) {
@@ -248,8 +249,12 @@ fn pattern(p: vec3<f32>, kind: f32, scale: f32) -> f32 {
     } else if (kind < 2.5) {
         return 0.5 + 0.5 * (0.6 * value_noise(q) + 0.3 * value_noise(q * 2.7) + 0.1 * value_noise(q * 7.3));
     }
-    let rings = fract(length(q + vec2<f32>(7.0, 3.0)) * 2.0 + 0.3 * value_noise(q * 3.0));
-    return 0.6 + 0.4 * smoothstep(0.0, 0.6, rings) * smoothstep(1.0, 0.6, rings);
+    if (kind < 3.5) {
+        let rings = fract(length(q + vec2<f32>(7.0, 3.0)) * 2.0 + 0.3 * value_noise(q * 3.0));
+        return 0.6 + 0.4 * smoothstep(0.0, 0.6, rings) * smoothstep(1.0, 0.6, rings);
+    }
+    let n = q.x + 1.6 * (value_noise(q * vec2<f32>(0.35, 0.12)) + 0.5 * value_noise(q * vec2<f32>(0.9, 0.3)));
+    return 0.4 + 0.6 * (0.5 + 0.5 * sin(n * 6.2831853));
 }
 
 // AgX's base look, Wrensch's fit ("Minimal AgX", 2023) of Sobotka's curve: the inset matrix,
