@@ -131,9 +131,12 @@ fn the_brass_part_renders_as_a_metal() -> anyhow::Result<()> {
             .iter()
             .fold([0.0f32; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
             .map(|s| s / px.len() as f32);
+        // Warm: red over green over blue. On a white sheet under a bright sky polished brass
+        // mirrors white and reads pale gold (Blender Cycles draws it at R/B 1.12–1.14 in the
+        // same scenes, tests/calibration.rs), so the margin is modest.
         assert!(
-            mean[0] > mean[2] * 1.2,
-            "image {i}: brass should be yellow, mean {mean:?}"
+            mean[0] > mean[1] && mean[1] > mean[2] && mean[0] > mean[2] * 1.08,
+            "image {i}: brass should be gold, mean {mean:?}"
         );
         let lum: Vec<f32> = px
             .iter()

@@ -111,7 +111,7 @@ impl ScenePlan<'_> {
         // An auto-exposing camera: what a white sheet on the floor would send (the lights,
         // the sky and the studio) brought to a level the curve keeps detail in — AgX's
         // shoulder holds a few times more than ACES's, and a plain clip less.
-        let white = floor_radiance(setup, [1.0; 3])[1].max(1e-3);
+        let white = setup.floor_radiance([1.0; 3])[1].max(1e-3);
         let (lo, hi) = match setup.tone {
             ToneCurve::Agx => (0.6, 4.0),
             ToneCurve::Aces => (0.5, 2.0),
@@ -154,10 +154,13 @@ impl ScenePlan<'_> {
             material: surface,
             id: 1,
         }];
-        if self.cfg.background == DatasetBackground::Table {
-            let albedo = table_scene(&mut rng, meshes, &mut objects);
-            setup.ground = Some(floor_radiance(&setup, albedo));
-        }
+        // What the metal mirrors below the horizon: the table, or the white sheet the part
+        // stands on against the white background.
+        let albedo = match self.cfg.background {
+            DatasetBackground::Table => table_scene(&mut rng, meshes, &mut objects),
+            DatasetBackground::White => [0.9; 3],
+        };
+        setup.ground = Some(setup.floor_radiance(albedo));
         let label = canonical_label(&world_from_camera.inverse(), &self.part.symmetry);
         let background = (!self.backgrounds.is_empty())
             .then(|| self.backgrounds[rng.random_range(0..self.backgrounds.len())].clone());
@@ -172,21 +175,6 @@ impl ScenePlan<'_> {
         };
         (world_from_camera, objects, setup, meta)
     }
-}
-
-/// What a lit floor of mean `albedo` sends up (linear radiance): a Lambertian surface under the
-/// frame's lights, sky and studio — what the metal mirrors below the horizon.
-fn floor_radiance(setup: &SceneSetup, albedo: [f32; 3]) -> [f32; 3] {
-    std::array::from_fn(|k| {
-        let direct: f32 = setup
-            .lights
-            .iter()
-            .map(|l| l.color[k] * l.direction.normalize().z.max(0.0) as f32)
-            .sum();
-        // The studio's irradiance on an upward face, over π: about its mean brightness.
-        let studio = 0.9 * setup.environment;
-        albedo[k] * (setup.sky[k] + studio + direct / std::f32::consts::PI)
-    })
 }
 
 /// The table's material: a neutral plain surface (a white or grey bench), wood, or a painted
@@ -204,7 +192,11 @@ fn table_material(rng: &mut impl Rng) -> Material {
             let light: f32 = rng.random_range(0.22..0.6);
             let c = [light * 1.4, light, light * rng.random_range(0.4..0.65)].map(|v| v.min(0.95));
             Material {
-                pattern: Pattern::Wood,
+                pattern: if rng.random_bool(0.5) {
+                    Pattern::Wood
+                } else {
+                    Pattern::Grain
+                },
                 pattern_scale: rng.random_range(8.0..40.0),
                 ..Material::plastic(c, rng.random_range(0.4..0.8))
             }
@@ -221,16 +213,6 @@ fn table_material(rng: &mut impl Rng) -> Material {
     }
 }
 
-/// The mean of a pattern over its base colour.
-fn pattern_mean(p: Pattern) -> f32 {
-    match p {
-        Pattern::Plain => 1.0,
-        Pattern::Checker => 0.775,
-        Pattern::Noise => 0.75,
-        Pattern::Wood => 0.72,
-    }
-}
-
 /// A textured table under the part and up to three distractor boxes beside it; returns the
 /// table's mean albedo.
 fn table_scene(
@@ -239,10 +221,15 @@ fn table_scene(
     objects: &mut Vec<RenderObject>,
 ) -> [f32; 3] {
     let table = table_material(rng);
-    let albedo = table.base_color.map(|c| c * pattern_mean(table.pattern));
+    let albedo = table.base_color.map(|c| c * table.pattern.mean());
+    // Turned, so that a plank's grain runs any way.
+    let yaw = rng.random_range(0.0..std::f64::consts::TAU);
     objects.push(RenderObject {
         mesh: meshes.table,
-        pose: Isometry3::translation(0.0, 0.0, -0.005),
+        pose: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, -0.005),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+        ),
         material: table,
         id: 2,
     });

@@ -117,6 +117,10 @@ impl CellCamera {
         });
         let mut setup = SceneSetup::default();
         setup.shadows_around(world_from_part, self.part_sphere, PART_ID);
+        // The part stands on the table: the metal mirrors it below the horizon.
+        let table = self.boxes[0].2;
+        setup.ground =
+            Some(setup.floor_radiance(table.base_color.map(|c| c * table.pattern.mean())));
         let frame = (self.renderer).render(&self.world_from_camera, &objects, &setup)?;
         Ok(match &self.lens {
             Some((_, to_camera, _)) => Frame {

@@ -19,7 +19,7 @@ pub(super) fn new_renderer(k: Intrinsics, part: &PartModel) -> Result<Worker, St
     let mut r = Renderer::new(GpuContext::new()?, k)?;
     let meshes = SceneMeshes {
         part: r.add_part_mesh(&part.mesh),
-        table: r.add_mesh(&TriMeshData::cuboid([0.5, 0.5, 0.005])),
+        table: r.add_mesh(&TriMeshData::cuboid([1.0, 1.0, 0.005])),
         distractors: [
             r.add_mesh(&TriMeshData::cuboid([0.012, 0.02, 0.008])),
             r.add_mesh(&TriMeshData::cuboid([0.006, 0.006, 0.02])),
