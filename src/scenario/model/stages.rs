@@ -28,6 +28,9 @@ pub struct DatasetConfig {
         deserialize_with = "crate::scenario::units::coords"
     )]
     pub elevation: [f64; 2],
+    /// How camera elevations are drawn within the range (default part_sphere).
+    #[serde(default)]
+    pub sampling: DatasetSampling,
     /// Largest in-plane camera roll in rad (default 0.5).
     #[serde(default = "default_ds_roll")]
     pub max_roll: NonNegative,
@@ -82,6 +85,19 @@ pub enum DatasetFormat {
     Pvnet,
     /// BOP layout (`train_pbr/000000/` with scene_camera / scene_gt / scene_gt_info, mm).
     Bop,
+}
+
+/// How the dataset draws its cameras' elevations (BlenderProc's two samplers).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, JsonSchema, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DatasetSampling {
+    /// Uniform over the sphere's area within the band: views near the horizon are the most
+    /// common, a top-down view rare (`part_sphere`).
+    #[default]
+    PartSphere,
+    /// Uniform in angle: as many steep and top-down views as oblique ones — a camera above a
+    /// tray (`shell`).
+    Shell,
 }
 
 /// The dataset background.

@@ -18,7 +18,7 @@ use crate::dataset::bop::SceneAnnotations;
 use crate::dataset::sampling::{ShellMode, ShellSampler};
 use crate::dataset::scene::{Meta, ScenePlan};
 use crate::dataset::{bop, pvnet};
-use crate::scenario::{DatasetConfig, DatasetFormat, Scenario};
+use crate::scenario::{DatasetConfig, DatasetFormat, DatasetSampling, Scenario};
 use encode::{Encoders, Job};
 use nalgebra::Point3;
 use std::path::{Path, PathBuf};
@@ -208,7 +208,10 @@ impl Inputs {
             cfg.elevation,
             cfg.max_roll.get(),
             0.004,
-            ShellMode::PartSphere,
+            match cfg.sampling {
+                DatasetSampling::PartSphere => ShellMode::PartSphere,
+                DatasetSampling::Shell => ShellMode::Shell,
+            },
         )
         .map_err(|m| StageError::from(scenario.invalid("dataset", m)))?;
         let part = crate::world::scenario_part(scenario)?;
