@@ -115,7 +115,7 @@ pub struct RenderObject {
 }
 
 /// The camera's tone curve: how scene radiance × exposure becomes a display value.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum ToneCurve {
     /// ACES filmic (Narkowicz's fit): contrasty, saturated highlights.
     #[default]

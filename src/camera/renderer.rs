@@ -101,14 +101,20 @@ struct PipelineKey {
     patterned: bool,
     /// The material is a pure metal (metallic 1: no diffuse terms).
     metal: bool,
+    /// The mesh reads the part's occlusion volume.
+    occluded: bool,
+    /// The frame's tone curve.
+    tone: ToneCurve,
 }
 
 impl PipelineKey {
-    fn new(closed: bool, m: &Material) -> Self {
+    fn new(closed: bool, m: &Material, occluded: bool, tone: ToneCurve) -> Self {
         Self {
             cull: closed,
             patterned: m.pattern != Pattern::Plain,
             metal: m.metallic >= 1.0,
+            occluded,
+            tone,
         }
     }
 }
@@ -264,6 +270,8 @@ impl Renderer {
         let constants = [
             ("PATTERNED", f64::from(u8::from(key.patterned))),
             ("METAL", f64::from(u8::from(key.metal))),
+            ("OCCLUDED", f64::from(u8::from(key.occluded))),
+            ("TONE", f64::from(key.tone.index())),
         ];
         self.ctx
             .device
@@ -472,7 +480,14 @@ impl Renderer {
                 &self.object_bg,
             );
         }
-        self.draw(&mut enc, bg, objects, &ranges, &index_buf, bytes);
+        self.draw(
+            &mut enc,
+            (bg, setup.tone),
+            objects,
+            &ranges,
+            &index_buf,
+            bytes,
+        );
         let slot = self.next_slot.get();
         self.next_slot.set(1 - slot);
         self.copy_region(&mut enc, slot, region);
@@ -586,7 +601,7 @@ impl Renderer {
     fn draw(
         &self,
         enc: &mut wgpu::CommandEncoder,
-        bg: [f32; 3],
+        (bg, tone): ([f32; 3], ToneCurve),
         objects: &[RenderObject],
         ranges: &[std::ops::Range<u32>],
         index_buf: &wgpu::Buffer,
@@ -643,7 +658,9 @@ impl Renderer {
         }
         for (k, (o, range)) in objects.iter().zip(ranges).enumerate() {
             let mesh = &self.meshes[o.mesh];
-            pass.set_pipeline(&self.pipeline(PipelineKey::new(mesh.closed, &o.material)));
+            let occluded = self.occlusion.mesh == Some(o.mesh);
+            let key = PipelineKey::new(mesh.closed, &o.material, occluded, tone);
+            pass.set_pipeline(&self.pipeline(key));
             pass.set_bind_group(1, &self.object_bg, &[(k as u64 * OBJECT_STRIDE) as u32]);
             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
             pass.draw_indexed(range.clone(), 0, 0..1);

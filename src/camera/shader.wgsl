@@ -8,6 +8,10 @@ const PI: f32 = 3.14159265;
 // The pictures are the same; a software rasteriser runs a fifth less code per fragment.
 override PATTERNED: bool = true;
 override METAL: bool = false;
+// The object reads the part's occlusion volume (the part itself), and the frame's tone curve
+// (0 ACES, 1 AgX, 2 clip): what other objects and other curves skip.
+override OCCLUDED: bool = false;
+override TONE: u32 = 0u;
 
 struct FrameU {
     proj: mat4x4<f32>,
@@ -72,7 +76,7 @@ fn vs_main(@location(0) pos: vec3<f32>, @location(1) nrm: vec3<f32>) -> VsOut {
 // The part's own occlusion at `p` (object frame) with normal `n`, read a cell out along the
 // normal; 1 for everything else.
 fn part_occlusion(p: vec3<f32>, n: vec3<f32>) -> f32 {
-    if (obj.id.z == 0u) {
+    if (!OCCLUDED) {
         return 1.0;
     }
     let q = p + normalize(n) * frame.ao_origin.w;
@@ -81,16 +85,17 @@ fn part_occlusion(p: vec3<f32>, n: vec3<f32>) -> f32 {
 }
 
 // Whether the reflection from `p` (object frame, normal `n`) along `r` (object frame) leaves
-// the part: marched a cell at a time through the volume for a dozen cells, 0 where it enters
-// the solid (a bore wall mirrors the wall across from it, not the room).
+// the part: marched two cells at a time through the volume for a dozen cells (a wall is
+// thicker than two), 0 where it enters the solid (a bore wall mirrors the wall across from it,
+// not the room).
 fn reflection_visibility(p: vec3<f32>, n: vec3<f32>, r: vec3<f32>) -> f32 {
-    if (obj.id.z == 0u) {
+    if (!OCCLUDED) {
         return 1.0;
     }
     let cell = frame.ao_origin.w;
     var vis = 1.0;
-    for (var i = 1; i <= 12; i = i + 1) {
-        let q = p + normalize(n) * cell + r * (f32(i) * cell);
+    for (var i = 1; i <= 6; i = i + 1) {
+        let q = p + normalize(n) * cell + r * (f32(2 * i) * cell);
         let uvw = (q - frame.ao_origin.xyz) * frame.ao_inv_extent.xyz;
         if (any(uvw < vec3<f32>(0.0)) || any(uvw > vec3<f32>(1.0))) {
             break;
@@ -142,8 +147,12 @@ fn key_light_visibility(s: vec4<f32>, slope: vec2<f32>, pixel: vec2<f32>) -> f32
         return 1.0;
     }
     let texel = 1.0 / f32(textureDimensions(shadow_tex).x);
-    // The penumbra widens with the distance to what casts it: on the part, its own (one texel).
-    let spread = select(max(frame.ground.w, 1.0), 1.0, obj.id.y == 1u) * texel;
+    // The penumbra widens with the distance to what casts it: on the part, which casts its own,
+    // one tap (the sampler's bilinear 2×2 comparison).
+    if (OCCLUDED || obj.id.y == 1u) {
+        return textureSampleCompareLevel(shadow_tex, shadow_smp, uv, s.z - abs(slope.x + slope.y) * texel);
+    }
+    let spread = max(frame.ground.w, 1.0) * texel;
     let turn = 6.2831853 * fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
     var lit = 0.0;
     for (var i = 0; i < 16; i = i + 1) {
@@ -278,13 +287,12 @@ fn agx(x: vec3<f32>) -> vec3<f32> {
 }
 
 // Exposed linear radiance to linear display values (the target applies the sRGB transfer):
-// frame.sky.w picks ACES (0), AgX (1) or a plain clip (2).
+// TONE picks ACES (0), AgX (1) or a plain clip (2).
 fn tone_map(x: vec3<f32>) -> vec3<f32> {
-    let curve = frame.sky.w;
     var y: vec3<f32>;
-    if (curve < 0.5) {
+    if (TONE == 0u) {
         y = (x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14);
-    } else if (curve < 1.5) {
+    } else if (TONE == 1u) {
         // AgX's output is display-encoded with a 2.2 power: back to linear for the target.
         y = pow(clamp(agx(x), vec3<f32>(0.0), vec3<f32>(1.0)), vec3<f32>(2.2));
     } else {

@@ -11,7 +11,7 @@ use rapier3d::parry::shape::{FeatureId, TriMesh};
 /// Texels a side.
 pub(super) const N: usize = 32;
 /// Rays per texel.
-const RAYS: usize = 64;
+const RAYS: usize = 32;
 
 /// The volume on the GPU and where it lies in its mesh's frame.
 pub(super) struct Occlusion {
@@ -87,7 +87,7 @@ impl Occlusion {
     /// Bakes `mesh` (uploaded as `index`) and makes it the occluded mesh; a mesh that is not a
     /// closed, outward-facing solid is left unoccluded (inside and outside are not defined).
     pub fn set(&mut self, queue: &wgpu::Queue, index: usize, mesh: &TriMeshData) {
-        let Some(baked) = bake(mesh) else {
+        let Some(baked) = baked(mesh) else {
             self.mesh = None;
             return;
         };
@@ -107,6 +107,27 @@ impl Occlusion {
             0.0,
         ];
     }
+}
+
+/// [`bake`], once per mesh per process: the dataset's renderers (one per core on a software
+/// rasteriser) share one part.
+fn baked(mesh: &TriMeshData) -> Option<std::sync::Arc<Baked>> {
+    use std::collections::HashMap;
+    use std::hash::{Hash, Hasher};
+    type Cache = std::sync::Mutex<HashMap<u64, Option<std::sync::Arc<Baked>>>>;
+    static CACHE: std::sync::OnceLock<Cache> = std::sync::OnceLock::new();
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for v in &mesh.vertices {
+        [v.x, v.y, v.z].map(f64::to_bits).hash(&mut h);
+    }
+    mesh.triangles.hash(&mut h);
+    let key = h.finish();
+    let cache = CACHE.get_or_init(Default::default);
+    // Held while baking: a second renderer of the same part waits for the first's volume.
+    let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
+    map.entry(key)
+        .or_insert_with(|| bake(mesh).map(std::sync::Arc::new))
+        .clone()
 }
 
 /// A baked volume: corner, size (m) and texels (x fastest, 255 = every direction escapes).
