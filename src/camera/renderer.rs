@@ -423,32 +423,7 @@ impl Renderer {
         region: Option<[u32; 4]>,
     ) -> Result<PendingFrame, CameraError> {
         let (fw, fh) = (self.intrinsics.width, self.intrinsics.height);
-        let region = match region {
-            Some([x, y, w, h]) if w > 0 && h > 0 && x + w <= fw && y + h <= fh => [x, y, w, h],
-            Some(r) => {
-                return Err(CameraError::Invalid(format!(
-                    "read-back region {r:?} is empty or outside the {fw}x{fh} image"
-                )));
-            }
-            None => [0, 0, fw, fh],
-        };
-        if objects.len() > MAX_OBJECTS {
-            return Err(CameraError::Invalid(format!(
-                "{} objects: at most {MAX_OBJECTS} per frame",
-                objects.len()
-            )));
-        }
-        if let Some((k, o)) = objects
-            .iter()
-            .enumerate()
-            .find(|(_, o)| o.mesh >= self.meshes.len())
-        {
-            return Err(CameraError::Invalid(format!(
-                "object {k} names mesh {} of {}",
-                o.mesh,
-                self.meshes.len()
-            )));
-        }
+        let region = readback::checked(region, (fw, fh), objects, self.meshes.len(), MAX_OBJECTS)?;
         let camera_from_world = world_from_camera.inverse();
         let light_clip = self.write_frame_uniform(world_from_camera, setup);
         let occluder = setup.occluder.map(|o| o.id);

@@ -108,6 +108,41 @@ fn fill_repeating(buf: &mut Vec<u8>, pattern: &[u8], count: usize) {
     }
 }
 
+/// The region to read back (the whole frame when none), once the request is known to be
+/// drawable: the region inside the `size` image, at most `max_objects` objects, each naming
+/// one of the `meshes` uploaded.
+pub(super) fn checked(
+    region: Option<[u32; 4]>,
+    (fw, fh): (u32, u32),
+    objects: &[super::RenderObject],
+    meshes: usize,
+    max_objects: usize,
+) -> Result<[u32; 4], super::CameraError> {
+    use super::CameraError::Invalid;
+    let region = match region {
+        Some([x, y, w, h]) if w > 0 && h > 0 && x + w <= fw && y + h <= fh => [x, y, w, h],
+        Some(r) => {
+            return Err(Invalid(format!(
+                "read-back region {r:?} is empty or outside the {fw}x{fh} image"
+            )));
+        }
+        None => [0, 0, fw, fh],
+    };
+    if objects.len() > max_objects {
+        return Err(Invalid(format!(
+            "{} objects: at most {max_objects} per frame",
+            objects.len()
+        )));
+    }
+    if let Some((k, o)) = objects.iter().enumerate().find(|(_, o)| o.mesh >= meshes) {
+        return Err(Invalid(format!(
+            "object {k} names mesh {} of {meshes}",
+            o.mesh
+        )));
+    }
+    Ok(region)
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
