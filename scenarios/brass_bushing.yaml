@@ -68,7 +68,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 40
+  epochs: 50
 
 trials:
   count: 50

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # A path-traced reference set of the default part for the gap check: Blender Cycles (the PyPI
 # `bpy` wheel, pinned, in its own virtualenv: it is 1 GB, and nothing else needs it), the part on
-# a white floor and on a wood-grain table with boxes, in the clean-pvnet layout.
+# a white floor and on a wood-grain table with boxes, in the clean-pvnet layout, each frame's
+# scene beside it (scene/{i}.json: simrig's gap check draws it again, side by side).
 #     scripts/pathtrace-reference.sh OUT_DIR [IMAGES=50] [SEED=101] [SAMPLES=32]
 # then:  simrig gap scenarios/brass_bushing.yaml --dataset OUT_DIR/cycles_white --dataset OUT_DIR/cycles_table
 # About 10 s an image at 32 samples on 2 cores.
