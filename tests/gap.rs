@@ -123,16 +123,21 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
             .unwrap()["summary"]
             .clone()
     };
+    // (The same to rounding: the turned labels are turned back in floating point.)
     for metric in [
         "add_accuracy",
         "add_s_accuracy",
         "proj_2d_accuracy",
         "median_proj_2d_px",
+        "median_rotation_deg",
     ] {
-        assert_eq!(
-            all("ds")[metric],
-            all("labels_turned")[metric],
-            "{metric}: {json}"
+        let (a, b) = (
+            all("ds")[metric].as_f64(),
+            all("labels_turned")[metric].as_f64(),
+        );
+        assert!(
+            (a.unwrap() - b.unwrap()).abs() < 1e-6,
+            "{metric}: {a:?} against {b:?}: {json}"
         );
     }
     let (code, stdout, err) = gap_on(&off);
@@ -179,6 +184,38 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
         .filter(|(a, b)| sheet.get_pixel(a.0, a.1) != sheet.get_pixel(b.0, b.1))
         .count();
     assert!(differ > 1000, "{differ} pixels differ");
+    // `simrig eval`: the held-out split to eval.json beside the model; another dataset to
+    // eval/<its name>.json, leaving the held-out figures in place.
+    let eval_on = |dataset: Option<&Path>| {
+        let mut args = vec![
+            "eval".to_string(),
+            scenario.to_str().unwrap().to_string(),
+            "--model".into(),
+            model.to_str().unwrap().into(),
+        ];
+        if let Some(d) = dataset {
+            args.extend([
+                "--dataset".into(),
+                d.to_str().unwrap().into(),
+                "--all-images".into(),
+            ]);
+        }
+        common::simrig(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let (code, _, err) = eval_on(None);
+    assert_eq!(code, 0, "{err}");
+    let held_out = std::fs::read_to_string(tmp.path().join("eval.json")).unwrap();
+    let (code, stdout, err) = eval_on(Some(&turned));
+    assert_eq!(code, 0, "{err}");
+    let other = tmp.path().join("eval/labels_turned.json");
+    assert!(stdout.contains(other.to_str().unwrap()), "{stdout}");
+    let other: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&other).unwrap()).unwrap();
+    assert_eq!(other["summary"]["images"], 24);
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join("eval.json")).unwrap(),
+        held_out
+    );
     // Without a dataset: clap's one line; a folder that is not a dataset: one line naming it.
     let (code, _, err) = common::simrig(&["gap", scenario.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");

@@ -230,7 +230,8 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     assert!(last < 0.7 * first, "loss {first} → {last}");
     let val = trained.estimator.info.val_indices.clone();
     assert_eq!(val.len(), 12);
-    let (_, err_untrained) = validate(&ds, &mut { untrained.estimator }, &val);
+    let mut untrained_est = untrained.estimator;
+    let (_, err_untrained) = validate(&ds, &mut untrained_est, &val);
     let mut est = trained.estimator;
     let (_, err_trained) = validate(&ds, &mut est, &val);
     // (A short run on 36 images cannot reach ADD-S accuracy; BENCHMARKS.md has the real figure.)
@@ -238,22 +239,31 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
         err_trained <= err_untrained,
         "mean ADD-S {err_untrained} m untrained → {err_trained} m trained"
     );
-    // The segmentation has learnt the part: held-out masks overlap the truth.
-    let mut iou = 0.0;
-    for &i in &val {
-        let s = &ds.samples[i];
-        let img = Image {
-            width: ds.k.width,
-            height: ds.k.height,
-            rgb: s.rgb.clone(),
-        };
-        iou += est
-            .estimate(&img, &ds.k)
-            .map(|e| simrig::pose::metrics::mask_iou(&e.mask, &s.mask))
-            .unwrap_or(0.0);
-    }
-    iou /= val.len() as f64;
-    assert!(iou > 0.5, "mean held-out mask IoU {iou}");
+    // The segmentation has learnt the part: held-out masks overlap the truth, far better than
+    // the untrained net's. (36 training images of a dataset randomised to cover path-traced
+    // looks — pale brass on pale floors, wood under brass — is a short run: BENCHMARKS.md has
+    // the real figure, 0.93.)
+    let mean_iou = |est: &mut PvNetEstimator| {
+        let mut iou = 0.0;
+        for &i in &val {
+            let s = &ds.samples[i];
+            let img = Image {
+                width: ds.k.width,
+                height: ds.k.height,
+                rgb: s.rgb.clone(),
+            };
+            iou += est
+                .estimate(&img, &ds.k)
+                .map(|e| simrig::pose::metrics::mask_iou(&e.mask, &s.mask))
+                .unwrap_or(0.0);
+        }
+        iou / val.len() as f64
+    };
+    let (iou, iou_untrained) = (mean_iou(&mut est), mean_iou(&mut untrained_est));
+    assert!(
+        iou > 0.4 && iou > 2.0 * iou_untrained,
+        "mean held-out mask IoU {iou}, untrained {iou_untrained}"
+    );
 
     let mdir = tmp.path().join("model");
     save_model(&est, &mdir)?;

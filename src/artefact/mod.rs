@@ -9,7 +9,7 @@
 //! | skill | `<recordings>/<name>/skill.json` ([`SkillFile`]) | fitted to that demonstration and scenario |
 //! | dataset | `<recordings>/<name>/dataset/` ([`DatasetManifest`]) | its `inputs_hash` is [`dataset_inputs_hash`] |
 //! | model | `<recordings>/<name>/model/` ([`ModelInfo`]) | its `inputs_hash` is [`model_inputs_hash`] and it trained every epoch |
-//! | evaluation | `<recordings>/<name>/eval.json` | (written by `simrig eval`, never reused) |
+//! | evaluation | `<recordings>/<name>/eval.json`, `eval/<dataset>.json` on another dataset | (written by `simrig eval`, never reused) |
 //! | run report | `<run folder>/report.json` | (a run's result, never reused) |
 
 use crate::dmp::Skill;
@@ -117,6 +117,16 @@ impl Artefacts {
     /// The evaluation of a model folder: `eval.json` beside it.
     pub fn eval_of(model_dir: &Path) -> PathBuf {
         model_dir.with_file_name("eval.json")
+    }
+    /// The evaluation of a model folder on another dataset: `eval/<dataset's folder name>.json`
+    /// beside it, so that the held-out `eval.json` is kept.
+    pub fn eval_on(model_dir: &Path, dataset_dir: &Path) -> PathBuf {
+        let name = dataset_dir
+            .file_name()
+            .map_or_else(|| "dataset".into(), |n| n.to_string_lossy().into_owned());
+        model_dir
+            .with_file_name("eval")
+            .join(format!("{name}.json"))
     }
     /// The lock held while the artefacts are checked and built.
     pub fn lock_path(&self) -> PathBuf {

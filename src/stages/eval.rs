@@ -1,6 +1,7 @@
 //! `simrig eval`: pose metrics of the trained net on the held-out split of its dataset: ADD
 //! (< 10 % of the diameter), ADD-S, 2D projection (< 5 px), 5 cm 5°, mask IoU, and the time
-//! per stage. A table on the terminal and `eval.json` beside the model.
+//! per stage. A table on the terminal and `eval.json` beside the model (`eval/<dataset>.json`
+//! for another dataset).
 
 use super::error::StageError;
 use super::progress::progress_bar;
@@ -161,7 +162,13 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match part.symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
         "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg})).collect::<Vec<_>>(),
     });
-    let path = Artefacts::eval_of(&mdir);
+    // The model's own dataset (its held-out split, or all of it): eval.json; another one:
+    // eval/<name>.json, which leaves the held-out figures in place.
+    let own = est.info.dataset.dir.canonicalize().ok();
+    let path = match &opts.dataset {
+        Some(d) if d.canonicalize().ok() != own => Artefacts::eval_on(&mdir, d),
+        _ => Artefacts::eval_of(&mdir),
+    };
     let io = |cause| StageError::Io {
         path: path.clone(),
         cause,
