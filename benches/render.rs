@@ -15,8 +15,10 @@ fn main() -> anyhow::Result<()> {
     let mut scenario = Scenario::load(root.join("scenarios/brass_bushing.yaml"))?;
     // The peer renders the part on a plain background: compare like with like (the default
     // scenario's own dataset uses the textured table).
+    // and no camera blur (the peer draws none).
     if let Some(d) = scenario.file.dataset.as_mut() {
         d.background = simrig::scenario::DatasetBackground::White;
+        d.blur_px = [simrig::scenario::units::NonNegative::new(0.0).expect("0 is non-negative"); 2];
     }
     let tmp = tempfile::tempdir()?;
     let n = 500;

@@ -65,6 +65,7 @@ dataset:
   max_roll: 0.5
   background: table         # textured table + distractors (the cell's camera sees the tray); `white` is the paper's case
   randomize: true
+  blur_px: [0.0, 0.8]       # Gaussian σ: a lens's softness and a path tracer's filter, not a rasteriser's hard edges
 
 training:
   input_size: 128
