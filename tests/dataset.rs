@@ -13,9 +13,16 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 /// The default scenario on the paper's white background (no occluding distractors).
+/// The default scenario on the white background, without its camera blur (the tests that want
+/// a blur set their own).
 fn white_text() -> String {
-    common::default_text_with("  background: table", "  background: white")
-        .replace("../sim/", &format!("{}/sim/", common::root().display()))
+    let text = common::default_text_with("  background: table", "  background: white")
+        .replace("../sim/", &format!("{}/sim/", common::root().display()));
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("blur_px:"))
+        .collect();
+    lines.join("\n") + "\n"
 }
 
 fn generate(dir: &Path, images: usize) -> anyhow::Result<std::path::PathBuf> {
