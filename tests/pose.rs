@@ -247,11 +247,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
         let mut iou = 0.0;
         for &i in &val {
             let s = &ds.samples[i];
-            let img = Image {
-                width: ds.k.width,
-                height: ds.k.height,
-                rgb: s.rgb.clone(),
-            };
+            let img = ds.image(i);
             iou += est
                 .estimate(&img, &ds.k)
                 .map(|e| simrig::pose::metrics::mask_iou(&e.mask, &s.mask))
@@ -269,12 +265,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     save_model(&est, &mdir)?;
     let mut back = PvNetEstimator::load(&mdir, tch::Device::Cpu)?;
     assert_eq!(back.info, est.info);
-    let s = &ds.samples[val[0]];
-    let img = Image {
-        width: ds.k.width,
-        height: ds.k.height,
-        rgb: s.rgb.clone(),
-    };
+    let img = ds.image(val[0]);
     let (a, b) = (est.estimate(&img, &ds.k), back.estimate(&img, &ds.k));
     match (a, b) {
         (Ok(a), Ok(b)) => {
@@ -295,12 +286,7 @@ fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::R
     assert_eq!(b16.precision(), simrig::pose::infer::Precision::Bf16);
     let mut agree = 0.0;
     for &i in &val {
-        let s = &ds.samples[i];
-        let img = Image {
-            width: ds.k.width,
-            height: ds.k.height,
-            rgb: s.rgb.clone(),
-        };
+        let img = ds.image(i);
         if let (Ok(a), Ok(b)) = (back.estimate(&img, &ds.k), b16.estimate(&img, &ds.k)) {
             agree += simrig::pose::metrics::mask_iou(&b.mask, &a.mask);
         }

@@ -157,6 +157,15 @@ pub fn mask_bbox(mask: &[bool], width: u32, height: u32) -> Option<[u32; 4]> {
 }
 
 impl PoseDataset {
+    /// Sample `i`'s picture as the estimator takes it.
+    pub fn image(&self, i: usize) -> Image {
+        Image {
+            width: self.k.width,
+            height: self.k.height,
+            rgb: self.samples[i].rgb.clone(),
+        }
+    }
+
     /// Loads the whole dataset (decoding on all cores), or only `limit` samples; `progress` is
     /// told (samples loaded, samples in all) after each one.
     pub fn load(

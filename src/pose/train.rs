@@ -424,11 +424,7 @@ pub fn validate(ds: &PoseDataset, est: &mut dyn PoseEstimator, idx: &[usize]) ->
     let (mut ok, mut sum) = (0usize, 0.0);
     for &i in idx {
         let s = &ds.samples[i];
-        let img = super::data::Image {
-            width: ds.k.width,
-            height: ds.k.height,
-            rgb: s.rgb.clone(),
-        };
+        let img = ds.image(i);
         let e = match est.estimate(&img, &ds.k) {
             Ok(e) => add_s(&pts, &e.pose, &s.pose),
             Err(_) => f64::INFINITY,

@@ -7,7 +7,7 @@ use super::error::StageError;
 use super::progress::progress_bar;
 use crate::artefact::Artefacts;
 use crate::assets::Symmetry;
-use crate::pose::data::{Image, PoseDataset};
+use crate::pose::data::PoseDataset;
 use crate::pose::metrics::{
     ADD_THRESHOLD, add, add_s, mask_iou, model_points, proj_2d, rotation_error,
 };
@@ -222,11 +222,7 @@ pub(super) fn score_image(
     symmetry: &Symmetry,
 ) -> Result<(EvalItem, Option<crate::pose::StageTimes>), StageError> {
     let s = &ds.samples[i];
-    let img = Image {
-        width: ds.k.width,
-        height: ds.k.height,
-        rgb: s.rgb.clone(),
-    };
+    let img = ds.image(i);
     match est.estimate(&img, &ds.k) {
         Ok(mut e) => {
             // Compared in the symmetry's canonical frame, the estimate's and the label's: a
