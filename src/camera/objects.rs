@@ -131,7 +131,7 @@ impl ToneCurve {
     /// The curves, in the shader's order.
     pub const ALL: [ToneCurve; 3] = [Self::Aces, Self::Agx, Self::Clip];
 
-    /// The shader's index of the curve (`frame.sky.w`).
+    /// The shader's index of the curve (its `TONE` constant).
     pub fn index(self) -> f32 {
         self as u32 as f32
     }

@@ -187,42 +187,24 @@ impl ReferenceScene {
             .collect()
     }
 
-    /// The light that gives the part the most irradiance (simrig's key light).
-    fn key_light(&self, target: &Point3<f64>) -> Option<&AreaLight> {
-        let e = self.light_irradiance(target);
-        (0..self.lights.len())
-            .max_by(|&a, &b| e[a].1.total_cmp(&e[b].1))
-            .map(|k| &self.lights[k])
-    }
-
     /// The scene as simrig draws it, the part at the world origin with bounding `sphere`
     /// (for its shadows).
     pub fn draw(&self, sphere: (Point3<f64>, f64)) -> DrawnScene {
-        let lights: Vec<Light> = {
-            let mut l = self.light_irradiance(&sphere.0);
-            // The key light (the shadow caster) first.
-            l.sort_by(|a, b| b.1.total_cmp(&a.1));
-            l.iter()
-                .map(|(dir, e)| Light {
-                    direction: *dir,
-                    color: [*e as f32; 3],
-                })
-                .collect()
-        };
+        // The lights by the irradiance they give the part, the key light (the shadow caster)
+        // first.
+        let irradiance = self.light_irradiance(&sphere.0);
+        let mut order: Vec<usize> = (0..self.lights.len()).collect();
+        order.sort_by(|&a, &b| irradiance[b].1.total_cmp(&irradiance[a].1));
         let w = &self.world;
-        let sky = w.color.map(|c| c * w.strength);
-        let lit: f64 = lights
-            .iter()
-            .map(|l| l.color[0] as f64 * l.direction.z.max(0.0))
-            .sum::<f64>()
-            / std::f64::consts::PI;
-        let albedo = self.floor.albedo();
-        let ground = std::array::from_fn(|k| albedo[k] * (sky[k] + lit as f32));
         let mut setup = SceneSetup {
-            lights,
+            lights: (order.iter())
+                .map(|&k| Light {
+                    direction: irradiance[k].0,
+                    color: [irradiance[k].1 as f32; 3],
+                })
+                .collect(),
             environment: 0.0,
-            sky,
-            ground: Some(ground),
+            sky: w.color.map(|c| c * w.strength),
             tone: if self.view == "AgX" {
                 ToneCurve::Agx
             } else {
@@ -231,10 +213,12 @@ impl ReferenceScene {
             exposure: 2f32.powf(self.exposure as f32),
             ..SceneSetup::default()
         };
+        setup.ground = Some(setup.floor_radiance(self.floor.albedo()));
         setup.shadows_around(&Isometry3::identity(), sphere, 1);
         // The key light's penumbra at the floor beside the part's top: half the light's side ×
         // the part's height over the light's distance.
-        if let (Some(f), Some(key)) = (setup.shadow.as_mut(), self.key_light(&sphere.0)) {
+        if let (Some(f), Some(&k)) = (setup.shadow.as_mut(), order.first()) {
+            let key = &self.lights[k];
             let top = 2.0 * sphere.0.z.max(sphere.1 * 0.5);
             f.softness = 0.5 * key.size * top / (Point3::from(key.location) - sphere.0).norm();
         }

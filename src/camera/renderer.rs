@@ -512,7 +512,7 @@ impl Renderer {
             fu.occluder = [c.x as f32, c.y as f32, c.z as f32, o.radius as f32];
         }
         let [r, g, b] = setup.sky;
-        fu.sky = [r, g, b, setup.tone.index()];
+        fu.sky = [r, g, b, 0.0];
         let [r, g, b] = setup
             .ground
             .unwrap_or(super::environment::STUDIO_FLOOR.map(|c| c * setup.environment));
@@ -556,13 +556,7 @@ impl Renderer {
                 o.material.pattern.index() as f32,
                 o.material.pattern_scale,
             ];
-            let occluded = self.occlusion.mesh == Some(o.mesh);
-            ou.id = [
-                o.id,
-                u32::from(occluder == Some(o.id)),
-                u32::from(occluded),
-                0,
-            ];
+            ou.id = [o.id, u32::from(occluder == Some(o.id)), 0, 0];
             ou.env = super::environment::specular_layers(o.material.roughness);
             self.ctx.queue.write_buffer(
                 &self.object_buf,

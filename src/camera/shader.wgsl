@@ -23,7 +23,7 @@ struct FrameU {
                                       // the studio above the horizon (rgb), the floor's share (w)
     shadow_from_camera: mat4x4<f32>,  // the key light's shadow-map clip space
     occluder: vec4<f32>,              // the part's sphere (camera frame, radius; 0: none)
-    sky: vec4<f32>,                   // uniform radiance above the horizon; tone curve (w)
+    sky: vec4<f32>,                   // uniform radiance above the horizon
     ground: vec4<f32>,                // the floor's radiance below the horizon; penumbra (w, texels)
     ao_origin: vec4<f32>,             // the part's occlusion volume: corner (object frame), read offset (w)
     ao_inv_extent: vec4<f32>,         // 1 / its size
@@ -34,7 +34,7 @@ struct ObjectU {
     normal_mat: mat4x4<f32>,
     base_color: vec4<f32>,
     mat: vec4<f32>,                   // metallic, roughness, pattern, pattern scale
-    id: vec4<u32>,                    // instance id, is the occluder (1), reads the occlusion volume (1)
+    id: vec4<u32>,                    // instance id, is the occluder (1)
     env: vec4<f32>,                   // the two specular layers bracketing the roughness, blend
 };
 
