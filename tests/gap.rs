@@ -184,6 +184,26 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
         .filter(|(a, b)| sheet.get_pixel(a.0, a.1) != sheet.get_pixel(b.0, b.1))
         .count();
     assert!(differ > 1000, "{differ} pixels differ");
+    // A scene file simrig cannot draw: one line naming it, nothing half-written in its place.
+    let broken = tmp.path().join("cycles_broken");
+    copy_dir(&cycles, &broken);
+    let scene = broken.join("scene/1.json");
+    let text = std::fs::read_to_string(&scene).unwrap();
+    std::fs::write(&scene, text.replace("\"AgX\"", "\"Filmic\"")).unwrap();
+    std::fs::remove_file(dir.join("gap.json")).unwrap();
+    let (code, _, err) = gap_on(&broken);
+    let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!((code, errors.len()), (2, 1), "{err}");
+    assert!(
+        errors[0].contains(scene.to_str().unwrap())
+            && errors[0].contains("expected AgX or Standard"),
+        "{err}"
+    );
+    assert!(!dir.join("side_by_side_cycles_broken.png").exists());
+    assert!(
+        !dir.join("gap.json").exists(),
+        "no table for a check that failed"
+    );
     // `simrig eval`: the held-out split to eval.json beside the model; another dataset to
     // eval/<its name>.json, leaving the held-out figures in place.
     let eval_on = |dataset: Option<&Path>| {

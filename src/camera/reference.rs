@@ -159,8 +159,8 @@ impl ReferenceScene {
     /// Reads and checks a `scene/{i}.json`.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let scene: Self = serde_json::from_str(&text)
-            .map_err(|e| format!("{}: line {}: {e}", path.display(), e.line()))?;
+        let scene: Self =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         if scene.lights.iter().any(|l| l.kind != "area") {
             return Err(format!("{}: only area lights are drawn", path.display()));
         }
@@ -271,4 +271,42 @@ pub fn objects(
         });
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scene_loads_and_bad_ones_are_one_line_naming_the_file() {
+        let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/golden/cycles_table/scene/0.json");
+        let scene = ReferenceScene::load(&golden).expect("the stored scene");
+        assert_eq!(scene.lights.len(), 2);
+        assert!(matches!(scene.floor, Floor::Wood { .. }));
+        let text = std::fs::read_to_string(&golden).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let bad = tmp.path().join("0.json");
+        for (text, want) in [
+            (
+                text.replace("\"AgX\"", "\"Filmic\""),
+                "view \"Filmic\": expected AgX or Standard",
+            ),
+            (
+                text.replace("\"area\"", "\"spot\""),
+                "only area lights are drawn",
+            ),
+            (
+                text.replace("\"strength\"", "\"strenght\""),
+                "unknown field `strenght`",
+            ),
+            (text[..text.len() / 2].to_string(), "EOF while parsing"),
+        ] {
+            std::fs::write(&bad, text).unwrap();
+            let err = ReferenceScene::load(&bad).unwrap_err();
+            assert!(err.starts_with(&bad.display().to_string()), "{err}");
+            assert!(err.contains(want), "{err}");
+            assert_eq!(err.lines().count(), 1, "{err}");
+        }
+    }
 }

@@ -152,15 +152,19 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
             rows.push(row);
         }
     }
+    // The side-by-side pictures first: a scene simrig cannot draw fails the check before its
+    // table is written.
     let out = artefacts.dir().join("gap");
-    let mut files = write(&out, &mdir, &rows)?;
+    let mut sides = Vec::new();
     for dir in &opts.datasets {
         let name = dir
             .file_name()
             .map_or("dataset".into(), |n| n.to_string_lossy());
         let png = out.join(format!("side_by_side_{name}.png"));
-        files.extend(super::gap_side::side_by_side(&part, dir, &png)?);
+        sides.extend(super::gap_side::side_by_side(&part, dir, &png)?);
     }
+    let mut files = write(&out, &mdir, &rows)?;
+    files.extend(sides);
     Ok(GapOutcome { rows, files })
 }
 
