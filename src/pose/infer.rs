@@ -37,9 +37,9 @@ pub struct PvNetEstimator {
     pub voting: VotingConfig,
     /// The number format the network runs in (see [`Precision`]).
     precision: Precision,
-    /// The full-view detection pass's long side, as a multiple of the network's input size
-    /// (default 0.5: a 64×48 view for 128-pixel crops; it only places the crop, and costs a
-    /// fifth of a crop pass where 1.25 cost more than a whole one).
+    /// The full-view detection pass's long side, as a multiple of the network's input size:
+    /// `model.json`'s ([`detection_scale_for`]), or 0.5 for a model that has none (a 64×48
+    /// view for 128-pixel crops, a fifth of a crop pass).
     pub detection_scale: f64,
 }
 
@@ -128,6 +128,13 @@ impl PvNetEstimator {
             });
         }
         check_info(&info, &mj)?;
+        if info.detection_scale.is_none() {
+            tracing::info!(
+                "{}: no detection_scale (a model from before it was stored): the detection pass \
+                 runs at 0.5; `simrig train` sizes it for the part",
+                mj.display()
+            );
+        }
         let mut vs = nn::VarStore::new(device);
         let net = PvNet::new(&vs.root(), info.net);
         let wp = dir.join(WEIGHTS);
@@ -193,6 +200,7 @@ impl PvNetEstimator {
 
     /// Wraps a network being trained (shares its variables).
     pub fn from_parts(info: ModelInfo, net: PvNet, vs: nn::VarStore, device: Device) -> Self {
+        let detection_scale = info.detection_scale.unwrap_or(0.5);
         Self {
             info,
             net,
@@ -202,7 +210,7 @@ impl PvNetEstimator {
             device,
             voting: VotingConfig::default(),
             precision: Precision::F32,
-            detection_scale: 0.5,
+            detection_scale,
         }
     }
 
@@ -440,6 +448,35 @@ impl PvNetEstimator {
     }
 }
 
+/// The part's size in the detection view at which the network finds it reliably (px across its
+/// bounding box): the training crops that teach the detection pass show the part 13 to 64 px
+/// across in a 128-pixel input. Measured on the nut's unseen views (BENCHMARKS.md): 72 % within
+/// ADD-S with the smallest parts 16–20 px across, 65 % at 7 px (a 64-pixel view, one part in
+/// thirteen not found), 70 % at 26.
+pub const DETECTION_PART_PX: f64 = 16.0;
+
+/// The detection pass's scale ([`PvNetEstimator::detection_scale`]) for a net trained on the
+/// images `idx` of `ds` with `input_size`-pixel crops: the long side at which the part, as
+/// small as in the smallest 5 % of those views, is [`DETECTION_PART_PX`] across; in eighths,
+/// at least 1 (the view as large as a crop: the bracket and the bushing place 5–14 % more
+/// views within ADD-S than at 0.5, the pass costs three quarters of a crop's instead of a
+/// fifth) and at most 2.5.
+pub fn detection_scale_for(ds: &super::data::PoseDataset, idx: &[usize], input_size: u32) -> f64 {
+    let mut sides: Vec<f64> = idx
+        .iter()
+        .filter_map(|&i| ds.samples.get(i)?.bbox)
+        .map(|[x0, y0, x1, y1]| ((x1 - x0).max(y1 - y0) + 1) as f64)
+        .collect();
+    if sides.is_empty() {
+        return 1.0;
+    }
+    sides.sort_by(f64::total_cmp);
+    let small = sides[(sides.len() - 1) / 20];
+    let long = ds.k.width.max(ds.k.height) as f64;
+    let scale = DETECTION_PART_PX * long / (small * input_size as f64);
+    ((scale * 8.0).ceil() / 8.0).clamp(1.0, 2.5)
+}
+
 /// The ranges the scenario's training settings allow, checked on a loaded `model.json` (`mj`):
 /// a hand-edited or hostile one must be an error here, not a panic inside libtorch or a huge
 /// allocation.
@@ -480,6 +517,13 @@ fn check_info(info: &ModelInfo, mj: &Path) -> Result<(), PoseError> {
         return Err(bad(format!(
             "input_size {}: expected a multiple of 8 from 32 to 1024",
             info.input_size
+        )));
+    }
+    if let Some(d) = info.detection_scale
+        && !(0.25..=8.0).contains(&d)
+    {
+        return Err(bad(format!(
+            "detection_scale {d}: expected 0.25 to 8 (the detection view's long side over input_size)"
         )));
     }
     if let Some(t) = info.turned_labels {
@@ -567,6 +611,7 @@ mod tests {
             simrig: crate::VERSION.into(),
             inputs_hash: String::new(),
             turned_labels: None,
+            detection_scale: None,
         };
         let turned = |axis: [f64; 3], order: u32| ModelInfo {
             turned_labels: Some(super::super::model::TurnedLabels { axis, order }),
@@ -579,6 +624,13 @@ mod tests {
             (info(16, 128, -5.0), "crop_fill -5"),
             (turned([0.0, 0.0, 0.0], 6), "turned_labels.axis"),
             (turned([0.0, 0.0, 1.0], 1), "turned_labels.order 1"),
+            (
+                ModelInfo {
+                    detection_scale: Some(1e6),
+                    ..info(16, 128, 0.7)
+                },
+                "detection_scale 1000000",
+            ),
         ] {
             std::fs::write(
                 dir.path().join(MODEL_JSON),
@@ -591,5 +643,44 @@ mod tests {
             };
             assert!(e.contains(mention) && e.contains("model.json"), "{e}");
         }
+    }
+    #[test]
+    fn the_detection_view_is_sized_so_that_the_smallest_views_part_is_found() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        // Parts `sides` px across (square boxes at the image centre), 100 views.
+        let dataset = |sides: &dyn Fn(usize) -> u32| crate::pose::data::PoseDataset {
+            dir: std::path::PathBuf::new(),
+            k,
+            model: crate::assets::TriMeshData::cuboid([0.01; 3]),
+            samples: (0..100)
+                .map(|i| crate::pose::data::Sample {
+                    rgb: Vec::new(),
+                    mask: Vec::new(),
+                    pose: nalgebra::Isometry3::identity(),
+                    bbox: Some([300, 200, 300 + sides(i) - 1, 200 + sides(i) - 1]),
+                })
+                .collect(),
+        };
+        let all: Vec<usize> = (0..100).collect();
+        // A nut 0.12–0.30 m away (65–164 px, the 5th percentile 69): a view of 160 pixels or
+        // more, where the 64-pixel one showed it 7 px across.
+        let nut = dataset(&|i| 65 + i as u32);
+        let s = detection_scale_for(&nut, &all, 128);
+        let long = 128.0 * s;
+        assert!(
+            long * 69.0 / 640.0 >= DETECTION_PART_PX && s <= 1.5,
+            "nut: scale {s}"
+        );
+        // Parts a third of the image across: a view as large as a crop.
+        assert_eq!(detection_scale_for(&dataset(&|_| 220), &all, 128), 1.0);
+        // A few tiny views below the 5th percentile do not set the scale; most of them do.
+        let few = dataset(&|i| if i < 4 { 10 } else { 200 });
+        assert_eq!(detection_scale_for(&few, &all, 128), 1.0);
+        let many = dataset(&|i| if i < 30 { 10 } else { 200 });
+        assert_eq!(detection_scale_for(&many, &all, 128), 2.5, "clamped");
+        // Larger crops see more of the view at the same scale.
+        assert!(detection_scale_for(&nut, &all, 256) < s);
+        // No labelled views: a crop's size.
+        assert_eq!(detection_scale_for(&nut, &[], 128), 1.0);
     }
 }

@@ -45,6 +45,12 @@ pub struct ModelInfo {
     /// turned (see [`TurnedLabels`]). Absent: labelled with the dataset's own poses.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub turned_labels: Option<TurnedLabels>,
+    /// The full-view detection pass's long side as a multiple of `input_size`, chosen at
+    /// training for the part's size in the training views
+    /// ([`super::infer::detection_scale_for`]). Absent (a model from before it was stored):
+    /// 0.5.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_scale: Option<f64>,
 }
 
 /// Keypoint labels of an n-fold symmetric part posed as a turned part's: each training pose is

@@ -170,7 +170,14 @@ pub fn train(
     };
     let vs = nn::VarStore::new(device);
     let net = PvNet::new(&vs.root(), net_cfg);
-    let info = model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash);
+    let info = ModelInfo {
+        detection_scale: Some(super::infer::detection_scale_for(
+            ds,
+            &train_idx,
+            cfg.input_size,
+        )),
+        ..model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash)
+    };
     let mut est = PvNetEstimator::from_parts(ModelInfo { epochs: 0, ..info }, net, vs, device);
     est.set_model(ds.model.clone());
     let start_epoch = match checkpoints.resume {
@@ -414,6 +421,7 @@ fn model_info(
         simrig: crate::VERSION.into(),
         inputs_hash: inputs_hash.into(),
         turned_labels: cfg.turned_labels,
+        detection_scale: None,
     }
 }
 
