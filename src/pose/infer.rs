@@ -214,7 +214,8 @@ impl PvNetEstimator {
         }
     }
 
-    /// Runs the network on one crop: part probability map and vectors, `[H·W]`, `[2K, H·W]`.
+    /// Runs the network on one crop: the part's pixels (its main pieces,
+    /// [`super::blobs::keep_main_pieces`]) and the vectors, `[H·W]`, `[2K, H·W]`.
     fn run(&self, image: &Image, crop: &Crop) -> Result<(Vec<bool>, Vec<f32>), PoseError> {
         let plane = (crop.width * crop.height) as usize;
         let mut buf = vec![0f32; 3 * plane];
@@ -235,7 +236,9 @@ impl PvNetEstimator {
         let mut raw = vec![0f32; channels * plane];
         out.f_copy_data(&mut raw, channels * plane)
             .map_err(|e| PoseError::Torch(e.to_string()))?;
-        let fg: Vec<bool> = (0..plane).map(|i| raw[plane + i] > raw[i]).collect();
+        let mut fg: Vec<bool> = (0..plane).map(|i| raw[plane + i] > raw[i]).collect();
+        let (w, h) = (crop.width as usize, crop.height as usize);
+        super::blobs::keep_main_pieces(&mut fg, w, h, super::blobs::KEEP_FRACTION);
         raw.drain(..2 * plane);
         Ok((fg, raw))
     }

@@ -10,6 +10,7 @@
 //! - [`infer`]: the network estimator (detect, crop, vote, PnP, silhouette refinement).
 //! - [`metrics`]: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU.
 
+mod blobs;
 pub mod data;
 pub mod infer;
 pub mod keypoints;
