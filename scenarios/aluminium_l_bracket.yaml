@@ -70,7 +70,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 40
+  epochs: 60                # revision 3's randomisation: 40 left it at 49 % ADD-S and 35/50 in the cell (BENCHMARKS.md)
 
 trials:
   count: 50
