@@ -69,7 +69,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 40
+  epochs: 60                # revision 3's randomisation: 40 left it at 63 % ADD-S held out, 60 reach 73 % (BENCHMARKS.md)
 
 trials:
   count: 50
