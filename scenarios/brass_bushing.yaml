@@ -69,7 +69,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 50
+  epochs: 60                # 657 s on 2 cores (BENCHMARKS.md); 50 held out 91–93 % ADD-S, 60 95 %
 
 trials:
   count: 50
