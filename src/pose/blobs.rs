@@ -52,7 +52,7 @@ pub fn keep_main_pieces(fg: &mut [bool], width: usize, height: usize, keep_fract
 }
 
 /// The share of the largest piece a second piece needs to stay: a part split by an occluder
-/// keeps both halves, a stray patch a fifth of its size or less goes.
+/// keeps both halves, a stray patch under a quarter of its size goes.
 pub const KEEP_FRACTION: f64 = 0.25;
 
 #[cfg(test)]

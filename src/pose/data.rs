@@ -30,6 +30,14 @@ pub struct Sample {
     pub bbox: Option<[u32; 4]>,
 }
 
+impl Sample {
+    /// The longer side of the mask's bounding box (px), None for an empty mask.
+    pub fn bbox_side(&self) -> Option<f64> {
+        self.bbox
+            .map(|[x0, y0, x1, y1]| ((x1 - x0).max(y1 - y0) + 1) as f64)
+    }
+}
+
 /// A clean-pvnet dataset loaded into memory.
 #[derive(Debug, Clone)]
 pub struct PoseDataset {
@@ -384,9 +392,8 @@ pub fn training_example<R: Rng>(
     rng: &mut R,
 ) -> Example {
     let (w, h) = (ds.k.width, ds.k.height);
-    let crop = match sample.bbox {
-        Some([x0, y0, x1, y1]) => {
-            let bs = ((x1 - x0).max(y1 - y0) + 1) as f64;
+    let crop = match (sample.bbox, sample.bbox_side()) {
+        (Some([x0, y0, x1, y1]), Some(bs)) => {
             // Mostly the scale inference crops at (the part fills ~70 %), a share of small ones
             // for the first, full-view pass that finds the part.
             let frac = if !augment {
@@ -409,7 +416,7 @@ pub fn training_example<R: Rng>(
             };
             Crop::square(cu + du, cv + dv, side, size)
         }
-        None => Crop::square(w as f64 / 2.0, h as f64 / 2.0, h as f64, size),
+        _ => Crop::square(w as f64 / 2.0, h as f64 / 2.0, h as f64, size),
     };
     example_from_crop(ds, sample, label, keypoints, &crop, augment, rng)
 }

@@ -467,8 +467,7 @@ pub const DETECTION_PART_PX: f64 = 16.0;
 pub fn detection_scale_for(ds: &super::data::PoseDataset, idx: &[usize], input_size: u32) -> f64 {
     let mut sides: Vec<f64> = idx
         .iter()
-        .filter_map(|&i| ds.samples.get(i)?.bbox)
-        .map(|[x0, y0, x1, y1]| ((x1 - x0).max(y1 - y0) + 1) as f64)
+        .filter_map(|&i| ds.samples.get(i)?.bbox_side())
         .collect();
     if sides.is_empty() {
         return 1.0;

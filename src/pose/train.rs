@@ -170,14 +170,16 @@ pub fn train(
     };
     let vs = nn::VarStore::new(device);
     let net = PvNet::new(&vs.root(), net_cfg);
-    let info = ModelInfo {
-        detection_scale: Some(super::infer::detection_scale_for(
-            ds,
-            &train_idx,
-            cfg.input_size,
-        )),
-        ..model_info(cfg, net_cfg, &kps, &dataset_ref, &val_idx, &inputs_hash)
-    };
+    let detection_scale = super::infer::detection_scale_for(ds, &train_idx, cfg.input_size);
+    let info = model_info(
+        cfg,
+        net_cfg,
+        &kps,
+        &dataset_ref,
+        &val_idx,
+        &inputs_hash,
+        detection_scale,
+    );
     let mut est = PvNetEstimator::from_parts(ModelInfo { epochs: 0, ..info }, net, vs, device);
     est.set_model(ds.model.clone());
     let start_epoch = match checkpoints.resume {
@@ -407,6 +409,7 @@ fn model_info(
     dataset: &DatasetRef,
     val: &[usize],
     inputs_hash: &str,
+    detection_scale: f64,
 ) -> ModelInfo {
     ModelInfo {
         format: "simrig-pose-model-1".into(),
@@ -421,7 +424,7 @@ fn model_info(
         simrig: crate::VERSION.into(),
         inputs_hash: inputs_hash.into(),
         turned_labels: cfg.turned_labels,
-        detection_scale: None,
+        detection_scale: Some(detection_scale),
     }
 }
 
