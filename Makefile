@@ -1,6 +1,6 @@
 # simrig: the two commands of the README, plus benchmarks.
 #   make demo   the whole pipeline on the default scenario: teach, fit, render the dataset, train the
-#               pose net (~10 min on 2 CPU cores), then 50 closed-loop trials with the learned net
+#               pose net (~11 min on 2 CPU cores), then 50 closed-loop trials with the learned net
 #   make test   the test suite (release profile: the physics is ~150x slower unoptimised)
 #   make check  rustfmt, function and file sizes (scripts/check-size.py), clippy (-D warnings)
 #               and the build/test feature alignment
