@@ -632,6 +632,8 @@ fn cmd_eval(cli: &Cli, args: &EvalArgs) -> anyhow::Result<ExitCode> {
     for (name, v) in [
         ("ADD < 10% diameter", m.add_accuracy),
         ("ADD-S < 10% diameter", m.add_s_accuracy),
+        // The figure PVNet's and BOP's tables give: ADD-S for a symmetric part, else ADD.
+        ("ADD(-S), the part's metric", m.add_or_add_s_accuracy),
         ("2D projection < 5 px", m.proj_2d_accuracy),
         ("5 cm 5 deg", m.cm5_deg5_accuracy),
         ("mean mask IoU", m.mean_mask_iou),
@@ -653,6 +655,10 @@ fn cmd_eval(cli: &Cli, args: &EvalArgs) -> anyhow::Result<ExitCode> {
     println!(
         "{:<28} {:>10.2}",
         "median depth error (mm)", m.median_depth_error_mm
+    );
+    println!(
+        "{:<28} {:>10.2}",
+        "median keypoint error (px)", m.median_keypoint_px
     );
     println!(
         "{:<28} {:>10}",

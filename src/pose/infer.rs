@@ -367,7 +367,7 @@ impl PvNetEstimator {
         idx: &[usize],
         vecs: &[f32],
         crop: &Crop,
-    ) -> (Vec<Correspondence>, Vec<Vector2<f64>>) {
+    ) -> (Vec<Correspondence>, Vec<Option<Vector2<f64>>>) {
         let size = self.info.input_size as usize;
         let plane = size * size;
         let px: Vec<Vector2<f64>> = idx
@@ -394,10 +394,13 @@ impl PvNetEstimator {
         let mut corr = Vec::with_capacity(kcount);
         let mut kp2d = Vec::with_capacity(kcount);
         for (kk, v) in voted.into_iter().enumerate() {
-            let Some(v) = v else { continue };
+            let Some(v) = v else {
+                kp2d.push(None);
+                continue;
+            };
             let pos = crop.to_image(v.position);
             let cov = v.covariance * (crop.sx * crop.sy);
-            kp2d.push(pos);
+            kp2d.push(Some(pos));
             let m = self.info.keypoints[kk];
             corr.push(Correspondence {
                 model: Point3::new(m[0], m[1], m[2]),

@@ -53,6 +53,23 @@ pub struct ModelInfo {
     pub detection_scale: Option<f64>,
 }
 
+impl ModelInfo {
+    /// The keypoints in the part frame (m), in the order of the network's vector channels.
+    pub fn keypoint_points(&self) -> Vec<nalgebra::Point3<f64>> {
+        self.keypoints
+            .iter()
+            .map(|k| nalgebra::Point3::new(k[0], k[1], k[2]))
+            .collect()
+    }
+
+    /// The pose whose keypoints the network was taught to vote for, given a true
+    /// `camera_from_part`: that pose, or for turned labels, the pose turned ([`TurnedLabels`]).
+    pub fn label_pose(&self, camera_from_part: &Isometry3<f64>) -> Isometry3<f64> {
+        self.turned_labels
+            .map_or(*camera_from_part, |t| t.label(camera_from_part))
+    }
+}
+
 /// Keypoint labels of an n-fold symmetric part posed as a turned part's: each training pose is
 /// turned about the axis so that the camera lies at the axis's azimuth 0
 /// ([`crate::dataset::sampling::canonical_label`] with a continuous symmetry). The keypoints then
@@ -127,8 +144,9 @@ pub struct StageTimes {
 pub struct Estimate {
     /// `camera_from_part`.
     pub pose: Isometry3<f64>,
-    /// Voted keypoints in image pixels (empty for an exact pose).
-    pub keypoints_2d: Vec<Vector2<f64>>,
+    /// Voted keypoints in image pixels, in the model's keypoint order (`model.json`
+    /// `keypoints`); None where the votes found none (empty for an exact pose).
+    pub keypoints_2d: Vec<Option<Vector2<f64>>>,
     /// The predicted mask at full resolution (empty for an exact pose).
     pub mask: Vec<bool>,
     /// Timing.

@@ -46,6 +46,9 @@ pub struct EvalSummary {
     pub add_accuracy: f64,
     /// ADD-S < 10 % of the diameter.
     pub add_s_accuracy: f64,
+    /// ADD(-S) < 10 % of the diameter, the convention of PVNet's and BOP's tables: ADD-S for
+    /// a part with a symmetry, ADD for one without.
+    pub add_or_add_s_accuracy: f64,
     /// Mean 2D projection error < 5 px.
     pub proj_2d_accuracy: f64,
     /// Translation < 5 cm and rotation (modulo symmetry) < 5°.
@@ -60,6 +63,10 @@ pub struct EvalSummary {
     pub median_proj_2d_px: f64,
     /// Median signed depth error (mm; positive: too far).
     pub median_depth_error_mm: f64,
+    /// Median over the images of their voted keypoints' median distance from where the net
+    /// was taught to vote them (px): the vector field's quality before PnP and the
+    /// silhouette fit.
+    pub median_keypoint_px: f64,
     /// The model's diameter (m).
     pub diameter: f64,
     /// Mean time per image (ms): network, voting, PnP.
@@ -94,6 +101,11 @@ pub struct EvalItem {
     /// The camera's elevation above the part's base plane, from the label (degrees; 90: looking
     /// down the part's axis).
     pub elevation_deg: f64,
+    /// The median distance of the voted keypoints from the label's (px; infinite when the part
+    /// was not found or no keypoint was voted).
+    pub keypoint_px: f64,
+    /// The part has a symmetry: its ADD(-S) is ADD-S, else ADD.
+    pub symmetric: bool,
 }
 
 /// The camera's elevation above the part's xy plane for the true pose `camera_from_part`
@@ -160,7 +172,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     let summary = summarise(&items, &times, ds.model.diameter());
     let json = serde_json::json!({
         "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match part.symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
-        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg})).collect::<Vec<_>>(),
+        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg, "keypoint_px": finite(i.keypoint_px)})).collect::<Vec<_>>(),
     });
     // The model's own dataset (its held-out split, or all of it): eval.json; another one:
     // eval/<name>.json, which leaves the held-out figures in place.
@@ -232,6 +244,7 @@ pub(super) fn score_image(
             let canonical = |p: &nalgebra::Isometry3<f64>| {
                 crate::dataset::sampling::canonical_label(p, symmetry)
             };
+            let keypoint_px = keypoint_error(&est.info, &e, &s.pose, &ds.k);
             e.pose = canonical(&e.pose);
             let gt = canonical(&s.pose);
             let item = EvalItem {
@@ -245,6 +258,8 @@ pub(super) fn score_image(
                 mask_iou: mask_iou(&e.mask, &s.mask),
                 depth_error: e.pose.translation.vector.z - gt.translation.vector.z,
                 elevation_deg: elevation_deg(&gt),
+                keypoint_px,
+                symmetric: !matches!(symmetry, Symmetry::None),
             };
             Ok((item, Some(e.times)))
         }
@@ -260,10 +275,35 @@ pub(super) fn score_image(
                 mask_iou: 0.0,
                 depth_error: f64::NAN,
                 elevation_deg: elevation_deg(&s.pose),
+                keypoint_px: f64::INFINITY,
+                symmetric: !matches!(symmetry, Symmetry::None),
             };
             Ok((item, None))
         }
         Err(e) => Err(e.into()),
+    }
+}
+
+/// The median distance (px) of the voted keypoints of `e` from where the net was taught to vote
+/// them for the true pose `camera_from_part` (infinite when none was voted).
+fn keypoint_error(
+    info: &crate::pose::ModelInfo,
+    e: &crate::pose::Estimate,
+    camera_from_part: &nalgebra::Isometry3<f64>,
+    k: &crate::camera::Intrinsics,
+) -> f64 {
+    let truth = crate::pose::data::project(
+        k,
+        &info.label_pose(camera_from_part),
+        &info.keypoint_points(),
+    );
+    let errors: Vec<f64> = (e.keypoints_2d.iter().zip(&truth))
+        .filter_map(|(v, t)| v.map(|v| (v - t).norm()))
+        .collect();
+    if errors.is_empty() {
+        f64::INFINITY
+    } else {
+        median(errors)
     }
 }
 
@@ -281,6 +321,9 @@ pub(super) fn summarise(
         not_found: items.iter().filter(|i| !i.found).count(),
         add_accuracy: frac(&|i| i.add < ADD_THRESHOLD * diameter),
         add_s_accuracy: frac(&|i| i.add_s < ADD_THRESHOLD * diameter),
+        add_or_add_s_accuracy: frac(&|i| {
+            (if i.symmetric { i.add_s } else { i.add }) < ADD_THRESHOLD * diameter
+        }),
         proj_2d_accuracy: frac(&|i| i.proj_2d < 5.0),
         cm5_deg5_accuracy: frac(&|i| i.translation < 0.05 && i.rotation < 5f64.to_radians()),
         mean_mask_iou: items.iter().map(|i| i.mask_iou).sum::<f64>() / n,
@@ -294,6 +337,7 @@ pub(super) fn summarise(
                 .map(|i| i.depth_error * 1e3)
                 .collect(),
         ),
+        median_keypoint_px: median(items.iter().map(|i| i.keypoint_px).collect()),
         diameter,
         mean_network_ms: times.iter().map(|t| t.network_ms).sum::<f64>() / nt,
         mean_voting_ms: times.iter().map(|t| t.voting_ms).sum::<f64>() / nt,
@@ -303,4 +347,77 @@ pub(super) fn summarise(
 
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn item(add: f64, add_s: f64, symmetric: bool) -> EvalItem {
+        EvalItem {
+            index: 0,
+            found: true,
+            add,
+            add_s,
+            proj_2d: 1.0,
+            translation: 0.001,
+            rotation: 0.01,
+            mask_iou: 0.9,
+            depth_error: 0.0,
+            elevation_deg: 45.0,
+            keypoint_px: 2.0,
+            symmetric,
+        }
+    }
+
+    #[test]
+    fn the_parts_metric_is_add_without_a_symmetry_and_add_s_with_one() {
+        // A 20 mm part: within 2 mm counts. ADD 5 mm, ADD-S 1 mm (a flip that ADD-S forgives).
+        let d = 0.02;
+        let plain = summarise(&[item(0.005, 0.001, false)], &[], d);
+        assert_eq!(plain.add_s_accuracy, 1.0);
+        assert_eq!(plain.add_or_add_s_accuracy, 0.0, "no symmetry: ADD");
+        let turned = summarise(&[item(0.005, 0.001, true)], &[], d);
+        assert_eq!(turned.add_or_add_s_accuracy, 1.0, "a symmetry: ADD-S");
+    }
+
+    #[test]
+    fn the_keypoint_error_is_measured_against_the_keypoints_the_net_was_taught() {
+        let k = crate::camera::Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480)
+            .expect("intrinsics");
+        let info = crate::pose::ModelInfo {
+            format: "simrig.model/1".into(),
+            architecture: crate::pose::infer::ARCHITECTURE.into(),
+            net: crate::pose::net::NetConfig {
+                keypoints: 3,
+                base_channels: 16,
+            },
+            input_size: 128,
+            keypoints: vec![[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.0]],
+            crop_fill: 0.7,
+            dataset: crate::pose::infer::DatasetRef {
+                dir: PathBuf::new(),
+                manifest_sha256: String::new(),
+            },
+            val_indices: vec![],
+            epochs: 1,
+            simrig: crate::VERSION.into(),
+            inputs_hash: String::new(),
+            turned_labels: None,
+            detection_scale: None,
+        };
+        let pose = nalgebra::Isometry3::translation(0.0, 0.0, 0.3);
+        let truth = crate::pose::data::project(&k, &pose, &info.keypoint_points());
+        let offsets = [3.0, 1.0, 10.0];
+        let mut e = crate::pose::Estimate::exact(pose);
+        e.keypoints_2d = (truth.iter().zip(offsets))
+            .map(|(t, o)| Some(t + nalgebra::Vector2::new(o, 0.0)))
+            .collect();
+        assert!((keypoint_error(&info, &e, &pose, &k) - 3.0).abs() < 1e-9);
+        // A keypoint the votes did not find is left out, not matched to the next one's label.
+        e.keypoints_2d[0] = None;
+        assert!((keypoint_error(&info, &e, &pose, &k) - 10.0).abs() < 1e-9);
+        e.keypoints_2d = vec![None; 3];
+        assert!(keypoint_error(&info, &e, &pose, &k).is_infinite());
+    }
 }

@@ -257,12 +257,7 @@ fn log_predictions(
     mut est: crate::pose::PvNetEstimator,
 ) -> Result<(), StageError> {
     use crate::pose::PoseEstimator;
-    let kps: Vec<nalgebra::Point3<f64>> = est
-        .info
-        .keypoints
-        .iter()
-        .map(|k| nalgebra::Point3::new(k[0], k[1], k[2]))
-        .collect();
+    let kps = est.info.keypoint_points();
     let shown = est.info.val_indices.len().min(6);
     r.send_blueprint(crate::record::blueprints::train(shown))?;
     let legend = "**Validation images**: green dots are the true keypoints, orange the keypoints \
@@ -284,7 +279,9 @@ fn log_predictions(
                 &rerun::Image::from_rgb24(s.rgb.clone(), [ds.k.width, ds.k.height]),
             )
             .map_err(|e| r.err(e))?;
-        let truth: Vec<[f32; 2]> = crate::pose::data::project(&ds.k, &s.pose, &kps)
+        // Where the net was taught to vote: a turned part's keypoints under its turned label.
+        let label = est.info.label_pose(&s.pose);
+        let truth: Vec<[f32; 2]> = crate::pose::data::project(&ds.k, &label, &kps)
             .iter()
             .map(|p| [p.x as f32, p.y as f32])
             .collect();
@@ -300,6 +297,7 @@ fn log_predictions(
             let voted: Vec<[f32; 2]> = e
                 .keypoints_2d
                 .iter()
+                .flatten()
                 .map(|p| [p.x as f32, p.y as f32])
                 .collect();
             r.rec()
