@@ -70,7 +70,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 60                # revision 3's randomisation: 40 left it at 49 % ADD-S and 35/50 in the cell (BENCHMARKS.md)
+  epochs: 150               # ~25 min on 2 cores; held out ADD 45 % at 60 epochs (47/50 in the cell), 61 % at 150 (49/50) (BENCHMARKS.md)
 
 trials:
   count: 50

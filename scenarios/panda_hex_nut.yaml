@@ -69,7 +69,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 40
+  epochs: 150               # as steel_hex_nut.yaml (the same part, dataset and net settings)
 
 trials:
   count: 50

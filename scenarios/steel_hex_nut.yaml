@@ -69,7 +69,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 60                # revision 3's randomisation: 40 left it at 63 % ADD-S held out, 60 reach 73 % (BENCHMARKS.md)
+  epochs: 150               # ~24 min on 2 cores; held out ADD-S 63 % at 40 epochs, 73 % at 60, 85 % at 150 (BENCHMARKS.md)
 
 trials:
   count: 50
