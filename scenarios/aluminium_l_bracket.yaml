@@ -61,7 +61,7 @@ camera:                     # OpenCV pinhole; pose = world_from_camera (x right,
   pose: {position: [0.62, 0.15, 0.22], rpy: [-2.4725496553992192, 0.0, 1.5707963267948966]}
 
 dataset:
-  images: 500
+  images: 1000              # twice the bushing's: the same training steps in more views place 7 % more (BENCHMARKS.md)
   radius: [0.12, 0.30]      # m from the part
   elevation: [0.2, 1.4]     # rad above the horizontal
   max_roll: 0.5
@@ -70,7 +70,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 150               # ~25 min on 2 cores; held out ADD 45 % at 60 epochs (47/50 in the cell), 61 % at 150 (49/50) (BENCHMARKS.md)
+  epochs: 75                # ~21 min on 2 cores; unseen ADD 46 % for 500 images × 60 epochs, 64 % × 150, 70 % for 1000 × 75 (BENCHMARKS.md)
 
 trials:
   count: 50
