@@ -591,32 +591,16 @@ fn foreground_in_image(fg: &[bool], crop: &Crop) -> Vec<Vector2<f64>> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::net::NetConfig;
     use super::*;
 
     #[test]
     fn a_hostile_model_json_is_an_error_not_a_panic() {
         let dir = tempfile::tempdir().expect("tempdir");
-        let info = |base_channels: i64, input_size: u32, crop_fill: f64| ModelInfo {
-            format: "simrig.model/1".into(),
-            architecture: ARCHITECTURE.into(),
-            net: NetConfig {
-                keypoints: 9,
-                base_channels,
-            },
-            input_size,
-            keypoints: vec![[0.0; 3]; 9],
-            crop_fill,
-            dataset: DatasetRef {
-                dir: dir.path().to_path_buf(),
-                manifest_sha256: String::new(),
-            },
-            val_indices: vec![],
-            epochs: 1,
-            simrig: crate::VERSION.into(),
-            inputs_hash: String::new(),
-            turned_labels: None,
-            detection_scale: None,
+        let info = |base_channels: i64, input_size: u32, crop_fill: f64| {
+            let mut info = ModelInfo::for_test(vec![[0.0; 3]; 9], dir.path().to_path_buf());
+            info.net.base_channels = base_channels;
+            (info.input_size, info.crop_fill) = (input_size, crop_fill);
+            info
         };
         let turned = |axis: [f64; 3], order: u32| ModelInfo {
             turned_labels: Some(super::super::model::TurnedLabels { axis, order }),

@@ -62,6 +62,33 @@ impl ModelInfo {
             .collect()
     }
 
+    /// A description for tests: `keypoints` (the last the centre), base width 16, 128 px crops,
+    /// the dataset folder `dir`, everything else empty or absent.
+    #[cfg(test)]
+    pub(crate) fn for_test(keypoints: Vec<[f64; 3]>, dir: PathBuf) -> Self {
+        Self {
+            format: "simrig.model/1".into(),
+            architecture: super::infer::ARCHITECTURE.into(),
+            net: NetConfig {
+                keypoints: keypoints.len() as i64,
+                base_channels: 16,
+            },
+            input_size: 128,
+            keypoints,
+            crop_fill: 0.7,
+            dataset: DatasetRef {
+                dir,
+                manifest_sha256: String::new(),
+            },
+            val_indices: vec![],
+            epochs: 1,
+            simrig: crate::VERSION.into(),
+            inputs_hash: String::new(),
+            turned_labels: None,
+            detection_scale: None,
+        }
+    }
+
     /// The pose whose keypoints the network was taught to vote for, given a true
     /// `camera_from_part`: that pose, or for turned labels, the pose turned ([`TurnedLabels`]).
     pub fn label_pose(&self, camera_from_part: &Isometry3<f64>) -> Isometry3<f64> {

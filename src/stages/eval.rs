@@ -385,27 +385,10 @@ mod tests {
     fn the_keypoint_error_is_measured_against_the_keypoints_the_net_was_taught() {
         let k = crate::camera::Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480)
             .expect("intrinsics");
-        let info = crate::pose::ModelInfo {
-            format: "simrig.model/1".into(),
-            architecture: crate::pose::infer::ARCHITECTURE.into(),
-            net: crate::pose::net::NetConfig {
-                keypoints: 3,
-                base_channels: 16,
-            },
-            input_size: 128,
-            keypoints: vec![[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.0]],
-            crop_fill: 0.7,
-            dataset: crate::pose::infer::DatasetRef {
-                dir: PathBuf::new(),
-                manifest_sha256: String::new(),
-            },
-            val_indices: vec![],
-            epochs: 1,
-            simrig: crate::VERSION.into(),
-            inputs_hash: String::new(),
-            turned_labels: None,
-            detection_scale: None,
-        };
+        let info = crate::pose::ModelInfo::for_test(
+            vec![[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.0]],
+            PathBuf::new(),
+        );
         let pose = nalgebra::Isometry3::translation(0.0, 0.0, 0.3);
         let truth = crate::pose::data::project(&k, &pose, &info.keypoint_points());
         let offsets = [3.0, 1.0, 10.0];
