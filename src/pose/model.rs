@@ -92,8 +92,7 @@ impl ModelInfo {
     /// The pose whose keypoints the network was taught to vote for, given a true
     /// `camera_from_part`: that pose, or for turned labels, the pose turned ([`TurnedLabels`]).
     pub fn label_pose(&self, camera_from_part: &Isometry3<f64>) -> Isometry3<f64> {
-        self.turned_labels
-            .map_or(*camera_from_part, |t| t.label(camera_from_part))
+        TurnedLabels::label_or_pose(self.turned_labels, camera_from_part)
     }
 }
 
@@ -113,6 +112,16 @@ pub struct TurnedLabels {
 }
 
 impl TurnedLabels {
+    /// The pose the keypoints are labelled with: `camera_from_part` turned by `turned` when
+    /// the part's labels are turned ones, else itself. Training teaches it, and evaluation and
+    /// the recordings measure against it.
+    pub fn label_or_pose(
+        turned: Option<Self>,
+        camera_from_part: &Isometry3<f64>,
+    ) -> Isometry3<f64> {
+        turned.map_or(*camera_from_part, |t| t.label(camera_from_part))
+    }
+
     /// For a part with `symmetry`: Some for an n-fold one.
     pub fn for_symmetry(symmetry: &crate::assets::Symmetry) -> Option<Self> {
         match symmetry {

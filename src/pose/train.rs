@@ -265,7 +265,7 @@ fn make_batches(
             };
             for &i in chunk {
                 let s = &ds.samples[i];
-                let label = cfg.turned_labels.map_or(s.pose, |t| t.label(&s.pose));
+                let label = TurnedLabels::label_or_pose(cfg.turned_labels, &s.pose);
                 let ex = training_example(ds, s, &label, kps, cfg.input_size, true, &mut rng);
                 b.input.extend_from_slice(&ex.input);
                 b.mask.extend_from_slice(&ex.mask);

@@ -235,6 +235,7 @@ pub(super) fn score_image(
 ) -> Result<(EvalItem, Option<crate::pose::StageTimes>), StageError> {
     let s = &ds.samples[i];
     let img = ds.image(i);
+    let symmetric = !matches!(symmetry, Symmetry::None);
     match est.estimate(&img, &ds.k) {
         Ok(mut e) => {
             // Compared in the symmetry's canonical frame, the estimate's and the label's: a
@@ -259,7 +260,7 @@ pub(super) fn score_image(
                 depth_error: e.pose.translation.vector.z - gt.translation.vector.z,
                 elevation_deg: elevation_deg(&gt),
                 keypoint_px,
-                symmetric: !matches!(symmetry, Symmetry::None),
+                symmetric,
             };
             Ok((item, Some(e.times)))
         }
@@ -276,7 +277,7 @@ pub(super) fn score_image(
                 depth_error: f64::NAN,
                 elevation_deg: elevation_deg(&s.pose),
                 keypoint_px: f64::INFINITY,
-                symmetric: !matches!(symmetry, Symmetry::None),
+                symmetric,
             };
             Ok((item, None))
         }
