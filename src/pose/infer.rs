@@ -14,11 +14,13 @@ use std::path::Path;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
+pub use super::hypotheses::REFINED_HYPOTHESES;
+use super::hypotheses::{Refinement, keypoint_hypotheses};
 pub use super::model::{
     ARCHITECTURE, DatasetRef, Estimate, MODEL_JSON, MODEL_PLY, ModelInfo, PoseEstimator,
     StageTimes, WEIGHTS,
 };
-use super::silhouette::{SilhouetteModel, best_turn, occlusion_aware_fit, on_two_cores};
+use super::silhouette::{SilhouetteModel, on_two_cores};
 
 /// The trained network with its description.
 pub struct PvNetEstimator {
@@ -32,6 +34,10 @@ pub struct PvNetEstimator {
     model: Option<SilhouetteModel>,
     /// Refine the pose by silhouette overlap after the area-based depth (default true).
     pub refine_silhouette: bool,
+    /// How many poses of keypoint subsets are refined beside the all-keypoint one, the best
+    /// overlap kept (default [`REFINED_HYPOTHESES`]; 0: the all-keypoint pose's fit only,
+    /// ~22 ms faster per image).
+    pub hypotheses: usize,
     device: Device,
     /// Voting settings.
     pub voting: VotingConfig,
@@ -207,6 +213,7 @@ impl PvNetEstimator {
             vs,
             model: None,
             refine_silhouette: true,
+            hypotheses: REFINED_HYPOTHESES,
             device,
             voting: VotingConfig::default(),
             precision: Precision::F32,
@@ -293,7 +300,7 @@ impl PoseEstimator for PvNetEstimator {
         let t2 = Instant::now();
         let sol =
             solve_pnp(&corr, k).map_err(|e| PoseError::NotFound(format!("PnP failed: {e}")))?;
-        let pose = self.refine(sol.pose, k, &crop, &fg, idx.len());
+        let pose = self.refine(sol.pose, &corr, k, &crop, &fg);
         let pnp_ms = t2.elapsed().as_secs_f64() * 1e3;
         Ok(Estimate {
             pose,
@@ -411,46 +418,36 @@ impl PvNetEstimator {
         (corr, kp2d)
     }
 
-    /// Silhouette refinement. A monocular keypoint pose is least certain along the viewing
-    /// ray (and in tilt), while the segmentation is sharp: first slide the pose along its ray
-    /// until the model's silhouette has the segmented area (the area scales as 1/z²), then a
-    /// local search of the 6 pose parameters for the best overlap of the model's silhouette
-    /// with the segmented part (on plain IoU, or occlusion-aware when that fits poorly:
-    /// [`occlusion_aware_fit`]), both in the crop's pixels.
+    /// The refined pose: the keypoint poses ([`keypoint_hypotheses`]) each refined by the
+    /// part's silhouette against the crop's segmentation `fg`, the best overlap kept
+    /// ([`Refinement::best_of`]); `pose` (the PnP pose of every keypoint) when there is no part
+    /// model.
     fn refine(
         &self,
-        mut pose: nalgebra::Isometry3<f64>,
+        pose: nalgebra::Isometry3<f64>,
+        corr: &[Correspondence],
         k: &Intrinsics,
         crop: &Crop,
         fg: &[bool],
-        seg_pixels: usize,
     ) -> nalgebra::Isometry3<f64> {
         let Some(model) = &self.model else {
             return pose;
         };
         let size = self.info.input_size as usize;
-        let seg_px = seg_pixels as f64;
-        let seg = BitMask::from_bools(fg, size, size);
-        let (mut sil, mut crossings) = (BitMask::new(size, size), Vec::new());
-        for _ in 0..4 {
-            model.draw(&pose, k, crop, &mut sil, &mut crossings);
-            let a = sil.count() as f64;
-            if a < 16.0 || seg_px < 16.0 {
-                break;
-            }
-            let s = (a / seg_px).sqrt().clamp(0.7, 1.4);
-            pose.translation.vector *= s;
-            if (s - 1.0).abs() < 1e-3 {
-                break;
-            }
-        }
-        if let Some(turned) = &self.info.turned_labels {
-            pose = best_turn(model, &pose, k, crop, &seg, turned);
-        }
-        if self.refine_silhouette {
-            pose = occlusion_aware_fit(model, &pose, k, crop, &seg);
-        }
-        pose
+        let refinement = Refinement {
+            model,
+            turned: self.info.turned_labels.as_ref(),
+            k,
+            crop,
+            seg: BitMask::from_bools(fg, size, size),
+            fit: self.refine_silhouette,
+        };
+        let hyps = if self.refine_silhouette && self.hypotheses > 0 {
+            keypoint_hypotheses(pose, corr, k)
+        } else {
+            vec![pose]
+        };
+        refinement.best_of(&hyps, self.hypotheses).unwrap_or(pose)
     }
 }
 

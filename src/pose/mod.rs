@@ -8,10 +8,12 @@
 //! - [`pnp`]: EPnP + uncertainty-weighted Levenberg–Marquardt.
 //! - [`model`]: `model.json` and the [`PoseEstimator`] seam.
 //! - [`infer`]: the network estimator (detect, crop, vote, PnP, silhouette refinement).
+//! - `hypotheses`: the keypoint subsets' poses, refined, the best silhouette overlap kept.
 //! - [`metrics`]: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU.
 
 mod blobs;
 pub mod data;
+mod hypotheses;
 pub mod infer;
 pub mod keypoints;
 pub mod metrics;

@@ -173,6 +173,18 @@ pub(super) fn best_turn(
     best
 }
 
+/// The plain IoU of the model's silhouette at `pose` with the segmentation `seg` (crop
+/// pixels): what ranks refined poses against each other.
+pub(super) fn plain_iou(
+    model: &SilhouetteModel,
+    pose: &Isometry3<f64>,
+    k: &Intrinsics,
+    crop: &Crop,
+    seg: &BitMask,
+) -> f64 {
+    Scorer::new(model, k, crop, seg).score(pose, 1.0)
+}
+
 /// Turns tried across one sector by [`best_turn`] (2.5° apart for a 6-fold part).
 const TURN_STEPS: usize = 24;
 
