@@ -61,7 +61,7 @@ camera:                     # OpenCV pinhole; pose = world_from_camera (x right,
   pose: {position: [0.62, 0.15, 0.22], rpy: [-2.4725496553992192, 0.0, 1.5707963267948966]}
 
 dataset:
-  images: 1000              # twice the bushing's: the same training steps in more views place 7 % more (BENCHMARKS.md)
+  images: 2000              # 4× the bushing's: more views, not more steps, is what the bracket's net gains from (BENCHMARKS.md)
   radius: [0.12, 0.30]      # m from the part
   elevation: [0.2, 1.4]     # rad above the horizontal
   max_roll: 0.5
@@ -70,7 +70,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 75                # ~21 min on 2 cores; unseen ADD 46 % for 500 images × 60 epochs, 64 % × 150, 70 % for 1000 × 75 (BENCHMARKS.md)
+  epochs: 75                # ~41 min on 2 cores; unseen ADD 70 % (1000 × 75) → 80 / 84 % with the keypoint-subset hypotheses for 1000 / 2000 × 75 (BENCHMARKS.md)
 
 trials:
   count: 50
