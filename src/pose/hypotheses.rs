@@ -113,11 +113,11 @@ impl Refinement<'_> {
         // Stable: equal overlaps keep the hypotheses' order.
         ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
         ranked.truncate(refined);
-        let refined = on_two_cores(ranked.len(), |i| {
+        let fitted = on_two_cores(ranked.len(), |i| {
             let pose = occlusion_aware_fit(self.model, &ranked[i].0, self.k, self.crop, &self.seg);
             (pose, self.iou(&pose))
         });
-        let best = refined
+        let best = fitted
             .into_iter()
             .fold((first, first_iou), |b, c| if c.1 > b.1 { c } else { b });
         Some(best.0)
