@@ -9,7 +9,9 @@
 use super::data::Crop;
 use super::model::TurnedLabels;
 use super::pnp::{Correspondence, solve_pnp};
-use super::silhouette::{SilhouetteModel, best_turn, occlusion_aware_fit, on_two_cores, plain_iou};
+use super::silhouette::{
+    Fitted, KeypointDepth, SilhouetteModel, best_turn, occlusion_aware_fit, on_two_cores, plain_iou,
+};
 use crate::camera::Intrinsics;
 use crate::dataset::geometry::BitMask;
 use nalgebra::Isometry3;
@@ -46,6 +48,8 @@ pub(super) struct Refinement<'a> {
     pub seg: BitMask,
     /// Search the silhouette's overlap after the area step (else the area step only).
     pub fit: bool,
+    /// The keypoints' depth: a second start for a partly hidden part's fit.
+    pub depth: Option<KeypointDepth>,
 }
 
 impl Refinement<'_> {
@@ -54,10 +58,15 @@ impl Refinement<'_> {
     pub fn refine(&self, pose: Isometry3<f64>) -> Isometry3<f64> {
         let pose = self.start(pose);
         if self.fit {
-            occlusion_aware_fit(self.model, &pose, self.k, self.crop, &self.seg)
+            self.fit_from(&pose).pose
         } else {
             pose
         }
+    }
+
+    fn fit_from(&self, start: &Isometry3<f64>) -> Fitted {
+        let depth = self.depth.as_ref();
+        occlusion_aware_fit(self.model, start, self.k, self.crop, &self.seg, depth)
     }
 
     /// Where the overlap search starts from a keypoint pose. A monocular keypoint pose is least
@@ -91,18 +100,17 @@ impl Refinement<'_> {
     }
 
     /// The refined pose of the hypotheses `hyps` (the all-keypoint PnP pose first) whose
-    /// silhouette overlaps the segmentation best (plain IoU; the first of equals): the first is
-    /// refined, the others are ranked by the overlap of their starts ([`Refinement::start`], a
-    /// drawing or two each) and the `refined` best of them are refined too. Without the
+    /// silhouette overlaps the segmentation best ([`pick`]): the first is refined, the others
+    /// are ranked by the overlap of their starts ([`Refinement::start`], a drawing or two
+    /// each) and the `refined` best of them are refined too. Without the
     /// overlap search only the first is refined: the area step alone cannot rank them. Gating
     /// on the first fit's overlap does not pay: a fit several degrees off overlaps nearly as
     /// well as the right one (at 0.95 the bracket placed 75.7 % instead of 81.7 %).
     pub fn best_of(&self, hyps: &[Isometry3<f64>], refined: usize) -> Option<Isometry3<f64>> {
-        let first = self.refine(*hyps.first()?);
         if !self.fit || hyps.len() == 1 || refined == 0 {
-            return Some(first);
+            return Some(self.refine(*hyps.first()?));
         }
-        let first_iou = self.iou(&first);
+        let first = self.fit_from(&self.start(hyps[0]));
         let mut ranked: Vec<(Isometry3<f64>, f64)> = hyps[1..]
             .iter()
             .map(|p| {
@@ -113,14 +121,30 @@ impl Refinement<'_> {
         // Stable: equal overlaps keep the hypotheses' order.
         ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
         ranked.truncate(refined);
-        let fitted = on_two_cores(ranked.len(), |i| {
-            let pose = occlusion_aware_fit(self.model, &ranked[i].0, self.k, self.crop, &self.seg);
-            (pose, self.iou(&pose))
-        });
-        let best = fitted
-            .into_iter()
-            .fold((first, first_iou), |b, c| if c.1 > b.1 { c } else { b });
-        Some(best.0)
+        let fitted = on_two_cores(ranked.len(), |i| self.fit_from(&ranked[i].0));
+        Some(pick(first, fitted, |f| self.iou(&f.pose)).pose)
+    }
+}
+
+/// The fit to keep of `first` and `others`: of those in full view, the best plain overlap
+/// (`iou`); when every one was taken as partly hidden, the best weighted score (where plain
+/// IoU would prefer the outline shrunk onto the visible remainder). The first of equals.
+fn pick(first: Fitted, others: Vec<Fitted>, iou: impl Fn(&Fitted) -> f64) -> Fitted {
+    let all: Vec<Fitted> = std::iter::once(first).chain(others).collect();
+    let best_by = |score: &dyn Fn(&Fitted) -> f64, keep: &dyn Fn(&Fitted) -> bool| {
+        all.iter()
+            .filter(|f| keep(f))
+            .map(|f| (score(f), *f))
+            .fold(
+                (f64::NEG_INFINITY, first),
+                |b, c| if c.0 > b.0 { c } else { b },
+            )
+            .1
+    };
+    if all.iter().all(|f| f.hidden) {
+        best_by(&|f| f.score, &|_| true)
+    } else {
+        best_by(&iou, &|f| !f.hidden)
     }
 }
 
@@ -227,6 +251,37 @@ mod tests {
     }
 
     #[test]
+    fn a_fit_in_full_view_beats_hidden_ones_and_hidden_ones_are_ranked_by_their_own_score() {
+        let at = |x: f64| Isometry3::translation(x, 0.0, 0.2);
+        let fit = |x, hidden, score| Fitted {
+            pose: at(x),
+            hidden,
+            score,
+        };
+        // The plain IoU each pose would get: the hidden fit shrunk onto the visible remainder
+        // (x = 3) overlaps best, as plain IoU would have it.
+        let iou = |f: &Fitted| {
+            let x = f.pose.translation.x;
+            if x == 3.0 { 0.95 } else { 0.8 + 0.01 * x }
+        };
+        let full = fit(1.0, false, 0.91);
+        let picked = pick(fit(0.0, true, 0.9), vec![full, fit(3.0, true, 0.7)], iou);
+        assert_eq!(picked, full, "in full view first");
+        let hidden = [
+            fit(0.0, true, 0.6),
+            fit(2.0, true, 0.88),
+            fit(3.0, true, 0.7),
+        ];
+        let picked = pick(hidden[0], hidden[1..].to_vec(), iou);
+        assert_eq!(
+            picked, hidden[1],
+            "the best weighted score, not the best plain IoU"
+        );
+        let tie = pick(hidden[1], vec![fit(4.0, true, 0.88)], iou);
+        assert_eq!(tie, hidden[1], "the first of equals");
+    }
+
+    #[test]
     fn exact_keypoints_give_one_hypothesis_and_a_wrong_one_is_left_out_by_some() {
         let (_, kps, k, truth) = scene();
         let exact = correspondences(&kps, &k, &truth, 0, Vector2::zeros());
@@ -274,6 +329,7 @@ mod tests {
             crop: &crop,
             seg,
             fit: true,
+            depth: None,
         };
         let off = correspondences(&kps, &k, &truth, 3, Vector2::new(25.0, -10.0));
         let all = solve_pnp(&off, &k).expect("pnp").pose;

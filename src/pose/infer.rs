@@ -20,7 +20,7 @@ pub use super::model::{
     ARCHITECTURE, DatasetRef, Estimate, MODEL_JSON, MODEL_PLY, ModelInfo, PoseEstimator,
     StageTimes, WEIGHTS,
 };
-use super::silhouette::{SilhouetteModel, on_two_cores};
+use super::silhouette::{KeypointDepth, SilhouetteModel, on_two_cores};
 
 /// The trained network with its description.
 pub struct PvNetEstimator {
@@ -434,6 +434,11 @@ impl PvNetEstimator {
             return pose;
         };
         let size = self.info.input_size as usize;
+        let hyps = if self.refine_silhouette && self.hypotheses > 0 {
+            keypoint_hypotheses(pose, corr, k)
+        } else {
+            vec![pose]
+        };
         let refinement = Refinement {
             model,
             turned: self.info.turned_labels.as_ref(),
@@ -441,11 +446,7 @@ impl PvNetEstimator {
             crop,
             seg: BitMask::from_bools(fg, size, size),
             fit: self.refine_silhouette,
-        };
-        let hyps = if self.refine_silhouette && self.hypotheses > 0 {
-            keypoint_hypotheses(pose, corr, k)
-        } else {
-            vec![pose]
+            depth: KeypointDepth::of(model, &hyps),
         };
         refinement.best_of(&hyps, self.hypotheses).unwrap_or(pose)
     }

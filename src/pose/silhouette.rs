@@ -125,22 +125,94 @@ pub(super) fn fit_silhouette(
     )
 }
 
+/// A silhouette fit's result: the pose, whether the part was taken as partly hidden (the
+/// weighted fit of [`occlusion_aware_fit`]), and its score: the plain IoU in full view, the
+/// weighted overlap ([`HIDDEN_WEIGHT`]) when hidden.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Fitted {
+    pub pose: Isometry3<f64>,
+    pub hidden: bool,
+    pub score: f64,
+}
+
 /// The silhouette fit of a pose: on plain IoU, which is unbiased for a part in full view, and
 /// when that fit's IoU stays below [`PLAIN_FIT_ACCEPT`] — the part is likely partly hidden,
 /// and plain IoU shrinks its outline onto the visible remainder — the occlusion-aware fit
-/// ([`HIDDEN_WEIGHT`]) from the same start instead.
+/// ([`HIDDEN_WEIGHT`]) instead: from `start`, and with `depth` also from `start` slid along
+/// its ray to the keypoints' depth ([`KeypointDepth`]), the better weighted score of the two.
 pub(super) fn occlusion_aware_fit(
     model: &SilhouetteModel,
     start: &Isometry3<f64>,
     k: &Intrinsics,
     crop: &Crop,
     seg: &BitMask,
-) -> Isometry3<f64> {
+    depth: Option<&KeypointDepth>,
+) -> Fitted {
     let (plain, iou) = fit_silhouette(model, start, k, crop, seg, 1.0);
     if iou >= PLAIN_FIT_ACCEPT {
-        return plain;
+        return Fitted {
+            pose: plain,
+            hidden: false,
+            score: iou,
+        };
     }
-    fit_silhouette(model, start, k, crop, seg, HIDDEN_WEIGHT).0
+    let fit = |from: &Isometry3<f64>| fit_silhouette(model, from, k, crop, seg, HIDDEN_WEIGHT);
+    let (mut pose, mut score) = fit(start);
+    if let Some(depth) = depth {
+        let (p, s) = fit(&depth.slid_to(start));
+        if s > score {
+            (pose, score) = (p, s);
+        }
+    }
+    Fitted {
+        pose,
+        hidden: true,
+        score,
+    }
+}
+
+/// Where the keypoints put the part along the viewing ray: a second start for the fit of a
+/// partly hidden part. The start from a keypoint pose is slid along its ray until the
+/// silhouette has the segmented area ([`super::hypotheses::Refinement`]), which for a hidden
+/// part is the visible remainder's: too far (the nut's hidden views were placed 30 mm to 1 m
+/// too far while their voted keypoints were within a few pixels), and the local search does
+/// not come back from there. PnP on the keypoints, which the network votes for hidden ones
+/// too, does not depend on what is seen. Tried as a penalty on the weighted score instead
+/// (the depth error's square, by the hypotheses' spread or fixed): the bracket, whose flat
+/// outline gives a better depth than its keypoints, lost 1–3 points (BENCHMARKS.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct KeypointDepth {
+    /// The model point whose depth is kept: the model's centroid, on the axis of a symmetric
+    /// part, so that a turn about the axis does not move it.
+    pub centre: Point3<f64>,
+    /// Its camera-frame depth per the keypoints (m).
+    pub z: f64,
+}
+
+impl KeypointDepth {
+    /// The median over the keypoint hypotheses `poses` of the depth of `model`'s centroid (a
+    /// keypoint voted far off moves some of them, not the median); None without a pose in
+    /// front of the camera.
+    pub fn of(model: &SilhouetteModel, poses: &[Isometry3<f64>]) -> Option<Self> {
+        let centre = centroid(&model.mesh);
+        let mut z: Vec<f64> = poses.iter().map(|p| (p * centre).z).collect();
+        z.sort_by(f64::total_cmp);
+        let mid = *z.get(z.len() / 2)?;
+        (mid > 0.0).then_some(Self { centre, z: mid })
+    }
+
+    /// `pose` slid along the viewing ray through its centre to the keypoints' depth.
+    pub fn slid_to(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        let at = pose * self.centre;
+        if at.z <= 0.0 {
+            return *pose;
+        }
+        let moved = at.coords * (self.z / at.z);
+        Isometry3::from_parts(
+            Translation3::from(pose.translation.vector + moved - at.coords),
+            pose.rotation,
+        )
+    }
 }
 
 /// The turn about the axis of an n-fold symmetric part, within one sector of 2π/n, whose
@@ -455,14 +527,63 @@ mod tests {
         );
         // The fit the estimator uses sees the poor plain fit (IoU 0.85) and falls back to the
         // weighted one, which brings the part back.
-        let used = occlusion_aware_fit(&model, &start, &k, &crop, &seen);
+        let used = occlusion_aware_fit(&model, &start, &k, &crop, &seen, None);
         let weighted = fit_silhouette(&model, &start, &k, &crop, &seen, HIDDEN_WEIGHT).0;
+        assert!(used.hidden);
+        let used = used.pose;
         assert_eq!(used, weighted);
         assert!(
             depth_err(&used) < 0.75 * depth_err(&start),
             "occlusion-aware fit: depth error {:.1} mm → {:.1} mm",
             depth_err(&start) * 1e3,
             depth_err(&used) * 1e3
+        );
+    }
+
+    #[test]
+    fn a_hidden_part_started_too_far_is_brought_back_by_the_keypoints_depth() {
+        let k = Intrinsics::new(900.0, 900.0, 319.5, 239.5, 640, 480).expect("intrinsics");
+        let model = SilhouetteModel::new(part_box());
+        let truth = Isometry3::from_parts(
+            Translation3::new(-0.003, 0.004, 0.24),
+            UnitQuaternion::from_euler_angles(1.9, -0.3, 0.8),
+        );
+        let (crop, full) = true_view(&model, &truth, &k, 0.017, 150.0);
+        // A post in front, 15 crop pixels wide, hides a band of the part's columns.
+        let cols: Vec<usize> = (0..128)
+            .filter(|&x| (0..128).any(|y| full.get(x, y)))
+            .collect();
+        let post = cols[0] + cols.len() * 35 / 100..cols[0] + cols.len() * 35 / 100 + 15;
+        let mut seen = BitMask::new(128, 128);
+        for y in 0..128 {
+            for x in cols[0]..=cols[cols.len() - 1] {
+                if full.get(x, y) && !post.contains(&x) {
+                    seen.set(x, y);
+                }
+            }
+        }
+        // Where an area step to the visible remainder's area would put it: 30 % too far.
+        let start = Isometry3::from_parts(
+            Translation3::from(truth.translation.vector * 1.3),
+            truth.rotation,
+        );
+        let centre = centroid(&model.mesh);
+        let dz = |p: &Isometry3<f64>| ((p * centre).z - (truth * centre).z).abs();
+        let alone = occlusion_aware_fit(&model, &start, &k, &crop, &seen, None);
+        assert!(alone.hidden, "the plain fit is poor: taken as hidden");
+        // The keypoints' depth, 1 % off.
+        let depth = KeypointDepth {
+            centre,
+            z: (truth * centre).z * 1.01,
+        };
+        assert!(((depth.slid_to(&start) * centre).z - depth.z).abs() < 1e-12);
+        let held = occlusion_aware_fit(&model, &start, &k, &crop, &seen, Some(&depth));
+        assert!(held.hidden && held.score > alone.score);
+        assert!(
+            dz(&held.pose) < 4e-3 && dz(&held.pose) < 0.5 * dz(&alone.pose),
+            "depth error {:.1} mm alone, {:.1} mm from the keypoints' depth",
+            dz(&alone.pose) * 1e3,
+            dz(&held.pose) * 1e3
         );
     }
 
@@ -562,7 +683,7 @@ mod tests {
             );
             let dz =
                 |p: &Isometry3<f64>| (p.translation.vector.z - truth.translation.vector.z).abs();
-            used_err += dz(&occlusion_aware_fit(&model, &start, &k, &crop, &fat));
+            used_err += dz(&occlusion_aware_fit(&model, &start, &k, &crop, &fat, None).pose);
             weighted_err += dz(&fit_silhouette(&model, &start, &k, &crop, &fat, HIDDEN_WEIGHT).0);
         }
         assert!(
