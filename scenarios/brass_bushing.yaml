@@ -75,6 +75,7 @@ trials:
   count: 50
   offset_range: [0.04, 0.04]   # m, uniform about the tray centre
   yaw_range: 3.141592653589793
+  pose_hypotheses: 8           # keypoint-subset poses refined per shot (0: ~20 ms faster, less accurate)
 
 pass_criteria:                # every criterion must hold; a run that places nothing fails
   success_rate: 0.85          # grasped, carried and placed

@@ -313,6 +313,11 @@ fn out_of_range_nan_and_unsafe_values_are_refused_at_their_line() {
             &["invalid value 0", "[1, 1000000]"],
         ),
         ("zero_batch.yaml", "batch: 0", &["[1, 1024]"]),
+        (
+            "too_many_hypotheses.yaml",
+            "pose_hypotheses: 46",
+            &["invalid value 46", "[0, 45]"],
+        ),
         ("zero_keypoints.yaml", "keypoints: 0", &["[4, 64]"]),
         ("zero_base_channels.yaml", "base_channels: 0", &["[4, 256]"]),
         ("val_fraction_one.yaml", "val_fraction", &["1", "[0, 0.9]"]),

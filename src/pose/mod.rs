@@ -24,7 +24,9 @@ mod silhouette;
 pub mod train;
 pub mod voting;
 
-pub use infer::{Estimate, ModelInfo, PoseEstimator, PvNetEstimator, StageTimes};
+pub use infer::{
+    Estimate, ModelInfo, PoseEstimator, PvNetEstimator, REFINED_HYPOTHESES, StageTimes,
+};
 use std::path::PathBuf;
 
 /// Errors of the pose stages.

@@ -110,6 +110,15 @@ impl Scenario {
         crate::assets::packages::resolve_asset_path(self.path.parent().unwrap_or(Path::new(".")), p)
     }
 
+    /// The keypoint-subset poses the pose net refines per image (`trials.pose_hypotheses`; the
+    /// default without a `trials:` section): `simrig run`, `eval` and `gap` all use it.
+    pub fn pose_hypotheses(&self) -> usize {
+        self.file
+            .trials
+            .as_ref()
+            .map_or(crate::pose::REFINED_HYPOTHESES, |t| t.pose_hypotheses)
+    }
+
     /// `recordings/<name>/` under the given root.
     pub fn recordings_dir(&self, root: &Path) -> PathBuf {
         root.join(&self.file.name)
@@ -273,4 +282,35 @@ pub(crate) fn yaml_error_parts(e: &serde_saphyr::Error) -> (u64, u64, String) {
 pub fn json_schema() -> String {
     let schema = schemars::schema_for!(ScenarioFile);
     serde_json::to_string_pretty(&schema).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pose_hypotheses_are_the_scenarios_or_the_estimators_default() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/brass_bushing.yaml");
+        let text = std::fs::read_to_string(&path).expect("default scenario");
+        let with = |line: &str| {
+            let t = text.replace("  pose_hypotheses: 8", line);
+            Scenario::from_bytes(&path, t.as_bytes()).expect("loads")
+        };
+        assert_eq!(with("  pose_hypotheses: 0").pose_hypotheses(), 0);
+        assert_eq!(with("  pose_hypotheses: 45").pose_hypotheses(), 45);
+        assert_eq!(
+            with("").pose_hypotheses(),
+            crate::pose::REFINED_HYPOTHESES,
+            "unset"
+        );
+        let untried = text.replace("\ntrials:", "\nunused_trials:");
+        let cut = untried.find("\nunused_trials:").expect("trials");
+        let end = untried[cut + 1..]
+            .find("\n\n")
+            .map_or(untried.len(), |e| cut + 1 + e);
+        let no_trials = format!("{}{}", &untried[..cut], &untried[end..]);
+        let s = Scenario::from_bytes(&path, no_trials.as_bytes()).expect("loads without trials");
+        assert!(s.file.trials.is_none());
+        assert_eq!(s.pose_hypotheses(), crate::pose::REFINED_HYPOTHESES);
+    }
 }

@@ -143,6 +143,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         .unwrap_or_else(|| artefacts.model().to_path_buf());
     let device = crate::pose::infer::pick_device();
     let mut est = PvNetEstimator::load_for_inference(&mdir, device)?;
+    est.hypotheses = scenario.pose_hypotheses();
     tracing::info!(
         "evaluating on {}, {} inference",
         crate::pose::infer::device_name(device),
@@ -245,9 +246,11 @@ pub(super) fn score_image(
             let canonical = |p: &nalgebra::Isometry3<f64>| {
                 crate::dataset::sampling::canonical_label(p, symmetry)
             };
-            let keypoint_px = keypoint_error(&est.info, &e, &s.pose, &ds.k);
-            e.pose = canonical(&e.pose);
             let gt = canonical(&s.pose);
+            // The net's keypoints are labelled at the canonical pose (then turned, for an
+            // n-fold part): measured against the truth's, not another tool's turn of it.
+            let keypoint_px = keypoint_error(&est.info, &e, &gt, &ds.k);
+            e.pose = canonical(&e.pose);
             let item = EvalItem {
                 index: i,
                 found: true,

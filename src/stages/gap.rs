@@ -128,6 +128,7 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
         .unwrap_or_else(|| artefacts.model().to_path_buf());
     let device = crate::pose::infer::pick_device();
     let mut est = PvNetEstimator::load_for_inference(&mdir, device)?;
+    est.hypotheses = scenario.pose_hypotheses();
     let own = match est.info.dataset.dir.is_dir() {
         true => est.info.dataset.dir.clone(),
         false => artefacts.dataset().to_path_buf(),

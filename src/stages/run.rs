@@ -533,7 +533,8 @@ fn load_estimator(
         Perception::Oracle => (None, None),
         Perception::Pvnet => {
             let mdir = Artefacts::new(scenario, root).model().to_path_buf();
-            let est = PvNetEstimator::load_for_inference(&mdir, device)?;
+            let mut est = PvNetEstimator::load_for_inference(&mdir, device)?;
+            est.hypotheses = scenario.pose_hypotheses();
             let precision = Some(est.precision());
             artefacts.insert(
                 "model_inputs_hash".to_string(),

@@ -239,6 +239,15 @@ pub struct TrialsConfig {
     /// is planned (a monocular estimate is least certain in depth). False: the raw estimate.
     #[serde(default = "default_true")]
     pub rest_on_plane: bool,
+    /// Keypoint-subset poses refined beside the all-keypoint pose per camera shot, the best
+    /// silhouette overlap kept (default 8; 0: the all-keypoint pose alone, ~13 ms an image on
+    /// 2 cores instead of ~33, a few points of ADD(-S) less; at most 45, every subset). `simrig
+    /// eval` and `simrig gap` score the net with the same setting.
+    #[serde(
+        default = "default_pose_hypotheses",
+        deserialize_with = "crate::scenario::units::count::<_, 0, 45>"
+    )]
+    pub pose_hypotheses: usize,
     /// Gaussian noise added to every estimate (ablations): σ of position (m) and rotation (rad).
     #[serde(default)]
     pub perception_noise: PerceptionNoise,
@@ -258,6 +267,9 @@ pub struct TrialsConfig {
     /// Write `trial_{k}.mcap` per trial (default true).
     #[serde(default = "default_true")]
     pub record_mcap: bool,
+}
+fn default_pose_hypotheses() -> usize {
+    crate::pose::REFINED_HYPOTHESES
 }
 fn default_trial_count() -> usize {
     50
