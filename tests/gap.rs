@@ -232,10 +232,32 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
     let other: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&other).unwrap()).unwrap();
     assert_eq!(other["summary"]["images"], 24);
+    assert_eq!(other["not_in_view"], serde_json::json!([]));
     assert_eq!(
         std::fs::read_to_string(tmp.path().join("eval.json")).unwrap(),
         held_out
     );
+    // An image whose mask shows none of the part (a box between it and the camera) is not
+    // scored: it is named instead, and the other 23 are scored as before.
+    let hidden = tmp.path().join("part_hidden");
+    copy_dir(&turned, &hidden);
+    let (w, h) = image::image_dimensions(hidden.join("mask/5.png")).unwrap();
+    image::GrayImage::new(w, h)
+        .save(hidden.join("mask/5.png"))
+        .unwrap();
+    let (code, _, err) = eval_on(Some(&hidden));
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("[5]"), "{err}");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("eval/part_hidden.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(json["summary"]["images"], 23);
+    assert_eq!(json["not_in_view"], serde_json::json!([5]));
+    let scored: Vec<u64> = (json["images"].as_array().unwrap().iter())
+        .map(|i| i["index"].as_u64().unwrap())
+        .collect();
+    assert_eq!(scored, (0..24).filter(|&i| i != 5).collect::<Vec<u64>>());
     // Without a dataset: clap's one line; a folder that is not a dataset: one line naming it.
     let (code, _, err) = common::simrig(&["gap", scenario.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");

@@ -158,7 +158,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     });
     let ds = super::progress::load_dataset(&ds_dir, None, opts.progress)?;
     let part = crate::world::scenario_part(scenario)?;
-    let idx = eval_indices(opts, &est, &ds, &mdir, &ds_dir)?;
+    let (idx, unseen) = in_view(&ds, eval_indices(opts, &est, &ds, &mdir, &ds_dir)?, &ds_dir);
     let pts = model_points(&ds.model, 500);
     let bar = progress_bar(idx.len() as u64, "evaluating", opts.progress);
     let mut items = Vec::new();
@@ -173,7 +173,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     let summary = summarise(&items, &times, ds.model.diameter());
     let json = serde_json::json!({
         "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match part.symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
-        "summary": summary, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg, "keypoint_px": finite(i.keypoint_px)})).collect::<Vec<_>>(),
+        "summary": summary, "not_in_view": unseen, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg, "keypoint_px": finite(i.keypoint_px)})).collect::<Vec<_>>(),
     });
     // The model's own dataset (its held-out split, or all of it): eval.json; another one:
     // eval/<name>.json, which leaves the held-out figures in place.
@@ -193,6 +193,28 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
         summary,
         items,
     })
+}
+
+/// Of the images `idx` of `ds` (at `dir`), those whose mask shows the part, and those left out
+/// because it shows none of it: a target must be seen to be scored (BOP scores only targets
+/// with at least a tenth of their outline visible). simrig's own datasets have none such; a
+/// path tracer's scene can put a box between the camera and the part.
+pub(super) fn in_view(
+    ds: &PoseDataset,
+    idx: Vec<usize>,
+    dir: &std::path::Path,
+) -> (Vec<usize>, Vec<usize>) {
+    let (seen, unseen): (Vec<usize>, Vec<usize>) = idx
+        .into_iter()
+        .partition(|&i| ds.samples.get(i).is_none_or(|s| s.bbox.is_some()));
+    if !unseen.is_empty() {
+        tracing::warn!(
+            "{}: {} image(s) left out, their masks show none of the part: {unseen:?}",
+            dir.display(),
+            unseen.len()
+        );
+    }
+    (seen, unseen)
 }
 
 /// The images to evaluate: the model's held-out split (or every image), at most `limit`.

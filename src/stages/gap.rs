@@ -103,6 +103,7 @@ fn score(
         )));
     }
     let idx: Vec<usize> = idx.into_iter().take(limit.unwrap_or(usize::MAX)).collect();
+    let (idx, _) = super::eval::in_view(&ds, idx, dir);
     let pts = model_points(&ds.model, 500);
     let bar = progress_bar(idx.len() as u64, "scoring", opts.progress);
     let mut items = Vec::with_capacity(idx.len());
