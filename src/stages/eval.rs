@@ -197,8 +197,9 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
 
 /// Of the images `idx` of `ds` (at `dir`), those whose mask shows the part, and those left out
 /// because it shows none of it: a target must be seen to be scored (BOP scores only targets
-/// with at least a tenth of their outline visible). simrig's own datasets have none such; a
-/// path tracer's scene can put a box between the camera and the part.
+/// with at least a tenth of their outline visible). A distractor box can hide the part from a
+/// low view (one of the nut's 300 unseen views), a path tracer's scene put a box around the
+/// camera.
 pub(super) fn in_view(
     ds: &PoseDataset,
     idx: Vec<usize>,
