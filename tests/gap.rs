@@ -76,7 +76,8 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
         std::fs::write(&p, npy_f64(&[3, 4], &m)).unwrap();
     }
     // The same images with every label turned about the part's axis (another tool's labels
-    // need not be canonical about a turned part's symmetry): the same figures, ADD and 2D too.
+    // need not be canonical about a turned part's symmetry): the same figures, ADD, 2D and
+    // the voted keypoints' error too.
     let turned = tmp.path().join("labels_turned");
     copy_dir(&ds_dir, &turned);
     for i in 0..24 {
@@ -130,6 +131,7 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
         "proj_2d_accuracy",
         "median_proj_2d_px",
         "median_rotation_deg",
+        "median_keypoint_px",
     ] {
         let (a, b) = (
             all("ds")[metric].as_f64(),
