@@ -122,30 +122,23 @@ impl Refinement<'_> {
         ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
         ranked.truncate(refined);
         let fitted = on_two_cores(ranked.len(), |i| self.fit_from(&ranked[i].0));
-        Some(pick(first, fitted, |f| self.iou(&f.pose)).pose)
+        Some(pick(first, fitted).pose)
     }
 }
 
 /// The fit to keep of `first` and `others`: of those in full view, the best plain overlap
-/// (`iou`); when every one was taken as partly hidden, the best weighted score (where plain
-/// IoU would prefer the outline shrunk onto the visible remainder). The first of equals.
-fn pick(first: Fitted, others: Vec<Fitted>, iou: impl Fn(&Fitted) -> f64) -> Fitted {
-    let all: Vec<Fitted> = std::iter::once(first).chain(others).collect();
-    let best_by = |score: &dyn Fn(&Fitted) -> f64, keep: &dyn Fn(&Fitted) -> bool| {
-        all.iter()
-            .filter(|f| keep(f))
-            .map(|f| (score(f), *f))
-            .fold(
-                (f64::NEG_INFINITY, first),
-                |b, c| if c.0 > b.0 { c } else { b },
-            )
-            .1
-    };
-    if all.iter().all(|f| f.hidden) {
-        best_by(&|f| f.score, &|_| true)
-    } else {
-        best_by(&iou, &|f| !f.hidden)
-    }
+/// (their score); when every one was taken as partly hidden, the best weighted score (where
+/// plain IoU would prefer the outline shrunk onto the visible remainder). The first of equals.
+fn pick(first: Fitted, others: Vec<Fitted>) -> Fitted {
+    let all_hidden = first.hidden && others.iter().all(|f| f.hidden);
+    std::iter::once(first)
+        .chain(others)
+        .filter(|f| all_hidden || !f.hidden)
+        .fold(None, |best: Option<Fitted>, f| match best {
+            Some(b) if b.score >= f.score => Some(b),
+            _ => Some(f),
+        })
+        .unwrap_or(first)
 }
 
 /// The PnP poses to refine: `all` (the PnP pose of every voted keypoint) first, then those of
@@ -258,26 +251,17 @@ mod tests {
             hidden,
             score,
         };
-        // The plain IoU each pose would get: the hidden fit shrunk onto the visible remainder
-        // (x = 3) overlaps best, as plain IoU would have it.
-        let iou = |f: &Fitted| {
-            let x = f.pose.translation.x;
-            if x == 3.0 { 0.95 } else { 0.8 + 0.01 * x }
-        };
         let full = fit(1.0, false, 0.91);
-        let picked = pick(fit(0.0, true, 0.9), vec![full, fit(3.0, true, 0.7)], iou);
+        let picked = pick(fit(0.0, true, 0.95), vec![full, fit(3.0, true, 0.97)]);
         assert_eq!(picked, full, "in full view first");
         let hidden = [
             fit(0.0, true, 0.6),
             fit(2.0, true, 0.88),
             fit(3.0, true, 0.7),
         ];
-        let picked = pick(hidden[0], hidden[1..].to_vec(), iou);
-        assert_eq!(
-            picked, hidden[1],
-            "the best weighted score, not the best plain IoU"
-        );
-        let tie = pick(hidden[1], vec![fit(4.0, true, 0.88)], iou);
+        let picked = pick(hidden[0], hidden[1..].to_vec());
+        assert_eq!(picked, hidden[1], "the best weighted score");
+        let tie = pick(hidden[1], vec![fit(4.0, true, 0.88)]);
         assert_eq!(tie, hidden[1], "the first of equals");
     }
 
