@@ -23,6 +23,8 @@ pub(super) fn centroid(mesh: &crate::assets::TriMeshData) -> Point3<f64> {
 /// fill the search uses).
 pub(super) struct SilhouetteModel {
     pub mesh: crate::assets::TriMeshData,
+    /// The mesh's [`centroid`], which the search turns the part about.
+    pub centre: Point3<f64>,
     closed: bool,
     outline: Option<crate::dataset::geometry::OutlineModel>,
 }
@@ -36,6 +38,7 @@ impl SilhouetteModel {
             None
         };
         Self {
+            centre: centroid(&mesh),
             mesh,
             closed,
             outline,
@@ -110,7 +113,7 @@ pub(super) fn fit_silhouette(
     if score >= RESTART_BELOW {
         return (pose, score);
     }
-    let c = pose * centroid(&model.mesh);
+    let c = pose * model.centre;
     let restart = |axis: Vector3<f64>| {
         let r = UnitQuaternion::from_scaled_axis(axis * 12f64.to_radians());
         let t = r * (pose.translation.vector - c.coords) + c.coords;
@@ -194,7 +197,7 @@ impl KeypointDepth {
     /// keypoint voted far off moves some of them, not the median); None without a pose in
     /// front of the camera.
     pub fn of(model: &SilhouetteModel, poses: &[Isometry3<f64>]) -> Option<Self> {
-        let centre = centroid(&model.mesh);
+        let centre = model.centre;
         let mut z: Vec<f64> = poses.iter().map(|p| (p * centre).z).collect();
         z.sort_by(f64::total_cmp);
         let mid = *z.get(z.len() / 2)?;
@@ -347,7 +350,7 @@ fn search_silhouette(
 ) -> (Isometry3<f64>, f64) {
     let mut scorer = Scorer::new(model, k, crop, seg);
     let mut score = |p: &Isometry3<f64>| scorer.score(p, hidden_weight);
-    let centre = centroid(&model.mesh).coords;
+    let centre = model.centre.coords;
     let apply = |p: &Isometry3<f64>, d: &[f64; 6]| -> Isometry3<f64> {
         let c = p * Point3::from(centre);
         let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
@@ -567,7 +570,7 @@ mod tests {
             Translation3::from(truth.translation.vector * 1.3),
             truth.rotation,
         );
-        let centre = centroid(&model.mesh);
+        let centre = model.centre;
         let dz = |p: &Isometry3<f64>| ((p * centre).z - (truth * centre).z).abs();
         let alone = occlusion_aware_fit(&model, &start, &k, &crop, &seen, None);
         assert!(alone.hidden, "the plain fit is poor: taken as hidden");
