@@ -257,6 +257,9 @@ def render(sc, path, part, others, args, mask):
         sc.view_settings.view_transform = "Standard"
         sc.render.image_settings.file_format = "PNG"
         sc.render.image_settings.color_mode = "BW"
+        # Undithered and fully compressed: a two-level mask of about 1 kB, not 50 kB of noise.
+        sc.render.image_settings.compression = 100
+        sc.render.dither_intensity = 0.0
         saved = sc.world.node_tree.nodes["Background"].inputs["Strength"].default_value
         sc.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
     else:
@@ -271,6 +274,7 @@ def render(sc, path, part, others, args, mask):
             o.is_holdout = False
         sc.cycles.samples, sc.cycles.filter_width, sc.cycles.use_denoising = args.samples, 1.5, True
         sc.render.film_transparent = False
+        sc.render.dither_intensity = 1.0
         sc.view_settings.view_transform = args.view
         sc.world.node_tree.nodes["Background"].inputs["Strength"].default_value = saved
 

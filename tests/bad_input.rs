@@ -440,3 +440,23 @@ fn command_line_mistakes_are_one_line() {
         assert!(stdout.is_empty());
     }
 }
+
+#[test]
+fn a_dataset_to_mix_in_that_is_not_there_is_named_before_any_loading() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scenario = common::scenario(
+        dir.path(),
+        "mix",
+        &[("training:\n", "training:\n  mix_in: [frames/nowhere]\n")],
+    );
+    // No dataset exists either: the mix-in folder is checked first.
+    let (code, _, err) = common::simrig_on(dir.path(), "train", &scenario, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("training.mix_in")
+            && err.contains("frames/nowhere")
+            && err.contains("mix.yaml"),
+        "{err}"
+    );
+}

@@ -412,6 +412,59 @@ fn bad_datasets_are_clear_errors() -> anyhow::Result<()> {
     Ok(())
 }
 
+#[test]
+fn images_mixed_in_are_trained_on_never_held_out_and_must_share_camera_and_part()
+-> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let ds_dir = small_dataset(tmp.path(), 3);
+    let load = |dir: &Path| PoseDataset::load(dir, None, &|_, _| {});
+    // Another tool's frames of the same part under the same camera (here: a copy).
+    let other = tmp.path().join("other");
+    copy_dir(&ds_dir, &other)?;
+    let mut ds = load(&ds_dir)?;
+    ds.mix_in(load(&other)?)?;
+    ds.mix_in(load(&other)?)?;
+    assert_eq!((ds.own(), ds.mixed_in, ds.samples.len()), (3, 6, 9));
+    for seed in 0..20 {
+        let (train, val) = simrig::pose::train::training_split(&ds, 0.34, seed);
+        assert_eq!(val.len(), 1, "one of the 3 own images held out");
+        assert!(val.iter().all(|&i| i < 3), "held out {val:?}");
+        assert!((3..9).all(|i| train.contains(&i)), "trained on {train:?}");
+        assert_eq!(train.len() + val.len(), 9);
+        // The held-out split is the one without the images mixed in.
+        assert_eq!(val, simrig::pose::train::split(3, 0.34, seed).1);
+    }
+    // Another camera: named, with both cameras.
+    let d = tmp.path().join("camera");
+    copy_dir(&ds_dir, &d)?;
+    std::fs::write(d.join("camera.txt"), "800 0 319.5\n0 800 239.5\n0 0 1\n")?;
+    let e = load(&ds_dir)?
+        .mix_in(load(&d)?)
+        .expect_err("another camera")
+        .to_string();
+    assert!(
+        e.contains("camera.txt") && e.contains("fx 800") && e.contains("fx 900"),
+        "{e}"
+    );
+    // Another part: named, with both parts' bounds.
+    let d = tmp.path().join("part");
+    copy_dir(&ds_dir, &d)?;
+    let cube = simrig::assets::TriMeshData::cuboid([0.02, 0.02, 0.01]);
+    std::fs::write(
+        d.join("model.ply"),
+        simrig::dataset::pvnet::model_ply(&cube),
+    )?;
+    let e = load(&ds_dir)?
+        .mix_in(load(&d)?)
+        .expect_err("another part")
+        .to_string();
+    assert!(
+        e.contains("model.ply") && e.contains("not the training set's part"),
+        "{e}"
+    );
+    Ok(())
+}
+
 fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(to)?;
     for e in std::fs::read_dir(from)? {

@@ -39,6 +39,7 @@ pub struct Artefacts {
     dir: PathBuf,
     rendered: PathBuf,
     dataset: PathBuf,
+    mix_in: Vec<PathBuf>,
     model: PathBuf,
     scenario_hash: String,
 }
@@ -60,6 +61,11 @@ impl Artefacts {
             .dataset
             .map(|d| scenario.resolve(&d))
             .unwrap_or_else(|| rendered.clone());
+        let mix_in = training
+            .mix_in
+            .iter()
+            .map(|d| scenario.resolve(d))
+            .collect();
         let model = training
             .out
             .map(|d| scenario.resolve(&d))
@@ -69,6 +75,7 @@ impl Artefacts {
             dir,
             rendered,
             dataset,
+            mix_in,
             model,
             scenario_hash: scenario.hash.clone(),
         }
@@ -109,6 +116,10 @@ impl Artefacts {
     /// The dataset the pose net trains on.
     pub fn dataset(&self) -> &Path {
         &self.dataset
+    }
+    /// The datasets mixed into the training images (`training.mix_in`).
+    pub fn mix_in(&self) -> &[PathBuf] {
+        &self.mix_in
     }
     /// The model folder.
     pub fn model(&self) -> &Path {
@@ -397,6 +408,30 @@ pub fn manifest_sha(dir: &Path) -> String {
         .unwrap_or_default()
 }
 
+/// What a dataset's content hashes to: its manifest's hash when it has one (simrig wrote it),
+/// or else the hash of every image, mask and pose and of its camera and model (another tool's
+/// dataset); empty when the folder is not a dataset.
+pub fn dataset_content_sha(dir: &Path) -> String {
+    let m = manifest_sha(dir);
+    if !m.is_empty() {
+        return m;
+    }
+    let Ok(n) = crate::dataset::pvnet::sample_count(dir) else {
+        return String::new();
+    };
+    let mut bytes = Vec::new();
+    for name in ["camera.txt", "model.ply"] {
+        bytes.extend(std::fs::read(dir.join(name)).unwrap_or_default());
+    }
+    for i in 0..n {
+        let (rgb, mask, pose) = crate::dataset::pvnet::sample_paths(dir, i);
+        for p in [rgb, mask, pose] {
+            bytes.extend(sha256_hex(&std::fs::read(p).unwrap_or_default()).into_bytes());
+        }
+    }
+    sha256_hex(&bytes)
+}
+
 /// The renderer's revision, in the dataset's hash: a dataset drawn by an older renderer is
 /// stale (2: the key light's shadow and the part's contact shadow; 3: the floor mirrored in
 /// the metal, a sky, soft shadows, tone curves, and the randomisation over them).
@@ -431,11 +466,16 @@ pub fn dataset_inputs_hash(scenario: &Scenario, images: usize, format: DatasetFo
 /// poses, are stale; other parts' hashes are unchanged).
 pub fn model_inputs_hash(
     dataset_manifest_sha: &str,
+    mix_in_shas: &[String],
     cfg: &TrainingConfig,
     seed: u64,
     turned: Option<crate::pose::model::TurnedLabels>,
 ) -> String {
     let mut settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
+    // Only when there are any: a model trained without them keeps its hash.
+    if !mix_in_shas.is_empty() {
+        settings["mix_in"] = serde_json::json!(mix_in_shas);
+    }
     if let Some(t) = turned {
         settings["labels"] = serde_json::json!({ "turned_about": t.axis, "order": t.order });
     }
@@ -530,15 +570,18 @@ mod tests {
         assert_eq!(a.dataset_freshness(&other), Freshness::Stale);
         // The model hash follows the manifest's bytes.
         let tc = TrainingConfig::default();
-        let h = model_inputs_hash(&manifest_sha(a.dataset()), &tc, 7, None);
-        assert_ne!(h, model_inputs_hash("", &tc, 7, None));
+        let h = model_inputs_hash(&manifest_sha(a.dataset()), &[], &tc, 7, None);
+        assert_ne!(h, model_inputs_hash("", &[], &tc, 7, None));
+        // Images mixed into the training make another model.
+        let mixed = model_inputs_hash(&manifest_sha(a.dataset()), &["ab".into()], &tc, 7, None);
+        assert_ne!(h, mixed);
         let six = crate::pose::model::TurnedLabels {
             axis: [0.0, 0.0, 1.0],
             order: 6,
         };
         assert_ne!(
             h,
-            model_inputs_hash(&manifest_sha(a.dataset()), &tc, 7, Some(six))
+            model_inputs_hash(&manifest_sha(a.dataset()), &[], &tc, 7, Some(six))
         );
         assert_eq!(a.model_freshness(&h, tc.epochs), Freshness::Missing);
     }

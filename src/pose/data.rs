@@ -47,8 +47,11 @@ pub struct PoseDataset {
     pub k: Intrinsics,
     /// The part model (metres).
     pub model: TriMeshData,
-    /// The samples, by index.
+    /// The samples, by index: the folder's own, then those of the datasets mixed in.
     pub samples: Vec<Sample>,
+    /// How many of the last samples come from datasets mixed in ([`PoseDataset::mix_in`]):
+    /// trained on, never held out.
+    pub mixed_in: usize,
 }
 
 /// An RGB image.
@@ -253,8 +256,75 @@ impl PoseDataset {
             k,
             model,
             samples,
+            mixed_in: 0,
         })
     }
+
+    /// The samples of the folder itself (the first ones; those after them were mixed in).
+    pub fn own(&self) -> usize {
+        self.samples.len() - self.mixed_in
+    }
+
+    /// Appends `other`'s samples as training images, after checking that it was taken with
+    /// the same camera and labels the same part in the same frame (its model's bounds agree
+    /// with this one's within 1 % of the part's size).
+    pub fn mix_in(&mut self, other: PoseDataset) -> Result<(), PoseError> {
+        let bad = |message: String| PoseError::BadFile {
+            path: other.dir.join("camera.txt"),
+            message,
+        };
+        let (a, b) = (self.k, other.k);
+        let near = |x: f64, y: f64| (x - y).abs() <= 1e-6 * x.abs().max(1.0);
+        if (a.width, a.height) != (b.width, b.height)
+            || !(near(a.fx, b.fx) && near(a.fy, b.fy) && near(a.cx, b.cx) && near(a.cy, b.cy))
+        {
+            return Err(bad(format!(
+                "a dataset mixed into the training must have the training set's camera: \
+                 {}×{} fx {} fy {} cx {} cy {} here, {}×{} fx {} fy {} cx {} cy {} in {}",
+                b.width,
+                b.height,
+                b.fx,
+                b.fy,
+                b.cx,
+                b.cy,
+                a.width,
+                a.height,
+                a.fx,
+                a.fy,
+                a.cx,
+                a.cy,
+                self.dir.display()
+            )));
+        }
+        let (lo, hi) = bounds(&self.model);
+        let (olo, ohi) = bounds(&other.model);
+        let size = (hi - lo).norm();
+        if (lo - olo).norm().max((hi - ohi).norm()) > 0.01 * size {
+            return Err(PoseError::BadFile {
+                path: other.dir.join("model.ply"),
+                message: format!(
+                    "not the training set's part, or not in its frame: its bounds are \
+                     [{:.4} {:.4} {:.4}]–[{:.4} {:.4} {:.4}] m, the training set's \
+                     [{:.4} {:.4} {:.4}]–[{:.4} {:.4} {:.4}] m",
+                    olo.x, olo.y, olo.z, ohi.x, ohi.y, ohi.z, lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+                ),
+            });
+        }
+        self.mixed_in += other.samples.len();
+        self.samples.extend(other.samples);
+        Ok(())
+    }
+}
+
+/// The corners of a mesh's axis-aligned bounds.
+fn bounds(m: &TriMeshData) -> (Point3<f64>, Point3<f64>) {
+    let mut lo = Point3::from([f64::INFINITY; 3]);
+    let mut hi = Point3::from([f64::NEG_INFINITY; 3]);
+    for v in &m.vertices {
+        lo = lo.inf(v);
+        hi = hi.sup(v);
+    }
+    (lo, hi)
 }
 
 /// A crop: the square `side` px wide with its top-left corner at (`left`, `top`) in continuous

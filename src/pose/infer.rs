@@ -647,6 +647,7 @@ mod tests {
                     bbox: Some([300, 200, 300 + sides(i) - 1, 200 + sides(i) - 1]),
                 })
                 .collect(),
+            mixed_in: 0,
         };
         let all: Vec<usize> = (0..100).collect();
         // A nut 0.12–0.30 m away (65–164 px, the 5th percentile 69): a view of 160 pixels or

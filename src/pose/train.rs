@@ -120,6 +120,14 @@ pub fn split(n: usize, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
     (idx, val)
 }
 
+/// The training and held-out images of `ds`: [`split`] over its own images, then every image
+/// mixed in from other datasets trained on, none held out.
+pub fn training_split(ds: &PoseDataset, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
+    let (mut train, val) = split(ds.own(), fraction, seed);
+    train.extend(ds.own()..ds.samples.len());
+    (train, val)
+}
+
 struct CpuBatch {
     input: Vec<f32>,
     mask: Vec<i64>,
@@ -157,7 +165,7 @@ pub fn train(
     }
     tch::manual_seed(cfg.seed as i64);
     let device = super::infer::pick_device();
-    let (train_idx, val_idx) = split(ds.samples.len(), cfg.val_fraction, cfg.seed);
+    let (train_idx, val_idx) = training_split(ds, cfg.val_fraction, cfg.seed);
     if train_idx.is_empty() {
         return Err(PoseError::Config(
             "no training images after the validation split".into(),

@@ -4,13 +4,13 @@
 
 use super::error::StageError;
 use super::progress::progress_bar;
-use crate::artefact::{Artefacts, manifest_sha, model_inputs_hash};
+use crate::artefact::{Artefacts, dataset_content_sha, manifest_sha, model_inputs_hash};
 use crate::pose::data::PoseDataset;
 use crate::pose::infer::{DatasetRef, device_name};
 use crate::pose::train::{EpochLog, TrainConfig, TrainObserver, save_model, train as train_net};
 use crate::record::{AtomicFile, RrdRecorder};
 use crate::scenario::{Scenario, TrainingConfig};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -147,6 +147,69 @@ fn train_config(
     })
 }
 
+/// The hash of what the model is made from: the dataset, the datasets mixed in, the training
+/// settings `tc`, the seed and the labels of a symmetric part (the train stage stamps it on the
+/// model; `ensure` retrains when it changes).
+pub(super) fn model_hash(
+    scenario: &Scenario,
+    tc: &TrainingConfig,
+    dataset: &Path,
+    mix_in: &[PathBuf],
+) -> Result<String, StageError> {
+    let turned = crate::pose::model::TurnedLabels::for_symmetry(
+        &crate::world::scenario_part(scenario)?.symmetry,
+    );
+    let mixed: Vec<String> = mix_in.iter().map(|d| dataset_content_sha(d)).collect();
+    Ok(model_inputs_hash(
+        &manifest_sha(dataset),
+        &mixed,
+        tc,
+        scenario.file.seed,
+        turned,
+    ))
+}
+
+/// The training images: the dataset in `dir` (its first `limit`), then those of the datasets
+/// of `training.mix_in`, which must have its camera and part.
+fn load_mixed(
+    scenario: &Scenario,
+    dir: &Path,
+    limit: Option<usize>,
+    mix_in: &[PathBuf],
+    progress: bool,
+) -> Result<PoseDataset, StageError> {
+    // Before the long load of the dataset: a folder that is not there.
+    if let Some(other) = mix_in.iter().find(|d| !d.join("rgb").is_dir()) {
+        return Err(StageError::Input(format!(
+            "{}: training.mix_in: {} is not a dataset in the clean-pvnet layout (no rgb/ folder)",
+            scenario.path.display(),
+            other.display()
+        )));
+    }
+    let mut ds = super::progress::load_dataset(dir, limit, progress)?;
+    for other in mix_in {
+        ds.mix_in(super::progress::load_dataset(other, None, progress)?)?;
+    }
+    Ok(ds)
+}
+
+/// The log line a training starts with: what it trains on, how, on what.
+fn log_start(ds: &PoseDataset, dir: &Path, cfg: &TrainConfig) {
+    tracing::info!(
+        "training on {} images of {}{} ({}×{} crops, {} epochs) on {}",
+        ds.own(),
+        dir.display(),
+        match ds.mixed_in {
+            0 => String::new(),
+            n => format!(" and {n} mixed in (training.mix_in)"),
+        },
+        cfg.input_size,
+        cfg.input_size,
+        cfg.epochs,
+        device_name(crate::pose::infer::pick_device())
+    );
+}
+
 /// The model folder to continue from: `out`, when asked to resume and it holds a model.
 fn resume_from<'a>(opts: &TrainOptions, out: &'a std::path::Path) -> Option<&'a std::path::Path> {
     let resume = (opts.resume && out.join(crate::pose::infer::MODEL_JSON).exists()).then_some(out);
@@ -181,20 +244,26 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         .out
         .clone()
         .unwrap_or_else(|| artefacts.model().to_path_buf());
-    let ds = super::progress::load_dataset(&ds_dir, opts.limit, opts.progress)?;
+    let ds = load_mixed(
+        scenario,
+        &ds_dir,
+        opts.limit,
+        artefacts.mix_in(),
+        opts.progress,
+    )?;
     let cfg = train_config(scenario, &tc, opts.epochs)?;
     let msha = manifest_sha(&ds_dir);
-    let hash = model_inputs_hash(
-        &msha,
+    let hash = model_hash(
+        scenario,
         &TrainingConfig {
             epochs: cfg.epochs,
             ..tc.clone()
         },
-        scenario.file.seed,
-        cfg.turned_labels,
-    );
-    let steps =
-        (ds.samples.len() as f64 * (1.0 - cfg.val_fraction)).ceil() as u64 / cfg.batch as u64 + 1;
+        &ds_dir,
+        artefacts.mix_in(),
+    )?;
+    let trained_on = ds.own() as f64 * (1.0 - cfg.val_fraction) + ds.mixed_in as f64;
+    let steps = trained_on.ceil() as u64 / cfg.batch as u64 + 1;
     let rrd_path = out.with_file_name("train.rrd");
     let rrd = (opts.write_rrd)
         .then(|| RrdRecorder::create(&rrd_path, "simrig_train"))
@@ -204,15 +273,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         step: 0,
         curves: Curves::default(),
     };
-    tracing::info!(
-        "training on {} images of {} ({}×{} crops, {} epochs) on {}",
-        ds.samples.len(),
-        ds_dir.display(),
-        cfg.input_size,
-        cfg.input_size,
-        cfg.epochs,
-        device_name(crate::pose::infer::pick_device())
-    );
+    log_start(&ds, &ds_dir, &cfg);
     let resume = resume_from(opts, &out);
     let checkpoints = crate::pose::train::Checkpoints {
         resume,

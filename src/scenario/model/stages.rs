@@ -169,6 +169,11 @@ pub struct TrainingConfig {
     /// Model folder relative to the scenario (default `recordings/<name>/model`).
     #[serde(default)]
     pub out: Option<PathBuf>,
+    /// Other datasets whose images join the training images and are never held out: folders
+    /// in the clean-pvnet layout, relative to the scenario, with the scenario's camera and part
+    /// (e.g. a few path-traced frames, `scripts/pathtrace-reference.sh`; default none).
+    #[serde(default)]
+    pub mix_in: Vec<PathBuf>,
 }
 impl Default for TrainingConfig {
     fn default() -> Self {
@@ -184,6 +189,7 @@ impl Default for TrainingConfig {
             threads: 0,
             dataset: None,
             out: None,
+            mix_in: Vec::new(),
         }
     }
 }
