@@ -69,7 +69,10 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 60                # 657 s on 2 cores (BENCHMARKS.md); 50 held out 91–93 % ADD-S, 60 95 %
+  epochs: 60                # 400 + 90 path-traced images an epoch: 1.27x the time of the 400 alone (BENCHMARKS.md)
+  mix_in:                   # path-traced frames (scripts/pathtrace-training.sh): trained on, never held out
+    - ../sim/parts/brass_bushing/pathtraced/table
+    - ../sim/parts/brass_bushing/pathtraced/white
 
 trials:
   count: 50

@@ -10,17 +10,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:?usage: scripts/pathtrace-reference.sh OUT_DIR [IMAGES] [SEED] [SAMPLES]}"
 IMAGES="${2:-50}"; SEED="${3:-101}"; SAMPLES="${4:-32}"
-VENV="${SIMRIG_BPY_VENV:-$HOME/.cache/simrig-bpy}"
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import bpy" 2>/dev/null; then
-  echo "installing bpy 5.0.1 (Blender as a Python module, ~1 GB) into $VENV" >&2
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q --disable-pip-version-check "bpy==5.0.1" >&2
-fi
+PY="$(scripts/bpy-venv.sh)"
 # The default scenario's camera (scenarios/brass_bushing.yaml) and part.
 K="--fx 900 --fy 900 --cx 319.5 --cy 239.5 --width 640 --height 480 --samples $SAMPLES"
 seed=$SEED
 for scene in white table; do
-  "$VENV/bin/python" scripts/pathtrace_reference.py sim/parts/brass_bushing/bushing.stl \
+  "$PY" scripts/pathtrace_reference.py sim/parts/brass_bushing/bushing.stl \
     "$OUT/cycles_$scene" "$scene" "$IMAGES" "$seed" $K 2>&1 \
     | grep --line-buffered -E "^[0-9]+/|^image|images in" >&2
   echo "$OUT/cycles_$scene"

@@ -447,7 +447,10 @@ fn a_dataset_to_mix_in_that_is_not_there_is_named_before_any_loading() {
     let scenario = common::scenario(
         dir.path(),
         "mix",
-        &[("training:\n", "training:\n  mix_in: [frames/nowhere]\n")],
+        &[(
+            "    - ../sim/parts/brass_bushing/pathtraced/white\n",
+            "    - frames/nowhere\n",
+        )],
     );
     // No dataset exists either: the mix-in folder is checked first.
     let (code, _, err) = common::simrig_on(dir.path(), "train", &scenario, &[]);

@@ -22,8 +22,11 @@ fn variant(dir: &std::path::Path, name: &str, part: &str, part_edit: &[(&str, &s
         assert!(text.contains(from), "part.yaml has no {from:?}");
         text = text.replacen(from, to, 1);
     }
+    // The part's files (its mesh); not the folders beside them (the path-traced frames).
     for entry in std::fs::read_dir(&part_dir).unwrap().flatten() {
-        std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
+        if entry.path().is_file() {
+            std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
+        }
     }
     std::fs::write(dir.join("part.yaml"), text).unwrap();
     let s = std::fs::read_to_string(root.join(format!("scenarios/{name}.yaml"))).unwrap();
