@@ -260,6 +260,40 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
         .map(|i| i["index"].as_u64().unwrap())
         .collect();
     assert_eq!(scored, (0..24).filter(|&i| i != 5).collect::<Vec<u64>>());
+    // A net trained with datasets mixed in: scoring one of them (the same folder, or the same
+    // images copied elsewhere) is named as trained on, in a warning and in the outputs.
+    let original = std::fs::read_to_string(model.join("model.json")).unwrap();
+    let mut info: serde_json::Value = serde_json::from_str(&original).unwrap();
+    info["mixed_in"] = serde_json::json!([
+        {"dir": off, "manifest_sha256": simrig::artefact::dataset_content_sha(&off)},
+        {"dir": "/gone", "manifest_sha256": simrig::artefact::dataset_content_sha(&hidden)},
+    ]);
+    std::fs::write(model.join("model.json"), info.to_string()).unwrap();
+    let copied = tmp.path().join("hidden_copy");
+    copy_dir(&hidden, &copied);
+    let (code, stdout, err) = gap_of(&[&off, &copied, &turned]);
+    assert_eq!(code, 0, "{err}");
+    for (name, trained) in [
+        ("labels_off", true),
+        ("hidden_copy", true),
+        ("labels_turned", false),
+    ] {
+        let named = stdout.contains(&format!("| {name} (trained on) | all |"));
+        assert_eq!(named, trained, "{name}: {stdout}");
+        assert_eq!(
+            err.contains(&format!("{name}: this net was trained on")),
+            trained,
+            "{err}"
+        );
+    }
+    let (code, _, err) = eval_on(Some(&off));
+    assert_eq!(code, 0, "{err}");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("eval/labels_off.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(json["mixed_into_training"], true);
+    std::fs::write(model.join("model.json"), original).unwrap();
     // Without a dataset: clap's one line; a folder that is not a dataset: one line naming it.
     let (code, _, err) = common::simrig(&["gap", scenario.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");

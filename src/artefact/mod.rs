@@ -408,14 +408,10 @@ pub fn manifest_sha(dir: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// What a dataset's content hashes to: its manifest's hash when it has one (simrig wrote it),
-/// or else the hash of every image, mask and pose and of its camera and model (another tool's
-/// dataset); empty when the folder is not a dataset.
+/// What a dataset's content hashes to: every image, mask and pose and its camera and model
+/// (not its manifest, which a copy with edited labels keeps); empty when the folder is not a
+/// dataset.
 pub fn dataset_content_sha(dir: &Path) -> String {
-    let m = manifest_sha(dir);
-    if !m.is_empty() {
-        return m;
-    }
     let Ok(n) = crate::dataset::pvnet::sample_count(dir) else {
         return String::new();
     };

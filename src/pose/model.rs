@@ -51,6 +51,11 @@ pub struct ModelInfo {
     /// 0.5.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detection_scale: Option<f64>,
+    /// The datasets whose images were mixed into the training (`training.mix_in`), each with
+    /// the hash of its content ([`crate::artefact::dataset_content_sha`]): `eval` and `gap`
+    /// name a dataset scored that is one of them. Absent: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mixed_in: Vec<DatasetRef>,
 }
 
 impl ModelInfo {
@@ -86,6 +91,7 @@ impl ModelInfo {
             inputs_hash: String::new(),
             turned_labels: None,
             detection_scale: None,
+            mixed_in: Vec::new(),
         }
     }
 
@@ -157,7 +163,8 @@ impl TurnedLabels {
 pub struct DatasetRef {
     /// Folder.
     pub dir: PathBuf,
-    /// SHA-256 of its `manifest.json` (empty when it has none).
+    /// SHA-256 of its `manifest.json` (empty when it has none); for a dataset mixed in, of
+    /// its content ([`crate::artefact::dataset_content_sha`]).
     pub manifest_sha256: String,
 }
 

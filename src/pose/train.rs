@@ -433,6 +433,7 @@ fn model_info(
         inputs_hash: inputs_hash.into(),
         turned_labels: cfg.turned_labels,
         detection_scale: Some(detection_scale),
+        mixed_in: Vec::new(),
     }
 }
 

@@ -173,7 +173,7 @@ pub fn eval(scenario: &Scenario, opts: &EvalOptions) -> Result<EvalOutcome, Stag
     let summary = summarise(&items, &times, ds.model.diameter());
     let json = serde_json::json!({
         "model": mdir, "dataset": ds_dir, "device": crate::pose::infer::device_name(device), "precision": est.precision().name(), "symmetry": match part.symmetry { Symmetry::None => "none", Symmetry::Continuous { .. } => "continuous", Symmetry::Discrete { .. } => "discrete" },
-        "summary": summary, "not_in_view": unseen, "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg, "keypoint_px": finite(i.keypoint_px)})).collect::<Vec<_>>(),
+        "summary": summary, "not_in_view": unseen, "mixed_into_training": mixed_into_training(&est, &ds_dir), "images": items.iter().map(|i| serde_json::json!({"index": i.index, "found": i.found, "add_m": finite(i.add), "add_s_m": finite(i.add_s), "proj_2d_px": finite(i.proj_2d), "translation_m": finite(i.translation), "rotation_rad": i.rotation, "mask_iou": i.mask_iou, "depth_error_m": finite(i.depth_error), "elevation_deg": i.elevation_deg, "keypoint_px": finite(i.keypoint_px)})).collect::<Vec<_>>(),
     });
     // The model's own dataset (its held-out split, or all of it): eval.json; another one:
     // eval/<name>.json, which leaves the held-out figures in place.
@@ -216,6 +216,30 @@ pub(super) fn in_view(
         );
     }
     (seen, unseen)
+}
+
+/// Whether the dataset at `dir` is one the model's training mixed in (the same folder, or the
+/// same content elsewhere): its figures are then not on images the net never saw, and a
+/// warning line says so.
+pub(super) fn mixed_into_training(est: &PvNetEstimator, dir: &std::path::Path) -> bool {
+    let mixed = &est.info.mixed_in;
+    if mixed.is_empty() {
+        return false;
+    }
+    let here = dir.canonicalize().ok();
+    let sha = crate::artefact::dataset_content_sha(dir);
+    let hit = mixed.iter().any(|m| {
+        (here.is_some() && m.dir.canonicalize().ok() == here)
+            || (!sha.is_empty() && m.manifest_sha256 == sha)
+    });
+    if hit {
+        tracing::warn!(
+            "{}: this net was trained on these images (training.mix_in): its figures on them \
+             are training figures, not a gap",
+            dir.display()
+        );
+    }
+    hit
 }
 
 /// The images to evaluate: the model's held-out split (or every image), at most `limit`.

@@ -143,10 +143,13 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
     let reference = rows.clone();
     for dir in &opts.datasets {
         let (items, diameter) = score(&mut est, &symmetry, dir, None, opts.limit, opts)?;
-        let name = dir.file_name().map_or_else(
+        let mut name = dir.file_name().map_or_else(
             || dir.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
         );
+        if super::eval::mixed_into_training(&est, dir) {
+            name.push_str(" (trained on)");
+        }
         for mut row in rows_of(&name, &items, diameter) {
             row.add_s_gap_pp = (reference.iter())
                 .find(|r| r.group == row.group)

@@ -193,6 +193,16 @@ fn load_mixed(
     Ok(ds)
 }
 
+/// What `model.json` says of the datasets mixed in: each folder and its content's hash.
+fn refs_of(mix_in: &[PathBuf]) -> Vec<DatasetRef> {
+    (mix_in.iter())
+        .map(|d| DatasetRef {
+            dir: d.clone(),
+            manifest_sha256: dataset_content_sha(d),
+        })
+        .collect()
+}
+
 /// The log line a training starts with: what it trains on, how, on what.
 fn log_start(ds: &PoseDataset, dir: &Path, cfg: &TrainConfig) {
     tracing::info!(
@@ -284,13 +294,13 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
         manifest_sha256: msha,
     };
     let interrupt = opts.interrupt.clone();
-    let trained = train_net(&ds, &cfg, dataset, hash, checkpoints, &mut obs, interrupt).map_err(
-        |e| match e {
+    let mut trained = train_net(&ds, &cfg, dataset, hash, checkpoints, &mut obs, interrupt)
+        .map_err(|e| match e {
             crate::pose::PoseError::Interrupted => StageError::Interrupted,
             e => StageError::Pose(e),
-        },
-    )?;
+        })?;
     obs.bar.finish_and_clear();
+    trained.estimator.info.mixed_in = refs_of(artefacts.mix_in());
     let dir = save_model(&trained.estimator, &out)?;
     let log = trained.log.clone();
     write_log(&out.with_file_name("train_log.json"), &log)?;
