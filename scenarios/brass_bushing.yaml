@@ -69,7 +69,7 @@ dataset:
 
 training:
   input_size: 128
-  epochs: 60                # 400 + 90 path-traced images an epoch: 1.27x the time of the 400 alone (BENCHMARKS.md)
+  epochs: 60                # 400 + 90 path-traced images an epoch: 1.22x the time of the 400 alone (BENCHMARKS.md)
   mix_in:                   # path-traced frames (scripts/pathtrace-training.sh): trained on, never held out
     - ../sim/parts/brass_bushing/pathtraced/table
     - ../sim/parts/brass_bushing/pathtraced/white
