@@ -296,8 +296,12 @@ impl PoseDataset {
                 self.dir.display()
             )));
         }
-        let (lo, hi) = bounds(&self.model);
-        let (olo, ohi) = bounds(&other.model);
+        let corners = |m: &TriMeshData| {
+            let (lo, hi) = m.bounds();
+            (Point3::from(lo), Point3::from(hi))
+        };
+        let (lo, hi) = corners(&self.model);
+        let (olo, ohi) = corners(&other.model);
         let size = (hi - lo).norm();
         if (lo - olo).norm().max((hi - ohi).norm()) > 0.01 * size {
             return Err(PoseError::BadFile {
@@ -314,17 +318,6 @@ impl PoseDataset {
         self.samples.extend(other.samples);
         Ok(())
     }
-}
-
-/// The corners of a mesh's axis-aligned bounds.
-fn bounds(m: &TriMeshData) -> (Point3<f64>, Point3<f64>) {
-    let mut lo = Point3::from([f64::INFINITY; 3]);
-    let mut hi = Point3::from([f64::NEG_INFINITY; 3]);
-    for v in &m.vertices {
-        lo = lo.inf(v);
-        hi = hi.sup(v);
-    }
-    (lo, hi)
 }
 
 /// A crop: the square `side` px wide with its top-left corner at (`left`, `top`) in continuous

@@ -3,7 +3,7 @@
 //! once on a fresh volume: one builds, the others wait and reuse).
 
 use super::error::StageError;
-use crate::artefact::{Artefacts, Freshness, dataset_inputs_hash};
+use crate::artefact::{Artefacts, Freshness, dataset_inputs_hash, manifest_sha};
 use crate::record::atomic::DirLock;
 use crate::scenario::{DatasetFormat, Perception, Scenario};
 use std::path::Path;
@@ -167,7 +167,9 @@ fn ensure_model(
     interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<bool, StageError> {
     let tc = super::training_config(scenario);
-    let want = super::train::model_hash(scenario, &tc, artefacts.dataset(), artefacts.mix_in())?;
+    let mixed_in = super::train::refs_of(artefacts.mix_in());
+    let want =
+        super::train::model_hash(scenario, &tc, &manifest_sha(artefacts.dataset()), &mixed_in)?;
     let freshness = artefacts.model_freshness(&want, tc.epochs);
     if freshness == Freshness::Current {
         return Ok(false);

@@ -147,21 +147,23 @@ fn train_config(
     })
 }
 
-/// The hash of what the model is made from: the dataset, the datasets mixed in, the training
-/// settings `tc`, the seed and the labels of a symmetric part (the train stage stamps it on the
-/// model; `ensure` retrains when it changes).
+/// The hash of what the model is made from: the dataset (its manifest's hash), the datasets
+/// mixed in ([`refs_of`]), the training settings `tc`, the seed and the labels of a symmetric
+/// part (the train stage stamps it on the model; `ensure` retrains when it changes).
 pub(super) fn model_hash(
     scenario: &Scenario,
     tc: &TrainingConfig,
-    dataset: &Path,
-    mix_in: &[PathBuf],
+    dataset_sha: &str,
+    mixed_in: &[DatasetRef],
 ) -> Result<String, StageError> {
     let turned = crate::pose::model::TurnedLabels::for_symmetry(
         &crate::world::scenario_part(scenario)?.symmetry,
     );
-    let mixed: Vec<String> = mix_in.iter().map(|d| dataset_content_sha(d)).collect();
+    let mixed: Vec<String> = (mixed_in.iter())
+        .map(|r| r.manifest_sha256.clone())
+        .collect();
     Ok(model_inputs_hash(
-        &manifest_sha(dataset),
+        dataset_sha,
         &mixed,
         tc,
         scenario.file.seed,
@@ -193,8 +195,9 @@ fn load_mixed(
     Ok(ds)
 }
 
-/// What `model.json` says of the datasets mixed in: each folder and its content's hash.
-fn refs_of(mix_in: &[PathBuf]) -> Vec<DatasetRef> {
+/// What `model.json` says of the datasets mixed in: each folder and its content's hash (read
+/// once: the model's hash and `model.json` both take it from here).
+pub(super) fn refs_of(mix_in: &[PathBuf]) -> Vec<DatasetRef> {
     (mix_in.iter())
         .map(|d| DatasetRef {
             dir: d.clone(),
@@ -263,14 +266,15 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
     )?;
     let cfg = train_config(scenario, &tc, opts.epochs)?;
     let msha = manifest_sha(&ds_dir);
+    let mixed_in = refs_of(artefacts.mix_in());
     let hash = model_hash(
         scenario,
         &TrainingConfig {
             epochs: cfg.epochs,
             ..tc.clone()
         },
-        &ds_dir,
-        artefacts.mix_in(),
+        &msha,
+        &mixed_in,
     )?;
     let trained_on = ds.own() as f64 * (1.0 - cfg.val_fraction) + ds.mixed_in as f64;
     let steps = trained_on.ceil() as u64 / cfg.batch as u64 + 1;
@@ -300,7 +304,7 @@ pub fn train(scenario: &Scenario, opts: &TrainOptions) -> Result<TrainOutcome, S
             e => StageError::Pose(e),
         })?;
     obs.bar.finish_and_clear();
-    trained.estimator.info.mixed_in = refs_of(artefacts.mix_in());
+    trained.estimator.info.mixed_in = mixed_in;
     let dir = save_model(&trained.estimator, &out)?;
     let log = trained.log.clone();
     write_log(&out.with_file_name("train_log.json"), &log)?;

@@ -171,7 +171,7 @@ pub struct TrainingConfig {
     pub out: Option<PathBuf>,
     /// Other datasets whose images join the training images and are never held out: folders
     /// in the clean-pvnet layout, relative to the scenario, with the scenario's camera and part
-    /// (e.g. a few path-traced frames, `scripts/pathtrace-reference.sh`; default none).
+    /// (e.g. a few path-traced frames, `scripts/pathtrace-training.sh`; default none).
     #[serde(default)]
     pub mix_in: Vec<PathBuf>,
 }
