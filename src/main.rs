@@ -293,6 +293,7 @@ fn main() -> ExitCode {
     };
     // The library reads no environment: its process-wide choices are made here, once.
     let env = |k: &str| std::env::var(k).ok();
+    simrig::settings::keep_freed_heap(env("GLIBC_TUNABLES").as_deref());
     match simrig::settings::Settings::from_env_values(
         env("SIMRIG_PRECISION").as_deref(),
         env("SIMRIG_JPEG").as_deref(),

@@ -63,6 +63,31 @@ impl Settings {
     }
 }
 
+/// Keeps the memory that libtorch frees in the process's heap instead of handing it back to the
+/// kernel at every free (glibc's default trims the heap top and maps large blocks afresh): a
+/// training step frees and allocates the same activations and gradients, and each return cost
+/// page faults on the next step (6x fewer minor faults, the weights byte for byte
+/// the same; BENCHMARKS.md). The heap stays at its peak, which a training run reaches anyway.
+/// Leaves glibc alone where the environment tunes it (`GLIBC_TUNABLES`); a no-op off glibc.
+pub fn keep_freed_heap(glibc_tunables: Option<&str>) {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if glibc_tunables.is_none_or(|t| !t.contains("glibc.malloc.")) {
+        unsafe extern "C" {
+            fn mallopt(param: std::ffi::c_int, value: std::ffi::c_int) -> std::ffi::c_int;
+        }
+        const M_TRIM_THRESHOLD: std::ffi::c_int = -1;
+        const M_MMAP_THRESHOLD: std::ffi::c_int = -3;
+        // SAFETY: mallopt only sets glibc's allocator parameters; called before any thread
+        // that allocates from libtorch exists. 32 MiB is the largest mmap threshold glibc takes.
+        unsafe {
+            mallopt(M_MMAP_THRESHOLD, 32 << 20);
+            mallopt(M_TRIM_THRESHOLD, i32::MAX);
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    let _ = glibc_tunables;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -467,7 +467,7 @@ pub fn model_inputs_hash(
     seed: u64,
     turned: Option<crate::pose::model::TurnedLabels>,
 ) -> String {
-    let mut settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed });
+    let mut settings = serde_json::json!({ "dataset": dataset_manifest_sha, "training": { "input_size": cfg.input_size, "epochs": cfg.epochs, "batch": cfg.batch, "lr": cfg.learning_rate.get(), "val_fraction": cfg.val_fraction.get(), "base_channels": cfg.base_channels, "keypoints": cfg.keypoints }, "seed": seed, "trainer": crate::pose::train::TRAINER_REVISION });
     // Only when there are any: a model trained without them keeps its hash.
     if !mix_in_shas.is_empty() {
         settings["mix_in"] = serde_json::json!(mix_in_shas);

@@ -70,6 +70,12 @@ impl Default for TrainConfig {
     }
 }
 
+/// What the trainer does beyond its settings, in the model's inputs hash: a change here makes
+/// other weights from the same inputs, so `ensure` retrains. 2: training in the NHWC layout
+/// (the same arithmetic in another order: weights equal to rounding at the first steps, a
+/// different net after thousands).
+pub const TRAINER_REVISION: u32 = 2;
+
 /// One line of the training log.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct EpochLog {
@@ -194,6 +200,7 @@ pub fn train(
         Some(dir) => resume_from(&mut est, dir, cfg, device)?,
         None => 0,
     };
+    set_channels_last(&est.vs, true);
     let mut run = Run {
         ds,
         cfg,
@@ -217,11 +224,35 @@ pub fn train(
         drop(rx);
         r
     })?;
+    set_channels_last(&est.vs, false);
     est.info.epochs = cfg.epochs;
     Ok(Trained {
         estimator: est,
         log: run.log,
     })
+}
+
+/// The same values with an NHWC memory layout (strides), shape unchanged.
+fn to_channels_last(t: &Tensor) -> Tensor {
+    t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
+}
+
+/// Gives the convolution weights of `vs` the NHWC layout (`on`) or the contiguous NCHW one:
+/// the values are the same, only the strides change. Training runs in NHWC (oneDNN's native
+/// layout on CPU: no reorder around each convolution, the channels-last kernels for batch norm
+/// and upsampling; 1.4x faster on 2 cores, BENCHMARKS.md); the estimator it returns, and
+/// every checkpoint ([`save_model`]), hold the usual NCHW tensors.
+fn set_channels_last(vs: &nn::VarStore, on: bool) {
+    for (_, mut v) in vs.variables() {
+        if v.dim() == 4 {
+            let data = if on {
+                to_channels_last(&v)
+            } else {
+                v.contiguous()
+            };
+            tch::no_grad(|| v.set_data(&data));
+        }
+    }
 }
 
 /// Loads the weights of the checkpoint in `dir` into `est`; the epoch to continue from.
@@ -360,15 +391,19 @@ impl Run<'_> {
     fn step(&self, est: &mut PvNetEstimator, opt: &mut nn::Optimizer, b: &CpuBatch) -> [f64; 3] {
         let (n, size, kcount) = (b.n as i64, self.cfg.input_size as i64, self.kps.len());
         let device = est.vs.device();
-        let x = Tensor::from_slice(&b.input)
-            .view([n, 3, size, size])
-            .to_device(device);
+        let x = to_channels_last(
+            &Tensor::from_slice(&b.input)
+                .view([n, 3, size, size])
+                .to_device(device),
+        );
         let m = Tensor::from_slice(&b.mask)
             .view([n, size, size])
             .to_device(device);
-        let v = Tensor::from_slice(&b.vectors)
-            .view([n, 2 * kcount as i64, size, size])
-            .to_device(device);
+        let v = to_channels_last(
+            &Tensor::from_slice(&b.vectors)
+                .view([n, 2 * kcount as i64, size, size])
+                .to_device(device),
+        );
         let (seg, vec) = est.net.forward(&x, true);
         let seg_loss = seg.cross_entropy_loss::<Tensor>(&m, None, Reduction::Mean, -100, 0.0);
         let w = m.unsqueeze(1).to_kind(Kind::Float);
@@ -471,8 +506,14 @@ pub fn save_model(est: &PvNetEstimator, dir: &Path) -> Result<PathBuf, PoseError
         std::fs::remove_dir_all(&partial).map_err(|e| io(&partial, e))?;
     }
     std::fs::create_dir_all(&partial).map_err(|e| io(&partial, e))?;
-    est.vs
-        .save(partial.join(WEIGHTS))
+    // Contiguous copies: a checkpoint taken while training holds the NHWC layout.
+    let vars: Vec<(String, Tensor)> = est
+        .vs
+        .variables()
+        .into_iter()
+        .map(|(k, v)| (k, v.contiguous()))
+        .collect();
+    Tensor::write_safetensors(&vars, partial.join(WEIGHTS))
         .map_err(|e| PoseError::Torch(e.to_string()))?;
     let json =
         serde_json::to_string_pretty(&est.info).map_err(|e| PoseError::Torch(e.to_string()))?;
