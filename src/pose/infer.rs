@@ -88,7 +88,7 @@ impl Precision {
 }
 
 /// The same values with an NHWC memory layout (strides), shape unchanged.
-fn channels_last(t: &Tensor) -> Tensor {
+pub(super) fn channels_last(t: &Tensor) -> Tensor {
     t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
 }
 

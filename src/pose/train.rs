@@ -4,6 +4,7 @@
 
 use super::PoseError;
 use super::data::{PoseDataset, training_example};
+use super::infer::channels_last;
 use super::infer::{
     ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS,
 };
@@ -232,11 +233,6 @@ pub fn train(
     })
 }
 
-/// The same values with an NHWC memory layout (strides), shape unchanged.
-fn to_channels_last(t: &Tensor) -> Tensor {
-    t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
-}
-
 /// Gives the convolution weights of `vs` the NHWC layout (`on`) or the contiguous NCHW one:
 /// the values are the same, only the strides change. Training runs in NHWC (oneDNN's native
 /// layout on CPU: no reorder around each convolution, the channels-last kernels for batch norm
@@ -246,7 +242,7 @@ fn set_channels_last(vs: &nn::VarStore, on: bool) {
     for (_, mut v) in vs.variables() {
         if v.dim() == 4 {
             let data = if on {
-                to_channels_last(&v)
+                channels_last(&v)
             } else {
                 v.contiguous()
             };
@@ -391,7 +387,7 @@ impl Run<'_> {
     fn step(&self, est: &mut PvNetEstimator, opt: &mut nn::Optimizer, b: &CpuBatch) -> [f64; 3] {
         let (n, size, kcount) = (b.n as i64, self.cfg.input_size as i64, self.kps.len());
         let device = est.vs.device();
-        let x = to_channels_last(
+        let x = channels_last(
             &Tensor::from_slice(&b.input)
                 .view([n, 3, size, size])
                 .to_device(device),
@@ -399,7 +395,7 @@ impl Run<'_> {
         let m = Tensor::from_slice(&b.mask)
             .view([n, size, size])
             .to_device(device);
-        let v = to_channels_last(
+        let v = channels_last(
             &Tensor::from_slice(&b.vectors)
                 .view([n, 2 * kcount as i64, size, size])
                 .to_device(device),
