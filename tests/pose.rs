@@ -185,6 +185,51 @@ fn small_dataset(dir: &Path, images: usize) -> std::path::PathBuf {
 }
 
 #[test]
+fn a_checkpoint_taken_while_training_reloads_and_training_continues_from_it() -> anyhow::Result<()>
+{
+    // The weights train in the NHWC layout; a checkpoint must still be a loadable model.
+    let tmp = tempfile::tempdir()?;
+    let ds_dir = small_dataset(tmp.path(), 16);
+    let ds = PoseDataset::load(&ds_dir, None, &|_, _| {})?;
+    let cfg = TrainConfig {
+        epochs: 3,
+        val_fraction: 0.25,
+        val_every: 1,
+        val_images: 2,
+        seed: 5,
+        ..TrainConfig::default()
+    };
+    let dataset = DatasetRef {
+        dir: ds_dir.clone(),
+        manifest_sha256: String::new(),
+    };
+    let ckpt = tmp.path().join("ckpt");
+    let save = simrig::pose::train::Checkpoints {
+        resume: None,
+        save_to: Some(&ckpt),
+    };
+    let full = train(&ds, &cfg, dataset.clone(), "h".into(), save, &mut (), None)?;
+    assert_eq!(full.log.len(), 3);
+    // The last checkpoint is the one after epoch 2 (the last epoch's model is the caller's).
+    let mut back = PvNetEstimator::load(&ckpt, tch::Device::Cpu)?;
+    assert_eq!(back.info.epochs, 2);
+    let img = ds.image(0);
+    let _ = back.estimate(&img, &ds.k);
+    let resume = simrig::pose::train::Checkpoints {
+        resume: Some(&ckpt),
+        save_to: None,
+    };
+    let resumed = train(&ds, &cfg, dataset, "h".into(), resume, &mut (), None)?;
+    let epochs: Vec<usize> = resumed.log.iter().map(|l| l.epoch).collect();
+    assert_eq!(
+        epochs,
+        [3],
+        "only the epoch after the checkpoint is trained"
+    );
+    Ok(())
+}
+
+#[test]
 fn training_lowers_the_loss_and_a_saved_model_reloads_identically() -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let ds_dir = small_dataset(tmp.path(), 48);
