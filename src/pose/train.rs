@@ -4,9 +4,9 @@
 
 use super::PoseError;
 use super::data::{PoseDataset, training_example};
-use super::infer::channels_last;
 use super::infer::{
     ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS,
+    channels_last,
 };
 use super::keypoints::pvnet_keypoints;
 use super::metrics::{ADD_THRESHOLD, add_s, model_points};
