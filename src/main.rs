@@ -640,6 +640,11 @@ fn cmd_eval(cli: &Cli, args: &EvalArgs) -> anyhow::Result<ExitCode> {
         ("mean mask IoU", m.mean_mask_iou),
     ] {
         println!("{:<28} {:>9.1}%", name, 100.0 * v);
+        if name.starts_with("ADD(-S)") {
+            let [lo, hi] = m.add_or_add_s_ci95;
+            let ci = format!("{:.1}–{:.1}%", 100.0 * lo, 100.0 * hi);
+            println!("{:<28} {:>10}", "  95% interval (Wilson)", ci);
+        }
     }
     println!(
         "{:<28} {:>10.2}",

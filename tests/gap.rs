@@ -159,6 +159,22 @@ fn the_gap_check_scores_other_datasets_beside_the_held_out_split() {
     let want = -100.0 * held["summary"]["add_s_accuracy"].as_f64().unwrap();
     assert!((moved["add_s_gap_pp"].as_f64().unwrap() - want).abs() < 1e-9);
     assert!(held["add_s_gap_pp"].is_null());
+    // The gap's 95 % interval holds the point gap; none of 24 placed against most of the
+    // held-out split is a gap these counts tell from chance (the interval is below 0). Each
+    // rate's interval holds the rate.
+    let ci: Vec<f64> = (moved["add_s_gap_ci95_pp"].as_array().unwrap().iter())
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(ci[0] <= want && want <= ci[1], "{ci:?} {want}");
+    if want < -50.0 {
+        assert!(ci[1] < 0.0, "{ci:?} {want}");
+    }
+    for r in [held, moved] {
+        let (m, ci) = (&r["summary"], &r["summary"]["add_s_ci95"]);
+        let rate = m["add_s_accuracy"].as_f64().unwrap();
+        let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+        assert!(0.0 <= lo && lo <= rate && rate <= hi && hi <= 1.0, "{r}");
+    }
     // The elevation bins split the images: their counts add up to all of them.
     let binned: u64 = (rows.iter())
         .filter(|r| r["dataset"] == "labels_off" && r["group"] != "all")

@@ -68,6 +68,22 @@ pub(super) fn upper_tail(k: usize, n: usize, p: f64) -> f64 {
         .min(1.0)
 }
 
+/// The two-sided interval of the difference p₁ − p₂ of two rates, k₁ of n₁ and k₂ of n₂, from
+/// their Wilson intervals at normal quantile z (Newcombe 1998, method 10, the hybrid score
+/// interval): unlike the normal approximation it stays inside [−1, 1] and keeps its coverage
+/// for rates near 1 and a few dozen images. A gap whose interval holds 0 is not told apart from
+/// chance at these counts.
+pub fn newcombe_difference(k1: usize, n1: usize, k2: usize, n2: usize, z: f64) -> [f64; 2] {
+    let rate = |k: usize, n: usize| if n == 0 { 0.5 } else { k as f64 / n as f64 };
+    let (p1, p2) = (rate(k1, n1), rate(k2, n2));
+    let ([l1, u1], [l2, u2]) = (super::wilson(k1, n1, z), super::wilson(k2, n2, z));
+    let d = p1 - p2;
+    [
+        d - ((p1 - l1).powi(2) + (u2 - p2).powi(2)).sqrt(),
+        d + ((u1 - p1).powi(2) + (p2 - l2).powi(2)).sqrt(),
+    ]
+}
+
 /// The one-sided Clopper–Pearson bounds of k successes in n trials at `confidence`: the
 /// lower bound p with P(X ≥ k | p) = 1 − confidence, the upper bound p with
 /// P(X ≤ k | p) = 1 − confidence (each by bisection to 1e-12).
@@ -253,5 +269,29 @@ mod tests {
         let [lo50, _] = clopper_pearson(45, 50, 0.95);
         let [lo500, _] = clopper_pearson(450, 500, 0.95);
         assert!(lo500 > lo50);
+    }
+
+    #[test]
+    fn newcombes_difference_interval_matches_the_paper_and_brackets_the_difference() {
+        let z = super::super::normal_quantile(0.975);
+        // Newcombe (1998), Table II, example (a): 56/70 − 48/80 = 0.2000, method 10:
+        // 0.0524 to 0.3339.
+        let [lo, hi] = newcombe_difference(56, 70, 48, 80, z);
+        assert!(
+            (lo - 0.0524).abs() < 5e-4 && (hi - 0.3339).abs() < 5e-4,
+            "{lo} {hi}"
+        );
+        // At the boundary, 10/10 − 0/10: the interval ends at 1 and reaches below it by the
+        // two Wilson intervals' inner halves (each 0.2775 wide) in quadrature.
+        let [lo, hi] = newcombe_difference(10, 10, 0, 10, z);
+        let w = 1.0 - super::super::wilson(10, 10, z)[0];
+        assert!((lo - (1.0 - w * 2f64.sqrt())).abs() < 1e-12 && (hi - 1.0).abs() < 1e-12);
+        assert!((w - 0.2775).abs() < 5e-4, "{w}");
+        // One image of 40 against one of 100 is not a gap these counts can tell.
+        let [lo, hi] = newcombe_difference(35, 40, 94, 100, z);
+        assert!(lo < 0.0 && hi > 0.0, "{lo} {hi}");
+        // The same rates at 100 times the counts are.
+        let [lo, hi] = newcombe_difference(3500, 4000, 9400, 10000, z);
+        assert!(lo < hi && hi < 0.0, "{lo} {hi}");
     }
 }

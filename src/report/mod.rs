@@ -10,7 +10,7 @@ mod sequential;
 mod tracking;
 
 pub use compare::{Comparison, MetricChange, compare};
-pub use gate::{Criterion, Gate, clopper_pearson, gate};
+pub use gate::{Criterion, Gate, clopper_pearson, gate, newcombe_difference};
 pub use markdown::summary_markdown;
 pub use sequential::{SequentialGate, SequentialStop};
 pub use tracking::TrackingSummary;

@@ -425,12 +425,15 @@ fn draw_cycle_time(area: &Area, d: &PlotData) -> DrawResult<()> {
     Ok(())
 }
 
-/// Bars per group, one series per colour (a missing value draws no bar), as a PNG: the gap
-/// check's accuracy per camera elevation for each dataset.
+/// A bar's height and the ends of its whisker (an interval), in the chart's units.
+pub type Bar = (f64, [f64; 2]);
+
+/// Bars per group, one series per colour (a missing value draws no bar), each with a whisker
+/// over its interval, as a PNG: the gap check's accuracy per camera elevation for each dataset.
 pub fn grouped_bars_png(
     title: &str,
     groups: &[String],
-    series: &[(String, Vec<Option<f64>>)],
+    series: &[(String, Vec<Option<Bar>>)],
     y_desc: &str,
 ) -> DrawResult<Vec<u8>> {
     register_font();
@@ -470,7 +473,7 @@ pub fn grouped_bars_png(
             let x0 = |g: usize| g as f64 + 0.1 + k as f64 * width;
             chart
                 .draw_series((values.iter().enumerate()).filter_map(|(g, v)| {
-                    v.map(|v| {
+                    v.map(|(v, _)| {
                         Rectangle::new(
                             [(x0(g), 0.0), (x0(g) + width * 0.9, v)],
                             c.mix(0.85).filled(),
@@ -479,6 +482,20 @@ pub fn grouped_bars_png(
                 }))?
                 .label(name.clone())
                 .legend(move |(x, y)| Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], c.filled()));
+            let whiskers = (values.iter().enumerate()).filter_map(|(g, v)| {
+                let (_, [lo, hi]) = (*v)?;
+                let (mid, cap) = (x0(g) + width * 0.45, width * 0.2);
+                Some([
+                    vec![(mid, lo), (mid, hi)],
+                    vec![(mid - cap, lo), (mid + cap, lo)],
+                    vec![(mid - cap, hi), (mid + cap, hi)],
+                ])
+            });
+            chart.draw_series(
+                whiskers
+                    .flatten()
+                    .map(|line| PathElement::new(line, BLACK.stroke_width(1))),
+            )?;
         }
         legend(&mut chart)
     })

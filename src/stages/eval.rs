@@ -49,6 +49,11 @@ pub struct EvalSummary {
     /// ADD(-S) < 10 % of the diameter, the convention of PVNet's and BOP's tables: ADD-S for
     /// a part with a symmetry, ADD for one without.
     pub add_or_add_s_accuracy: f64,
+    /// The two-sided 95 % Wilson interval of `add_or_add_s_accuracy` over this many images:
+    /// what the rate could be, so that a point or two is not read as a change.
+    pub add_or_add_s_ci95: [f64; 2],
+    /// The same interval for `add_s_accuracy`.
+    pub add_s_ci95: [f64; 2],
     /// Mean 2D projection error < 5 px.
     pub proj_2d_accuracy: f64,
     /// Translation < 5 cm and rotation (modulo symmetry) < 5°.
@@ -367,14 +372,21 @@ pub(super) fn summarise(
     let n = items.len().max(1) as f64;
     let frac = |f: &dyn Fn(&EvalItem) -> bool| items.iter().filter(|i| f(i)).count() as f64 / n;
     let nt = times.len().max(1) as f64;
+    let ci95 = |rate: f64| {
+        let k = (rate * items.len() as f64).round() as usize;
+        crate::report::wilson(k, items.len(), crate::report::normal_quantile(0.975))
+    };
+    let add_s_accuracy = frac(&|i| i.add_s < ADD_THRESHOLD * diameter);
+    let add_or_add_s_accuracy =
+        frac(&|i| (if i.symmetric { i.add_s } else { i.add }) < ADD_THRESHOLD * diameter);
     EvalSummary {
         images: items.len(),
         not_found: items.iter().filter(|i| !i.found).count(),
         add_accuracy: frac(&|i| i.add < ADD_THRESHOLD * diameter),
-        add_s_accuracy: frac(&|i| i.add_s < ADD_THRESHOLD * diameter),
-        add_or_add_s_accuracy: frac(&|i| {
-            (if i.symmetric { i.add_s } else { i.add }) < ADD_THRESHOLD * diameter
-        }),
+        add_s_accuracy,
+        add_or_add_s_accuracy,
+        add_or_add_s_ci95: ci95(add_or_add_s_accuracy),
+        add_s_ci95: ci95(add_s_accuracy),
         proj_2d_accuracy: frac(&|i| i.proj_2d < 5.0),
         cm5_deg5_accuracy: frac(&|i| i.translation < 0.05 && i.rotation < 5f64.to_radians()),
         mean_mask_iou: items.iter().map(|i| i.mask_iou).sum::<f64>() / n,
@@ -419,6 +431,26 @@ mod tests {
             keypoint_px: 2.0,
             symmetric,
         }
+    }
+
+    #[test]
+    fn the_accuracy_carries_its_95_percent_interval_which_narrows_with_more_images() {
+        let d = 0.022;
+        let of = |placed: usize, n: usize| {
+            let items: Vec<EvalItem> = (0..n)
+                .map(|i| item(0.0, if i < placed { 0.001 } else { 0.01 }, true))
+                .collect();
+            summarise(&items, &[], d)
+        };
+        let (few, many) = (of(35, 40), of(3500, 4000));
+        assert_eq!(few.add_or_add_s_accuracy, 0.875);
+        for m in [&few, &many] {
+            let [lo, hi] = m.add_or_add_s_ci95;
+            assert!(lo < 0.875 && 0.875 < hi, "{m:?}");
+            assert_eq!(m.add_s_ci95, m.add_or_add_s_ci95);
+        }
+        // 35 of 40 cannot tell 87.5 % from 90 %; 3500 of 4000 can.
+        assert!(few.add_or_add_s_ci95[1] > 0.9 && many.add_or_add_s_ci95[1] < 0.9);
     }
 
     #[test]

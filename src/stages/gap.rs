@@ -47,6 +47,10 @@ pub struct GapRow {
     /// ADD-S accuracy minus the held-out split's in the same group (percentage points;
     /// none for the held-out rows or where the held-out split has no image in the group).
     pub add_s_gap_pp: Option<f64>,
+    /// The 95 % interval of that gap (Newcombe's hybrid score interval of the difference of
+    /// two rates, [`crate::report::newcombe_difference`]), in percentage points: a gap whose
+    /// interval holds 0 is within what these counts of images can tell.
+    pub add_s_gap_ci95_pp: Option<[f64; 2]>,
 }
 
 /// What the gap check wrote.
@@ -78,6 +82,7 @@ fn rows_of(name: &str, items: &[EvalItem], diameter: f64) -> Vec<GapRow> {
             group: group_name(bin),
             summary: summarise(&chosen, &[], diameter),
             add_s_gap_pp: None,
+            add_s_gap_ci95_pp: None,
         })
     })
     .collect()
@@ -151,9 +156,11 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
             name.push_str(" (trained on)");
         }
         for mut row in rows_of(&name, &items, diameter) {
-            row.add_s_gap_pp = (reference.iter())
-                .find(|r| r.group == row.group)
-                .map(|r| 100.0 * (row.summary.add_s_accuracy - r.summary.add_s_accuracy));
+            if let Some(r) = reference.iter().find(|r| r.group == row.group) {
+                let (a, b) = (&row.summary, &r.summary);
+                row.add_s_gap_pp = Some(100.0 * (a.add_s_accuracy - b.add_s_accuracy));
+                row.add_s_gap_ci95_pp = Some(gap_interval_pp(a, b));
+            }
             rows.push(row);
         }
     }
@@ -173,26 +180,44 @@ pub fn gap(scenario: &Scenario, opts: &GapOptions) -> Result<GapOutcome, StageEr
     Ok(GapOutcome { rows, files })
 }
 
+/// The 95 % interval of `a`'s ADD-S accuracy minus `b`'s, in percentage points.
+fn gap_interval_pp(a: &EvalSummary, b: &EvalSummary) -> [f64; 2] {
+    let k = |m: &EvalSummary| (m.add_s_accuracy * m.images as f64).round() as usize;
+    let z = crate::report::normal_quantile(0.975);
+    let [lo, hi] = crate::report::newcombe_difference(k(a), a.images, k(b), b.images, z);
+    [100.0 * lo, 100.0 * hi]
+}
+
 /// The table as Markdown.
 pub fn markdown(rows: &[GapRow]) -> String {
     let mut s = String::from(
-        "| images | group | n | ADD-S | ADD | 2D < 5 px | mask IoU | not found | ADD-S gap |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| images | group | n | ADD-S (95 % interval) | ADD | 2D < 5 px | mask IoU | not found | ADD-S gap (95 % interval) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let m = &r.summary;
-        let gap = r.add_s_gap_pp.map_or("".into(), |g| format!("{g:+.1} pp"));
+        let gap = match (r.add_s_gap_pp, r.add_s_gap_ci95_pp) {
+            (Some(g), Some([lo, hi])) => format!("{g:+.1} pp ({lo:+.1} to {hi:+.1})"),
+            _ => String::new(),
+        };
+        let [lo, hi] = m.add_s_ci95;
         s.push_str(&format!(
-            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.2} | {} | {gap} |\n",
+            "| {} | {} | {} | {:.1} % ({:.1}–{:.1}) | {:.1} % | {:.1} % | {:.2} | {} | {gap} |\n",
             r.dataset,
             r.group,
             m.images,
             100.0 * m.add_s_accuracy,
+            100.0 * lo,
+            100.0 * hi,
             100.0 * m.add_accuracy,
             100.0 * m.proj_2d_accuracy,
             m.mean_mask_iou,
             m.not_found
         ));
     }
+    s.push_str(
+        "\nIntervals: Wilson's for a rate, Newcombe's hybrid score interval for a gap; a gap whose \
+         interval holds 0 is within what these numbers of images can tell.\n",
+    );
     s
 }
 
@@ -213,20 +238,23 @@ fn write(dir: &Path, model: &Path, rows: &[GapRow]) -> Result<Vec<PathBuf>, Stag
             names.push(r.dataset.clone());
         }
     }
-    let series: Vec<(String, Vec<Option<f64>>)> = (names.iter())
+    let series: Vec<(String, Vec<Option<crate::report::plots::Bar>>)> = (names.iter())
         .map(|n| {
             let values = (groups.iter())
                 .map(|g| {
                     rows.iter()
                         .find(|r| &r.dataset == n && &r.group == g)
-                        .map(|r| 100.0 * r.summary.add_s_accuracy)
+                        .map(|r| {
+                            let [lo, hi] = r.summary.add_s_ci95;
+                            (100.0 * r.summary.add_s_accuracy, [100.0 * lo, 100.0 * hi])
+                        })
                 })
                 .collect();
             (n.clone(), values)
         })
         .collect();
     let png = crate::report::plots::grouped_bars_png(
-        "ADD-S < 10 % of the diameter, by camera elevation",
+        "ADD-S < 10 % of the diameter, by camera elevation (bars: 95 % intervals)",
         &groups,
         &series,
         "ADD-S accuracy (%)",
