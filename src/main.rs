@@ -62,14 +62,15 @@ enum Command {
         after_help = "Examples:\n  simrig train scenarios/brass_bushing.yaml\n  simrig train scenarios/brass_bushing.yaml --epochs 5 --limit 100\n  simrig train scenarios/brass_bushing.yaml --dataset /data/clean-pvnet/custom --resume\n\nView the loss curves: rerun recordings/<scenario>/train.rrd"
     )]
     Train(TrainArgs),
-    /// Pose metrics of the trained net on its held-out split: ADD, ADD-S, 2D projection, 5 cm 5°, mask IoU, timing.
+    /// Pose metrics of the trained net on its held-out split: ADD, ADD-S (with its 95 % interval), 2D projection, 5 cm 5°, mask IoU, timing.
     #[command(
         after_help = "Examples:\n  simrig eval scenarios/brass_bushing.yaml\n  simrig eval scenarios/brass_bushing.yaml --model /tmp/model --limit 20\n  simrig eval scenarios/brass_bushing.yaml --dataset /tmp/unseen --all-images   # a dataset the net never saw"
     )]
     Eval(EvalArgs),
     /// The synthetic-to-real gap: the pose net on other datasets (another renderer's, a path
     /// tracer's, real photos labelled elsewhere) beside its own held-out split, per camera
-    /// elevation; writes recordings/<scenario>/gap/{gap.json, gap.md, gap.png}.
+    /// elevation, each rate and each gap with its 95 % interval; writes
+    /// recordings/<scenario>/gap/{gap.json, gap.md, gap.png}.
     #[command(
         after_help = "Examples:\n  simrig gap scenarios/brass_bushing.yaml --dataset /data/cycles_white --dataset /data/cycles_table\n  simrig gap scenarios/brass_bushing.yaml --dataset /data/cell_photos --limit 50\n\nA path-traced reference set of the default part: scripts/pathtrace-reference.sh (Blender Cycles)"
     )]
