@@ -430,8 +430,9 @@ pub fn dataset_content_sha(dir: &Path) -> String {
 
 /// The renderer's revision, in the dataset's hash: a dataset drawn by an older renderer is
 /// stale (2: the key light's shadow and the part's contact shadow; 3: the floor mirrored in
-/// the metal, a sky, soft shadows, tone curves, and the randomisation over them).
-pub const RENDERER_REVISION: u32 = 3;
+/// the metal, a sky, soft shadows, tone curves, and the randomisation over them; 4: the lens
+/// blur in linear light).
+pub const RENDERER_REVISION: u32 = 4;
 
 /// The hash of what a dataset is made from: the dataset and camera sections, the part files,
 /// the seed and the simrig version (`simrig run` re-renders when it changes).

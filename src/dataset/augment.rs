@@ -1,7 +1,12 @@
 //! Image augmentation applied to rendered frames: a separable Gaussian blur (defocus, motion)
 //! and seeded per-channel sensor noise. Pure functions on RGB8 buffers, no IO.
 
-/// Separable Gaussian blur of an RGB8 image in place.
+/// Separable Gaussian blur of an sRGB8 image in place, in linear light: a lens spreads light,
+/// not the encoded values. Blurring the encoded values instead darkens a bright edge's rim and
+/// moves its half-way point towards the bright side; a path tracer's pixel filter (and a
+/// camera's optics, before its tone curve) move it towards the dark side. A net taught on the
+/// former drew a bright part's outline on a path tracer's white floor about half a pixel too
+/// wide, which puts a part seen from above ~3 % too near (BENCHMARKS.md).
 pub fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
     let r = (3.0 * sigma).ceil() as isize;
     let kernel: Vec<f32> = (-r..=r)
@@ -9,14 +14,50 @@ pub fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
         .collect();
     let norm: f32 = kernel.iter().sum();
     let kernel: Vec<f32> = kernel.iter().map(|w| w / norm).collect();
-    let src: Vec<f32> = rgb.iter().map(|&v| v as f32).collect();
+    let (decode, encode) = srgb_tables();
+    let src: Vec<f32> = rgb.iter().map(|&v| decode[v as usize]).collect();
     let mut tmp = vec![0f32; rgb.len()];
     let mut out = vec![0f32; rgb.len()];
     blur_pass(&src, &mut tmp, width, height, &kernel, true);
     blur_pass(&tmp, &mut out, width, height, &kernel, false);
+    let top = (encode.len() - 1) as f32;
     for (d, v) in rgb.iter_mut().zip(&out) {
-        *d = v.round().clamp(0.0, 255.0) as u8;
+        *d = encode[(v.clamp(0.0, 1.0) * top).round() as usize];
     }
+}
+
+/// Entries of the linear → sRGB8 table: fine enough that every byte decodes and encodes back
+/// to itself (the darkest steps are 1/3295 apart in linear light).
+const ENCODE_STEPS: usize = 1 << 14;
+
+/// The sRGB transfer function's tables (IEC 61966-2-1): each byte's linear value, and the
+/// nearest byte of each of [`ENCODE_STEPS`] even steps of linear light over [0, 1].
+fn srgb_tables() -> &'static ([f32; 256], Vec<u8>) {
+    static TABLES: std::sync::OnceLock<([f32; 256], Vec<u8>)> = std::sync::OnceLock::new();
+    TABLES.get_or_init(|| {
+        let to_linear = |e: f64| {
+            if e <= 0.04045 {
+                e / 12.92
+            } else {
+                ((e + 0.055) / 1.055).powf(2.4)
+            }
+        };
+        let to_encoded = |l: f64| {
+            if l <= 0.003_130_8 {
+                12.92 * l
+            } else {
+                1.055 * l.powf(1.0 / 2.4) - 0.055
+            }
+        };
+        let decode = std::array::from_fn(|v| to_linear(v as f64 / 255.0) as f32);
+        let encode = (0..ENCODE_STEPS)
+            .map(|i| {
+                let l = i as f64 / (ENCODE_STEPS - 1) as f64;
+                (to_encoded(l) * 255.0).round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        (decode, encode)
+    })
 }
 
 /// One 1-D pass of a normalised kernel along x (`horizontal`) or y, clamping at the edges.
@@ -147,6 +188,44 @@ mod tests {
         add_sensor_noise(&mut c, 2.0, 8);
         assert_eq!(a, b, "same seed, same noise");
         assert_ne!(a, c, "another seed, other noise");
+    }
+
+    #[test]
+    fn the_blur_keeps_flat_colours_and_spreads_light_so_a_bright_edge_grows() {
+        // Every byte survives the trip into linear light and back: a flat image is unchanged.
+        let (w, h) = (16usize, 16usize);
+        for v in 0..=255u8 {
+            let mut flat = vec![v; w * h * 3];
+            gaussian_blur(&mut flat, w, h, 0.8);
+            assert!(flat.iter().all(|&x| x == v), "{v}");
+        }
+        // A white half-plane on black, blurred: the pixels either side of the edge share its
+        // light, and in sRGB encoding both are brighter than a blur of the bytes makes them
+        // (whose two values add up to 255): the bright side grows. Half the light encodes as
+        // 188, not 128.
+        let mut img = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                if 2 * x + 1 > w {
+                    img[(y * w + x) * 3..(y * w + x) * 3 + 3].fill(255);
+                }
+            }
+        }
+        gaussian_blur(&mut img, w, h, 1.0);
+        let at = |x: usize| img[(8 * w + x) * 3] as i32;
+        let (dark_side, bright_side) = (at(w / 2 - 1), at(w / 2));
+        // Linear light is symmetric about the edge: l(dark side) + l(bright side) = 1.
+        let lin = |b: i32| srgb_tables().0[b as usize];
+        assert!(
+            (lin(dark_side) + lin(bright_side) - 1.0).abs() < 0.01,
+            "{dark_side} {bright_side}"
+        );
+        assert!(
+            dark_side > 128 - 40 && dark_side + bright_side > 255 + 40,
+            "{dark_side} {bright_side}"
+        );
+        let encode = &srgb_tables().1;
+        assert_eq!(encode[encode.len() / 2], 188);
     }
 
     #[test]
