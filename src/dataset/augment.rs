@@ -6,7 +6,7 @@
 /// moves its half-way point towards the bright side; a path tracer's pixel filter (and a
 /// camera's optics, before its tone curve) move it towards the dark side. A net taught on the
 /// former drew a bright part's outline on a path tracer's white floor about half a pixel too
-/// wide, which puts a part seen from above ~3 % too near (BENCHMARKS.md).
+/// wide, which puts a part seen from above ~2 % too near (BENCHMARKS.md).
 pub fn gaussian_blur(rgb: &mut [u8], width: usize, height: usize, sigma: f64) {
     let r = (3.0 * sigma).ceil() as isize;
     let kernel: Vec<f32> = (-r..=r)
