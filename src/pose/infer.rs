@@ -92,6 +92,25 @@ pub(super) fn channels_last(t: &Tensor) -> Tensor {
     t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
 }
 
+/// Gives the convolution weights of `vs` the NHWC layout (`on`) or the contiguous NCHW one:
+/// the values are the same, only the strides change. The trainer runs in NHWC (oneDNN's native
+/// layout on CPU: no reorder around each convolution, the channels-last kernels for batch norm
+/// and upsampling; 1.4x faster on 2 cores, BENCHMARKS.md), and so does bf16 inference.
+pub(super) fn set_channels_last(vs: &nn::VarStore, on: bool) {
+    tch::no_grad(|| {
+        for (_, mut v) in vs.variables() {
+            if v.dim() == 4 {
+                let laid_out = if on {
+                    channels_last(&v)
+                } else {
+                    v.contiguous()
+                };
+                v.set_data(&laid_out);
+            }
+        }
+    });
+}
+
 /// The device: CUDA when available, else CPU (logged by the caller).
 pub fn pick_device() -> Device {
     if tch::Cuda::is_available() {
@@ -184,18 +203,7 @@ impl PvNetEstimator {
             Precision::Bf16 => self.vs.bfloat16(),
             Precision::F32 => self.vs.float(),
         }
-        tch::no_grad(|| {
-            for (_, mut v) in self.vs.variables() {
-                if v.dim() == 4 {
-                    let laid_out = if precision == Precision::Bf16 {
-                        channels_last(&v)
-                    } else {
-                        v.contiguous()
-                    };
-                    v.set_data(&laid_out);
-                }
-            }
-        });
+        set_channels_last(&self.vs, precision == Precision::Bf16);
         self.precision = precision;
     }
 

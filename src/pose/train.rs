@@ -6,7 +6,7 @@ use super::PoseError;
 use super::data::{PoseDataset, training_example};
 use super::infer::{
     ARCHITECTURE, DatasetRef, MODEL_JSON, ModelInfo, PoseEstimator, PvNetEstimator, WEIGHTS,
-    channels_last,
+    channels_last, set_channels_last,
 };
 use super::keypoints::pvnet_keypoints;
 use super::metrics::{ADD_THRESHOLD, add_s, model_points};
@@ -231,24 +231,6 @@ pub fn train(
         estimator: est,
         log: run.log,
     })
-}
-
-/// Gives the convolution weights of `vs` the NHWC layout (`on`) or the contiguous NCHW one:
-/// the values are the same, only the strides change. Training runs in NHWC (oneDNN's native
-/// layout on CPU: no reorder around each convolution, the channels-last kernels for batch norm
-/// and upsampling; 1.4x faster on 2 cores, BENCHMARKS.md); the estimator it returns, and
-/// every checkpoint ([`save_model`]), hold the usual NCHW tensors.
-fn set_channels_last(vs: &nn::VarStore, on: bool) {
-    for (_, mut v) in vs.variables() {
-        if v.dim() == 4 {
-            let data = if on {
-                channels_last(&v)
-            } else {
-                v.contiguous()
-            };
-            tch::no_grad(|| v.set_data(&data));
-        }
-    }
 }
 
 /// Loads the weights of the checkpoint in `dir` into `est`; the epoch to continue from.
